@@ -1,0 +1,20 @@
+//! hilbench common: what every process of the bench agrees on.
+//!
+//! - [`arm`]: the two-link direct-drive arm of section 4 (eq. 7, Table 1).
+//! - [`trajectory`]: the desired joint velocity, eq. (21), and its derivative.
+//! - [`time`]: simulated time as integer nanoseconds, counted in ticks of h.
+//! - [`scenario`]: the TOML scenario schema; its defaults reproduce the paper.
+//! - [`metrics`]: the L2_T criterion (eq. 24, discrete form) and the run summary.
+//! - [`wire`], [`keys`], [`session`]: postcard messages, key expressions, Zenoh set-up.
+
+pub mod arm;
+pub mod hist;
+pub mod keys;
+pub mod metrics;
+pub mod scenario;
+pub mod session;
+pub mod time;
+pub mod trajectory;
+pub mod wire;
+
+pub use nalgebra::{Matrix2, Vector2};

@@ -1,0 +1,232 @@
+//! Tracking metrics and the run summary.
+//!
+//! L2_T of section 4.1, discrete form: sqrt( (1/T) sum_{k=0}^{T/h} ||e(kh)||^2 h ), with
+//! e = qd' - q' the velocity error. The same accumulator serves the in-process trial and
+//! the monitor process, so that both give bit-identical figures from the same samples.
+
+use crate::hist::Percentiles;
+use crate::time::{TickGrid, Tick, NS_PER_S};
+use crate::trajectory::desired_velocity;
+use serde::{Deserialize, Serialize};
+
+/// Accumulates eq. (24) and the per-joint maxima over a trial.
+#[derive(Debug, Clone)]
+pub struct Tracking {
+    grid: TickGrid,
+    sum_sq_true: f64,
+    sum_sq_measured: f64,
+    max_abs_true: [f64; 2],
+    max_abs_measured: [f64; 2],
+    max_qd: [f64; 2],
+    samples_true: u64,
+    samples_measured: u64,
+    saturated_ticks: [u64; 2],
+    safe_ticks: u64,
+}
+
+impl Tracking {
+    pub fn new(grid: TickGrid) -> Self {
+        Tracking {
+            grid,
+            sum_sq_true: 0.0,
+            sum_sq_measured: 0.0,
+            max_abs_true: [0.0; 2],
+            max_abs_measured: [0.0; 2],
+            max_qd: [0.0; 2],
+            samples_true: 0,
+            samples_measured: 0,
+            saturated_ticks: [0; 2],
+            safe_ticks: 0,
+        }
+    }
+
+    /// t_k in seconds, the argument of eq. (21) at tick k.
+    pub fn t_s(&self, tick: Tick) -> f64 {
+        self.grid.t_ns(tick) as f64 / NS_PER_S
+    }
+
+    /// The plant's true velocity at the sampling instant t_k.
+    pub fn record_true(&mut self, tick: Tick, dq_true_rad_s: [f64; 2]) {
+        let qd = desired_velocity(self.t_s(tick));
+        let e = [qd[0] - dq_true_rad_s[0], qd[1] - dq_true_rad_s[1]];
+        self.sum_sq_true += e[0] * e[0] + e[1] * e[1];
+        for i in 0..2 {
+            self.max_abs_true[i] = self.max_abs_true[i].max(e[i].abs());
+            self.max_qd[i] = self.max_qd[i].max(qd[i].abs());
+        }
+        self.samples_true += 1;
+    }
+
+    /// The velocity error the controller saw at tick k (its estimate, its arithmetic).
+    pub fn record_measured(&mut self, error_rad_s: [f64; 2]) {
+        self.sum_sq_measured += error_rad_s[0] * error_rad_s[0] + error_rad_s[1] * error_rad_s[1];
+        for i in 0..2 {
+            self.max_abs_measured[i] = self.max_abs_measured[i].max(error_rad_s[i].abs());
+        }
+        self.samples_measured += 1;
+    }
+
+    /// One integration interval [t_k, t_k+1]: which joints saturated, whether it was safe.
+    pub fn record_interval(&mut self, saturated: [bool; 2], safe: bool) {
+        for i in 0..2 {
+            self.saturated_ticks[i] += u64::from(saturated[i]);
+        }
+        self.safe_ticks += u64::from(safe);
+    }
+
+    /// eq. (24), discrete form, over T = N h.
+    fn l2(&self, sum_sq: f64, ticks: u32) -> f64 {
+        let h_s = self.grid.period_s();
+        let t_s = f64::from(ticks) * h_s;
+        (sum_sq * h_s / t_s).sqrt()
+    }
+
+    /// The tracking part of the summary, for a trial of N = `ticks` ticks.
+    pub fn finish(&self, ticks: u32) -> TrackingSummary {
+        let pct = |i: usize| {
+            if self.max_qd[i] > 0.0 { 100.0 * self.max_abs_true[i] / self.max_qd[i] } else { f64::NAN }
+        };
+        TrackingSummary {
+            l2_true_rad_s: self.l2(self.sum_sq_true, ticks),
+            l2_measured_rad_s: self.l2(self.sum_sq_measured, ticks),
+            max_abs_error_true_rad_s: self.max_abs_true,
+            max_abs_error_measured_rad_s: self.max_abs_measured,
+            max_error_pct: [pct(0), pct(1)],
+            max_qd_dot_rad_s: self.max_qd,
+            saturated_ticks: self.saturated_ticks,
+            safe_ticks: self.safe_ticks,
+            samples_true: self.samples_true,
+            samples_measured: self.samples_measured,
+        }
+    }
+}
+
+/// Tracking figures of a trial (the part that lockstep and the in-process trial share).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackingSummary {
+    /// eq. (24) on the plant's true velocity error at t_k, k = 0..=N.
+    pub l2_true_rad_s: f64,
+    /// eq. (24) on the error the controller saw.
+    pub l2_measured_rad_s: f64,
+    pub max_abs_error_true_rad_s: [f64; 2],
+    pub max_abs_error_measured_rad_s: [f64; 2],
+    /// Max true error as % of max |qd'_i| over the trial (section 4's form).
+    pub max_error_pct: [f64; 2],
+    /// max |qd'_i| over the sampling instants of the trial.
+    pub max_qd_dot_rad_s: [f64; 2],
+    /// Ticks in which joint i's torque was clipped at its limit.
+    pub saturated_ticks: [u64; 2],
+    /// Ticks spent in the watchdog's safe state.
+    pub safe_ticks: u64,
+    pub samples_true: u64,
+    pub samples_measured: u64,
+}
+
+/// Message counters of a process run.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct MessageCounts {
+    pub sent: u64,
+    pub received: u64,
+    pub lost: u64,
+    pub stale: u64,
+    pub rejected: u64,
+}
+
+/// Timing figures of a process run (absent from the in-process trial).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TimingSummary {
+    /// Sample published to command received, at the plant (us).
+    pub rtt_us: Percentiles,
+    /// Lateness of the plant's tick against its absolute deadline (us).
+    pub tick_jitter_us: Percentiles,
+    /// Controller compute time (us).
+    pub compute_us: Percentiles,
+    pub deadline_misses: u64,
+    pub messages: MessageCounts,
+    /// Encoded sizes on the wire (bytes, largest seen).
+    pub sample_bytes: u64,
+    pub command_bytes: u64,
+    /// Wall-clock length of the trial (s).
+    pub wall_s: f64,
+}
+
+/// The run summary: printed by `sim`, written as `summary.json` by the monitor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub controller: String,
+    pub clock: String,
+    pub duration_s: f64,
+    pub ticks: u32,
+    pub seed: u64,
+    #[serde(flatten)]
+    pub tracking: TrackingSummary,
+    pub watchdog_trips: u64,
+    /// How the run ended: "complete", or what cut it short.
+    pub outcome: String,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub timing: Option<TimingSummary>,
+}
+
+impl Summary {
+    /// A table a person reads.
+    pub fn to_text(&self) -> String {
+        let t = &self.tracking;
+        let mut s = format!(
+            "controller        {}\nclock             {}\noutcome           {}\nduration          {} s ({} ticks), seed {}\n\
+             L2_T true         {:.6} rad/s\nL2_T measured     {:.6} rad/s\n\
+             max |error|       {:.4}, {:.4} rad/s  ({:.2} %, {:.2} % of max |qd'|)\n\
+             saturated ticks   {}, {}\nwatchdog trips    {} ({} safe ticks)\n",
+            self.controller, self.clock, self.outcome, self.duration_s, self.ticks, self.seed,
+            t.l2_true_rad_s, t.l2_measured_rad_s,
+            t.max_abs_error_true_rad_s[0], t.max_abs_error_true_rad_s[1], t.max_error_pct[0], t.max_error_pct[1],
+            t.saturated_ticks[0], t.saturated_ticks[1], self.watchdog_trips, t.safe_ticks,
+        );
+        if let Some(tm) = &self.timing {
+            s += &format!(
+                "round trip        p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
+                 tick jitter       p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
+                 compute           p50 {:.1} us, p99 {:.1} us\n\
+                 deadline misses   {}\nmessages          sent {}, received {}, lost {}, stale {}, rejected {}\n\
+                 wire sizes        sample {} B, command {} B\nwall time         {:.3} s\n",
+                tm.rtt_us.p50, tm.rtt_us.p99, tm.rtt_us.max, tm.tick_jitter_us.p50, tm.tick_jitter_us.p99,
+                tm.tick_jitter_us.max, tm.compute_us.p50, tm.compute_us.p99, tm.deadline_misses, tm.messages.sent,
+                tm.messages.received, tm.messages.lost, tm.messages.stale, tm.messages.rejected, tm.sample_bytes,
+                tm.command_bytes, tm.wall_s,
+            );
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::time::PAPER_TICK_NS;
+
+    const GRID: TickGrid = TickGrid { period_ns: PAPER_TICK_NS, substeps: 10 };
+
+    #[test]
+    fn l2_of_a_constant_error_is_that_error_with_the_extra_sample() {
+        // sum over k = 0..=N of c^2 h / (N h) = c^2 (N+1)/N
+        let mut m = Tracking::new(GRID);
+        let n = 400u32;
+        for _ in 0..=n {
+            m.record_measured([3.0, 4.0]);
+        }
+        let l2 = m.finish(n).l2_measured_rad_s;
+        assert!((l2 - 5.0 * ((f64::from(n) + 1.0) / f64::from(n)).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn perfect_tracking_has_zero_true_error() {
+        let mut m = Tracking::new(GRID);
+        for k in 0..=100 {
+            let qd = desired_velocity(m.t_s(Tick(k)));
+            m.record_true(Tick(k), [qd[0], qd[1]]);
+        }
+        let s = m.finish(100);
+        assert_eq!(s.l2_true_rad_s, 0.0);
+        assert!(s.max_qd_dot_rad_s[1] > 1.0);
+        assert_eq!(s.max_error_pct, [0.0, 0.0]);
+    }
+}

@@ -1,0 +1,447 @@
+//! The scenario: everything a run needs, read from TOML. Defaults reproduce the paper.
+//!
+//! Every section rejects unknown keys; [`Scenario::validate`] names the field and the
+//! allowed range of any bad value, before any process starts.
+
+use crate::arm::ArmParams;
+use crate::time::{Nanos, PAPER_TICK_NS, TickGrid};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The three velocity controllers of section 3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Law {
+    /// Inverse dynamics, eqs. (13)-(14).
+    InverseDynamics,
+    /// PD control with compensation, eqs. (15)-(16).
+    PdCompensation,
+    /// PD+ control, eqs. (18)-(19).
+    PdPlus,
+}
+
+impl Law {
+    pub const ALL: [Law; 3] = [Law::InverseDynamics, Law::PdCompensation, Law::PdPlus];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Law::InverseDynamics => "inverse-dynamics",
+            Law::PdCompensation => "pd-compensation",
+            Law::PdPlus => "pd-plus",
+        }
+    }
+
+    /// The paper's gains (Kv, Ki), diagonal: section 4.2 for inverse dynamics,
+    /// eqs. (25)-(26) for PD with compensation and PD+ (section 4.4 reuses them).
+    pub fn paper_gains(self) -> Gains {
+        match self {
+            Law::InverseDynamics => Gains { kv: [63.25, 141.42], ki: [1000.0, 5000.0] },
+            Law::PdCompensation | Law::PdPlus => Gains { kv: [63.25, 15.0], ki: [1000.0, 1000.0] },
+        }
+    }
+}
+
+/// Diagonal gain matrices Kv, Ki (units depend on the law: 1/s and 1/s^2 for inverse
+/// dynamics, N m s/rad and N m/rad for the other two).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gains {
+    pub kv: [f64; 2],
+    pub ki: [f64; 2],
+}
+
+/// How the controller gets joint velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocitySource {
+    /// Backward difference of encoder positions, as in the paper's experiments (section 4.5).
+    BackwardDifference,
+    /// The plant's exact velocity (validation only: no real board has it).
+    Exact,
+}
+
+/// Arithmetic of the controller (the TMS320C31 computed in single precision).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Arith {
+    F64,
+    F32,
+}
+
+/// When a command takes effect once it has arrived (DESIGN.md, DSP timing step 4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Actuation {
+    /// At the first tick boundary at or after arrival (the DSP's quantised timing).
+    NextTick,
+    /// At the first integration substep boundary at or after arrival.
+    OnArrival,
+}
+
+/// What ends the watchdog's safe state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Rearm {
+    /// A fresh command taking effect re-arms the actuators.
+    FreshCommand,
+    /// The safe state lasts until the end of the run.
+    Never,
+}
+
+/// Which clock drives simulated time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClockMode {
+    /// Virtual time: as fast as messages go, injected delays only, bit-reproducible.
+    Lockstep,
+    /// Wall clock on absolute deadlines; delays are transport plus injected.
+    Realtime,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerSection {
+    pub law: Law,
+    /// Kv diagonal; default: the paper's for the chosen law.
+    pub kv: Option<[f64; 2]>,
+    /// Ki diagonal; default: the paper's for the chosen law.
+    pub ki: Option<[f64; 2]>,
+    pub velocity: VelocitySource,
+    pub arith: Arith,
+    /// Relative error of the controller's model per arm parameter (0.1 = 10 % high).
+    pub model_error: ArmParams,
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        ControllerSection {
+            law: Law::PdCompensation,
+            kv: None,
+            ki: None,
+            velocity: VelocitySource::BackwardDifference,
+            arith: Arith::F64,
+            model_error: ArmParams::ZERO,
+        }
+    }
+}
+
+impl ControllerSection {
+    /// The gains in force: scenario values where given, else the paper's.
+    pub fn gains(&self) -> Gains {
+        let paper = self.law.paper_gains();
+        Gains { kv: self.kv.unwrap_or(paper.kv), ki: self.ki.unwrap_or(paper.ki) }
+    }
+}
+
+/// Unmodelled friction of the plant (a disturbance to every controller).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FrictionSection {
+    /// Coulomb friction level per joint (N m); 0 turns it off. Default (7.17, 1.734),
+    /// identified for this arm in the literature (Reyes and Kelly 2001).
+    pub coulomb_nm: [f64; 2],
+}
+
+impl Default for FrictionSection {
+    fn default() -> Self {
+        FrictionSection { coulomb_nm: DEFAULT_COULOMB_NM }
+    }
+}
+
+/// Coulomb friction levels of the arm's joints (N m), Reyes and Kelly (2001).
+pub const DEFAULT_COULOMB_NM: [f64; 2] = [7.17, 1.734];
+
+/// Encoder resolution (counts/rev). Not in the paper: the values of the same CICESE
+/// arm's encoders as given by Kelly, Santibanez and Loria, "Control of Robot
+/// Manipulators in Joint Space" (2005), ch. 5: 1 024 000 (shoulder), 655 360 (elbow).
+/// Treat them as a literature assumption.
+pub const DEFAULT_ENCODER_COUNTS: [i64; 2] = [1_024_000, 655_360];
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorSection {
+    /// Counts per revolution per joint; [0, 0] turns quantization off.
+    pub encoder_counts: [i64; 2],
+}
+
+impl Default for SensorSection {
+    fn default() -> Self {
+        SensorSection { encoder_counts: DEFAULT_ENCODER_COUNTS }
+    }
+}
+
+/// Motor capabilities: 200 N m and 15 N m (section 4).
+pub const PAPER_TORQUE_LIMIT_NM: [f64; 2] = [200.0, 15.0];
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActuatorSection {
+    /// Torque saturation per joint (N m).
+    pub torque_limit_nm: [f64; 2],
+    /// DAC resolution in bits over +-limit; 0 = no DAC quantization.
+    pub dac_bits: u32,
+}
+
+impl Default for ActuatorSection {
+    fn default() -> Self {
+        ActuatorSection { torque_limit_nm: PAPER_TORQUE_LIMIT_NM, dac_bits: 0 }
+    }
+}
+
+/// RK4 substeps per tick (assumption: 0.25 ms steps resolve the arm's dynamics).
+pub const DEFAULT_SUBSTEPS: u32 = 10;
+/// Watchdog: ticks without a fresh command before the safe state (assumption).
+pub const DEFAULT_WATCHDOG_TICKS: u32 = 4;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimingSection {
+    /// Sampling period h (ns). Paper: 2.5 ms.
+    pub tick_ns: u64,
+    /// RK4 substeps per tick; must divide `tick_ns`.
+    pub substeps: u32,
+    /// Controller compute time c (us), in virtual time.
+    pub compute_time_us: f64,
+    /// Extra command delay of K whole ticks.
+    pub delay_ticks: u32,
+    pub actuation: Actuation,
+    /// Ticks without a fresh command before the safe state; 0 disables the watchdog.
+    pub watchdog_ticks: u32,
+    pub rearm: Rearm,
+}
+
+impl Default for TimingSection {
+    fn default() -> Self {
+        TimingSection {
+            tick_ns: PAPER_TICK_NS,
+            substeps: DEFAULT_SUBSTEPS,
+            compute_time_us: 0.0,
+            delay_ticks: 0,
+            actuation: Actuation::NextTick,
+            watchdog_ticks: DEFAULT_WATCHDOG_TICKS,
+            rearm: Rearm::FreshCommand,
+        }
+    }
+}
+
+impl TimingSection {
+    pub fn grid(&self) -> TickGrid {
+        TickGrid { period_ns: self.tick_ns, substeps: self.substeps }
+    }
+
+    /// c in integer nanoseconds.
+    pub fn compute_time_ns(&self) -> Nanos {
+        (self.compute_time_us * 1e3).round() as Nanos
+    }
+
+    /// Fixed part of the command's delay, K h + c (ns).
+    pub fn command_latency_ns(&self) -> Nanos {
+        u64::from(self.delay_ticks) * self.tick_ns + self.compute_time_ns()
+    }
+}
+
+/// Trial duration T (s), section 4.1.
+pub const PAPER_DURATION_S: f64 = 10.0;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// Trial duration T (s).
+    pub duration_s: f64,
+    pub seed: u64,
+    pub clock: ClockMode,
+    pub controller: ControllerSection,
+    /// The plant's true arm parameters.
+    pub arm: ArmParams,
+    pub friction: FrictionSection,
+    pub sensor: SensorSection,
+    pub actuator: ActuatorSection,
+    pub timing: TimingSection,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            duration_s: PAPER_DURATION_S,
+            seed: 0,
+            clock: ClockMode::Realtime,
+            controller: ControllerSection::default(),
+            arm: ArmParams::PAPER,
+            friction: FrictionSection::default(),
+            sensor: SensorSection::default(),
+            actuator: ActuatorSection::default(),
+            timing: TimingSection::default(),
+        }
+    }
+}
+
+/// A scenario value outside its allowed range, or a file that does not parse.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("scenario field `{field}`: {message}")]
+    Invalid { field: String, message: String },
+    #[error("scenario file {path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("scenario file {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+}
+
+impl ScenarioError {
+    fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        ScenarioError::Invalid { field: field.into(), message: message.into() }
+    }
+}
+
+/// Longest trial accepted (s): one day.
+pub const MAX_DURATION_S: f64 = 86_400.0;
+/// Shortest and longest tick accepted (ns): 10 us to 1 s.
+pub const TICK_NS_RANGE: std::ops::RangeInclusive<u64> = 10_000..=1_000_000_000;
+/// Substeps per tick accepted.
+pub const SUBSTEPS_RANGE: std::ops::RangeInclusive<u32> = 1..=1000;
+/// Largest compute time accepted (us): 1 s.
+pub const MAX_COMPUTE_TIME_US: f64 = 1e6;
+/// Largest extra delay accepted (ticks).
+pub const MAX_DELAY_TICKS: u32 = 10_000;
+/// Largest encoder resolution accepted (counts/rev) so that counts fit an i32 for 1000 rev.
+pub const MAX_ENCODER_COUNTS: i64 = 2_000_000;
+
+impl Scenario {
+    pub fn from_toml_str(text: &str, path: &str) -> Result<Scenario, ScenarioError> {
+        toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.into(), message: e.to_string() })
+    }
+
+    pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: p.clone(), source })?;
+        Self::from_toml_str(&text, &p)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Number of ticks N = T / h; samples are taken at k = 0..=N.
+    pub fn ticks(&self) -> u32 {
+        self.timing.grid().ticks_in(self.duration_s)
+    }
+
+    /// Checks every value; the error names the field and the allowed range.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let finite_in = |field: &str, x: f64, lo: f64, hi: f64, what: &str| {
+            if x.is_finite() && x >= lo && x <= hi {
+                Ok(())
+            } else {
+                Err(ScenarioError::invalid(field, format!("must be {what}, got {x}")))
+            }
+        };
+        finite_in("duration_s", self.duration_s, f64::MIN_POSITIVE, MAX_DURATION_S, "in (0, 86400] s")?;
+        let t = &self.timing;
+        if !TICK_NS_RANGE.contains(&t.tick_ns) {
+            return Err(ScenarioError::invalid("timing.tick_ns", format!("must be in 10000..=1000000000 ns, got {}", t.tick_ns)));
+        }
+        if !SUBSTEPS_RANGE.contains(&t.substeps) || t.tick_ns % u64::from(t.substeps) != 0 {
+            return Err(ScenarioError::invalid(
+                "timing.substeps",
+                format!("must be in 1..=1000 and divide timing.tick_ns = {}, got {}", t.tick_ns, t.substeps),
+            ));
+        }
+        if self.ticks() == 0 {
+            return Err(ScenarioError::invalid("duration_s", format!("must last at least one tick, got {}", self.duration_s)));
+        }
+        finite_in("timing.compute_time_us", t.compute_time_us, 0.0, MAX_COMPUTE_TIME_US, "in [0, 1e6] us")?;
+        if t.delay_ticks > MAX_DELAY_TICKS {
+            return Err(ScenarioError::invalid("timing.delay_ticks", format!("must be in 0..=10000, got {}", t.delay_ticks)));
+        }
+        let gains = self.controller.gains();
+        for (name, g) in [("controller.kv", gains.kv), ("controller.ki", gains.ki)] {
+            for (i, x) in g.iter().enumerate() {
+                if !(x.is_finite() && *x > 0.0) {
+                    return Err(ScenarioError::invalid(
+                        format!("{name}[{i}]"),
+                        format!("gains must be positive definite (finite, > 0 on the diagonal), got {x}"),
+                    ));
+                }
+            }
+        }
+        for (name, x) in self.arm.fields() {
+            finite_in(&format!("arm.{name}"), x, 0.0, 1e6, "finite and in [0, 1e6]")?;
+        }
+        for (name, x) in ["m1_kg", "m2_kg", "i1_kgm2", "i2_kgm2"].iter().zip([self.arm.m1_kg, self.arm.m2_kg, self.arm.i1_kgm2, self.arm.i2_kgm2]) {
+            if x <= 0.0 {
+                return Err(ScenarioError::invalid(format!("arm.{name}"), format!("must be > 0, got {x}")));
+            }
+        }
+        for (name, x) in self.controller.model_error.fields() {
+            finite_in(&format!("controller.model_error.{name}"), x, -0.99, 10.0, "a relative error in [-0.99, 10]")?;
+        }
+        for (i, x) in self.friction.coulomb_nm.iter().enumerate() {
+            finite_in(&format!("friction.coulomb_nm[{i}]"), *x, 0.0, 1e4, "in [0, 1e4] N m")?;
+        }
+        let counts = self.sensor.encoder_counts;
+        if counts != [0, 0] {
+            for (i, n) in counts.iter().enumerate() {
+                if !(1..=MAX_ENCODER_COUNTS).contains(n) {
+                    return Err(ScenarioError::invalid(
+                        format!("sensor.encoder_counts[{i}]"),
+                        format!("must be in 1..=2000000 counts/rev (or 0,0 for no quantization), got {n}"),
+                    ));
+                }
+            }
+        }
+        for (i, x) in self.actuator.torque_limit_nm.iter().enumerate() {
+            finite_in(&format!("actuator.torque_limit_nm[{i}]"), *x, f64::MIN_POSITIVE, 1e6, "in (0, 1e6] N m")?;
+        }
+        let bits = self.actuator.dac_bits;
+        if bits != 0 && !(2..=32).contains(&bits) {
+            return Err(ScenarioError::invalid("actuator.dac_bits", format!("must be 0 (off) or in 2..=32, got {bits}")));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_paper_and_valid() {
+        let s = Scenario::default();
+        s.validate().unwrap();
+        assert_eq!(s.ticks(), 4000);
+        assert_eq!(s.controller.gains().kv, [63.25, 15.0]);
+        assert_eq!(Law::InverseDynamics.paper_gains().ki, [1000.0, 5000.0]);
+    }
+
+    #[test]
+    fn toml_round_trip() {
+        let mut s = Scenario::default();
+        s.controller.law = Law::PdPlus;
+        s.timing.compute_time_us = 12.5;
+        let back = Scenario::from_toml_str(&s.to_toml(), "x").unwrap();
+        assert_eq!(back, s);
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = Scenario::from_toml_str("[timing]\nsubstepz = 3\n", "f.toml").unwrap_err().to_string();
+        assert!(e.contains("substepz"), "{e}");
+    }
+
+    #[test]
+    fn bad_values_name_their_field() {
+        let cases: Vec<(&str, Box<dyn Fn(&mut Scenario)>)> = vec![
+            ("duration_s", Box::new(|s| s.duration_s = -1.0)),
+            ("timing.substeps", Box::new(|s| s.timing.substeps = 7)),
+            ("controller.kv[1]", Box::new(|s| s.controller.kv = Some([1.0, -2.0]))),
+            ("sensor.encoder_counts[0]", Box::new(|s| s.sensor.encoder_counts = [0, 100])),
+            ("friction.coulomb_nm[0]", Box::new(|s| s.friction.coulomb_nm = [f64::NAN, 0.0])),
+            ("actuator.dac_bits", Box::new(|s| s.actuator.dac_bits = 1)),
+        ];
+        for (field, mutate) in cases {
+            let mut s = Scenario::default();
+            mutate(&mut s);
+            let e = s.validate().unwrap_err().to_string();
+            assert!(e.contains(&format!("`{field}`")), "{field}: {e}");
+        }
+    }
+}

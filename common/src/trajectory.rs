@@ -1,0 +1,127 @@
+//! The desired joint velocity of all the paper's experiments, eq. (21), kept as printed.
+//!
+//! Each joint is qd'_i(t) = a t^2 E + b t^2 E sin(w t) + c (1 - E) cos(w t), E = exp(-alpha t^3).
+
+use nalgebra::{RealField, Vector2};
+
+/// One joint of eq. (21).
+#[derive(Debug, Clone, Copy)]
+pub struct JointProfile {
+    pub a: f64,
+    pub b: f64,
+    pub c: f64,
+    /// angular frequency w (rad/s)
+    pub w_rad_s: f64,
+    /// decay rate alpha of E = exp(-alpha t^3) (1/s^3)
+    pub alpha: f64,
+}
+
+/// eq. (21), joint 1 and joint 2.
+pub const EQ21: [JointProfile; 2] = [
+    JointProfile { a: 4.71, b: 1.05, c: 2.62, w_rad_s: 15.0, alpha: 2.0 },
+    JointProfile { a: 5.65, b: 11.78, c: 7.64, w_rad_s: 3.5, alpha: 1.8 },
+];
+
+/// The paper's printed bounds (22)-(23) on |qd'_i| (deg/s). They are approximate for
+/// eq. (21) as printed: the computed maxima are about 164 and 437.7 deg/s.
+pub const PRINTED_BOUNDS_DEG_S: [f64; 2] = [149.5, 437.2];
+
+impl JointProfile {
+    /// qd'_i(t) (rad/s).
+    pub fn velocity<T: RealField + Copy>(&self, t: T) -> T {
+        let (a, b, c, w, al) = self.coeffs::<T>();
+        let t2 = t * t;
+        let e = (-al * t2 * t).exp();
+        let (s, co) = (w * t).sin_cos();
+        a * t2 * e + b * t2 * e * s + c * (T::one() - e) * co
+    }
+
+    /// qd''_i(t) (rad/s^2), the analytic derivative of [`Self::velocity`].
+    pub fn acceleration<T: RealField + Copy>(&self, t: T) -> T {
+        let (a, b, c, w, al) = self.coeffs::<T>();
+        let (two, three): (T, T) = (nalgebra::convert(2.0), nalgebra::convert(3.0));
+        let t2 = t * t;
+        let e = (-al * t2 * t).exp();
+        let de = -three * al * t2 * e;
+        let (s, co) = (w * t).sin_cos();
+        a * (two * t * e + t2 * de)
+            + b * (two * t * e * s + t2 * de * s + t2 * e * w * co)
+            + c * (-de * co - (T::one() - e) * w * s)
+    }
+
+    fn coeffs<T: RealField + Copy>(&self) -> (T, T, T, T, T) {
+        let f = |x: f64| -> T { nalgebra::convert(x) };
+        (f(self.a), f(self.b), f(self.c), f(self.w_rad_s), f(self.alpha))
+    }
+}
+
+/// qd'(t), eq. (21).
+pub fn desired_velocity<T: RealField + Copy>(t: T) -> Vector2<T> {
+    Vector2::new(EQ21[0].velocity(t), EQ21[1].velocity(t))
+}
+
+/// qd''(t), the feedforward acceleration of eqs. (13), (15), (18).
+pub fn desired_acceleration<T: RealField + Copy>(t: T) -> Vector2<T> {
+    Vector2::new(EQ21[0].acceleration(t), EQ21[1].acceleration(t))
+}
+
+/// max over t in [0, t_end_s] of |qd'_i(t)| on a grid of `step_s`, and where it is reached.
+pub fn max_abs_velocity(t_end_s: f64, step_s: f64) -> [(f64, f64); 2] {
+    let n = (t_end_s / step_s).round() as usize;
+    let mut best = [(0.0f64, 0.0f64); 2];
+    for k in 0..=n {
+        let t = k as f64 * step_s;
+        let v = desired_velocity(t);
+        for i in 0..2 {
+            if v[i].abs() > best[i].0 {
+                best[i] = (v[i].abs(), t);
+            }
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn analytic_derivative_matches_central_difference() {
+        let eps = 1e-6;
+        for k in 0..=2000 {
+            let t = k as f64 * 0.005;
+            let fd = (desired_velocity(t + eps) - desired_velocity(t - eps)) / (2.0 * eps);
+            let an = desired_acceleration(t);
+            assert!((fd - an).norm() < 1e-5 * (1.0 + an.norm()), "t = {t}: fd {fd:?} vs {an:?}");
+        }
+    }
+
+    #[test]
+    fn starts_at_rest() {
+        assert_eq!(desired_velocity(0.0f64), Vector2::zeros());
+    }
+
+    /// The maxima of eq. (21) as printed, set beside the paper's bounds (22)-(23).
+    #[test]
+    fn maxima_beside_printed_bounds() {
+        let [(m1, t1), (m2, _)] = max_abs_velocity(10.0, 1e-4);
+        let (d1, d2) = (m1.to_degrees(), m2.to_degrees());
+        println!("max |qd'1| = {d1:.1} deg/s at t = {t1:.3} s (printed bound {})", PRINTED_BOUNDS_DEG_S[0]);
+        println!("max |qd'2| = {d2:.1} deg/s (printed bound {})", PRINTED_BOUNDS_DEG_S[1]);
+        // joint 1 peaks above its printed bound in the transient, near t = 0.85 s
+        assert!(d1 > PRINTED_BOUNDS_DEG_S[0] && (160.0..168.0).contains(&d1), "{d1}");
+        assert!((0.8..0.9).contains(&t1), "{t1}");
+        // joint 2: the steady amplitude 7.64 rad/s is 437.7 deg/s
+        assert!((d2 - 7.64f64.to_degrees()).abs() < 0.5, "{d2}");
+        assert!((d2 - PRINTED_BOUNDS_DEG_S[1]).abs() < 1.0);
+    }
+
+    #[test]
+    fn f32_and_f64_agree() {
+        for k in 0..100 {
+            let t = k as f64 * 0.1;
+            let d = desired_velocity(t as f32).map(|x| x as f64) - desired_velocity(t);
+            assert!(d.norm() < 1e-4);
+        }
+    }
+}

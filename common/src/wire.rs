@@ -1,0 +1,225 @@
+//! Wire messages: compact postcard encodings of the loop's streams.
+//!
+//! Fixed-size arrays, not nalgebra types, go on the wire (postcard's `MaxSize` has no
+//! nalgebra impls). Every decoder checks that the bytes are exactly one message and that
+//! its values are finite and in range; anything else is a [`WireError`], counted and
+//! dropped by the receiver, never applied.
+
+use postcard::experimental::max_size::MaxSize;
+use serde::{Deserialize, Serialize, de::DeserializeOwned};
+
+/// Largest torque a command may carry (N m); the plant then saturates it at the
+/// motor's limit. Anything larger or non-finite is a malformed command.
+pub const MAX_COMMAND_NM: f64 = 1e6;
+/// Largest payload any decoder accepts (bytes).
+pub const MAX_PAYLOAD_BYTES: usize = 512;
+
+/// Exact joint state, sent only when the scenario asks (no quantization, or exact velocity).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct ExactState {
+    pub q_rad: [f64; 2],
+    pub dq_rad_s: [f64; 2],
+}
+
+/// Sensor sample k: the encoder counts latched at t_k (plant -> controller).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct Sample {
+    pub seq: u32,
+    pub tick: u32,
+    pub counts: [i32; 2],
+    pub exact: Option<ExactState>,
+}
+
+/// Command k: the torques computed from sample k (controller -> plant).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct Command {
+    pub seq: u32,
+    /// The tick of the sample this command answers.
+    pub tick: u32,
+    pub tau_nm: [f64; 2],
+}
+
+/// Status flags of [`PlantStatus`].
+pub mod flags {
+    /// The command in force arrived after its tick (it was delayed past t_k).
+    pub const LATE: u8 = 1;
+    /// A command was discarded as older than the newest applied.
+    pub const STALE: u8 = 2;
+    pub const SATURATED_1: u8 = 4;
+    pub const SATURATED_2: u8 = 8;
+    /// The watchdog holds the arm in the safe state (zero torque).
+    pub const SAFE: u8 = 16;
+    /// The watchdog tripped at this tick.
+    pub const TRIPPED: u8 = 32;
+}
+
+/// The plant's truth at t_k and what happened over [t_k-1, t_k] (plant -> monitor).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct PlantStatus {
+    pub tick: u32,
+    pub q_rad: [f64; 2],
+    pub dq_rad_s: [f64; 2],
+    /// Torque in force at the end of the interval, after saturation (N m).
+    pub tau_applied_nm: [f64; 2],
+    /// [`flags`] of the interval that ended at t_k.
+    pub flags: u8,
+    /// Lateness of this tick against its absolute deadline (ns; 0 in lockstep).
+    pub lateness_ns: u32,
+    /// Sample k-1 published to command k-1 received (ns); 0 if none came.
+    pub rtt_ns: u32,
+}
+
+/// What the controller did with sample k (controller -> monitor).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct ControllerTrace {
+    pub tick: u32,
+    pub dq_measured_rad_s: [f64; 2],
+    pub qd_dot_rad_s: [f64; 2],
+    /// Velocity error as the controller computed it, in its arithmetic.
+    pub error_rad_s: [f64; 2],
+    /// Integral state z (eqs. 14, 16, 19).
+    pub z_rad: [f64; 2],
+    pub tau_nm: [f64; 2],
+    pub compute_ns: u32,
+}
+
+/// Why a payload was dropped.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum WireError {
+    #[error("payload of {0} bytes exceeds the limit")]
+    Oversized(usize),
+    #[error("payload does not decode: {0}")]
+    Decode(String),
+    #[error("{0} trailing bytes after the message")]
+    Trailing(usize),
+    #[error("value out of range: {0}")]
+    OutOfRange(&'static str),
+}
+
+/// Range checks a decoded message must pass before it reaches the loop.
+pub trait Validate {
+    fn validate(&self) -> Result<(), WireError>;
+}
+
+fn finite(xs: &[f64], what: &'static str) -> Result<(), WireError> {
+    if xs.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(WireError::OutOfRange(what)) }
+}
+
+impl Validate for Sample {
+    fn validate(&self) -> Result<(), WireError> {
+        if let Some(e) = &self.exact {
+            finite(&e.q_rad, "sample q")?;
+            finite(&e.dq_rad_s, "sample dq")?;
+        }
+        Ok(())
+    }
+}
+
+impl Validate for Command {
+    fn validate(&self) -> Result<(), WireError> {
+        finite(&self.tau_nm, "command torque")?;
+        if self.tau_nm.iter().any(|t| t.abs() > MAX_COMMAND_NM) {
+            return Err(WireError::OutOfRange("command torque magnitude"));
+        }
+        Ok(())
+    }
+}
+
+impl Validate for PlantStatus {
+    fn validate(&self) -> Result<(), WireError> {
+        finite(&self.q_rad, "status q")?;
+        finite(&self.dq_rad_s, "status dq")?;
+        finite(&self.tau_applied_nm, "status torque")
+    }
+}
+
+impl Validate for ControllerTrace {
+    fn validate(&self) -> Result<(), WireError> {
+        for xs in [self.dq_measured_rad_s, self.qd_dot_rad_s, self.error_rad_s, self.z_rad, self.tau_nm] {
+            finite(&xs, "trace value")?;
+        }
+        Ok(())
+    }
+}
+
+/// Angle of an encoder counter value (rad): the controller's side of the encoder.
+pub fn counts_to_rad(counts: i32, counts_per_rev: i64) -> f64 {
+    f64::from(counts) * std::f64::consts::TAU / counts_per_rev as f64
+}
+
+/// Encodes a message (postcard). Serializing these plain structs into a Vec cannot fail.
+pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
+    postcard::to_stdvec(msg).unwrap_or_default()
+}
+
+/// Decodes exactly one valid message from `bytes`.
+pub fn decode<T: DeserializeOwned + Validate>(bytes: &[u8]) -> Result<T, WireError> {
+    if bytes.len() > MAX_PAYLOAD_BYTES {
+        return Err(WireError::Oversized(bytes.len()));
+    }
+    let (msg, rest): (T, &[u8]) = postcard::take_from_bytes(bytes).map_err(|e| WireError::Decode(e.to_string()))?;
+    if !rest.is_empty() {
+        return Err(WireError::Trailing(rest.len()));
+    }
+    msg.validate()?;
+    Ok(msg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn sample() -> Sample {
+        // counts of q = 1 rad on the default encoders, a 10-s trial's last tick
+        Sample { seq: 4000, tick: 4000, counts: [162_975, -104_308], exact: None }
+    }
+
+    fn command() -> Command {
+        Command { seq: 4000, tick: 4000, tau_nm: [-123.456789, 14.9] }
+    }
+
+    #[test]
+    fn loop_payloads_are_small() {
+        let (s, c) = (encode(&sample()).len(), encode(&command()).len());
+        println!("sample {s} B (max {}), command {c} B (max {})", Sample::POSTCARD_MAX_SIZE, Command::POSTCARD_MAX_SIZE);
+        assert!(s <= 24 && c <= 24, "sample {s} B, command {c} B");
+    }
+
+    #[test]
+    fn round_trip() {
+        assert_eq!(decode::<Sample>(&encode(&sample())).unwrap(), sample());
+        assert_eq!(decode::<Command>(&encode(&command())).unwrap(), command());
+    }
+
+    #[test]
+    fn non_finite_and_huge_torques_are_rejected() {
+        for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY, 2.0 * MAX_COMMAND_NM] {
+            let c = Command { tau_nm: [1.0, bad], ..command() };
+            assert!(matches!(decode::<Command>(&encode(&c)), Err(WireError::OutOfRange(_))));
+        }
+    }
+
+    #[test]
+    fn truncated_and_trailing_are_rejected() {
+        let bytes = encode(&command());
+        for n in 0..bytes.len() {
+            assert!(decode::<Command>(&bytes[..n]).is_err(), "prefix of {n} bytes decoded");
+        }
+        let mut long = bytes.clone();
+        long.push(0);
+        assert_eq!(decode::<Command>(&long), Err(WireError::Trailing(1)));
+    }
+
+    proptest! {
+        #[test]
+        fn arbitrary_bytes_never_panic_and_valid_means_finite(bytes in proptest::collection::vec(any::<u8>(), 0..64)) {
+            if let Ok(c) = decode::<Command>(&bytes) {
+                prop_assert!(c.tau_nm.iter().all(|t| t.is_finite()));
+            }
+            let _ = decode::<Sample>(&bytes);
+            let _ = decode::<PlantStatus>(&bytes);
+            let _ = decode::<ControllerTrace>(&bytes);
+        }
+    }
+}

@@ -1,0 +1,212 @@
+//! The controller of one arm: sample k in, command k out.
+//!
+//! Inputs: sensor samples. State: the velocity estimator, the integral state z and the
+//! previous error. Outputs: the command and a trace of what the controller saw.
+//!
+//! z integrates by forward Euler (eqs. 14, 16, 19): the torque at tick k uses the errors
+//! up to tick k-1, z_k = z_j + (k - j) h e_j over the previous sample j. A sample older
+//! than (or as old as) the newest one used is stale: the controller keeps what it had.
+
+use crate::estimator::BackwardDifference;
+use crate::laws::{LawInput, LawParams, torque};
+use hil_common::arm::{ArmModel, ArmParams};
+use hil_common::scenario::{Arith, Gains, Law, Scenario, VelocitySource};
+use hil_common::time::{NS_PER_S, Tick, TickGrid};
+use hil_common::trajectory::{desired_acceleration, desired_velocity};
+use hil_common::wire::{Command, ControllerTrace, Sample, counts_to_rad};
+use nalgebra::{RealField, Vector2};
+
+/// Everything the controller needs from the scenario.
+#[derive(Debug, Clone)]
+pub struct ControllerConfig {
+    pub law: Law,
+    pub gains: Gains,
+    pub velocity: VelocitySource,
+    pub arith: Arith,
+    /// None: positions come exact in the sample (no quantization).
+    pub encoder_counts: Option<[i64; 2]>,
+    /// The controller's model of the arm (the plant's, scaled by the model error).
+    pub model: ArmParams,
+    pub grid: TickGrid,
+}
+
+impl ControllerConfig {
+    pub fn from_scenario(s: &Scenario) -> Self {
+        let counts = s.sensor.encoder_counts;
+        ControllerConfig {
+            law: s.controller.law,
+            gains: s.controller.gains(),
+            velocity: s.controller.velocity,
+            arith: s.controller.arith,
+            encoder_counts: (counts != [0, 0]).then_some(counts),
+            model: s.arm.scaled_by(&s.controller.model_error),
+            grid: s.timing.grid(),
+        }
+    }
+}
+
+/// Why a sample produced no command.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum StepError {
+    #[error("sample of tick {tick} is not newer than tick {newest} already used")]
+    Stale { tick: u32, newest: u32 },
+    #[error("sample of tick {0} lacks the exact state this scenario needs")]
+    MissingExact(u32),
+}
+
+/// The command for the plant and the trace for the monitor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutput {
+    pub command: Command,
+    pub trace: ControllerTrace,
+}
+
+/// The controller in arithmetic `T`.
+#[derive(Debug, Clone)]
+pub struct Controller<T: RealField + Copy> {
+    cfg: ControllerConfig,
+    model: ArmModel<T>,
+    law: LawParams<T>,
+    estimator: BackwardDifference<T>,
+    z: Vector2<T>,
+    /// (tick, error) of the newest sample used.
+    last: Option<(u32, Vector2<T>)>,
+    seq: u32,
+}
+
+fn to_f64<T: RealField + Copy>(v: &Vector2<T>) -> [f64; 2] {
+    [0, 1].map(|i| nalgebra::try_convert::<T, f64>(v[i]).unwrap_or(f64::NAN))
+}
+
+impl<T: RealField + Copy> Controller<T> {
+    pub fn new(cfg: ControllerConfig) -> Self {
+        Controller {
+            model: ArmModel::new(&cfg.model),
+            law: LawParams::new(cfg.law, &cfg.gains),
+            estimator: BackwardDifference::new(),
+            z: Vector2::zeros(),
+            last: None,
+            seq: 0,
+            cfg,
+        }
+    }
+
+    fn position(&self, s: &Sample) -> Result<Vector2<f64>, StepError> {
+        match (self.cfg.encoder_counts, &s.exact) {
+            (Some(n), _) => Ok(Vector2::new(counts_to_rad(s.counts[0], n[0]), counts_to_rad(s.counts[1], n[1]))),
+            (None, Some(e)) => Ok(Vector2::from(e.q_rad)),
+            (None, None) => Err(StepError::MissingExact(s.tick)),
+        }
+    }
+
+    /// Sample k in, command k out.
+    pub fn step(&mut self, s: &Sample) -> Result<StepOutput, StepError> {
+        if let Some((newest, _)) = self.last
+            && s.tick <= newest
+        {
+            return Err(StepError::Stale { tick: s.tick, newest });
+        }
+        let c = |x: f64| -> T { nalgebra::convert(x) };
+        let h_s: T = c(self.cfg.grid.period_s());
+        let q: Vector2<T> = self.position(s)?.map(c);
+        let dq_est = self.estimator.update(s.tick, q, h_s);
+        let dq = match (self.cfg.velocity, &s.exact) {
+            (VelocitySource::BackwardDifference, _) => dq_est,
+            (VelocitySource::Exact, Some(e)) => Vector2::from(e.dq_rad_s).map(c),
+            (VelocitySource::Exact, None) => return Err(StepError::MissingExact(s.tick)),
+        };
+        // forward Euler: z_k = z_j + (k - j) h e_j
+        if let Some((j, e_j)) = self.last {
+            self.z += e_j * (h_s * c(f64::from(s.tick - j)));
+        }
+        let t: T = c(self.cfg.grid.t_ns(Tick(s.tick)) as f64 / NS_PER_S);
+        let qd_dot = desired_velocity(t);
+        let x = LawInput { q, dq, qd_dot, qd_ddot: desired_acceleration(t), z: self.z };
+        let tau = torque(&self.law, &self.model, &x);
+        let e = qd_dot - dq;
+        self.last = Some((s.tick, e));
+        let tau_nm = to_f64(&tau);
+        let command = Command { seq: self.seq, tick: s.tick, tau_nm };
+        self.seq = self.seq.wrapping_add(1);
+        let trace = ControllerTrace {
+            tick: s.tick,
+            dq_measured_rad_s: to_f64(&dq),
+            qd_dot_rad_s: to_f64(&qd_dot),
+            error_rad_s: to_f64(&e),
+            z_rad: to_f64(&self.z),
+            tau_nm,
+            compute_ns: 0,
+        };
+        Ok(StepOutput { command, trace })
+    }
+}
+
+/// A controller in the scenario's arithmetic.
+#[derive(Debug, Clone)]
+pub enum AnyController {
+    F64(Controller<f64>),
+    F32(Controller<f32>),
+}
+
+impl AnyController {
+    pub fn new(cfg: ControllerConfig) -> Self {
+        match cfg.arith {
+            Arith::F64 => AnyController::F64(Controller::new(cfg)),
+            Arith::F32 => AnyController::F32(Controller::new(cfg)),
+        }
+    }
+
+    pub fn from_scenario(s: &Scenario) -> Self {
+        Self::new(ControllerConfig::from_scenario(s))
+    }
+
+    pub fn step(&mut self, s: &Sample) -> Result<StepOutput, StepError> {
+        match self {
+            AnyController::F64(c) => c.step(s),
+            AnyController::F32(c) => c.step(s),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(tick: u32, counts: [i32; 2]) -> Sample {
+        Sample { seq: tick, tick, counts, exact: None }
+    }
+
+    #[test]
+    fn integral_uses_errors_up_to_the_previous_tick() {
+        let mut c = AnyController::from_scenario(&Scenario::default());
+        let out0 = c.step(&sample(0, [0, 0])).unwrap();
+        assert_eq!(out0.trace.z_rad, [0.0, 0.0]);
+        let out1 = c.step(&sample(1, [0, 0])).unwrap();
+        // z_1 = h e_0, e_0 = qd'(0) - 0 = 0; z_2 = z_1 + h e_1
+        assert_eq!(out1.trace.z_rad, [0.0, 0.0]);
+        let out2 = c.step(&sample(2, [0, 0])).unwrap();
+        let h = 0.0025;
+        for i in 0..2 {
+            assert!((out2.trace.z_rad[i] - h * out1.trace.error_rad_s[i]).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn stale_samples_leave_the_state_alone() {
+        let mut c = AnyController::from_scenario(&Scenario::default());
+        c.step(&sample(3, [10, 10])).unwrap();
+        assert_eq!(c.step(&sample(3, [99, 99])), Err(StepError::Stale { tick: 3, newest: 3 }));
+        assert!(matches!(c.step(&sample(1, [0, 0])), Err(StepError::Stale { .. })));
+        let out = c.step(&sample(4, [10, 10])).unwrap();
+        assert_eq!(out.trace.dq_measured_rad_s, [0.0, 0.0]);
+        assert_eq!(out.command.seq, 1);
+    }
+
+    #[test]
+    fn exact_velocity_needs_the_exact_state() {
+        let mut s = Scenario::default();
+        s.controller.velocity = VelocitySource::Exact;
+        let mut c = AnyController::from_scenario(&s);
+        assert_eq!(c.step(&sample(0, [0, 0])), Err(StepError::MissingExact(0)));
+    }
+}

@@ -1,0 +1,40 @@
+//! Incremental encoders read as a counter board would: integer counts of q.
+
+use std::f64::consts::TAU;
+
+/// Counts per revolution per joint; `None` = ideal (unquantized) sensing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Encoder {
+    pub counts_per_rev: Option<[i64; 2]>,
+}
+
+impl Encoder {
+    /// The counter value for angle q (floor: a counter counts whole edges).
+    pub fn read(&self, q_rad: [f64; 2]) -> [i32; 2] {
+        match self.counts_per_rev {
+            None => [0, 0],
+            Some(n) => [0, 1].map(|i| (q_rad[i] * n[i] as f64 / TAU).floor().clamp(i32::MIN as f64, i32::MAX as f64) as i32),
+        }
+    }
+}
+
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hil_common::wire::counts_to_rad;
+
+    #[test]
+    fn quantization_error_is_below_one_count() {
+        let e = Encoder { counts_per_rev: Some([1_024_000, 655_360]) };
+        for k in -100..100 {
+            let q = [k as f64 * 0.0137, -k as f64 * 0.0291];
+            let c = e.read(q);
+            for i in 0..2 {
+                let back = counts_to_rad(c[i], [1_024_000, 655_360][i]);
+                let lsb = TAU / [1_024_000.0, 655_360.0][i];
+                assert!(q[i] - back >= -1e-12 && q[i] - back < lsb, "{q:?} {c:?}");
+            }
+        }
+    }
+}

@@ -1,0 +1,126 @@
+//! Coulomb stick-slip friction, solved once per substep at the velocity level.
+//!
+//! Friction f (N m, opposing motion) is set-valued at zero velocity. Per substep we
+//! predict the friction-free velocity v_free = q' + dt M^-1 (tau - C q' - B q' - g) and
+//! pick f with |f_i| <= fc_i so that each joint either stops exactly (stick: v_i = 0,
+//! |f_i| < fc_i) or slides against it (slip: |f_i| = fc_i, sign f_i = sign v_i). This is
+//! the time-stepping treatment of Coulomb friction: exact at zero velocity, and as
+//! cheap and non-stiff as the smooth dynamics (no tanh with a tiny velocity scale).
+
+use hil_common::arm::ArmModel;
+use nalgebra::{Matrix2, Vector2};
+
+/// Projected Gauss-Seidel sweeps over the two joints; the 2x2 problem converges in a few.
+const PGS_SWEEPS: usize = 8;
+
+/// Coulomb friction levels per joint (N m); zero disables a joint's friction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Coulomb {
+    pub fc_nm: [f64; 2],
+}
+
+/// The friction torque of one substep and which joints stick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionSolution {
+    pub f_nm: Vector2<f64>,
+    pub stuck: [bool; 2],
+}
+
+impl Coulomb {
+    pub fn is_off(&self) -> bool {
+        self.fc_nm == [0.0, 0.0]
+    }
+
+    /// Friction over the next substep of `dt_s` from state (q, q') under torque `tau`.
+    pub fn solve(&self, model: &ArmModel<f64>, q: &Vector2<f64>, dq: &Vector2<f64>, tau: &Vector2<f64>, dt_s: f64) -> FrictionSolution {
+        if self.is_off() {
+            return FrictionSolution { f_nm: Vector2::zeros(), stuck: [false; 2] };
+        }
+        let Some(m_inv) = model.inertia(q).try_inverse() else {
+            return FrictionSolution { f_nm: Vector2::zeros(), stuck: [false; 2] };
+        };
+        let free = tau - model.coriolis(q, dq) * dq - model.viscous(dq) - model.gravity(q);
+        let v_free = dq + m_inv * free * dt_s;
+        let w: Matrix2<f64> = m_inv * dt_s;
+        let mut f: Vector2<f64> = Vector2::zeros();
+        let mut stuck = [false; 2];
+        for _ in 0..PGS_SWEEPS {
+            for i in 0..2 {
+                let j = 1 - i;
+                if self.fc_nm[i] == 0.0 {
+                    continue;
+                }
+                // the friction on joint i that would stop it, given joint j's friction
+                let stop: f64 = (v_free[i] - w[(i, j)] * f[j]) / w[(i, i)];
+                stuck[i] = stop.abs() <= self.fc_nm[i];
+                f[i] = stop.clamp(-self.fc_nm[i], self.fc_nm[i]);
+            }
+        }
+        FrictionSolution { f_nm: f, stuck }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::{ArmState, rk4_step};
+    use hil_common::arm::ArmParams;
+
+    const DT: f64 = 2.5e-4;
+
+    fn step(c: &Coulomb, m: &ArmModel<f64>, x: &ArmState, tau: Vector2<f64>) -> ArmState {
+        let s = c.solve(m, &x.q_rad, &x.dq_rad_s, &tau, DT);
+        let mut next = rk4_step(m, x, &(tau - s.f_nm), DT);
+        for i in 0..2 {
+            if s.stuck[i] {
+                next.dq_rad_s[i] = 0.0;
+            }
+        }
+        next
+    }
+
+    #[test]
+    fn torque_below_breakaway_does_not_move_the_arm() {
+        let m = ArmModel::new(&ArmParams::PAPER);
+        let c = Coulomb { fc_nm: [7.17, 1.734] };
+        let mut x = ArmState::REST;
+        for _ in 0..4000 {
+            x = step(&c, &m, &x, Vector2::new(7.0, 1.7));
+        }
+        assert_eq!(x.dq_rad_s, Vector2::zeros());
+        assert!(x.q_rad.norm() < 1e-9, "{:?}", x.q_rad);
+    }
+
+    #[test]
+    fn torque_above_breakaway_moves_it() {
+        let m = ArmModel::new(&ArmParams::PAPER);
+        let c = Coulomb { fc_nm: [7.17, 1.734] };
+        let mut x = ArmState::REST;
+        for _ in 0..40 {
+            x = step(&c, &m, &x, Vector2::new(20.0, 0.0));
+        }
+        assert!(x.dq_rad_s[0] > 0.01, "{:?}", x.dq_rad_s);
+    }
+
+    #[test]
+    fn a_sliding_joint_stops_exactly_and_stays_stopped() {
+        // joint 2 alone (joint 1 held by a large friction), spinning, no torque
+        let m = ArmModel::new(&ArmParams { b1_nms: 0.0, b2_nms: 0.0, g_m_s2: 0.0, ..ArmParams::PAPER });
+        let c = Coulomb { fc_nm: [1e4, 1.734] };
+        let mut x = ArmState { q_rad: Vector2::zeros(), dq_rad_s: Vector2::new(0.0, 2.0) };
+        let mut stopped_at = None;
+        for k in 0..8000 {
+            x = step(&c, &m, &x, Vector2::zeros());
+            assert!(x.dq_rad_s[1] >= 0.0, "friction reversed the motion at substep {k}");
+            if x.dq_rad_s[1] == 0.0 && stopped_at.is_none() {
+                stopped_at = Some(k as f64 * DT);
+            }
+        }
+        // Coulomb deceleration fc / J on joint 2 while joint 1 is stuck: t_stop = J dq0 / fc
+        let j22 = m.inertia(&Vector2::zeros())[(1, 1)];
+        let t_expected = j22 * 2.0 / 1.734;
+        let t = stopped_at.expect("joint 2 never stopped");
+        assert!((t - t_expected).abs() < 2.0 * DT, "stopped at {t}, expected {t_expected}");
+        assert_eq!(x.dq_rad_s[1], 0.0);
+    }
+}

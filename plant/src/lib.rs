@@ -1,0 +1,17 @@
+//! hilbench plant: the two-link arm and the DSP board around it.
+//!
+//! - [`dynamics`]: eq. (7) integrated by fixed-step RK4.
+//! - [`friction`]: Coulomb stick-slip friction, solved per substep (not stiff).
+//! - [`actuator`]: torque saturation (200 / 15 N m) and optional DAC quantization.
+//! - [`encoder`]: joint angles latched as integer counts.
+//! - [`board`]: the TMS320C31 board's timing: ticks, actuation policy, zero-order
+//!   hold, stale-command discard, watchdog. Both clocks drive this one board.
+
+pub mod actuator;
+pub mod board;
+pub mod dynamics;
+pub mod encoder;
+pub mod friction;
+pub mod process;
+
+pub use board::{Board, BoardConfig, Delivery, IntervalReport};
