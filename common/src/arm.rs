@@ -184,11 +184,33 @@ impl<T: RealField + Copy> ArmModel<T> {
         self.b.component_mul(dq)
     }
 
+    /// M(q)^-1 and the friction-free right-hand side tau - C q' - B q' - g of eq. (7),
+    /// with each trigonometric function evaluated once (the plant's hot path).
+    /// `None` if M(q) is singular (impossible for physical parameters).
+    pub fn inverse_inertia_and_rhs(&self, q: &Vector2<T>, dq: &Vector2<T>, tau: &Vector2<T>) -> Option<(Matrix2<T>, Vector2<T>)> {
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let s12 = s1 * c2 + c1 * s2;
+        let two: T = c(2.0);
+        let m11 = self.theta1 + two * self.theta2 * c2;
+        let m12 = self.theta3 + self.theta2 * c2;
+        let m22 = self.theta3;
+        let det = m11 * m22 - m12 * m12;
+        if det <= T::zero() {
+            return None;
+        }
+        let m_inv = Matrix2::new(m22 / det, -m12 / det, -m12 / det, m11 / det);
+        let h = self.theta2 * s2;
+        // C q' + B q' + g, section 4
+        let n1 = -h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1] + self.b[0] * dq[0] + self.theta4 * s1 + self.theta5 * s12;
+        let n2 = h * dq[0] * dq[0] + self.b[1] * dq[1] + self.theta5 * s12;
+        Some((m_inv, Vector2::new(tau[0] - n1, tau[1] - n2)))
+    }
+
     /// Acceleration q'' of eq. (7) with viscous friction, for an applied torque.
     /// `None` if M(q) is singular (impossible for physical parameters).
     pub fn forward_dynamics(&self, q: &Vector2<T>, dq: &Vector2<T>, tau: &Vector2<T>) -> Option<Vector2<T>> {
-        let rhs = tau - self.coriolis(q, dq) * dq - self.viscous(dq) - self.gravity(q);
-        self.inertia(q).try_inverse().map(|m_inv| m_inv * rhs)
+        self.inverse_inertia_and_rhs(q, dq, tau).map(|(m_inv, rhs)| m_inv * rhs)
     }
 }
 
@@ -256,6 +278,19 @@ mod tests {
                 (m.potential(&(q + e2)) - m.potential(&(q - e2))) / (2.0 * eps),
             );
             prop_assert!((grad - m.gravity(&q)).norm() < 1e-6);
+        }
+    }
+
+    proptest! {
+        /// The fused hot-path form equals M^-1 (tau - C q' - B q' - g) from the parts.
+        #[test]
+        fn fused_forward_dynamics_matches_the_parts(q1 in -10.0..10.0f64, q2 in -10.0..10.0f64,
+                dq1 in -20.0..20.0f64, dq2 in -20.0..20.0f64, t1 in -200.0..200.0f64, t2 in -15.0..15.0f64) {
+            let m = model();
+            let (q, dq, tau) = (Vector2::new(q1, q2), Vector2::new(dq1, dq2), Vector2::new(t1, t2));
+            let parts = m.inertia(&q).try_inverse().unwrap() * (tau - m.coriolis(&q, &dq) * dq - m.viscous(&dq) - m.gravity(&q));
+            let fused = m.forward_dynamics(&q, &dq, &tau).unwrap();
+            prop_assert!((parts - fused).norm() < 1e-9 * (1.0 + parts.norm()));
         }
     }
 

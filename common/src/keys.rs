@@ -1,1 +1,104 @@
+//! Key expressions of one bench: everything lives under `hil/<bench-id>/`, so several
+//! benches share one Zenoh network without cross-talk.
 
+/// Prefix of every key of the project.
+pub const ROOT: &str = "hil";
+
+/// The three roles of a bench; each declares a liveliness token `hil/<id>/alive/<role>`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    Plant,
+    Controller,
+    Monitor,
+}
+
+impl Role {
+    pub const ALL: [Role; 3] = [Role::Plant, Role::Controller, Role::Monitor];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Controller => "controller",
+            Role::Monitor => "monitor",
+        }
+    }
+
+    pub fn from_name(s: &str) -> Option<Role> {
+        Role::ALL.into_iter().find(|r| r.name() == s)
+    }
+}
+
+/// The keys of bench `id`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BenchKeys {
+    pub id: String,
+}
+
+/// Bench ids are one key chunk: letters, digits, '-' and '_'.
+pub fn valid_bench_id(id: &str) -> bool {
+    !id.is_empty() && id.len() <= 64 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+impl BenchKeys {
+    pub fn new(id: &str) -> Self {
+        BenchKeys { id: id.to_owned() }
+    }
+
+    fn key(&self, leaf: &str) -> String {
+        format!("{ROOT}/{}/{leaf}", self.id)
+    }
+
+    /// [`crate::wire::Sample`], plant -> controller.
+    pub fn sample(&self) -> String {
+        self.key("sample")
+    }
+
+    /// [`crate::wire::Command`], controller -> plant.
+    pub fn command(&self) -> String {
+        self.key("command")
+    }
+
+    /// [`crate::wire::PlantStatus`], plant -> monitor, one per tick.
+    pub fn status(&self) -> String {
+        self.key("status")
+    }
+
+    /// [`crate::wire::ControllerTrace`], controller -> monitor, one per sample used.
+    pub fn trace(&self) -> String {
+        self.key("trace")
+    }
+
+    /// [`crate::wire::RunEvent`], plant -> all: start and end of the trial.
+    pub fn event(&self) -> String {
+        self.key("event")
+    }
+
+    /// Liveliness token of a role.
+    pub fn alive(&self, role: Role) -> String {
+        self.key(&format!("alive/{}", role.name()))
+    }
+
+    /// All liveliness tokens of this bench.
+    pub fn alive_all(&self) -> String {
+        self.key("alive/*")
+    }
+
+    /// The role named by a liveliness key of this bench.
+    pub fn role_of(&self, key: &str) -> Option<Role> {
+        key.strip_prefix(&self.key("alive/")).and_then(Role::from_name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_are_scoped_by_bench_id() {
+        let a = BenchKeys::new("a");
+        assert_eq!(a.sample(), "hil/a/sample");
+        assert_eq!(a.role_of("hil/a/alive/controller"), Some(Role::Controller));
+        assert_eq!(a.role_of("hil/b/alive/controller"), None);
+        assert!(valid_bench_id("run-42_x") && !valid_bench_id("a/b") && !valid_bench_id("*"));
+    }
+}

@@ -240,6 +240,15 @@ impl TimingSection {
     }
 }
 
+/// The arm's state at t = 0. Default: at rest, hanging (q = 0), which with qd'(0) = 0
+/// starts every trial with zero velocity error.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InitialSection {
+    pub q_rad: [f64; 2],
+    pub dq_rad_s: [f64; 2],
+}
+
 /// Trial duration T (s), section 4.1.
 pub const PAPER_DURATION_S: f64 = 10.0;
 
@@ -257,6 +266,7 @@ pub struct Scenario {
     pub sensor: SensorSection,
     pub actuator: ActuatorSection,
     pub timing: TimingSection,
+    pub initial: InitialSection,
 }
 
 impl Default for Scenario {
@@ -271,6 +281,7 @@ impl Default for Scenario {
             sensor: SensorSection::default(),
             actuator: ActuatorSection::default(),
             timing: TimingSection::default(),
+            initial: InitialSection::default(),
         }
     }
 }
@@ -390,6 +401,11 @@ impl Scenario {
         }
         for (i, x) in self.actuator.torque_limit_nm.iter().enumerate() {
             finite_in(&format!("actuator.torque_limit_nm[{i}]"), *x, f64::MIN_POSITIVE, 1e6, "in (0, 1e6] N m")?;
+        }
+        for (name, xs) in [("initial.q_rad", self.initial.q_rad), ("initial.dq_rad_s", self.initial.dq_rad_s)] {
+            for (i, x) in xs.iter().enumerate() {
+                finite_in(&format!("{name}[{i}]"), *x, -1e3, 1e3, "finite and in [-1000, 1000]")?;
+            }
         }
         let bits = self.actuator.dac_bits;
         if bits != 0 && !(2..=32).contains(&bits) {

@@ -65,8 +65,11 @@ pub struct PlantStatus {
     pub flags: u8,
     /// Lateness of this tick against its absolute deadline (ns; 0 in lockstep).
     pub lateness_ns: u32,
-    /// Sample k-1 published to command k-1 received (ns); 0 if none came.
+    /// Sample published to its command received, for the command received in the
+    /// interval (ns); 0 if none came.
     pub rtt_ns: u32,
+    /// Tick of the command in force; `u32::MAX` before the first one.
+    pub command_tick: u32,
 }
 
 /// What the controller did with sample k (controller -> monitor).
@@ -81,6 +84,57 @@ pub struct ControllerTrace {
     pub z_rad: [f64; 2],
     pub tau_nm: [f64; 2],
     pub compute_ns: u32,
+    /// Samples the controller rejected so far (malformed or stale).
+    pub rejected: u32,
+}
+
+/// Counters the plant reports at the end of a trial.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct PlantCounters {
+    pub samples_sent: u64,
+    pub commands_received: u64,
+    pub commands_stale: u64,
+    pub commands_rejected: u64,
+    pub commands_late: u64,
+    pub watchdog_trips: u64,
+    pub deadline_misses: u64,
+}
+
+/// Start and end of a trial (plant -> all).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+pub enum RunEvent {
+    /// Tick 0 is next; the trial has `ticks` ticks.
+    Started { ticks: u32 },
+    /// The trial ended at `last_tick`; `complete` is false if it was cut short.
+    Done { last_tick: u32, complete: bool, reason: EndReason, counters: PlantCounters },
+}
+
+/// Why a trial ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum EndReason {
+    Complete,
+    ControllerLost,
+    MonitorLost,
+    Diverged,
+    Stopped,
+}
+
+impl EndReason {
+    pub fn describe(self) -> &'static str {
+        match self {
+            EndReason::Complete => "complete",
+            EndReason::ControllerLost => "aborted: controller lost",
+            EndReason::MonitorLost => "aborted: monitor lost",
+            EndReason::Diverged => "aborted: plant state diverged",
+            EndReason::Stopped => "aborted: stopped",
+        }
+    }
+}
+
+impl Validate for RunEvent {
+    fn validate(&self) -> Result<(), WireError> {
+        Ok(())
+    }
 }
 
 /// Why a payload was dropped.

@@ -136,6 +136,7 @@ impl<T: RealField + Copy> Controller<T> {
             z_rad: to_f64(&self.z),
             tau_nm,
             compute_ns: 0,
+            rejected: 0,
         };
         Ok(StepOutput { command, trace })
     }

@@ -1,1 +1,10 @@
+//! hilbench monitor: watches every stream of a bench and builds the run summary.
+//!
+//! - [`collector`]: the summary from the plant's status and the controller's trace
+//!   (the same [`hil_common::metrics::Tracking`] as the in-process trial).
+//! - [`process`]: the monitor process: subscribe, collect, write `summary.json`.
 
+pub mod collector;
+pub mod process;
+
+pub use collector::Collector;

@@ -11,7 +11,7 @@
 //! puts the arm in the safe state (zero torque).
 
 use crate::actuator::Actuator;
-use crate::dynamics::{ArmState, rk4_step};
+use crate::dynamics::{ArmState, rk4_step_from};
 use crate::encoder::Encoder;
 use crate::friction::Coulomb;
 use hil_common::arm::ArmModel;
@@ -34,6 +34,7 @@ pub struct BoardConfig {
     /// Put the exact state into each sample (no quantization, or exact velocity asked).
     pub exact_in_sample: bool,
     pub model: ArmModel<f64>,
+    pub initial: ArmState,
 }
 
 impl BoardConfig {
@@ -50,6 +51,7 @@ impl BoardConfig {
             coulomb: Coulomb { fc_nm: s.friction.coulomb_nm },
             exact_in_sample: !quantized || s.controller.velocity == VelocitySource::Exact,
             model: ArmModel::new(&s.arm),
+            initial: ArmState { q_rad: s.initial.q_rad.into(), dq_rad_s: s.initial.dq_rad_s.into() },
         }
     }
 }
@@ -106,9 +108,9 @@ pub struct Board {
 impl Board {
     pub fn new(cfg: BoardConfig) -> Self {
         Board {
+            x: cfg.initial,
             cfg,
             tick: Tick(0),
-            x: ArmState::REST,
             tau_cmd_nm: [0.0; 2],
             tau_applied_nm: Vector2::zeros(),
             newest_applied: None,
@@ -165,6 +167,7 @@ impl Board {
             flags: self.flags | if self.safe { flags::SAFE } else { 0 },
             lateness_ns,
             rtt_ns,
+            command_tick: self.newest_applied.unwrap_or(u32::MAX),
         }
     }
 
@@ -239,6 +242,13 @@ impl Board {
         }
     }
 
+    /// The state stopped being finite: hold the last finite position, at rest, safe.
+    fn diverge(&mut self) {
+        self.diverged = true;
+        self.force_safe();
+        self.x.dq_rad_s = Vector2::zeros();
+    }
+
     /// Integrates [t_k, t_k+1] with S RK4 substeps; the torque changes only on substep
     /// boundaries. Afterwards the board is at tick k+1.
     pub fn advance(&mut self) -> IntervalReport {
@@ -258,17 +268,20 @@ impl Board {
             saturated[0] |= sat[0];
             saturated[1] |= sat[1];
             self.tau_applied_nm = tau;
-            let fr = self.cfg.coulomb.solve(&self.cfg.model, &self.x.q_rad, &self.x.dq_rad_s, &tau, dt_s);
-            let mut next = rk4_step(&self.cfg.model, &self.x, &(tau - fr.f_nm), dt_s);
+            let Some((m_inv, free)) = self.cfg.model.inverse_inertia_and_rhs(&self.x.q_rad, &self.x.dq_rad_s, &tau) else {
+                self.diverge();
+                break;
+            };
+            let fr = self.cfg.coulomb.solve_with(&m_inv, &free, &self.x.dq_rad_s, dt_s);
+            let a1 = m_inv * (free - fr.f_nm);
+            let mut next = rk4_step_from(&self.cfg.model, &self.x, &(tau - fr.f_nm), dt_s, a1);
             for i in 0..2 {
                 if fr.stuck[i] {
                     next.dq_rad_s[i] = 0.0;
                 }
             }
             if !next.is_finite() {
-                self.diverged = true;
-                self.force_safe();
-                self.x.dq_rad_s = Vector2::zeros();
+                self.diverge();
                 break;
             }
             self.x = next;

@@ -25,8 +25,13 @@ fn accel(model: &ArmModel<f64>, q: &Vector2<f64>, dq: &Vector2<f64>, tau: &Vecto
 
 /// One RK4 step of length `dt_s` with the torque `tau_nm` held constant.
 pub fn rk4_step(model: &ArmModel<f64>, x: &ArmState, tau_nm: &Vector2<f64>, dt_s: f64) -> ArmState {
+    rk4_step_from(model, x, tau_nm, dt_s, accel(model, &x.q_rad, &x.dq_rad_s, tau_nm))
+}
+
+/// [`rk4_step`] given the first stage's acceleration `a1` = q''(x, tau) (the friction
+/// solve has already computed what it needs).
+pub fn rk4_step_from(model: &ArmModel<f64>, x: &ArmState, tau_nm: &Vector2<f64>, dt_s: f64, a1: Vector2<f64>) -> ArmState {
     let (q, v) = (x.q_rad, x.dq_rad_s);
-    let a1 = accel(model, &q, &v, tau_nm);
     let (q2, v2) = (q + v * (dt_s / 2.0), v + a1 * (dt_s / 2.0));
     let a2 = accel(model, &q2, &v2, tau_nm);
     let (q3, v3) = (q + v2 * (dt_s / 2.0), v + a2 * (dt_s / 2.0));

@@ -33,18 +33,23 @@ impl Coulomb {
 
     /// Friction over the next substep of `dt_s` from state (q, q') under torque `tau`.
     pub fn solve(&self, model: &ArmModel<f64>, q: &Vector2<f64>, dq: &Vector2<f64>, tau: &Vector2<f64>, dt_s: f64) -> FrictionSolution {
+        match model.inverse_inertia_and_rhs(q, dq, tau) {
+            Some((m_inv, free)) => self.solve_with(&m_inv, &free, dq, dt_s),
+            None => FrictionSolution { f_nm: Vector2::zeros(), stuck: [false; 2] },
+        }
+    }
+
+    /// [`Self::solve`] given M(q)^-1 and the friction-free right-hand side of eq. (7).
+    pub fn solve_with(&self, m_inv: &Matrix2<f64>, free: &Vector2<f64>, dq: &Vector2<f64>, dt_s: f64) -> FrictionSolution {
         if self.is_off() {
             return FrictionSolution { f_nm: Vector2::zeros(), stuck: [false; 2] };
         }
-        let Some(m_inv) = model.inertia(q).try_inverse() else {
-            return FrictionSolution { f_nm: Vector2::zeros(), stuck: [false; 2] };
-        };
-        let free = tau - model.coriolis(q, dq) * dq - model.viscous(dq) - model.gravity(q);
         let v_free = dq + m_inv * free * dt_s;
         let w: Matrix2<f64> = m_inv * dt_s;
         let mut f: Vector2<f64> = Vector2::zeros();
         let mut stuck = [false; 2];
         for _ in 0..PGS_SWEEPS {
+            let before = f;
             for i in 0..2 {
                 let j = 1 - i;
                 if self.fc_nm[i] == 0.0 {
@@ -54,6 +59,9 @@ impl Coulomb {
                 let stop: f64 = (v_free[i] - w[(i, j)] * f[j]) / w[(i, i)];
                 stuck[i] = stop.abs() <= self.fc_nm[i];
                 f[i] = stop.clamp(-self.fc_nm[i], self.fc_nm[i]);
+            }
+            if f == before {
+                break;
             }
         }
         FrictionSolution { f_nm: f, stuck }

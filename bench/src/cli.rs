@@ -1,0 +1,141 @@
+//! Command line of `hilbench`.
+
+use crate::scenario_args::ScenarioArgs;
+use clap::{Parser, Subcommand};
+use hil_common::keys::valid_bench_id;
+use hil_common::scenario::ClockMode;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Exit code of bad input (scenario values, flags): nothing was started.
+pub const EXIT_BAD_INPUT: u8 = 2;
+
+#[derive(Debug, Parser)]
+#[command(name = "hilbench", version, about = "Hardware-in-the-loop bench for joint-velocity control of a two-link arm over Zenoh")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub cmd: Option<Cmd>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Cmd {
+    /// Run a whole trial in this process (deterministic, virtual time).
+    Sim(SimArgs),
+    /// Run a trial as three processes (plant, controller, monitor) over Zenoh.
+    Run(RunArgs),
+    /// The plant role alone.
+    Plant(hil_plant::process::PlantArgs),
+    /// The controller role alone.
+    Controller(hil_controller::process::ControllerArgs),
+    /// The monitor role alone.
+    Monitor(hil_monitor::process::MonitorArgs),
+}
+
+#[derive(Debug, Default, clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Clock of the run (default: real time).
+    #[arg(long, value_enum)]
+    pub clock: Option<ClockMode>,
+    /// Bench id: keys under hil/<ID>/ (default: fresh).
+    #[arg(long, value_name = "ID")]
+    pub bench_id: Option<String>,
+    /// Run folder (default: runs/<bench-id>/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// A standard Zenoh JSON5 config applied to all three processes.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Print only the summary object (JSON) on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Print only the summary object (JSON) on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn sim(args: &SimArgs) -> anyhow::Result<ExitCode> {
+    let s = match args.scenario.resolve() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("hilbench: {e}");
+            return Ok(ExitCode::from(EXIT_BAD_INPUT));
+        }
+    };
+    let summary = crate::trial::run(&s);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print!("{}", summary.to_text());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bad_input(msg: impl std::fmt::Display) -> anyhow::Result<ExitCode> {
+    eprintln!("hilbench: {msg}");
+    Ok(ExitCode::from(EXIT_BAD_INPUT))
+}
+
+fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let mut s = match args.scenario.resolve() {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    if let Some(c) = args.clock {
+        s.clock = c;
+    }
+    let bench_id = args.bench_id.clone().unwrap_or_else(crate::launcher::fresh_bench_id);
+    if !valid_bench_id(&bench_id) {
+        return bad_input(format!("--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{bench_id}`"));
+    }
+    if let Some(p) = &args.zenoh_config
+        && let Err(e) = (hil_common::session::NetworkArgs { zenoh_config: Some(p.clone()), ..Default::default() }).config()
+    {
+        return bad_input(format!("--zenoh-config: {e}"));
+    }
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
+    let launch = crate::launcher::Launch { scenario: s, bench_id, out: out.clone(), zenoh_config: args.zenoh_config.clone() };
+    let json = args.json;
+    let result = crate::launcher::launch(&launch, |pids| {
+        if !json {
+            let list: Vec<String> = pids.iter().map(|(n, p)| format!("{n} {p}")).collect();
+            eprintln!("hilbench: bench {} started ({}), run folder {}", launch.bench_id, list.join(", "), out.display());
+        }
+    })?;
+    for (role, what) in &result.failed {
+        eprintln!("hilbench: the {role} {what} (log: {})", out.join(format!("{role}.log")).display());
+    }
+    match &result.summary {
+        Some(summary) if json => println!("{}", serde_json::to_string_pretty(summary)?),
+        Some(summary) => print!("{}", summary.to_text()),
+        None => eprintln!("hilbench: no summary was written to {}", out.display()),
+    }
+    let complete = result.summary.as_ref().is_some_and(|s| s.outcome == "complete");
+    Ok(if result.failed.is_empty() && complete { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.cmd {
+        Some(Cmd::Sim(a)) => sim(a),
+        Some(Cmd::Run(a)) => run(a),
+        Some(Cmd::Plant(a)) => return hil_plant::process::main_with(a),
+        Some(Cmd::Controller(a)) => return hil_controller::process::main_with(a),
+        Some(Cmd::Monitor(a)) => return hil_monitor::process::main_with(a),
+        None => run(&RunArgs::default()),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("hilbench: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,8 @@
+//! hilbench: the launcher. `sim` runs a trial in one process; `run` starts the plant,
+//! controller and monitor processes over Zenoh; `plant`, `controller` and `monitor`
+//! run one role each.
+
+pub mod cli;
+pub mod launcher;
+pub mod scenario_args;
+pub mod trial;

@@ -1,0 +1,98 @@
+//! The scenario flags shared by `sim` and `run`: a flag overrides the scenario file,
+//! which overrides the defaults.
+
+use clap::Args;
+use hil_common::scenario::{Actuation, Arith, Law, Scenario, ScenarioError, VelocitySource};
+use std::path::PathBuf;
+use std::str::FromStr;
+
+/// Parses "A,B" into a pair.
+fn pair<T: FromStr>(s: &str) -> Result<[T; 2], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    match parts.as_slice() {
+        [a, b] => match (a.parse(), b.parse()) {
+            (Ok(a), Ok(b)) => Ok([a, b]),
+            _ => Err(format!("expected two numbers A,B, got `{s}`")),
+        },
+        _ => Err(format!("expected two numbers A,B, got `{s}`")),
+    }
+}
+
+#[derive(Debug, Clone, Default, Args)]
+pub struct ScenarioArgs {
+    /// Scenario file (TOML); flags override it.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Velocity controller (section 3).
+    #[arg(long, value_enum)]
+    pub controller: Option<Law>,
+    /// Trial duration T (s); default 10.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    /// Velocity the controller uses.
+    #[arg(long, value_enum)]
+    pub velocity: Option<VelocitySource>,
+    /// Encoder counts per revolution per joint; 0,0 = no quantization.
+    #[arg(long, value_name = "N1,N2", value_parser = pair::<i64>, allow_hyphen_values = true)]
+    pub encoder_counts: Option<[i64; 2]>,
+    /// Coulomb friction per joint (N m); 0,0 turns it off.
+    #[arg(long, value_name = "F1,F2", value_parser = pair::<f64>, allow_hyphen_values = true)]
+    pub coulomb: Option<[f64; 2]>,
+    /// Controller compute time c (us), in virtual time.
+    #[arg(long, value_name = "U", allow_negative_numbers = true)]
+    pub compute_time_us: Option<f64>,
+    /// Extra command delay of K whole ticks.
+    #[arg(long, value_name = "K")]
+    pub delay_ticks: Option<u32>,
+    /// When a command takes effect after it arrives.
+    #[arg(long, value_enum)]
+    pub actuation: Option<Actuation>,
+    /// The controller's arithmetic.
+    #[arg(long, value_enum)]
+    pub arith: Option<Arith>,
+    /// Seed of everything random in the run.
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+}
+
+impl ScenarioArgs {
+    /// Defaults, then the file, then the flags; validated.
+    pub fn resolve(&self) -> Result<Scenario, ScenarioError> {
+        let mut s = match &self.scenario {
+            Some(p) => Scenario::from_file(p)?,
+            None => Scenario::default(),
+        };
+        if let Some(v) = self.controller {
+            s.controller.law = v;
+        }
+        if let Some(v) = self.duration {
+            s.duration_s = v;
+        }
+        if let Some(v) = self.velocity {
+            s.controller.velocity = v;
+        }
+        if let Some(v) = self.encoder_counts {
+            s.sensor.encoder_counts = v;
+        }
+        if let Some(v) = self.coulomb {
+            s.friction.coulomb_nm = v;
+        }
+        if let Some(v) = self.compute_time_us {
+            s.timing.compute_time_us = v;
+        }
+        if let Some(v) = self.delay_ticks {
+            s.timing.delay_ticks = v;
+        }
+        if let Some(v) = self.actuation {
+            s.timing.actuation = v;
+        }
+        if let Some(v) = self.arith {
+            s.controller.arith = v;
+        }
+        if let Some(v) = self.seed {
+            s.seed = v;
+        }
+        s.validate()?;
+        Ok(s)
+    }
+}

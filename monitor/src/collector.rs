@@ -1,0 +1,153 @@
+//! Builds a run's summary from its streams.
+//!
+//! Inputs: plant status (one per tick, in order), controller trace (one per sample the
+//! controller used), loop payload sizes, the plant's end-of-run event. Output: [`Summary`].
+
+use hil_common::hist::LatencyHist;
+use hil_common::metrics::{MessageCounts, Summary, TimingSummary, Tracking};
+use hil_common::scenario::{ClockMode, Scenario};
+use hil_common::time::Tick;
+use hil_common::wire::{ControllerTrace, EndReason, PlantCounters, PlantStatus, flags};
+
+#[derive(Debug, Clone)]
+pub struct Collector {
+    controller: String,
+    clock: ClockMode,
+    duration_s: f64,
+    ticks: u32,
+    seed: u64,
+    tracking: Tracking,
+    rtt: LatencyHist,
+    jitter: LatencyHist,
+    compute: LatencyHist,
+    next_status: u32,
+    status_gaps: u64,
+    pub last_status_tick: Option<u32>,
+    pub last_trace_tick: Option<u32>,
+    trips_seen: u64,
+    /// First watchdog trip: (tick, tick of the command in force then).
+    pub first_trip: Option<(u32, u32)>,
+    ctl_rejected: u32,
+    sample_bytes: usize,
+    command_bytes: usize,
+    samples_seen: u64,
+    commands_seen: u64,
+    pub rejected_payloads: u64,
+    end: Option<(EndReason, PlantCounters)>,
+}
+
+impl Collector {
+    pub fn new(s: &Scenario) -> Self {
+        Collector {
+            controller: s.controller.law.name().into(),
+            clock: s.clock,
+            duration_s: s.duration_s,
+            ticks: s.ticks(),
+            seed: s.seed,
+            tracking: Tracking::new(s.timing.grid()),
+            rtt: LatencyHist::new(),
+            jitter: LatencyHist::new(),
+            compute: LatencyHist::new(),
+            next_status: 0,
+            status_gaps: 0,
+            last_status_tick: None,
+            last_trace_tick: None,
+            trips_seen: 0,
+            first_trip: None,
+            ctl_rejected: 0,
+            sample_bytes: 0,
+            command_bytes: 0,
+            samples_seen: 0,
+            commands_seen: 0,
+            rejected_payloads: 0,
+            end: None,
+        }
+    }
+
+    pub fn on_status(&mut self, st: &PlantStatus) {
+        if st.tick < self.next_status {
+            self.status_gaps += 1; // an old or repeated status: not counted twice
+            return;
+        }
+        self.status_gaps += u64::from(st.tick - self.next_status);
+        self.next_status = st.tick + 1;
+        self.last_status_tick = Some(st.tick);
+        if st.tick > 0 {
+            let sat = [st.flags & flags::SATURATED_1 != 0, st.flags & flags::SATURATED_2 != 0];
+            self.tracking.record_interval(sat, st.flags & flags::SAFE != 0);
+        }
+        self.tracking.record_true(Tick(st.tick), st.dq_rad_s);
+        if st.rtt_ns > 0 {
+            self.rtt.record_ns(u64::from(st.rtt_ns));
+        }
+        if self.clock == ClockMode::Realtime {
+            self.jitter.record_ns(u64::from(st.lateness_ns));
+        }
+        if st.flags & flags::TRIPPED != 0 {
+            self.trips_seen += 1;
+            self.first_trip.get_or_insert((st.tick, st.command_tick));
+        }
+    }
+
+    pub fn on_trace(&mut self, tr: &ControllerTrace) {
+        self.tracking.record_measured(tr.error_rad_s);
+        self.compute.record_ns(u64::from(tr.compute_ns));
+        self.ctl_rejected = self.ctl_rejected.max(tr.rejected);
+        self.last_trace_tick = Some(tr.tick);
+    }
+
+    pub fn on_sample_bytes(&mut self, n: usize) {
+        self.samples_seen += 1;
+        self.sample_bytes = self.sample_bytes.max(n);
+    }
+
+    pub fn on_command_bytes(&mut self, n: usize) {
+        self.commands_seen += 1;
+        self.command_bytes = self.command_bytes.max(n);
+    }
+
+    pub fn on_end(&mut self, reason: EndReason, counters: PlantCounters) {
+        self.end = Some((reason, counters));
+    }
+
+    pub fn ended(&self) -> Option<EndReason> {
+        self.end.map(|(r, _)| r)
+    }
+
+    /// The summary so far; `outcome` overrides the plant's when the run was cut short.
+    pub fn summary(&self, wall_s: f64, outcome: Option<&str>) -> Summary {
+        let (reason, c) = self.end.unwrap_or((EndReason::Stopped, PlantCounters::default()));
+        let ticks_run = self.last_status_tick.unwrap_or(0);
+        let sent = c.samples_sent.max(self.samples_seen);
+        let received = c.commands_received.max(self.commands_seen);
+        Summary {
+            controller: self.controller.clone(),
+            clock: match self.clock {
+                ClockMode::Lockstep => "lockstep".into(),
+                ClockMode::Realtime => "realtime".into(),
+            },
+            duration_s: self.duration_s,
+            ticks: if reason == EndReason::Complete { self.ticks } else { ticks_run },
+            seed: self.seed,
+            tracking: self.tracking.finish(self.ticks),
+            watchdog_trips: c.watchdog_trips.max(self.trips_seen),
+            outcome: outcome.map(str::to_owned).unwrap_or_else(|| reason.describe().to_owned()),
+            timing: Some(TimingSummary {
+                rtt_us: self.rtt.percentiles_us(),
+                tick_jitter_us: self.jitter.percentiles_us(),
+                compute_us: self.compute.percentiles_us(),
+                deadline_misses: c.deadline_misses,
+                messages: MessageCounts {
+                    sent,
+                    received,
+                    lost: sent.saturating_sub(received) + self.status_gaps,
+                    stale: c.commands_stale,
+                    rejected: c.commands_rejected + u64::from(self.ctl_rejected) + self.rejected_payloads,
+                },
+                sample_bytes: self.sample_bytes as u64,
+                command_bytes: self.command_bytes as u64,
+                wall_s,
+            }),
+        }
+    }
+}

@@ -1,0 +1,101 @@
+//! The in-process trial: convergence (section 3), timing equivalences, determinism.
+
+use hil_common::scenario::{Actuation, Arith, Law, Scenario, VelocitySource};
+use hilbench::trial::{TickRecord, run, run_traced};
+
+fn trace(s: &Scenario) -> Vec<TickRecord> {
+    let mut tr = Vec::new();
+    run_traced(s, Some(&mut tr));
+    tr
+}
+
+/// Section 3: with the exact model, exact velocity, no friction disturbance and a small
+/// h, each law drives a non-zero initial velocity error to zero.
+#[test]
+fn each_law_drives_an_initial_velocity_error_to_zero() {
+    for law in Law::ALL {
+        let mut s = Scenario::default();
+        s.controller.law = law;
+        s.controller.velocity = VelocitySource::Exact;
+        s.sensor.encoder_counts = [0, 0];
+        s.friction.coulomb_nm = [0.0, 0.0];
+        s.timing.tick_ns = 100_000;
+        s.timing.substeps = 4;
+        s.duration_s = 4.0;
+        s.initial.dq_rad_s = [1.0, -1.5];
+        let tr = trace(&s);
+        let norm = |r: &TickRecord| r.error_true_rad_s[0].hypot(r.error_true_rad_s[1]);
+        let e0 = norm(&tr[0]);
+        let tail_max = tr[tr.len() - 5000..].iter().map(norm).fold(0.0, f64::max);
+        println!("{law:?}: |e(0)| = {e0:.3}, max |e| over the last 0.5 s = {tail_max:.2e}");
+        assert!(e0 > 1.0);
+        assert!(tail_max < 1e-2 * e0, "{law:?}: {tail_max}");
+    }
+}
+
+fn summary_json(s: &Scenario) -> String {
+    serde_json::to_string(&run(s)).unwrap()
+}
+
+/// `--delay-ticks 1` = `--compute-time-us 2500 --actuation on-arrival`
+///                   = `--compute-time-us 1 --actuation next-tick`, bit for bit.
+#[test]
+fn one_tick_of_delay_three_ways_is_bit_identical() {
+    for law in Law::ALL {
+        let base = Scenario { controller: hil_common::scenario::ControllerSection { law, ..Default::default() }, ..Default::default() };
+        let mut a = base.clone();
+        a.timing.delay_ticks = 1;
+        let mut b = base.clone();
+        b.timing.compute_time_us = 2500.0;
+        b.timing.actuation = Actuation::OnArrival;
+        let mut c = base.clone();
+        c.timing.compute_time_us = 1.0;
+        c.timing.actuation = Actuation::NextTick;
+        let (ja, jb, jc) = (summary_json(&a), summary_json(&b), summary_json(&c));
+        assert_eq!(ja, jb, "{law:?}");
+        assert_eq!(ja, jc, "{law:?}");
+        assert_ne!(ja, summary_json(&base), "{law:?}: the delay must change the run");
+    }
+}
+
+#[test]
+fn same_scenario_and_seed_twice_is_bit_identical() {
+    let mut s = Scenario::default();
+    s.timing.compute_time_us = 300.0;
+    s.timing.actuation = Actuation::OnArrival;
+    assert_eq!(summary_json(&s), summary_json(&s));
+}
+
+#[test]
+fn f32_and_f64_differ_but_stay_close() {
+    for law in Law::ALL {
+        let mut s = Scenario::default();
+        s.controller.law = law;
+        let l64 = run(&s).tracking.l2_true_rad_s;
+        s.controller.arith = Arith::F32;
+        let l32 = run(&s).tracking.l2_true_rad_s;
+        assert_ne!(l64, l32, "{law:?}");
+        assert!((l64 - l32).abs() < 0.02 * l64, "{law:?}: {l64} vs {l32}");
+    }
+}
+
+/// Coulomb friction is a disturbance the laws do not model: removing it lowers the
+/// error the controller sees.
+#[test]
+fn coulomb_friction_disturbs_tracking() {
+    let s = Scenario::default();
+    let mut no_friction = s.clone();
+    no_friction.friction.coulomb_nm = [0.0, 0.0];
+    assert!(run(&no_friction).tracking.l2_measured_rad_s < run(&s).tracking.l2_measured_rad_s);
+}
+
+/// A delay longer than the watchdog's W ticks trips it: the arm goes safe.
+#[test]
+fn delay_beyond_the_watchdog_trips_it() {
+    let mut s = Scenario::default();
+    s.timing.delay_ticks = s.timing.watchdog_ticks + 1;
+    let r = run(&s);
+    assert!(r.watchdog_trips >= 1 && r.tracking.safe_ticks > 0, "{r:?}");
+    s.timing.delay_ticks = s.timing.watchdog_ticks;
+    assert_eq!(run(&s).watchdog_trips, 0);
+}
