@@ -6,12 +6,17 @@ use hil_common::keys::valid_bench_id;
 use hil_common::scenario::ClockMode;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use zenoh::Wait;
 
 /// Exit code of bad input (scenario values, flags): nothing was started.
 pub const EXIT_BAD_INPUT: u8 = 2;
 
 #[derive(Debug, Parser)]
-#[command(name = "hilbench", version, about = "Hardware-in-the-loop bench for joint-velocity control of a two-link arm over Zenoh")]
+#[command(
+    name = "hilbench",
+    version,
+    about = "Hardware-in-the-loop bench for joint-velocity control of a two-link arm over Zenoh"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub cmd: Option<Cmd>,
@@ -29,6 +34,27 @@ pub enum Cmd {
     Controller(hil_controller::process::ControllerArgs),
     /// The monitor role alone.
     Monitor(hil_monitor::process::MonitorArgs),
+    /// A Zenoh router (the same routing engine as zenohd) until killed.
+    Router(RouterArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RouterArgs {
+    #[command(flatten)]
+    pub net: hil_common::session::NetworkArgs,
+}
+
+fn router(args: &RouterArgs) -> anyhow::Result<ExitCode> {
+    let mut cfg = args.net.config()?;
+    cfg.insert_json5("mode", "\"router\"")
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let _session = zenoh::open(cfg)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    eprintln!("hilbench router: listening on {:?}", args.net.listen);
+    loop {
+        std::thread::park();
+    }
 }
 
 #[derive(Debug, Default, clap::Args)]
@@ -91,34 +117,66 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     if let Some(c) = args.clock {
         s.clock = c;
     }
-    let bench_id = args.bench_id.clone().unwrap_or_else(crate::launcher::fresh_bench_id);
+    let bench_id = args
+        .bench_id
+        .clone()
+        .unwrap_or_else(crate::launcher::fresh_bench_id);
     if !valid_bench_id(&bench_id) {
-        return bad_input(format!("--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{bench_id}`"));
+        return bad_input(format!(
+            "--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{bench_id}`"
+        ));
     }
     if let Some(p) = &args.zenoh_config
-        && let Err(e) = (hil_common::session::NetworkArgs { zenoh_config: Some(p.clone()), ..Default::default() }).config()
+        && let Err(e) = (hil_common::session::NetworkArgs {
+            zenoh_config: Some(p.clone()),
+            ..Default::default()
+        })
+        .config()
     {
         return bad_input(format!("--zenoh-config: {e}"));
     }
-    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
-    let launch = crate::launcher::Launch { scenario: s, bench_id, out: out.clone(), zenoh_config: args.zenoh_config.clone() };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
+    let launch = crate::launcher::Launch {
+        scenario: s,
+        bench_id,
+        out: out.clone(),
+        zenoh_config: args.zenoh_config.clone(),
+    };
     let json = args.json;
     let result = crate::launcher::launch(&launch, |pids| {
         if !json {
             let list: Vec<String> = pids.iter().map(|(n, p)| format!("{n} {p}")).collect();
-            eprintln!("hilbench: bench {} started ({}), run folder {}", launch.bench_id, list.join(", "), out.display());
+            eprintln!(
+                "hilbench: bench {} started ({}), run folder {}",
+                launch.bench_id,
+                list.join(", "),
+                out.display()
+            );
         }
     })?;
     for (role, what) in &result.failed {
-        eprintln!("hilbench: the {role} {what} (log: {})", out.join(format!("{role}.log")).display());
+        eprintln!(
+            "hilbench: the {role} {what} (log: {})",
+            out.join(format!("{role}.log")).display()
+        );
     }
     match &result.summary {
         Some(summary) if json => println!("{}", serde_json::to_string_pretty(summary)?),
         Some(summary) => print!("{}", summary.to_text()),
         None => eprintln!("hilbench: no summary was written to {}", out.display()),
     }
-    let complete = result.summary.as_ref().is_some_and(|s| s.outcome == "complete");
-    Ok(if result.failed.is_empty() && complete { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    let complete = result
+        .summary
+        .as_ref()
+        .is_some_and(|s| s.outcome == "complete");
+    Ok(if result.failed.is_empty() && complete {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 pub fn main() -> ExitCode {
@@ -129,6 +187,7 @@ pub fn main() -> ExitCode {
         Some(Cmd::Plant(a)) => return hil_plant::process::main_with(a),
         Some(Cmd::Controller(a)) => return hil_controller::process::main_with(a),
         Some(Cmd::Monitor(a)) => return hil_monitor::process::main_with(a),
+        Some(Cmd::Router(a)) => router(a),
         None => run(&RunArgs::default()),
     };
     match result {

@@ -5,7 +5,7 @@
 //! the monitor process, so that both give bit-identical figures from the same samples.
 
 use crate::hist::Percentiles;
-use crate::time::{TickGrid, Tick, NS_PER_S};
+use crate::time::{NS_PER_S, Tick, TickGrid};
 use crate::trajectory::desired_velocity;
 use serde::{Deserialize, Serialize};
 
@@ -84,7 +84,11 @@ impl Tracking {
     /// The tracking part of the summary, for a trial of N = `ticks` ticks.
     pub fn finish(&self, ticks: u32) -> TrackingSummary {
         let pct = |i: usize| {
-            if self.max_qd[i] > 0.0 { 100.0 * self.max_abs_true[i] / self.max_qd[i] } else { f64::NAN }
+            if self.max_qd[i] > 0.0 {
+                100.0 * self.max_abs_true[i] / self.max_qd[i]
+            } else {
+                f64::NAN
+            }
         };
         TrackingSummary {
             l2_true_rad_s: self.l2(self.sum_sq_true, ticks),
@@ -148,6 +152,20 @@ pub struct TimingSummary {
     pub command_bytes: u64,
     /// Wall-clock length of the trial (s).
     pub wall_s: f64,
+    /// The first watchdog trip: its tick and the tick of the command then in force.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub first_trip: Option<WatchdogTrip>,
+}
+
+/// When the watchdog first tripped.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WatchdogTrip {
+    /// The tick boundary at which the arm went to the safe state.
+    pub tick: u32,
+    /// Tick of the command in force then (`u32::MAX`: none ever was).
+    pub command_tick: u32,
+    /// The tick at which a fresh command last took effect before the trip.
+    pub last_effect_tick: u32,
 }
 
 /// The run summary: printed by `sim`, written as `summary.json` by the monitor.
@@ -176,10 +194,22 @@ impl Summary {
              L2_T true         {:.6} rad/s\nL2_T measured     {:.6} rad/s\n\
              max |error|       {:.4}, {:.4} rad/s  ({:.2} %, {:.2} % of max |qd'|)\n\
              saturated ticks   {}, {}\nwatchdog trips    {} ({} safe ticks)\n",
-            self.controller, self.clock, self.outcome, self.duration_s, self.ticks, self.seed,
-            t.l2_true_rad_s, t.l2_measured_rad_s,
-            t.max_abs_error_true_rad_s[0], t.max_abs_error_true_rad_s[1], t.max_error_pct[0], t.max_error_pct[1],
-            t.saturated_ticks[0], t.saturated_ticks[1], self.watchdog_trips, t.safe_ticks,
+            self.controller,
+            self.clock,
+            self.outcome,
+            self.duration_s,
+            self.ticks,
+            self.seed,
+            t.l2_true_rad_s,
+            t.l2_measured_rad_s,
+            t.max_abs_error_true_rad_s[0],
+            t.max_abs_error_true_rad_s[1],
+            t.max_error_pct[0],
+            t.max_error_pct[1],
+            t.saturated_ticks[0],
+            t.saturated_ticks[1],
+            self.watchdog_trips,
+            t.safe_ticks,
         );
         if let Some(tm) = &self.timing {
             s += &format!(
@@ -188,10 +218,23 @@ impl Summary {
                  compute           p50 {:.1} us, p99 {:.1} us\n\
                  deadline misses   {}\nmessages          sent {}, received {}, lost {}, stale {}, rejected {}\n\
                  wire sizes        sample {} B, command {} B\nwall time         {:.3} s\n",
-                tm.rtt_us.p50, tm.rtt_us.p99, tm.rtt_us.max, tm.tick_jitter_us.p50, tm.tick_jitter_us.p99,
-                tm.tick_jitter_us.max, tm.compute_us.p50, tm.compute_us.p99, tm.deadline_misses, tm.messages.sent,
-                tm.messages.received, tm.messages.lost, tm.messages.stale, tm.messages.rejected, tm.sample_bytes,
-                tm.command_bytes, tm.wall_s,
+                tm.rtt_us.p50,
+                tm.rtt_us.p99,
+                tm.rtt_us.max,
+                tm.tick_jitter_us.p50,
+                tm.tick_jitter_us.p99,
+                tm.tick_jitter_us.max,
+                tm.compute_us.p50,
+                tm.compute_us.p99,
+                tm.deadline_misses,
+                tm.messages.sent,
+                tm.messages.received,
+                tm.messages.lost,
+                tm.messages.stale,
+                tm.messages.rejected,
+                tm.sample_bytes,
+                tm.command_bytes,
+                tm.wall_s,
             );
         }
         s
@@ -203,7 +246,10 @@ mod tests {
     use super::*;
     use crate::time::PAPER_TICK_NS;
 
-    const GRID: TickGrid = TickGrid { period_ns: PAPER_TICK_NS, substeps: 10 };
+    const GRID: TickGrid = TickGrid {
+        period_ns: PAPER_TICK_NS,
+        substeps: 10,
+    };
 
     #[test]
     fn l2_of_a_constant_error_is_that_error_with_the_extra_sample() {

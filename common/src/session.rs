@@ -39,7 +39,10 @@ pub struct RoleArgs {
 
 impl RoleArgs {
     /// The validated scenario and the bench's keys.
-    pub fn load(&self) -> Result<(crate::scenario::Scenario, crate::keys::BenchKeys), crate::scenario::ScenarioError> {
+    pub fn load(
+        &self,
+    ) -> Result<(crate::scenario::Scenario, crate::keys::BenchKeys), crate::scenario::ScenarioError>
+    {
         if !crate::keys::valid_bench_id(&self.bench_id) {
             return Err(crate::scenario::ScenarioError::Invalid {
                 field: "bench-id".into(),
@@ -73,20 +76,26 @@ fn json_list(xs: &[String]) -> String {
 impl NetworkArgs {
     pub fn config(&self) -> Result<zenoh::Config, SessionError> {
         let mut c = match &self.zenoh_config {
-            Some(p) => zenoh::Config::from_file(p).map_err(|e| SessionError::Config(format!("{}: {e}", p.display())))?,
+            Some(p) => zenoh::Config::from_file(p)
+                .map_err(|e| SessionError::Config(format!("{}: {e}", p.display())))?,
             None => {
                 let mut c = zenoh::Config::default();
-                let set = |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(|e| SessionError::Config(format!("{k}: {e}")));
+                let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+                    c.insert_json5(k, v)
+                        .map_err(|e| SessionError::Config(format!("{k}: {e}")))
+                };
                 set(&mut c, "mode", "\"peer\"")?;
                 set(&mut c, "scouting/multicast/enabled", "false")?;
                 c
             }
         };
         if !self.listen.is_empty() {
-            c.insert_json5("listen/endpoints", &json_list(&self.listen)).map_err(|e| SessionError::Config(e.to_string()))?;
+            c.insert_json5("listen/endpoints", &json_list(&self.listen))
+                .map_err(|e| SessionError::Config(e.to_string()))?;
         }
         if !self.connect.is_empty() {
-            c.insert_json5("connect/endpoints", &json_list(&self.connect)).map_err(|e| SessionError::Config(e.to_string()))?;
+            c.insert_json5("connect/endpoints", &json_list(&self.connect))
+                .map_err(|e| SessionError::Config(e.to_string()))?;
         }
         Ok(c)
     }
@@ -98,7 +107,10 @@ impl NetworkArgs {
 
 /// A publisher for the control loop: express (no batching), reliable and blocking
 /// (lockstep needs every message), real-time priority.
-pub fn loop_publisher<'a>(session: &'a zenoh::Session, key: String) -> Result<zenoh::pubsub::Publisher<'a>, SessionError> {
+pub fn loop_publisher<'a>(
+    session: &'a zenoh::Session,
+    key: String,
+) -> Result<zenoh::pubsub::Publisher<'a>, SessionError> {
     session
         .declare_publisher(key)
         .congestion_control(CongestionControl::Block)
@@ -114,21 +126,31 @@ pub fn put(p: &zenoh::pubsub::Publisher<'_>, bytes: Vec<u8>) -> Result<(), Sessi
 }
 
 /// Waits until `p` has a matching subscriber, polling up to `timeout`.
-pub fn wait_matched(p: &zenoh::pubsub::Publisher<'_>, timeout: Duration) -> Result<(), SessionError> {
+pub fn wait_matched(
+    p: &zenoh::pubsub::Publisher<'_>,
+    timeout: Duration,
+) -> Result<(), SessionError> {
     let start = Instant::now();
     loop {
         if p.matching_status().wait().map_err(zerr)?.matching() {
             return Ok(());
         }
         if start.elapsed() > timeout {
-            return Err(SessionError::Timeout(timeout, format!("a subscriber of {}", p.key_expr())));
+            return Err(SessionError::Timeout(
+                timeout,
+                format!("a subscriber of {}", p.key_expr()),
+            ));
         }
         std::thread::sleep(Duration::from_millis(2));
     }
 }
 
 /// Declares a callback subscriber; the callback gets the payload bytes.
-pub fn subscribe<F>(session: &zenoh::Session, key: String, mut f: F) -> Result<zenoh::pubsub::Subscriber<()>, SessionError>
+pub fn subscribe<F>(
+    session: &zenoh::Session,
+    key: String,
+    mut f: F,
+) -> Result<zenoh::pubsub::Subscriber<()>, SessionError>
 where
     F: FnMut(&[u8]) + Send + Sync + 'static,
 {
@@ -158,7 +180,10 @@ struct PresenceState {
 }
 
 impl Presence {
-    pub fn watch(session: &zenoh::Session, keys: &crate::keys::BenchKeys) -> Result<Presence, SessionError> {
+    pub fn watch(
+        session: &zenoh::Session,
+        keys: &crate::keys::BenchKeys,
+    ) -> Result<Presence, SessionError> {
         let state = std::sync::Arc::new(std::sync::Mutex::new(PresenceState::default()));
         let st = state.clone();
         let k = keys.clone();
@@ -167,7 +192,9 @@ impl Presence {
             .declare_subscriber(keys.alive_all())
             .history(true)
             .callback(move |sample| {
-                let Some(role) = k.role_of(sample.key_expr().as_str()) else { return };
+                let Some(role) = k.role_of(sample.key_expr().as_str()) else {
+                    return;
+                };
                 let Ok(mut s) = st.lock() else { return };
                 match sample.kind() {
                     zenoh::sample::SampleKind::Put => {
@@ -185,21 +212,38 @@ impl Presence {
     }
 
     pub fn is_alive(&self, role: crate::keys::Role) -> bool {
-        self.state.lock().map(|s| s.alive.contains(&role)).unwrap_or(false)
+        self.state
+            .lock()
+            .map(|s| s.alive.contains(&role))
+            .unwrap_or(false)
     }
 
     /// A role that was present and is gone.
     pub fn was_lost(&self, role: crate::keys::Role) -> bool {
-        self.state.lock().map(|s| s.lost.contains(&role) && !s.alive.contains(&role)).unwrap_or(false)
+        self.state
+            .lock()
+            .map(|s| s.lost.contains(&role) && !s.alive.contains(&role))
+            .unwrap_or(false)
     }
 
     /// Waits until every role in `roles` is present.
-    pub fn wait_all(&self, roles: &[crate::keys::Role], timeout: Duration) -> Result<(), SessionError> {
+    pub fn wait_all(
+        &self,
+        roles: &[crate::keys::Role],
+        timeout: Duration,
+    ) -> Result<(), SessionError> {
         let start = Instant::now();
         while !roles.iter().all(|r| self.is_alive(*r)) {
             if start.elapsed() > timeout {
-                let missing: Vec<&str> = roles.iter().filter(|r| !self.is_alive(**r)).map(|r| r.name()).collect();
-                return Err(SessionError::Timeout(timeout, format!("the {} to be present", missing.join(", "))));
+                let missing: Vec<&str> = roles
+                    .iter()
+                    .filter(|r| !self.is_alive(**r))
+                    .map(|r| r.name())
+                    .collect();
+                return Err(SessionError::Timeout(
+                    timeout,
+                    format!("the {} to be present", missing.join(", ")),
+                ));
             }
             std::thread::sleep(Duration::from_millis(2));
         }
@@ -208,6 +252,14 @@ impl Presence {
 }
 
 /// Declares this process's liveliness token.
-pub fn declare_alive(session: &zenoh::Session, keys: &crate::keys::BenchKeys, role: crate::keys::Role) -> Result<zenoh::liveliness::LivelinessToken, SessionError> {
-    session.liveliness().declare_token(keys.alive(role)).wait().map_err(zerr)
+pub fn declare_alive(
+    session: &zenoh::Session,
+    keys: &crate::keys::BenchKeys,
+    role: crate::keys::Role,
+) -> Result<zenoh::liveliness::LivelinessToken, SessionError> {
+    session
+        .liveliness()
+        .declare_token(keys.alive(role))
+        .wait()
+        .map_err(zerr)
 }

@@ -62,7 +62,10 @@ mod tests {
 
     #[test]
     fn ten_seconds_are_4000_paper_ticks() {
-        let grid = TickGrid { period_ns: PAPER_TICK_NS, substeps: 10 };
+        let grid = TickGrid {
+            period_ns: PAPER_TICK_NS,
+            substeps: 10,
+        };
         assert_eq!(grid.ticks_in(10.0), 4000);
         assert_eq!(grid.substep_ns(), 250_000);
         assert_eq!(grid.t_ns(Tick(3)), 7_500_000);

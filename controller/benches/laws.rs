@@ -23,7 +23,9 @@ fn bench_law<T: RealField + Copy>(cr: &mut Criterion, name: &str) {
     for law in Law::ALL {
         let p = LawParams::<T>::new(law, &law.paper_gains());
         let x = input::<T>();
-        cr.bench_function(&format!("law/{}/{name}", law.name()), |b| b.iter(|| torque(black_box(&p), &model, black_box(&x))));
+        cr.bench_function(&format!("law/{}/{name}", law.name()), |b| {
+            b.iter(|| torque(black_box(&p), &model, black_box(&x)))
+        });
     }
 }
 

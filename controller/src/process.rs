@@ -27,12 +27,14 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
     let rejected = Arc::new(AtomicU32::new(0));
     let (tx, samples) = mpsc::channel::<Sample>();
     let rej = rejected.clone();
-    let _sample_sub = subscribe(&session, keys.sample(), move |bytes| match decode::<Sample>(bytes) {
-        Ok(s) => {
-            let _ = tx.send(s);
-        }
-        Err(_) => {
-            rej.fetch_add(1, Ordering::Relaxed);
+    let _sample_sub = subscribe(&session, keys.sample(), move |bytes| {
+        match decode::<Sample>(bytes) {
+            Ok(s) => {
+                let _ = tx.send(s);
+            }
+            Err(_) => {
+                rej.fetch_add(1, Ordering::Relaxed);
+            }
         }
     })?;
     let done = Arc::new(AtomicBool::new(false));
@@ -53,7 +55,8 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
                 match ctl.step(&sample) {
                     Ok(mut out) => {
                         put(&command, encode(&out.command))?;
-                        out.trace.compute_ns = start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
+                        out.trace.compute_ns =
+                            start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
                         out.trace.rejected = rejected.load(Ordering::Relaxed);
                         put(&trace, encode(&out.trace))?;
                     }
@@ -67,7 +70,10 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
                     return Ok(());
                 }
                 if presence.was_lost(Role::Plant) {
-                    anyhow::bail!("the plant of bench {} is gone (its liveliness token vanished)", keys.id);
+                    anyhow::bail!(
+                        "the plant of bench {} is gone (its liveliness token vanished)",
+                        keys.id
+                    );
                 }
             }
             Err(mpsc::RecvTimeoutError::Disconnected) => anyhow::bail!("sample subscriber closed"),

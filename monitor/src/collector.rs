@@ -4,7 +4,7 @@
 //! controller used), loop payload sizes, the plant's end-of-run event. Output: [`Summary`].
 
 use hil_common::hist::LatencyHist;
-use hil_common::metrics::{MessageCounts, Summary, TimingSummary, Tracking};
+use hil_common::metrics::{MessageCounts, Summary, TimingSummary, Tracking, WatchdogTrip};
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::time::Tick;
 use hil_common::wire::{ControllerTrace, EndReason, PlantCounters, PlantStatus, flags};
@@ -25,8 +25,8 @@ pub struct Collector {
     pub last_status_tick: Option<u32>,
     pub last_trace_tick: Option<u32>,
     trips_seen: u64,
-    /// First watchdog trip: (tick, tick of the command in force then).
-    pub first_trip: Option<(u32, u32)>,
+    /// First watchdog trip.
+    pub first_trip: Option<WatchdogTrip>,
     ctl_rejected: u32,
     sample_bytes: usize,
     command_bytes: usize,
@@ -73,8 +73,12 @@ impl Collector {
         self.next_status = st.tick + 1;
         self.last_status_tick = Some(st.tick);
         if st.tick > 0 {
-            let sat = [st.flags & flags::SATURATED_1 != 0, st.flags & flags::SATURATED_2 != 0];
-            self.tracking.record_interval(sat, st.flags & flags::SAFE != 0);
+            let sat = [
+                st.flags & flags::SATURATED_1 != 0,
+                st.flags & flags::SATURATED_2 != 0,
+            ];
+            self.tracking
+                .record_interval(sat, st.flags & flags::SAFE != 0);
         }
         self.tracking.record_true(Tick(st.tick), st.dq_rad_s);
         if st.rtt_ns > 0 {
@@ -85,7 +89,12 @@ impl Collector {
         }
         if st.flags & flags::TRIPPED != 0 {
             self.trips_seen += 1;
-            self.first_trip.get_or_insert((st.tick, st.command_tick));
+            // the status of tick k describes the interval [t_k-1, t_k]: the trip was at t_k-1
+            self.first_trip.get_or_insert(WatchdogTrip {
+                tick: st.tick.saturating_sub(1),
+                command_tick: st.command_tick,
+                last_effect_tick: st.last_effect_tick,
+            });
         }
     }
 
@@ -116,7 +125,9 @@ impl Collector {
 
     /// The summary so far; `outcome` overrides the plant's when the run was cut short.
     pub fn summary(&self, wall_s: f64, outcome: Option<&str>) -> Summary {
-        let (reason, c) = self.end.unwrap_or((EndReason::Stopped, PlantCounters::default()));
+        let (reason, c) = self
+            .end
+            .unwrap_or((EndReason::Stopped, PlantCounters::default()));
         let ticks_run = self.last_status_tick.unwrap_or(0);
         let sent = c.samples_sent.max(self.samples_seen);
         let received = c.commands_received.max(self.commands_seen);
@@ -127,11 +138,17 @@ impl Collector {
                 ClockMode::Realtime => "realtime".into(),
             },
             duration_s: self.duration_s,
-            ticks: if reason == EndReason::Complete { self.ticks } else { ticks_run },
+            ticks: if reason == EndReason::Complete {
+                self.ticks
+            } else {
+                ticks_run
+            },
             seed: self.seed,
             tracking: self.tracking.finish(self.ticks),
             watchdog_trips: c.watchdog_trips.max(self.trips_seen),
-            outcome: outcome.map(str::to_owned).unwrap_or_else(|| reason.describe().to_owned()),
+            outcome: outcome
+                .map(str::to_owned)
+                .unwrap_or_else(|| reason.describe().to_owned()),
             timing: Some(TimingSummary {
                 rtt_us: self.rtt.percentiles_us(),
                 tick_jitter_us: self.jitter.percentiles_us(),
@@ -142,11 +159,14 @@ impl Collector {
                     received,
                     lost: sent.saturating_sub(received) + self.status_gaps,
                     stale: c.commands_stale,
-                    rejected: c.commands_rejected + u64::from(self.ctl_rejected) + self.rejected_payloads,
+                    rejected: c.commands_rejected
+                        + u64::from(self.ctl_rejected)
+                        + self.rejected_payloads,
                 },
                 sample_bytes: self.sample_bytes as u64,
                 command_bytes: self.command_bytes as u64,
                 wall_s,
+                first_trip: self.first_trip,
             }),
         }
     }

@@ -51,7 +51,8 @@ where
 /// Runs the monitor until the plant ends the trial (or vanishes); writes the summary.
 pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
     let (s, keys) = args.role.load()?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     let session = args.role.net.open()?;
     let (tx, rx) = mpsc::channel::<Msg>();
     let _subs = [
@@ -91,7 +92,12 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
             Ok(Msg::Event(RunEvent::Started { .. })) => {
                 started = Some(Instant::now());
             }
-            Ok(Msg::Event(RunEvent::Done { last_tick, reason, counters, .. })) => {
+            Ok(Msg::Event(RunEvent::Done {
+                last_tick,
+                reason,
+                counters,
+                ..
+            })) => {
                 col.on_end(reason, counters);
                 ended_at = Some((Instant::now(), last_tick));
             }
@@ -99,7 +105,8 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
         if let Some((at, last_tick)) = ended_at {
-            let have_all = col.last_status_tick == Some(last_tick) && col.last_trace_tick >= Some(last_tick);
+            let have_all =
+                col.last_status_tick == Some(last_tick) && col.last_trace_tick >= Some(last_tick);
             if have_all || at.elapsed() > TAIL_TIMEOUT {
                 break;
             }
@@ -111,7 +118,8 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
     let wall_s = started.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);
     let summary = col.summary(wall_s, outcome.as_deref());
     let path = args.out.join(SUMMARY_FILE);
-    std::fs::write(&path, serde_json::to_string_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(outcome.is_none())
 }
 
@@ -120,7 +128,9 @@ pub fn main_with(args: &MonitorArgs) -> std::process::ExitCode {
     match run(args).context("monitor") {
         Ok(true) => std::process::ExitCode::SUCCESS,
         Ok(false) => {
-            eprintln!("monitor: the plant vanished before the end of the trial; partial summary written");
+            eprintln!(
+                "monitor: the plant vanished before the end of the trial; partial summary written"
+            );
             std::process::ExitCode::from(3)
         }
         Err(e) => {

@@ -9,7 +9,9 @@ use crate::board::{Board, BoardConfig};
 use anyhow::Context;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::scenario::{ClockMode, Scenario};
-use hil_common::session::{Presence, RoleArgs, declare_alive, loop_publisher, put, subscribe, wait_matched};
+use hil_common::session::{
+    Presence, RoleArgs, declare_alive, loop_publisher, put, subscribe, wait_matched,
+};
 use hil_common::time::{Nanos, Tick};
 use hil_common::wire::{Command, EndReason, PlantCounters, RunEvent, decode, encode};
 use std::sync::Arc;
@@ -54,7 +56,8 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     let session = args.role.net.open()?;
     let io = Io::declare(&session, &keys)?;
     let _token = declare_alive(&session, &keys, Role::Plant)?;
-    io.presence.wait_all(&[Role::Controller, Role::Monitor], PRESENCE_TIMEOUT)?;
+    io.presence
+        .wait_all(&[Role::Controller, Role::Monitor], PRESENCE_TIMEOUT)?;
     wait_matched(&io.sample, PRESENCE_TIMEOUT)?;
     wait_matched(&io.status, PRESENCE_TIMEOUT)?;
     put(&io.event, encode(&RunEvent::Started { ticks: s.ticks() }))?;
@@ -67,7 +70,12 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     counters.commands_rejected = board.rejected + io.rejected.load(Ordering::Relaxed);
     counters.commands_late = board.late;
     counters.watchdog_trips = board.trips;
-    let done = RunEvent::Done { last_tick: board.tick().0, complete: reason == EndReason::Complete, reason, counters };
+    let done = RunEvent::Done {
+        last_tick: board.tick().0,
+        complete: reason == EndReason::Complete,
+        reason,
+        counters,
+    };
     put(&io.event, encode(&done))?;
     // the monitor leaves once it has everything; do not cut its streams short
     let start = Instant::now();
@@ -82,12 +90,14 @@ impl<'a> Io<'a> {
         let (tx, commands) = mpsc::channel();
         let rejected = Arc::new(AtomicU64::new(0));
         let rej = rejected.clone();
-        let sub = subscribe(session, keys.command(), move |bytes| match decode::<Command>(bytes) {
-            Ok(c) => {
-                let _ = tx.send((c, Instant::now()));
-            }
-            Err(_) => {
-                rej.fetch_add(1, Ordering::Relaxed);
+        let sub = subscribe(session, keys.command(), move |bytes| {
+            match decode::<Command>(bytes) {
+                Ok(c) => {
+                    let _ = tx.send((c, Instant::now()));
+                }
+                Err(_) => {
+                    rej.fetch_add(1, Ordering::Relaxed);
+                }
             }
         })?;
         Ok(Io {
@@ -102,14 +112,21 @@ impl<'a> Io<'a> {
     }
 
     fn publish_tick(&self, board: &Board, lateness_ns: u64, rtt_ns: u64) -> anyhow::Result<()> {
-        let status = board.status(lateness_ns.min(u64::from(u32::MAX)) as u32, rtt_ns.min(u64::from(u32::MAX)) as u32);
+        let status = board.status(
+            lateness_ns.min(u64::from(u32::MAX)) as u32,
+            rtt_ns.min(u64::from(u32::MAX)) as u32,
+        );
         put(&self.status, encode(&status))?;
         put(&self.sample, encode(&board.latch()))?;
         Ok(())
     }
 }
 
-fn lockstep(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(EndReason, PlantCounters)> {
+fn lockstep(
+    s: &Scenario,
+    board: &mut Board,
+    io: &Io<'_>,
+) -> anyhow::Result<(EndReason, PlantCounters)> {
     let n = s.ticks();
     let latency_ns = s.timing.command_latency_ns();
     let grid = board.grid();
@@ -133,15 +150,21 @@ fn lockstep(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(End
                     }
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
-                    if io.presence.was_lost(Role::Controller) || !io.presence.is_alive(Role::Controller) {
+                    if io.presence.was_lost(Role::Controller)
+                        || !io.presence.is_alive(Role::Controller)
+                    {
                         board.force_safe();
                         return Ok((EndReason::ControllerLost, c));
                     }
                     if waited.elapsed() > LOCKSTEP_REPLY_TIMEOUT {
-                        anyhow::bail!("no command for sample {k} within {LOCKSTEP_REPLY_TIMEOUT:?}");
+                        anyhow::bail!(
+                            "no command for sample {k} within {LOCKSTEP_REPLY_TIMEOUT:?}"
+                        );
                     }
                 }
-                Err(mpsc::RecvTimeoutError::Disconnected) => anyhow::bail!("command subscriber closed"),
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    anyhow::bail!("command subscriber closed")
+                }
             }
         }
         if k == n {
@@ -166,7 +189,11 @@ fn sleep_until(deadline: Instant) {
     }
 }
 
-fn realtime(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(EndReason, PlantCounters)> {
+fn realtime(
+    s: &Scenario,
+    board: &mut Board,
+    io: &Io<'_>,
+) -> anyhow::Result<(EndReason, PlantCounters)> {
     let n = s.ticks();
     let grid = board.grid();
     let injected_ns = s.timing.command_latency_ns();
@@ -183,7 +210,8 @@ fn realtime(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(End
         if k > 0 {
             while let Ok((cmd, at)) = io.commands.try_recv() {
                 c.commands_received += 1;
-                let arrival_ns: Nanos = at.saturating_duration_since(t0).as_nanos() as Nanos + injected_ns;
+                let arrival_ns: Nanos =
+                    at.saturating_duration_since(t0).as_nanos() as Nanos + injected_ns;
                 if let Some(Some(p)) = published_at.get(cmd.tick as usize) {
                     rtt_ns = at.saturating_duration_since(*p).as_nanos() as u64;
                 }
@@ -194,7 +222,9 @@ fn realtime(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(End
                 return Ok((EndReason::Diverged, c));
             }
         }
-        let lateness_ns = Instant::now().saturating_duration_since(deadline).as_nanos() as u64;
+        let lateness_ns = Instant::now()
+            .saturating_duration_since(deadline)
+            .as_nanos() as u64;
         if lateness_ns > slack_ns {
             c.deadline_misses += 1;
         }

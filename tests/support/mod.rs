@@ -1,0 +1,108 @@
+//! Helpers of the multi-process tests: each test gets its own bench id and run folder,
+//! every wait is bounded, and what a test starts it kills by pid.
+#![allow(dead_code)]
+
+use serde_json::Value;
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+pub const HILBENCH: &str = env!("CARGO_BIN_EXE_hilbench");
+
+/// The tracking figures that lockstep must reproduce bit for bit.
+pub const TRACKING_KEYS: [&str; 10] = [
+    "l2_true_rad_s",
+    "l2_measured_rad_s",
+    "max_abs_error_true_rad_s",
+    "max_abs_error_measured_rad_s",
+    "max_error_pct",
+    "max_qd_dot_rad_s",
+    "saturated_ticks",
+    "safe_ticks",
+    "samples_true",
+    "samples_measured",
+];
+
+/// A fresh, empty folder for one test.
+pub fn run_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir()
+        .join("hilbench-tests")
+        .join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+/// Waits for a child at most `timeout`; kills it if it overstays.
+pub fn wait_bounded(child: &mut Child, timeout: Duration) -> Option<ExitStatus> {
+    let start = Instant::now();
+    loop {
+        if let Ok(Some(st)) = child.try_wait() {
+            return Some(st);
+        }
+        if start.elapsed() > timeout {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+pub struct RunOutput {
+    pub status: Option<ExitStatus>,
+    pub summary: Option<Value>,
+    pub stderr: String,
+}
+
+/// `hilbench run --json --bench-id <name> --out <dir> ARGS`, bounded by `timeout`.
+pub fn run(name: &str, args: &[&str], timeout: Duration) -> RunOutput {
+    let dir = run_dir(name);
+    let mut child = Command::new(HILBENCH)
+        .args(["run", "--json", "--bench-id", name, "--out"])
+        .arg(&dir)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("hilbench starts");
+    let status = wait_bounded(&mut child, timeout);
+    let mut stdout = String::new();
+    let mut stderr = String::new();
+    use std::io::Read;
+    if let Some(mut o) = child.stdout.take() {
+        let _ = o.read_to_string(&mut stdout);
+    }
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_string(&mut stderr);
+    }
+    RunOutput {
+        status,
+        summary: serde_json::from_str(&stdout).ok(),
+        stderr,
+    }
+}
+
+/// `hilbench sim --json ARGS`.
+pub fn sim(args: &[&str]) -> Value {
+    let out = Command::new(HILBENCH)
+        .args(["sim", "--json"])
+        .args(args)
+        .output()
+        .expect("hilbench sim runs");
+    assert!(
+        out.status.success(),
+        "sim {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("sim prints JSON")
+}
+
+/// Asserts the tracking figures of two summaries are identical (bit for bit, as JSON
+/// prints the shortest round-trip form of each f64).
+pub fn assert_same_tracking(a: &Value, b: &Value, what: &str) {
+    for k in TRACKING_KEYS {
+        assert_eq!(a[k], b[k], "{what}: `{k}` differs");
+        assert!(!a[k].is_null(), "{what}: `{k}` missing");
+    }
+}
