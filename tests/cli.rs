@@ -3,25 +3,14 @@
 use std::process::Command;
 
 fn hilbench(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_hilbench"))
-        .args(args)
-        .output()
-        .expect("hilbench runs")
+    Command::new(env!("CARGO_BIN_EXE_hilbench")).args(args).output().expect("hilbench runs")
 }
 
 #[test]
 fn sim_json_prints_only_the_summary_object() {
-    let out = hilbench(&[
-        "sim",
-        "--duration",
-        "1",
-        "--controller",
-        "pd-plus",
-        "--json",
-    ]);
+    let out = hilbench(&["sim", "--duration", "1", "--controller", "pd-plus", "--json"]);
     assert!(out.status.success());
-    let v: serde_json::Value =
-        serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
     assert_eq!(v["controller"], "pd-plus");
     assert_eq!(v["ticks"], 400);
     for key in [
@@ -49,20 +38,11 @@ fn bad_values_exit_2_and_name_the_field() {
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["--controller", "lqr"], "--controller"),
         (vec!["--duration", "-1"], "duration_s"),
-        (
-            vec!["--encoder-counts", "0,4096"],
-            "sensor.encoder_counts[0]",
-        ),
-        (
-            vec!["--encoder-counts", "-5,4096"],
-            "sensor.encoder_counts[0]",
-        ),
+        (vec!["--encoder-counts", "0,4096"], "sensor.encoder_counts[0]"),
+        (vec!["--encoder-counts", "-5,4096"], "sensor.encoder_counts[0]"),
         (vec!["--compute-time-us", "-3"], "timing.compute_time_us"),
         (vec!["--coulomb", "nan,1"], "friction.coulomb_nm[0]"),
-        (
-            vec!["--scenario", bad_gain.to_str().unwrap()],
-            "controller.kv[1]",
-        ),
+        (vec!["--scenario", bad_gain.to_str().unwrap()], "controller.kv[1]"),
         (vec!["--scenario", unknown.to_str().unwrap()], "watchdog"),
     ];
     for (args, field) in cases {

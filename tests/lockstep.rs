@@ -10,11 +10,8 @@ const TIMEOUT: Duration = Duration::from_secs(120);
 /// summary equals `hilbench sim` bit for bit on the tracking figures.
 #[test]
 fn lockstep_equals_sim_for_each_law_and_timing() {
-    let timings: [&[&str]; 3] = [
-        &[],
-        &["--compute-time-us", "700", "--actuation", "on-arrival"],
-        &["--delay-ticks", "2"],
-    ];
+    let timings: [&[&str]; 3] =
+        [&[], &["--compute-time-us", "700", "--actuation", "on-arrival"], &["--delay-ticks", "2"]];
     for law in ["inverse-dynamics", "pd-compensation", "pd-plus"] {
         for (i, timing) in timings.iter().enumerate() {
             let mut args = vec!["--controller", law, "--duration", "2"];
@@ -23,11 +20,7 @@ fn lockstep_equals_sim_for_each_law_and_timing() {
             let mut run_args = args.clone();
             run_args.extend(["--clock", "lockstep"]);
             let r = run(&name, &run_args, TIMEOUT);
-            assert!(
-                r.status.is_some_and(|s| s.success()),
-                "{name}: {}",
-                r.stderr
-            );
+            assert!(r.status.is_some_and(|s| s.success()), "{name}: {}", r.stderr);
             let live = r.summary.expect("summary");
             assert_eq!(live["outcome"], "complete");
             assert_eq!(live["messages"]["rejected"], 0);
@@ -38,22 +31,9 @@ fn lockstep_equals_sim_for_each_law_and_timing() {
 
 #[test]
 fn two_lockstep_runs_are_identical() {
-    let args = [
-        "--clock",
-        "lockstep",
-        "--duration",
-        "2",
-        "--seed",
-        "7",
-        "--compute-time-us",
-        "300",
-    ];
-    let a = run("ls-twice-a", &args, TIMEOUT)
-        .summary
-        .expect("first summary");
-    let b = run("ls-twice-b", &args, TIMEOUT)
-        .summary
-        .expect("second summary");
+    let args = ["--clock", "lockstep", "--duration", "2", "--seed", "7", "--compute-time-us", "300"];
+    let a = run("ls-twice-a", &args, TIMEOUT).summary.expect("first summary");
+    let b = run("ls-twice-b", &args, TIMEOUT).summary.expect("second summary");
     assert_same_tracking(&a, &b, "two lockstep runs");
     assert_eq!(a["watchdog_trips"], b["watchdog_trips"]);
 }
@@ -63,11 +43,7 @@ fn two_lockstep_runs_are_identical() {
 #[test]
 fn two_benches_on_one_network_do_not_cross_talk() {
     let dir = run_dir("two-benches");
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut router = std::process::Command::new(HILBENCH)
         .args(["router", "--listen", &endpoint])
@@ -85,26 +61,14 @@ fn two_benches_on_one_network_do_not_cross_talk() {
             std::thread::spawn(move || {
                 let r = run(
                     id,
-                    &[
-                        "--clock",
-                        "lockstep",
-                        "--duration",
-                        "2",
-                        "--controller",
-                        law,
-                        "--zenoh-config",
-                        &cfg,
-                    ],
+                    &["--clock", "lockstep", "--duration", "2", "--controller", law, "--zenoh-config", &cfg],
                     TIMEOUT,
                 );
                 (law, r)
             })
         })
         .collect();
-    let results: Vec<_> = runs
-        .into_iter()
-        .map(|h| h.join().expect("run thread"))
-        .collect();
+    let results: Vec<_> = runs.into_iter().map(|h| h.join().expect("run thread")).collect();
     let _ = router.kill();
     let _ = router.wait();
     for (law, r) in results {

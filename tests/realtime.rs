@@ -19,10 +19,7 @@ fn realtime_trial_meets_its_deadlines_and_tracks_like_lockstep() {
     assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
     let live = r.summary.expect("summary");
     let twin = sim(&["--compute-time-us", "1"]);
-    let (l2_rt, l2_ls) = (
-        live["l2_true_rad_s"].as_f64().unwrap(),
-        twin["l2_true_rad_s"].as_f64().unwrap(),
-    );
+    let (l2_rt, l2_ls) = (live["l2_true_rad_s"].as_f64().unwrap(), twin["l2_true_rad_s"].as_f64().unwrap());
     println!(
         "realtime: L2 {l2_rt:.6} vs lockstep twin {l2_ls:.6}; rtt {}; jitter {}; misses {}",
         live["rtt_us"], live["tick_jitter_us"], live["deadline_misses"]
@@ -32,16 +29,8 @@ fn realtime_trial_meets_its_deadlines_and_tracks_like_lockstep() {
     // This VM's vCPUs are stolen by the host now and then (steal time in /proc/stat):
     // a stall of a few ms makes a few consecutive ticks late. Allow 1 % of ticks.
     let misses = live["deadline_misses"].as_u64().unwrap();
-    assert!(
-        misses <= 40,
-        "{misses} deadline misses: {}",
-        live["tick_jitter_us"]
-    );
-    assert!(
-        live["tick_jitter_us"]["p50"].as_f64().unwrap() < 100.0,
-        "{}",
-        live["tick_jitter_us"]
-    );
+    assert!(misses <= 40, "{misses} deadline misses: {}", live["tick_jitter_us"]);
+    assert!(live["tick_jitter_us"]["p50"].as_f64().unwrap() < 100.0, "{}", live["tick_jitter_us"]);
 }
 
 /// SIGKILL the controller mid-run: the plant is safe within W ticks of the last command
@@ -52,14 +41,7 @@ fn killed_controller_puts_the_arm_in_the_safe_state() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let dir = run_dir("rt-kill");
     let mut child = std::process::Command::new(HILBENCH)
-        .args([
-            "run",
-            "--clock",
-            "realtime",
-            "--bench-id",
-            "rt-kill",
-            "--out",
-        ])
+        .args(["run", "--clock", "realtime", "--bench-id", "rt-kill", "--out"])
         .arg(&dir)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
@@ -76,10 +58,7 @@ fn killed_controller_puts_the_arm_in_the_safe_state() {
         .and_then(|s| s.parse().ok())
         .expect(&first);
     std::thread::sleep(Duration::from_millis(2500));
-    let killed = std::process::Command::new("kill")
-        .args(["-9", &pid.to_string()])
-        .status()
-        .unwrap();
+    let killed = std::process::Command::new("kill").args(["-9", &pid.to_string()]).status().unwrap();
     assert!(killed.success());
     let status = wait_bounded(&mut child, Duration::from_secs(30)).expect("launcher ends");
     let mut rest = String::new();
@@ -87,23 +66,15 @@ fn killed_controller_puts_the_arm_in_the_safe_state() {
     stderr.read_to_string(&mut rest).unwrap();
     assert!(!status.success());
     assert!(rest.contains("controller killed by signal 9"), "{rest}");
-    let summary: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.join("summary.json")).expect("summary written"),
-    )
-    .unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary written")).unwrap();
     assert_eq!(summary["outcome"], "aborted: controller lost");
     let trip = &summary["first_trip"];
     let trip_tick = trip["tick"].as_u64().expect("tripped");
-    let (cmd_tick, effect_tick) = (
-        trip["command_tick"].as_u64().unwrap(),
-        trip["last_effect_tick"].as_u64().unwrap(),
-    );
+    let (cmd_tick, effect_tick) = (trip["command_tick"].as_u64().unwrap(), trip["last_effect_tick"].as_u64().unwrap());
     // the last command took effect after its own tick; exactly W ticks later the arm is safe
     let w = hil_common::scenario::DEFAULT_WATCHDOG_TICKS as u64;
     assert!(effect_tick > cmd_tick, "{trip}");
     assert_eq!(trip_tick - effect_tick, w, "{trip}");
-    assert!(
-        summary["ticks"].as_u64().unwrap() < 4000
-            && summary["samples_true"].as_u64().unwrap() > 500
-    );
+    assert!(summary["ticks"].as_u64().unwrap() < 4000 && summary["samples_true"].as_u64().unwrap() > 500);
 }

@@ -43,10 +43,7 @@ fn summary_json(s: &Scenario) -> String {
 fn one_tick_of_delay_three_ways_is_bit_identical() {
     for law in Law::ALL {
         let base = Scenario {
-            controller: hil_common::scenario::ControllerSection {
-                law,
-                ..Default::default()
-            },
+            controller: hil_common::scenario::ControllerSection { law, ..Default::default() },
             ..Default::default()
         };
         let mut a = base.clone();
@@ -60,11 +57,7 @@ fn one_tick_of_delay_three_ways_is_bit_identical() {
         let (ja, jb, jc) = (summary_json(&a), summary_json(&b), summary_json(&c));
         assert_eq!(ja, jb, "{law:?}");
         assert_eq!(ja, jc, "{law:?}");
-        assert_ne!(
-            ja,
-            summary_json(&base),
-            "{law:?}: the delay must change the run"
-        );
+        assert_ne!(ja, summary_json(&base), "{law:?}: the delay must change the run");
     }
 }
 

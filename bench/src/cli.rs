@@ -4,6 +4,7 @@ use crate::scenario_args::ScenarioArgs;
 use clap::{Parser, Subcommand};
 use hil_common::keys::valid_bench_id;
 use hil_common::scenario::ClockMode;
+use hil_common::session::ZenohProfile;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use zenoh::Wait;
@@ -36,6 +37,11 @@ pub enum Cmd {
     Monitor(hil_monitor::process::MonitorArgs),
     /// A Zenoh router (the same routing engine as zenohd) until killed.
     Router(RouterArgs),
+    /// Measure the loop against raw Zenoh ping-pong (figures for BENCHMARKS.md).
+    Perf(crate::perf::PerfArgs),
+    /// The echo side of `perf`'s raw Zenoh baseline.
+    #[command(hide = true)]
+    Pong(crate::perf::PongArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -46,11 +52,8 @@ pub struct RouterArgs {
 
 fn router(args: &RouterArgs) -> anyhow::Result<ExitCode> {
     let mut cfg = args.net.config()?;
-    cfg.insert_json5("mode", "\"router\"")
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let _session = zenoh::open(cfg)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    cfg.insert_json5("mode", "\"router\"").map_err(|e| anyhow::anyhow!("{e}"))?;
+    let _session = zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     eprintln!("hilbench router: listening on {:?}", args.net.listen);
     loop {
         std::thread::park();
@@ -73,6 +76,9 @@ pub struct RunArgs {
     /// A standard Zenoh JSON5 config applied to all three processes.
     #[arg(long, value_name = "FILE")]
     pub zenoh_config: Option<PathBuf>,
+    /// Transport settings of the three processes.
+    #[arg(long, value_enum, default_value_t = ZenohProfile::default())]
+    pub zenoh_profile: ZenohProfile,
     /// Print only the summary object (JSON) on stdout.
     #[arg(long)]
     pub json: bool,
@@ -117,33 +123,24 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     if let Some(c) = args.clock {
         s.clock = c;
     }
-    let bench_id = args
-        .bench_id
-        .clone()
-        .unwrap_or_else(crate::launcher::fresh_bench_id);
+    let bench_id = args.bench_id.clone().unwrap_or_else(crate::launcher::fresh_bench_id);
     if !valid_bench_id(&bench_id) {
-        return bad_input(format!(
-            "--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{bench_id}`"
-        ));
+        return bad_input(format!("--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{bench_id}`"));
     }
     if let Some(p) = &args.zenoh_config
-        && let Err(e) = (hil_common::session::NetworkArgs {
-            zenoh_config: Some(p.clone()),
-            ..Default::default()
-        })
-        .config()
+        && let Err(e) =
+            (hil_common::session::NetworkArgs { zenoh_config: Some(p.clone()), ..Default::default() }).config()
     {
         return bad_input(format!("--zenoh-config: {e}"));
     }
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
     let launch = crate::launcher::Launch {
         scenario: s,
         bench_id,
         out: out.clone(),
         zenoh_config: args.zenoh_config.clone(),
+        profile: args.zenoh_profile,
+        env: Vec::new(),
     };
     let json = args.json;
     let result = crate::launcher::launch(&launch, |pids| {
@@ -158,25 +155,15 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         }
     })?;
     for (role, what) in &result.failed {
-        eprintln!(
-            "hilbench: the {role} {what} (log: {})",
-            out.join(format!("{role}.log")).display()
-        );
+        eprintln!("hilbench: the {role} {what} (log: {})", out.join(format!("{role}.log")).display());
     }
     match &result.summary {
         Some(summary) if json => println!("{}", serde_json::to_string_pretty(summary)?),
         Some(summary) => print!("{}", summary.to_text()),
         None => eprintln!("hilbench: no summary was written to {}", out.display()),
     }
-    let complete = result
-        .summary
-        .as_ref()
-        .is_some_and(|s| s.outcome == "complete");
-    Ok(if result.failed.is_empty() && complete {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    let complete = result.summary.as_ref().is_some_and(|s| s.outcome == "complete");
+    Ok(if result.failed.is_empty() && complete { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
 pub fn main() -> ExitCode {
@@ -188,6 +175,8 @@ pub fn main() -> ExitCode {
         Some(Cmd::Controller(a)) => return hil_controller::process::main_with(a),
         Some(Cmd::Monitor(a)) => return hil_monitor::process::main_with(a),
         Some(Cmd::Router(a)) => router(a),
+        Some(Cmd::Perf(a)) => crate::perf::perf(a).map(|()| ExitCode::SUCCESS),
+        Some(Cmd::Pong(a)) => crate::perf::pong(a).map(|()| ExitCode::SUCCESS),
         None => run(&RunArgs::default()),
     };
     match result {

@@ -8,6 +8,7 @@
 use anyhow::Context;
 use hil_common::metrics::Summary;
 use hil_common::scenario::Scenario;
+use hil_common::session::ZenohProfile;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -24,6 +25,9 @@ pub struct Launch {
     pub bench_id: String,
     pub out: PathBuf,
     pub zenoh_config: Option<PathBuf>,
+    pub profile: ZenohProfile,
+    /// Extra environment of the three processes (e.g. ZENOH_RUNTIME).
+    pub env: Vec<(String, String)>,
 }
 
 /// What became of a run.
@@ -36,18 +40,13 @@ pub struct RunResult {
 
 /// A fresh bench id: process id and time, unique on this host.
 pub fn fresh_bench_id() -> String {
-    let t = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_micros())
-        .unwrap_or(0);
+    let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros()).unwrap_or(0);
     format!("b{}-{}", std::process::id(), t % 1_000_000_000)
 }
 
 /// A TCP port on loopback that was free a moment ago.
 pub fn free_port() -> anyhow::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port())
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
 }
 
 struct Role {
@@ -57,8 +56,7 @@ struct Role {
 }
 
 fn spawn(exe: &Path, name: &'static str, args: &[String], log: &Path) -> anyhow::Result<Role> {
-    let stderr =
-        std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
+    let stderr = std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
     let child = Command::new(exe)
         .arg(name)
         .args(args)
@@ -67,11 +65,7 @@ fn spawn(exe: &Path, name: &'static str, args: &[String], log: &Path) -> anyhow:
         .stderr(stderr)
         .spawn()
         .with_context(|| format!("starting the {name}"))?;
-    Ok(Role {
-        name,
-        child,
-        status: None,
-    })
+    Ok(Role { name, child, status: None })
 }
 
 fn describe(st: &std::process::ExitStatus) -> String {
@@ -84,27 +78,17 @@ fn describe(st: &std::process::ExitStatus) -> String {
 }
 
 /// Runs one bench to the end and returns the monitor's summary.
-pub fn launch(
-    l: &Launch,
-    on_start: impl FnOnce(&[(&'static str, u32)]),
-) -> anyhow::Result<RunResult> {
+pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyhow::Result<RunResult> {
     std::fs::create_dir_all(&l.out).with_context(|| format!("creating {}", l.out.display()))?;
     let scenario_path = l.out.join("scenario.toml");
     std::fs::write(&scenario_path, l.scenario.to_toml())?;
     let exe = std::env::current_exe().context("locating hilbench")?;
     let names = ["plant", "controller", "monitor"];
-    let ports: Vec<u16> = names
-        .iter()
-        .map(|_| free_port())
-        .collect::<anyhow::Result<_>>()?;
+    let ports: Vec<u16> = names.iter().map(|_| free_port()).collect::<anyhow::Result<_>>()?;
     let mut roles = Vec::new();
     for (i, name) in names.iter().enumerate() {
-        let mut args = vec![
-            "--bench-id".into(),
-            l.bench_id.clone(),
-            "--scenario".into(),
-            scenario_path.display().to_string(),
-        ];
+        let mut args =
+            vec!["--bench-id".into(), l.bench_id.clone(), "--scenario".into(), scenario_path.display().to_string()];
         match &l.zenoh_config {
             Some(cfg) => args.extend(["--zenoh-config".into(), cfg.display().to_string()]),
             None => {
@@ -125,17 +109,11 @@ pub fn launch(
         if *name == "monitor" {
             args.extend(["--out".into(), l.out.display().to_string()]);
         }
-        roles.push(spawn(
-            &exe,
-            name,
-            &args,
-            &l.out.join(format!("{name}.log")),
-        )?);
+        roles.push(spawn(&exe, name, &args, &l.out.join(format!("{name}.log")))?);
     }
     let pids: Vec<(&'static str, u32)> = roles.iter().map(|r| (r.name, r.child.id())).collect();
     on_start(&pids);
-    let deadline =
-        Instant::now() + Duration::from_secs_f64(l.scenario.duration_s * 3.0) + STARTUP_ALLOWANCE;
+    let deadline = Instant::now() + Duration::from_secs_f64(l.scenario.duration_s * 3.0) + STARTUP_ALLOWANCE;
     let mut failed = Vec::new();
     let mut wind_down_from: Option<Instant> = None;
     loop {
@@ -155,8 +133,7 @@ pub fn launch(
         if plant_done {
             wind_down_from.get_or_insert_with(Instant::now);
         }
-        let overdue =
-            Instant::now() > deadline || wind_down_from.is_some_and(|t| t.elapsed() > WIND_DOWN);
+        let overdue = Instant::now() > deadline || wind_down_from.is_some_and(|t| t.elapsed() > WIND_DOWN);
         if overdue {
             for r in roles.iter_mut().filter(|r| r.status.is_none()) {
                 let _ = r.child.kill();
@@ -169,8 +146,6 @@ pub fn launch(
         std::thread::sleep(Duration::from_millis(10));
     }
     let path = l.out.join(hil_monitor::process::SUMMARY_FILE);
-    let summary = std::fs::read_to_string(&path)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
+    let summary = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str(&t).ok());
     Ok(RunResult { summary, failed })
 }

@@ -4,5 +4,6 @@
 
 pub mod cli;
 pub mod launcher;
+pub mod perf;
 pub mod scenario_args;
 pub mod trial;

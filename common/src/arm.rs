@@ -131,10 +131,7 @@ fn c<T: RealField + Copy>(x: f64) -> T {
 impl<T: RealField + Copy> ArmModel<T> {
     pub fn new(p: &ArmParams) -> Self {
         ArmModel {
-            theta1: c(p.m1_kg * p.lc1_m.powi(2)
-                + p.m2_kg * (p.l1_m.powi(2) + p.lc2_m.powi(2))
-                + p.i1_kgm2
-                + p.i2_kgm2),
+            theta1: c(p.m1_kg * p.lc1_m.powi(2) + p.m2_kg * (p.l1_m.powi(2) + p.lc2_m.powi(2)) + p.i1_kgm2 + p.i2_kgm2),
             theta2: c(p.m2_kg * p.l1_m * p.lc2_m),
             theta3: c(p.m2_kg * p.lc2_m.powi(2) + p.i2_kgm2),
             theta4: c((p.m1_kg * p.lc1_m + p.m2_kg * p.l1_m) * p.g_m_s2),
@@ -174,10 +171,7 @@ impl<T: RealField + Copy> ArmModel<T> {
     /// Gravitational torques g(q), section 4.
     pub fn gravity(&self, q: &Vector2<T>) -> Vector2<T> {
         let s12 = (q[0] + q[1]).sin();
-        Vector2::new(
-            self.theta4 * q[0].sin() + self.theta5 * s12,
-            self.theta5 * s12,
-        )
+        Vector2::new(self.theta4 * q[0].sin() + self.theta5 * s12, self.theta5 * s12)
     }
 
     /// Potential energy U(q) with g(q) = dU/dq (zero reference at q = 0, arm hanging).
@@ -213,24 +207,16 @@ impl<T: RealField + Copy> ArmModel<T> {
         let m_inv = Matrix2::new(m22 / det, -m12 / det, -m12 / det, m11 / det);
         let h = self.theta2 * s2;
         // C q' + B q' + g, section 4
-        let n1 = -h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1]
-            + self.b[0] * dq[0]
-            + self.theta4 * s1
-            + self.theta5 * s12;
+        let n1 =
+            -h * dq[1] * dq[0] - h * (dq[0] + dq[1]) * dq[1] + self.b[0] * dq[0] + self.theta4 * s1 + self.theta5 * s12;
         let n2 = h * dq[0] * dq[0] + self.b[1] * dq[1] + self.theta5 * s12;
         Some((m_inv, Vector2::new(tau[0] - n1, tau[1] - n2)))
     }
 
     /// Acceleration q'' of eq. (7) with viscous friction, for an applied torque.
     /// `None` if M(q) is singular (impossible for physical parameters).
-    pub fn forward_dynamics(
-        &self,
-        q: &Vector2<T>,
-        dq: &Vector2<T>,
-        tau: &Vector2<T>,
-    ) -> Option<Vector2<T>> {
-        self.inverse_inertia_and_rhs(q, dq, tau)
-            .map(|(m_inv, rhs)| m_inv * rhs)
+    pub fn forward_dynamics(&self, q: &Vector2<T>, dq: &Vector2<T>, tau: &Vector2<T>) -> Option<Vector2<T>> {
+        self.inverse_inertia_and_rhs(q, dq, tau).map(|(m_inv, rhs)| m_inv * rhs)
     }
 }
 

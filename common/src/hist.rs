@@ -27,10 +27,7 @@ impl Default for LatencyHist {
 impl LatencyHist {
     pub fn new() -> Self {
         // bounds are constants inside the allowed range: this cannot fail
-        LatencyHist(
-            hdrhistogram::Histogram::new_with_bounds(1, MAX_TRACKABLE_NS, 3)
-                .expect("valid histogram bounds"),
-        )
+        LatencyHist(hdrhistogram::Histogram::new_with_bounds(1, MAX_TRACKABLE_NS, 3).expect("valid histogram bounds"))
     }
 
     pub fn record_ns(&mut self, ns: u64) {
@@ -60,15 +57,7 @@ impl LatencyHist {
     /// (bucket upper edge in us, count) pairs on a linear grid, for plotting.
     pub fn buckets_us(&self, width_us: f64) -> Vec<(f64, u64)> {
         let step = ((width_us * 1e3) as u64).max(1);
-        self.0
-            .iter_linear(step)
-            .map(|v| {
-                (
-                    v.value_iterated_to() as f64 / 1e3,
-                    v.count_since_last_iteration(),
-                )
-            })
-            .collect()
+        self.0.iter_linear(step).map(|v| (v.value_iterated_to() as f64 / 1e3, v.count_since_last_iteration())).collect()
     }
 }
 

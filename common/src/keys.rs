@@ -36,11 +36,7 @@ pub struct BenchKeys {
 
 /// Bench ids are one key chunk: letters, digits, '-' and '_'.
 pub fn valid_bench_id(id: &str) -> bool {
-    !id.is_empty()
-        && id.len() <= 64
-        && id
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    !id.is_empty() && id.len() <= 64 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
 impl BenchKeys {
@@ -89,8 +85,7 @@ impl BenchKeys {
 
     /// The role named by a liveliness key of this bench.
     pub fn role_of(&self, key: &str) -> Option<Role> {
-        key.strip_prefix(&self.key("alive/"))
-            .and_then(Role::from_name)
+        key.strip_prefix(&self.key("alive/")).and_then(Role::from_name)
     }
 }
 

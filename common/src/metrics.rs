@@ -84,11 +84,7 @@ impl Tracking {
     /// The tracking part of the summary, for a trial of N = `ticks` ticks.
     pub fn finish(&self, ticks: u32) -> TrackingSummary {
         let pct = |i: usize| {
-            if self.max_qd[i] > 0.0 {
-                100.0 * self.max_abs_true[i] / self.max_qd[i]
-            } else {
-                f64::NAN
-            }
+            if self.max_qd[i] > 0.0 { 100.0 * self.max_abs_true[i] / self.max_qd[i] } else { f64::NAN }
         };
         TrackingSummary {
             l2_true_rad_s: self.l2(self.sum_sq_true, ticks),
@@ -246,10 +242,7 @@ mod tests {
     use super::*;
     use crate::time::PAPER_TICK_NS;
 
-    const GRID: TickGrid = TickGrid {
-        period_ns: PAPER_TICK_NS,
-        substeps: 10,
-    };
+    const GRID: TickGrid = TickGrid { period_ns: PAPER_TICK_NS, substeps: 10 };
 
     #[test]
     fn l2_of_a_constant_error_is_that_error_with_the_extra_sample() {

@@ -35,14 +35,8 @@ impl Law {
     /// eqs. (25)-(26) for PD with compensation and PD+ (section 4.4 reuses them).
     pub fn paper_gains(self) -> Gains {
         match self {
-            Law::InverseDynamics => Gains {
-                kv: [63.25, 141.42],
-                ki: [1000.0, 5000.0],
-            },
-            Law::PdCompensation | Law::PdPlus => Gains {
-                kv: [63.25, 15.0],
-                ki: [1000.0, 1000.0],
-            },
+            Law::InverseDynamics => Gains { kv: [63.25, 141.42], ki: [1000.0, 5000.0] },
+            Law::PdCompensation | Law::PdPlus => Gains { kv: [63.25, 15.0], ki: [1000.0, 1000.0] },
         }
     }
 }
@@ -135,10 +129,7 @@ impl ControllerSection {
     /// The gains in force: scenario values where given, else the paper's.
     pub fn gains(&self) -> Gains {
         let paper = self.law.paper_gains();
-        Gains {
-            kv: self.kv.unwrap_or(paper.kv),
-            ki: self.ki.unwrap_or(paper.ki),
-        }
+        Gains { kv: self.kv.unwrap_or(paper.kv), ki: self.ki.unwrap_or(paper.ki) }
     }
 }
 
@@ -153,9 +144,7 @@ pub struct FrictionSection {
 
 impl Default for FrictionSection {
     fn default() -> Self {
-        FrictionSection {
-            coulomb_nm: DEFAULT_COULOMB_NM,
-        }
+        FrictionSection { coulomb_nm: DEFAULT_COULOMB_NM }
     }
 }
 
@@ -177,9 +166,7 @@ pub struct SensorSection {
 
 impl Default for SensorSection {
     fn default() -> Self {
-        SensorSection {
-            encoder_counts: DEFAULT_ENCODER_COUNTS,
-        }
+        SensorSection { encoder_counts: DEFAULT_ENCODER_COUNTS }
     }
 }
 
@@ -197,10 +184,7 @@ pub struct ActuatorSection {
 
 impl Default for ActuatorSection {
     fn default() -> Self {
-        ActuatorSection {
-            torque_limit_nm: PAPER_TORQUE_LIMIT_NM,
-            dac_bits: 0,
-        }
+        ActuatorSection { torque_limit_nm: PAPER_TORQUE_LIMIT_NM, dac_bits: 0 }
     }
 }
 
@@ -242,10 +226,7 @@ impl Default for TimingSection {
 
 impl TimingSection {
     pub fn grid(&self) -> TickGrid {
-        TickGrid {
-            period_ns: self.tick_ns,
-            substeps: self.substeps,
-        }
+        TickGrid { period_ns: self.tick_ns, substeps: self.substeps }
     }
 
     /// c in integer nanoseconds.
@@ -313,18 +294,12 @@ pub enum ScenarioError {
     #[error("scenario file {path}: {message}")]
     Parse { path: String, message: String },
     #[error("scenario file {path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    Io { path: String, source: std::io::Error },
 }
 
 impl ScenarioError {
     fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
-        ScenarioError::Invalid {
-            field: field.into(),
-            message: message.into(),
-        }
+        ScenarioError::Invalid { field: field.into(), message: message.into() }
     }
 }
 
@@ -343,18 +318,12 @@ pub const MAX_ENCODER_COUNTS: i64 = 2_000_000;
 
 impl Scenario {
     pub fn from_toml_str(text: &str, path: &str) -> Result<Scenario, ScenarioError> {
-        toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            path: path.into(),
-            message: e.to_string(),
-        })
+        toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.into(), message: e.to_string() })
     }
 
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            path: p.clone(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: p.clone(), source })?;
         Self::from_toml_str(&text, &p)
     }
 
@@ -373,19 +342,10 @@ impl Scenario {
             if x.is_finite() && x >= lo && x <= hi {
                 Ok(())
             } else {
-                Err(ScenarioError::invalid(
-                    field,
-                    format!("must be {what}, got {x}"),
-                ))
+                Err(ScenarioError::invalid(field, format!("must be {what}, got {x}")))
             }
         };
-        finite_in(
-            "duration_s",
-            self.duration_s,
-            f64::MIN_POSITIVE,
-            MAX_DURATION_S,
-            "in (0, 86400] s",
-        )?;
+        finite_in("duration_s", self.duration_s, f64::MIN_POSITIVE, MAX_DURATION_S, "in (0, 86400] s")?;
         let t = &self.timing;
         if !TICK_NS_RANGE.contains(&t.tick_ns) {
             return Err(ScenarioError::invalid(
@@ -396,10 +356,7 @@ impl Scenario {
         if !SUBSTEPS_RANGE.contains(&t.substeps) || t.tick_ns % u64::from(t.substeps) != 0 {
             return Err(ScenarioError::invalid(
                 "timing.substeps",
-                format!(
-                    "must be in 1..=1000 and divide timing.tick_ns = {}, got {}",
-                    t.tick_ns, t.substeps
-                ),
+                format!("must be in 1..=1000 and divide timing.tick_ns = {}, got {}", t.tick_ns, t.substeps),
             ));
         }
         if self.ticks() == 0 {
@@ -408,13 +365,7 @@ impl Scenario {
                 format!("must last at least one tick, got {}", self.duration_s),
             ));
         }
-        finite_in(
-            "timing.compute_time_us",
-            t.compute_time_us,
-            0.0,
-            MAX_COMPUTE_TIME_US,
-            "in [0, 1e6] us",
-        )?;
+        finite_in("timing.compute_time_us", t.compute_time_us, 0.0, MAX_COMPUTE_TIME_US, "in [0, 1e6] us")?;
         if t.delay_ticks > MAX_DELAY_TICKS {
             return Err(ScenarioError::invalid(
                 "timing.delay_ticks",
@@ -427,21 +378,13 @@ impl Scenario {
                 if !(x.is_finite() && *x > 0.0) {
                     return Err(ScenarioError::invalid(
                         format!("{name}[{i}]"),
-                        format!(
-                            "gains must be positive definite (finite, > 0 on the diagonal), got {x}"
-                        ),
+                        format!("gains must be positive definite (finite, > 0 on the diagonal), got {x}"),
                     ));
                 }
             }
         }
         for (name, x) in self.arm.fields() {
-            finite_in(
-                &format!("arm.{name}"),
-                x,
-                0.0,
-                1e6,
-                "finite and in [0, 1e6]",
-            )?;
+            finite_in(&format!("arm.{name}"), x, 0.0, 1e6, "finite and in [0, 1e6]")?;
         }
         for (name, x) in ["m1_kg", "m2_kg", "i1_kgm2", "i2_kgm2"].iter().zip([
             self.arm.m1_kg,
@@ -450,29 +393,14 @@ impl Scenario {
             self.arm.i2_kgm2,
         ]) {
             if x <= 0.0 {
-                return Err(ScenarioError::invalid(
-                    format!("arm.{name}"),
-                    format!("must be > 0, got {x}"),
-                ));
+                return Err(ScenarioError::invalid(format!("arm.{name}"), format!("must be > 0, got {x}")));
             }
         }
         for (name, x) in self.controller.model_error.fields() {
-            finite_in(
-                &format!("controller.model_error.{name}"),
-                x,
-                -0.99,
-                10.0,
-                "a relative error in [-0.99, 10]",
-            )?;
+            finite_in(&format!("controller.model_error.{name}"), x, -0.99, 10.0, "a relative error in [-0.99, 10]")?;
         }
         for (i, x) in self.friction.coulomb_nm.iter().enumerate() {
-            finite_in(
-                &format!("friction.coulomb_nm[{i}]"),
-                *x,
-                0.0,
-                1e4,
-                "in [0, 1e4] N m",
-            )?;
+            finite_in(&format!("friction.coulomb_nm[{i}]"), *x, 0.0, 1e4, "in [0, 1e4] N m")?;
         }
         let counts = self.sensor.encoder_counts;
         if counts != [0, 0] {
@@ -480,34 +408,17 @@ impl Scenario {
                 if !(1..=MAX_ENCODER_COUNTS).contains(n) {
                     return Err(ScenarioError::invalid(
                         format!("sensor.encoder_counts[{i}]"),
-                        format!(
-                            "must be in 1..=2000000 counts/rev (or 0,0 for no quantization), got {n}"
-                        ),
+                        format!("must be in 1..=2000000 counts/rev (or 0,0 for no quantization), got {n}"),
                     ));
                 }
             }
         }
         for (i, x) in self.actuator.torque_limit_nm.iter().enumerate() {
-            finite_in(
-                &format!("actuator.torque_limit_nm[{i}]"),
-                *x,
-                f64::MIN_POSITIVE,
-                1e6,
-                "in (0, 1e6] N m",
-            )?;
+            finite_in(&format!("actuator.torque_limit_nm[{i}]"), *x, f64::MIN_POSITIVE, 1e6, "in (0, 1e6] N m")?;
         }
-        for (name, xs) in [
-            ("initial.q_rad", self.initial.q_rad),
-            ("initial.dq_rad_s", self.initial.dq_rad_s),
-        ] {
+        for (name, xs) in [("initial.q_rad", self.initial.q_rad), ("initial.dq_rad_s", self.initial.dq_rad_s)] {
             for (i, x) in xs.iter().enumerate() {
-                finite_in(
-                    &format!("{name}[{i}]"),
-                    *x,
-                    -1e3,
-                    1e3,
-                    "finite and in [-1000, 1000]",
-                )?;
+                finite_in(&format!("{name}[{i}]"), *x, -1e3, 1e3, "finite and in [-1000, 1000]")?;
             }
         }
         let bits = self.actuator.dac_bits;
@@ -545,9 +456,7 @@ mod tests {
 
     #[test]
     fn unknown_key_is_named() {
-        let e = Scenario::from_toml_str("[timing]\nsubstepz = 3\n", "f.toml")
-            .unwrap_err()
-            .to_string();
+        let e = Scenario::from_toml_str("[timing]\nsubstepz = 3\n", "f.toml").unwrap_err().to_string();
         assert!(e.contains("substepz"), "{e}");
     }
 
@@ -556,18 +465,9 @@ mod tests {
         let cases: Vec<(&str, Box<dyn Fn(&mut Scenario)>)> = vec![
             ("duration_s", Box::new(|s| s.duration_s = -1.0)),
             ("timing.substeps", Box::new(|s| s.timing.substeps = 7)),
-            (
-                "controller.kv[1]",
-                Box::new(|s| s.controller.kv = Some([1.0, -2.0])),
-            ),
-            (
-                "sensor.encoder_counts[0]",
-                Box::new(|s| s.sensor.encoder_counts = [0, 100]),
-            ),
-            (
-                "friction.coulomb_nm[0]",
-                Box::new(|s| s.friction.coulomb_nm = [f64::NAN, 0.0]),
-            ),
+            ("controller.kv[1]", Box::new(|s| s.controller.kv = Some([1.0, -2.0]))),
+            ("sensor.encoder_counts[0]", Box::new(|s| s.sensor.encoder_counts = [0, 100])),
+            ("friction.coulomb_nm[0]", Box::new(|s| s.friction.coulomb_nm = [f64::NAN, 0.0])),
             ("actuator.dac_bits", Box::new(|s| s.actuator.dac_bits = 1)),
         ];
         for (field, mutate) in cases {

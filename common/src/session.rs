@@ -22,6 +22,28 @@ pub struct NetworkArgs {
     /// Zenoh endpoints to connect to (comma-separated).
     #[arg(long, value_name = "ENDPOINT", value_delimiter = ',')]
     pub connect: Vec<String>,
+    /// Transport settings applied on top of the config.
+    #[arg(long, value_enum, default_value_t = ZenohProfile::default())]
+    pub profile: ZenohProfile,
+}
+
+/// Transport settings of the bench's sessions (measured in BENCHMARKS.md).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum ZenohProfile {
+    /// Zenoh's defaults (QoS priorities on, batching for non-express traffic).
+    #[default]
+    Standard,
+    /// `transport/unicast/lowlatency: true` with `qos/enabled: false` (required by it).
+    Lowlatency,
+}
+
+impl ZenohProfile {
+    pub fn name(self) -> &'static str {
+        match self {
+            ZenohProfile::Standard => "standard",
+            ZenohProfile::Lowlatency => "lowlatency",
+        }
+    }
 }
 
 /// What every role process is started with.
@@ -39,10 +61,7 @@ pub struct RoleArgs {
 
 impl RoleArgs {
     /// The validated scenario and the bench's keys.
-    pub fn load(
-        &self,
-    ) -> Result<(crate::scenario::Scenario, crate::keys::BenchKeys), crate::scenario::ScenarioError>
-    {
+    pub fn load(&self) -> Result<(crate::scenario::Scenario, crate::keys::BenchKeys), crate::scenario::ScenarioError> {
         if !crate::keys::valid_bench_id(&self.bench_id) {
             return Err(crate::scenario::ScenarioError::Invalid {
                 field: "bench-id".into(),
@@ -76,19 +95,24 @@ fn json_list(xs: &[String]) -> String {
 impl NetworkArgs {
     pub fn config(&self) -> Result<zenoh::Config, SessionError> {
         let mut c = match &self.zenoh_config {
-            Some(p) => zenoh::Config::from_file(p)
-                .map_err(|e| SessionError::Config(format!("{}: {e}", p.display())))?,
+            Some(p) => {
+                zenoh::Config::from_file(p).map_err(|e| SessionError::Config(format!("{}: {e}", p.display())))?
+            }
             None => {
                 let mut c = zenoh::Config::default();
                 let set = |c: &mut zenoh::Config, k: &str, v: &str| {
-                    c.insert_json5(k, v)
-                        .map_err(|e| SessionError::Config(format!("{k}: {e}")))
+                    c.insert_json5(k, v).map_err(|e| SessionError::Config(format!("{k}: {e}")))
                 };
                 set(&mut c, "mode", "\"peer\"")?;
                 set(&mut c, "scouting/multicast/enabled", "false")?;
                 c
             }
         };
+        if self.profile == ZenohProfile::Lowlatency {
+            c.insert_json5("transport/unicast/lowlatency", "true").map_err(|e| SessionError::Config(e.to_string()))?;
+            c.insert_json5("transport/unicast/qos/enabled", "false")
+                .map_err(|e| SessionError::Config(e.to_string()))?;
+        }
         if !self.listen.is_empty() {
             c.insert_json5("listen/endpoints", &json_list(&self.listen))
                 .map_err(|e| SessionError::Config(e.to_string()))?;
@@ -107,15 +131,31 @@ impl NetworkArgs {
 
 /// A publisher for the control loop: express (no batching), reliable and blocking
 /// (lockstep needs every message), real-time priority.
-pub fn loop_publisher<'a>(
-    session: &'a zenoh::Session,
+pub fn loop_publisher(
+    session: &zenoh::Session,
     key: String,
-) -> Result<zenoh::pubsub::Publisher<'a>, SessionError> {
+) -> Result<zenoh::pubsub::Publisher<'static>, SessionError> {
     session
         .declare_publisher(key)
         .congestion_control(CongestionControl::Block)
         .priority(Priority::RealTime)
         .express(true)
+        .wait()
+        .map_err(zerr)
+}
+
+/// A publisher for the monitor's streams (status, trace, events): reliable and
+/// blocking (the summary needs every message) but batched and below the loop's
+/// priority, so that it never delays a sample or a command.
+pub fn stream_publisher(
+    session: &zenoh::Session,
+    key: String,
+) -> Result<zenoh::pubsub::Publisher<'static>, SessionError> {
+    session
+        .declare_publisher(key)
+        .congestion_control(CongestionControl::Block)
+        .priority(Priority::Data)
+        .express(false)
         .wait()
         .map_err(zerr)
 }
@@ -126,20 +166,14 @@ pub fn put(p: &zenoh::pubsub::Publisher<'_>, bytes: Vec<u8>) -> Result<(), Sessi
 }
 
 /// Waits until `p` has a matching subscriber, polling up to `timeout`.
-pub fn wait_matched(
-    p: &zenoh::pubsub::Publisher<'_>,
-    timeout: Duration,
-) -> Result<(), SessionError> {
+pub fn wait_matched(p: &zenoh::pubsub::Publisher<'_>, timeout: Duration) -> Result<(), SessionError> {
     let start = Instant::now();
     loop {
         if p.matching_status().wait().map_err(zerr)?.matching() {
             return Ok(());
         }
         if start.elapsed() > timeout {
-            return Err(SessionError::Timeout(
-                timeout,
-                format!("a subscriber of {}", p.key_expr()),
-            ));
+            return Err(SessionError::Timeout(timeout, format!("a subscriber of {}", p.key_expr())));
         }
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -154,11 +188,7 @@ pub fn subscribe<F>(
 where
     F: FnMut(&[u8]) + Send + Sync + 'static,
 {
-    session
-        .declare_subscriber(key)
-        .callback_mut(move |sample| f(&sample.payload().to_bytes()))
-        .wait()
-        .map_err(zerr)
+    session.declare_subscriber(key).callback_mut(move |sample| f(&sample.payload().to_bytes())).wait().map_err(zerr)
 }
 
 /// Nanoseconds elapsed since `t0` on the monotonic clock.
@@ -180,10 +210,7 @@ struct PresenceState {
 }
 
 impl Presence {
-    pub fn watch(
-        session: &zenoh::Session,
-        keys: &crate::keys::BenchKeys,
-    ) -> Result<Presence, SessionError> {
+    pub fn watch(session: &zenoh::Session, keys: &crate::keys::BenchKeys) -> Result<Presence, SessionError> {
         let state = std::sync::Arc::new(std::sync::Mutex::new(PresenceState::default()));
         let st = state.clone();
         let k = keys.clone();
@@ -212,38 +239,21 @@ impl Presence {
     }
 
     pub fn is_alive(&self, role: crate::keys::Role) -> bool {
-        self.state
-            .lock()
-            .map(|s| s.alive.contains(&role))
-            .unwrap_or(false)
+        self.state.lock().map(|s| s.alive.contains(&role)).unwrap_or(false)
     }
 
     /// A role that was present and is gone.
     pub fn was_lost(&self, role: crate::keys::Role) -> bool {
-        self.state
-            .lock()
-            .map(|s| s.lost.contains(&role) && !s.alive.contains(&role))
-            .unwrap_or(false)
+        self.state.lock().map(|s| s.lost.contains(&role) && !s.alive.contains(&role)).unwrap_or(false)
     }
 
     /// Waits until every role in `roles` is present.
-    pub fn wait_all(
-        &self,
-        roles: &[crate::keys::Role],
-        timeout: Duration,
-    ) -> Result<(), SessionError> {
+    pub fn wait_all(&self, roles: &[crate::keys::Role], timeout: Duration) -> Result<(), SessionError> {
         let start = Instant::now();
         while !roles.iter().all(|r| self.is_alive(*r)) {
             if start.elapsed() > timeout {
-                let missing: Vec<&str> = roles
-                    .iter()
-                    .filter(|r| !self.is_alive(**r))
-                    .map(|r| r.name())
-                    .collect();
-                return Err(SessionError::Timeout(
-                    timeout,
-                    format!("the {} to be present", missing.join(", ")),
-                ));
+                let missing: Vec<&str> = roles.iter().filter(|r| !self.is_alive(**r)).map(|r| r.name()).collect();
+                return Err(SessionError::Timeout(timeout, format!("the {} to be present", missing.join(", "))));
             }
             std::thread::sleep(Duration::from_millis(2));
         }
@@ -257,9 +267,5 @@ pub fn declare_alive(
     keys: &crate::keys::BenchKeys,
     role: crate::keys::Role,
 ) -> Result<zenoh::liveliness::LivelinessToken, SessionError> {
-    session
-        .liveliness()
-        .declare_token(keys.alive(role))
-        .wait()
-        .map_err(zerr)
+    session.liveliness().declare_token(keys.alive(role)).wait().map_err(zerr)
 }

@@ -49,6 +49,22 @@ impl TickGrid {
     }
 }
 
+/// Sleep until this close to a deadline, then spin: a plain sleep wakes up 50-100 us
+/// late on this machine, and tokio timers are coarser still.
+pub const SPIN_NS: u64 = 150_000;
+
+/// Sleeps until `deadline` on the monotonic clock, spinning for the last [`SPIN_NS`].
+pub fn sleep_until(deadline: std::time::Instant) {
+    use std::time::{Duration, Instant};
+    let now = Instant::now();
+    if deadline > now + Duration::from_nanos(SPIN_NS) {
+        std::thread::sleep(deadline - now - Duration::from_nanos(SPIN_NS));
+    }
+    while Instant::now() < deadline {
+        std::hint::spin_loop();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -62,10 +78,7 @@ mod tests {
 
     #[test]
     fn ten_seconds_are_4000_paper_ticks() {
-        let grid = TickGrid {
-            period_ns: PAPER_TICK_NS,
-            substeps: 10,
-        };
+        let grid = TickGrid { period_ns: PAPER_TICK_NS, substeps: 10 };
         assert_eq!(grid.ticks_in(10.0), 4000);
         assert_eq!(grid.substep_ns(), 250_000);
         assert_eq!(grid.t_ns(Tick(3)), 7_500_000);

@@ -18,20 +18,8 @@ pub struct JointProfile {
 
 /// eq. (21), joint 1 and joint 2.
 pub const EQ21: [JointProfile; 2] = [
-    JointProfile {
-        a: 4.71,
-        b: 1.05,
-        c: 2.62,
-        w_rad_s: 15.0,
-        alpha: 2.0,
-    },
-    JointProfile {
-        a: 5.65,
-        b: 11.78,
-        c: 7.64,
-        w_rad_s: 3.5,
-        alpha: 1.8,
-    },
+    JointProfile { a: 4.71, b: 1.05, c: 2.62, w_rad_s: 15.0, alpha: 2.0 },
+    JointProfile { a: 5.65, b: 11.78, c: 7.64, w_rad_s: 3.5, alpha: 1.8 },
 ];
 
 /// The paper's printed bounds (22)-(23) on |qd'_i| (deg/s). They are approximate for
@@ -63,13 +51,7 @@ impl JointProfile {
 
     fn coeffs<T: RealField + Copy>(&self) -> (T, T, T, T, T) {
         let f = |x: f64| -> T { nalgebra::convert(x) };
-        (
-            f(self.a),
-            f(self.b),
-            f(self.c),
-            f(self.w_rad_s),
-            f(self.alpha),
-        )
+        (f(self.a), f(self.b), f(self.c), f(self.w_rad_s), f(self.alpha))
     }
 }
 
@@ -110,10 +92,7 @@ mod tests {
             let t = k as f64 * 0.005;
             let fd = (desired_velocity(t + eps) - desired_velocity(t - eps)) / (2.0 * eps);
             let an = desired_acceleration(t);
-            assert!(
-                (fd - an).norm() < 1e-5 * (1.0 + an.norm()),
-                "t = {t}: fd {fd:?} vs {an:?}"
-            );
+            assert!((fd - an).norm() < 1e-5 * (1.0 + an.norm()), "t = {t}: fd {fd:?} vs {an:?}");
         }
     }
 
@@ -127,19 +106,10 @@ mod tests {
     fn maxima_beside_printed_bounds() {
         let [(m1, t1), (m2, _)] = max_abs_velocity(10.0, 1e-4);
         let (d1, d2) = (m1.to_degrees(), m2.to_degrees());
-        println!(
-            "max |qd'1| = {d1:.1} deg/s at t = {t1:.3} s (printed bound {})",
-            PRINTED_BOUNDS_DEG_S[0]
-        );
-        println!(
-            "max |qd'2| = {d2:.1} deg/s (printed bound {})",
-            PRINTED_BOUNDS_DEG_S[1]
-        );
+        println!("max |qd'1| = {d1:.1} deg/s at t = {t1:.3} s (printed bound {})", PRINTED_BOUNDS_DEG_S[0]);
+        println!("max |qd'2| = {d2:.1} deg/s (printed bound {})", PRINTED_BOUNDS_DEG_S[1]);
         // joint 1 peaks above its printed bound in the transient, near t = 0.85 s
-        assert!(
-            d1 > PRINTED_BOUNDS_DEG_S[0] && (160.0..168.0).contains(&d1),
-            "{d1}"
-        );
+        assert!(d1 > PRINTED_BOUNDS_DEG_S[0] && (160.0..168.0).contains(&d1), "{d1}");
         assert!((0.8..0.9).contains(&t1), "{t1}");
         // joint 2: the steady amplitude 7.64 rad/s is 437.7 deg/s
         assert!((d2 - 7.64f64.to_degrees()).abs() < 0.5, "{d2}");

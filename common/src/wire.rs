@@ -100,6 +100,9 @@ pub struct PlantCounters {
     pub commands_late: u64,
     pub watchdog_trips: u64,
     pub deadline_misses: u64,
+    /// Largest sample and command payloads (bytes).
+    pub sample_bytes: u64,
+    pub command_bytes: u64,
 }
 
 /// Start and end of a trial (plant -> all).
@@ -108,12 +111,7 @@ pub enum RunEvent {
     /// Tick 0 is next; the trial has `ticks` ticks.
     Started { ticks: u32 },
     /// The trial ended at `last_tick`; `complete` is false if it was cut short.
-    Done {
-        last_tick: u32,
-        complete: bool,
-        reason: EndReason,
-        counters: PlantCounters,
-    },
+    Done { last_tick: u32, complete: bool, reason: EndReason, counters: PlantCounters },
 }
 
 /// Why a trial ended.
@@ -163,11 +161,7 @@ pub trait Validate {
 }
 
 fn finite(xs: &[f64], what: &'static str) -> Result<(), WireError> {
-    if xs.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(WireError::OutOfRange(what))
-    }
+    if xs.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(WireError::OutOfRange(what)) }
 }
 
 impl Validate for Sample {
@@ -200,13 +194,7 @@ impl Validate for PlantStatus {
 
 impl Validate for ControllerTrace {
     fn validate(&self) -> Result<(), WireError> {
-        for xs in [
-            self.dq_measured_rad_s,
-            self.qd_dot_rad_s,
-            self.error_rad_s,
-            self.z_rad,
-            self.tau_nm,
-        ] {
+        for xs in [self.dq_measured_rad_s, self.qd_dot_rad_s, self.error_rad_s, self.z_rad, self.tau_nm] {
             finite(&xs, "trace value")?;
         }
         Ok(())
@@ -228,8 +216,7 @@ pub fn decode<T: DeserializeOwned + Validate>(bytes: &[u8]) -> Result<T, WireErr
     if bytes.len() > MAX_PAYLOAD_BYTES {
         return Err(WireError::Oversized(bytes.len()));
     }
-    let (msg, rest): (T, &[u8]) =
-        postcard::take_from_bytes(bytes).map_err(|e| WireError::Decode(e.to_string()))?;
+    let (msg, rest): (T, &[u8]) = postcard::take_from_bytes(bytes).map_err(|e| WireError::Decode(e.to_string()))?;
     if !rest.is_empty() {
         return Err(WireError::Trailing(rest.len()));
     }
@@ -244,20 +231,11 @@ mod tests {
 
     fn sample() -> Sample {
         // counts of q = 1 rad on the default encoders, a 10-s trial's last tick
-        Sample {
-            seq: 4000,
-            tick: 4000,
-            counts: [162_975, -104_308],
-            exact: None,
-        }
+        Sample { seq: 4000, tick: 4000, counts: [162_975, -104_308], exact: None }
     }
 
     fn command() -> Command {
-        Command {
-            seq: 4000,
-            tick: 4000,
-            tau_nm: [-123.456789, 14.9],
-        }
+        Command { seq: 4000, tick: 4000, tau_nm: [-123.456789, 14.9] }
     }
 
     #[test]
@@ -279,20 +257,9 @@ mod tests {
 
     #[test]
     fn non_finite_and_huge_torques_are_rejected() {
-        for bad in [
-            f64::NAN,
-            f64::INFINITY,
-            -f64::INFINITY,
-            2.0 * MAX_COMMAND_NM,
-        ] {
-            let c = Command {
-                tau_nm: [1.0, bad],
-                ..command()
-            };
-            assert!(matches!(
-                decode::<Command>(&encode(&c)),
-                Err(WireError::OutOfRange(_))
-            ));
+        for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY, 2.0 * MAX_COMMAND_NM] {
+            let c = Command { tau_nm: [1.0, bad], ..command() };
+            assert!(matches!(decode::<Command>(&encode(&c)), Err(WireError::OutOfRange(_))));
         }
     }
 
@@ -300,10 +267,7 @@ mod tests {
     fn truncated_and_trailing_are_rejected() {
         let bytes = encode(&command());
         for n in 0..bytes.len() {
-            assert!(
-                decode::<Command>(&bytes[..n]).is_err(),
-                "prefix of {n} bytes decoded"
-            );
+            assert!(decode::<Command>(&bytes[..n]).is_err(), "prefix of {n} bytes decoded");
         }
         let mut long = bytes.clone();
         long.push(0);

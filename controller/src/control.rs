@@ -93,10 +93,7 @@ impl<T: RealField + Copy> Controller<T> {
 
     fn position(&self, s: &Sample) -> Result<Vector2<f64>, StepError> {
         match (self.cfg.encoder_counts, &s.exact) {
-            (Some(n), _) => Ok(Vector2::new(
-                counts_to_rad(s.counts[0], n[0]),
-                counts_to_rad(s.counts[1], n[1]),
-            )),
+            (Some(n), _) => Ok(Vector2::new(counts_to_rad(s.counts[0], n[0]), counts_to_rad(s.counts[1], n[1]))),
             (None, Some(e)) => Ok(Vector2::from(e.q_rad)),
             (None, None) => Err(StepError::MissingExact(s.tick)),
         }
@@ -107,10 +104,7 @@ impl<T: RealField + Copy> Controller<T> {
         if let Some((newest, _)) = self.last
             && s.tick <= newest
         {
-            return Err(StepError::Stale {
-                tick: s.tick,
-                newest,
-            });
+            return Err(StepError::Stale { tick: s.tick, newest });
         }
         let c = |x: f64| -> T { nalgebra::convert(x) };
         let h_s: T = c(self.cfg.grid.period_s());
@@ -127,22 +121,12 @@ impl<T: RealField + Copy> Controller<T> {
         }
         let t: T = c(self.cfg.grid.t_ns(Tick(s.tick)) as f64 / NS_PER_S);
         let qd_dot = desired_velocity(t);
-        let x = LawInput {
-            q,
-            dq,
-            qd_dot,
-            qd_ddot: desired_acceleration(t),
-            z: self.z,
-        };
+        let x = LawInput { q, dq, qd_dot, qd_ddot: desired_acceleration(t), z: self.z };
         let tau = torque(&self.law, &self.model, &x);
         let e = qd_dot - dq;
         self.last = Some((s.tick, e));
         let tau_nm = to_f64(&tau);
-        let command = Command {
-            seq: self.seq,
-            tick: s.tick,
-            tau_nm,
-        };
+        let command = Command { seq: self.seq, tick: s.tick, tau_nm };
         self.seq = self.seq.wrapping_add(1);
         let trace = ControllerTrace {
             tick: s.tick,
@@ -190,12 +174,7 @@ mod tests {
     use super::*;
 
     fn sample(tick: u32, counts: [i32; 2]) -> Sample {
-        Sample {
-            seq: tick,
-            tick,
-            counts,
-            exact: None,
-        }
+        Sample { seq: tick, tick, counts, exact: None }
     }
 
     #[test]
@@ -217,14 +196,8 @@ mod tests {
     fn stale_samples_leave_the_state_alone() {
         let mut c = AnyController::from_scenario(&Scenario::default());
         c.step(&sample(3, [10, 10])).unwrap();
-        assert_eq!(
-            c.step(&sample(3, [99, 99])),
-            Err(StepError::Stale { tick: 3, newest: 3 })
-        );
-        assert!(matches!(
-            c.step(&sample(1, [0, 0])),
-            Err(StepError::Stale { .. })
-        ));
+        assert_eq!(c.step(&sample(3, [99, 99])), Err(StepError::Stale { tick: 3, newest: 3 }));
+        assert!(matches!(c.step(&sample(1, [0, 0])), Err(StepError::Stale { .. })));
         let out = c.step(&sample(4, [10, 10])).unwrap();
         assert_eq!(out.trace.dq_measured_rad_s, [0.0, 0.0]);
         assert_eq!(out.command.seq, 1);

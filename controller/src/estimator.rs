@@ -18,9 +18,7 @@ impl<T: RealField + Copy> BackwardDifference<T> {
     /// The velocity at tick `tick` given its position; `h_s` the sampling period.
     pub fn update(&mut self, tick: u32, q: Vector2<T>, h_s: T) -> Vector2<T> {
         let dq = match self.last {
-            Some((j, qj)) if tick > j => {
-                (q - qj) / (h_s * nalgebra::convert::<f64, T>(f64::from(tick - j)))
-            }
+            Some((j, qj)) if tick > j => (q - qj) / (h_s * nalgebra::convert::<f64, T>(f64::from(tick - j))),
             _ => Vector2::zeros(),
         };
         self.last = Some((tick, q));
@@ -35,10 +33,7 @@ mod tests {
     #[test]
     fn differentiates_a_ramp_exactly_across_a_gap() {
         let mut d = BackwardDifference::<f64>::new();
-        assert_eq!(
-            d.update(0, Vector2::new(0.0, 0.0), 0.0025),
-            Vector2::zeros()
-        );
+        assert_eq!(d.update(0, Vector2::new(0.0, 0.0), 0.0025), Vector2::zeros());
         let v = d.update(1, Vector2::new(0.005, -0.01), 0.0025);
         assert!((v - Vector2::new(2.0, -4.0)).norm() < 1e-12);
         let v = d.update(4, Vector2::new(0.02, -0.04), 0.0025); // ticks 2, 3 lost

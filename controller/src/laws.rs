@@ -19,12 +19,7 @@ pub struct LawParams<T: RealField + Copy> {
 
 impl<T: RealField + Copy> LawParams<T> {
     pub fn new(law: Law, g: &Gains) -> Self {
-        let v = |a: [f64; 2]| {
-            Vector2::new(
-                nalgebra::convert::<f64, T>(a[0]),
-                nalgebra::convert::<f64, T>(a[1]),
-            )
-        };
+        let v = |a: [f64; 2]| Vector2::new(nalgebra::convert::<f64, T>(a[0]), nalgebra::convert::<f64, T>(a[1]));
         let (kv, ki) = (v(g.kv), v(g.ki));
         LawParams {
             law,
@@ -50,11 +45,7 @@ pub struct LawInput<T: RealField + Copy> {
 }
 
 /// The torque of `p.law` for input `x` on the controller's model `m`.
-pub fn torque<T: RealField + Copy>(
-    p: &LawParams<T>,
-    m: &ArmModel<T>,
-    x: &LawInput<T>,
-) -> Vector2<T> {
+pub fn torque<T: RealField + Copy>(p: &LawParams<T>, m: &ArmModel<T>, x: &LawInput<T>) -> Vector2<T> {
     let e = x.qd_dot - x.dq;
     let mm = m.inertia(&x.q);
     let cc = m.coriolis_with_viscous(&x.q, &x.dq);
@@ -64,11 +55,7 @@ pub fn torque<T: RealField + Copy>(
         Law::InverseDynamics => mm * (x.qd_ddot + p.kv * e + p.ki * x.z) + cc * x.dq + g,
         // eq. (15): tau = M(q)[qd'' + L e] + C(q, q')[qd' + L z] + g(q) + Kv e + Ki z
         Law::PdCompensation => {
-            mm * (x.qd_ddot + p.lambda * e)
-                + cc * (x.qd_dot + p.lambda * x.z)
-                + g
-                + p.kv * e
-                + p.ki * x.z
+            mm * (x.qd_ddot + p.lambda * e) + cc * (x.qd_dot + p.lambda * x.z) + g + p.kv * e + p.ki * x.z
         }
         // eq. (18): tau = M(q) qd'' + C(q, q') qd' + g(q) + Kv e + Ki z
         Law::PdPlus => mm * x.qd_ddot + cc * x.qd_dot + g + p.kv * e + p.ki * x.z,
@@ -91,10 +78,7 @@ mod tests {
             qd_ddot: Vector2::new(3.0, 7.0),
             z: Vector2::zeros(),
         };
-        let taus: Vec<_> = Law::ALL
-            .iter()
-            .map(|l| torque(&LawParams::new(*l, &l.paper_gains()), &m, &x))
-            .collect();
+        let taus: Vec<_> = Law::ALL.iter().map(|l| torque(&LawParams::new(*l, &l.paper_gains()), &m, &x)).collect();
         for t in &taus[1..] {
             assert!((t - taus[0]).norm() < 1e-9, "{taus:?}");
         }
@@ -115,18 +99,9 @@ mod tests {
     #[test]
     fn dc_motor_reduction_gives_the_stated_pi_gains() {
         // joint 1 alone: l1 = lc1 = lc2 = m2 = 0 make C = 0 and g = 0, M11 = J constant
-        let p = ArmParams {
-            l1_m: 0.0,
-            lc1_m: 0.0,
-            lc2_m: 0.0,
-            m2_kg: 0.0,
-            ..ArmParams::PAPER
-        };
+        let p = ArmParams { l1_m: 0.0, lc1_m: 0.0, lc2_m: 0.0, m2_kg: 0.0, ..ArmParams::PAPER };
         let m = ArmModel::<f64>::new(&p);
-        assert_eq!(
-            m.coriolis(&Vector2::new(0.3, 0.2), &Vector2::new(1.0, 2.0)),
-            Matrix2::zeros()
-        );
+        assert_eq!(m.coriolis(&Vector2::new(0.3, 0.2), &Vector2::new(1.0, 2.0)), Matrix2::zeros());
         assert_eq!(m.gravity(&Vector2::new(0.3, 0.2)), Vector2::zeros());
         let j = m.inertia(&Vector2::new(0.3, 0.2))[(0, 0)];
         let f = p.b1_nms;
@@ -138,11 +113,7 @@ mod tests {
                 Law::PdCompensation => (j * lam + kv, f * lam + ki, true),
                 Law::PdPlus => (kv, ki, true),
             };
-            for (e, z, dq, qdd) in [
-                (0.3, -0.2, 0.7, 2.0),
-                (-1.1, 0.05, -3.0, -0.5),
-                (0.0, 1.0, 0.0, 0.0),
-            ] {
+            for (e, z, dq, qdd) in [(0.3, -0.2, 0.7, 2.0), (-1.1, 0.05, -3.0, -0.5), (0.0, 1.0, 0.0, 0.0)] {
                 let x = LawInput {
                     q: Vector2::new(0.3, 0.2),
                     dq: Vector2::new(dq, 0.0),
@@ -153,10 +124,7 @@ mod tests {
                 let w = if damping_on_desired { dq + e } else { dq };
                 let pi_part = torque(&lp, &m, &x)[0] - f * w - j * qdd;
                 let expected = kv_pi * e + ki_pi * z;
-                assert!(
-                    (pi_part - expected).abs() < 1e-9 * (1.0 + expected.abs()),
-                    "{law:?}: {pi_part} vs {expected}"
-                );
+                assert!((pi_part - expected).abs() < 1e-9 * (1.0 + expected.abs()), "{law:?}: {pi_part} vs {expected}");
             }
         }
     }

@@ -1,16 +1,19 @@
-//! The controller process: samples in, commands out, as fast as they come.
+//! The controller process: each sample is handled in Zenoh's receive callback, which
+//! computes and publishes the command at once (no thread hand-over on the loop's path).
 
 use crate::control::AnyController;
 use anyhow::Context;
 use hil_common::keys::Role;
-use hil_common::session::{Presence, RoleArgs, declare_alive, loop_publisher, put, subscribe};
+use hil_common::session::{Presence, RoleArgs, declare_alive, loop_publisher, put, stream_publisher, subscribe};
 use hil_common::wire::{RunEvent, Sample, decode, encode};
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
-use std::sync::{Arc, mpsc};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// How long the controller waits for the plant to appear.
 pub const PLANT_TIMEOUT: Duration = Duration::from_secs(30);
+/// How often the main thread looks at the run's state.
+const POLL: Duration = Duration::from_millis(20);
 
 #[derive(Debug, clap::Args)]
 pub struct ControllerArgs {
@@ -23,18 +26,27 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
     let (s, keys) = args.role.load()?;
     let session = args.role.net.open()?;
     let command = loop_publisher(&session, keys.command())?;
-    let trace = loop_publisher(&session, keys.trace())?;
+    let trace = stream_publisher(&session, keys.trace())?;
     let rejected = Arc::new(AtomicU32::new(0));
-    let (tx, samples) = mpsc::channel::<Sample>();
-    let rej = rejected.clone();
+    let failure: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
+    let mut ctl = AnyController::from_scenario(&s);
+    let (rej, fail) = (rejected.clone(), failure.clone());
     let _sample_sub = subscribe(&session, keys.sample(), move |bytes| {
-        match decode::<Sample>(bytes) {
-            Ok(s) => {
-                let _ = tx.send(s);
-            }
-            Err(_) => {
-                rej.fetch_add(1, Ordering::Relaxed);
-            }
+        let start = Instant::now();
+        let step = decode::<Sample>(bytes).ok().and_then(|sample| ctl.step(&sample).ok());
+        let Some(mut out) = step else {
+            rej.fetch_add(1, Ordering::Relaxed);
+            return;
+        };
+        let sent = put(&command, encode(&out.command)).and_then(|()| {
+            out.trace.compute_ns = start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
+            out.trace.rejected = rej.load(Ordering::Relaxed);
+            put(&trace, encode(&out.trace))
+        });
+        if let Err(e) = sent
+            && let Ok(mut f) = fail.lock()
+        {
+            f.get_or_insert(e.to_string());
         }
     })?;
     let done = Arc::new(AtomicBool::new(false));
@@ -47,36 +59,16 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
     let presence = Presence::watch(&session, &keys)?;
     let _token = declare_alive(&session, &keys, Role::Controller)?;
     presence.wait_all(&[Role::Plant], PLANT_TIMEOUT)?;
-    let mut ctl = AnyController::from_scenario(&s);
     loop {
-        match samples.recv_timeout(Duration::from_millis(20)) {
-            Ok(sample) => {
-                let start = Instant::now();
-                match ctl.step(&sample) {
-                    Ok(mut out) => {
-                        put(&command, encode(&out.command))?;
-                        out.trace.compute_ns =
-                            start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
-                        out.trace.rejected = rejected.load(Ordering::Relaxed);
-                        put(&trace, encode(&out.trace))?;
-                    }
-                    Err(_) => {
-                        rejected.fetch_add(1, Ordering::Relaxed);
-                    }
-                }
-            }
-            Err(mpsc::RecvTimeoutError::Timeout) => {
-                if done.load(Ordering::Relaxed) {
-                    return Ok(());
-                }
-                if presence.was_lost(Role::Plant) {
-                    anyhow::bail!(
-                        "the plant of bench {} is gone (its liveliness token vanished)",
-                        keys.id
-                    );
-                }
-            }
-            Err(mpsc::RecvTimeoutError::Disconnected) => anyhow::bail!("sample subscriber closed"),
+        std::thread::sleep(POLL);
+        if let Some(e) = failure.lock().ok().and_then(|f| f.clone()) {
+            anyhow::bail!("publishing failed: {e}");
+        }
+        if done.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        if presence.was_lost(Role::Plant) {
+            anyhow::bail!("the plant of bench {} is gone (its liveliness token vanished)", keys.id);
         }
     }
 }

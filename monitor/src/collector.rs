@@ -28,10 +28,6 @@ pub struct Collector {
     /// First watchdog trip.
     pub first_trip: Option<WatchdogTrip>,
     ctl_rejected: u32,
-    sample_bytes: usize,
-    command_bytes: usize,
-    samples_seen: u64,
-    commands_seen: u64,
     pub rejected_payloads: u64,
     end: Option<(EndReason, PlantCounters)>,
 }
@@ -55,10 +51,6 @@ impl Collector {
             trips_seen: 0,
             first_trip: None,
             ctl_rejected: 0,
-            sample_bytes: 0,
-            command_bytes: 0,
-            samples_seen: 0,
-            commands_seen: 0,
             rejected_payloads: 0,
             end: None,
         }
@@ -73,12 +65,8 @@ impl Collector {
         self.next_status = st.tick + 1;
         self.last_status_tick = Some(st.tick);
         if st.tick > 0 {
-            let sat = [
-                st.flags & flags::SATURATED_1 != 0,
-                st.flags & flags::SATURATED_2 != 0,
-            ];
-            self.tracking
-                .record_interval(sat, st.flags & flags::SAFE != 0);
+            let sat = [st.flags & flags::SATURATED_1 != 0, st.flags & flags::SATURATED_2 != 0];
+            self.tracking.record_interval(sat, st.flags & flags::SAFE != 0);
         }
         self.tracking.record_true(Tick(st.tick), st.dq_rad_s);
         if st.rtt_ns > 0 {
@@ -105,16 +93,6 @@ impl Collector {
         self.last_trace_tick = Some(tr.tick);
     }
 
-    pub fn on_sample_bytes(&mut self, n: usize) {
-        self.samples_seen += 1;
-        self.sample_bytes = self.sample_bytes.max(n);
-    }
-
-    pub fn on_command_bytes(&mut self, n: usize) {
-        self.commands_seen += 1;
-        self.command_bytes = self.command_bytes.max(n);
-    }
-
     pub fn on_end(&mut self, reason: EndReason, counters: PlantCounters) {
         self.end = Some((reason, counters));
     }
@@ -125,12 +103,9 @@ impl Collector {
 
     /// The summary so far; `outcome` overrides the plant's when the run was cut short.
     pub fn summary(&self, wall_s: f64, outcome: Option<&str>) -> Summary {
-        let (reason, c) = self
-            .end
-            .unwrap_or((EndReason::Stopped, PlantCounters::default()));
+        let (reason, c) = self.end.unwrap_or((EndReason::Stopped, PlantCounters::default()));
         let ticks_run = self.last_status_tick.unwrap_or(0);
-        let sent = c.samples_sent.max(self.samples_seen);
-        let received = c.commands_received.max(self.commands_seen);
+        let (sent, received) = (c.samples_sent, c.commands_received);
         Summary {
             controller: self.controller.clone(),
             clock: match self.clock {
@@ -138,17 +113,11 @@ impl Collector {
                 ClockMode::Realtime => "realtime".into(),
             },
             duration_s: self.duration_s,
-            ticks: if reason == EndReason::Complete {
-                self.ticks
-            } else {
-                ticks_run
-            },
+            ticks: if reason == EndReason::Complete { self.ticks } else { ticks_run },
             seed: self.seed,
             tracking: self.tracking.finish(self.ticks),
             watchdog_trips: c.watchdog_trips.max(self.trips_seen),
-            outcome: outcome
-                .map(str::to_owned)
-                .unwrap_or_else(|| reason.describe().to_owned()),
+            outcome: outcome.map(str::to_owned).unwrap_or_else(|| reason.describe().to_owned()),
             timing: Some(TimingSummary {
                 rtt_us: self.rtt.percentiles_us(),
                 tick_jitter_us: self.jitter.percentiles_us(),
@@ -159,12 +128,10 @@ impl Collector {
                     received,
                     lost: sent.saturating_sub(received) + self.status_gaps,
                     stale: c.commands_stale,
-                    rejected: c.commands_rejected
-                        + u64::from(self.ctl_rejected)
-                        + self.rejected_payloads,
+                    rejected: c.commands_rejected + u64::from(self.ctl_rejected) + self.rejected_payloads,
                 },
-                sample_bytes: self.sample_bytes as u64,
-                command_bytes: self.command_bytes as u64,
+                sample_bytes: c.sample_bytes,
+                command_bytes: c.command_bytes,
                 wall_s,
                 first_trip: self.first_trip,
             }),

@@ -29,8 +29,6 @@ enum Msg {
     Status(PlantStatus),
     Trace(ControllerTrace),
     Event(RunEvent),
-    SampleBytes(usize),
-    CommandBytes(usize),
     Rejected,
 }
 
@@ -51,26 +49,13 @@ where
 /// Runs the monitor until the plant ends the trial (or vanishes); writes the summary.
 pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
     let (s, keys) = args.role.load()?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let session = args.role.net.open()?;
     let (tx, rx) = mpsc::channel::<Msg>();
     let _subs = [
         subscribe(&session, keys.status(), forward(&tx, Msg::Status))?,
         subscribe(&session, keys.trace(), forward(&tx, Msg::Trace))?,
         subscribe(&session, keys.event(), forward(&tx, Msg::Event))?,
-        {
-            let tx = tx.clone();
-            subscribe(&session, keys.sample(), move |b| {
-                let _ = tx.send(Msg::SampleBytes(b.len()));
-            })?
-        },
-        {
-            let tx = tx.clone();
-            subscribe(&session, keys.command(), move |b| {
-                let _ = tx.send(Msg::CommandBytes(b.len()));
-            })?
-        },
     ];
     let presence = Presence::watch(&session, &keys)?;
     let _token = declare_alive(&session, &keys, Role::Monitor)?;
@@ -86,18 +71,11 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
                 col.on_status(&st);
             }
             Ok(Msg::Trace(tr)) => col.on_trace(&tr),
-            Ok(Msg::SampleBytes(n)) => col.on_sample_bytes(n),
-            Ok(Msg::CommandBytes(n)) => col.on_command_bytes(n),
             Ok(Msg::Rejected) => col.rejected_payloads += 1,
             Ok(Msg::Event(RunEvent::Started { .. })) => {
                 started = Some(Instant::now());
             }
-            Ok(Msg::Event(RunEvent::Done {
-                last_tick,
-                reason,
-                counters,
-                ..
-            })) => {
+            Ok(Msg::Event(RunEvent::Done { last_tick, reason, counters, .. })) => {
                 col.on_end(reason, counters);
                 ended_at = Some((Instant::now(), last_tick));
             }
@@ -105,8 +83,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
         if let Some((at, last_tick)) = ended_at {
-            let have_all =
-                col.last_status_tick == Some(last_tick) && col.last_trace_tick >= Some(last_tick);
+            let have_all = col.last_status_tick == Some(last_tick) && col.last_trace_tick >= Some(last_tick);
             if have_all || at.elapsed() > TAIL_TIMEOUT {
                 break;
             }
@@ -128,9 +105,7 @@ pub fn main_with(args: &MonitorArgs) -> std::process::ExitCode {
     match run(args).context("monitor") {
         Ok(true) => std::process::ExitCode::SUCCESS,
         Ok(false) => {
-            eprintln!(
-                "monitor: the plant vanished before the end of the trial; partial summary written"
-            );
+            eprintln!("monitor: the plant vanished before the end of the trial; partial summary written");
             std::process::ExitCode::from(3)
         }
         Err(e) => {

@@ -11,14 +11,7 @@ fn tick(c: &mut Criterion) {
     c.bench_function("plant/tick (10 RK4 substeps)", |b| {
         b.iter(|| {
             let k = board.tick().0;
-            board.deliver(
-                Command {
-                    seq: k,
-                    tick: k,
-                    tau_nm: [30.0, 2.0],
-                },
-                board.grid().t_ns(board.tick()),
-            );
+            board.deliver(Command { seq: k, tick: k, tau_nm: [30.0, 2.0] }, board.grid().t_ns(board.tick()));
             board.advance();
             board.latch()
         })

@@ -35,20 +35,14 @@ mod tests {
 
     #[test]
     fn saturates_at_the_paper_limits() {
-        let a = Actuator {
-            limit_nm: [200.0, 15.0],
-            dac_bits: 0,
-        };
+        let a = Actuator { limit_nm: [200.0, 15.0], dac_bits: 0 };
         let (t, s) = a.apply(&[-250.0, 10.0]);
         assert_eq!((t[0], t[1], s), (-200.0, 10.0, [true, false]));
     }
 
     #[test]
     fn dac_quantizes_to_its_steps() {
-        let a = Actuator {
-            limit_nm: [200.0, 16.0],
-            dac_bits: 4,
-        };
+        let a = Actuator { limit_nm: [200.0, 16.0], dac_bits: 4 };
         let (t, _) = a.apply(&[12.0, 1.1]);
         assert_eq!((t[0], t[1]), (0.0, 2.0)); // steps of 25 and 2 N m
     }

@@ -46,22 +46,12 @@ impl BoardConfig {
             actuation: s.timing.actuation,
             watchdog_ticks: s.timing.watchdog_ticks,
             rearm: s.timing.rearm,
-            actuator: Actuator {
-                limit_nm: s.actuator.torque_limit_nm,
-                dac_bits: s.actuator.dac_bits,
-            },
-            encoder: Encoder {
-                counts_per_rev: quantized.then_some(counts),
-            },
-            coulomb: Coulomb {
-                fc_nm: s.friction.coulomb_nm,
-            },
+            actuator: Actuator { limit_nm: s.actuator.torque_limit_nm, dac_bits: s.actuator.dac_bits },
+            encoder: Encoder { counts_per_rev: quantized.then_some(counts) },
+            coulomb: Coulomb { fc_nm: s.friction.coulomb_nm },
             exact_in_sample: !quantized || s.controller.velocity == VelocitySource::Exact,
             model: ArmModel::new(&s.arm),
-            initial: ArmState {
-                q_rad: s.initial.q_rad.into(),
-                dq_rad_s: s.initial.dq_rad_s.into(),
-            },
+            initial: ArmState { q_rad: s.initial.q_rad.into(), dq_rad_s: s.initial.dq_rad_s.into() },
         }
     }
 }
@@ -163,10 +153,10 @@ impl Board {
             seq: self.tick.0,
             tick: self.tick.0,
             counts: self.cfg.encoder.read(q),
-            exact: self.cfg.exact_in_sample.then_some(ExactState {
-                q_rad: q,
-                dq_rad_s: [self.x.dq_rad_s[0], self.x.dq_rad_s[1]],
-            }),
+            exact: self
+                .cfg
+                .exact_in_sample
+                .then_some(ExactState { q_rad: q, dq_rad_s: [self.x.dq_rad_s[0], self.x.dq_rad_s[1]] }),
         }
     }
 
@@ -195,12 +185,7 @@ impl Board {
             self.rejected += 1;
             return Delivery::Rejected("answers a sample not yet taken");
         }
-        let newest_known = self
-            .pending
-            .iter()
-            .map(|p| p.cmd.tick)
-            .chain(self.newest_applied)
-            .max();
+        let newest_known = self.pending.iter().map(|p| p.cmd.tick).chain(self.newest_applied).max();
         if newest_known.is_some_and(|n| cmd.tick <= n) {
             self.stale += 1;
             self.flags |= flags::STALE;
@@ -214,9 +199,7 @@ impl Board {
         let effective_ns = TickGrid::ceil_to(arrival_ns, step).max(now);
         // commands arrive in increasing tick order here (older ones are stale), so
         // effective times only grow when arrival times do; keep the queue sorted anyway
-        let at = self
-            .pending
-            .partition_point(|p| p.effective_ns <= effective_ns);
+        let at = self.pending.partition_point(|p| p.effective_ns <= effective_ns);
         self.pending.insert(at, Pending { effective_ns, cmd });
         Delivery::Scheduled { effective_ns }
     }
@@ -287,26 +270,17 @@ impl Board {
             if s == 0 {
                 tripped = self.watchdog();
             }
-            let (tau, sat) = if self.safe {
-                (Vector2::zeros(), [false; 2])
-            } else {
-                self.cfg.actuator.apply(&self.tau_cmd_nm)
-            };
+            let (tau, sat) =
+                if self.safe { (Vector2::zeros(), [false; 2]) } else { self.cfg.actuator.apply(&self.tau_cmd_nm) };
             saturated[0] |= sat[0];
             saturated[1] |= sat[1];
             self.tau_applied_nm = tau;
-            let Some((m_inv, free)) =
-                self.cfg
-                    .model
-                    .inverse_inertia_and_rhs(&self.x.q_rad, &self.x.dq_rad_s, &tau)
+            let Some((m_inv, free)) = self.cfg.model.inverse_inertia_and_rhs(&self.x.q_rad, &self.x.dq_rad_s, &tau)
             else {
                 self.diverge();
                 break;
             };
-            let fr = self
-                .cfg
-                .coulomb
-                .solve_with(&m_inv, &free, &self.x.dq_rad_s, dt_s);
+            let fr = self.cfg.coulomb.solve_with(&m_inv, &free, &self.x.dq_rad_s, dt_s);
             let a1 = m_inv * (free - fr.f_nm);
             let mut next = rk4_step_from(&self.cfg.model, &self.x, &(tau - fr.f_nm), dt_s, a1);
             for i in 0..2 {
@@ -327,12 +301,7 @@ impl Board {
             self.flags |= flags::SATURATED_2;
         }
         self.tick = Tick(self.tick.0 + 1);
-        IntervalReport {
-            saturated,
-            safe: self.safe,
-            tripped,
-            diverged: self.diverged,
-        }
+        IntervalReport { saturated, safe: self.safe, tripped, diverged: self.diverged }
     }
 }
 
@@ -347,46 +316,25 @@ mod tests {
     }
 
     fn cmd(tick: u32, tau: f64) -> Command {
-        Command {
-            seq: tick,
-            tick,
-            tau_nm: [tau, 0.0],
-        }
+        Command { seq: tick, tick, tau_nm: [tau, 0.0] }
     }
 
     #[test]
     fn next_tick_holds_until_the_boundary_on_arrival_does_not() {
-        for (policy, expected_ns) in [
-            (Actuation::NextTick, 2_500_000),
-            (Actuation::OnArrival, 250_000),
-        ] {
+        for (policy, expected_ns) in [(Actuation::NextTick, 2_500_000), (Actuation::OnArrival, 250_000)] {
             let mut b = board(policy);
-            assert_eq!(
-                b.deliver(cmd(0, 50.0), 1),
-                Delivery::Scheduled {
-                    effective_ns: expected_ns
-                }
-            );
+            assert_eq!(b.deliver(cmd(0, 50.0), 1), Delivery::Scheduled { effective_ns: expected_ns });
         }
     }
 
     #[test]
     fn stale_and_future_commands_never_reach_the_arm() {
         let mut b = board(Actuation::NextTick);
-        assert!(matches!(
-            b.deliver(cmd(0, 10.0), 0),
-            Delivery::Scheduled { .. }
-        ));
+        assert!(matches!(b.deliver(cmd(0, 10.0), 0), Delivery::Scheduled { .. }));
         b.advance();
         assert_eq!(b.deliver(cmd(0, 99.0), 2_500_000), Delivery::Stale);
-        assert!(matches!(
-            b.deliver(cmd(5, 99.0), 2_500_000),
-            Delivery::Rejected(_)
-        ));
-        let nan = Command {
-            tau_nm: [f64::NAN, 0.0],
-            ..cmd(1, 0.0)
-        };
+        assert!(matches!(b.deliver(cmd(5, 99.0), 2_500_000), Delivery::Rejected(_)));
+        let nan = Command { tau_nm: [f64::NAN, 0.0], ..cmd(1, 0.0) };
         assert!(matches!(b.deliver(nan, 2_500_000), Delivery::Rejected(_)));
         b.advance();
         assert_eq!(b.status(0, 0).tau_applied_nm[0], 10.0);

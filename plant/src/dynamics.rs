@@ -12,39 +12,20 @@ pub struct ArmState {
 
 impl ArmState {
     /// At rest, hanging (q = 0 is the stable equilibrium of g(q)).
-    pub const REST: ArmState = ArmState {
-        q_rad: Vector2::new(0.0, 0.0),
-        dq_rad_s: Vector2::new(0.0, 0.0),
-    };
+    pub const REST: ArmState = ArmState { q_rad: Vector2::new(0.0, 0.0), dq_rad_s: Vector2::new(0.0, 0.0) };
 
     pub fn is_finite(&self) -> bool {
-        self.q_rad
-            .iter()
-            .chain(self.dq_rad_s.iter())
-            .all(|x| x.is_finite())
+        self.q_rad.iter().chain(self.dq_rad_s.iter()).all(|x| x.is_finite())
     }
 }
 
-fn accel(
-    model: &ArmModel<f64>,
-    q: &Vector2<f64>,
-    dq: &Vector2<f64>,
-    tau: &Vector2<f64>,
-) -> Vector2<f64> {
-    model
-        .forward_dynamics(q, dq, tau)
-        .unwrap_or(Vector2::new(f64::NAN, f64::NAN))
+fn accel(model: &ArmModel<f64>, q: &Vector2<f64>, dq: &Vector2<f64>, tau: &Vector2<f64>) -> Vector2<f64> {
+    model.forward_dynamics(q, dq, tau).unwrap_or(Vector2::new(f64::NAN, f64::NAN))
 }
 
 /// One RK4 step of length `dt_s` with the torque `tau_nm` held constant.
 pub fn rk4_step(model: &ArmModel<f64>, x: &ArmState, tau_nm: &Vector2<f64>, dt_s: f64) -> ArmState {
-    rk4_step_from(
-        model,
-        x,
-        tau_nm,
-        dt_s,
-        accel(model, &x.q_rad, &x.dq_rad_s, tau_nm),
-    )
+    rk4_step_from(model, x, tau_nm, dt_s, accel(model, &x.q_rad, &x.dq_rad_s, tau_nm))
 }
 
 /// [`rk4_step`] given the first stage's acceleration `a1` = q''(x, tau) (the friction
@@ -71,8 +52,7 @@ pub fn rk4_step_from(
 
 /// Total mechanical energy (1/2 q'^T M q' + U), for conservation checks.
 pub fn energy(model: &ArmModel<f64>, x: &ArmState) -> f64 {
-    0.5 * (x.dq_rad_s.transpose() * model.inertia(&x.q_rad) * x.dq_rad_s)[0]
-        + model.potential(&x.q_rad)
+    0.5 * (x.dq_rad_s.transpose() * model.inertia(&x.q_rad) * x.dq_rad_s)[0] + model.potential(&x.q_rad)
 }
 
 #[cfg(test)]
@@ -82,16 +62,9 @@ mod tests {
 
     #[test]
     fn energy_is_conserved_without_friction_and_torque() {
-        let p = ArmParams {
-            b1_nms: 0.0,
-            b2_nms: 0.0,
-            ..ArmParams::PAPER
-        };
+        let p = ArmParams { b1_nms: 0.0, b2_nms: 0.0, ..ArmParams::PAPER };
         let m = ArmModel::new(&p);
-        let mut x = ArmState {
-            q_rad: Vector2::new(1.0, -0.5),
-            dq_rad_s: Vector2::new(2.0, -3.0),
-        };
+        let mut x = ArmState { q_rad: Vector2::new(1.0, -0.5), dq_rad_s: Vector2::new(2.0, -3.0) };
         let e0 = energy(&m, &x);
         for _ in 0..40_000 {
             x = rk4_step(&m, &x, &Vector2::zeros(), 2.5e-4);
@@ -103,10 +76,7 @@ mod tests {
     #[test]
     fn viscous_friction_dissipates() {
         let m = ArmModel::new(&ArmParams::PAPER);
-        let mut x = ArmState {
-            q_rad: Vector2::new(1.0, -0.5),
-            dq_rad_s: Vector2::new(2.0, -3.0),
-        };
+        let mut x = ArmState { q_rad: Vector2::new(1.0, -0.5), dq_rad_s: Vector2::new(2.0, -3.0) };
         let e0 = energy(&m, &x);
         for _ in 0..4000 {
             x = rk4_step(&m, &x, &Vector2::zeros(), 2.5e-4);

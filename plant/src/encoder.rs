@@ -13,11 +13,9 @@ impl Encoder {
     pub fn read(&self, q_rad: [f64; 2]) -> [i32; 2] {
         match self.counts_per_rev {
             None => [0, 0],
-            Some(n) => [0, 1].map(|i| {
-                (q_rad[i] * n[i] as f64 / TAU)
-                    .floor()
-                    .clamp(i32::MIN as f64, i32::MAX as f64) as i32
-            }),
+            Some(n) => {
+                [0, 1].map(|i| (q_rad[i] * n[i] as f64 / TAU).floor().clamp(i32::MIN as f64, i32::MAX as f64) as i32)
+            }
         }
     }
 }
@@ -29,9 +27,7 @@ mod tests {
 
     #[test]
     fn quantization_error_is_below_one_count() {
-        let e = Encoder {
-            counts_per_rev: Some([1_024_000, 655_360]),
-        };
+        let e = Encoder { counts_per_rev: Some([1_024_000, 655_360]) };
         for k in -100..100 {
             let q = [k as f64 * 0.0137, -k as f64 * 0.0291];
             let c = e.read(q);

@@ -42,10 +42,7 @@ impl Coulomb {
     ) -> FrictionSolution {
         match model.inverse_inertia_and_rhs(q, dq, tau) {
             Some((m_inv, free)) => self.solve_with(&m_inv, &free, dq, dt_s),
-            None => FrictionSolution {
-                f_nm: Vector2::zeros(),
-                stuck: [false; 2],
-            },
+            None => FrictionSolution { f_nm: Vector2::zeros(), stuck: [false; 2] },
         }
     }
 
@@ -58,10 +55,7 @@ impl Coulomb {
         dt_s: f64,
     ) -> FrictionSolution {
         if self.is_off() {
-            return FrictionSolution {
-                f_nm: Vector2::zeros(),
-                stuck: [false; 2],
-            };
+            return FrictionSolution { f_nm: Vector2::zeros(), stuck: [false; 2] };
         }
         let v_free = dq + m_inv * free * dt_s;
         let w: Matrix2<f64> = m_inv * dt_s;
@@ -109,9 +103,7 @@ mod tests {
     #[test]
     fn torque_below_breakaway_does_not_move_the_arm() {
         let m = ArmModel::new(&ArmParams::PAPER);
-        let c = Coulomb {
-            fc_nm: [7.17, 1.734],
-        };
+        let c = Coulomb { fc_nm: [7.17, 1.734] };
         let mut x = ArmState::REST;
         for _ in 0..4000 {
             x = step(&c, &m, &x, Vector2::new(7.0, 1.7));
@@ -123,9 +115,7 @@ mod tests {
     #[test]
     fn torque_above_breakaway_moves_it() {
         let m = ArmModel::new(&ArmParams::PAPER);
-        let c = Coulomb {
-            fc_nm: [7.17, 1.734],
-        };
+        let c = Coulomb { fc_nm: [7.17, 1.734] };
         let mut x = ArmState::REST;
         for _ in 0..40 {
             x = step(&c, &m, &x, Vector2::new(20.0, 0.0));
@@ -136,26 +126,13 @@ mod tests {
     #[test]
     fn a_sliding_joint_stops_exactly_and_stays_stopped() {
         // joint 2 alone (joint 1 held by a large friction), spinning, no torque
-        let m = ArmModel::new(&ArmParams {
-            b1_nms: 0.0,
-            b2_nms: 0.0,
-            g_m_s2: 0.0,
-            ..ArmParams::PAPER
-        });
-        let c = Coulomb {
-            fc_nm: [1e4, 1.734],
-        };
-        let mut x = ArmState {
-            q_rad: Vector2::zeros(),
-            dq_rad_s: Vector2::new(0.0, 2.0),
-        };
+        let m = ArmModel::new(&ArmParams { b1_nms: 0.0, b2_nms: 0.0, g_m_s2: 0.0, ..ArmParams::PAPER });
+        let c = Coulomb { fc_nm: [1e4, 1.734] };
+        let mut x = ArmState { q_rad: Vector2::zeros(), dq_rad_s: Vector2::new(0.0, 2.0) };
         let mut stopped_at = None;
         for k in 0..8000 {
             x = step(&c, &m, &x, Vector2::zeros());
-            assert!(
-                x.dq_rad_s[1] >= 0.0,
-                "friction reversed the motion at substep {k}"
-            );
+            assert!(x.dq_rad_s[1] >= 0.0, "friction reversed the motion at substep {k}");
             if x.dq_rad_s[1] == 0.0 && stopped_at.is_none() {
                 stopped_at = Some(k as f64 * DT);
             }
@@ -164,10 +141,7 @@ mod tests {
         let j22 = m.inertia(&Vector2::zeros())[(1, 1)];
         let t_expected = j22 * 2.0 / 1.734;
         let t = stopped_at.expect("joint 2 never stopped");
-        assert!(
-            (t - t_expected).abs() < 2.0 * DT,
-            "stopped at {t}, expected {t_expected}"
-        );
+        assert!((t - t_expected).abs() < 2.0 * DT, "stopped at {t}, expected {t_expected}");
         assert_eq!(x.dq_rad_s[1], 0.0);
     }
 }

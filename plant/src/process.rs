@@ -10,9 +10,9 @@ use anyhow::Context;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::session::{
-    Presence, RoleArgs, declare_alive, loop_publisher, put, subscribe, wait_matched,
+    Presence, RoleArgs, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
 };
-use hil_common::time::{Nanos, Tick};
+use hil_common::time::{Nanos, Tick, sleep_until};
 use hil_common::wire::{Command, EndReason, PlantCounters, RunEvent, decode, encode};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -23,9 +23,6 @@ use std::time::{Duration, Instant};
 pub const PRESENCE_TIMEOUT: Duration = Duration::from_secs(30);
 /// Lockstep: how long without a reply before the plant gives up on the controller.
 pub const LOCKSTEP_REPLY_TIMEOUT: Duration = Duration::from_secs(10);
-/// Real time: sleep until this close to a deadline, then spin (tokio timers and a
-/// plain sleep wake up 50-100 us late on this machine).
-pub const SPIN_NS: u64 = 150_000;
 /// Real time: first deadline this long after start, so that tick 0 is on time.
 pub const START_MARGIN: Duration = Duration::from_millis(20);
 /// A tick whose sample leaves later than h / DEADLINE_SLACK_DIV after its deadline is
@@ -46,6 +43,9 @@ struct Io<'a> {
     event: zenoh::pubsub::Publisher<'a>,
     commands: mpsc::Receiver<(Command, Instant)>,
     rejected: Arc<AtomicU64>,
+    /// Largest loop payloads seen (bytes).
+    sample_bytes: AtomicU64,
+    command_bytes: Arc<AtomicU64>,
     presence: Presence,
     _commands_sub: zenoh::pubsub::Subscriber<()>,
 }
@@ -56,8 +56,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     let session = args.role.net.open()?;
     let io = Io::declare(&session, &keys)?;
     let _token = declare_alive(&session, &keys, Role::Plant)?;
-    io.presence
-        .wait_all(&[Role::Controller, Role::Monitor], PRESENCE_TIMEOUT)?;
+    io.presence.wait_all(&[Role::Controller, Role::Monitor], PRESENCE_TIMEOUT)?;
     wait_matched(&io.sample, PRESENCE_TIMEOUT)?;
     wait_matched(&io.status, PRESENCE_TIMEOUT)?;
     put(&io.event, encode(&RunEvent::Started { ticks: s.ticks() }))?;
@@ -70,12 +69,9 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     counters.commands_rejected = board.rejected + io.rejected.load(Ordering::Relaxed);
     counters.commands_late = board.late;
     counters.watchdog_trips = board.trips;
-    let done = RunEvent::Done {
-        last_tick: board.tick().0,
-        complete: reason == EndReason::Complete,
-        reason,
-        counters,
-    };
+    counters.sample_bytes = io.sample_bytes.load(Ordering::Relaxed);
+    counters.command_bytes = io.command_bytes.load(Ordering::Relaxed);
+    let done = RunEvent::Done { last_tick: board.tick().0, complete: reason == EndReason::Complete, reason, counters };
     put(&io.event, encode(&done))?;
     // the monitor leaves once it has everything; do not cut its streams short
     let start = Instant::now();
@@ -90,43 +86,42 @@ impl<'a> Io<'a> {
         let (tx, commands) = mpsc::channel();
         let rejected = Arc::new(AtomicU64::new(0));
         let rej = rejected.clone();
-        let sub = subscribe(session, keys.command(), move |bytes| {
-            match decode::<Command>(bytes) {
-                Ok(c) => {
-                    let _ = tx.send((c, Instant::now()));
-                }
-                Err(_) => {
-                    rej.fetch_add(1, Ordering::Relaxed);
-                }
+        let command_bytes = Arc::new(AtomicU64::new(0));
+        let cb = command_bytes.clone();
+        let sub = subscribe(session, keys.command(), move |bytes| match decode::<Command>(bytes) {
+            Ok(c) => {
+                let _ = tx.send((c, Instant::now()));
+                cb.fetch_max(bytes.len() as u64, Ordering::Relaxed);
+            }
+            Err(_) => {
+                rej.fetch_add(1, Ordering::Relaxed);
             }
         })?;
         Ok(Io {
             sample: loop_publisher(session, keys.sample())?,
-            status: loop_publisher(session, keys.status())?,
-            event: loop_publisher(session, keys.event())?,
+            status: stream_publisher(session, keys.status())?,
+            event: stream_publisher(session, keys.event())?,
             commands,
             rejected,
+            sample_bytes: AtomicU64::new(0),
+            command_bytes,
             presence: Presence::watch(session, keys)?,
             _commands_sub: sub,
         })
     }
 
     fn publish_tick(&self, board: &Board, lateness_ns: u64, rtt_ns: u64) -> anyhow::Result<()> {
-        let status = board.status(
-            lateness_ns.min(u64::from(u32::MAX)) as u32,
-            rtt_ns.min(u64::from(u32::MAX)) as u32,
-        );
+        // the sample first: it is on the loop's critical path, the status is not
+        let sample = encode(&board.latch());
+        self.sample_bytes.fetch_max(sample.len() as u64, Ordering::Relaxed);
+        put(&self.sample, sample)?;
+        let status = board.status(lateness_ns.min(u64::from(u32::MAX)) as u32, rtt_ns.min(u64::from(u32::MAX)) as u32);
         put(&self.status, encode(&status))?;
-        put(&self.sample, encode(&board.latch()))?;
         Ok(())
     }
 }
 
-fn lockstep(
-    s: &Scenario,
-    board: &mut Board,
-    io: &Io<'_>,
-) -> anyhow::Result<(EndReason, PlantCounters)> {
+fn lockstep(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(EndReason, PlantCounters)> {
     let n = s.ticks();
     let latency_ns = s.timing.command_latency_ns();
     let grid = board.grid();
@@ -150,16 +145,12 @@ fn lockstep(
                     }
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
-                    if io.presence.was_lost(Role::Controller)
-                        || !io.presence.is_alive(Role::Controller)
-                    {
+                    if io.presence.was_lost(Role::Controller) || !io.presence.is_alive(Role::Controller) {
                         board.force_safe();
                         return Ok((EndReason::ControllerLost, c));
                     }
                     if waited.elapsed() > LOCKSTEP_REPLY_TIMEOUT {
-                        anyhow::bail!(
-                            "no command for sample {k} within {LOCKSTEP_REPLY_TIMEOUT:?}"
-                        );
+                        anyhow::bail!("no command for sample {k} within {LOCKSTEP_REPLY_TIMEOUT:?}");
                     }
                 }
                 Err(mpsc::RecvTimeoutError::Disconnected) => {
@@ -178,22 +169,7 @@ fn lockstep(
     Ok((EndReason::Complete, c))
 }
 
-/// Sleeps until `deadline`, spinning for the last [`SPIN_NS`].
-fn sleep_until(deadline: Instant) {
-    let now = Instant::now();
-    if deadline > now + Duration::from_nanos(SPIN_NS) {
-        std::thread::sleep(deadline - now - Duration::from_nanos(SPIN_NS));
-    }
-    while Instant::now() < deadline {
-        std::hint::spin_loop();
-    }
-}
-
-fn realtime(
-    s: &Scenario,
-    board: &mut Board,
-    io: &Io<'_>,
-) -> anyhow::Result<(EndReason, PlantCounters)> {
+fn realtime(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(EndReason, PlantCounters)> {
     let n = s.ticks();
     let grid = board.grid();
     let injected_ns = s.timing.command_latency_ns();
@@ -210,8 +186,7 @@ fn realtime(
         if k > 0 {
             while let Ok((cmd, at)) = io.commands.try_recv() {
                 c.commands_received += 1;
-                let arrival_ns: Nanos =
-                    at.saturating_duration_since(t0).as_nanos() as Nanos + injected_ns;
+                let arrival_ns: Nanos = at.saturating_duration_since(t0).as_nanos() as Nanos + injected_ns;
                 if let Some(Some(p)) = published_at.get(cmd.tick as usize) {
                     rtt_ns = at.saturating_duration_since(*p).as_nanos() as u64;
                 }
@@ -222,9 +197,7 @@ fn realtime(
                 return Ok((EndReason::Diverged, c));
             }
         }
-        let lateness_ns = Instant::now()
-            .saturating_duration_since(deadline)
-            .as_nanos() as u64;
+        let lateness_ns = Instant::now().saturating_duration_since(deadline).as_nanos() as u64;
         if lateness_ns > slack_ns {
             c.deadline_misses += 1;
         }

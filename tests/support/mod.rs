@@ -25,9 +25,7 @@ pub const TRACKING_KEYS: [&str; 10] = [
 
 /// A fresh, empty folder for one test.
 pub fn run_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir()
-        .join("hilbench-tests")
-        .join(format!("{name}-{}", std::process::id()));
+    let d = std::env::temp_dir().join("hilbench-tests").join(format!("{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("temp dir");
     d
@@ -76,25 +74,13 @@ pub fn run(name: &str, args: &[&str], timeout: Duration) -> RunOutput {
     if let Some(mut e) = child.stderr.take() {
         let _ = e.read_to_string(&mut stderr);
     }
-    RunOutput {
-        status,
-        summary: serde_json::from_str(&stdout).ok(),
-        stderr,
-    }
+    RunOutput { status, summary: serde_json::from_str(&stdout).ok(), stderr }
 }
 
 /// `hilbench sim --json ARGS`.
 pub fn sim(args: &[&str]) -> Value {
-    let out = Command::new(HILBENCH)
-        .args(["sim", "--json"])
-        .args(args)
-        .output()
-        .expect("hilbench sim runs");
-    assert!(
-        out.status.success(),
-        "sim {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = Command::new(HILBENCH).args(["sim", "--json"]).args(args).output().expect("hilbench sim runs");
+    assert!(out.status.success(), "sim {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).expect("sim prints JSON")
 }
 

@@ -1,0 +1,242 @@
+//! `hilbench perf`: the bench's loop against raw Zenoh, measured in one run.
+//!
+//! Baseline: raw Zenoh ping-pong between this process and a `hilbench pong` child,
+//! payloads of the loop's sizes (sample out, command back), the loop's publisher
+//! settings. Measured: the same round trips back to back and paced at 400 Hz, then the
+//! bench's lockstep 10-s trial and its real-time loop. Each Zenoh set-up is a variant.
+
+use crate::launcher::{Launch, free_port, launch};
+use anyhow::Context;
+use hil_common::hist::{LatencyHist, Percentiles};
+use hil_common::metrics::Summary;
+use hil_common::scenario::{ClockMode, Scenario};
+use hil_common::session::{NetworkArgs, ZenohProfile, loop_publisher, put, subscribe, wait_matched};
+use hil_common::time::{PAPER_TICK_NS, sleep_until};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// Round trips of the baseline: as many as the ticks of a 10-s trial.
+pub const ROUND_TRIPS: usize = 4000;
+/// Round trips discarded before measuring (connection warm-up).
+pub const WARMUP: usize = 200;
+/// Payload sizes of the loop (bytes): a sample out, a command back (README, wire).
+pub const PING_BYTES: usize = 11;
+pub const PONG_BYTES: usize = 20;
+
+#[derive(Debug, clap::Args)]
+pub struct PerfArgs {
+    /// Run folder for the bench runs (default: runs/perf-<pid>).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Only these variants (standard, lowlatency, standard-1rx); default: all.
+    #[arg(long, value_delimiter = ',')]
+    pub variants: Vec<String>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct PongArgs {
+    #[arg(long)]
+    pub bench_id: String,
+    #[command(flatten)]
+    pub net: NetworkArgs,
+}
+
+/// One Zenoh set-up to measure.
+#[derive(Debug, Clone, Serialize)]
+pub struct Variant {
+    pub name: &'static str,
+    #[serde(skip)]
+    pub profile: ZenohProfile,
+    pub env: Vec<(String, String)>,
+}
+
+pub fn variants() -> Vec<Variant> {
+    vec![
+        Variant { name: "standard", profile: ZenohProfile::Standard, env: vec![] },
+        Variant { name: "lowlatency", profile: ZenohProfile::Lowlatency, env: vec![] },
+        Variant {
+            name: "standard-1rx",
+            profile: ZenohProfile::Standard,
+            env: vec![("ZENOH_RUNTIME".into(), "(rx: (worker_threads: 1), app: (worker_threads: 1))".into())],
+        },
+    ]
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct VariantReport {
+    pub variant: Variant,
+    /// Raw Zenoh, back to back: total time of ROUND_TRIPS round trips (s) and percentiles.
+    pub raw_back_to_back_s: f64,
+    pub raw_back_to_back_us: Percentiles,
+    /// Raw Zenoh at 400 Hz on absolute deadlines.
+    pub raw_400hz_us: Percentiles,
+    /// The bench's lockstep 10-s trial: monitor-measured wall time (s).
+    pub lockstep_wall_s: f64,
+    /// lockstep_wall_s / raw_back_to_back_s (target: < 1.5).
+    pub lockstep_ratio: f64,
+    /// The real-time loop's round trip and tick jitter.
+    pub realtime_rtt_us: Percentiles,
+    pub realtime_jitter_us: Percentiles,
+    pub realtime_deadline_misses: u64,
+    /// realtime rtt p50 and p99 over raw 400 Hz p50 and p99 (target: <= 1).
+    pub realtime_rtt_ratio: [f64; 2],
+}
+
+/// The pong side of the baseline: every ping is answered at once.
+pub fn pong(args: &PongArgs) -> anyhow::Result<()> {
+    let session = args.net.open()?;
+    let key = format!("hil/{}/perf/pong", args.bench_id);
+    let publisher = loop_publisher(&session, key)?;
+    let (tx, rx) = mpsc::channel::<()>();
+    let _sub = subscribe(&session, format!("hil/{}/perf/ping", args.bench_id), move |_| {
+        let _ = tx.send(());
+    })?;
+    let reply = vec![0u8; PONG_BYTES];
+    while rx.recv().is_ok() {
+        put(&publisher, reply.clone())?;
+    }
+    Ok(())
+}
+
+fn raw_ping_pong(v: &Variant, id: &str) -> anyhow::Result<(f64, Percentiles, Percentiles)> {
+    let (p_ping, p_pong) = (free_port()?, free_port()?);
+    let (ep_ping, ep_pong) = (format!("tcp/127.0.0.1:{p_ping}"), format!("tcp/127.0.0.1:{p_pong}"));
+    let mut child = std::process::Command::new(std::env::current_exe()?)
+        .args(["pong", "--bench-id", id, "--listen", &ep_pong, "--connect", &ep_ping, "--profile", v.profile.name()])
+        .envs(v.env.iter().map(|(k, x)| (k, x)))
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .context("starting pong")?;
+    let result = (|| {
+        let net =
+            NetworkArgs { listen: vec![ep_ping], connect: vec![ep_pong], profile: v.profile, ..Default::default() };
+        let session = net.open()?;
+        let ping = loop_publisher(&session, format!("hil/{id}/perf/ping"))?;
+        let (tx, rx) = mpsc::channel::<Instant>();
+        let _sub = subscribe(&session, format!("hil/{id}/perf/pong"), move |_| {
+            let _ = tx.send(Instant::now());
+        })?;
+        wait_matched(&ping, Duration::from_secs(20))?;
+        let payload = vec![0u8; PING_BYTES];
+        let one = || -> anyhow::Result<u64> {
+            let t = Instant::now();
+            put(&ping, payload.clone())?;
+            let back = rx.recv_timeout(Duration::from_secs(5)).context("no pong within 5 s")?;
+            Ok(back.duration_since(t).as_nanos() as u64)
+        };
+        // the pong's subscriber may appear a moment after the match: retry the first
+        let mut warm = 0;
+        while warm < WARMUP {
+            if one().is_ok() {
+                warm += 1;
+            }
+        }
+        let mut b2b = LatencyHist::new();
+        let start = Instant::now();
+        for _ in 0..ROUND_TRIPS {
+            b2b.record_ns(one()?);
+        }
+        let total = start.elapsed().as_secs_f64();
+        let mut paced = LatencyHist::new();
+        let t0 = Instant::now() + Duration::from_millis(10);
+        for k in 0..ROUND_TRIPS {
+            sleep_until(t0 + Duration::from_nanos(k as u64 * PAPER_TICK_NS));
+            paced.record_ns(one()?);
+        }
+        Ok((total, b2b.percentiles_us(), paced.percentiles_us()))
+    })();
+    let _ = child.kill();
+    let _ = child.wait();
+    result
+}
+
+fn bench_run(v: &Variant, clock: ClockMode, out: &std::path::Path, id: &str) -> anyhow::Result<Summary> {
+    let scenario = Scenario { clock, ..Scenario::default() };
+    let l = Launch {
+        scenario,
+        bench_id: id.into(),
+        out: out.join(id),
+        zenoh_config: None,
+        profile: v.profile,
+        env: v.env.clone(),
+    };
+    let r = launch(&l, |_| {})?;
+    r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))
+}
+
+pub fn measure(v: &Variant, out: &std::path::Path) -> anyhow::Result<VariantReport> {
+    let tag = format!("perf-{}-{}", v.name, std::process::id());
+    eprintln!("perf [{}]: raw Zenoh ping-pong, {ROUND_TRIPS} round trips back to back and at 400 Hz", v.name);
+    let (raw_total, raw_b2b, raw_paced) = raw_ping_pong(v, &tag)?;
+    eprintln!("perf [{}]: lockstep 10-s trial", v.name);
+    let ls = bench_run(v, ClockMode::Lockstep, out, &format!("{tag}-ls"))?;
+    eprintln!("perf [{}]: real-time 10-s trial", v.name);
+    let rt = bench_run(v, ClockMode::Realtime, out, &format!("{tag}-rt"))?;
+    let (ls_t, rt_t) = (ls.timing.context("lockstep timing")?, rt.timing.context("realtime timing")?);
+    Ok(VariantReport {
+        variant: v.clone(),
+        raw_back_to_back_s: raw_total,
+        raw_back_to_back_us: raw_b2b,
+        raw_400hz_us: raw_paced,
+        lockstep_wall_s: ls_t.wall_s,
+        lockstep_ratio: ls_t.wall_s / raw_total,
+        realtime_rtt_us: rt_t.rtt_us,
+        realtime_jitter_us: rt_t.tick_jitter_us,
+        realtime_deadline_misses: rt_t.deadline_misses,
+        realtime_rtt_ratio: [rt_t.rtt_us.p50 / raw_paced.p50, rt_t.rtt_us.p99 / raw_paced.p99],
+    })
+}
+
+pub fn render(reports: &[VariantReport]) -> String {
+    let mut s = String::from(
+        "| variant | raw b2b 4000 RTT (s) | raw b2b p50/p99 (us) | raw 400 Hz p50/p99/max (us) | lockstep 10-s wall (s) | lockstep / raw b2b | realtime rtt p50/p99/max (us) | rtt ratio p50, p99 | tick jitter p50/p99/max (us) | misses |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in reports {
+        s += &format!(
+            "| {} | {:.3} | {:.0}/{:.0} | {:.0}/{:.0}/{:.0} | {:.3} | {:.2} | {:.0}/{:.0}/{:.0} | {:.2}, {:.2} | {:.1}/{:.1}/{:.0} | {} |\n",
+            r.variant.name,
+            r.raw_back_to_back_s,
+            r.raw_back_to_back_us.p50,
+            r.raw_back_to_back_us.p99,
+            r.raw_400hz_us.p50,
+            r.raw_400hz_us.p99,
+            r.raw_400hz_us.max,
+            r.lockstep_wall_s,
+            r.lockstep_ratio,
+            r.realtime_rtt_us.p50,
+            r.realtime_rtt_us.p99,
+            r.realtime_rtt_us.max,
+            r.realtime_rtt_ratio[0],
+            r.realtime_rtt_ratio[1],
+            r.realtime_jitter_us.p50,
+            r.realtime_jitter_us.p99,
+            r.realtime_jitter_us.max,
+            r.realtime_deadline_misses,
+        );
+    }
+    s
+}
+
+pub fn perf(args: &PerfArgs) -> anyhow::Result<()> {
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("perf-{}", std::process::id())));
+    let chosen: Vec<Variant> = variants()
+        .into_iter()
+        .filter(|v| args.variants.is_empty() || args.variants.iter().any(|n| n == v.name))
+        .collect();
+    anyhow::ensure!(!chosen.is_empty(), "--variants: none of {:?} is known", args.variants);
+    let mut reports = Vec::new();
+    for v in &chosen {
+        reports.push(measure(v, &out)?);
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&reports)?);
+    } else {
+        print!("{}", render(&reports));
+    }
+    Ok(())
+}
