@@ -28,6 +28,8 @@ pub const START_MARGIN: Duration = Duration::from_millis(20);
 /// A tick whose sample leaves later than h / DEADLINE_SLACK_DIV after its deadline is
 /// a deadline miss: the controller then has less than half a period.
 pub const DEADLINE_SLACK_DIV: u64 = 2;
+/// Real time: how long the plant waits after the last tick for the answers in flight.
+pub const END_GRACE: Duration = Duration::from_millis(50);
 /// How long the plant lingers after the trial for the monitor to drain its streams.
 pub const DRAIN_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -213,6 +215,13 @@ fn realtime(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(End
         {
             board.force_safe();
             return Ok((EndReason::ControllerLost, c));
+        }
+    }
+    // the answer to the last sample is still in flight: count it, it is not lost
+    let grace = Instant::now();
+    while c.commands_received < c.samples_sent && grace.elapsed() < END_GRACE {
+        if io.commands.recv_timeout(Duration::from_millis(1)).is_ok() {
+            c.commands_received += 1;
         }
     }
     Ok((EndReason::Complete, c))
