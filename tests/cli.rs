@@ -44,6 +44,8 @@ fn bad_values_exit_2_and_name_the_field() {
         (vec!["--coulomb", "nan,1"], "friction.coulomb_nm[0]"),
         (vec!["--scenario", bad_gain.to_str().unwrap()], "controller.kv[1]"),
         (vec!["--scenario", unknown.to_str().unwrap()], "watchdog"),
+        (vec!["--sensor-link", "delay 1ms jiter 2ms"], "`jiter`"),
+        (vec!["--command-link", "loss 150%"], "`150%`"),
     ];
     for (args, field) in cases {
         let mut full = vec!["sim"];

@@ -29,6 +29,29 @@ fn lockstep_equals_sim_for_each_law_and_timing() {
     }
 }
 
+/// Lockstep over an impaired network equals the in-process trial of the same seed, and
+/// a pure one-tick sensor delay equals `sim --delay-ticks 1`.
+#[test]
+fn impaired_lockstep_equals_sim() {
+    let sensor = "delay 1ms 0.5ms distribution normal loss 2% duplicate 1% reorder 2%";
+    let command = "delay 1ms 0.2ms 25% distribution pareto loss gemodel 1% 30%";
+    for seed in ["3", "4"] {
+        let args = ["--duration", "2", "--seed", seed, "--sensor-link", sensor, "--command-link", command];
+        let mut run_args = args.to_vec();
+        run_args.extend(["--clock", "lockstep"]);
+        let r = run(&format!("ls-impaired-{seed}"), &run_args, TIMEOUT);
+        assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
+        let live = r.summary.expect("summary");
+        let offline = sim(&args);
+        assert_same_tracking(&live, &offline, "impaired lockstep");
+        assert_eq!(live["link"], offline["link"], "link counters");
+        assert_eq!(live["watchdog_trips"], offline["watchdog_trips"]);
+    }
+    let r =
+        run("ls-sensor-tick", &["--clock", "lockstep", "--duration", "2", "--sensor-link", "delay 2500us"], TIMEOUT);
+    assert_same_tracking(&r.summary.expect("summary"), &sim(&["--duration", "2", "--delay-ticks", "1"]), "sensor tick");
+}
+
 #[test]
 fn two_lockstep_runs_are_identical() {
     let args = ["--clock", "lockstep", "--duration", "2", "--seed", "7", "--compute-time-us", "300"];

@@ -78,3 +78,25 @@ fn killed_controller_puts_the_arm_in_the_safe_state() {
     assert_eq!(trip_tick - effect_tick, w, "{trip}");
     assert!(summary["ticks"].as_u64().unwrap() < 4000 && summary["samples_true"].as_u64().unwrap() > 500);
 }
+
+/// 1 ms +- 0.2 ms injected on each link: the measured round trip is the injected one
+/// plus the transport.
+#[test]
+fn injected_delay_adds_to_the_transport() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let link = "delay 1ms 0.2ms distribution uniform";
+    let r = run(
+        "rt-injected",
+        &["--clock", "realtime", "--duration", "4", "--sensor-link", link, "--command-link", link],
+        Duration::from_secs(60),
+    );
+    assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
+    let live = r.summary.expect("summary");
+    let (rtt, inj) = (&live["rtt_us"], &live["injected_us"]);
+    let (rtt50, inj50) = (rtt["p50"].as_f64().unwrap(), inj["p50"].as_f64().unwrap());
+    println!("injected 2 x (1 ms +- 0.2 ms): round trip {rtt}, injected {inj}, transport p50 {:.0} us", rtt50 - inj50);
+    // the sum of two U(0.8, 1.2) ms has median 2 ms
+    assert!((inj50 - 2000.0).abs() < 60.0, "{inj}");
+    // transport: more than nothing, less than a tick
+    assert!(rtt50 - inj50 > 10.0 && rtt50 - inj50 < 2500.0, "{rtt} vs {inj}");
+}

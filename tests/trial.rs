@@ -102,3 +102,49 @@ fn delay_beyond_the_watchdog_trips_it() {
     s.timing.delay_ticks = s.timing.watchdog_ticks;
     assert_eq!(run(&s).watchdog_trips, 0);
 }
+
+/// A sensor link of exactly one tick is `--delay-ticks 1`, bit for bit.
+#[test]
+fn one_tick_on_the_sensor_link_is_one_delay_tick() {
+    let mut a = Scenario::default();
+    a.timing.delay_ticks = 1;
+    let mut b = Scenario::default();
+    b.link.sensor.netem = "delay 2500us".into();
+    let mut c = Scenario::default();
+    c.link.command.netem = "delay 2500us".into();
+    assert_eq!(summary_json(&a), summary_json(&b));
+    assert_eq!(summary_json(&a), summary_json(&c));
+}
+
+const IMPAIRED_SENSOR: &str = "delay 1ms 0.5ms distribution normal loss 2% duplicate 1% reorder 2%";
+const IMPAIRED_COMMAND: &str = "delay 1ms 0.2ms 25% distribution pareto loss gemodel 1% 30%";
+
+#[test]
+fn impaired_runs_repeat_by_seed_and_differ_across_seeds() {
+    let mut s = Scenario::default();
+    s.link.sensor.netem = IMPAIRED_SENSOR.into();
+    s.link.command.netem = IMPAIRED_COMMAND.into();
+    s.seed = 11;
+    let a = run(&s);
+    assert_eq!(serde_json::to_string(&a).unwrap(), summary_json(&s));
+    assert!(a.link.samples_lost > 0 && a.link.samples_duplicated > 0 && a.link.samples_stale > 0, "{:?}", a.link);
+    assert!(a.link.commands_lost > 0, "{:?}", a.link);
+    s.seed = 12;
+    let b = run(&s);
+    assert_ne!(a.tracking.l2_true_rad_s, b.tracking.l2_true_rad_s);
+    assert_ne!(a.link, b.link);
+}
+
+/// Delay hurts tracking: 10 ms on the sensor link is worse than none, for every law.
+#[test]
+fn delay_degrades_tracking_for_every_law() {
+    for law in Law::ALL {
+        let mut s = Scenario::default();
+        s.controller.law = law;
+        let l0 = run(&s).tracking.l2_true_rad_s;
+        s.link.sensor.netem = "delay 10ms".into();
+        s.timing.watchdog_ticks = 0;
+        let l10 = run(&s).tracking.l2_true_rad_s;
+        assert!(l10 > l0, "{law:?}: {l10} <= {l0}");
+    }
+}

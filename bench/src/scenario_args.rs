@@ -50,6 +50,15 @@ pub struct ScenarioArgs {
     /// The controller's arithmetic.
     #[arg(long, value_enum)]
     pub arith: Option<Arith>,
+    /// Sensor link (plant -> controller) in netem's words, e.g. "delay 1ms 0.5ms distribution normal loss 1%".
+    #[arg(long, value_name = "SPEC", allow_hyphen_values = true)]
+    pub sensor_link: Option<String>,
+    /// Command link (controller -> plant) in netem's words.
+    #[arg(long, value_name = "SPEC", allow_hyphen_values = true)]
+    pub command_link: Option<String>,
+    /// Compute time drawn like a link's delay, on top of --compute-time-us, e.g. "delay 200us 50us".
+    #[arg(long, value_name = "SPEC", allow_hyphen_values = true)]
+    pub compute_link: Option<String>,
     /// Seed of everything random in the run.
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
@@ -88,6 +97,15 @@ impl ScenarioArgs {
         }
         if let Some(v) = self.arith {
             s.controller.arith = v;
+        }
+        if let Some(v) = &self.sensor_link {
+            s.link.sensor.netem = v.clone();
+        }
+        if let Some(v) = &self.command_link {
+            s.link.command.netem = v.clone();
+        }
+        if let Some(v) = &self.compute_link {
+            s.link.compute.netem = v.clone();
         }
         if let Some(v) = self.seed {
             s.seed = v;

@@ -1,11 +1,12 @@
-//! The in-process trial: the plant's board and the controller in one loop, with the
-//! scenario's compute time and extra delay in virtual time. The process version runs
-//! the same board and controller code, split over three processes.
+//! The in-process trial: the plant's board, the links and the controller in one loop,
+//! in virtual time. The lockstep plant process runs the same board, the same links
+//! ([`hil_plant::network`]) and the same controller, split over three processes.
 
-use hil_common::metrics::{Summary, Tracking};
+use hil_common::metrics::{LinkCounts, Summary, Tracking};
 use hil_common::scenario::Scenario;
 use hil_common::time::Tick;
 use hil_controller::AnyController;
+use hil_plant::network::{Impairments, InFlight, SensorQueue};
 use hil_plant::{Board, BoardConfig};
 
 /// Clock name of the in-process trial in the summary.
@@ -18,59 +19,106 @@ pub struct TickRecord {
     pub t_s: f64,
     /// True velocity error qd' - q' at t_k.
     pub error_true_rad_s: [f64; 2],
-    /// The error the controller computed from its estimate.
+    /// The error the controller computed from the newest sample it used by t_k.
     pub error_measured_rad_s: [f64; 2],
     pub tau_applied_nm: [f64; 2],
 }
 
+struct Trial<'a> {
+    board: Board,
+    ctl: AnyController,
+    net: Impairments,
+    tracking: Tracking,
+    links: LinkCounts,
+    last_measured: [f64; 2],
+    trace: Option<&'a mut Vec<TickRecord>>,
+}
+
+impl Trial<'_> {
+    /// The controller gets a sample; its command goes back over the command link
+    /// (unless the trial is over: `deliver` false).
+    fn controller_gets(&mut self, d: InFlight, deliver: bool) {
+        match self.ctl.step(&d.sample) {
+            Ok(out) => {
+                self.tracking.record_measured(out.trace.error_rad_s);
+                self.last_measured = out.trace.error_rad_s;
+                let arrivals = self.net.command_arrivals(d.sample.tick, d.at_ns);
+                LinkCounts::count(&mut self.links.commands_lost, &mut self.links.commands_duplicated, arrivals.len());
+                if deliver {
+                    for a in arrivals {
+                        self.board.deliver(out.command, a);
+                    }
+                }
+            }
+            Err(_) => self.links.samples_stale += 1,
+        }
+    }
+}
+
 /// Runs the whole trial; `trace` receives one record per tick when given.
-pub fn run_traced(s: &Scenario, mut trace: Option<&mut Vec<TickRecord>>) -> Summary {
-    let mut board = Board::new(BoardConfig::from_scenario(s));
-    let mut ctl = AnyController::from_scenario(s);
+pub fn run_traced(s: &Scenario, trace: Option<&mut Vec<TickRecord>>) -> Summary {
+    let board = Board::new(BoardConfig::from_scenario(s));
     let grid = board.grid();
-    let mut tracking = Tracking::new(grid);
+    // the scenario was validated, links included: an ideal link is the only fallback
+    let net = Impairments::from_scenario(s).unwrap_or_else(|_| {
+        Impairments::from_scenario(&Scenario { link: Default::default(), ..s.clone() }).expect("ideal links")
+    });
+    let mut t = Trial {
+        board,
+        ctl: AnyController::from_scenario(s),
+        net,
+        tracking: Tracking::new(grid),
+        links: LinkCounts::default(),
+        last_measured: [f64::NAN; 2],
+        trace,
+    };
+    let mut queue = SensorQueue::default();
     let n = s.ticks();
-    let latency_ns = s.timing.command_latency_ns();
     let mut outcome = "complete";
     for k in 0..=n {
-        let status = board.status(0, 0);
-        tracking.record_true(Tick(k), status.dq_rad_s);
-        let sample = board.latch();
-        let measured = match ctl.step(&sample) {
-            Ok(out) => {
-                tracking.record_measured(out.trace.error_rad_s);
-                board.deliver(out.command, grid.t_ns(Tick(k)) + latency_ns);
-                out.trace.error_rad_s
-            }
-            Err(_) => [f64::NAN; 2],
-        };
-        if let Some(tr) = trace.as_deref_mut() {
-            let qd = hil_common::trajectory::desired_velocity(tracking.t_s(Tick(k)));
+        let status = t.board.status(0, 0, 0);
+        t.tracking.record_true(Tick(k), status.dq_rad_s);
+        let deliveries = t.net.sample_deliveries(k, grid.t_ns(Tick(k)));
+        LinkCounts::count(&mut t.links.samples_lost, &mut t.links.samples_duplicated, deliveries.len());
+        queue.push(t.board.latch(), &deliveries);
+        // everything the controller receives before t_k+1 may act within [t_k, t_k+1]
+        while let Some(d) = queue.pop_due(Some(grid.t_ns(Tick(k + 1)))) {
+            t.controller_gets(d, k < n);
+        }
+        if let Some(tr) = t.trace.as_deref_mut() {
+            let qd = hil_common::trajectory::desired_velocity(t.tracking.t_s(Tick(k)));
             tr.push(TickRecord {
                 tick: k,
-                t_s: tracking.t_s(Tick(k)),
+                t_s: t.tracking.t_s(Tick(k)),
                 error_true_rad_s: [qd[0] - status.dq_rad_s[0], qd[1] - status.dq_rad_s[1]],
-                error_measured_rad_s: measured,
+                error_measured_rad_s: t.last_measured,
                 tau_applied_nm: status.tau_applied_nm,
             });
         }
         if k < n {
-            let r = board.advance();
-            tracking.record_interval(r.saturated, r.safe);
+            let r = t.board.advance();
+            t.tracking.record_interval(r.saturated, r.safe);
             if r.diverged {
                 outcome = "diverged";
                 break;
             }
         }
     }
+    // samples still in flight at T reach the controller; their commands come too late
+    while let Some(d) = queue.pop_due(None) {
+        t.controller_gets(d, false);
+    }
+    t.links.commands_stale = t.board.stale;
+    t.links.commands_late = t.board.late;
     Summary {
         controller: s.controller.law.name().into(),
         clock: IN_PROCESS_CLOCK.into(),
         duration_s: s.duration_s,
         ticks: n,
         seed: s.seed,
-        tracking: tracking.finish(n),
-        watchdog_trips: board.trips,
+        tracking: t.tracking.finish(n),
+        watchdog_trips: t.board.trips,
+        link: t.links,
         outcome: outcome.into(),
         timing: None,
     }

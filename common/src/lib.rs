@@ -9,6 +9,7 @@
 
 pub mod arm;
 pub mod hist;
+pub mod impair;
 pub mod keys;
 pub mod metrics;
 pub mod scenario;

@@ -122,6 +122,29 @@ pub struct TrackingSummary {
     pub samples_measured: u64,
 }
 
+/// What the links did to the loop's messages (in-process trial and processes alike).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, postcard::experimental::max_size::MaxSize)]
+pub struct LinkCounts {
+    pub samples_lost: u64,
+    pub samples_duplicated: u64,
+    /// Samples the controller discarded: overtaken (reordered) or duplicate copies.
+    pub samples_stale: u64,
+    pub commands_lost: u64,
+    pub commands_duplicated: u64,
+    /// Commands discarded by the plant as older than the newest applied.
+    pub commands_stale: u64,
+    /// Commands that took effect more than one tick after their sample.
+    pub commands_late: u64,
+}
+
+impl LinkCounts {
+    /// A message sent to `copies` deliveries: 0 lost, 2 duplicated.
+    pub fn count(lost: &mut u64, duplicated: &mut u64, copies: usize) {
+        *lost += u64::from(copies == 0);
+        *duplicated += u64::from(copies > 1);
+    }
+}
+
 /// Message counters of a process run.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct MessageCounts {
@@ -135,8 +158,10 @@ pub struct MessageCounts {
 /// Timing figures of a process run (absent from the in-process trial).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TimingSummary {
-    /// Sample published to command received, at the plant (us).
+    /// Sample latched to its command available at the plant, injected delays included (us).
     pub rtt_us: Percentiles,
+    /// The injected part of that round trip (us).
+    pub injected_us: Percentiles,
     /// Lateness of the plant's tick against its absolute deadline (us).
     pub tick_jitter_us: Percentiles,
     /// Controller compute time (us).
@@ -175,6 +200,7 @@ pub struct Summary {
     #[serde(flatten)]
     pub tracking: TrackingSummary,
     pub watchdog_trips: u64,
+    pub link: LinkCounts,
     /// How the run ended: "complete", or what cut it short.
     pub outcome: String,
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
@@ -189,7 +215,8 @@ impl Summary {
             "controller        {}\nclock             {}\noutcome           {}\nduration          {} s ({} ticks), seed {}\n\
              L2_T true         {:.6} rad/s\nL2_T measured     {:.6} rad/s\n\
              max |error|       {:.4}, {:.4} rad/s  ({:.2} %, {:.2} % of max |qd'|)\n\
-             saturated ticks   {}, {}\nwatchdog trips    {} ({} safe ticks)\n",
+             saturated ticks   {}, {}\nwatchdog trips    {} ({} safe ticks)\n\
+             links             samples lost {}, duplicated {}, stale {}; commands lost {}, duplicated {}, stale {}, late {}\n",
             self.controller,
             self.clock,
             self.outcome,
@@ -206,10 +233,17 @@ impl Summary {
             t.saturated_ticks[1],
             self.watchdog_trips,
             t.safe_ticks,
+            self.link.samples_lost,
+            self.link.samples_duplicated,
+            self.link.samples_stale,
+            self.link.commands_lost,
+            self.link.commands_duplicated,
+            self.link.commands_stale,
+            self.link.commands_late,
         );
         if let Some(tm) = &self.timing {
             s += &format!(
-                "round trip        p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
+                "round trip        p50 {:.1} us, p99 {:.1} us, max {:.1} us (injected p50 {:.1} us)\n\
                  tick jitter       p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
                  compute           p50 {:.1} us, p99 {:.1} us\n\
                  deadline misses   {}\nmessages          sent {}, received {}, lost {}, stale {}, rejected {}\n\
@@ -217,6 +251,7 @@ impl Summary {
                 tm.rtt_us.p50,
                 tm.rtt_us.p99,
                 tm.rtt_us.max,
+                tm.injected_us.p50,
                 tm.tick_jitter_us.p50,
                 tm.tick_jitter_us.p99,
                 tm.tick_jitter_us.max,

@@ -249,6 +249,32 @@ pub struct InitialSection {
     pub dq_rad_s: [f64; 2],
 }
 
+/// One link's impairment in netem's words (see [`crate::impair::LinkSpec::parse`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LinkSection {
+    /// e.g. "delay 1ms 0.5ms distribution normal loss 1%"; empty = ideal link.
+    pub netem: String,
+}
+
+impl LinkSection {
+    pub fn spec(&self) -> Result<crate::impair::LinkSpec, crate::impair::SpecError> {
+        crate::impair::LinkSpec::parse(&self.netem)
+    }
+}
+
+/// The links of the loop. Default: ideal (no delay, no loss).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LinksSection {
+    /// Plant -> controller (samples).
+    pub sensor: LinkSection,
+    /// Controller -> plant (commands).
+    pub command: LinkSection,
+    /// The controller's compute time on top of `timing.compute_time_us` (delay words only).
+    pub compute: LinkSection,
+}
+
 /// Trial duration T (s), section 4.1.
 pub const PAPER_DURATION_S: f64 = 10.0;
 
@@ -267,6 +293,7 @@ pub struct Scenario {
     pub actuator: ActuatorSection,
     pub timing: TimingSection,
     pub initial: InitialSection,
+    pub link: LinksSection,
 }
 
 impl Default for Scenario {
@@ -282,6 +309,7 @@ impl Default for Scenario {
             actuator: ActuatorSection::default(),
             timing: TimingSection::default(),
             initial: InitialSection::default(),
+            link: LinksSection::default(),
         }
     }
 }
@@ -420,6 +448,13 @@ impl Scenario {
             for (i, x) in xs.iter().enumerate() {
                 finite_in(&format!("{name}[{i}]"), *x, -1e3, 1e3, "finite and in [-1000, 1000]")?;
             }
+        }
+        for (name, l) in [
+            ("link.sensor.netem", &self.link.sensor),
+            ("link.command.netem", &self.link.command),
+            ("link.compute.netem", &self.link.compute),
+        ] {
+            l.spec().map_err(|e| ScenarioError::invalid(name, e.to_string()))?;
         }
         let bits = self.actuator.dac_bits;
         if bits != 0 && !(2..=32).contains(&bits) {

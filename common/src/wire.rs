@@ -65,9 +65,11 @@ pub struct PlantStatus {
     pub flags: u8,
     /// Lateness of this tick against its absolute deadline (ns; 0 in lockstep).
     pub lateness_ns: u32,
-    /// Sample published to its command received, for the command received in the
-    /// interval (ns); 0 if none came.
+    /// Sample latched to its command available, for the command received in the
+    /// interval, injected delays included (ns); 0 if none came.
     pub rtt_ns: u32,
+    /// The injected part of `rtt_ns`.
+    pub injected_ns: u32,
     /// Tick of the command in force; `u32::MAX` before the first one.
     pub command_tick: u32,
     /// Tick boundary at (or interval in) which a fresh command last took effect.
@@ -95,9 +97,8 @@ pub struct ControllerTrace {
 pub struct PlantCounters {
     pub samples_sent: u64,
     pub commands_received: u64,
-    pub commands_stale: u64,
     pub commands_rejected: u64,
-    pub commands_late: u64,
+    pub link: crate::metrics::LinkCounts,
     pub watchdog_trips: u64,
     pub deadline_misses: u64,
     /// Largest sample and command payloads (bytes).

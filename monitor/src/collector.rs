@@ -18,6 +18,7 @@ pub struct Collector {
     seed: u64,
     tracking: Tracking,
     rtt: LatencyHist,
+    injected: LatencyHist,
     jitter: LatencyHist,
     compute: LatencyHist,
     next_status: u32,
@@ -42,6 +43,7 @@ impl Collector {
             seed: s.seed,
             tracking: Tracking::new(s.timing.grid()),
             rtt: LatencyHist::new(),
+            injected: LatencyHist::new(),
             jitter: LatencyHist::new(),
             compute: LatencyHist::new(),
             next_status: 0,
@@ -71,6 +73,7 @@ impl Collector {
         self.tracking.record_true(Tick(st.tick), st.dq_rad_s);
         if st.rtt_ns > 0 {
             self.rtt.record_ns(u64::from(st.rtt_ns));
+            self.injected.record_ns(u64::from(st.injected_ns));
         }
         if self.clock == ClockMode::Realtime {
             self.jitter.record_ns(u64::from(st.lateness_ns));
@@ -106,6 +109,7 @@ impl Collector {
         let (reason, c) = self.end.unwrap_or((EndReason::Stopped, PlantCounters::default()));
         let ticks_run = self.last_status_tick.unwrap_or(0);
         let (sent, received) = (c.samples_sent, c.commands_received);
+        let l = c.link;
         Summary {
             controller: self.controller.clone(),
             clock: match self.clock {
@@ -117,17 +121,19 @@ impl Collector {
             seed: self.seed,
             tracking: self.tracking.finish(self.ticks),
             watchdog_trips: c.watchdog_trips.max(self.trips_seen),
+            link: l,
             outcome: outcome.map(str::to_owned).unwrap_or_else(|| reason.describe().to_owned()),
             timing: Some(TimingSummary {
                 rtt_us: self.rtt.percentiles_us(),
+                injected_us: self.injected.percentiles_us(),
                 tick_jitter_us: self.jitter.percentiles_us(),
                 compute_us: self.compute.percentiles_us(),
                 deadline_misses: c.deadline_misses,
                 messages: MessageCounts {
                     sent,
                     received,
-                    lost: sent.saturating_sub(received) + self.status_gaps,
-                    stale: c.commands_stale,
+                    lost: l.samples_lost + l.commands_lost + self.status_gaps,
+                    stale: l.samples_stale + l.commands_stale,
                     rejected: c.commands_rejected + u64::from(self.ctl_rejected) + self.rejected_payloads,
                 },
                 sample_bytes: c.sample_bytes,

@@ -161,7 +161,7 @@ impl Board {
     }
 
     /// The truth at t_k and the flags of the interval that ended there.
-    pub fn status(&self, lateness_ns: u32, rtt_ns: u32) -> PlantStatus {
+    pub fn status(&self, lateness_ns: u32, rtt_ns: u32, injected_ns: u32) -> PlantStatus {
         PlantStatus {
             tick: self.tick.0,
             q_rad: [self.x.q_rad[0], self.x.q_rad[1]],
@@ -170,6 +170,7 @@ impl Board {
             flags: self.flags | if self.safe { flags::SAFE } else { 0 },
             lateness_ns,
             rtt_ns,
+            injected_ns,
             command_tick: self.newest_applied.unwrap_or(u32::MAX),
             last_effect_tick: self.last_effect_tick,
         }
@@ -337,7 +338,7 @@ mod tests {
         let nan = Command { tau_nm: [f64::NAN, 0.0], ..cmd(1, 0.0) };
         assert!(matches!(b.deliver(nan, 2_500_000), Delivery::Rejected(_)));
         b.advance();
-        assert_eq!(b.status(0, 0).tau_applied_nm[0], 10.0);
+        assert_eq!(b.status(0, 0, 0).tau_applied_nm[0], 10.0);
         assert_eq!((b.stale, b.rejected), (1, 2));
     }
 
@@ -354,11 +355,11 @@ mod tests {
         }
         assert_eq!(trips_at, Some(crate::board::tests::W));
         assert!(b.is_safe());
-        assert_eq!(b.status(0, 0).tau_applied_nm, [0.0, 0.0]);
+        assert_eq!(b.status(0, 0, 0).tau_applied_nm, [0.0, 0.0]);
         let now = b.grid().t_ns(b.tick());
         b.deliver(cmd(b.tick().0, 20.0), now);
         let r = b.advance();
-        assert!(!r.safe && b.status(0, 0).tau_applied_nm[0] == 20.0);
+        assert!(!r.safe && b.status(0, 0, 0).tau_applied_nm[0] == 20.0);
     }
 
     const W: u32 = hil_common::scenario::DEFAULT_WATCHDOG_TICKS;

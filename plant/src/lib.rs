@@ -12,6 +12,7 @@ pub mod board;
 pub mod dynamics;
 pub mod encoder;
 pub mod friction;
+pub mod network;
 pub mod process;
 
 pub use board::{Board, BoardConfig, Delivery, IntervalReport};

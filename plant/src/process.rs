@@ -1,19 +1,24 @@
 //! The plant process: owns simulated time and drives the board by one of two clocks.
 //!
-//! - lockstep: publish sample k, wait for command k, deliver it at its virtual arrival
-//!   t_k + K h + c, integrate [t_k, t_k+1]. Transport time never counts.
+//! - lockstep: the plant plays the network in virtual time ([`crate::network`]): it
+//!   hands the controller each sample at its delivery time, waits for the answers, gives
+//!   each command its virtual arrival, and integrates. Transport time never counts.
 //! - realtime: ticks on absolute deadlines of the monotonic clock (sleep, then spin);
-//!   commands take effect at their real arrival plus the injected delay.
+//!   samples leave after their injected sensor delay, commands take effect at their
+//!   real arrival plus the injected compute time and command-link delay.
 
 use crate::board::{Board, BoardConfig};
+use crate::network::{Impairments, SensorQueue};
 use anyhow::Context;
 use hil_common::keys::{BenchKeys, Role};
+use hil_common::metrics::LinkCounts;
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::session::{
     Presence, RoleArgs, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
 };
 use hil_common::time::{Nanos, Tick, sleep_until};
-use hil_common::wire::{Command, EndReason, PlantCounters, RunEvent, decode, encode};
+use hil_common::wire::{Command, EndReason, PlantCounters, RunEvent, Sample, decode, encode};
+use std::collections::HashMap;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
@@ -39,10 +44,10 @@ pub struct PlantArgs {
     pub role: RoleArgs,
 }
 
-struct Io<'a> {
-    sample: zenoh::pubsub::Publisher<'a>,
-    status: zenoh::pubsub::Publisher<'a>,
-    event: zenoh::pubsub::Publisher<'a>,
+struct Io {
+    sample: zenoh::pubsub::Publisher<'static>,
+    status: zenoh::pubsub::Publisher<'static>,
+    event: zenoh::pubsub::Publisher<'static>,
     commands: mpsc::Receiver<(Command, Instant)>,
     rejected: Arc<AtomicU64>,
     /// Largest loop payloads seen (bytes).
@@ -52,9 +57,22 @@ struct Io<'a> {
     _commands_sub: zenoh::pubsub::Subscriber<()>,
 }
 
+/// What the loop measured for the status of one tick.
+#[derive(Debug, Clone, Copy, Default)]
+struct TickTiming {
+    lateness_ns: u64,
+    rtt_ns: u64,
+    injected_ns: u64,
+}
+
+fn clamp32(x: u64) -> u32 {
+    x.min(u64::from(u32::MAX)) as u32
+}
+
 /// Runs the plant role to the end of the trial.
 pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     let (s, keys) = args.role.load()?;
+    let mut net = Impairments::from_scenario(&s)?;
     let session = args.role.net.open()?;
     let io = Io::declare(&session, &keys)?;
     let _token = declare_alive(&session, &keys, Role::Plant)?;
@@ -63,17 +81,19 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     wait_matched(&io.status, PRESENCE_TIMEOUT)?;
     put(&io.event, encode(&RunEvent::Started { ticks: s.ticks() }))?;
     let mut board = Board::new(BoardConfig::from_scenario(&s));
-    let (reason, mut counters) = match s.clock {
-        ClockMode::Lockstep => lockstep(&s, &mut board, &io)?,
-        ClockMode::Realtime => realtime(&s, &mut board, &io)?,
+    let mut c = PlantCounters::default();
+    let reason = match s.clock {
+        ClockMode::Lockstep => lockstep(&s, &mut board, &mut net, &io, &mut c)?,
+        ClockMode::Realtime => realtime(&s, &mut board, &mut net, &io, &mut c)?,
     };
-    counters.commands_stale = board.stale;
-    counters.commands_rejected = board.rejected + io.rejected.load(Ordering::Relaxed);
-    counters.commands_late = board.late;
-    counters.watchdog_trips = board.trips;
-    counters.sample_bytes = io.sample_bytes.load(Ordering::Relaxed);
-    counters.command_bytes = io.command_bytes.load(Ordering::Relaxed);
-    let done = RunEvent::Done { last_tick: board.tick().0, complete: reason == EndReason::Complete, reason, counters };
+    c.link.commands_stale = board.stale;
+    c.link.commands_late = board.late;
+    c.commands_rejected += board.rejected + io.rejected.load(Ordering::Relaxed);
+    c.watchdog_trips = board.trips;
+    c.sample_bytes = io.sample_bytes.load(Ordering::Relaxed);
+    c.command_bytes = io.command_bytes.load(Ordering::Relaxed);
+    let done =
+        RunEvent::Done { last_tick: board.tick().0, complete: reason == EndReason::Complete, reason, counters: c };
     put(&io.event, encode(&done))?;
     // the monitor leaves once it has everything; do not cut its streams short
     let start = Instant::now();
@@ -83,8 +103,8 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     Ok(reason)
 }
 
-impl<'a> Io<'a> {
-    fn declare(session: &'a zenoh::Session, keys: &BenchKeys) -> anyhow::Result<Io<'a>> {
+impl Io {
+    fn declare(session: &zenoh::Session, keys: &BenchKeys) -> anyhow::Result<Io> {
         let (tx, commands) = mpsc::channel();
         let rejected = Arc::new(AtomicU64::new(0));
         let rej = rejected.clone();
@@ -112,100 +132,157 @@ impl<'a> Io<'a> {
         })
     }
 
-    fn publish_tick(&self, board: &Board, lateness_ns: u64, rtt_ns: u64) -> anyhow::Result<()> {
-        // the sample first: it is on the loop's critical path, the status is not
-        let sample = encode(&board.latch());
-        self.sample_bytes.fetch_max(sample.len() as u64, Ordering::Relaxed);
-        put(&self.sample, sample)?;
-        let status = board.status(lateness_ns.min(u64::from(u32::MAX)) as u32, rtt_ns.min(u64::from(u32::MAX)) as u32);
+    fn publish_sample(&self, sample: &Sample) -> anyhow::Result<()> {
+        let bytes = encode(sample);
+        self.sample_bytes.fetch_max(bytes.len() as u64, Ordering::Relaxed);
+        put(&self.sample, bytes)?;
+        Ok(())
+    }
+
+    fn publish_status(&self, board: &Board, t: TickTiming) -> anyhow::Result<()> {
+        let status = board.status(clamp32(t.lateness_ns), clamp32(t.rtt_ns), clamp32(t.injected_ns));
         put(&self.status, encode(&status))?;
         Ok(())
     }
+
+    fn controller_gone(&self) -> bool {
+        self.presence.was_lost(Role::Controller) || !self.presence.is_alive(Role::Controller)
+    }
 }
 
-fn lockstep(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(EndReason, PlantCounters)> {
+fn lockstep(
+    s: &Scenario,
+    board: &mut Board,
+    net: &mut Impairments,
+    io: &Io,
+    c: &mut PlantCounters,
+) -> anyhow::Result<EndReason> {
     let n = s.ticks();
-    let latency_ns = s.timing.command_latency_ns();
     let grid = board.grid();
-    let mut c = PlantCounters::default();
-    let mut rtt_ns = 0;
+    let mut queue = SensorQueue::default();
+    let mut timing = TickTiming::default();
     for k in 0..=n {
+        let t_k = grid.t_ns(Tick(k));
+        let deliveries = net.sample_deliveries(k, t_k);
+        LinkCounts::count(&mut c.link.samples_lost, &mut c.link.samples_duplicated, deliveries.len());
+        queue.push(board.latch(), &deliveries);
+        // hand the controller what it receives before t_k+1 (at the end: everything in
+        // flight); each fresh sample gets an answer, a stale one is discarded
+        let horizon = (k < n).then(|| grid.t_ns(Tick(k + 1)));
+        let mut expected: HashMap<u32, Nanos> = HashMap::new();
         let published = Instant::now();
-        io.publish_tick(board, 0, rtt_ns)?;
-        c.samples_sent += 1;
-        // the reply to sample k is all the next interval needs (a_j >= t_j for all j)
+        while let Some(d) = queue.pop_due(horizon) {
+            io.publish_sample(&d.sample)?;
+            c.samples_sent += 1;
+            if d.fresh {
+                expected.insert(d.sample.tick, d.at_ns);
+            } else {
+                c.link.samples_stale += 1;
+            }
+        }
+        io.publish_status(board, timing)?;
+        timing = TickTiming::default();
         let waited = Instant::now();
-        loop {
+        while !expected.is_empty() {
             match io.commands.recv_timeout(Duration::from_millis(20)) {
                 Ok((cmd, at)) => {
+                    let Some(delivered_ns) = expected.remove(&cmd.tick) else {
+                        c.commands_rejected += 1; // not an answer to a sample of ours
+                        continue;
+                    };
                     c.commands_received += 1;
-                    let is_reply = cmd.tick == k;
-                    board.deliver(cmd, grid.t_ns(Tick(cmd.tick)) + latency_ns);
-                    if is_reply {
-                        rtt_ns = at.duration_since(published).as_nanos() as u64;
-                        break;
+                    timing.rtt_ns = at.duration_since(published).as_nanos() as u64;
+                    let arrivals = net.command_arrivals(cmd.tick, delivered_ns);
+                    LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, arrivals.len());
+                    if k < n {
+                        for a in arrivals {
+                            board.deliver(cmd, a);
+                        }
                     }
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
-                    if io.presence.was_lost(Role::Controller) || !io.presence.is_alive(Role::Controller) {
+                    if io.controller_gone() {
                         board.force_safe();
-                        return Ok((EndReason::ControllerLost, c));
+                        return Ok(EndReason::ControllerLost);
                     }
                     if waited.elapsed() > LOCKSTEP_REPLY_TIMEOUT {
-                        anyhow::bail!("no command for sample {k} within {LOCKSTEP_REPLY_TIMEOUT:?}");
+                        anyhow::bail!("no command for samples {:?} within {LOCKSTEP_REPLY_TIMEOUT:?}", expected.keys());
                     }
                 }
-                Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    anyhow::bail!("command subscriber closed")
-                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => anyhow::bail!("command subscriber closed"),
             }
         }
         if k == n {
             break;
         }
         if board.advance().diverged {
-            io.publish_tick(board, 0, rtt_ns)?;
-            return Ok((EndReason::Diverged, c));
+            io.publish_status(board, timing)?;
+            return Ok(EndReason::Diverged);
         }
     }
-    Ok((EndReason::Complete, c))
+    Ok(EndReason::Complete)
 }
 
-fn realtime(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(EndReason, PlantCounters)> {
+fn realtime(
+    s: &Scenario,
+    board: &mut Board,
+    net: &mut Impairments,
+    io: &Io,
+    c: &mut PlantCounters,
+) -> anyhow::Result<EndReason> {
     let n = s.ticks();
     let grid = board.grid();
-    let injected_ns = s.timing.command_latency_ns();
     let slack_ns = grid.period_ns / DEADLINE_SLACK_DIV;
     let w = u64::from(s.timing.watchdog_ticks.max(1));
-    let mut c = PlantCounters::default();
-    let mut published_at: Vec<Option<Instant>> = vec![None; n as usize + 1];
     let t0 = Instant::now() + START_MARGIN;
+    let at = |ns: Nanos| t0 + Duration::from_nanos(ns);
+    let mut queue = SensorQueue::default();
+    // injected sensor delay of each tick's sample, for the round trip's injected part
+    let mut sensor_delay_ns: Vec<Nanos> = vec![0; n as usize + 1];
     let mut lost_at: Option<u32> = None;
     for k in 0..=n {
-        let deadline = t0 + Duration::from_nanos(grid.t_ns(Tick(k)));
+        let deadline = at(grid.t_ns(Tick(k)));
+        // samples delayed by the sensor link leave when their time comes
+        while let Some(d) = queue.pop_due(Some(grid.t_ns(Tick(k)))) {
+            sleep_until(at(d.at_ns));
+            io.publish_sample(&d.sample)?;
+            c.samples_sent += 1;
+        }
         sleep_until(deadline);
-        let mut rtt_ns = 0;
+        let mut timing = TickTiming::default();
         if k > 0 {
-            while let Ok((cmd, at)) = io.commands.try_recv() {
+            while let Ok((cmd, arrived)) = io.commands.try_recv() {
                 c.commands_received += 1;
-                let arrival_ns: Nanos = at.saturating_duration_since(t0).as_nanos() as Nanos + injected_ns;
-                if let Some(Some(p)) = published_at.get(cmd.tick as usize) {
-                    rtt_ns = at.saturating_duration_since(*p).as_nanos() as u64;
+                let real_ns = arrived.saturating_duration_since(t0).as_nanos() as Nanos;
+                let injected = net.injected_command_ns(cmd.tick);
+                LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, injected.len());
+                let up = sensor_delay_ns.get(cmd.tick as usize).copied().unwrap_or(0);
+                for inj in injected {
+                    timing.rtt_ns = (real_ns + inj).saturating_sub(grid.t_ns(Tick(cmd.tick)));
+                    timing.injected_ns = up + inj;
+                    board.deliver(cmd, real_ns + inj);
                 }
-                board.deliver(cmd, arrival_ns);
             }
             if board.advance().diverged {
-                io.publish_tick(board, 0, rtt_ns)?;
-                return Ok((EndReason::Diverged, c));
+                io.publish_status(board, timing)?;
+                return Ok(EndReason::Diverged);
             }
         }
-        let lateness_ns = Instant::now().saturating_duration_since(deadline).as_nanos() as u64;
-        if lateness_ns > slack_ns {
+        let deliveries = net.sample_deliveries(k, grid.t_ns(Tick(k)));
+        LinkCounts::count(&mut c.link.samples_lost, &mut c.link.samples_duplicated, deliveries.len());
+        if let Some(first) = deliveries.first() {
+            sensor_delay_ns[k as usize] = first - grid.t_ns(Tick(k));
+        }
+        queue.push(board.latch(), &deliveries);
+        while let Some(d) = queue.pop_due(Some(Instant::now().saturating_duration_since(t0).as_nanos() as Nanos + 1)) {
+            io.publish_sample(&d.sample)?;
+            c.samples_sent += 1;
+        }
+        timing.lateness_ns = Instant::now().saturating_duration_since(deadline).as_nanos() as u64;
+        if timing.lateness_ns > slack_ns {
             c.deadline_misses += 1;
         }
-        io.publish_tick(board, lateness_ns, rtt_ns)?;
-        published_at[k as usize] = Some(Instant::now());
-        c.samples_sent += 1;
+        io.publish_status(board, timing)?;
         // a dead controller: the watchdog takes the arm to the safe state, then we stop
         if lost_at.is_none() && io.presence.was_lost(Role::Controller) {
             lost_at = Some(k);
@@ -214,17 +291,17 @@ fn realtime(s: &Scenario, board: &mut Board, io: &Io<'_>) -> anyhow::Result<(End
             && (board.is_safe() || u64::from(k - l) > 2 * w)
         {
             board.force_safe();
-            return Ok((EndReason::ControllerLost, c));
+            return Ok(EndReason::ControllerLost);
         }
     }
-    // the answer to the last sample is still in flight: count it, it is not lost
+    // the answers to the last samples are still in flight: count them, they are not lost
     let grace = Instant::now();
-    while c.commands_received < c.samples_sent && grace.elapsed() < END_GRACE {
+    while grace.elapsed() < END_GRACE {
         if io.commands.recv_timeout(Duration::from_millis(1)).is_ok() {
             c.commands_received += 1;
         }
     }
-    Ok((EndReason::Complete, c))
+    Ok(EndReason::Complete)
 }
 
 /// `plant` binary and `hilbench plant`.
