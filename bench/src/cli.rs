@@ -37,6 +37,8 @@ pub enum Cmd {
     Monitor(hil_monitor::process::MonitorArgs),
     /// A Zenoh router (the same routing engine as zenohd) until killed.
     Router(RouterArgs),
+    /// A grid of lockstep runs over delay, jitter, loss, controllers and seeds.
+    Sweep(crate::sweep::SweepArgs),
     /// Measure the loop against raw Zenoh ping-pong (figures for BENCHMARKS.md).
     Perf(crate::perf::PerfArgs),
     /// The echo side of `perf`'s raw Zenoh baseline.
@@ -166,6 +168,22 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     Ok(if result.failed.is_empty() && complete { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
+fn sweep(args: &crate::sweep::SweepArgs) -> anyhow::Result<ExitCode> {
+    if let Err(e) = args.scenario.resolve() {
+        return bad_input(e);
+    }
+    let start = std::time::Instant::now();
+    let rows = crate::sweep::sweep(args)?;
+    eprintln!(
+        "hilbench sweep: {} rows in {} ({:.1} s); figure {}",
+        rows.len(),
+        args.out.join(crate::sweep::CSV_FILE).display(),
+        start.elapsed().as_secs_f64(),
+        args.out.join("sweep.png").display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.cmd {
@@ -175,6 +193,7 @@ pub fn main() -> ExitCode {
         Some(Cmd::Controller(a)) => return hil_controller::process::main_with(a),
         Some(Cmd::Monitor(a)) => return hil_monitor::process::main_with(a),
         Some(Cmd::Router(a)) => router(a),
+        Some(Cmd::Sweep(a)) => sweep(a),
         Some(Cmd::Perf(a)) => crate::perf::perf(a).map(|()| ExitCode::SUCCESS),
         Some(Cmd::Pong(a)) => crate::perf::pong(a).map(|()| ExitCode::SUCCESS),
         None => run(&RunArgs::default()),

@@ -5,5 +5,7 @@
 pub mod cli;
 pub mod launcher;
 pub mod perf;
+pub mod plot;
 pub mod scenario_args;
+pub mod sweep;
 pub mod trial;

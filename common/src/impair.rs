@@ -226,6 +226,26 @@ impl LinkSpec {
         Ok(s)
     }
 
+    /// A lower bound of the delay of every message of this link (0 where reordering or
+    /// an unbounded distribution allows any delay). Lockstep uses it to hand out samples
+    /// early without changing the order the controller sees them in.
+    pub fn min_delay_ns(&self) -> Nanos {
+        if self.reorder > 0.0 {
+            return 0;
+        }
+        let (d, j) = (self.delay_ns as f64, self.jitter_ns as f64);
+        let lower = match &self.distribution {
+            _ if self.jitter_ns == 0 && !matches!(self.distribution, Distribution::Table(_)) => d,
+            Distribution::Uniform => d - j,
+            // the standardized Pareto(1, 3) starts at (1 - 1.5) / sqrt(0.75)
+            Distribution::Pareto => d + j * (1.0 - 1.5) / 0.75f64.sqrt(),
+            Distribution::Normal | Distribution::Paretonormal => 0.0,
+            Distribution::Table(t) => t.iter().copied().min().unwrap_or(0) as f64,
+        };
+        // correlation averages draws: the same bounds hold; round down to stay a bound
+        lower.max(0.0).floor() as Nanos
+    }
+
     pub fn is_ideal(&self) -> bool {
         *self == LinkSpec::default()
     }
@@ -535,6 +555,28 @@ mod tests {
         for k in (0..500).rev() {
             assert_eq!(b.fate(k), forward[k as usize], "tick {k}");
         }
+    }
+
+    #[test]
+    fn min_delay_bounds_every_draw() {
+        for spec in [
+            "delay 2ms",
+            "delay 2ms 0.5ms",
+            "delay 2ms 0.5ms 50% distribution pareto",
+            "distribution table 1ms,3ms",
+            "delay 1ms 0.2ms distribution normal",
+        ] {
+            let sp = LinkSpec::parse(spec).unwrap();
+            let lo = sp.min_delay_ns();
+            let mut m = LinkModel::new(sp, 5, LinkId::Sensor);
+            for k in 0..20_000 {
+                if let Some(d) = m.fate(k).delay_ns {
+                    assert!(d >= lo, "{spec}: {d} < {lo}");
+                }
+            }
+        }
+        assert_eq!(LinkSpec::parse("delay 2ms 0.5ms").unwrap().min_delay_ns(), 1_500_000);
+        assert_eq!(LinkSpec::parse("delay 2ms reorder 1%").unwrap().min_delay_ns(), 0);
     }
 
     #[test]

@@ -4,7 +4,9 @@
 use crate::control::AnyController;
 use anyhow::Context;
 use hil_common::keys::Role;
-use hil_common::session::{Presence, RoleArgs, declare_alive, loop_publisher, put, stream_publisher, subscribe};
+use hil_common::session::{
+    Presence, RoleArgs, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
+};
 use hil_common::wire::{RunEvent, Sample, decode, encode};
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
@@ -27,6 +29,10 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
     let session = args.role.net.open()?;
     let command = loop_publisher(&session, keys.command())?;
     let trace = stream_publisher(&session, keys.trace())?;
+    // the plant starts once it sees our token: by then the plant must hear our commands
+    // and the monitor our trace, or the first messages would go nowhere
+    wait_matched(&command, PLANT_TIMEOUT)?;
+    wait_matched(&trace, PLANT_TIMEOUT)?;
     let rejected = Arc::new(AtomicU32::new(0));
     let failure: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
     let mut ctl = AnyController::from_scenario(&s);

@@ -176,6 +176,15 @@ impl Board {
         }
     }
 
+    /// When a command arriving at `arrival_ns` takes effect, by the actuation policy.
+    pub fn effective_ns(&self, arrival_ns: Nanos) -> Nanos {
+        let step = match self.cfg.actuation {
+            Actuation::NextTick => self.cfg.grid.period_ns,
+            Actuation::OnArrival => self.cfg.grid.substep_ns(),
+        };
+        TickGrid::ceil_to(arrival_ns, step)
+    }
+
     /// Hands the board a command that arrived at `arrival_ns` (simulated time).
     pub fn deliver(&mut self, cmd: Command, arrival_ns: Nanos) -> Delivery {
         if cmd.validate().is_err() {
@@ -192,12 +201,8 @@ impl Board {
             self.flags |= flags::STALE;
             return Delivery::Stale;
         }
-        let step = match self.cfg.actuation {
-            Actuation::NextTick => self.cfg.grid.period_ns,
-            Actuation::OnArrival => self.cfg.grid.substep_ns(),
-        };
         let now = self.cfg.grid.t_ns(self.tick);
-        let effective_ns = TickGrid::ceil_to(arrival_ns, step).max(now);
+        let effective_ns = self.effective_ns(arrival_ns).max(now);
         // commands arrive in increasing tick order here (older ones are stale), so
         // effective times only grow when arrival times do; keep the queue sorted anyway
         let at = self.pending.partition_point(|p| p.effective_ns <= effective_ns);

@@ -60,6 +60,11 @@ impl Impairments {
         self.injected_command_ns(tick).into_iter().map(|d| delivered_ns + d).collect()
     }
 
+    /// No sample is delivered sooner than this after it is sent.
+    pub fn sensor_min_delay_ns(&self) -> Nanos {
+        self.sensor.spec().min_delay_ns()
+    }
+
     /// The sensor link's injected delays for real time (sent at t_k + d, d in the list).
     pub fn sensor_delays(&mut self, tick: u32) -> Vec<Nanos> {
         self.sample_deliveries(tick, 0)

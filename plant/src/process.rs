@@ -18,7 +18,6 @@ use hil_common::session::{
 };
 use hil_common::time::{Nanos, Tick, sleep_until};
 use hil_common::wire::{Command, EndReason, PlantCounters, RunEvent, Sample, decode, encode};
-use std::collections::HashMap;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
@@ -79,6 +78,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     io.presence.wait_all(&[Role::Controller, Role::Monitor], PRESENCE_TIMEOUT)?;
     wait_matched(&io.sample, PRESENCE_TIMEOUT)?;
     wait_matched(&io.status, PRESENCE_TIMEOUT)?;
+    wait_matched(&io.event, PRESENCE_TIMEOUT)?;
     put(&io.event, encode(&RunEvent::Started { ticks: s.ticks() }))?;
     let mut board = Board::new(BoardConfig::from_scenario(&s));
     let mut c = PlantCounters::default();
@@ -150,6 +150,17 @@ impl Io {
     }
 }
 
+/// A fresh sample handed to the controller whose answer has not come back yet.
+struct Outstanding {
+    tick: u32,
+    /// Arrivals of its command at the plant (empty: the command link loses it).
+    arrivals: Vec<Nanos>,
+    /// The first time the command can act: the plant must have it before integrating
+    /// past this.
+    needed_ns: Nanos,
+    published: Instant,
+}
+
 fn lockstep(
     s: &Scenario,
     board: &mut Board,
@@ -161,41 +172,54 @@ fn lockstep(
     let grid = board.grid();
     let mut queue = SensorQueue::default();
     let mut timing = TickTiming::default();
+    // answers still to come, in the order the controller will send them; with a delay
+    // of a tick or more, several are in flight and the plant does not wait for each
+    let mut outstanding: std::collections::VecDeque<Outstanding> = std::collections::VecDeque::new();
+    let min_delay_ns = net.sensor_min_delay_ns();
     for k in 0..=n {
         let t_k = grid.t_ns(Tick(k));
         let deliveries = net.sample_deliveries(k, t_k);
         LinkCounts::count(&mut c.link.samples_lost, &mut c.link.samples_duplicated, deliveries.len());
         queue.push(board.latch(), &deliveries);
-        // hand the controller what it receives before t_k+1 (at the end: everything in
-        // flight); each fresh sample gets an answer, a stale one is discarded
-        let horizon = (k < n).then(|| grid.t_ns(Tick(k + 1)));
-        let mut expected: HashMap<u32, Nanos> = HashMap::new();
-        let published = Instant::now();
+        // hand the controller, in delivery order, every sample delivered before any
+        // sample still to be taken can be (t_k+1 plus the link's least delay): the order
+        // is the in-process trial's, and the answers can be in flight while we integrate.
+        // At the end: everything in flight. A fresh sample gets an answer, a stale one not.
+        let horizon = (k < n).then(|| grid.t_ns(Tick(k + 1)) + min_delay_ns);
         while let Some(d) = queue.pop_due(horizon) {
             io.publish_sample(&d.sample)?;
             c.samples_sent += 1;
             if d.fresh {
-                expected.insert(d.sample.tick, d.at_ns);
+                let arrivals = net.command_arrivals(d.sample.tick, d.at_ns);
+                LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, arrivals.len());
+                let needed_ns = arrivals.iter().map(|a| board.effective_ns(*a)).min().unwrap_or(Nanos::MAX);
+                outstanding.push_back(Outstanding {
+                    tick: d.sample.tick,
+                    arrivals,
+                    needed_ns,
+                    published: Instant::now(),
+                });
             } else {
                 c.link.samples_stale += 1;
             }
         }
         io.publish_status(board, timing)?;
         timing = TickTiming::default();
+        // before integrating [t_k, t_k+1]: every answer that can act in it (at the end: all)
+        let must_have = |o: &Outstanding| k == n || o.needed_ns < grid.t_ns(Tick(k + 1));
         let waited = Instant::now();
-        while !expected.is_empty() {
+        while outstanding.iter().any(must_have) {
             match io.commands.recv_timeout(Duration::from_millis(20)) {
                 Ok((cmd, at)) => {
-                    let Some(delivered_ns) = expected.remove(&cmd.tick) else {
+                    let Some(pos) = outstanding.iter().position(|o| o.tick == cmd.tick) else {
                         c.commands_rejected += 1; // not an answer to a sample of ours
                         continue;
                     };
+                    let Some(o) = outstanding.remove(pos) else { continue };
                     c.commands_received += 1;
-                    timing.rtt_ns = at.duration_since(published).as_nanos() as u64;
-                    let arrivals = net.command_arrivals(cmd.tick, delivered_ns);
-                    LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, arrivals.len());
+                    timing.rtt_ns = at.duration_since(o.published).as_nanos() as u64;
                     if k < n {
-                        for a in arrivals {
+                        for a in o.arrivals {
                             board.deliver(cmd, a);
                         }
                     }
@@ -206,7 +230,8 @@ fn lockstep(
                         return Ok(EndReason::ControllerLost);
                     }
                     if waited.elapsed() > LOCKSTEP_REPLY_TIMEOUT {
-                        anyhow::bail!("no command for samples {:?} within {LOCKSTEP_REPLY_TIMEOUT:?}", expected.keys());
+                        let ticks: Vec<u32> = outstanding.iter().map(|o| o.tick).collect();
+                        anyhow::bail!("no command for samples {ticks:?} within {LOCKSTEP_REPLY_TIMEOUT:?}");
                     }
                 }
                 Err(mpsc::RecvTimeoutError::Disconnected) => anyhow::bail!("command subscriber closed"),

@@ -1,0 +1,370 @@
+//! `hilbench sweep`: a grid over link parameters, controllers and seeds.
+//!
+//! Each point is a lockstep run (three processes over Zenoh, isolated by bench id) or,
+//! with `--engine in-process`, the in-process trial, which is bit-identical to it
+//! (tests/lockstep.rs). Rows are appended to `sweep.csv` as runs finish, so a
+//! half-finished sweep resumes where it stopped; the curves go to `sweep.png`/`.svg`.
+
+use crate::launcher::{Launch, launch};
+use crate::scenario_args::ScenarioArgs;
+use anyhow::Context;
+use hil_common::impair::{parse_duration_ns, parse_probability};
+use hil_common::metrics::Summary;
+use hil_common::scenario::{ClockMode, Law, Scenario};
+use hil_common::session::ZenohProfile;
+use serde::{Deserialize, Serialize};
+use std::collections::{HashSet, VecDeque};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+/// Name of the results file in the sweep folder.
+pub const CSV_FILE: &str = "sweep.csv";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Engine {
+    /// Three processes per run, lockstep over Zenoh.
+    Processes,
+    /// The in-process trial (bit-identical to lockstep, no transport).
+    InProcess,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Controllers: `all` or a comma-separated list.
+    #[arg(long, default_value = "all")]
+    pub controllers: String,
+    /// One-way sensor-link delays: `A..B:STEP` or a list (e.g. 0ms..10ms:0.5ms).
+    #[arg(long, default_value = "0ms..10ms:0.5ms")]
+    pub delay: String,
+    /// Jitter levels (uniform, netem's default shape): a list, e.g. 0,0.5ms,1ms.
+    #[arg(long, default_value = "0")]
+    pub jitter: String,
+    /// Loss levels of the sensor link: a list, e.g. 0,1%.
+    #[arg(long, default_value = "0")]
+    pub loss: String,
+    /// Seeds per point (seed, seed+1, ...).
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u64,
+    /// Sweep folder: sweep.csv, sweep.png, sweep.svg, runs/.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Runs at once (default: one per core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    #[arg(long, value_enum, default_value_t = Engine::Processes)]
+    pub engine: Engine,
+}
+
+/// One point of the grid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Point {
+    pub law: Law,
+    pub delay_ns: u64,
+    pub jitter_ns: u64,
+    pub loss: f64,
+    pub seed: u64,
+}
+
+impl Point {
+    /// The key of its row in sweep.csv (the same as [`Row::key`]).
+    fn key(&self) -> (String, u64, u64, u64, u64) {
+        (
+            self.law.name().into(),
+            (self.delay_ns as f64 / 1e3).to_bits(),
+            (self.jitter_ns as f64 / 1e3).to_bits(),
+            self.loss.to_bits(),
+            self.seed,
+        )
+    }
+}
+
+/// One row of sweep.csv.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    pub controller: String,
+    pub delay_us: f64,
+    pub jitter_us: f64,
+    pub loss: f64,
+    pub seed: u64,
+    pub l2_true_rad_s: f64,
+    pub l2_measured_rad_s: f64,
+    pub max_error_pct_1: f64,
+    pub max_error_pct_2: f64,
+    pub saturated_ticks_1: u64,
+    pub saturated_ticks_2: u64,
+    pub watchdog_trips: u64,
+    pub safe_ticks: u64,
+    pub samples_lost: u64,
+    pub commands_late: u64,
+    pub outcome: String,
+}
+
+impl Row {
+    fn key(&self) -> (String, u64, u64, u64, u64) {
+        (self.controller.clone(), self.delay_us.to_bits(), self.jitter_us.to_bits(), self.loss.to_bits(), self.seed)
+    }
+
+    /// The controller stopped tracking: watchdog, saturation or a cut-short run.
+    pub fn lost_tracking(&self) -> bool {
+        self.watchdog_trips > 0 || self.saturated_ticks_1 + self.saturated_ticks_2 > 0 || self.outcome != "complete"
+    }
+
+    fn new(p: &Point, s: &Summary) -> Row {
+        let t = &s.tracking;
+        Row {
+            controller: p.law.name().into(),
+            delay_us: p.delay_ns as f64 / 1e3,
+            jitter_us: p.jitter_ns as f64 / 1e3,
+            loss: p.loss,
+            seed: p.seed,
+            l2_true_rad_s: t.l2_true_rad_s,
+            l2_measured_rad_s: t.l2_measured_rad_s,
+            max_error_pct_1: t.max_error_pct[0],
+            max_error_pct_2: t.max_error_pct[1],
+            saturated_ticks_1: t.saturated_ticks[0],
+            saturated_ticks_2: t.saturated_ticks[1],
+            watchdog_trips: s.watchdog_trips,
+            safe_ticks: t.safe_ticks,
+            samples_lost: s.link.samples_lost,
+            commands_late: s.link.commands_late,
+            outcome: s.outcome.clone(),
+        }
+    }
+}
+
+fn duration_or_zero(w: &str) -> Result<u64, String> {
+    if w.trim() == "0" { Ok(0) } else { parse_duration_ns(w.trim()).map_err(|e| e.to_string()) }
+}
+
+/// `A..B:STEP` or `x,y,z` of durations (ns).
+pub fn parse_durations(s: &str) -> Result<Vec<u64>, String> {
+    if let Some((range, step)) = s.split_once(':')
+        && let Some((a, b)) = range.split_once("..")
+    {
+        let (a, b, step) = (duration_or_zero(a)?, duration_or_zero(b)?, duration_or_zero(step)?);
+        if step == 0 || b < a {
+            return Err(format!("`{s}`: need A <= B and STEP > 0"));
+        }
+        return Ok((0..).map(|i| a + i * step).take_while(|d| *d <= b).collect());
+    }
+    s.split(',').map(duration_or_zero).collect()
+}
+
+pub fn parse_losses(s: &str) -> Result<Vec<f64>, String> {
+    s.split(',').map(|w| parse_probability(w.trim()).map_err(|e| e.to_string())).collect()
+}
+
+pub fn parse_controllers(s: &str) -> Result<Vec<Law>, String> {
+    if s == "all" {
+        return Ok(Law::ALL.to_vec());
+    }
+    s.split(',')
+        .map(|w| Law::ALL.into_iter().find(|l| l.name() == w.trim()).ok_or_else(|| format!("unknown controller `{w}`")))
+        .collect()
+}
+
+/// The scenario of one point: the base scenario with the point's sensor link and seed.
+pub fn scenario_of(base: &Scenario, p: &Point) -> Scenario {
+    let mut s = base.clone();
+    s.controller.law = p.law;
+    s.seed = p.seed;
+    s.clock = ClockMode::Lockstep;
+    let mut netem = format!("delay {}ns", p.delay_ns);
+    if p.jitter_ns > 0 {
+        netem += &format!(" {}ns", p.jitter_ns);
+    }
+    if p.loss > 0.0 {
+        netem += &format!(" loss {}", p.loss);
+    }
+    s.link.sensor.netem = netem;
+    s
+}
+
+fn read_rows(path: &Path) -> anyhow::Result<Vec<Row>> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let mut r = csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    // a half-written last line (the sweep was killed) is dropped, not fatal
+    Ok(r.deserialize::<Row>().filter_map(Result::ok).collect())
+}
+
+fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -> anyhow::Result<Summary> {
+    let s = scenario_of(base, p);
+    match engine {
+        Engine::InProcess => Ok(crate::trial::run(&s)),
+        Engine::Processes => {
+            let l = Launch {
+                scenario: s,
+                bench_id: id.into(),
+                out: out.join("runs").join(id),
+                zenoh_config: None,
+                profile: ZenohProfile::default(),
+                env: vec![],
+            };
+            let r = launch(&l, |_| {})?;
+            r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))
+        }
+    }
+}
+
+/// Runs the grid (skipping rows already in sweep.csv) and draws the curves.
+pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
+    let base = args.scenario.resolve()?;
+    let laws = parse_controllers(&args.controllers).map_err(|e| anyhow::anyhow!("--controllers: {e}"))?;
+    let delays = parse_durations(&args.delay).map_err(|e| anyhow::anyhow!("--delay: {e}"))?;
+    let jitters = parse_durations(&args.jitter).map_err(|e| anyhow::anyhow!("--jitter: {e}"))?;
+    let losses = parse_losses(&args.loss).map_err(|e| anyhow::anyhow!("--loss: {e}"))?;
+    std::fs::create_dir_all(&args.out)?;
+    let csv_path = args.out.join(CSV_FILE);
+    let done: HashSet<_> = read_rows(&csv_path)?.iter().map(Row::key).collect();
+    let mut todo = VecDeque::new();
+    for &law in &laws {
+        for &jitter_ns in &jitters {
+            for &loss in &losses {
+                for &delay_ns in &delays {
+                    for i in 0..args.seeds {
+                        let p = Point { law, delay_ns, jitter_ns, loss, seed: base.seed + i };
+                        if !done.contains(&p.key()) {
+                            todo.push_back(p);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let total = todo.len();
+    let bar = indicatif::ProgressBar::new(total as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let fresh_file = !csv_path.exists();
+    let file = std::fs::OpenOptions::new().create(true).append(true).open(&csv_path)?;
+    let writer = Arc::new(Mutex::new(csv::WriterBuilder::new().has_headers(fresh_file).from_writer(file)));
+    let queue = Arc::new(Mutex::new(todo.into_iter().enumerate().collect::<VecDeque<_>>()));
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
+    let errors: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            let (queue, writer, errors, bar, base) =
+                (queue.clone(), writer.clone(), errors.clone(), bar.clone(), &base);
+            let (engine, out) = (args.engine, args.out.clone());
+            scope.spawn(move || {
+                loop {
+                    let Some((i, p)) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
+                    let id = format!("sweep-{}-{i}", std::process::id());
+                    match run_point(engine, base, &p, &out, &id) {
+                        Ok(s) => {
+                            if let Ok(mut w) = writer.lock() {
+                                let _ = w.serialize(Row::new(&p, &s));
+                                let _ = w.flush();
+                            }
+                        }
+                        Err(e) => {
+                            if let Ok(mut v) = errors.lock() {
+                                v.push(format!("{p:?}: {e:#}"));
+                            }
+                        }
+                    }
+                    bar.inc(1);
+                }
+            });
+        }
+    });
+    bar.finish();
+    let errors = errors.lock().map(|e| e.clone()).unwrap_or_default();
+    anyhow::ensure!(errors.is_empty(), "{} runs failed: {}", errors.len(), errors.join("; "));
+    let rows = read_rows(&csv_path)?;
+    crate::plot::sweep_figure(&rows, &args.out.join("sweep.png"), &args.out.join("sweep.svg"))?;
+    Ok(rows)
+}
+
+/// Mean and spread over seeds of the rows of one curve point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stat {
+    pub delay_ms: f64,
+    pub mean: f64,
+    pub min: f64,
+    pub max: f64,
+    pub lost_tracking: bool,
+}
+
+/// The curves of a sweep: (controller, jitter_us, loss) -> points sorted by delay.
+pub fn curves(rows: &[Row]) -> Vec<((String, f64, f64), Vec<Stat>)> {
+    let mut keys: Vec<(String, f64, f64)> = Vec::new();
+    for r in rows {
+        let k = (r.controller.clone(), r.jitter_us, r.loss);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    keys.into_iter()
+        .map(|k| {
+            let mine: Vec<&Row> =
+                rows.iter().filter(|r| r.controller == k.0 && r.jitter_us == k.1 && r.loss == k.2).collect();
+            let mut delays: Vec<f64> = mine.iter().map(|r| r.delay_us).collect();
+            delays.sort_by(f64::total_cmp);
+            delays.dedup();
+            let stats = delays
+                .iter()
+                .map(|d| {
+                    let at: Vec<&&Row> = mine.iter().filter(|r| r.delay_us == *d).collect();
+                    let l2: Vec<f64> = at.iter().map(|r| r.l2_true_rad_s).collect();
+                    Stat {
+                        delay_ms: d / 1e3,
+                        mean: l2.iter().sum::<f64>() / l2.len() as f64,
+                        min: l2.iter().copied().fold(f64::INFINITY, f64::min),
+                        max: l2.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                        lost_tracking: at.iter().any(|r| r.lost_tracking()),
+                    }
+                })
+                .collect();
+            (k, stats)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grids_parse() {
+        assert_eq!(parse_durations("0ms..2ms:0.5ms").unwrap(), vec![0, 500_000, 1_000_000, 1_500_000, 2_000_000]);
+        assert_eq!(parse_durations("0,0.5ms,1ms").unwrap(), vec![0, 500_000, 1_000_000]);
+        assert_eq!(parse_losses("0,1%").unwrap(), vec![0.0, 0.01]);
+        assert_eq!(parse_controllers("all").unwrap().len(), 3);
+        assert!(parse_controllers("pid").is_err());
+        assert!(parse_durations("2ms..1ms:1ms").is_err());
+    }
+
+    #[test]
+    fn curves_average_over_seeds_and_mark_lost_tracking() {
+        let row = |d: f64, seed: u64, l2: f64, trips: u64| Row {
+            controller: "pd-plus".into(),
+            delay_us: d,
+            jitter_us: 0.0,
+            loss: 0.0,
+            seed,
+            l2_true_rad_s: l2,
+            l2_measured_rad_s: l2,
+            max_error_pct_1: 0.0,
+            max_error_pct_2: 0.0,
+            saturated_ticks_1: 0,
+            saturated_ticks_2: 0,
+            watchdog_trips: trips,
+            safe_ticks: 0,
+            samples_lost: 0,
+            commands_late: 0,
+            outcome: "complete".into(),
+        };
+        let rows = vec![row(0.0, 0, 1.0, 0), row(0.0, 1, 3.0, 0), row(1000.0, 0, 5.0, 2)];
+        let c = curves(&rows);
+        assert_eq!(c.len(), 1);
+        assert_eq!(c[0].1[0], Stat { delay_ms: 0.0, mean: 2.0, min: 1.0, max: 3.0, lost_tracking: false });
+        assert!(c[0].1[1].lost_tracking);
+    }
+}
