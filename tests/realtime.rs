@@ -25,7 +25,7 @@ fn realtime_trial_meets_its_deadlines_and_tracks_like_lockstep() {
         live["rtt_us"], live["tick_jitter_us"], live["deadline_misses"]
     );
     assert!((l2_rt - l2_ls).abs() < 0.05 * l2_ls, "{l2_rt} vs {l2_ls}");
-    assert_eq!(live["messages"]["lost"], 0);
+    assert_eq!(live["messages"]["lost"], 0, "{}", live);
     // This VM's vCPUs are stolen by the host now and then (steal time in /proc/stat):
     // a stall of a few ms makes a few consecutive ticks late. Allow 1 % of ticks.
     let misses = live["deadline_misses"].as_u64().unwrap();
