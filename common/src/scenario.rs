@@ -208,6 +208,9 @@ pub struct TimingSection {
     /// Ticks without a fresh command before the safe state; 0 disables the watchdog.
     pub watchdog_ticks: u32,
     pub rearm: Rearm,
+    /// Lockstep: let answers be in flight while the plant integrates, where the virtual
+    /// delay allows (same results; off = one full round trip per tick, for measuring).
+    pub lockstep_pipeline: bool,
 }
 
 impl Default for TimingSection {
@@ -220,6 +223,7 @@ impl Default for TimingSection {
             actuation: Actuation::NextTick,
             watchdog_ticks: DEFAULT_WATCHDOG_TICKS,
             rearm: Rearm::FreshCommand,
+            lockstep_pipeline: true,
         }
     }
 }

@@ -176,6 +176,7 @@ fn lockstep(
     // of a tick or more, several are in flight and the plant does not wait for each
     let mut outstanding: std::collections::VecDeque<Outstanding> = std::collections::VecDeque::new();
     let min_delay_ns = net.sensor_min_delay_ns();
+    let pipeline = s.timing.lockstep_pipeline;
     for k in 0..=n {
         let t_k = grid.t_ns(Tick(k));
         let deliveries = net.sample_deliveries(k, t_k);
@@ -185,7 +186,7 @@ fn lockstep(
         // sample still to be taken can be (t_k+1 plus the link's least delay): the order
         // is the in-process trial's, and the answers can be in flight while we integrate.
         // At the end: everything in flight. A fresh sample gets an answer, a stale one not.
-        let horizon = (k < n).then(|| grid.t_ns(Tick(k + 1)) + min_delay_ns);
+        let horizon = (k < n).then(|| grid.t_ns(Tick(k + 1)) + min_delay_ns * u64::from(pipeline));
         while let Some(d) = queue.pop_due(horizon) {
             io.publish_sample(&d.sample)?;
             c.samples_sent += 1;
@@ -206,7 +207,7 @@ fn lockstep(
         io.publish_status(board, timing)?;
         timing = TickTiming::default();
         // before integrating [t_k, t_k+1]: every answer that can act in it (at the end: all)
-        let must_have = |o: &Outstanding| k == n || o.needed_ns < grid.t_ns(Tick(k + 1));
+        let must_have = |o: &Outstanding| !pipeline || k == n || o.needed_ns < grid.t_ns(Tick(k + 1));
         let waited = Instant::now();
         while outstanding.iter().any(must_have) {
             match io.commands.recv_timeout(Duration::from_millis(20)) {
