@@ -78,9 +78,7 @@ pub fn run_traced(s: &Scenario, trace: Option<&mut Vec<TickRecord>>) -> Summary 
     for k in 0..=n {
         let status = t.board.status(0, 0, 0);
         t.tracking.record_true(Tick(k), status.dq_rad_s);
-        let deliveries = t.net.sample_deliveries(k, grid.t_ns(Tick(k)));
-        LinkCounts::count(&mut t.links.samples_lost, &mut t.links.samples_duplicated, deliveries.len());
-        queue.push(t.board.latch(), &deliveries);
+        t.net.send(&mut queue, t.board.latch(), grid.t_ns(Tick(k)), &mut t.links);
         // everything the controller receives before t_k+1 may act within [t_k, t_k+1]
         while let Some(d) = queue.pop_due(Some(grid.t_ns(Tick(k + 1)))) {
             t.controller_gets(d, k < n);

@@ -135,13 +135,7 @@ pub fn loop_publisher(
     session: &zenoh::Session,
     key: String,
 ) -> Result<zenoh::pubsub::Publisher<'static>, SessionError> {
-    session
-        .declare_publisher(key)
-        .congestion_control(CongestionControl::Block)
-        .priority(Priority::RealTime)
-        .express(true)
-        .wait()
-        .map_err(zerr)
+    publisher(session, key, Priority::RealTime, true)
 }
 
 /// A publisher for the monitor's streams (status, trace, events): reliable and
@@ -151,11 +145,20 @@ pub fn stream_publisher(
     session: &zenoh::Session,
     key: String,
 ) -> Result<zenoh::pubsub::Publisher<'static>, SessionError> {
+    publisher(session, key, Priority::Data, false)
+}
+
+fn publisher(
+    session: &zenoh::Session,
+    key: String,
+    priority: Priority,
+    express: bool,
+) -> Result<zenoh::pubsub::Publisher<'static>, SessionError> {
     session
         .declare_publisher(key)
         .congestion_control(CongestionControl::Block)
-        .priority(Priority::Data)
-        .express(false)
+        .priority(priority)
+        .express(express)
         .wait()
         .map_err(zerr)
 }

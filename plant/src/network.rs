@@ -6,6 +6,7 @@
 //! gives each command its arrival time.
 
 use hil_common::impair::{LinkId, LinkModel, LinkSpec};
+use hil_common::metrics::LinkCounts;
 use hil_common::scenario::{Scenario, ScenarioError};
 use hil_common::time::Nanos;
 use hil_common::wire::Sample;
@@ -41,6 +42,21 @@ impl Impairments {
         f.delay_ns.into_iter().chain(f.copy_delay_ns).map(|d| sent_ns + d).collect()
     }
 
+    /// Puts sample `sample`, taken at `sent_ns`, on the sensor link; counts a loss or a
+    /// duplicate. Returns the delay of its first delivery (None: lost).
+    pub fn send(
+        &mut self,
+        queue: &mut SensorQueue,
+        sample: Sample,
+        sent_ns: Nanos,
+        links: &mut LinkCounts,
+    ) -> Option<Nanos> {
+        let deliveries = self.sample_deliveries(sample.tick, sent_ns);
+        LinkCounts::count(&mut links.samples_lost, &mut links.samples_duplicated, deliveries.len());
+        queue.push(sample, &deliveries);
+        deliveries.first().map(|d| d - sent_ns)
+    }
+
     /// The controller's compute time for the sample of `tick` (fixed part plus drawn part).
     pub fn compute_ns(&mut self, tick: u32) -> Nanos {
         self.fixed_ns + self.compute.fate(tick).delay_ns.unwrap_or(0)
@@ -63,11 +79,6 @@ impl Impairments {
     /// No sample is delivered sooner than this after it is sent.
     pub fn sensor_min_delay_ns(&self) -> Nanos {
         self.sensor.spec().min_delay_ns()
-    }
-
-    /// The sensor link's injected delays for real time (sent at t_k + d, d in the list).
-    pub fn sensor_delays(&mut self, tick: u32) -> Vec<Nanos> {
-        self.sample_deliveries(tick, 0)
     }
 }
 

@@ -178,10 +178,7 @@ fn lockstep(
     let min_delay_ns = net.sensor_min_delay_ns();
     let pipeline = s.timing.lockstep_pipeline;
     for k in 0..=n {
-        let t_k = grid.t_ns(Tick(k));
-        let deliveries = net.sample_deliveries(k, t_k);
-        LinkCounts::count(&mut c.link.samples_lost, &mut c.link.samples_duplicated, deliveries.len());
-        queue.push(board.latch(), &deliveries);
+        net.send(&mut queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link);
         // hand the controller, in delivery order, every sample delivered before any
         // sample still to be taken can be (t_k+1 plus the link's least delay): the order
         // is the in-process trial's, and the answers can be in flight while we integrate.
@@ -294,12 +291,9 @@ fn realtime(
                 return Ok(EndReason::Diverged);
             }
         }
-        let deliveries = net.sample_deliveries(k, grid.t_ns(Tick(k)));
-        LinkCounts::count(&mut c.link.samples_lost, &mut c.link.samples_duplicated, deliveries.len());
-        if let Some(first) = deliveries.first() {
-            sensor_delay_ns[k as usize] = first - grid.t_ns(Tick(k));
+        if let Some(d) = net.send(&mut queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link) {
+            sensor_delay_ns[k as usize] = d;
         }
-        queue.push(board.latch(), &deliveries);
         while let Some(d) = queue.pop_due(Some(Instant::now().saturating_duration_since(t0).as_nanos() as Nanos + 1)) {
             io.publish_sample(&d.sample)?;
             c.samples_sent += 1;
