@@ -37,6 +37,8 @@ pub enum Cmd {
     Monitor(hil_monitor::process::MonitorArgs),
     /// A Zenoh router (the same routing engine as zenohd) until killed.
     Router(RouterArgs),
+    /// Section 4 of the paper: figures 5-8 and report.md.
+    Paper(crate::paper::PaperArgs),
     /// A grid of lockstep runs over delay, jitter, loss, controllers and seeds.
     Sweep(crate::sweep::SweepArgs),
     /// Measure the loop against raw Zenoh ping-pong (figures for BENCHMARKS.md).
@@ -194,6 +196,10 @@ pub fn main() -> ExitCode {
         Some(Cmd::Monitor(a)) => return hil_monitor::process::main_with(a),
         Some(Cmd::Router(a)) => router(a),
         Some(Cmd::Sweep(a)) => sweep(a),
+        Some(Cmd::Paper(a)) => crate::paper::paper(a).map(|p| {
+            eprintln!("hilbench paper: {}", p.display());
+            ExitCode::SUCCESS
+        }),
         Some(Cmd::Perf(a)) => crate::perf::perf(a).map(|()| ExitCode::SUCCESS),
         Some(Cmd::Pong(a)) => crate::perf::pong(a).map(|()| ExitCode::SUCCESS),
         None => run(&RunArgs::default()),

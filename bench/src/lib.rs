@@ -4,6 +4,7 @@
 
 pub mod cli;
 pub mod launcher;
+pub mod paper;
 pub mod perf;
 pub mod plot;
 pub mod scenario_args;

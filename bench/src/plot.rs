@@ -103,3 +103,134 @@ pub fn sweep_figure(rows: &[Row], png: &Path, svg: &Path) -> anyhow::Result<()> 
     draw_sweep(&SVGBackend::new(svg, SWEEP_SIZE).into_drawing_area(), rows)?;
     Ok(())
 }
+
+/// Size of the per-run figures (px).
+const RUN_FIGURE_SIZE: (u32, u32) = (1100, 700);
+
+fn draw_errors<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    tr: &[crate::trial::TickRecord],
+    title: &str,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (head, body) = root.split_vertically(40);
+    head.draw_text(title, &(FAMILY, 20).into_font().color(&BLACK), (20, 10))?;
+    let t_max = tr.last().map(|r| r.t_s).unwrap_or(1.0).max(1e-3);
+    for (j, area) in body.split_evenly((2, 1)).iter().enumerate() {
+        let ys: Vec<f64> = tr
+            .iter()
+            .flat_map(|r| [r.error_true_rad_s[j], r.error_measured_rad_s[j]])
+            .filter(|v| v.is_finite())
+            .collect();
+        let lim = ys.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-6) * 1.1;
+        let mut chart = ChartBuilder::on(area)
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..t_max, -lim..lim)?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(format!("joint {} error qd' - q' (rad/s)", j + 1))
+            .label_style((FAMILY, 13))
+            .axis_desc_style((FAMILY, 14))
+            .draw()?;
+        chart
+            .draw_series(LineSeries::new(
+                tr.iter().map(|r| (r.t_s, r.error_true_rad_s[j])),
+                PALETTE[0].stroke_width(1),
+            ))?
+            .label("true velocity error")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], PALETTE[0].stroke_width(2)));
+        chart
+            .draw_series(LineSeries::new(
+                tr.iter().filter(|r| r.error_measured_rad_s[j].is_finite()).map(|r| (r.t_s, r.error_measured_rad_s[j])),
+                PALETTE[1].mix(0.6).stroke_width(1),
+            ))?
+            .label("error the controller saw (backward difference)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], PALETTE[1].stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FAMILY, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Per-joint velocity error over time (the paper's figures 5-7).
+pub fn error_figure(tr: &[crate::trial::TickRecord], title: &str, png: &Path, svg: &Path) -> anyhow::Result<()> {
+    register_font();
+    draw_errors(&BitMapBackend::new(png, RUN_FIGURE_SIZE).into_drawing_area(), tr, title)?;
+    draw_errors(&SVGBackend::new(svg, RUN_FIGURE_SIZE).into_drawing_area(), tr, title)?;
+    Ok(())
+}
+
+fn draw_bars<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    bars: &[(String, crate::paper::L2Stats)],
+    runs: u64,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let y_max = bars.iter().map(|(_, s)| s.max).fold(0.0, f64::max) * 1.2;
+    let n = bars.len() as f64;
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!("Figure 8: L2_T of the true velocity error, mean of {runs} runs, bars = min..max"),
+            (FAMILY, 18),
+        )
+        .margin(16)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..n, 0.0..y_max.max(1e-6))?;
+    let names: Vec<String> = bars.iter().map(|(l, _)| l.clone()).collect();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(bars.len() * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 0.26 { names.get(i).cloned().unwrap_or_default() } else { String::new() }
+        })
+        .y_desc("L2_T (rad/s)")
+        .label_style((FAMILY, 13))
+        .axis_desc_style((FAMILY, 14))
+        .draw()?;
+    for (i, (_, s)) in bars.iter().enumerate() {
+        let x = i as f64;
+        let color = PALETTE[i % PALETTE.len()];
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(x + 0.25, 0.0), (x + 0.75, s.mean)],
+            color.mix(0.7).filled(),
+        )))?;
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(x + 0.5, s.min), (x + 0.5, s.max)],
+            BLACK.stroke_width(2),
+        )))?;
+        for y in [s.min, s.max] {
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(x + 0.42, y), (x + 0.58, y)],
+                BLACK.stroke_width(2),
+            )))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// L2 mean and spread per controller (the paper's figure 8).
+pub fn l2_bars(bars: &[(String, crate::paper::L2Stats)], runs: u64, png: &Path, svg: &Path) -> anyhow::Result<()> {
+    register_font();
+    draw_bars(&BitMapBackend::new(png, (900, 600)).into_drawing_area(), bars, runs)?;
+    draw_bars(&SVGBackend::new(svg, (900, 600)).into_drawing_area(), bars, runs)?;
+    Ok(())
+}

@@ -1,0 +1,66 @@
+//! `hilbench paper`: what varies between runs, the data behind the figures, the report.
+
+use hil_common::scenario::{Law, Scenario};
+use hilbench::paper::{FRICTION_SPREAD, report, reproduce, run_scenario};
+
+#[test]
+fn runs_vary_only_in_start_phase_and_friction_within_bounds() {
+    let base = Scenario::default();
+    for seed in 0..20 {
+        let s = run_scenario(Law::PdPlus, seed);
+        for i in 0..2 {
+            let rel = s.friction.coulomb_nm[i] / base.friction.coulomb_nm[i] - 1.0;
+            assert!(rel.abs() <= FRICTION_SPREAD, "{rel}");
+            let lsb = std::f64::consts::TAU / base.sensor.encoder_counts[i] as f64;
+            assert!((0.0..lsb).contains(&s.initial.q_rad[i]));
+        }
+        assert_eq!(s.controller.gains(), Law::PdPlus.paper_gains());
+        assert_eq!((s.timing.clone(), s.arm), (base.timing.clone(), base.arm));
+    }
+    assert_ne!(run_scenario(Law::PdPlus, 0).friction.coulomb_nm, run_scenario(Law::PdPlus, 1).friction.coulomb_nm);
+}
+
+#[test]
+fn reproduction_series_and_report() {
+    let r = reproduce(3, 0);
+    assert_eq!(r.runs.len(), 3);
+    for (law, ss) in &r.runs {
+        assert_eq!(ss.len(), 3);
+        let l2: Vec<f64> = ss.iter().map(|s| s.tracking.l2_true_rad_s).collect();
+        assert!(l2[0] != l2[1] || l2[1] != l2[2], "{law:?}: runs do not vary");
+    }
+    for (law, tr) in &r.traces {
+        assert_eq!(tr.len(), 4001, "{law:?}");
+        // the series of figures 5-7 is the error whose RMS is the run's L2 (eq. 24)
+        let sum: f64 = tr.iter().map(|t| t.error_true_rad_s[0].powi(2) + t.error_true_rad_s[1].powi(2)).sum();
+        let l2 = (sum * 0.0025 / 10.0).sqrt();
+        let first = &r.runs.iter().find(|(l, _)| l == law).unwrap().1[0];
+        assert!((l2 - first.tracking.l2_true_rad_s).abs() < 1e-12, "{law:?}: {l2}");
+    }
+    let md = report(&r);
+    for law in Law::ALL {
+        assert!(md.contains(&format!("| {} |", law.name())), "{md}");
+    }
+    assert!(md.contains("agree"));
+}
+
+#[test]
+fn paper_command_writes_figures_and_report() {
+    let dir = std::env::temp_dir().join(format!("hilbench-paper-{}", std::process::id()));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_hilbench"))
+        .args(["paper", "--runs", "2", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in [
+        "figure5_inverse-dynamics.png",
+        "figure6_pd-compensation.svg",
+        "figure7_pd-plus.png",
+        "figure8_l2.png",
+        "report.md",
+    ] {
+        assert!(dir.join(f).metadata().map(|m| m.len() > 1000).unwrap_or(false), "{f}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
