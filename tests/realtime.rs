@@ -100,3 +100,42 @@ fn injected_delay_adds_to_the_transport() {
     // transport: more than nothing, less than a tick
     assert!(rtt50 - inj50 > 10.0 && rtt50 - inj50 < 2500.0, "{rtt} vs {inj}");
 }
+
+/// SIGKILL the monitor mid-run: the loop goes on, and run.mcap reads back up to its
+/// last complete chunk.
+#[test]
+fn killed_monitor_leaves_a_readable_recording() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = run_dir("rt-kill-monitor");
+    let mut child = std::process::Command::new(HILBENCH)
+        .args(["run", "--clock", "realtime", "--duration", "6", "--bench-id", "rt-kill-monitor", "--out"])
+        .arg(&dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("hilbench starts");
+    let mut stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut first = String::new();
+    stderr.read_line(&mut first).unwrap();
+    let pid: i32 = first
+        .rsplit("monitor ")
+        .next()
+        .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|s| s.parse().ok())
+        .expect(&first);
+    std::thread::sleep(Duration::from_millis(3000));
+    assert!(std::process::Command::new("kill").args(["-9", &pid.to_string()]).status().unwrap().success());
+    let status = wait_bounded(&mut child, Duration::from_secs(30)).expect("launcher ends");
+    assert!(!status.success(), "a dead monitor is a failed run");
+    let plant_log = std::fs::read_to_string(dir.join("plant.log")).unwrap_or_default();
+    assert!(!plant_log.contains("Error"), "the loop must not fail with the monitor: {plant_log}");
+    let out =
+        std::process::Command::new(HILBENCH).args(["replay", "--json"]).arg(dir.join("run.mcap")).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("last complete chunk"));
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let n = s["samples_true"].as_u64().unwrap();
+    // about 3 s of 400 Hz were recorded, less what the last chunk held
+    assert!((400..1300).contains(&n), "{n} statuses read back");
+    assert_eq!(s["messages"]["lost"], 0, "the statuses read back are the first n, in order: {s}");
+}

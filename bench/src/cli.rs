@@ -37,6 +37,8 @@ pub enum Cmd {
     Monitor(hil_monitor::process::MonitorArgs),
     /// A Zenoh router (the same routing engine as zenohd) until killed.
     Router(RouterArgs),
+    /// Re-derive a run's summary from its recording (run.mcap).
+    Replay(ReplayArgs),
     /// Section 4 of the paper: figures 5-8 and report.md.
     Paper(crate::paper::PaperArgs),
     /// A grid of lockstep runs over delay, jitter, loss, controllers and seeds.
@@ -46,6 +48,31 @@ pub enum Cmd {
     /// The echo side of `perf`'s raw Zenoh baseline.
     #[command(hide = true)]
     Pong(crate::perf::PongArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ReplayArgs {
+    /// The recording (run.mcap in a run folder).
+    pub file: PathBuf,
+    /// Print only the summary object (JSON) on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn replay(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
+    let (summary, truncated) = hil_monitor::process::replay(&args.file)?;
+    if truncated {
+        eprintln!(
+            "hilbench replay: {} ends before its footer; read up to its last complete chunk",
+            args.file.display()
+        );
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print!("{}", summary.to_text());
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(Debug, clap::Args)]
@@ -196,6 +223,7 @@ pub fn main() -> ExitCode {
         Some(Cmd::Monitor(a)) => return hil_monitor::process::main_with(a),
         Some(Cmd::Router(a)) => router(a),
         Some(Cmd::Sweep(a)) => sweep(a),
+        Some(Cmd::Replay(a)) => replay(a),
         Some(Cmd::Paper(a)) => crate::paper::paper(a).map(|p| {
             eprintln!("hilbench paper: {}", p.display());
             ExitCode::SUCCESS

@@ -7,10 +7,23 @@ use hil_common::hist::LatencyHist;
 use hil_common::metrics::{MessageCounts, Summary, TimingSummary, Tracking, WatchdogTrip};
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::time::Tick;
-use hil_common::wire::{ControllerTrace, EndReason, PlantCounters, PlantStatus, flags};
+use hil_common::wire::{ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent, flags};
+
+/// One message of a run's streams, as the monitor handles (and records) it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Record {
+    Status(PlantStatus),
+    Trace(ControllerTrace),
+    Event(RunEvent),
+    /// A payload on one of the bench's keys that did not decode.
+    Rejected,
+}
 
 #[derive(Debug, Clone)]
 pub struct Collector {
+    /// Receive time of the Started event and of the last message (ns, monitor clock).
+    started_ns: Option<u64>,
+    last_ns: u64,
     controller: String,
     clock: ClockMode,
     duration_s: f64,
@@ -36,6 +49,8 @@ pub struct Collector {
 impl Collector {
     pub fn new(s: &Scenario) -> Self {
         Collector {
+            started_ns: None,
+            last_ns: 0,
             controller: s.controller.law.name().into(),
             clock: s.clock,
             duration_s: s.duration_s,
@@ -56,6 +71,31 @@ impl Collector {
             rejected_payloads: 0,
             end: None,
         }
+    }
+
+    /// Handles one message received at `at_ns`; returns the end event's last tick.
+    pub fn handle(&mut self, r: &Record, at_ns: u64) -> Option<u32> {
+        self.last_ns = at_ns;
+        match r {
+            Record::Status(st) => {
+                self.started_ns.get_or_insert(at_ns);
+                self.on_status(st);
+            }
+            Record::Trace(tr) => self.on_trace(tr),
+            Record::Rejected => self.rejected_payloads += 1,
+            Record::Event(RunEvent::Started { .. }) => self.started_ns = Some(at_ns),
+            Record::Event(RunEvent::Done { last_tick, reason, counters, .. }) => {
+                self.on_end(*reason, *counters);
+                return Some(*last_tick);
+            }
+        }
+        None
+    }
+
+    /// Everything of the trial has arrived: the plant's end, its last status, and the
+    /// trace of the last tick.
+    pub fn complete(&self, last_tick: u32) -> bool {
+        self.last_status_tick == Some(last_tick) && self.last_trace_tick >= Some(last_tick)
     }
 
     pub fn on_status(&mut self, st: &PlantStatus) {
@@ -105,7 +145,8 @@ impl Collector {
     }
 
     /// The summary so far; `outcome` overrides the plant's when the run was cut short.
-    pub fn summary(&self, wall_s: f64, outcome: Option<&str>) -> Summary {
+    pub fn summary(&self, outcome: Option<&str>) -> Summary {
+        let wall_s = self.started_ns.map(|t| self.last_ns.saturating_sub(t) as f64 / 1e9).unwrap_or(0.0);
         let (reason, c) = self.end.unwrap_or((EndReason::Stopped, PlantCounters::default()));
         let ticks_run = self.last_status_tick.unwrap_or(0);
         let (sent, received) = (c.samples_sent, c.commands_received);

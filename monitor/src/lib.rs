@@ -6,5 +6,6 @@
 
 pub mod collector;
 pub mod process;
+pub mod recording;
 
 pub use collector::Collector;

@@ -1,10 +1,11 @@
 //! The monitor process: subscribes to every stream of a bench, writes `summary.json`.
 
-use crate::collector::Collector;
+use crate::collector::{Collector, Record};
+use crate::recording::{MCAP_FILE, Recorder};
 use anyhow::Context;
 use hil_common::keys::Role;
 use hil_common::session::{Presence, RoleArgs, declare_alive, subscribe};
-use hil_common::wire::{ControllerTrace, PlantStatus, RunEvent, decode};
+use hil_common::wire::decode;
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -25,24 +26,20 @@ pub struct MonitorArgs {
     pub out: PathBuf,
 }
 
-enum Msg {
-    Status(PlantStatus),
-    Trace(ControllerTrace),
-    Event(RunEvent),
-    Rejected,
-}
-
-fn forward<T, F>(tx: &mpsc::Sender<Msg>, wrap: F) -> impl FnMut(&[u8]) + Send + Sync + 'static
+fn forward<T, F>(tx: &mpsc::Sender<(Instant, Record)>, wrap: F) -> impl FnMut(&[u8]) + Send + Sync + 'static
 where
     T: serde::de::DeserializeOwned + hil_common::wire::Validate,
-    F: Fn(T) -> Msg + Send + Sync + 'static,
+    F: Fn(T) -> Record + Send + Sync + 'static,
 {
     let tx = tx.clone();
     move |bytes| {
-        let _ = tx.send(match decode::<T>(bytes) {
-            Ok(m) => wrap(m),
-            Err(_) => Msg::Rejected,
-        });
+        let _ = tx.send((
+            Instant::now(),
+            match decode::<T>(bytes) {
+                Ok(m) => wrap(m),
+                Err(_) => Record::Rejected,
+            },
+        ));
     }
 }
 
@@ -51,40 +48,34 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
     let (s, keys) = args.role.load()?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let session = args.role.net.open()?;
-    let (tx, rx) = mpsc::channel::<Msg>();
+    let (tx, rx) = mpsc::channel::<(Instant, Record)>();
     let _subs = [
-        subscribe(&session, keys.status(), forward(&tx, Msg::Status))?,
-        subscribe(&session, keys.trace(), forward(&tx, Msg::Trace))?,
-        subscribe(&session, keys.event(), forward(&tx, Msg::Event))?,
+        subscribe(&session, keys.status(), forward(&tx, Record::Status))?,
+        subscribe(&session, keys.trace(), forward(&tx, Record::Trace))?,
+        subscribe(&session, keys.event(), forward(&tx, Record::Event))?,
     ];
+    let mut recorder = Recorder::create(&args.out.join(MCAP_FILE), &s)?;
     let presence = Presence::watch(&session, &keys)?;
     let _token = declare_alive(&session, &keys, Role::Monitor)?;
     presence.wait_all(&[Role::Plant], PLANT_TIMEOUT)?;
+    let t0 = Instant::now();
+    let ns = |t: Instant| t.saturating_duration_since(t0).as_nanos() as u64;
     let mut col = Collector::new(&s);
-    let mut started: Option<Instant> = None;
-    let mut ended_at: Option<(Instant, u32)> = None;
+    let mut ended: Option<(Instant, u32)> = None;
     let mut outcome: Option<String> = None;
     loop {
         match rx.recv_timeout(Duration::from_millis(10)) {
-            Ok(Msg::Status(st)) => {
-                started.get_or_insert_with(Instant::now);
-                col.on_status(&st);
-            }
-            Ok(Msg::Trace(tr)) => col.on_trace(&tr),
-            Ok(Msg::Rejected) => col.rejected_payloads += 1,
-            Ok(Msg::Event(RunEvent::Started { .. })) => {
-                started = Some(Instant::now());
-            }
-            Ok(Msg::Event(RunEvent::Done { last_tick, reason, counters, .. })) => {
-                col.on_end(reason, counters);
-                ended_at = Some((Instant::now(), last_tick));
+            Ok((at, record)) => {
+                recorder.record(&record, ns(at))?;
+                if let Some(last_tick) = col.handle(&record, ns(at)) {
+                    ended = Some((at, last_tick));
+                }
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
-        if let Some((at, last_tick)) = ended_at {
-            let have_all = col.last_status_tick == Some(last_tick) && col.last_trace_tick >= Some(last_tick);
-            if have_all || at.elapsed() > TAIL_TIMEOUT {
+        if let Some((at, last_tick)) = ended {
+            if col.complete(last_tick) || at.elapsed() > TAIL_TIMEOUT {
                 break;
             }
         } else if presence.was_lost(Role::Plant) {
@@ -92,12 +83,23 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
             break;
         }
     }
-    let wall_s = started.map(|t| t.elapsed().as_secs_f64()).unwrap_or(0.0);
-    let summary = col.summary(wall_s, outcome.as_deref());
+    let summary = col.summary(outcome.as_deref());
+    recorder.finish(outcome.as_deref(), ns(Instant::now()))?;
     let path = args.out.join(SUMMARY_FILE);
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(outcome.is_none())
+}
+
+/// Re-derives a run's summary from its recording (up to the last complete chunk).
+pub fn replay(path: &std::path::Path) -> anyhow::Result<(hil_common::metrics::Summary, bool)> {
+    let r = crate::recording::read(path)?;
+    let mut col = Collector::new(&r.scenario);
+    for (at, record) in &r.records {
+        col.handle(record, *at);
+    }
+    let outcome = r.outcome.or_else(|| r.truncated.then(|| "aborted: recording cut short".to_owned()));
+    Ok((col.summary(outcome.as_deref()), r.truncated))
 }
 
 /// `monitor` binary and `hilbench monitor`.

@@ -23,9 +23,14 @@ pub const TRACKING_KEYS: [&str; 10] = [
     "samples_measured",
 ];
 
+/// Where [`run_dir`] puts the folder of `name` (without clearing it).
+pub fn run_dir_path(name: &str) -> PathBuf {
+    std::env::temp_dir().join("hilbench-tests").join(format!("{name}-{}", std::process::id()))
+}
+
 /// A fresh, empty folder for one test.
 pub fn run_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join("hilbench-tests").join(format!("{name}-{}", std::process::id()));
+    let d = run_dir_path(name);
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("temp dir");
     d
