@@ -65,18 +65,8 @@ fn two_lockstep_runs_are_identical() {
 /// equals its solo run. Different laws, so that cross-talk would show.
 #[test]
 fn two_benches_on_one_network_do_not_cross_talk() {
-    let dir = run_dir("two-benches");
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let mut router = std::process::Command::new(HILBENCH)
-        .args(["router", "--listen", &endpoint])
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .expect("router starts");
-    let cfg = dir.join("client.json5");
-    std::fs::write(&cfg, format!("{{ mode: \"client\", connect: {{ endpoints: [\"{endpoint}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}")).unwrap();
-    let cfg = cfg.to_str().unwrap().to_owned();
-    std::thread::sleep(Duration::from_millis(300));
+    let router = Router::start("two-benches");
+    let cfg = router.config_arg();
     let runs: Vec<_> = [("two-a", "inverse-dynamics"), ("two-b", "pd-plus")]
         .into_iter()
         .map(|(id, law)| {
@@ -92,8 +82,7 @@ fn two_benches_on_one_network_do_not_cross_talk() {
         })
         .collect();
     let results: Vec<_> = runs.into_iter().map(|h| h.join().expect("run thread")).collect();
-    let _ = router.kill();
-    let _ = router.wait();
+    drop(router);
     for (law, r) in results {
         assert!(r.status.is_some_and(|s| s.success()), "{law}: {}", r.stderr);
         let live = r.summary.expect("summary");
@@ -101,4 +90,37 @@ fn two_benches_on_one_network_do_not_cross_talk() {
         assert_eq!(live["messages"]["rejected"], 0, "{law}");
         assert_same_tracking(&live, &sim(&["--controller", law, "--duration", "2"]), law);
     }
+}
+
+/// Any Zenoh client reads the live metrics: a separate session subscribes to
+/// `hil/<id>/metrics` (postcard) and `hil/<id>/metrics/json` and decodes both.
+#[test]
+fn live_metrics_reach_a_separate_session() {
+    use zenoh::Wait;
+    let router = Router::start("metrics");
+    let mut cfg = zenoh::Config::from_file(&router.client_config).unwrap();
+    cfg.insert_json5("mode", "\"client\"").unwrap();
+    let session = zenoh::open(cfg).wait().unwrap();
+    let bin = session.declare_subscriber("hil/metrics-id/metrics").wait().unwrap();
+    let json = session.declare_subscriber("hil/metrics-id/metrics/json").wait().unwrap();
+    let r = run("metrics-id", &["--clock", "lockstep", "--zenoh-config", &router.config_arg()], TIMEOUT);
+    assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
+    let summary = r.summary.expect("summary");
+    let decoded: Vec<hil_monitor::collector::LiveMetrics> = std::iter::from_fn(|| bin.try_recv().ok().flatten())
+        .map(|s| postcard::from_bytes(&s.payload().to_bytes()).expect("postcard"))
+        .collect();
+    let as_json: Vec<serde_json::Value> = std::iter::from_fn(|| json.try_recv().ok().flatten())
+        .map(|s| serde_json::from_slice(&s.payload().to_bytes()).expect("json"))
+        .collect();
+    assert!(decoded.len() >= 2, "{} metrics messages", decoded.len());
+    assert_eq!(decoded.len(), as_json.len());
+    let last = decoded.last().unwrap();
+    assert_eq!(last.tick, 4000);
+    assert_eq!(
+        serde_json::json!(last.l2_true_rad_s),
+        summary["l2_true_rad_s"],
+        "the final metrics carry the summary's L2"
+    );
+    assert_eq!(as_json.last().unwrap()["l2_true_rad_s"], summary["l2_true_rad_s"]);
+    assert!(decoded.windows(2).all(|w| w[0].tick <= w[1].tick));
 }

@@ -49,25 +49,11 @@ pub fn run_scenario(law: Law, seed: u64) -> Scenario {
     s
 }
 
-/// L2 statistics of one controller over its runs.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct L2Stats {
-    pub mean: f64,
-    pub sd: f64,
-    pub min: f64,
-    pub max: f64,
-}
+pub use hil_monitor::plot::L2Stats;
 
+/// L2 statistics of one controller over its runs.
 pub fn l2_stats(xs: &[f64]) -> L2Stats {
-    let n = xs.len() as f64;
-    let mean = xs.iter().sum::<f64>() / n;
-    let sd = if xs.len() > 1 { (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
-    L2Stats {
-        mean,
-        sd,
-        min: xs.iter().copied().fold(f64::INFINITY, f64::min),
-        max: xs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-    }
+    L2Stats::of(xs)
 }
 
 /// Everything the reproduction measured.
@@ -227,7 +213,7 @@ pub fn paper(args: &PaperArgs) -> anyhow::Result<PathBuf> {
     let r = reproduce(args.runs, args.seed);
     for (fig, (law, tr)) in (5..).zip(&r.traces) {
         let name = format!("figure{fig}_{}", law.name());
-        crate::plot::error_figure(
+        hil_monitor::plot::error_figure(
             tr,
             &format!("Figure {fig}: joint velocity errors, {} (run 1)", law.name()),
             &args.out.join(format!("{name}.png")),
@@ -241,7 +227,7 @@ pub fn paper(args: &PaperArgs) -> anyhow::Result<PathBuf> {
             (law.name().to_owned(), l2_stats(&ss.iter().map(|s| s.tracking.l2_true_rad_s).collect::<Vec<_>>()))
         })
         .collect();
-    crate::plot::l2_bars(&bars, args.runs, &args.out.join("figure8_l2.png"), &args.out.join("figure8_l2.svg"))?;
+    hil_monitor::plot::l2_bars(&bars, args.runs, &args.out.join("figure8_l2.png"), &args.out.join("figure8_l2.svg"))?;
     let path = args.out.join("report.md");
     std::fs::write(&path, report(&r))?;
     Ok(path)

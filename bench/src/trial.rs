@@ -2,6 +2,7 @@
 //! in virtual time. The lockstep plant process runs the same board, the same links
 //! ([`hil_plant::network`]) and the same controller, split over three processes.
 
+pub use hil_common::metrics::TickRecord;
 use hil_common::metrics::{LinkCounts, Summary, Tracking};
 use hil_common::scenario::Scenario;
 use hil_common::time::Tick;
@@ -11,18 +12,6 @@ use hil_plant::{Board, BoardConfig};
 
 /// Clock name of the in-process trial in the summary.
 pub const IN_PROCESS_CLOCK: &str = "in-process";
-
-/// One tick of an in-process trial, for figures and tests.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TickRecord {
-    pub tick: u32,
-    pub t_s: f64,
-    /// True velocity error qd' - q' at t_k.
-    pub error_true_rad_s: [f64; 2],
-    /// The error the controller computed from the newest sample it used by t_k.
-    pub error_measured_rad_s: [f64; 2],
-    pub tau_applied_nm: [f64; 2],
-}
 
 struct Trial<'a> {
     board: Board,

@@ -73,6 +73,16 @@ impl BenchKeys {
         self.key("event")
     }
 
+    /// Live metrics of the monitor, postcard (see the README for the field order).
+    pub fn metrics(&self) -> String {
+        self.key("metrics")
+    }
+
+    /// The same live metrics as JSON, for clients in other languages.
+    pub fn metrics_json(&self) -> String {
+        self.key("metrics/json")
+    }
+
     /// Liveliness token of a role.
     pub fn alive(&self, role: Role) -> String {
         self.key(&format!("alive/{}", role.name()))

@@ -122,6 +122,18 @@ pub struct TrackingSummary {
     pub samples_measured: u64,
 }
 
+/// One tick of a trial, for figures and tests.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickRecord {
+    pub tick: u32,
+    pub t_s: f64,
+    /// True velocity error qd' - q' at t_k.
+    pub error_true_rad_s: [f64; 2],
+    /// The error the controller computed from the newest sample it used by t_k.
+    pub error_measured_rad_s: [f64; 2],
+    pub tau_applied_nm: [f64; 2],
+}
+
 /// What the links did to the loop's messages (in-process trial and processes alike).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, postcard::experimental::max_size::MaxSize)]
 pub struct LinkCounts {

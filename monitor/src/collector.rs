@@ -4,10 +4,38 @@
 //! controller used), loop payload sizes, the plant's end-of-run event. Output: [`Summary`].
 
 use hil_common::hist::LatencyHist;
-use hil_common::metrics::{MessageCounts, Summary, TimingSummary, Tracking, WatchdogTrip};
+use hil_common::metrics::{MessageCounts, Summary, TickRecord, TimingSummary, Tracking, WatchdogTrip};
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::time::Tick;
 use hil_common::wire::{ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent, flags};
+
+/// Ticks of the windowed L2 of the live metrics: the last second at h = 2.5 ms.
+pub const WINDOW_TICKS: usize = 400;
+
+/// Live metrics of a run, on `hil/<bench-id>/metrics` (postcard) and
+/// `hil/<bench-id>/metrics/json` (the same as JSON) at about 10 Hz.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LiveMetrics {
+    /// The newest tick seen, of `ticks`.
+    pub tick: u32,
+    pub ticks: u32,
+    /// eq. (24) over [0, t_tick] so far.
+    pub l2_true_rad_s: f64,
+    /// RMS of the true velocity error over the last [`WINDOW_TICKS`] ticks.
+    pub l2_window_rad_s: f64,
+    pub max_abs_error_true_rad_s: [f64; 2],
+    /// Ticks more than h/2 late so far (real time).
+    pub deadline_misses: u64,
+    pub rtt_us: hil_common::hist::Percentiles,
+    pub tick_jitter_us: hil_common::hist::Percentiles,
+    /// The watchdog holds the arm in the safe state now.
+    pub safe: bool,
+    pub watchdog_trips: u64,
+    pub saturated_ticks: [u64; 2],
+    /// Statuses that never arrived.
+    pub status_gaps: u64,
+    pub rejected: u64,
+}
 
 /// One message of a run's streams, as the monitor handles (and records) it.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,6 +71,14 @@ pub struct Collector {
     pub first_trip: Option<WatchdogTrip>,
     ctl_rejected: u32,
     pub rejected_payloads: u64,
+    /// One record per status tick (figures); the measured error as of that tick.
+    pub records: Vec<TickRecord>,
+    last_measured: [f64; 2],
+    /// Squared true errors of the last [`WINDOW_TICKS`] ticks (windowed L2).
+    window: std::collections::VecDeque<f64>,
+    late_ticks: u64,
+    deadline_slack_ns: u64,
+    safe_now: bool,
     end: Option<(EndReason, PlantCounters)>,
 }
 
@@ -69,6 +105,12 @@ impl Collector {
             first_trip: None,
             ctl_rejected: 0,
             rejected_payloads: 0,
+            records: Vec::new(),
+            last_measured: [f64::NAN; 2],
+            window: std::collections::VecDeque::new(),
+            late_ticks: 0,
+            deadline_slack_ns: s.timing.tick_ns / 2,
+            safe_now: false,
             end: None,
         }
     }
@@ -111,6 +153,24 @@ impl Collector {
             self.tracking.record_interval(sat, st.flags & flags::SAFE != 0);
         }
         self.tracking.record_true(Tick(st.tick), st.dq_rad_s);
+        let t_s = self.tracking.t_s(Tick(st.tick));
+        let qd = hil_common::trajectory::desired_velocity(t_s);
+        let e = [qd[0] - st.dq_rad_s[0], qd[1] - st.dq_rad_s[1]];
+        self.records.push(TickRecord {
+            tick: st.tick,
+            t_s,
+            error_true_rad_s: e,
+            error_measured_rad_s: self.last_measured,
+            tau_applied_nm: st.tau_applied_nm,
+        });
+        self.window.push_back(e[0] * e[0] + e[1] * e[1]);
+        if self.window.len() > WINDOW_TICKS {
+            self.window.pop_front();
+        }
+        if u64::from(st.lateness_ns) > self.deadline_slack_ns {
+            self.late_ticks += 1;
+        }
+        self.safe_now = st.flags & flags::SAFE != 0;
         if st.rtt_ns > 0 {
             self.rtt.record_ns(u64::from(st.rtt_ns));
             self.injected.record_ns(u64::from(st.injected_ns));
@@ -129,11 +189,42 @@ impl Collector {
         }
     }
 
+    /// The live metrics as of now (published at about 10 Hz while a run goes).
+    pub fn live(&self) -> LiveMetrics {
+        let t = self.tracking.finish(self.last_status_tick.unwrap_or(0).max(1));
+        let window_l2 = if self.window.is_empty() {
+            0.0
+        } else {
+            (self.window.iter().sum::<f64>() / self.window.len() as f64).sqrt()
+        };
+        LiveMetrics {
+            tick: self.last_status_tick.unwrap_or(0),
+            ticks: self.ticks,
+            l2_true_rad_s: t.l2_true_rad_s,
+            l2_window_rad_s: window_l2,
+            max_abs_error_true_rad_s: t.max_abs_error_true_rad_s,
+            deadline_misses: self.late_ticks,
+            rtt_us: self.rtt.percentiles_us(),
+            tick_jitter_us: self.jitter.percentiles_us(),
+            safe: self.safe_now,
+            watchdog_trips: self.trips_seen,
+            saturated_ticks: t.saturated_ticks,
+            status_gaps: self.status_gaps,
+            rejected: u64::from(self.ctl_rejected) + self.rejected_payloads,
+        }
+    }
+
+    /// The histograms behind the timing figure.
+    pub fn timing_hists(&self) -> [(&'static str, &LatencyHist); 3] {
+        [("round trip", &self.rtt), ("tick lateness", &self.jitter), ("controller compute", &self.compute)]
+    }
+
     pub fn on_trace(&mut self, tr: &ControllerTrace) {
         self.tracking.record_measured(tr.error_rad_s);
         self.compute.record_ns(u64::from(tr.compute_ns));
         self.ctl_rejected = self.ctl_rejected.max(tr.rejected);
         self.last_trace_tick = Some(tr.tick);
+        self.last_measured = tr.error_rad_s;
     }
 
     pub fn on_end(&mut self, reason: EndReason, counters: PlantCounters) {
@@ -183,5 +274,52 @@ impl Collector {
                 first_trip: self.first_trip,
             }),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hil_common::trajectory::desired_velocity;
+
+    fn status(tick: u32, dq: [f64; 2], lateness_ns: u32) -> PlantStatus {
+        PlantStatus {
+            tick,
+            q_rad: [0.0; 2],
+            dq_rad_s: dq,
+            tau_applied_nm: [0.0; 2],
+            flags: 0,
+            lateness_ns,
+            rtt_ns: 200_000,
+            injected_ns: 0,
+            command_tick: tick.saturating_sub(1),
+            last_effect_tick: tick,
+        }
+    }
+
+    /// The series behind the error figure is the one the summary's L2 is made of, and
+    /// the live metrics follow it.
+    #[test]
+    fn figure_series_live_metrics_and_summary_agree() {
+        let s = Scenario { duration_s: 1.0, ..Scenario::default() };
+        let mut c = Collector::new(&s);
+        for k in 0..=400u32 {
+            let qd = desired_velocity(f64::from(k) * 0.0025);
+            let late = if k == 7 { 2_000_000 } else { 1000 };
+            c.handle(&Record::Status(status(k, [qd[0] - 0.01, qd[1] + 0.02], late)), u64::from(k) * 2_500_000);
+        }
+        assert_eq!(c.records.len(), 401);
+        assert!(
+            c.records
+                .iter()
+                .all(|r| (r.error_true_rad_s[0] - 0.01).abs() < 1e-12 && (r.error_true_rad_s[1] + 0.02).abs() < 1e-12)
+        );
+        let l2 = c.summary(None).tracking.l2_true_rad_s;
+        let expected = (0.01f64.powi(2) + 0.02f64.powi(2)).sqrt() * (401.0f64 / 400.0).sqrt();
+        assert!((l2 - expected).abs() < 1e-12, "{l2} vs {expected}");
+        let live = c.live();
+        assert_eq!((live.tick, live.l2_true_rad_s, live.deadline_misses), (400, l2, 1));
+        assert!((live.l2_window_rad_s - (0.01f64.powi(2) + 0.02f64.powi(2)).sqrt()).abs() < 1e-12);
+        assert_eq!(c.summary(None).timing.unwrap().wall_s, 1.0);
     }
 }

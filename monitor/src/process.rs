@@ -4,7 +4,7 @@ use crate::collector::{Collector, Record};
 use crate::recording::{MCAP_FILE, Recorder};
 use anyhow::Context;
 use hil_common::keys::Role;
-use hil_common::session::{Presence, RoleArgs, declare_alive, subscribe};
+use hil_common::session::{Presence, RoleArgs, declare_alive, put, stream_publisher, subscribe};
 use hil_common::wire::decode;
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -14,6 +14,8 @@ use std::time::{Duration, Instant};
 pub const TAIL_TIMEOUT: Duration = Duration::from_secs(2);
 /// How long the monitor waits for the plant to appear.
 pub const PLANT_TIMEOUT: Duration = Duration::from_secs(30);
+/// Period of the live metrics stream: about 10 Hz.
+pub const METRICS_PERIOD: Duration = Duration::from_millis(100);
 /// Name of the summary file in the run folder.
 pub const SUMMARY_FILE: &str = "summary.json";
 
@@ -55,6 +57,9 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
         subscribe(&session, keys.event(), forward(&tx, Record::Event))?,
     ];
     let mut recorder = Recorder::create(&args.out.join(MCAP_FILE), &s)?;
+    let metrics = stream_publisher(&session, keys.metrics())?;
+    let metrics_json = stream_publisher(&session, keys.metrics_json())?;
+    let mut next_metrics = Instant::now();
     let presence = Presence::watch(&session, &keys)?;
     let _token = declare_alive(&session, &keys, Role::Monitor)?;
     presence.wait_all(&[Role::Plant], PLANT_TIMEOUT)?;
@@ -74,6 +79,12 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
+        if Instant::now() >= next_metrics {
+            next_metrics += METRICS_PERIOD;
+            let live = col.live();
+            put(&metrics, postcard::to_stdvec(&live)?)?;
+            put(&metrics_json, serde_json::to_vec(&live)?)?;
+        }
         if let Some((at, last_tick)) = ended {
             if col.complete(last_tick) || at.elapsed() > TAIL_TIMEOUT {
                 break;
@@ -85,10 +96,30 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
     }
     let summary = col.summary(outcome.as_deref());
     recorder.finish(outcome.as_deref(), ns(Instant::now()))?;
+    let live = col.live();
+    put(&metrics, postcard::to_stdvec(&live)?)?;
+    put(&metrics_json, serde_json::to_vec(&live)?)?;
+    write_figures(&col, &summary, &args.out)?;
     let path = args.out.join(SUMMARY_FILE);
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(outcome.is_none())
+}
+
+/// errors.png/svg (per-joint velocity error over time, the paper's figures 5-7) and
+/// timing.png/svg (round trip, tick lateness, compute time) in the run folder.
+pub fn write_figures(
+    col: &Collector,
+    summary: &hil_common::metrics::Summary,
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
+    let title = format!(
+        "Joint velocity errors, {} ({}, L2_T {:.4} rad/s)",
+        summary.controller, summary.clock, summary.tracking.l2_true_rad_s
+    );
+    crate::plot::error_figure(&col.records, &title, &out.join("errors.png"), &out.join("errors.svg"))?;
+    let title = format!("Timing of the loop ({}, {} ticks)", summary.clock, summary.ticks);
+    crate::plot::timing_figure(&col.timing_hists(), &title, &out.join("timing.png"), &out.join("timing.svg"))
 }
 
 /// Re-derives a run's summary from its recording (up to the last complete chunk).

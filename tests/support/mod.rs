@@ -97,3 +97,43 @@ pub fn assert_same_tracking(a: &Value, b: &Value, what: &str) {
         assert!(!a[k].is_null(), "{what}: `{k}` missing");
     }
 }
+
+/// A Zenoh router (`hilbench router`) on a fresh loopback port, killed on drop, and a
+/// client config that joins it: one Zenoh network for several benches and the test.
+pub struct Router {
+    child: Child,
+    pub endpoint: String,
+    pub client_config: PathBuf,
+}
+
+impl Router {
+    pub fn start(name: &str) -> Router {
+        let dir = run_dir(name);
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let child = Command::new(HILBENCH)
+            .args(["router", "--listen", &endpoint])
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("router starts");
+        let client_config = dir.join("client.json5");
+        std::fs::write(
+            &client_config,
+            format!("{{ mode: \"client\", connect: {{ endpoints: [\"{endpoint}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"),
+        )
+        .unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        Router { child, endpoint, client_config }
+    }
+
+    pub fn config_arg(&self) -> String {
+        self.client_config.to_str().unwrap().to_owned()
+    }
+}
+
+impl Drop for Router {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

@@ -1,0 +1,241 @@
+//! Figures (plotters, PNG and SVG) with a font shipped in the repository, so that they
+//! render the same on any machine (no fontconfig, no system fonts).
+
+use hil_common::hist::LatencyHist;
+use hil_common::metrics::TickRecord;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// DejaVu Sans (its licence, assets/DejaVuSans.LICENSE, allows shipping it).
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+/// The family every figure uses.
+pub const FAMILY: &str = "sans-serif";
+
+/// Registers the shipped font (once).
+pub fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font(FAMILY, FontStyle::Normal, FONT);
+    });
+}
+
+/// Colours of the lines of one panel.
+pub const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// L2 statistics of one group of runs (figure 8).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct L2Stats {
+    pub mean: f64,
+    pub sd: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl L2Stats {
+    pub fn of(xs: &[f64]) -> L2Stats {
+        let n = xs.len() as f64;
+        let mean = xs.iter().sum::<f64>() / n;
+        let sd =
+            if xs.len() > 1 { (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
+        L2Stats {
+            mean,
+            sd,
+            min: xs.iter().copied().fold(f64::INFINITY, f64::min),
+            max: xs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        }
+    }
+}
+
+/// Size of the per-run figures (px).
+const RUN_FIGURE_SIZE: (u32, u32) = (1100, 700);
+
+fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, tr: &[TickRecord], title: &str) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (head, body) = root.split_vertically(40);
+    head.draw_text(title, &(FAMILY, 20).into_font().color(&BLACK), (20, 10))?;
+    let t_max = tr.last().map(|r| r.t_s).unwrap_or(1.0).max(1e-3);
+    for (j, area) in body.split_evenly((2, 1)).iter().enumerate() {
+        let ys: Vec<f64> = tr
+            .iter()
+            .flat_map(|r| [r.error_true_rad_s[j], r.error_measured_rad_s[j]])
+            .filter(|v| v.is_finite())
+            .collect();
+        let lim = ys.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-6) * 1.1;
+        let mut chart = ChartBuilder::on(area)
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..t_max, -lim..lim)?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(format!("joint {} error qd' - q' (rad/s)", j + 1))
+            .label_style((FAMILY, 13))
+            .axis_desc_style((FAMILY, 14))
+            .draw()?;
+        chart
+            .draw_series(LineSeries::new(
+                tr.iter().map(|r| (r.t_s, r.error_true_rad_s[j])),
+                PALETTE[0].stroke_width(1),
+            ))?
+            .label("true velocity error")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], PALETTE[0].stroke_width(2)));
+        chart
+            .draw_series(LineSeries::new(
+                tr.iter().filter(|r| r.error_measured_rad_s[j].is_finite()).map(|r| (r.t_s, r.error_measured_rad_s[j])),
+                PALETTE[1].mix(0.6).stroke_width(1),
+            ))?
+            .label("error the controller saw (backward difference)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], PALETTE[1].stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FAMILY, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Per-joint velocity error over time (the paper's figures 5-7).
+pub fn error_figure(tr: &[TickRecord], title: &str, png: &Path, svg: &Path) -> anyhow::Result<()> {
+    register_font();
+    draw_errors(&BitMapBackend::new(png, RUN_FIGURE_SIZE).into_drawing_area(), tr, title)?;
+    draw_errors(&SVGBackend::new(svg, RUN_FIGURE_SIZE).into_drawing_area(), tr, title)?;
+    Ok(())
+}
+
+fn draw_bars<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    bars: &[(String, L2Stats)],
+    runs: u64,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let y_max = bars.iter().map(|(_, s)| s.max).fold(0.0, f64::max) * 1.2;
+    let n = bars.len() as f64;
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!("Figure 8: L2_T of the true velocity error, mean of {runs} runs, bars = min..max"),
+            (FAMILY, 18),
+        )
+        .margin(16)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..n, 0.0..y_max.max(1e-6))?;
+    let names: Vec<String> = bars.iter().map(|(l, _)| l.clone()).collect();
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(bars.len() * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = x.floor() as usize;
+            if (x - x.floor() - 0.5).abs() < 0.26 { names.get(i).cloned().unwrap_or_default() } else { String::new() }
+        })
+        .y_desc("L2_T (rad/s)")
+        .label_style((FAMILY, 13))
+        .axis_desc_style((FAMILY, 14))
+        .draw()?;
+    for (i, (_, s)) in bars.iter().enumerate() {
+        let x = i as f64;
+        let color = PALETTE[i % PALETTE.len()];
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(x + 0.25, 0.0), (x + 0.75, s.mean)],
+            color.mix(0.7).filled(),
+        )))?;
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(x + 0.5, s.min), (x + 0.5, s.max)],
+            BLACK.stroke_width(2),
+        )))?;
+        for y in [s.min, s.max] {
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(x + 0.42, y), (x + 0.58, y)],
+                BLACK.stroke_width(2),
+            )))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// L2 mean and spread per controller (the paper's figure 8).
+pub fn l2_bars(bars: &[(String, L2Stats)], runs: u64, png: &Path, svg: &Path) -> anyhow::Result<()> {
+    register_font();
+    draw_bars(&BitMapBackend::new(png, (900, 600)).into_drawing_area(), bars, runs)?;
+    draw_bars(&SVGBackend::new(svg, (900, 600)).into_drawing_area(), bars, runs)?;
+    Ok(())
+}
+
+fn draw_hists<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    hists: &[(&str, &LatencyHist)],
+    title: &str,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (head, body) = root.split_vertically(40);
+    head.draw_text(title, &(FAMILY, 20).into_font().color(&BLACK), (20, 10))?;
+    for (i, (area, (name, h))) in body.split_evenly((1, hists.len().max(1))).iter().zip(hists).enumerate() {
+        let p = h.percentiles_us();
+        // 100 buckets up to the 99.9th percentile's range; the tail beyond is summed into the last
+        let top = (p.p99 * 1.5).max(p.p50 * 2.0).max(1.0);
+        let width = top / 100.0;
+        let mut bins = vec![0u64; 101];
+        for (edge, n) in h.buckets_us(width) {
+            bins[((edge / width) as usize).min(100)] += n;
+        }
+        let y_max = bins.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.1;
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                if h.is_empty() {
+                    format!("{name}: not measured in this clock")
+                } else {
+                    format!("{name}: p50 {:.0} us, p99 {:.0} us, max {:.0} us", p.p50, p.p99, p.max)
+                },
+                (FAMILY, 15),
+            )
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..top + width, 0.0..y_max)?;
+        chart
+            .configure_mesh()
+            .x_desc("us (last bar: all beyond)")
+            .y_desc("count")
+            .label_style((FAMILY, 13))
+            .axis_desc_style((FAMILY, 14))
+            .draw()?;
+        let color = PALETTE[i % PALETTE.len()];
+        chart.draw_series(bins.iter().enumerate().map(|(b, n)| {
+            let x = b as f64 * width;
+            Rectangle::new([(x, 0.0), (x + width, *n as f64)], color.filled())
+        }))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Histograms of a run's timing (round trip, tick jitter, compute time).
+pub fn timing_figure(hists: &[(&str, &LatencyHist)], title: &str, png: &Path, svg: &Path) -> anyhow::Result<()> {
+    register_font();
+    draw_hists(&BitMapBackend::new(png, (1500, 500)).into_drawing_area(), hists, title)?;
+    draw_hists(&SVGBackend::new(svg, (1500, 500)).into_drawing_area(), hists, title)?;
+    Ok(())
+}
