@@ -113,6 +113,9 @@ pub struct RunArgs {
     /// Print only the summary object (JSON) on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Draw a terminal dashboard while the run goes (q or Ctrl-C stops the run).
+    #[arg(long)]
+    pub tui: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -172,8 +175,9 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         zenoh_config: args.zenoh_config.clone(),
         profile: args.zenoh_profile,
         env: Vec::new(),
+        tui: args.tui,
     };
-    let json = args.json;
+    let json = args.json || args.tui;
     let result = crate::launcher::launch(&launch, |pids| {
         if !json {
             let list: Vec<String> = pids.iter().map(|(n, p)| format!("{n} {p}")).collect();
@@ -193,7 +197,8 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         Some(summary) => print!("{}", summary.to_text()),
         None => eprintln!("hilbench: no summary was written to {}", out.display()),
     }
-    let complete = result.summary.as_ref().is_some_and(|s| s.outcome == "complete");
+    let stopped = hil_common::wire::EndReason::Stopped.describe();
+    let complete = result.summary.as_ref().is_some_and(|s| s.outcome == "complete" || s.outcome == stopped);
     Ok(if result.failed.is_empty() && complete { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 

@@ -28,6 +28,8 @@ pub struct Launch {
     pub profile: ZenohProfile,
     /// Extra environment of the three processes (e.g. ZENOH_RUNTIME).
     pub env: Vec<(String, String)>,
+    /// Draw the terminal dashboard while the run goes.
+    pub tui: bool,
 }
 
 /// What became of a run.
@@ -113,6 +115,23 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     }
     let pids: Vec<(&'static str, u32)> = roles.iter().map(|r| (r.name, r.child.id())).collect();
     on_start(&pids);
+    let finished = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let dashboard = l.tui.then(|| {
+        let net = match &l.zenoh_config {
+            Some(cfg) => hil_common::session::NetworkArgs {
+                zenoh_config: Some(cfg.clone()),
+                profile: l.profile,
+                ..Default::default()
+            },
+            None => hil_common::session::NetworkArgs {
+                connect: ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect(),
+                profile: l.profile,
+                ..Default::default()
+            },
+        };
+        let (s, id, done) = (l.scenario.clone(), l.bench_id.clone(), finished.clone());
+        std::thread::spawn(move || crate::tui::run(&s, &id, net, done))
+    });
     let deadline = Instant::now() + Duration::from_secs_f64(l.scenario.duration_s * 3.0) + STARTUP_ALLOWANCE;
     let mut failed = Vec::new();
     let mut wind_down_from: Option<Instant> = None;
@@ -144,6 +163,14 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
             break;
         }
         std::thread::sleep(Duration::from_millis(10));
+    }
+    finished.store(true, std::sync::atomic::Ordering::Relaxed);
+    if let Some(h) = dashboard {
+        match h.join() {
+            Ok(Err(e)) => eprintln!("hilbench: dashboard: {e:#}"),
+            Err(_) => eprintln!("hilbench: dashboard thread panicked"),
+            Ok(Ok(())) => {}
+        }
     }
     let path = l.out.join(hil_monitor::process::SUMMARY_FILE);
     let summary = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str(&t).ok());

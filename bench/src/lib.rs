@@ -10,3 +10,4 @@ pub mod plot;
 pub mod scenario_args;
 pub mod sweep;
 pub mod trial;
+pub mod tui;

@@ -164,6 +164,7 @@ fn bench_run(v: &Variant, clock: ClockMode, out: &std::path::Path, id: &str) -> 
         zenoh_config: None,
         profile: v.profile,
         env: v.env.clone(),
+        tui: false,
     };
     let r = launch(&l, |_| {})?;
     r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

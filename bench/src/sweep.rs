@@ -203,6 +203,7 @@ fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -
                 zenoh_config: None,
                 profile: ZenohProfile::default(),
                 env: vec![],
+                tui: false,
             };
             let r = launch(&l, |_| {})?;
             r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

@@ -73,6 +73,11 @@ impl BenchKeys {
         self.key("event")
     }
 
+    /// [`crate::wire::Control`] to the plant (e.g. stop the trial from the dashboard).
+    pub fn control(&self) -> String {
+        self.key("control")
+    }
+
     /// Live metrics of the monitor, postcard (see the README for the field order).
     pub fn metrics(&self) -> String {
         self.key("metrics")

@@ -115,6 +115,19 @@ pub enum RunEvent {
     Done { last_tick: u32, complete: bool, reason: EndReason, counters: PlantCounters },
 }
 
+/// Requests to the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum Control {
+    /// End the trial at the next tick (the streams and the recording close normally).
+    Stop,
+}
+
+impl Validate for Control {
+    fn validate(&self) -> Result<(), WireError> {
+        Ok(())
+    }
+}
+
 /// Why a trial ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub enum EndReason {

@@ -214,6 +214,15 @@ impl Collector {
         }
     }
 
+    pub fn controller(&self) -> &str {
+        &self.controller
+    }
+
+    /// t_k in seconds for tick `k`.
+    pub fn t_s_of(&self, k: u32) -> f64 {
+        self.tracking.t_s(Tick(k))
+    }
+
     /// The histograms behind the timing figure.
     pub fn timing_hists(&self) -> [(&'static str, &LatencyHist); 3] {
         [("round trip", &self.rtt), ("tick lateness", &self.jitter), ("controller compute", &self.compute)]

@@ -5,6 +5,7 @@
 //! - [`process`]: the monitor process: subscribe, collect, write `summary.json`.
 
 pub mod collector;
+pub mod dashboard;
 pub mod plot;
 pub mod process;
 pub mod recording;

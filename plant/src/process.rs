@@ -17,7 +17,7 @@ use hil_common::session::{
     Presence, RoleArgs, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
 };
 use hil_common::time::{Nanos, Tick, sleep_until};
-use hil_common::wire::{Command, EndReason, PlantCounters, RunEvent, Sample, decode, encode};
+use hil_common::wire::{Command, Control, EndReason, PlantCounters, RunEvent, Sample, decode, encode};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
@@ -53,7 +53,10 @@ struct Io {
     sample_bytes: AtomicU64,
     command_bytes: Arc<AtomicU64>,
     presence: Presence,
+    /// A stop was requested on the control key.
+    stop: Arc<std::sync::atomic::AtomicBool>,
     _commands_sub: zenoh::pubsub::Subscriber<()>,
+    _control_sub: zenoh::pubsub::Subscriber<()>,
 }
 
 /// What the loop measured for the status of one tick.
@@ -119,6 +122,13 @@ impl Io {
                 rej.fetch_add(1, Ordering::Relaxed);
             }
         })?;
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let st = stop.clone();
+        let control = subscribe(session, keys.control(), move |bytes| {
+            if let Ok(Control::Stop) = decode::<Control>(bytes) {
+                st.store(true, Ordering::Relaxed);
+            }
+        })?;
         Ok(Io {
             sample: loop_publisher(session, keys.sample())?,
             status: stream_publisher(session, keys.status())?,
@@ -128,7 +138,9 @@ impl Io {
             sample_bytes: AtomicU64::new(0),
             command_bytes,
             presence: Presence::watch(session, keys)?,
+            stop,
             _commands_sub: sub,
+            _control_sub: control,
         })
     }
 
@@ -178,6 +190,9 @@ fn lockstep(
     let min_delay_ns = net.sensor_min_delay_ns();
     let pipeline = s.timing.lockstep_pipeline;
     for k in 0..=n {
+        if io.stop.load(Ordering::Relaxed) {
+            return Ok(EndReason::Stopped);
+        }
         net.send(&mut queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link);
         // hand the controller, in delivery order, every sample delivered before any
         // sample still to be taken can be (t_k+1 plus the link's least delay): the order
@@ -264,6 +279,9 @@ fn realtime(
     let mut sensor_delay_ns: Vec<Nanos> = vec![0; n as usize + 1];
     let mut lost_at: Option<u32> = None;
     for k in 0..=n {
+        if io.stop.load(Ordering::Relaxed) {
+            return Ok(EndReason::Stopped);
+        }
         let deadline = at(grid.t_ns(Tick(k)));
         // samples delayed by the sensor link leave when their time comes
         while let Some(d) = queue.pop_due(Some(grid.t_ns(Tick(k)))) {
@@ -327,7 +345,8 @@ fn realtime(
 /// `plant` binary and `hilbench plant`.
 pub fn main_with(args: &PlantArgs) -> std::process::ExitCode {
     match run(args).context("plant") {
-        Ok(EndReason::Complete) => std::process::ExitCode::SUCCESS,
+        // a stop asked for on the control key is a normal end
+        Ok(EndReason::Complete | EndReason::Stopped) => std::process::ExitCode::SUCCESS,
         Ok(r) => {
             eprintln!("plant: {}", r.describe());
             std::process::ExitCode::from(3)

@@ -1,0 +1,300 @@
+//! The terminal dashboard of `hilbench run --tui` (ratatui): per-joint velocity error,
+//! desired against measured velocity, torques with saturation marks, round-trip and
+//! jitter histograms, link counters. Fits an 80x24 terminal.
+//!
+//! Inputs: the run's records (the same [`Record`]s the monitor handles). State: a
+//! [`Collector`] and the last [`WINDOW_S`] of each series. Output: one frame.
+
+use crate::collector::{Collector, Record};
+use hil_common::hist::LatencyHist;
+use hil_common::scenario::Scenario;
+use hil_common::trajectory::desired_velocity;
+use hil_common::wire::{RunEvent, flags};
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Direction, Layout, Rect};
+use ratatui::style::{Color, Style};
+use ratatui::symbols::Marker;
+use ratatui::text::Line;
+use ratatui::widgets::{Axis, BarChart, Block, Chart, Dataset, GraphType, Paragraph};
+use std::collections::VecDeque;
+
+/// Seconds of each series on screen.
+pub const WINDOW_S: f64 = 2.0;
+/// Characters of a full-scale torque bar.
+const TORQUE_BAR: usize = 12;
+/// Bars of each timing histogram.
+const HIST_BARS: usize = 8;
+
+pub struct Dashboard {
+    bench_id: String,
+    clock: &'static str,
+    duration_s: f64,
+    limits_nm: [f64; 2],
+    pub col: Collector,
+    error: [VecDeque<(f64, f64)>; 2],
+    desired: [VecDeque<(f64, f64)>; 2],
+    measured: [VecDeque<(f64, f64)>; 2],
+    tau_nm: [f64; 2],
+    saturated: [bool; 2],
+    now_s: f64,
+    outcome: Option<String>,
+}
+
+fn push(q: &mut VecDeque<(f64, f64)>, p: (f64, f64), now: f64) {
+    q.push_back(p);
+    while q.front().is_some_and(|f| f.0 < now - WINDOW_S) {
+        q.pop_front();
+    }
+}
+
+impl Dashboard {
+    pub fn new(s: &Scenario, bench_id: &str) -> Dashboard {
+        Dashboard {
+            bench_id: bench_id.into(),
+            clock: match s.clock {
+                hil_common::scenario::ClockMode::Lockstep => "lockstep",
+                hil_common::scenario::ClockMode::Realtime => "realtime",
+            },
+            duration_s: s.duration_s,
+            limits_nm: s.actuator.torque_limit_nm,
+            col: Collector::new(s),
+            error: Default::default(),
+            desired: Default::default(),
+            measured: Default::default(),
+            tau_nm: [0.0; 2],
+            saturated: [false; 2],
+            now_s: 0.0,
+            outcome: None,
+        }
+    }
+
+    pub fn on_record(&mut self, r: &Record, at_ns: u64) {
+        self.col.handle(r, at_ns);
+        match r {
+            Record::Status(st) => {
+                let t = st.tick as f64 * self.col.t_s_of(1);
+                self.now_s = t;
+                let qd = desired_velocity(t);
+                for j in 0..2 {
+                    push(&mut self.error[j], (t, qd[j] - st.dq_rad_s[j]), t);
+                    push(&mut self.desired[j], (t, qd[j]), t);
+                }
+                self.tau_nm = st.tau_applied_nm;
+                self.saturated = [st.flags & flags::SATURATED_1 != 0, st.flags & flags::SATURATED_2 != 0];
+            }
+            Record::Trace(tr) => {
+                let t = tr.tick as f64 * self.col.t_s_of(1);
+                for j in 0..2 {
+                    push(&mut self.measured[j], (t, tr.dq_measured_rad_s[j]), self.now_s);
+                }
+            }
+            Record::Event(RunEvent::Done { reason, .. }) => self.outcome = Some(reason.describe().into()),
+            _ => {}
+        }
+    }
+
+    pub fn outcome(&self) -> Option<&str> {
+        self.outcome.as_deref()
+    }
+
+    /// Draws the whole dashboard into `area` of `f`.
+    pub fn render(&self, f: &mut Frame) {
+        let rows = Layout::default()
+            .direction(Direction::Vertical)
+            .constraints([
+                Constraint::Length(1),
+                Constraint::Min(7),
+                Constraint::Length(4),
+                Constraint::Length(7),
+                Constraint::Length(1),
+            ])
+            .split(f.area());
+        let live = self.col.live();
+        let state = if live.safe { "SAFE (watchdog)" } else { "armed" };
+        f.render_widget(
+            Paragraph::new(format!(
+                "{} {} {} {:.2}/{:.0}s L2 {:.4} (1s {:.4}) {}",
+                self.bench_id,
+                self.col.controller(),
+                self.clock,
+                self.now_s,
+                self.duration_s,
+                live.l2_true_rad_s,
+                live.l2_window_rad_s,
+                state
+            ))
+            .style(Style::default().fg(if live.safe { Color::Red } else { Color::Green })),
+            rows[0],
+        );
+        let top = Layout::default()
+            .direction(Direction::Horizontal)
+            .constraints([Constraint::Percentage(50), Constraint::Percentage(50)])
+            .split(rows[1]);
+        self.chart(
+            f,
+            top[0],
+            "velocity error (rad/s)",
+            &[("joint 1", &self.error[0], Color::Cyan), ("joint 2", &self.error[1], Color::Magenta)],
+        );
+        self.chart(
+            f,
+            top[1],
+            "desired / measured (rad/s)",
+            &[
+                ("qd'1", &self.desired[0], Color::Gray),
+                ("q'1", &self.measured[0], Color::Cyan),
+                ("qd'2", &self.desired[1], Color::DarkGray),
+                ("q'2", &self.measured[1], Color::Magenta),
+            ],
+        );
+        let mid = Layout::default()
+            .direction(Direction::Horizontal)
+            .constraints([Constraint::Percentage(50), Constraint::Percentage(50)])
+            .split(rows[2]);
+        let torque: Vec<Line> = (0..2)
+            .map(|j| {
+                let frac = (self.tau_nm[j].abs() / self.limits_nm[j]).min(1.0);
+                let bar = "#".repeat((frac * TORQUE_BAR as f64).round() as usize);
+                let mark = if self.saturated[j] { " SAT" } else { "" };
+                Line::styled(
+                    format!(
+                        "tau{} {:>6.1} of {:.0} Nm {:<w$}{}",
+                        j + 1,
+                        self.tau_nm[j],
+                        self.limits_nm[j],
+                        bar,
+                        mark,
+                        w = TORQUE_BAR
+                    ),
+                    Style::default().fg(if self.saturated[j] { Color::Red } else { Color::White }),
+                )
+            })
+            .collect();
+        f.render_widget(Paragraph::new(torque).block(Block::bordered().title("torque (saturated ticks)")), mid[0]);
+        let counters = vec![
+            Line::from(format!(
+                "saturated {} / {} ticks, trips {}",
+                live.saturated_ticks[0], live.saturated_ticks[1], live.watchdog_trips
+            )),
+            Line::from(format!("gaps {} rejected {} misses {}", live.status_gaps, live.rejected, live.deadline_misses)),
+        ];
+        f.render_widget(Paragraph::new(counters).block(Block::bordered().title("links and faults")), mid[1]);
+        let bottom = Layout::default()
+            .direction(Direction::Horizontal)
+            .constraints([Constraint::Percentage(50), Constraint::Percentage(50)])
+            .split(rows[3]);
+        let [rtt, jitter, _] = self.col.timing_hists();
+        self.histogram(f, bottom[0], "round trip", rtt.1);
+        self.histogram(f, bottom[1], "tick lateness", jitter.1);
+        let footer = match &self.outcome {
+            Some(o) => format!("run ended: {o}"),
+            None => "q or Ctrl-C: stop the run (the recording is closed cleanly)".into(),
+        };
+        f.render_widget(Paragraph::new(footer).style(Style::default().fg(Color::Yellow)), rows[4]);
+    }
+
+    fn chart(&self, f: &mut Frame, area: Rect, title: &str, series: &[(&str, &VecDeque<(f64, f64)>, Color)]) {
+        let data: Vec<Vec<(f64, f64)>> = series.iter().map(|(_, q, _)| q.iter().copied().collect()).collect();
+        let lim = data.iter().flatten().fold(1e-3f64, |m, p| m.max(p.1.abs())) * 1.1;
+        let datasets: Vec<Dataset> = series
+            .iter()
+            .zip(&data)
+            .map(|((name, _, color), d)| {
+                Dataset::default()
+                    .name(*name)
+                    .marker(Marker::Braille)
+                    .graph_type(GraphType::Line)
+                    .style(Style::default().fg(*color))
+                    .data(d)
+            })
+            .collect();
+        let (t0, t1) = ((self.now_s - WINDOW_S).max(0.0), self.now_s.max(WINDOW_S));
+        let chart = Chart::new(datasets)
+            .block(Block::bordered().title(title.to_owned()))
+            .x_axis(Axis::default().bounds([t0, t1]).labels([format!("{t0:.1}s"), format!("{t1:.1}s")]))
+            .y_axis(Axis::default().bounds([-lim, lim]).labels([format!("{:.2}", -lim), format!("{lim:.2}")]));
+        f.render_widget(chart, area);
+    }
+
+    fn histogram(&self, f: &mut Frame, area: Rect, title: &str, h: &LatencyHist) {
+        let p = h.percentiles_us();
+        let top = (p.p99 * 1.2).max(1.0);
+        let width = top / HIST_BARS as f64;
+        let mut bins = vec![0u64; HIST_BARS];
+        for (edge, n) in h.buckets_us(width.max(0.001)) {
+            bins[((edge / width) as usize).min(HIST_BARS - 1)] += n;
+        }
+        let labels: Vec<String> = (0..HIST_BARS).map(|i| format!("{:.0}", (i + 1) as f64 * width)).collect();
+        let data: Vec<(&str, u64)> = labels.iter().map(String::as_str).zip(bins).collect();
+        let title = if h.is_empty() {
+            format!("{title}: none")
+        } else {
+            format!("{title} p50 {:.0} p99 {:.0} us", p.p50, p.p99)
+        };
+        f.render_widget(
+            BarChart::default().block(Block::bordered().title(title)).data(&data).bar_width(3).bar_gap(1),
+            area,
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hil_common::wire::{ControllerTrace, PlantStatus};
+    use ratatui::Terminal;
+    use ratatui::backend::TestBackend;
+
+    fn screen(d: &Dashboard) -> String {
+        let mut t = Terminal::new(TestBackend::new(80, 24)).unwrap();
+        t.draw(|f| d.render(f)).unwrap();
+        let buf = t.backend().buffer().clone();
+        (0..24).map(|y| (0..80).map(|x| buf[(x, y)].symbol().to_owned()).collect::<String>() + "\n").collect()
+    }
+
+    #[test]
+    fn renders_the_run_in_80x24() {
+        let s = Scenario { clock: hil_common::scenario::ClockMode::Realtime, ..Scenario::default() };
+        let mut d = Dashboard::new(&s, "bench-7");
+        for k in 0..=800u32 {
+            let t = f64::from(k) * 0.0025;
+            let qd = desired_velocity(t);
+            let sat = if k == 800 { flags::SATURATED_2 } else { 0 };
+            let st = PlantStatus {
+                tick: k,
+                q_rad: [0.0; 2],
+                dq_rad_s: [qd[0] - 0.05, qd[1]],
+                tau_applied_nm: [42.5, -15.0],
+                flags: sat,
+                lateness_ns: 5_000,
+                rtt_ns: 250_000,
+                injected_ns: 0,
+                command_tick: k.saturating_sub(1),
+                last_effect_tick: k,
+            };
+            d.on_record(&Record::Status(st), u64::from(k) * 2_500_000);
+            let tr = ControllerTrace {
+                tick: k,
+                dq_measured_rad_s: [qd[0], qd[1]],
+                qd_dot_rad_s: [qd[0], qd[1]],
+                error_rad_s: [0.0; 2],
+                z_rad: [0.0; 2],
+                tau_nm: [42.5, -15.0],
+                compute_ns: 10_000,
+                rejected: 3,
+            };
+            d.on_record(&Record::Trace(tr), u64::from(k) * 2_500_000 + 1000);
+        }
+        let text = screen(&d);
+        println!("{text}");
+        assert!(text.contains("bench-7 pd-compensation realtime 2.00/10s"), "{text}");
+        assert!(text.contains("L2 0.0500"), "the running L2 of a constant 0.05 error: {text}");
+        assert!(text.contains("velocity error"));
+        assert!(text.contains("tau1   42.5 of 200 Nm ###"), "{text}");
+        assert!(text.contains("tau2  -15.0 of 15 Nm ############ SAT"), "{text}");
+        assert!(text.contains("round trip p50 250 p99 250 us"), "{text}");
+        assert!(text.contains("rejected 3"), "{text}");
+        assert!(text.contains("q or Ctrl-C"));
+        assert!(text.lines().count() == 24 && text.lines().all(|l| l.chars().count() == 80));
+    }
+}
