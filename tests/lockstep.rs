@@ -21,7 +21,7 @@ fn lockstep_equals_sim_for_each_law_and_timing() {
             run_args.extend(["--clock", "lockstep"]);
             let r = run(&name, &run_args, TIMEOUT);
             assert!(r.status.is_some_and(|s| s.success()), "{name}: {}", r.stderr);
-            let live = r.summary.expect("summary");
+            let live = r.expect_summary();
             assert_eq!(live["outcome"], "complete");
             assert_eq!(live["messages"]["rejected"], 0);
             assert_same_tracking(&live, &sim(&args), &name);
@@ -41,7 +41,7 @@ fn impaired_lockstep_equals_sim() {
         run_args.extend(["--clock", "lockstep"]);
         let r = run(&format!("ls-impaired-{seed}"), &run_args, TIMEOUT);
         assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
-        let live = r.summary.expect("summary");
+        let live = r.expect_summary();
         let offline = sim(&args);
         assert_same_tracking(&live, &offline, "impaired lockstep");
         assert_eq!(live["link"], offline["link"], "link counters");
@@ -49,14 +49,14 @@ fn impaired_lockstep_equals_sim() {
     }
     let r =
         run("ls-sensor-tick", &["--clock", "lockstep", "--duration", "2", "--sensor-link", "delay 2500us"], TIMEOUT);
-    assert_same_tracking(&r.summary.expect("summary"), &sim(&["--duration", "2", "--delay-ticks", "1"]), "sensor tick");
+    assert_same_tracking(&r.expect_summary(), &sim(&["--duration", "2", "--delay-ticks", "1"]), "sensor tick");
 }
 
 #[test]
 fn two_lockstep_runs_are_identical() {
     let args = ["--clock", "lockstep", "--duration", "2", "--seed", "7", "--compute-time-us", "300"];
-    let a = run("ls-twice-a", &args, TIMEOUT).summary.expect("first summary");
-    let b = run("ls-twice-b", &args, TIMEOUT).summary.expect("second summary");
+    let a = run("ls-twice-a", &args, TIMEOUT).expect_summary();
+    let b = run("ls-twice-b", &args, TIMEOUT).expect_summary();
     assert_same_tracking(&a, &b, "two lockstep runs");
     assert_eq!(a["watchdog_trips"], b["watchdog_trips"]);
 }
@@ -85,7 +85,7 @@ fn two_benches_on_one_network_do_not_cross_talk() {
     drop(router);
     for (law, r) in results {
         assert!(r.status.is_some_and(|s| s.success()), "{law}: {}", r.stderr);
-        let live = r.summary.expect("summary");
+        let live = r.expect_summary();
         assert_eq!(live["controller"], law);
         assert_eq!(live["messages"]["rejected"], 0, "{law}");
         assert_same_tracking(&live, &sim(&["--controller", law, "--duration", "2"]), law);
@@ -105,7 +105,7 @@ fn live_metrics_reach_a_separate_session() {
     let json = session.declare_subscriber("hil/metrics-id/metrics/json").wait().unwrap();
     let r = run("metrics-id", &["--clock", "lockstep", "--zenoh-config", &router.config_arg()], TIMEOUT);
     assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
-    let summary = r.summary.expect("summary");
+    let summary = r.expect_summary();
     let decoded: Vec<hil_monitor::collector::LiveMetrics> = std::iter::from_fn(|| bin.try_recv().ok().flatten())
         .map(|s| postcard::from_bytes(&s.payload().to_bytes()).expect("postcard"))
         .collect();

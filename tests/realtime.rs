@@ -17,7 +17,7 @@ fn realtime_trial_meets_its_deadlines_and_tracks_like_lockstep() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let r = run("rt-10s", &["--clock", "realtime"], Duration::from_secs(90));
     assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
-    let live = r.summary.expect("summary");
+    let live = r.expect_summary();
     let twin = sim(&["--compute-time-us", "1"]);
     let (l2_rt, l2_ls) = (live["l2_true_rad_s"].as_f64().unwrap(), twin["l2_true_rad_s"].as_f64().unwrap());
     println!(
@@ -91,7 +91,7 @@ fn injected_delay_adds_to_the_transport() {
         Duration::from_secs(60),
     );
     assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
-    let live = r.summary.expect("summary");
+    let live = r.expect_summary();
     let (rtt, inj) = (&live["rtt_us"], &live["injected_us"]);
     let (rtt50, inj50) = (rtt["p50"].as_f64().unwrap(), inj["p50"].as_f64().unwrap());
     println!("injected 2 x (1 ms +- 0.2 ms): round trip {rtt}, injected {inj}, transport p50 {:.0} us", rtt50 - inj50);

@@ -10,7 +10,7 @@ fn replay_of_the_recording_equals_the_live_summary() {
     let args = ["--clock", "lockstep", "--duration", "3", "--sensor-link", "delay 1ms 0.5ms loss 2%"];
     let r = run("rec-replay", &args, Duration::from_secs(120));
     assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
-    let live = r.summary.expect("summary");
+    let live = r.expect_summary();
     let mcap = run_dir_path("rec-replay").join("run.mcap");
     let out = Command::new(HILBENCH).args(["replay", "--json"]).arg(&mcap).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -35,7 +35,7 @@ fn a_stop_request_ends_the_run_with_a_complete_recording() {
     control.put(hil_common::wire::encode(&hil_common::wire::Control::Stop)).wait().unwrap();
     let r = runner.join().unwrap();
     assert!(r.status.is_some_and(|s| s.success()), "a stop is a clean end: {}", r.stderr);
-    let live = r.summary.expect("summary");
+    let live = r.expect_summary();
     assert_eq!(live["outcome"], "aborted: stopped");
     assert!(live["ticks"].as_u64().unwrap() < 8000);
     let out = Command::new(HILBENCH)

@@ -46,9 +46,24 @@ pub fn fresh_bench_id() -> String {
     format!("b{}-{}", std::process::id(), t % 1_000_000_000)
 }
 
-/// A TCP port on loopback that was free a moment ago.
+/// Listen ports are drawn below Linux's default ephemeral range (32768-60999): a port
+/// the kernel hands out for outgoing connections (Zenoh opens many) can then never be
+/// one a role is about to listen on.
+pub const LISTEN_PORTS: std::ops::Range<u16> = 20_000..32_768;
+
+/// A TCP port on loopback that was free a moment ago, outside the ephemeral range.
 pub fn free_port() -> anyhow::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port())
+    use std::hash::{BuildHasher, Hasher};
+    for attempt in 0..1000u64 {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u64(attempt);
+        let span = u64::from(LISTEN_PORTS.end - LISTEN_PORTS.start);
+        let port = LISTEN_PORTS.start + (h.finish() % span) as u16;
+        if std::net::TcpListener::bind(("127.0.0.1", port)).is_ok() {
+            return Ok(port);
+        }
+    }
+    anyhow::bail!("no free TCP port in {LISTEN_PORTS:?} on 127.0.0.1")
 }
 
 struct Role {

@@ -56,6 +56,25 @@ pub struct RunOutput {
     pub status: Option<ExitStatus>,
     pub summary: Option<Value>,
     pub stderr: String,
+    pub dir: PathBuf,
+}
+
+impl RunOutput {
+    /// The summary, or a panic that shows the launcher's stderr and every role's log.
+    pub fn expect_summary(&self) -> Value {
+        self.summary.clone().unwrap_or_else(|| {
+            let logs: Vec<String> = ["plant", "controller", "monitor"]
+                .iter()
+                .map(|r| {
+                    format!(
+                        "--- {r}.log\n{}",
+                        std::fs::read_to_string(self.dir.join(format!("{r}.log"))).unwrap_or_default()
+                    )
+                })
+                .collect();
+            panic!("no summary (status {:?})\n{}\n{}", self.status, self.stderr, logs.join("\n"))
+        })
+    }
 }
 
 /// `hilbench run --json --bench-id <name> --out <dir> ARGS`, bounded by `timeout`.
@@ -79,7 +98,7 @@ pub fn run(name: &str, args: &[&str], timeout: Duration) -> RunOutput {
     if let Some(mut e) = child.stderr.take() {
         let _ = e.read_to_string(&mut stderr);
     }
-    RunOutput { status, summary: serde_json::from_str(&stdout).ok(), stderr }
+    RunOutput { status, summary: serde_json::from_str(&stdout).ok(), stderr, dir }
 }
 
 /// `hilbench sim --json ARGS`.
