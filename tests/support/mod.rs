@@ -156,3 +156,10 @@ impl Drop for Router {
         let _ = self.child.wait();
     }
 }
+
+/// SIGKILL a process this test started (directly or through the launcher).
+pub fn sigkill(pid: i32) {
+    // SAFETY: kill(2) on a pid the test read from the launcher's own report.
+    let rc = unsafe { libc::kill(pid, libc::SIGKILL) };
+    assert_eq!(rc, 0, "kill -9 {pid}");
+}
