@@ -176,6 +176,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         profile: args.zenoh_profile,
         env: Vec::new(),
         tui: args.tui,
+        figures: true,
     };
     let json = args.json || args.tui;
     let result = crate::launcher::launch(&launch, |pids| {

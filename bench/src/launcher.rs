@@ -30,6 +30,8 @@ pub struct Launch {
     pub env: Vec<(String, String)>,
     /// Draw the terminal dashboard while the run goes.
     pub tui: bool,
+    /// The monitor draws the run's figures (sweeps and perf do not need them).
+    pub figures: bool,
 }
 
 /// What became of a run.
@@ -125,6 +127,9 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
         }
         if *name == "monitor" {
             args.extend(["--out".into(), l.out.display().to_string()]);
+            if !l.figures {
+                args.push("--no-figures".into());
+            }
         }
         roles.push(spawn(&exe, name, &args, &l.out.join(format!("{name}.log")))?);
     }

@@ -165,6 +165,7 @@ fn bench_run(v: &Variant, clock: ClockMode, out: &std::path::Path, id: &str) -> 
         profile: v.profile,
         env: v.env.clone(),
         tui: false,
+        figures: false,
     };
     let r = launch(&l, |_| {})?;
     r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

@@ -204,6 +204,7 @@ fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -
                 profile: ZenohProfile::default(),
                 env: vec![],
                 tui: false,
+                figures: false,
             };
             let r = launch(&l, |_| {})?;
             r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

@@ -23,9 +23,12 @@ pub const SUMMARY_FILE: &str = "summary.json";
 pub struct MonitorArgs {
     #[command(flatten)]
     pub role: RoleArgs,
-    /// Run folder: summary.json goes here.
+    /// Run folder: summary.json, run.mcap and the figures go here.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+    /// Skip the run's figures (sweeps draw their own).
+    #[arg(long)]
+    pub no_figures: bool,
 }
 
 fn forward<T, F>(tx: &mpsc::Sender<(Instant, Record)>, wrap: F) -> impl FnMut(&[u8]) + Send + Sync + 'static
@@ -99,7 +102,9 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
     let live = col.live();
     put(&metrics, postcard::to_stdvec(&live)?)?;
     put(&metrics_json, serde_json::to_vec(&live)?)?;
-    write_figures(&col, &summary, &args.out)?;
+    if !args.no_figures {
+        write_figures(&col, &summary, &args.out)?;
+    }
     let path = args.out.join(SUMMARY_FILE);
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("writing {}", path.display()))?;
