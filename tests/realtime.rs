@@ -9,6 +9,37 @@ use support::*;
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
+/// Starts a real-time run and reads the role pids from the launcher's first line,
+/// "hilbench: bench ID started (plant P, controller C, monitor M), run folder ...".
+fn start_run(
+    name: &str,
+    extra: &[&str],
+) -> (
+    std::path::PathBuf,
+    std::process::Child,
+    std::io::BufReader<std::process::ChildStderr>,
+    std::collections::HashMap<String, i32>,
+) {
+    let dir = run_dir(name);
+    let mut child = std::process::Command::new(HILBENCH)
+        .args(["run", "--clock", "realtime", "--bench-id", name, "--out"])
+        .arg(&dir)
+        .args(extra)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("hilbench starts");
+    let mut stderr = std::io::BufReader::new(child.stderr.take().expect("stderr"));
+    let mut first = String::new();
+    stderr.read_line(&mut first).expect("the launcher reports its roles");
+    let list = first.split("started (").nth(1).and_then(|s| s.split(')').next()).unwrap_or_else(|| panic!("{first}"));
+    let pids = list
+        .split(", ")
+        .filter_map(|e| e.split_once(' ').and_then(|(role, pid)| Some((role.to_owned(), pid.parse().ok()?))))
+        .collect();
+    (dir, child, stderr, pids)
+}
+
 /// A real-time 10-s trial without injected delay: no deadline misses, and L2 within 5 %
 /// of the lockstep run of the same timing. A real round trip always lands after t_k, so
 /// with `next-tick` every command acts one tick later: the lockstep twin has c in (0, h].
@@ -41,24 +72,8 @@ fn realtime_trial_meets_its_deadlines_and_tracks_like_lockstep() {
 #[test]
 fn killed_controller_puts_the_arm_in_the_safe_state() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = run_dir("rt-kill");
-    let mut child = std::process::Command::new(HILBENCH)
-        .args(["run", "--clock", "realtime", "--bench-id", "rt-kill", "--out"])
-        .arg(&dir)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("hilbench starts");
-    let mut stderr = std::io::BufReader::new(child.stderr.take().unwrap());
-    let mut first = String::new();
-    stderr.read_line(&mut first).unwrap();
-    // "hilbench: bench ID started (plant P, controller C, monitor M), ..."
-    let pid: i32 = first
-        .split("controller ")
-        .nth(1)
-        .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
-        .and_then(|s| s.parse().ok())
-        .expect(&first);
+    let (dir, mut child, mut stderr, pids) = start_run("rt-kill", &[]);
+    let pid = pids["controller"];
     std::thread::sleep(Duration::from_millis(2500));
     sigkill(pid);
     let status = wait_bounded(&mut child, Duration::from_secs(30)).expect("launcher ends");
@@ -107,23 +122,8 @@ fn injected_delay_adds_to_the_transport() {
 #[test]
 fn killed_monitor_leaves_a_readable_recording() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = run_dir("rt-kill-monitor");
-    let mut child = std::process::Command::new(HILBENCH)
-        .args(["run", "--clock", "realtime", "--duration", "6", "--bench-id", "rt-kill-monitor", "--out"])
-        .arg(&dir)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("hilbench starts");
-    let mut stderr = std::io::BufReader::new(child.stderr.take().unwrap());
-    let mut first = String::new();
-    stderr.read_line(&mut first).unwrap();
-    let pid: i32 = first
-        .rsplit("monitor ")
-        .next()
-        .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
-        .and_then(|s| s.parse().ok())
-        .expect(&first);
+    let (dir, mut child, _stderr, pids) = start_run("rt-kill-monitor", &["--duration", "6"]);
+    let pid = pids["monitor"];
     std::thread::sleep(Duration::from_millis(3000));
     sigkill(pid);
     let status = wait_bounded(&mut child, Duration::from_secs(30)).expect("launcher ends");

@@ -1,7 +1,7 @@
 //! The sweep's figure (the shared font and colours are the monitor's).
 
 use crate::sweep::{Row, curves};
-use hil_monitor::plot::{FAMILY, PALETTE, register_font};
+use hil_monitor::plot::{FAMILY, PALETTE, draw_legend, register_font};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -63,13 +63,7 @@ where
                 )))?;
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font((FAMILY, 13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     }
     root.present()?;
     Ok(())
