@@ -51,11 +51,6 @@ pub fn run_scenario(law: Law, seed: u64) -> Scenario {
 
 pub use hil_monitor::plot::L2Stats;
 
-/// L2 statistics of one controller over its runs.
-pub fn l2_stats(xs: &[f64]) -> L2Stats {
-    L2Stats::of(xs)
-}
-
 /// Everything the reproduction measured.
 pub struct Reproduction {
     pub runs: Vec<(Law, Vec<Summary>)>,
@@ -92,11 +87,12 @@ pub fn report(r: &Reproduction) -> String {
             let l2: Vec<f64> = ss.iter().map(|s| s.tracking.l2_true_rad_s).collect();
             let n = ss.len() as f64;
             let pct = [0, 1].map(|j| ss.iter().map(|s| s.tracking.max_error_pct[j]).sum::<f64>() / n);
-            (*law, l2_stats(&l2), pct)
+            (*law, L2Stats::of(&l2), pct)
         })
         .collect();
-    let get =
-        |law: Law| stats.iter().find(|(l, _, _)| *l == law).map(|x| (x.1, x.2)).unwrap_or((l2_stats(&[0.0]), [0.0; 2]));
+    let get = |law: Law| {
+        stats.iter().find(|(l, _, _)| *l == law).map(|x| (x.1, x.2)).unwrap_or((L2Stats::of(&[0.0]), [0.0; 2]))
+    };
     let (id, pdc, pdp) = (get(Law::InverseDynamics), get(Law::PdCompensation), get(Law::PdPlus));
     let runs = r.runs.first().map(|(_, s)| s.len()).unwrap_or(0);
     let mut s = String::new();
@@ -224,7 +220,7 @@ pub fn paper(args: &PaperArgs) -> anyhow::Result<PathBuf> {
         .runs
         .iter()
         .map(|(law, ss)| {
-            (law.name().to_owned(), l2_stats(&ss.iter().map(|s| s.tracking.l2_true_rad_s).collect::<Vec<_>>()))
+            (law.name().to_owned(), L2Stats::of(&ss.iter().map(|s| s.tracking.l2_true_rad_s).collect::<Vec<_>>()))
         })
         .collect();
     hil_monitor::plot::l2_bars(&bars, args.runs, &args.out.join("figure8_l2.png"), &args.out.join("figure8_l2.svg"))?;

@@ -4,7 +4,6 @@
 //! endpoints given explicitly. A user's Zenoh JSON5 file replaces the defaults; the
 //! explicit endpoints are applied on top.
 
-use crate::time::Nanos;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -192,11 +191,6 @@ where
     F: FnMut(&[u8]) + Send + Sync + 'static,
 {
     session.declare_subscriber(key).callback_mut(move |sample| f(&sample.payload().to_bytes())).wait().map_err(zerr)
-}
-
-/// Nanoseconds elapsed since `t0` on the monotonic clock.
-pub fn since_ns(t0: Instant) -> Nanos {
-    t0.elapsed().as_nanos() as Nanos
 }
 
 /// Which roles of a bench are present, from their liveliness tokens: a crash drops the

@@ -1,7 +1,7 @@
 //! The controller process: each sample is handled in Zenoh's receive callback, which
 //! computes and publishes the command at once (no thread hand-over on the loop's path).
 
-use crate::control::AnyController;
+use crate::control::{AnyController, StepError};
 use anyhow::Context;
 use hil_common::keys::Role;
 use hil_common::session::{
@@ -39,10 +39,15 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
     let (rej, fail) = (rejected.clone(), failure.clone());
     let _sample_sub = subscribe(&session, keys.sample(), move |bytes| {
         let start = Instant::now();
-        let step = decode::<Sample>(bytes).ok().and_then(|sample| ctl.step(&sample).ok());
-        let Some(mut out) = step else {
-            rej.fetch_add(1, Ordering::Relaxed);
-            return;
+        // a malformed sample is rejected (counted); a stale one (overtaken or a duplicate)
+        // is discarded: the link counters, not `rejected`, account for it
+        let mut out = match decode::<Sample>(bytes).map(|sample| ctl.step(&sample)) {
+            Ok(Ok(out)) => out,
+            Ok(Err(StepError::Stale { .. })) => return,
+            Ok(Err(StepError::MissingExact(_))) | Err(_) => {
+                rej.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
         };
         let sent = put(&command, encode(&out.command)).and_then(|()| {
             out.trace.compute_ns = start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;

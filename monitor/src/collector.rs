@@ -240,10 +240,6 @@ impl Collector {
         self.end = Some((reason, counters));
     }
 
-    pub fn ended(&self) -> Option<EndReason> {
-        self.end.map(|(r, _)| r)
-    }
-
     /// The summary so far; `outcome` overrides the plant's when the run was cut short.
     pub fn summary(&self, outcome: Option<&str>) -> Summary {
         let wall_s = self.started_ns.map(|t| self.last_ns.saturating_sub(t) as f64 / 1e9).unwrap_or(0.0);

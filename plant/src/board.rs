@@ -142,10 +142,6 @@ impl Board {
         self.safe
     }
 
-    pub fn has_diverged(&self) -> bool {
-        self.diverged
-    }
-
     /// Sample k: the encoder counts of q(t_k), as the counter board latches them.
     pub fn latch(&self) -> Sample {
         let q = [self.x.q_rad[0], self.x.q_rad[1]];
