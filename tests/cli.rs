@@ -58,3 +58,41 @@ fn bad_values_exit_2_and_name_the_field() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `run` and the role commands check their input before starting anything: exit code 2,
+/// the field and its range named, no run folder, no process.
+#[test]
+fn bad_run_and_role_input_exits_2_before_starting_anything() {
+    let dir = std::env::temp_dir().join(format!("hilbench-cli-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out_dir = dir.join("never");
+    let out = out_dir.to_str().unwrap();
+    for (args, field) in [
+        (vec!["--duration", "nan"], "duration_s"),
+        (vec!["--reconnect-ms", "9999999"], "timing.reconnect_ms"),
+        (vec!["--bench-id", "a/b"], "--bench-id"),
+        (vec!["--secure", "--zenoh-config", "x.json5"], "--zenoh-config"),
+    ] {
+        let mut full = vec!["run", "--out", out];
+        full.extend(&args);
+        let o = hilbench(&full);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(field), "{args:?}: `{field}` not in: {err}");
+        assert!(!out_dir.exists(), "{args:?} created the run folder");
+    }
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[timing]\nreconnect_ms = 700000\n").unwrap();
+    for role in ["plant", "controller", "monitor"] {
+        let mut args = vec![role, "--bench-id", "cli-bad", "--scenario", bad.to_str().unwrap()];
+        if role == "monitor" {
+            args.extend(["--out", out]);
+        }
+        let o = hilbench(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{role}: {err}");
+        assert!(err.contains("timing.reconnect_ms") && err.contains("600000"), "{role}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -2,42 +2,15 @@
 //! These tests share the machine's two cores: they take a lock so they run one at a time.
 
 mod support;
-use std::io::BufRead;
 use std::sync::Mutex;
 use std::time::Duration;
 use support::*;
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
-/// Starts a real-time run and reads the role pids from the launcher's first line,
-/// "hilbench: bench ID started (plant P, controller C, monitor M), run folder ...".
-fn start_run(
-    name: &str,
-    extra: &[&str],
-) -> (
-    std::path::PathBuf,
-    std::process::Child,
-    std::io::BufReader<std::process::ChildStderr>,
-    std::collections::HashMap<String, i32>,
-) {
-    let dir = run_dir(name);
-    let mut child = std::process::Command::new(HILBENCH)
-        .args(["run", "--clock", "realtime", "--bench-id", name, "--out"])
-        .arg(&dir)
-        .args(extra)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("hilbench starts");
-    let mut stderr = std::io::BufReader::new(child.stderr.take().expect("stderr"));
-    let mut first = String::new();
-    stderr.read_line(&mut first).expect("the launcher reports its roles");
-    let list = first.split("started (").nth(1).and_then(|s| s.split(')').next()).unwrap_or_else(|| panic!("{first}"));
-    let pids = list
-        .split(", ")
-        .filter_map(|e| e.split_once(' ').and_then(|(role, pid)| Some((role.to_owned(), pid.parse().ok()?))))
-        .collect();
-    (dir, child, stderr, pids)
+/// Starts a real-time run ([`start`]).
+fn start_run(name: &str, extra: &[&str]) -> Started {
+    start(name, &[&["--clock", "realtime"], extra].concat())
 }
 
 /// A real-time 10-s trial without injected delay: no deadline misses, and L2 within 5 %
@@ -72,7 +45,7 @@ fn realtime_trial_meets_its_deadlines_and_tracks_like_lockstep() {
 #[test]
 fn killed_controller_puts_the_arm_in_the_safe_state() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let (dir, mut child, mut stderr, pids) = start_run("rt-kill", &[]);
+    let Started { dir, mut child, mut stderr, pids } = start_run("rt-kill", &[]);
     let pid = pids["controller"];
     std::thread::sleep(Duration::from_millis(2500));
     sigkill(pid);
@@ -122,7 +95,7 @@ fn injected_delay_adds_to_the_transport() {
 #[test]
 fn killed_monitor_leaves_a_readable_recording() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let (dir, mut child, _stderr, pids) = start_run("rt-kill-monitor", &["--duration", "6"]);
+    let Started { dir, mut child, pids, .. } = start_run("rt-kill-monitor", &["--duration", "6"]);
     let pid = pids["monitor"];
     std::thread::sleep(Duration::from_millis(3000));
     sigkill(pid);

@@ -9,8 +9,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use zenoh::Wait;
 
-/// Exit code of bad input (scenario values, flags): nothing was started.
-pub const EXIT_BAD_INPUT: u8 = 2;
+pub use hil_common::scenario::EXIT_BAD_INPUT;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -45,6 +44,10 @@ pub enum Cmd {
     Sweep(crate::sweep::SweepArgs),
     /// Measure the loop against raw Zenoh ping-pong (figures for BENCHMARKS.md).
     Perf(crate::perf::PerfArgs),
+    /// A long real-time run with each role's memory sampled (RSS over time, misses, trips).
+    Soak(crate::soak::SoakArgs),
+    /// A hostile session on a bench's keys: replays, bit flips, garbage (and forgeries).
+    Attack(crate::attack::AttackArgs),
     /// The echo side of `perf`'s raw Zenoh baseline.
     #[command(hide = true)]
     Pong(crate::perf::PongArgs),
@@ -116,6 +119,11 @@ pub struct RunArgs {
     /// Draw a terminal dashboard while the run goes (q or Ctrl-C stops the run).
     #[arg(long)]
     pub tui: bool,
+    /// Secure profile: the roles join a router of the run's own as authenticated
+    /// clients (Zenoh user/password, fresh passwords), and its access control lets
+    /// each role put only its own keys (config/secure/router.json5).
+    #[arg(long, conflicts_with = "zenoh_config")]
+    pub secure: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -177,6 +185,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         env: Vec::new(),
         tui: args.tui,
         figures: true,
+        secure: args.secure,
     };
     let json = args.json || args.tui;
     let result = crate::launcher::launch(&launch, |pids| {
@@ -201,6 +210,25 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let stopped = hil_common::wire::EndReason::Stopped.describe();
     let complete = result.summary.as_ref().is_some_and(|s| s.outcome == "complete" || s.outcome == stopped);
     Ok(if result.failed.is_empty() && complete { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+fn soak(args: &crate::soak::SoakArgs) -> anyhow::Result<ExitCode> {
+    if !(args.minutes.is_finite() && args.minutes > 0.0 && args.minutes <= crate::soak::MAX_MINUTES) {
+        return bad_input(format!("--minutes: must be in (0, {}], got {}", crate::soak::MAX_MINUTES, args.minutes));
+    }
+    if !(args.every_s.is_finite() && args.every_s >= 0.1) {
+        return bad_input(format!("--every-s: must be at least 0.1, got {}", args.every_s));
+    }
+    if let Err(e) = args.scenario.resolve() {
+        return bad_input(e);
+    }
+    let report = crate::soak::soak(args)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", report.to_text());
+    }
+    Ok(if report.outcome == "complete" { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
 fn sweep(args: &crate::sweep::SweepArgs) -> anyhow::Result<ExitCode> {
@@ -235,6 +263,11 @@ pub fn main() -> ExitCode {
             ExitCode::SUCCESS
         }),
         Some(Cmd::Perf(a)) => crate::perf::perf(a).map(|()| ExitCode::SUCCESS),
+        Some(Cmd::Soak(a)) => soak(a),
+        Some(Cmd::Attack(a)) => crate::attack::attack(a).and_then(|r| {
+            println!("{}", serde_json::to_string_pretty(&r)?);
+            Ok(ExitCode::SUCCESS)
+        }),
         Some(Cmd::Pong(a)) => crate::perf::pong(a).map(|()| ExitCode::SUCCESS),
         None => run(&RunArgs::default()),
     };

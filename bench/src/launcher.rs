@@ -32,7 +32,14 @@ pub struct Launch {
     pub tui: bool,
     /// The monitor draws the run's figures (sweeps and perf do not need them).
     pub figures: bool,
+    /// The secure profile: the roles are authenticated clients of a router that
+    /// enforces access control ([`crate::secure`]).
+    pub secure: bool,
 }
+
+/// File of the run folder that lists where the bench's Zenoh sessions listen (JSON,
+/// role or "router" -> endpoint): a dashboard, a probe or `hilbench attack` joins there.
+pub const ENDPOINTS_FILE: &str = "endpoints.json";
 
 /// What became of a run.
 #[derive(Debug)]
@@ -104,27 +111,43 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     let exe = std::env::current_exe().context("locating hilbench")?;
     let names = ["plant", "controller", "monitor"];
     let ports: Vec<u16> = names.iter().map(|_| free_port()).collect::<anyhow::Result<_>>()?;
+    let ep = |p: u16| format!("tcp/127.0.0.1:{p}");
+    // the secure profile: a router of our own in the middle, started first
+    let secure = if l.secure { Some(crate::secure::prepare(&l.out.join(crate::secure::DIR))?) } else { None };
+    let mut router = None;
+    let endpoints: serde_json::Value = match &secure {
+        Some(sec) => {
+            let port = free_port()?;
+            let args = ["--zenoh-config".into(), sec.router_config.display().to_string(), "--listen".into(), ep(port)];
+            router = Some(spawn(&exe, "router", &args, &l.out.join("router.log"))?);
+            crate::secure::wait_listening(port)?;
+            serde_json::json!({ "router": ep(port) })
+        }
+        None => names
+            .iter()
+            .zip(&ports)
+            .map(|(n, p)| ((*n).to_owned(), serde_json::Value::from(ep(*p))))
+            .collect::<serde_json::Map<_, _>>()
+            .into(),
+    };
+    std::fs::write(l.out.join(ENDPOINTS_FILE), serde_json::to_string_pretty(&endpoints)?)?;
+    let net_args = |i: usize| -> Vec<String> {
+        match (&l.zenoh_config, &secure) {
+            (Some(cfg), _) => vec!["--zenoh-config".into(), cfg.display().to_string()],
+            (None, Some(sec)) => sec.client_args(names[i], endpoints["router"].as_str().unwrap_or_default()),
+            (None, None) => {
+                let others: Vec<String> =
+                    ports.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, p)| ep(*p)).collect();
+                vec!["--listen".into(), ep(ports[i]), "--connect".into(), others.join(",")]
+            }
+        }
+    };
     let mut roles = Vec::new();
     for (i, name) in names.iter().enumerate() {
         let mut args =
             vec!["--bench-id".into(), l.bench_id.clone(), "--scenario".into(), scenario_path.display().to_string()];
-        match &l.zenoh_config {
-            Some(cfg) => args.extend(["--zenoh-config".into(), cfg.display().to_string()]),
-            None => {
-                let others: Vec<String> = ports
-                    .iter()
-                    .enumerate()
-                    .filter(|(j, _)| *j != i)
-                    .map(|(_, p)| format!("tcp/127.0.0.1:{p}"))
-                    .collect();
-                args.extend([
-                    "--listen".into(),
-                    format!("tcp/127.0.0.1:{}", ports[i]),
-                    "--connect".into(),
-                    others.join(","),
-                ]);
-            }
-        }
+        args.extend(net_args(i));
+        args.extend(["--profile".into(), l.profile.name().into()]);
         if *name == "monitor" {
             args.extend(["--out".into(), l.out.display().to_string()]);
             if !l.figures {
@@ -137,18 +160,14 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     on_start(&pids);
     let finished = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let dashboard = l.tui.then(|| {
-        let net = match &l.zenoh_config {
-            Some(cfg) => hil_common::session::NetworkArgs {
-                zenoh_config: Some(cfg.clone()),
-                profile: l.profile,
-                ..Default::default()
-            },
-            None => hil_common::session::NetworkArgs {
-                connect: ports.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect(),
-                profile: l.profile,
-                ..Default::default()
-            },
-        };
+        let mut net = hil_common::session::NetworkArgs { profile: l.profile, ..Default::default() };
+        match (&l.zenoh_config, &secure) {
+            (Some(cfg), _) => net.zenoh_config = Some(cfg.clone()),
+            (None, Some(sec)) => {
+                sec.client_net(&mut net, crate::secure::OPERATOR, endpoints["router"].as_str().unwrap_or_default())
+            }
+            (None, None) => net.connect = ports.iter().map(|p| ep(*p)).collect(),
+        }
         let (s, id, done) = (l.scenario.clone(), l.bench_id.clone(), finished.clone());
         std::thread::spawn(move || crate::tui::run(&s, &id, net, done))
     });
@@ -158,8 +177,13 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     loop {
         for r in roles.iter_mut().filter(|r| r.status.is_none()) {
             if let Some(st) = r.child.try_wait()? {
+                // with a reconnect window the plant decides whether the trial goes on
+                // without the role that died (it may be restarted by hand)
+                let waits = l.scenario.timing.reconnect_ms > 0 && r.name != "plant";
                 if !st.success() {
                     failed.push((r.name.to_owned(), describe(&st)));
+                }
+                if !st.success() && !waits {
                     wind_down_from.get_or_insert_with(Instant::now);
                 }
                 r.status = Some(st);
@@ -185,6 +209,10 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
         std::thread::sleep(Duration::from_millis(10));
     }
     finished.store(true, std::sync::atomic::Ordering::Relaxed);
+    if let Some(mut r) = router {
+        let _ = r.child.kill();
+        let _ = r.child.wait();
+    }
     if let Some(h) = dashboard {
         match h.join() {
             Ok(Err(e)) => eprintln!("hilbench: dashboard: {e:#}"),

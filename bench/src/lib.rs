@@ -2,12 +2,15 @@
 //! controller and monitor processes over Zenoh; `plant`, `controller` and `monitor`
 //! run one role each.
 
+pub mod attack;
 pub mod cli;
 pub mod launcher;
 pub mod paper;
 pub mod perf;
 pub mod plot;
 pub mod scenario_args;
+pub mod secure;
+pub mod soak;
 pub mod sweep;
 pub mod trial;
 pub mod tui;

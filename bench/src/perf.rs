@@ -166,6 +166,7 @@ fn bench_run(v: &Variant, clock: ClockMode, out: &std::path::Path, id: &str) -> 
         env: v.env.clone(),
         tui: false,
         figures: false,
+        secure: false,
     };
     let r = launch(&l, |_| {})?;
     r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

@@ -8,6 +8,7 @@ use std::path::Path;
 
 /// Figure size (px).
 const SWEEP_SIZE: (u32, u32) = (1500, 520);
+const SOAK_SIZE: (u32, u32) = (1100, 480);
 
 fn draw_sweep<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, rows: &[Row]) -> anyhow::Result<()>
 where
@@ -74,5 +75,56 @@ pub fn sweep_figure(rows: &[Row], png: &Path, svg: &Path) -> anyhow::Result<()> 
     register_font();
     draw_sweep(&BitMapBackend::new(png, SWEEP_SIZE).into_drawing_area(), rows)?;
     draw_sweep(&SVGBackend::new(svg, SWEEP_SIZE).into_drawing_area(), rows)?;
+    Ok(())
+}
+
+fn draw_soak<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    samples: &[crate::soak::RssSample],
+    total_s: f64,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let mut roles: Vec<&str> = samples.iter().map(|s| s.role.as_str()).collect();
+    roles.sort();
+    roles.dedup();
+    let mib = |k: u64| k as f64 / 1024.0;
+    let y_max = samples.iter().map(|s| mib(s.rss_kib)).fold(0.0, f64::max).max(1.0) * 1.15;
+    let x_max = (total_s / 60.0).max(1e-3);
+    let mut chart = ChartBuilder::on(root)
+        .caption("Resident memory of each role over the soak", (FAMILY, 18))
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max * 1.02, 0.0..y_max)?;
+    chart
+        .configure_mesh()
+        .x_desc("time (min)")
+        .y_desc("RSS (MiB)")
+        .label_style((FAMILY, 13))
+        .axis_desc_style((FAMILY, 14))
+        .draw()?;
+    let warm = total_s / 60.0 * crate::soak::WARM_UP_FRACTION;
+    chart.draw_series(std::iter::once(PathElement::new(vec![(warm, 0.0), (warm, y_max)], BLACK.mix(0.3))))?;
+    for (i, role) in roles.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        let pts = samples.iter().filter(|s| s.role == *role).map(|s| (s.t_s / 60.0, mib(s.rss_kib)));
+        chart
+            .draw_series(LineSeries::new(pts, color.stroke_width(2)))?
+            .label(*role)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+    }
+    draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
+    root.present()?;
+    Ok(())
+}
+
+/// Draws the soak's RSS curves (the grey line ends the warm-up) into a PNG and an SVG.
+pub fn soak_figure(samples: &[crate::soak::RssSample], total_s: f64, png: &Path, svg: &Path) -> anyhow::Result<()> {
+    register_font();
+    draw_soak(&BitMapBackend::new(png, SOAK_SIZE).into_drawing_area(), samples, total_s)?;
+    draw_soak(&SVGBackend::new(svg, SOAK_SIZE).into_drawing_area(), samples, total_s)?;
     Ok(())
 }

@@ -47,6 +47,9 @@ pub struct ScenarioArgs {
     /// When a command takes effect after it arrives.
     #[arg(long, value_enum)]
     pub actuation: Option<Actuation>,
+    /// Real time: wait this long for a lost peer to come back (ms; 0 = give up at once).
+    #[arg(long, value_name = "MS")]
+    pub reconnect_ms: Option<u32>,
     /// The controller's arithmetic.
     #[arg(long, value_enum)]
     pub arith: Option<Arith>,
@@ -91,6 +94,9 @@ impl ScenarioArgs {
         }
         if let Some(v) = self.delay_ticks {
             s.timing.delay_ticks = v;
+        }
+        if let Some(v) = self.reconnect_ms {
+            s.timing.reconnect_ms = v;
         }
         if let Some(v) = self.actuation {
             s.timing.actuation = v;

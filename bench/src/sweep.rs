@@ -205,6 +205,7 @@ fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -
                 env: vec![],
                 tui: false,
                 figures: false,
+                secure: false,
             };
             let r = launch(&l, |_| {})?;
             r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

@@ -211,6 +211,12 @@ pub struct TimingSection {
     /// Lockstep: let answers be in flight while the plant integrates, where the virtual
     /// delay allows (same results; off = one full round trip per tick, for measuring).
     pub lockstep_pipeline: bool,
+    /// Real time: how long a role waits for a lost peer (its liveliness token gone) to
+    /// come back before it gives up (ms). 0: the plant ends the trial once the arm is
+    /// safe, the others leave at once. Above 0, the plant puts the arm in the safe state
+    /// at once and keeps ticking; a controller that comes back re-arms it by the
+    /// `rearm` policy (a restarted controller, a Zenoh router restarted).
+    pub reconnect_ms: u32,
 }
 
 impl Default for TimingSection {
@@ -224,6 +230,7 @@ impl Default for TimingSection {
             watchdog_ticks: DEFAULT_WATCHDOG_TICKS,
             rearm: Rearm::FreshCommand,
             lockstep_pipeline: true,
+            reconnect_ms: 0,
         }
     }
 }
@@ -236,6 +243,16 @@ impl TimingSection {
     /// c in integer nanoseconds.
     pub fn compute_time_ns(&self) -> Nanos {
         (self.compute_time_us * 1e3).round() as Nanos
+    }
+
+    /// [`TimingSection::reconnect_ms`] in ticks (rounded up).
+    pub fn reconnect_ticks(&self) -> u64 {
+        (u64::from(self.reconnect_ms) * 1_000_000).div_ceil(self.tick_ns)
+    }
+
+    /// [`TimingSection::reconnect_ms`] as a duration.
+    pub fn reconnect(&self) -> std::time::Duration {
+        std::time::Duration::from_millis(u64::from(self.reconnect_ms))
     }
 
     /// Fixed part of the command's delay, K h + c (ns).
@@ -345,6 +362,25 @@ pub const SUBSTEPS_RANGE: std::ops::RangeInclusive<u32> = 1..=1000;
 pub const MAX_COMPUTE_TIME_US: f64 = 1e6;
 /// Largest extra delay accepted (ticks).
 pub const MAX_DELAY_TICKS: u32 = 10_000;
+
+/// Exit code of every hilbench process on bad input (scenario values, flags): nothing
+/// was started.
+pub const EXIT_BAD_INPUT: u8 = 2;
+
+/// The exit code for an error: [`EXIT_BAD_INPUT`] if a [`ScenarioError`] is behind it, 1
+/// otherwise.
+pub fn exit_code_of(e: &(dyn std::error::Error + 'static)) -> u8 {
+    let mut cur = Some(e);
+    while let Some(err) = cur {
+        if err.is::<ScenarioError>() {
+            return EXIT_BAD_INPUT;
+        }
+        cur = err.source();
+    }
+    1
+}
+/// Longest wait for a lost peer (ms): ten minutes.
+pub const MAX_RECONNECT_MS: u32 = 600_000;
 /// Largest encoder resolution accepted (counts/rev) so that counts fit an i32 for 1000 rev.
 pub const MAX_ENCODER_COUNTS: i64 = 2_000_000;
 
@@ -402,6 +438,12 @@ impl Scenario {
             return Err(ScenarioError::invalid(
                 "timing.delay_ticks",
                 format!("must be in 0..=10000, got {}", t.delay_ticks),
+            ));
+        }
+        if t.reconnect_ms > MAX_RECONNECT_MS {
+            return Err(ScenarioError::invalid(
+                "timing.reconnect_ms",
+                format!("must be in 0..={MAX_RECONNECT_MS}, got {}", t.reconnect_ms),
             ));
         }
         let gains = self.controller.gains();

@@ -24,6 +24,30 @@ pub struct NetworkArgs {
     /// Transport settings applied on top of the config.
     #[arg(long, value_enum, default_value_t = ZenohProfile::default())]
     pub profile: ZenohProfile,
+    /// Authenticate as this user (Zenoh user/password; the secure profile).
+    #[arg(long, value_name = "USER")]
+    pub zenoh_user: Option<String>,
+    /// The user's password: the line `USER:password` of this file (default: the
+    /// environment variable HILBENCH_ZENOH_PASSWORD).
+    #[arg(long, value_name = "FILE", requires = "zenoh_user")]
+    pub zenoh_credentials: Option<PathBuf>,
+}
+
+/// Environment variable holding the password of `--zenoh-user` when no credentials
+/// file is given.
+pub const PASSWORD_ENV: &str = "HILBENCH_ZENOH_PASSWORD";
+/// Where a Zenoh config keeps its user/password dictionary.
+const DICTIONARY_KEY: &str = "transport/auth/usrpwd/dictionary_file";
+
+/// The password of `user` in a file of `user:password` lines (Zenoh's dictionary format).
+pub fn password_of(file: &std::path::Path, user: &str) -> Result<String, SessionError> {
+    let text = std::fs::read_to_string(file).map_err(|e| SessionError::Config(format!("{}: {e}", file.display())))?;
+    text.lines()
+        .filter_map(|l| l.trim().split_once(':'))
+        .find(|(u, _)| u.trim() == user)
+        .map(|(_, p)| p.trim().to_owned())
+        .filter(|p| !p.is_empty())
+        .ok_or_else(|| SessionError::Config(format!("{}: no password for user `{user}`", file.display())))
 }
 
 /// Transport settings of the bench's sessions (measured in BENCHMARKS.md).
@@ -112,6 +136,21 @@ impl NetworkArgs {
             c.insert_json5("transport/unicast/qos/enabled", "false")
                 .map_err(|e| SessionError::Config(e.to_string()))?;
         }
+        if let Some(p) = &self.zenoh_config {
+            resolve_dictionary(&mut c, p)?;
+        }
+        if let Some(user) = &self.zenoh_user {
+            let password = match &self.zenoh_credentials {
+                Some(f) => password_of(f, user)?,
+                None => std::env::var(PASSWORD_ENV).map_err(|_| {
+                    SessionError::Config(format!("--zenoh-user {user}: no --zenoh-credentials and no {PASSWORD_ENV}"))
+                })?,
+            };
+            for (k, v) in [("transport/auth/usrpwd/user", user), ("transport/auth/usrpwd/password", &password)] {
+                let v = serde_json::to_string(v).map_err(|e| SessionError::Config(e.to_string()))?;
+                c.insert_json5(k, &v).map_err(|e| SessionError::Config(format!("{k}: {e}")))?;
+            }
+        }
         if !self.listen.is_empty() {
             c.insert_json5("listen/endpoints", &json_list(&self.listen))
                 .map_err(|e| SessionError::Config(e.to_string()))?;
@@ -126,6 +165,19 @@ impl NetworkArgs {
     pub fn open(&self) -> Result<zenoh::Session, SessionError> {
         zenoh::open(self.config()?).wait().map_err(zerr)
     }
+}
+
+/// A relative user/password dictionary in a config file is relative to that file.
+fn resolve_dictionary(c: &mut zenoh::Config, config_file: &std::path::Path) -> Result<(), SessionError> {
+    let Ok(json) = c.get_json(DICTIONARY_KEY) else { return Ok(()) };
+    let Ok(Some(dict)) = serde_json::from_str::<Option<String>>(&json) else { return Ok(()) };
+    let path = std::path::Path::new(&dict);
+    if path.is_relative() {
+        let full = config_file.parent().unwrap_or(std::path::Path::new(".")).join(path);
+        let v = serde_json::to_string(&full.display().to_string()).map_err(|e| SessionError::Config(e.to_string()))?;
+        c.insert_json5(DICTIONARY_KEY, &v).map_err(|e| SessionError::Config(format!("{DICTIONARY_KEY}: {e}")))?;
+    }
+    Ok(())
 }
 
 /// A publisher for the control loop: express (no batching), reliable and blocking
@@ -203,7 +255,8 @@ pub struct Presence {
 #[derive(Default)]
 struct PresenceState {
     alive: std::collections::HashSet<crate::keys::Role>,
-    lost: std::collections::HashSet<crate::keys::Role>,
+    /// Roles that were present and are gone, with the time their token vanished.
+    lost: std::collections::HashMap<crate::keys::Role, Instant>,
 }
 
 impl Presence {
@@ -223,10 +276,11 @@ impl Presence {
                 match sample.kind() {
                     zenoh::sample::SampleKind::Put => {
                         s.alive.insert(role);
+                        s.lost.remove(&role);
                     }
                     zenoh::sample::SampleKind::Delete => {
                         s.alive.remove(&role);
-                        s.lost.insert(role);
+                        s.lost.insert(role, Instant::now());
                     }
                 }
             })
@@ -239,9 +293,14 @@ impl Presence {
         self.state.lock().map(|s| s.alive.contains(&role)).unwrap_or(false)
     }
 
-    /// A role that was present and is gone.
+    /// A role that was present and is gone (and has not come back).
     pub fn was_lost(&self, role: crate::keys::Role) -> bool {
-        self.state.lock().map(|s| s.lost.contains(&role) && !s.alive.contains(&role)).unwrap_or(false)
+        self.lost_for(role).is_some()
+    }
+
+    /// How long a role that was present has been gone.
+    pub fn lost_for(&self, role: crate::keys::Role) -> Option<Duration> {
+        self.state.lock().ok().and_then(|s| s.lost.get(&role).map(|t| t.elapsed()))
     }
 
     /// Waits until every role in `roles` is present.

@@ -1,9 +1,16 @@
 //! Wire messages: compact postcard encodings of the loop's streams.
 //!
 //! Fixed-size arrays, not nalgebra types, go on the wire (postcard's `MaxSize` has no
-//! nalgebra impls). Every decoder checks that the bytes are exactly one message and that
-//! its values are finite and in range; anything else is a [`WireError`], counted and
-//! dropped by the receiver, never applied.
+//! nalgebra impls). A frame is the postcard body followed by a CRC-32 (IEEE, little
+//! endian) over the message type's tag and the body: a truncated, bit-flipped or random
+//! payload, or a payload of one type put on another type's key, fails the checksum.
+//! Every decoder then checks that the bytes are exactly one message and that its values
+//! are finite and in range; anything else is a [`WireError`], counted and dropped by the
+//! receiver, never applied.
+//!
+//! The checksum is integrity, not authentication: whoever can publish on the bench's
+//! keys can forge a well-formed frame. The secure profile (Zenoh user/password
+//! authentication and access control) is what keeps such publishers out.
 
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
@@ -13,6 +20,14 @@ use serde::{Deserialize, Serialize, de::DeserializeOwned};
 pub const MAX_COMMAND_NM: f64 = 1e6;
 /// Largest payload any decoder accepts (bytes).
 pub const MAX_PAYLOAD_BYTES: usize = 512;
+/// Bytes of the checksum that ends every frame.
+pub const CRC_BYTES: usize = 4;
+
+/// A message of the wire protocol: its tag is mixed into the frame's checksum.
+pub trait Message: Serialize + DeserializeOwned + Validate {
+    /// Distinct for every message type.
+    const TAG: u8;
+}
 
 /// Exact joint state, sent only when the scenario asks (no quantization, or exact velocity).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
@@ -128,6 +143,25 @@ impl Validate for Control {
     }
 }
 
+impl Message for Sample {
+    const TAG: u8 = 1;
+}
+impl Message for Command {
+    const TAG: u8 = 2;
+}
+impl Message for PlantStatus {
+    const TAG: u8 = 3;
+}
+impl Message for ControllerTrace {
+    const TAG: u8 = 4;
+}
+impl Message for RunEvent {
+    const TAG: u8 = 5;
+}
+impl Message for Control {
+    const TAG: u8 = 6;
+}
+
 /// Why a trial ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub enum EndReason {
@@ -136,6 +170,8 @@ pub enum EndReason {
     MonitorLost,
     Diverged,
     Stopped,
+    /// The controller sent a non-finite or out-of-range torque.
+    ControllerFault,
 }
 
 impl EndReason {
@@ -146,6 +182,7 @@ impl EndReason {
             EndReason::MonitorLost => "aborted: monitor lost",
             EndReason::Diverged => "aborted: plant state diverged",
             EndReason::Stopped => "aborted: stopped",
+            EndReason::ControllerFault => "aborted: the controller sent a non-finite or out-of-range torque",
         }
     }
 }
@@ -167,6 +204,10 @@ pub enum WireError {
     Trailing(usize),
     #[error("value out of range: {0}")]
     OutOfRange(&'static str),
+    #[error("payload of {0} bytes is shorter than a frame")]
+    Truncated(usize),
+    #[error("checksum mismatch (corrupt, truncated or of another message type)")]
+    Checksum,
 }
 
 /// Range checks a decoded message must pass before it reaches the loop.
@@ -220,20 +261,46 @@ pub fn counts_to_rad(counts: i32, counts_per_rev: i64) -> f64 {
     f64::from(counts) * std::f64::consts::TAU / counts_per_rev as f64
 }
 
-/// Encodes a message (postcard). Serializing these plain structs into a Vec cannot fail.
-pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
-    postcard::to_stdvec(msg).unwrap_or_default()
+fn checksum(tag: u8, body: &[u8]) -> u32 {
+    let mut h = crc32fast::Hasher::new();
+    h.update(&[tag]);
+    h.update(body);
+    h.finalize()
 }
 
-/// Decodes exactly one valid message from `bytes`.
-pub fn decode<T: DeserializeOwned + Validate>(bytes: &[u8]) -> Result<T, WireError> {
+/// Encodes a message: postcard body, then its checksum. Serializing these plain
+/// structs into a Vec cannot fail.
+pub fn encode<T: Message>(msg: &T) -> Vec<u8> {
+    let mut bytes = postcard::to_stdvec(msg).unwrap_or_default();
+    let crc = checksum(T::TAG, &bytes);
+    bytes.extend_from_slice(&crc.to_le_bytes());
+    bytes
+}
+
+/// Decodes exactly one well-formed frame of `T`, without the range checks: for the
+/// receiver that must know what a faulty message was about (the plant, which puts the
+/// arm in the safe state on a non-finite torque instead of waiting for its watchdog).
+pub fn decode_unvalidated<T: Message>(bytes: &[u8]) -> Result<T, WireError> {
     if bytes.len() > MAX_PAYLOAD_BYTES {
         return Err(WireError::Oversized(bytes.len()));
     }
-    let (msg, rest): (T, &[u8]) = postcard::take_from_bytes(bytes).map_err(|e| WireError::Decode(e.to_string()))?;
+    let Some(split) = bytes.len().checked_sub(CRC_BYTES) else {
+        return Err(WireError::Truncated(bytes.len()));
+    };
+    let (body, crc) = bytes.split_at(split);
+    if crc != checksum(T::TAG, body).to_le_bytes() {
+        return Err(WireError::Checksum);
+    }
+    let (msg, rest): (T, &[u8]) = postcard::take_from_bytes(body).map_err(|e| WireError::Decode(e.to_string()))?;
     if !rest.is_empty() {
         return Err(WireError::Trailing(rest.len()));
     }
+    Ok(msg)
+}
+
+/// Decodes exactly one valid message from `bytes`.
+pub fn decode<T: Message>(bytes: &[u8]) -> Result<T, WireError> {
+    let msg = decode_unvalidated::<T>(bytes)?;
     msg.validate()?;
     Ok(msg)
 }
@@ -274,6 +341,8 @@ mod tests {
         for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY, 2.0 * MAX_COMMAND_NM] {
             let c = Command { tau_nm: [1.0, bad], ..command() };
             assert!(matches!(decode::<Command>(&encode(&c)), Err(WireError::OutOfRange(_))));
+            // the frame itself is sound: the plant can tell which tick was faulty
+            assert_eq!(decode_unvalidated::<Command>(&encode(&c)).map(|c| c.tick), Ok(4000));
         }
     }
 
@@ -285,18 +354,78 @@ mod tests {
         }
         let mut long = bytes.clone();
         long.push(0);
-        assert_eq!(decode::<Command>(&long), Err(WireError::Trailing(1)));
+        assert_eq!(decode::<Command>(&long), Err(WireError::Checksum));
+        // a body with a byte too many under a valid checksum
+        let mut body = postcard::to_stdvec(&command()).unwrap();
+        body.push(0);
+        let crc = checksum(Command::TAG, &body);
+        body.extend_from_slice(&crc.to_le_bytes());
+        assert_eq!(decode::<Command>(&body), Err(WireError::Trailing(1)));
+        assert_eq!(decode::<Command>(&[0; MAX_PAYLOAD_BYTES + 1]), Err(WireError::Oversized(MAX_PAYLOAD_BYTES + 1)));
+    }
+
+    /// CRC-32 detects every single-bit error: no flipped copy of a frame decodes.
+    #[test]
+    fn every_single_bit_flip_is_rejected() {
+        for bytes in [encode(&sample()), encode(&command()), encode(&Control::Stop)] {
+            for bit in 0..bytes.len() * 8 {
+                let mut b = bytes.clone();
+                b[bit / 8] ^= 1 << (bit % 8);
+                assert!(decode::<Sample>(&b).is_err() && decode::<Command>(&b).is_err(), "bit {bit} of {bytes:?}");
+                assert!(decode::<Control>(&b).is_err(), "bit {bit} of {bytes:?}");
+            }
+        }
+    }
+
+    /// A frame of one type never decodes as another, whatever the bodies' shapes.
+    #[test]
+    fn a_frame_decodes_only_as_its_own_type() {
+        let sample = encode(&sample());
+        let stop = encode(&Control::Stop);
+        let started = encode(&RunEvent::Started { ticks: 4000 });
+        assert!(decode::<Command>(&sample).is_err() && decode::<PlantStatus>(&sample).is_err());
+        assert!(decode::<RunEvent>(&stop).is_err() && decode::<Sample>(&stop).is_err());
+        assert!(decode::<Control>(&started).is_err());
+        assert_eq!(decode::<Control>(&stop), Ok(Control::Stop));
+    }
+
+    fn any_of_every_decoder(bytes: &[u8]) -> bool {
+        if let Ok(c) = decode::<Command>(bytes) {
+            assert!(c.tau_nm.iter().all(|t| t.is_finite()));
+        }
+        [
+            decode::<Sample>(bytes).is_ok(),
+            decode::<Command>(bytes).is_ok(),
+            decode::<PlantStatus>(bytes).is_ok(),
+            decode::<ControllerTrace>(bytes).is_ok(),
+            decode::<RunEvent>(bytes).is_ok(),
+            decode::<Control>(bytes).is_ok(),
+            decode::<crate::metrics::LiveMetrics>(bytes).is_ok(),
+        ]
+        .iter()
+        .any(|ok| *ok)
     }
 
     proptest! {
         #[test]
-        fn arbitrary_bytes_never_panic_and_valid_means_finite(bytes in proptest::collection::vec(any::<u8>(), 0..64)) {
-            if let Ok(c) = decode::<Command>(&bytes) {
-                prop_assert!(c.tau_nm.iter().all(|t| t.is_finite()));
+        fn arbitrary_bytes_never_panic_and_never_decode(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {
+            // a random payload passes a 32-bit checksum with probability 2^-32
+            prop_assert!(!any_of_every_decoder(&bytes));
+        }
+
+        #[test]
+        fn corrupted_frames_never_decode(seq in any::<u32>(), tick in any::<u32>(), tau in any::<[f64; 2]>(),
+                                         flips in proptest::collection::vec((any::<usize>(), 0u8..8), 1..4)) {
+            let mut bytes = encode(&Command { seq, tick, tau_nm: tau });
+            let n = bytes.len();
+            let mut flipped = std::collections::HashSet::new();
+            for (i, bit) in flips {
+                if flipped.insert((i % n, bit)) {
+                    bytes[i % n] ^= 1 << bit;
+                }
             }
-            let _ = decode::<Sample>(&bytes);
-            let _ = decode::<PlantStatus>(&bytes);
-            let _ = decode::<ControllerTrace>(&bytes);
+            // CRC-32 detects every error of up to 3 bits in frames this short
+            prop_assert!(!any_of_every_decoder(&bytes));
         }
     }
 }

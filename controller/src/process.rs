@@ -16,6 +16,9 @@ use std::time::{Duration, Instant};
 pub const PLANT_TIMEOUT: Duration = Duration::from_secs(30);
 /// How often the main thread looks at the run's state.
 const POLL: Duration = Duration::from_millis(20);
+/// Fault injection: from this tick on, the controller sends NaN torques (the plant must
+/// put the arm in the safe state and end the run; see the README's fault table).
+pub const FAULT_NAN_ENV: &str = "HILBENCH_FAULT_NAN_AT_TICK";
 
 #[derive(Debug, clap::Args)]
 pub struct ControllerArgs {
@@ -36,19 +39,26 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
     let rejected = Arc::new(AtomicU32::new(0));
     let failure: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
     let mut ctl = AnyController::from_scenario(&s);
+    let last_tick = s.ticks();
+    let nan_from = fault_nan_tick()?;
     let (rej, fail) = (rejected.clone(), failure.clone());
     let _sample_sub = subscribe(&session, keys.sample(), move |bytes| {
         let start = Instant::now();
-        // a malformed sample is rejected (counted); a stale one (overtaken or a duplicate)
-        // is discarded: the link counters, not `rejected`, account for it
-        let mut out = match decode::<Sample>(bytes).map(|sample| ctl.step(&sample)) {
-            Ok(Ok(out)) => out,
-            Ok(Err(StepError::Stale { .. })) => return,
-            Ok(Err(StepError::MissingExact(_))) | Err(_) => {
+        // a malformed sample, or one beyond the trial's last tick, is rejected (counted);
+        // a stale one (overtaken or a duplicate) is discarded: the link counters, not
+        // `rejected`, account for it
+        let sample = decode::<Sample>(bytes).ok().filter(|s| s.tick <= last_tick);
+        let mut out = match sample.map(|sample| ctl.step(&sample)) {
+            Some(Ok(out)) => out,
+            Some(Err(StepError::Stale { .. })) => return,
+            Some(Err(StepError::MissingExact(_))) | None => {
                 rej.fetch_add(1, Ordering::Relaxed);
                 return;
             }
         };
+        if nan_from.is_some_and(|k| out.command.tick >= k) {
+            out.command.tau_nm = [f64::NAN; 2];
+        }
         let sent = put(&command, encode(&out.command)).and_then(|()| {
             out.trace.compute_ns = start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
             out.trace.rejected = rej.load(Ordering::Relaxed);
@@ -78,9 +88,16 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
         if done.load(Ordering::Relaxed) {
             return Ok(());
         }
-        if presence.was_lost(Role::Plant) {
+        if presence.lost_for(Role::Plant).is_some_and(|d| d >= s.timing.reconnect()) {
             anyhow::bail!("the plant of bench {} is gone (its liveliness token vanished)", keys.id);
         }
+    }
+}
+
+fn fault_nan_tick() -> anyhow::Result<Option<u32>> {
+    match std::env::var(FAULT_NAN_ENV) {
+        Ok(v) => Ok(Some(v.parse().with_context(|| format!("{FAULT_NAN_ENV}={v}: not a tick number"))?)),
+        Err(_) => Ok(None),
     }
 }
 
@@ -90,7 +107,7 @@ pub fn main_with(args: &ControllerArgs) -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("controller: {e:#}");
-            std::process::ExitCode::FAILURE
+            std::process::ExitCode::from(hil_common::scenario::exit_code_of(e.as_ref()))
         }
     }
 }

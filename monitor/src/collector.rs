@@ -4,38 +4,12 @@
 //! controller used), loop payload sizes, the plant's end-of-run event. Output: [`Summary`].
 
 use hil_common::hist::LatencyHist;
-use hil_common::metrics::{MessageCounts, Summary, TickRecord, TimingSummary, Tracking, WatchdogTrip};
+use hil_common::metrics::{
+    LiveMetrics, MessageCounts, Summary, TickRecord, TimingSummary, Tracking, WINDOW_TICKS, WatchdogTrip,
+};
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::time::Tick;
 use hil_common::wire::{ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent, flags};
-
-/// Ticks of the windowed L2 of the live metrics: the last second at h = 2.5 ms.
-pub const WINDOW_TICKS: usize = 400;
-
-/// Live metrics of a run, on `hil/<bench-id>/metrics` (postcard) and
-/// `hil/<bench-id>/metrics/json` (the same as JSON) at about 10 Hz.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct LiveMetrics {
-    /// The newest tick seen, of `ticks`.
-    pub tick: u32,
-    pub ticks: u32,
-    /// eq. (24) over [0, t_tick] so far.
-    pub l2_true_rad_s: f64,
-    /// RMS of the true velocity error over the last [`WINDOW_TICKS`] ticks.
-    pub l2_window_rad_s: f64,
-    pub max_abs_error_true_rad_s: [f64; 2],
-    /// Ticks more than h/2 late so far (real time).
-    pub deadline_misses: u64,
-    pub rtt_us: hil_common::hist::Percentiles,
-    pub tick_jitter_us: hil_common::hist::Percentiles,
-    /// The watchdog holds the arm in the safe state now.
-    pub safe: bool,
-    pub watchdog_trips: u64,
-    pub saturated_ticks: [u64; 2],
-    /// Statuses that never arrived.
-    pub status_gaps: u64,
-    pub rejected: u64,
-}
 
 /// One message of a run's streams, as the monitor handles (and records) it.
 #[derive(Debug, Clone, PartialEq)]
@@ -47,10 +21,14 @@ pub enum Record {
     Rejected,
 }
 
+/// Most records the figures' series holds: a 40-s trial at h = 2.5 ms in full.
+pub const MAX_RECORDS: usize = 16_384;
+
 #[derive(Debug, Clone)]
 pub struct Collector {
     /// Receive time of the Started event and of the last message (ns, monitor clock).
     started_ns: Option<u64>,
+    saw_started: bool,
     last_ns: u64,
     controller: String,
     clock: ClockMode,
@@ -70,9 +48,15 @@ pub struct Collector {
     /// First watchdog trip.
     pub first_trip: Option<WatchdogTrip>,
     ctl_rejected: u32,
+    /// Payloads that did not decode, or named a tick beyond the trial.
     pub rejected_payloads: u64,
-    /// One record per status tick (figures); the measured error as of that tick.
+    /// Messages that repeat (or precede) one already handled: a replay or a duplicate.
+    pub replayed: u64,
+    /// One record per status tick (figures); the measured error as of that tick. Past
+    /// [`MAX_RECORDS`] every other one is dropped and the stride doubles, so that a run
+    /// of any length holds a bounded series.
     pub records: Vec<TickRecord>,
+    record_stride: u32,
     last_measured: [f64; 2],
     /// Squared true errors of the last [`WINDOW_TICKS`] ticks (windowed L2).
     window: std::collections::VecDeque<f64>,
@@ -86,6 +70,7 @@ impl Collector {
     pub fn new(s: &Scenario) -> Self {
         Collector {
             started_ns: None,
+            saw_started: false,
             last_ns: 0,
             controller: s.controller.law.name().into(),
             clock: s.clock,
@@ -105,7 +90,9 @@ impl Collector {
             first_trip: None,
             ctl_rejected: 0,
             rejected_payloads: 0,
+            replayed: 0,
             records: Vec::new(),
+            record_stride: 1,
             last_measured: [f64::NAN; 2],
             window: std::collections::VecDeque::new(),
             late_ticks: 0,
@@ -118,14 +105,22 @@ impl Collector {
     /// Handles one message received at `at_ns`; returns the end event's last tick.
     pub fn handle(&mut self, r: &Record, at_ns: u64) -> Option<u32> {
         self.last_ns = at_ns;
+        let beyond = |tick: u32| tick > self.ticks;
         match r {
+            Record::Status(st) if beyond(st.tick) => self.rejected_payloads += 1,
+            Record::Trace(tr) if beyond(tr.tick) => self.rejected_payloads += 1,
             Record::Status(st) => {
                 self.started_ns.get_or_insert(at_ns);
                 self.on_status(st);
             }
             Record::Trace(tr) => self.on_trace(tr),
             Record::Rejected => self.rejected_payloads += 1,
-            Record::Event(RunEvent::Started { .. }) => self.started_ns = Some(at_ns),
+            Record::Event(RunEvent::Started { .. }) if self.saw_started => self.replayed += 1,
+            Record::Event(RunEvent::Started { .. }) => {
+                self.saw_started = true;
+                self.started_ns = Some(at_ns);
+            }
+            Record::Event(RunEvent::Done { .. }) if self.end.is_some() => self.replayed += 1,
             Record::Event(RunEvent::Done { last_tick, reason, counters, .. }) => {
                 self.on_end(*reason, *counters);
                 return Some(*last_tick);
@@ -142,7 +137,7 @@ impl Collector {
 
     pub fn on_status(&mut self, st: &PlantStatus) {
         if st.tick < self.next_status {
-            self.status_gaps += 1; // an old or repeated status: not counted twice
+            self.replayed += 1; // statuses come in order: an old one is a replay
             return;
         }
         self.status_gaps += u64::from(st.tick - self.next_status);
@@ -156,13 +151,20 @@ impl Collector {
         let t_s = self.tracking.t_s(Tick(st.tick));
         let qd = hil_common::trajectory::desired_velocity(t_s);
         let e = [qd[0] - st.dq_rad_s[0], qd[1] - st.dq_rad_s[1]];
-        self.records.push(TickRecord {
-            tick: st.tick,
-            t_s,
-            error_true_rad_s: e,
-            error_measured_rad_s: self.last_measured,
-            tau_applied_nm: st.tau_applied_nm,
-        });
+        if st.tick % self.record_stride == 0 {
+            self.records.push(TickRecord {
+                tick: st.tick,
+                t_s,
+                error_true_rad_s: e,
+                error_measured_rad_s: self.last_measured,
+                tau_applied_nm: st.tau_applied_nm,
+            });
+            if self.records.len() >= MAX_RECORDS {
+                self.record_stride *= 2;
+                let stride = self.record_stride;
+                self.records.retain(|r| r.tick % stride == 0);
+            }
+        }
         self.window.push_back(e[0] * e[0] + e[1] * e[1]);
         if self.window.len() > WINDOW_TICKS {
             self.window.pop_front();
@@ -210,7 +212,7 @@ impl Collector {
             watchdog_trips: self.trips_seen,
             saturated_ticks: t.saturated_ticks,
             status_gaps: self.status_gaps,
-            rejected: u64::from(self.ctl_rejected) + self.rejected_payloads,
+            rejected: u64::from(self.ctl_rejected) + self.rejected_payloads + self.replayed,
         }
     }
 
@@ -229,6 +231,11 @@ impl Collector {
     }
 
     pub fn on_trace(&mut self, tr: &ControllerTrace) {
+        // the controller answers fresh samples only, in tick order: an old one is a replay
+        if self.last_trace_tick.is_some_and(|t| tr.tick <= t) {
+            self.replayed += 1;
+            return;
+        }
         self.tracking.record_measured(tr.error_rad_s);
         self.compute.record_ns(u64::from(tr.compute_ns));
         self.ctl_rejected = self.ctl_rejected.max(tr.rejected);
@@ -271,7 +278,10 @@ impl Collector {
                     received,
                     lost: l.samples_lost + l.commands_lost + self.status_gaps,
                     stale: l.samples_stale + l.commands_stale,
-                    rejected: c.commands_rejected + u64::from(self.ctl_rejected) + self.rejected_payloads,
+                    rejected: c.commands_rejected
+                        + u64::from(self.ctl_rejected)
+                        + self.rejected_payloads
+                        + self.replayed,
                 },
                 sample_bytes: c.sample_bytes,
                 command_bytes: c.command_bytes,
@@ -326,5 +336,19 @@ mod tests {
         assert_eq!((live.tick, live.l2_true_rad_s, live.deadline_misses), (400, l2, 1));
         assert!((live.l2_window_rad_s - (0.01f64.powi(2) + 0.02f64.powi(2)).sqrt()).abs() < 1e-12);
         assert_eq!(c.summary(None).timing.unwrap().wall_s, 1.0);
+    }
+
+    /// A long run keeps a bounded, evenly thinned series; the summary still sees every tick.
+    #[test]
+    fn the_figure_series_stays_bounded() {
+        let s = Scenario { duration_s: 200.0, ..Scenario::default() };
+        let mut c = Collector::new(&s);
+        for k in 0..=80_000u32 {
+            c.handle(&Record::Status(status(k, [0.0, 0.0], 0)), u64::from(k) * 2_500_000);
+        }
+        assert!(c.records.len() < MAX_RECORDS && c.records.len() > MAX_RECORDS / 4, "{}", c.records.len());
+        let stride = c.records[1].tick - c.records[0].tick;
+        assert!(c.records.windows(2).all(|w| w[1].tick - w[0].tick == stride), "even spacing");
+        assert_eq!(c.summary(None).tracking.samples_true, 80_001);
     }
 }

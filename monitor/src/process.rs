@@ -5,7 +5,7 @@ use crate::recording::{MCAP_FILE, Recorder};
 use anyhow::Context;
 use hil_common::keys::Role;
 use hil_common::session::{Presence, RoleArgs, declare_alive, put, stream_publisher, subscribe};
-use hil_common::wire::decode;
+use hil_common::wire::{decode, encode};
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -33,7 +33,7 @@ pub struct MonitorArgs {
 
 fn forward<T, F>(tx: &mpsc::Sender<(Instant, Record)>, wrap: F) -> impl FnMut(&[u8]) + Send + Sync + 'static
 where
-    T: serde::de::DeserializeOwned + hil_common::wire::Validate,
+    T: hil_common::wire::Message,
     F: Fn(T) -> Record + Send + Sync + 'static,
 {
     let tx = tx.clone();
@@ -85,14 +85,14 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
         if Instant::now() >= next_metrics {
             next_metrics += METRICS_PERIOD;
             let live = col.live();
-            put(&metrics, postcard::to_stdvec(&live)?)?;
+            put(&metrics, encode(&live))?;
             put(&metrics_json, serde_json::to_vec(&live)?)?;
         }
         if let Some((at, last_tick)) = ended {
             if col.complete(last_tick) || at.elapsed() > TAIL_TIMEOUT {
                 break;
             }
-        } else if presence.was_lost(Role::Plant) {
+        } else if presence.lost_for(Role::Plant).is_some_and(|d| d >= s.timing.reconnect()) {
             outcome = Some("aborted: plant lost".into());
             break;
         }
@@ -100,7 +100,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
     let summary = col.summary(outcome.as_deref());
     recorder.finish(outcome.as_deref(), ns(Instant::now()))?;
     let live = col.live();
-    put(&metrics, postcard::to_stdvec(&live)?)?;
+    put(&metrics, encode(&live))?;
     put(&metrics_json, serde_json::to_vec(&live)?)?;
     if !args.no_figures {
         write_figures(&col, &summary, &args.out)?;
@@ -148,7 +148,7 @@ pub fn main_with(args: &MonitorArgs) -> std::process::ExitCode {
         }
         Err(e) => {
             eprintln!("monitor: {e:#}");
-            std::process::ExitCode::FAILURE
+            std::process::ExitCode::from(hil_common::scenario::exit_code_of(e.as_ref()))
         }
     }
 }

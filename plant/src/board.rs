@@ -63,8 +63,11 @@ pub enum Delivery {
     Scheduled { effective_ns: Nanos },
     /// Older than (or as old as) a command already applied: discarded.
     Stale,
-    /// Malformed: non-finite, out of range, or answering a sample not yet taken.
+    /// Answering a sample not yet taken: discarded.
     Rejected(&'static str),
+    /// A non-finite or out-of-range torque: the controller is faulty. The arm goes to
+    /// the safe state at once (no waiting for the watchdog) and stays there.
+    Fault,
 }
 
 /// What happened over one integration interval [t_k, t_k+1].
@@ -98,6 +101,8 @@ pub struct Board {
     pending: VecDeque<Pending>,
     safe: bool,
     diverged: bool,
+    /// Tick of the first non-finite or out-of-range command: the safe state is final.
+    fault_tick: Option<u32>,
     flags: u8,
     pub trips: u64,
     pub stale: u64,
@@ -118,6 +123,7 @@ impl Board {
             pending: VecDeque::new(),
             safe: false,
             diverged: false,
+            fault_tick: None,
             flags: 0,
             trips: 0,
             stale: 0,
@@ -140,6 +146,11 @@ impl Board {
 
     pub fn is_safe(&self) -> bool {
         self.safe
+    }
+
+    /// The tick of the first faulty (non-finite or out-of-range) command, if any.
+    pub fn fault_tick(&self) -> Option<u32> {
+        self.fault_tick
     }
 
     /// Sample k: the encoder counts of q(t_k), as the counter board latches them.
@@ -185,7 +196,9 @@ impl Board {
     pub fn deliver(&mut self, cmd: Command, arrival_ns: Nanos) -> Delivery {
         if cmd.validate().is_err() {
             self.rejected += 1;
-            return Delivery::Rejected("non-finite or out-of-range torque");
+            self.fault_tick.get_or_insert(cmd.tick);
+            self.force_safe();
+            return Delivery::Fault;
         }
         if cmd.tick > self.tick.0 {
             self.rejected += 1;
@@ -224,7 +237,7 @@ impl Board {
                 self.late += 1;
                 self.flags |= flags::LATE;
             }
-            if self.safe && self.cfg.rearm == Rearm::FreshCommand && !self.diverged {
+            if self.safe && self.cfg.rearm == Rearm::FreshCommand && !self.diverged && self.fault_tick.is_none() {
                 self.safe = false;
             }
         }
@@ -336,11 +349,28 @@ mod tests {
         b.advance();
         assert_eq!(b.deliver(cmd(0, 99.0), 2_500_000), Delivery::Stale);
         assert!(matches!(b.deliver(cmd(5, 99.0), 2_500_000), Delivery::Rejected(_)));
-        let nan = Command { tau_nm: [f64::NAN, 0.0], ..cmd(1, 0.0) };
-        assert!(matches!(b.deliver(nan, 2_500_000), Delivery::Rejected(_)));
         b.advance();
         assert_eq!(b.status(0, 0, 0).tau_applied_nm[0], 10.0);
-        assert_eq!((b.stale, b.rejected), (1, 2));
+        assert_eq!((b.stale, b.rejected), (1, 1));
+    }
+
+    /// A non-finite torque is never applied: the arm goes safe at once and no fresh
+    /// command re-arms it.
+    #[test]
+    fn a_non_finite_command_puts_the_arm_in_the_safe_state_for_good() {
+        let mut b = board(Actuation::NextTick);
+        b.deliver(cmd(0, 10.0), 0);
+        b.advance();
+        for bad in [f64::NAN, f64::INFINITY, 2.0 * hil_common::wire::MAX_COMMAND_NM] {
+            let c = Command { tau_nm: [bad, 0.0], ..cmd(1, 0.0) };
+            assert_eq!(b.deliver(c, 2_500_000), Delivery::Fault);
+        }
+        assert_eq!((b.is_safe(), b.fault_tick(), b.trips), (true, Some(1), 1));
+        let r = b.advance();
+        assert!(r.safe && b.status(0, 0, 0).tau_applied_nm == [0.0, 0.0]);
+        b.deliver(cmd(2, 20.0), 5_000_000);
+        let r = b.advance();
+        assert!(r.safe && b.status(0, 0, 0).tau_applied_nm == [0.0, 0.0], "a fault is not re-armed");
     }
 
     #[test]

@@ -17,7 +17,9 @@ use hil_common::session::{
     Presence, RoleArgs, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
 };
 use hil_common::time::{Nanos, Tick, sleep_until};
-use hil_common::wire::{Command, Control, EndReason, PlantCounters, RunEvent, Sample, decode, encode};
+use hil_common::wire::{
+    Command, Control, EndReason, PlantCounters, RunEvent, Sample, decode, decode_unvalidated, encode,
+};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
@@ -34,6 +36,9 @@ pub const START_MARGIN: Duration = Duration::from_millis(20);
 pub const DEADLINE_SLACK_DIV: u64 = 2;
 /// Real time: how long the plant waits after the last tick for the answers in flight.
 pub const END_GRACE: Duration = Duration::from_millis(50);
+/// Ticks of sensor delays the real-time loop remembers: answers older than this many
+/// ticks (10 s at h = 2.5 ms) report no injected part.
+const SENSOR_DELAY_RING: usize = 4096;
 /// How long the plant lingers after the trial for the monitor to drain its streams.
 pub const DRAIN_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -113,7 +118,9 @@ impl Io {
         let rej = rejected.clone();
         let command_bytes = Arc::new(AtomicU64::new(0));
         let cb = command_bytes.clone();
-        let sub = subscribe(session, keys.command(), move |bytes| match decode::<Command>(bytes) {
+        // a sound frame goes to the board even if its torque is not finite: the board
+        // never applies it, and puts the arm in the safe state at once
+        let sub = subscribe(session, keys.command(), move |bytes| match decode_unvalidated::<Command>(bytes) {
             Ok(c) => {
                 let _ = tx.send((c, Instant::now()));
                 cb.fetch_max(bytes.len() as u64, Ordering::Relaxed);
@@ -253,6 +260,11 @@ fn lockstep(
         if k == n {
             break;
         }
+        if board.fault_tick().is_some() {
+            board.advance();
+            io.publish_status(board, timing)?;
+            return Ok(EndReason::ControllerFault);
+        }
         if board.advance().diverged {
             io.publish_status(board, timing)?;
             return Ok(EndReason::Diverged);
@@ -272,11 +284,14 @@ fn realtime(
     let grid = board.grid();
     let slack_ns = grid.period_ns / DEADLINE_SLACK_DIV;
     let w = u64::from(s.timing.watchdog_ticks.max(1));
+    let reconnect_ticks = s.timing.reconnect_ticks();
     let t0 = Instant::now() + START_MARGIN;
     let at = |ns: Nanos| t0 + Duration::from_nanos(ns);
     let mut queue = SensorQueue::default();
-    // injected sensor delay of each tick's sample, for the round trip's injected part
-    let mut sensor_delay_ns: Vec<Nanos> = vec![0; n as usize + 1];
+    // injected sensor delay of the recent ticks' samples, for the round trip's injected
+    // part: a ring, so that a run of any length holds the same memory
+    let mut sensor_delay_ns: Vec<(u32, Nanos)> = vec![(u32::MAX, 0); SENSOR_DELAY_RING];
+    let ring = |tick: u32| tick as usize % SENSOR_DELAY_RING;
     let mut lost_at: Option<u32> = None;
     for k in 0..=n {
         if io.stop.load(Ordering::Relaxed) {
@@ -297,7 +312,10 @@ fn realtime(
                 let real_ns = arrived.saturating_duration_since(t0).as_nanos() as Nanos;
                 let injected = net.injected_command_ns(cmd.tick);
                 LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, injected.len());
-                let up = sensor_delay_ns.get(cmd.tick as usize).copied().unwrap_or(0);
+                let up = match sensor_delay_ns[ring(cmd.tick)] {
+                    (t, d) if t == cmd.tick => d,
+                    _ => 0,
+                };
                 for inj in injected {
                     timing.rtt_ns = (real_ns + inj).saturating_sub(grid.t_ns(Tick(cmd.tick)));
                     timing.injected_ns = up + inj;
@@ -310,7 +328,7 @@ fn realtime(
             }
         }
         if let Some(d) = net.send(&mut queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link) {
-            sensor_delay_ns[k as usize] = d;
+            sensor_delay_ns[ring(k)] = (k, d);
         }
         while let Some(d) = queue.pop_due(Some(Instant::now().saturating_duration_since(t0).as_nanos() as Nanos + 1)) {
             io.publish_sample(&d.sample)?;
@@ -321,15 +339,26 @@ fn realtime(
             c.deadline_misses += 1;
         }
         io.publish_status(board, timing)?;
-        // a dead controller: the watchdog takes the arm to the safe state, then we stop
-        if lost_at.is_none() && io.presence.was_lost(Role::Controller) {
-            lost_at = Some(k);
+        if board.fault_tick().is_some() {
+            return Ok(EndReason::ControllerFault);
         }
-        if let Some(l) = lost_at
-            && (board.is_safe() || u64::from(k - l) > 2 * w)
-        {
-            board.force_safe();
-            return Ok(EndReason::ControllerLost);
+        // a dead controller: without a reconnect window, the watchdog takes the arm to
+        // the safe state, then we stop; with one, the arm goes safe at once and we wait
+        // for a controller to come back (a fresh command re-arms by the policy)
+        if !io.presence.was_lost(Role::Controller) {
+            lost_at = None;
+        } else {
+            let l = u64::from(*lost_at.get_or_insert(k));
+            let k64 = u64::from(k);
+            if reconnect_ticks > 0 {
+                board.force_safe();
+                if k64 - l > reconnect_ticks {
+                    return Ok(EndReason::ControllerLost);
+                }
+            } else if board.is_safe() || k64 - l > 2 * w {
+                board.force_safe();
+                return Ok(EndReason::ControllerLost);
+            }
         }
     }
     // the answers to the last samples are still in flight: count them, they are not lost
@@ -353,7 +382,7 @@ pub fn main_with(args: &PlantArgs) -> std::process::ExitCode {
         }
         Err(e) => {
             eprintln!("plant: {e:#}");
-            std::process::ExitCode::FAILURE
+            std::process::ExitCode::from(hil_common::scenario::exit_code_of(e.as_ref()))
         }
     }
 }

@@ -101,6 +101,58 @@ pub fn run(name: &str, args: &[&str], timeout: Duration) -> RunOutput {
     RunOutput { status, summary: serde_json::from_str(&stdout).ok(), stderr, dir }
 }
 
+/// A `hilbench run` that is going on.
+pub struct Started {
+    pub dir: PathBuf,
+    pub child: Child,
+    pub stderr: std::io::BufReader<std::process::ChildStderr>,
+    /// Role name -> pid.
+    pub pids: std::collections::HashMap<String, i32>,
+}
+
+/// Starts `hilbench run --bench-id <name> --out <dir> ARGS` and reads the role pids from
+/// the launcher's first line, "hilbench: bench ID started (plant P, ...), run folder ...".
+pub fn start(name: &str, args: &[&str]) -> Started {
+    use std::io::BufRead;
+    let dir = run_dir(name);
+    let mut child = Command::new(HILBENCH)
+        .args(["run", "--bench-id", name, "--out"])
+        .arg(&dir)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("hilbench starts");
+    let mut stderr = std::io::BufReader::new(child.stderr.take().expect("stderr"));
+    let mut first = String::new();
+    stderr.read_line(&mut first).expect("the launcher reports its roles");
+    let list = first.split("started (").nth(1).and_then(|s| s.split(')').next()).unwrap_or_else(|| panic!("{first}"));
+    let pids = list
+        .split(", ")
+        .filter_map(|e| e.split_once(' ').and_then(|(role, pid)| Some((role.to_owned(), pid.parse().ok()?))))
+        .collect();
+    Started { dir, child, stderr, pids }
+}
+
+impl Started {
+    /// Waits for the launcher (bounded) and reads the run's summary file.
+    pub fn finish(mut self, timeout: Duration) -> RunOutput {
+        use std::io::Read;
+        let status = wait_bounded(&mut self.child, timeout);
+        let mut stderr = String::new();
+        let _ = self.stderr.read_to_string(&mut stderr);
+        let summary =
+            std::fs::read_to_string(self.dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
+        RunOutput { status, summary, stderr, dir: self.dir }
+    }
+
+    /// The run's endpoints.json (role or "router" -> endpoint).
+    pub fn endpoints(&self) -> serde_json::Map<String, Value> {
+        let text = std::fs::read_to_string(self.dir.join("endpoints.json")).expect("the launcher wrote endpoints.json");
+        serde_json::from_str(&text).expect("endpoints.json is a JSON object")
+    }
+}
+
 /// `hilbench sim --json ARGS`.
 pub fn sim(args: &[&str]) -> Value {
     let out = Command::new(HILBENCH).args(["sim", "--json"]).args(args).output().expect("hilbench sim runs");
@@ -125,28 +177,50 @@ pub struct Router {
     pub client_config: PathBuf,
 }
 
+fn spawn_router(endpoint: &str) -> Child {
+    Command::new(HILBENCH).args(["router", "--listen", endpoint]).stderr(Stdio::null()).spawn().expect("router starts")
+}
+
+/// Waits (bounded) until something listens on a `tcp/127.0.0.1:PORT` endpoint.
+fn wait_listening(endpoint: &str) {
+    let addr = endpoint.trim_start_matches("tcp/");
+    let start = Instant::now();
+    while std::net::TcpStream::connect(addr).is_err() {
+        assert!(start.elapsed() < Duration::from_secs(10), "nothing listens on {endpoint}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 impl Router {
     pub fn start(name: &str) -> Router {
         let dir = run_dir(name);
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         let endpoint = format!("tcp/127.0.0.1:{port}");
-        let child = Command::new(HILBENCH)
-            .args(["router", "--listen", &endpoint])
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("router starts");
+        let child = spawn_router(&endpoint);
         let client_config = dir.join("client.json5");
         std::fs::write(
             &client_config,
             format!("{{ mode: \"client\", connect: {{ endpoints: [\"{endpoint}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"),
         )
         .unwrap();
-        std::thread::sleep(Duration::from_millis(300));
+        wait_listening(&endpoint);
         Router { child, endpoint, client_config }
     }
 
     pub fn config_arg(&self) -> String {
         self.client_config.to_str().unwrap().to_owned()
+    }
+
+    /// Kills the router: every path through it is cut.
+    pub fn stop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+
+    /// A new router on the same endpoint.
+    pub fn restart(&mut self) {
+        self.child = spawn_router(&self.endpoint);
+        wait_listening(&self.endpoint);
     }
 }
 

@@ -1,0 +1,235 @@
+//! `hilbench soak --minutes N`: one long real-time run of the three processes, with
+//! each role's resident memory (RSS, from /proc/<pid>/status) sampled while it goes.
+//! Writes `soak.csv` and `soak.png`/`soak.svg` (RSS over time) beside the run's own
+//! files, and reports growth per role, deadline misses and watchdog trips.
+
+use crate::launcher::{Launch, launch};
+use crate::scenario_args::ScenarioArgs;
+use hil_common::scenario::ClockMode;
+use hil_common::session::ZenohProfile;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Samples before this fraction of the run are warm-up (allocators, Zenoh's buffers
+/// and the recorder's first chunks fill up): growth is measured after it.
+pub const WARM_UP_FRACTION: f64 = 0.1;
+/// Longest soak (minutes): a day.
+pub const MAX_MINUTES: f64 = 1440.0;
+
+#[derive(Debug, clap::Args)]
+pub struct SoakArgs {
+    /// Length of the run (minutes).
+    #[arg(long, default_value_t = 10.0)]
+    pub minutes: f64,
+    /// Seconds between RSS samples.
+    #[arg(long, default_value_t = 5.0)]
+    pub every_s: f64,
+    /// Run folder (default: runs/soak-<bench-id>/).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+}
+
+/// One RSS sample of one role.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RssSample {
+    pub t_s: f64,
+    pub role: String,
+    pub rss_kib: u64,
+}
+
+/// Memory of one role over the soak.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RoleMemory {
+    pub role: String,
+    /// RSS at the end of the warm-up and at the last sample (KiB).
+    pub after_warm_up_kib: u64,
+    pub last_kib: u64,
+    pub max_kib: u64,
+    /// Least-squares slope of RSS after the warm-up (KiB per minute).
+    pub slope_kib_per_min: f64,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SoakReport {
+    pub minutes: f64,
+    pub ticks: u32,
+    pub outcome: String,
+    pub deadline_misses: u64,
+    pub watchdog_trips: u64,
+    pub l2_true_rad_s: f64,
+    pub memory: Vec<RoleMemory>,
+    pub run_folder: PathBuf,
+}
+
+/// Resident set size of a process (KiB), from /proc.
+pub fn rss_kib(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// Slope of y over x by least squares (0 for fewer than two points).
+fn slope(points: &[(f64, f64)]) -> f64 {
+    let n = points.len() as f64;
+    if points.len() < 2 {
+        return 0.0;
+    }
+    let (mx, my) = (points.iter().map(|p| p.0).sum::<f64>() / n, points.iter().map(|p| p.1).sum::<f64>() / n);
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    if sxx > 0.0 { sxy / sxx } else { 0.0 }
+}
+
+/// What the samples say of each role's memory.
+pub fn memory(samples: &[RssSample], total_s: f64) -> Vec<RoleMemory> {
+    let warm_s = total_s * WARM_UP_FRACTION;
+    let mut roles: Vec<String> = samples.iter().map(|s| s.role.clone()).collect();
+    roles.sort();
+    roles.dedup();
+    roles
+        .into_iter()
+        .map(|role| {
+            let mine: Vec<&RssSample> = samples.iter().filter(|s| s.role == role).collect();
+            let after: Vec<&RssSample> = mine.iter().copied().filter(|s| s.t_s >= warm_s).collect();
+            let pts: Vec<(f64, f64)> = after.iter().map(|s| (s.t_s / 60.0, s.rss_kib as f64)).collect();
+            RoleMemory {
+                after_warm_up_kib: after.first().map(|s| s.rss_kib).unwrap_or(0),
+                last_kib: mine.last().map(|s| s.rss_kib).unwrap_or(0),
+                max_kib: mine.iter().map(|s| s.rss_kib).max().unwrap_or(0),
+                slope_kib_per_min: slope(&pts),
+                role,
+            }
+        })
+        .collect()
+}
+
+/// Runs the soak and writes its files.
+pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
+    let mut s = args.scenario.resolve()?;
+    s.clock = ClockMode::Realtime;
+    s.duration_s = args.minutes * 60.0;
+    s.validate()?;
+    let bench_id = crate::launcher::fresh_bench_id();
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("soak-{bench_id}")));
+    let l = Launch {
+        scenario: s,
+        bench_id,
+        out: out.clone(),
+        zenoh_config: None,
+        profile: ZenohProfile::default(),
+        env: Vec::new(),
+        tui: false,
+        figures: true,
+        secure: false,
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut sampler = None;
+    let (every, total_s) = (Duration::from_secs_f64(args.every_s), args.minutes * 60.0);
+    let result = launch(&l, |pids| {
+        let pids: Vec<(String, u32)> = pids.iter().map(|(n, p)| ((*n).to_owned(), *p)).collect();
+        let stop = stop.clone();
+        sampler = Some(std::thread::spawn(move || sample(&pids, every, total_s, &stop)));
+    })?;
+    stop.store(true, Ordering::Relaxed);
+    let samples = sampler.and_then(|h| h.join().ok()).unwrap_or_default();
+    write_csv(&samples, &out.join("soak.csv"))?;
+    crate::plot::soak_figure(&samples, total_s, &out.join("soak.png"), &out.join("soak.svg"))?;
+    let summary = result.summary.ok_or_else(|| anyhow::anyhow!("no summary in {}", out.display()))?;
+    Ok(SoakReport {
+        minutes: args.minutes,
+        ticks: summary.ticks,
+        outcome: summary.outcome.clone(),
+        deadline_misses: summary.timing.as_ref().map(|t| t.deadline_misses).unwrap_or(0),
+        watchdog_trips: summary.watchdog_trips,
+        l2_true_rad_s: summary.tracking.l2_true_rad_s,
+        memory: memory(&samples, total_s),
+        run_folder: out,
+    })
+}
+
+fn sample(pids: &[(String, u32)], every: Duration, total_s: f64, stop: &AtomicBool) -> Vec<RssSample> {
+    let start = Instant::now();
+    let mut out = Vec::new();
+    let mut next = start;
+    while !stop.load(Ordering::Relaxed) {
+        if Instant::now() >= next {
+            next += every;
+            let t_s = start.elapsed().as_secs_f64();
+            let mut line = format!("soak {:>6.0} s of {total_s:.0} s: RSS", t_s);
+            for (role, pid) in pids {
+                if let Some(kib) = rss_kib(*pid) {
+                    out.push(RssSample { t_s, role: role.clone(), rss_kib: kib });
+                    line.push_str(&format!("  {role} {:.1} MiB", kib as f64 / 1024.0));
+                }
+            }
+            eprintln!("{line}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    out
+}
+
+fn write_csv(samples: &[RssSample], path: &std::path::Path) -> anyhow::Result<()> {
+    let mut w = csv::Writer::from_path(path)?;
+    for s in samples {
+        w.serialize(s)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+impl SoakReport {
+    pub fn to_text(&self) -> String {
+        let mut t = format!(
+            "soak              {:.1} min, {} ticks, {}\ndeadline misses   {}\nwatchdog trips    {}\nL2_T true         {:.6} rad/s\n",
+            self.minutes, self.ticks, self.outcome, self.deadline_misses, self.watchdog_trips, self.l2_true_rad_s
+        );
+        for m in &self.memory {
+            t.push_str(&format!(
+                "RSS {:<13} {:.1} MiB after warm-up, {:.1} MiB at the end, max {:.1} MiB, slope {:+.1} KiB/min\n",
+                m.role,
+                m.after_warm_up_kib as f64 / 1024.0,
+                m.last_kib as f64 / 1024.0,
+                m.max_kib as f64 / 1024.0,
+                m.slope_kib_per_min
+            ));
+        }
+        t.push_str(&format!("files             {}/soak.csv, soak.png\n", self.run_folder.display()));
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slope_of_a_line_and_of_noise() {
+        let line: Vec<(f64, f64)> = (0..10).map(|i| (f64::from(i), 3.0 * f64::from(i) + 7.0)).collect();
+        assert!((slope(&line) - 3.0).abs() < 1e-12);
+        let flat: Vec<(f64, f64)> = (0..10).map(|i| (f64::from(i), if i % 2 == 0 { 5.0 } else { 6.0 })).collect();
+        assert!(slope(&flat).abs() < 0.1);
+    }
+
+    #[test]
+    fn growth_is_measured_after_the_warm_up() {
+        let mut samples = Vec::new();
+        for i in 0..=60 {
+            let t_s = f64::from(i) * 10.0;
+            // a jump in the warm-up, then flat
+            let kib = if t_s < 30.0 { 1000 + i as u64 * 500 } else { 9000 };
+            samples.push(RssSample { t_s, role: "plant".into(), rss_kib: kib });
+        }
+        let m = &memory(&samples, 600.0)[0];
+        assert_eq!((m.after_warm_up_kib, m.last_kib), (9000, 9000));
+        assert_eq!(m.slope_kib_per_min, 0.0);
+        assert!(rss_kib(std::process::id()).is_some_and(|k| k > 0));
+    }
+}

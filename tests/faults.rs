@@ -1,0 +1,117 @@
+//! Faults of real processes, each stating what is lost: a controller killed and
+//! restarted, the plant killed, the Zenoh path cut and restored, a controller that sends
+//! NaN. (A controller or a monitor killed for good: tests/realtime.rs.) Real-time tests
+//! share the machine's two cores: they run one at a time.
+
+mod support;
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::Duration;
+use support::*;
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+const TIMEOUT: Duration = Duration::from_secs(90);
+
+fn log(dir: &std::path::Path, role: &str) -> String {
+    std::fs::read_to_string(dir.join(format!("{role}.log"))).unwrap_or_default()
+}
+
+/// Controller killed at 2 s, a new one started by hand at 3 s (`--reconnect-ms 4000`):
+/// the arm goes safe at once when the controller's token vanishes, the new controller's
+/// first command re-arms it (`rearm = "fresh-command"`), and the trial completes. Lost:
+/// the commands of the gap; the new controller starts from z = 0.
+#[test]
+fn a_restarted_controller_rearms_the_arm() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = start("restart", &["--clock", "realtime", "--duration", "8", "--reconnect-ms", "4000"]);
+    let eps = run.endpoints();
+    std::thread::sleep(Duration::from_secs(2));
+    sigkill(run.pids["controller"]);
+    std::thread::sleep(Duration::from_secs(1));
+    let connect = format!("{},{}", eps["plant"].as_str().unwrap(), eps["monitor"].as_str().unwrap());
+    let scenario = run.dir.join("scenario.toml");
+    let mut second = Command::new(HILBENCH)
+        .args(["controller", "--bench-id", "restart", "--connect", &connect, "--scenario"])
+        .arg(&scenario)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the second controller starts");
+    let out = run.finish(TIMEOUT);
+    let second = wait_bounded(&mut second, Duration::from_secs(20));
+    assert!(second.is_some_and(|s| s.success()), "the second controller ends with the trial");
+    let s = out.expect_summary();
+    assert_eq!(s["outcome"], "complete", "{}\n{}", out.stderr, log(&out.dir, "plant"));
+    assert!(out.stderr.contains("controller killed by signal 9"), "{}", out.stderr);
+    let (trips, safe) = (s["watchdog_trips"].as_u64().unwrap(), s["safe_ticks"].as_u64().unwrap());
+    assert!(trips >= 1, "the arm went safe: {s}");
+    // about 1 s (400 ticks) of the gap, and not the rest of the trial
+    assert!((100..1200).contains(&safe), "{safe} safe ticks");
+    let measured = s["samples_measured"].as_u64().unwrap();
+    assert!(measured > 2400, "both controllers answered: {measured} of 3200");
+}
+
+/// Plant killed at 1.5 s: the controller and the monitor see its token vanish and exit
+/// with a clear message; the monitor writes the summary up to the kill. Lost: the rest
+/// of the trial.
+#[test]
+fn a_killed_plant_ends_the_others_cleanly() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = start("kill-plant", &["--clock", "realtime", "--duration", "8"]);
+    std::thread::sleep(Duration::from_millis(1500));
+    sigkill(run.pids["plant"]);
+    let out = run.finish(TIMEOUT);
+    assert!(out.status.is_some_and(|s| !s.success()), "a dead plant is a failed run");
+    assert!(out.stderr.contains("plant killed by signal 9"), "{}", out.stderr);
+    assert!(log(&out.dir, "controller").contains("the plant of bench kill-plant is gone"), "{}", out.stderr);
+    assert!(log(&out.dir, "monitor").contains("the plant vanished"), "{}", log(&out.dir, "monitor"));
+    assert!(!out.stderr.contains("did not stop in time"), "{}", out.stderr);
+    let s = out.expect_summary();
+    assert_eq!(s["outcome"], "aborted: plant lost");
+    let n = s["samples_true"].as_u64().unwrap();
+    assert!((300..800).contains(&n), "about 1.5 s of statuses: {n}");
+}
+
+/// The only Zenoh router between the roles stopped at 2 s and restarted on the same
+/// endpoint at 3 s (`--reconnect-ms 5000`): every role loses the others; the plant
+/// holds the arm safe until the controller is back, and the trial completes. Lost:
+/// the samples, commands and statuses of the outage (counted as lost).
+#[test]
+fn a_cut_zenoh_path_is_survived_when_restored() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let mut router = Router::start("cut-router");
+    let args = ["--clock", "realtime", "--duration", "8", "--reconnect-ms", "5000", "--zenoh-config"];
+    let run = start("cut", &[&args[..], &[&router.config_arg()]].concat());
+    std::thread::sleep(Duration::from_secs(2));
+    router.stop();
+    std::thread::sleep(Duration::from_secs(1));
+    router.restart();
+    let out = run.finish(TIMEOUT);
+    assert!(out.status.is_some_and(|s| s.success()), "{}", out.stderr);
+    let s = out.expect_summary();
+    assert_eq!(s["outcome"], "complete");
+    assert!(s["watchdog_trips"].as_u64().unwrap() >= 1, "the arm went safe in the outage: {s}");
+    let lost = s["messages"]["lost"].as_u64().unwrap();
+    assert!(lost >= 400, "at least the second of the outage is lost: {lost}");
+    let received = s["messages"]["received"].as_u64().unwrap();
+    assert!(received > 1600, "commands flowed again after the restart: {received}");
+}
+
+/// From tick 1000 on the controller sends NaN torques (fault injection): the plant never
+/// applies one, puts the arm in the safe state at once and ends the run saying why.
+#[test]
+fn a_non_finite_torque_puts_the_arm_safe_and_ends_the_run() {
+    let dir = run_dir("nan");
+    let out = Command::new(HILBENCH)
+        .args(["run", "--clock", "lockstep", "--json", "--bench-id", "nan", "--out"])
+        .arg(&dir)
+        .env("HILBENCH_FAULT_NAN_AT_TICK", "1000")
+        .output()
+        .expect("hilbench runs");
+    assert!(!out.status.success(), "a faulty controller is a failed run");
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).expect("a summary");
+    assert_eq!(s["outcome"], "aborted: the controller sent a non-finite or out-of-range torque");
+    assert_eq!(s["ticks"], 1001, "the arm went safe in the interval after tick 1000: {s}");
+    assert!(s["safe_ticks"].as_u64().unwrap() >= 1 && s["watchdog_trips"] == 1, "{s}");
+    assert!(s["l2_true_rad_s"].as_f64().unwrap().is_finite());
+    assert!(s["messages"]["rejected"].as_u64().unwrap() >= 1);
+}
