@@ -44,6 +44,8 @@ pub enum Cmd {
     Sweep(crate::sweep::SweepArgs),
     /// Measure the loop against raw Zenoh ping-pong (figures for BENCHMARKS.md).
     Perf(crate::perf::PerfArgs),
+    /// Run one trial of roles started elsewhere, once all three are present.
+    Coordinate(crate::coordinate::CoordinateArgs),
     /// A long real-time run with each role's memory sampled (RSS over time, misses, trips).
     Soak(crate::soak::SoakArgs),
     /// A hostile session on a bench's keys: replays, bit flips, garbage (and forgeries).
@@ -263,6 +265,14 @@ pub fn main() -> ExitCode {
             ExitCode::SUCCESS
         }),
         Some(Cmd::Perf(a)) => crate::perf::perf(a).map(|()| ExitCode::SUCCESS),
+        Some(Cmd::Coordinate(a)) => crate::coordinate::coordinate(a).and_then(|s| {
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&s)?);
+            } else {
+                print!("{}", s.to_text());
+            }
+            Ok(if s.outcome == "complete" { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+        }),
         Some(Cmd::Soak(a)) => soak(a),
         Some(Cmd::Attack(a)) => crate::attack::attack(a).and_then(|r| {
             println!("{}", serde_json::to_string_pretty(&r)?);

@@ -4,6 +4,7 @@
 
 pub mod attack;
 pub mod cli;
+pub mod coordinate;
 pub mod launcher;
 pub mod paper;
 pub mod perf;

@@ -21,16 +21,18 @@ use std::time::{Duration, Instant};
 pub const ROUND_TRIPS: usize = 4000;
 /// Round trips discarded before measuring (connection warm-up).
 pub const WARMUP: usize = 200;
-/// Payload sizes of the loop (bytes): a sample out, a command back (README, wire).
-pub const PING_BYTES: usize = 11;
-pub const PONG_BYTES: usize = 20;
+/// Payload sizes of the loop (bytes): a sample out, a command back, checksums included
+/// (README, wire).
+pub const PING_BYTES: usize = 15;
+pub const PONG_BYTES: usize = 24;
 
 #[derive(Debug, clap::Args)]
 pub struct PerfArgs {
     /// Run folder for the bench runs (default: runs/perf-<pid>).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Only these variants (standard, lowlatency, standard-1rx); default: all.
+    /// Only these variants (standard, lowlatency, standard-1rx, via-router, via-zenohd);
+    /// default: all (via-zenohd only where zenohd is installed).
     #[arg(long, value_delimiter = ',')]
     pub variants: Vec<String>,
     /// Print the report as JSON.
@@ -46,6 +48,15 @@ pub struct PongArgs {
     pub net: NetworkArgs,
 }
 
+/// A Zenoh router every session of a variant joins as a client.
+#[derive(Debug, Clone, Serialize)]
+pub enum Hub {
+    /// `hilbench router`: a session in router mode.
+    Hilbench,
+    /// zenohd, the Zenoh project's router.
+    Zenohd(PathBuf),
+}
+
 /// One Zenoh set-up to measure.
 #[derive(Debug, Clone, Serialize)]
 pub struct Variant {
@@ -53,18 +64,84 @@ pub struct Variant {
     #[serde(skip)]
     pub profile: ZenohProfile,
     pub env: Vec<(String, String)>,
+    /// None: peer to peer over loopback.
+    pub hub: Option<Hub>,
+}
+
+/// zenohd: HILBENCH_ZENOHD, else `target/tools/bin/zenohd` (where `.ci/run` installs
+/// it), else the PATH.
+pub fn find_zenohd() -> Option<PathBuf> {
+    let installed = PathBuf::from("target/tools/bin/zenohd");
+    let on_path =
+        std::env::var_os("PATH").and_then(|p| std::env::split_paths(&p).map(|d| d.join("zenohd")).find(|f| f.exists()));
+    std::env::var_os("HILBENCH_ZENOHD").map(PathBuf::from).or(installed.exists().then_some(installed)).or(on_path)
 }
 
 pub fn variants() -> Vec<Variant> {
-    vec![
-        Variant { name: "standard", profile: ZenohProfile::Standard, env: vec![] },
-        Variant { name: "lowlatency", profile: ZenohProfile::Lowlatency, env: vec![] },
+    let plain = |name, profile| Variant { name, profile, env: vec![], hub: None };
+    let mut v = vec![
+        plain("standard", ZenohProfile::Standard),
+        plain("lowlatency", ZenohProfile::Lowlatency),
         Variant {
             name: "standard-1rx",
             profile: ZenohProfile::Standard,
             env: vec![("ZENOH_RUNTIME".into(), "(rx: (worker_threads: 1), app: (worker_threads: 1))".into())],
+            hub: None,
         },
-    ]
+        Variant { hub: Some(Hub::Hilbench), ..plain("via-router", ZenohProfile::Standard) },
+    ];
+    if let Some(z) = find_zenohd() {
+        v.push(Variant { hub: Some(Hub::Zenohd(z)), ..plain("via-zenohd", ZenohProfile::Standard) });
+    }
+    v
+}
+
+/// A running router of a variant, killed on drop, and the client config that joins it.
+struct RunningHub {
+    child: std::process::Child,
+    client_config: PathBuf,
+}
+
+impl Drop for RunningHub {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn start_hub(hub: &Hub, dir: &std::path::Path) -> anyhow::Result<RunningHub> {
+    std::fs::create_dir_all(dir)?;
+    let port = free_port()?;
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let router_cfg = dir.join("router.json5");
+    std::fs::write(
+        &router_cfg,
+        format!(
+            "{{ mode: \"router\", listen: {{ endpoints: [\"{ep}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"
+        ),
+    )?;
+    let mut cmd = match hub {
+        Hub::Hilbench => {
+            let mut c = std::process::Command::new(std::env::current_exe()?);
+            c.arg("router").arg("--zenoh-config").arg(&router_cfg);
+            c
+        }
+        Hub::Zenohd(z) => {
+            let mut c = std::process::Command::new(z);
+            c.arg("--config").arg(&router_cfg);
+            c
+        }
+    };
+    let child = cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn()?;
+    let client_config = dir.join("client.json5");
+    std::fs::write(
+        &client_config,
+        format!(
+            "{{ mode: \"client\", connect: {{ endpoints: [\"{ep}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"
+        ),
+    )?;
+    crate::secure::wait_listening(port)?;
+    Ok(RunningHub { child, client_config })
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -103,18 +180,29 @@ pub fn pong(args: &PongArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn raw_ping_pong(v: &Variant, id: &str) -> anyhow::Result<(f64, Percentiles, Percentiles)> {
+fn raw_ping_pong(v: &Variant, id: &str, hub: Option<&RunningHub>) -> anyhow::Result<(f64, Percentiles, Percentiles)> {
     let (p_ping, p_pong) = (free_port()?, free_port()?);
     let (ep_ping, ep_pong) = (format!("tcp/127.0.0.1:{p_ping}"), format!("tcp/127.0.0.1:{p_pong}"));
+    let pong_net: Vec<String> = match hub {
+        Some(h) => vec!["--zenoh-config".into(), h.client_config.display().to_string()],
+        None => vec!["--listen".into(), ep_pong.clone(), "--connect".into(), ep_ping.clone()],
+    };
     let mut child = std::process::Command::new(std::env::current_exe()?)
-        .args(["pong", "--bench-id", id, "--listen", &ep_pong, "--connect", &ep_ping, "--profile", v.profile.name()])
+        .args(["pong", "--bench-id", id, "--profile", v.profile.name()])
+        .args(&pong_net)
         .envs(v.env.iter().map(|(k, x)| (k, x)))
         .stderr(std::process::Stdio::null())
         .spawn()
         .context("starting pong")?;
     let result = (|| {
-        let net =
-            NetworkArgs { listen: vec![ep_ping], connect: vec![ep_pong], profile: v.profile, ..Default::default() };
+        let net = match hub {
+            Some(h) => {
+                NetworkArgs { zenoh_config: Some(h.client_config.clone()), profile: v.profile, ..Default::default() }
+            }
+            None => {
+                NetworkArgs { listen: vec![ep_ping], connect: vec![ep_pong], profile: v.profile, ..Default::default() }
+            }
+        };
         let session = net.open()?;
         let ping = loop_publisher(&session, format!("hil/{id}/perf/ping"))?;
         let (tx, rx) = mpsc::channel::<Instant>();
@@ -155,13 +243,19 @@ fn raw_ping_pong(v: &Variant, id: &str) -> anyhow::Result<(f64, Percentiles, Per
     result
 }
 
-fn bench_run(v: &Variant, clock: ClockMode, out: &std::path::Path, id: &str) -> anyhow::Result<Summary> {
+fn bench_run(
+    v: &Variant,
+    clock: ClockMode,
+    out: &std::path::Path,
+    id: &str,
+    hub: Option<&RunningHub>,
+) -> anyhow::Result<Summary> {
     let scenario = Scenario { clock, ..Scenario::default() };
     let l = Launch {
         scenario,
         bench_id: id.into(),
         out: out.join(id),
-        zenoh_config: None,
+        zenoh_config: hub.map(|h| h.client_config.clone()),
         profile: v.profile,
         env: v.env.clone(),
         tui: false,
@@ -174,12 +268,13 @@ fn bench_run(v: &Variant, clock: ClockMode, out: &std::path::Path, id: &str) -> 
 
 pub fn measure(v: &Variant, out: &std::path::Path) -> anyhow::Result<VariantReport> {
     let tag = format!("perf-{}-{}", v.name, std::process::id());
+    let hub = v.hub.as_ref().map(|h| start_hub(h, &out.join(format!("{tag}-hub")))).transpose()?;
     eprintln!("perf [{}]: raw Zenoh ping-pong, {ROUND_TRIPS} round trips back to back and at 400 Hz", v.name);
-    let (raw_total, raw_b2b, raw_paced) = raw_ping_pong(v, &tag)?;
+    let (raw_total, raw_b2b, raw_paced) = raw_ping_pong(v, &tag, hub.as_ref())?;
     eprintln!("perf [{}]: lockstep 10-s trial", v.name);
-    let ls = bench_run(v, ClockMode::Lockstep, out, &format!("{tag}-ls"))?;
+    let ls = bench_run(v, ClockMode::Lockstep, out, &format!("{tag}-ls"), hub.as_ref())?;
     eprintln!("perf [{}]: real-time 10-s trial", v.name);
-    let rt = bench_run(v, ClockMode::Realtime, out, &format!("{tag}-rt"))?;
+    let rt = bench_run(v, ClockMode::Realtime, out, &format!("{tag}-rt"), hub.as_ref())?;
     let (ls_t, rt_t) = (ls.timing.context("lockstep timing")?, rt.timing.context("realtime timing")?);
     Ok(VariantReport {
         variant: v.clone(),

@@ -15,6 +15,11 @@ use std::time::{Duration, Instant};
 /// Samples before this fraction of the run are warm-up (allocators, Zenoh's buffers
 /// and the recorder's first chunks fill up): growth is measured after it.
 pub const WARM_UP_FRACTION: f64 = 0.1;
+/// A sampling window in which the host stole at least this much CPU time (s) is a
+/// stolen window: deadline misses in it are explained by the host, not the bench.
+pub const STOLEN_WINDOW_S: f64 = 0.01;
+/// USER_HZ: the unit of /proc/stat's times on Linux.
+const USER_HZ: f64 = 100.0;
 /// Longest soak (minutes): a day.
 pub const MAX_MINUTES: f64 = 1440.0;
 
@@ -56,12 +61,44 @@ pub struct RoleMemory {
     pub slope_kib_per_min: f64,
 }
 
+/// One sampling window: host steal time, how busy the machine was, how often the
+/// plant was preempted, and the deadline misses of the ticks in it.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct Window {
+    pub start_s: f64,
+    pub steal_s: f64,
+    /// Fraction of all CPUs' time not idle.
+    pub busy: f64,
+    /// Times the plant's threads were preempted (involuntary context switches).
+    pub plant_preempted: u64,
+    pub misses: u64,
+}
+
+/// Machine-wide counters read at each sample.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Counters {
+    pub t_s: f64,
+    pub steal_s: f64,
+    pub busy_s: f64,
+    pub total_s: f64,
+    pub plant_preempted: u64,
+}
+
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SoakReport {
     pub minutes: f64,
     pub ticks: u32,
     pub outcome: String,
     pub deadline_misses: u64,
+    /// CPU time the host stole from this VM over the run (s, all vCPUs).
+    pub host_steal_s: f64,
+    /// Deadline misses in windows where the host stole at least [`STOLEN_WINDOW_S`].
+    pub misses_in_stolen_windows: u64,
+    /// Misses per window against the plant's preemptions in it, in quartiles of the
+    /// windows by preemptions: (most preemptions in the quartile, misses per window).
+    pub misses_by_preemption: Vec<(u64, f64)>,
+    pub windows: usize,
+    pub stolen_windows: usize,
     pub watchdog_trips: u64,
     pub l2_true_rad_s: f64,
     pub memory: Vec<RoleMemory>,
@@ -73,6 +110,68 @@ pub fn rss_kib(pid: u32) -> Option<u64> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
     let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
     line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// /proc/stat's all-CPU times so far (s): (steal, not idle, total).
+pub fn cpu_times_s() -> Option<(f64, f64, f64)> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let cpu = stat.lines().find(|l| l.starts_with("cpu "))?;
+    let v: Vec<f64> = cpu.split_whitespace().skip(1).take(8).filter_map(|x| x.parse().ok()).collect();
+    // user nice system idle iowait irq softirq steal
+    let a: [f64; 8] = v.try_into().ok()?;
+    let (idle, iowait, steal) = (a[3], a[4], a[7]);
+    let total: f64 = a.iter().sum();
+    Some((steal / USER_HZ, (total - idle - iowait) / USER_HZ, total / USER_HZ))
+}
+
+/// Involuntary context switches of all of a process's threads so far.
+pub fn preempted(pid: u32) -> Option<u64> {
+    let dir = std::fs::read_dir(format!("/proc/{pid}/task")).ok()?;
+    let mut n = 0;
+    // a thread may end while we read: it just does not count
+    for task in dir.flatten() {
+        let Ok(status) = std::fs::read_to_string(task.path().join("status")) else { continue };
+        let line = status.lines().find(|l| l.starts_with("nonvoluntary_ctxt_switches:"));
+        n += line.and_then(|l| l.split_whitespace().nth(1)).and_then(|x| x.parse::<u64>().ok()).unwrap_or(0);
+    }
+    Some(n)
+}
+
+/// Sampling windows between consecutive counter readings, with the deadline misses of
+/// the ticks whose status arrived in them.
+pub fn windows(c: &[Counters], late_at_s: &[f64]) -> Vec<Window> {
+    let mut w: Vec<Window> = c
+        .windows(2)
+        .map(|p| Window {
+            start_s: p[0].t_s,
+            steal_s: (p[1].steal_s - p[0].steal_s).max(0.0),
+            busy: (p[1].busy_s - p[0].busy_s) / (p[1].total_s - p[0].total_s).max(1e-9),
+            plant_preempted: p[1].plant_preempted.saturating_sub(p[0].plant_preempted),
+            misses: 0,
+        })
+        .collect();
+    let end_s = c.last().map(|x| x.t_s).unwrap_or(0.0);
+    for t in late_at_s.iter().filter(|t| **t < end_s) {
+        let i = w.partition_point(|x| x.start_s <= *t);
+        if let Some(x) = i.checked_sub(1).and_then(|i| w.get_mut(i)) {
+            x.misses += 1;
+        }
+    }
+    w
+}
+
+/// The windows in quartiles by the plant's preemptions: (largest count, mean misses).
+fn by_preemption(w: &[Window]) -> Vec<(u64, f64)> {
+    let mut sorted: Vec<&Window> = w.iter().collect();
+    sorted.sort_by_key(|x| x.plant_preempted);
+    let q = sorted.len().div_ceil(4).max(1);
+    sorted
+        .chunks(q)
+        .map(|c| {
+            let top = c.last().map(|x| x.plant_preempted).unwrap_or(0);
+            (top, c.iter().map(|x| x.misses as f64).sum::<f64>() / c.len() as f64)
+        })
+        .collect()
 }
 
 /// Slope of y over x by least squares (0 for fewer than two points).
@@ -130,7 +229,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         secure: false,
     };
     let stop = Arc::new(AtomicBool::new(false));
-    let mut sampler = None;
+    let mut sampler: Option<std::thread::JoinHandle<(Vec<RssSample>, Vec<Counters>)>> = None;
     let (every, total_s) = (Duration::from_secs_f64(args.every_s), args.minutes * 60.0);
     let result = launch(&l, |pids| {
         let pids: Vec<(String, u32)> = pids.iter().map(|(n, p)| ((*n).to_owned(), *p)).collect();
@@ -138,15 +237,36 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         sampler = Some(std::thread::spawn(move || sample(&pids, every, total_s, &stop)));
     })?;
     stop.store(true, Ordering::Relaxed);
-    let samples = sampler.and_then(|h| h.join().ok()).unwrap_or_default();
-    write_csv(&samples, &out.join("soak.csv"))?;
-    crate::plot::soak_figure(&samples, total_s, &out.join("soak.png"), &out.join("soak.svg"))?;
+    let (samples, steal) = sampler.and_then(|h| h.join().ok()).unwrap_or_default();
     let summary = result.summary.ok_or_else(|| anyhow::anyhow!("no summary in {}", out.display()))?;
+    // when each late tick's status reached the monitor (its clock starts with ours)
+    let slack_ns = l.scenario.timing.tick_ns / 2;
+    let rec = hil_monitor::recording::read(&out.join(hil_monitor::recording::MCAP_FILE))?;
+    let late_at_s: Vec<f64> = rec
+        .records
+        .iter()
+        .filter_map(|(at, r)| match r {
+            hil_monitor::collector::Record::Status(st) if u64::from(st.lateness_ns) > slack_ns => {
+                Some(*at as f64 / 1e9)
+            }
+            _ => None,
+        })
+        .collect();
+    let win = windows(&steal, &late_at_s);
+    write_csv(&samples, &out.join("soak.csv"))?;
+    write_csv(&win, &out.join("soak-windows.csv"))?;
+    crate::plot::soak_figure(&samples, &win, total_s, &out.join("soak.png"), &out.join("soak.svg"))?;
+    let stolen = |w: &&Window| w.steal_s >= STOLEN_WINDOW_S;
     Ok(SoakReport {
         minutes: args.minutes,
         ticks: summary.ticks,
         outcome: summary.outcome.clone(),
         deadline_misses: summary.timing.as_ref().map(|t| t.deadline_misses).unwrap_or(0),
+        host_steal_s: steal.last().map(|s| s.steal_s).unwrap_or(0.0) - steal.first().map(|s| s.steal_s).unwrap_or(0.0),
+        misses_by_preemption: by_preemption(&win),
+        misses_in_stolen_windows: win.iter().filter(stolen).map(|w| w.misses).sum(),
+        windows: win.len(),
+        stolen_windows: win.iter().filter(stolen).count(),
         watchdog_trips: summary.watchdog_trips,
         l2_true_rad_s: summary.tracking.l2_true_rad_s,
         memory: memory(&samples, total_s),
@@ -154,14 +274,26 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     })
 }
 
-fn sample(pids: &[(String, u32)], every: Duration, total_s: f64, stop: &AtomicBool) -> Vec<RssSample> {
+fn sample(pids: &[(String, u32)], every: Duration, total_s: f64, stop: &AtomicBool) -> (Vec<RssSample>, Vec<Counters>) {
     let start = Instant::now();
     let mut out = Vec::new();
+    let mut steal = Vec::new();
+    let plant = pids.iter().find(|(r, _)| r == "plant").map(|(_, p)| *p);
+    let read = |t_s: f64| {
+        cpu_times_s().map(|(steal_s, busy_s, total_s)| Counters {
+            t_s,
+            steal_s,
+            busy_s,
+            total_s,
+            plant_preempted: plant.and_then(preempted).unwrap_or(0),
+        })
+    };
     let mut next = start;
     while !stop.load(Ordering::Relaxed) {
         if Instant::now() >= next {
             next += every;
             let t_s = start.elapsed().as_secs_f64();
+            steal.extend(read(t_s));
             let mut line = format!("soak {:>6.0} s of {total_s:.0} s: RSS", t_s);
             for (role, pid) in pids {
                 if let Some(kib) = rss_kib(*pid) {
@@ -173,10 +305,11 @@ fn sample(pids: &[(String, u32)], every: Duration, total_s: f64, stop: &AtomicBo
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    out
+    steal.extend(read(start.elapsed().as_secs_f64()));
+    (out, steal)
 }
 
-fn write_csv(samples: &[RssSample], path: &std::path::Path) -> anyhow::Result<()> {
+fn write_csv<T: serde::Serialize>(samples: &[T], path: &std::path::Path) -> anyhow::Result<()> {
     let mut w = csv::Writer::from_path(path)?;
     for s in samples {
         w.serialize(s)?;
@@ -188,8 +321,19 @@ fn write_csv(samples: &[RssSample], path: &std::path::Path) -> anyhow::Result<()
 impl SoakReport {
     pub fn to_text(&self) -> String {
         let mut t = format!(
-            "soak              {:.1} min, {} ticks, {}\ndeadline misses   {}\nwatchdog trips    {}\nL2_T true         {:.6} rad/s\n",
-            self.minutes, self.ticks, self.outcome, self.deadline_misses, self.watchdog_trips, self.l2_true_rad_s
+            "soak              {:.1} min, {} ticks, {}\ndeadline misses   {} ({} in the {} of {} windows where the host stole >= {} s; {:.1} s stolen in all)\nmisses/window     {} (quartiles of windows by the plant's preemptions: up to N preemptions, misses per window)\nwatchdog trips    {}\nL2_T true         {:.6} rad/s\n",
+            self.minutes,
+            self.ticks,
+            self.outcome,
+            self.deadline_misses,
+            self.misses_in_stolen_windows,
+            self.stolen_windows,
+            self.windows,
+            STOLEN_WINDOW_S,
+            self.host_steal_s,
+            self.misses_by_preemption.iter().map(|(n, m)| format!("<={n}: {m:.2}")).collect::<Vec<_>>().join(", "),
+            self.watchdog_trips,
+            self.l2_true_rad_s
         );
         for m in &self.memory {
             t.push_str(&format!(
@@ -231,5 +375,19 @@ mod tests {
         assert_eq!((m.after_warm_up_kib, m.last_kib), (9000, 9000));
         assert_eq!(m.slope_kib_per_min, 0.0);
         assert!(rss_kib(std::process::id()).is_some_and(|k| k > 0));
+    }
+
+    #[test]
+    fn misses_land_in_their_windows() {
+        let c = |t_s, steal_s| Counters { t_s, steal_s, busy_s: t_s, total_s: 2.0 * t_s, plant_preempted: 0 };
+        let steal = [c(0.0, 10.0), c(5.0, 10.0), c(10.0, 10.5), c(15.0, 10.5)];
+        let w = windows(&steal, &[1.0, 11.0, 12.0, 14.9, 20.0]);
+        assert!((w[0].busy - 0.5).abs() < 1e-12);
+        assert!(cpu_times_s().is_some_and(|(_, busy, total)| busy <= total));
+        assert!(preempted(std::process::id()).is_some());
+        assert_eq!(w.len(), 3);
+        // the miss at 20 s is after the last reading: in no window
+        assert_eq!(w.iter().map(|x| x.misses).collect::<Vec<_>>(), [1, 0, 3]);
+        assert!((w[1].steal_s - 0.5).abs() < 1e-12 && w[0].steal_s == 0.0);
     }
 }

@@ -88,6 +88,11 @@ impl BenchKeys {
         self.key("metrics/json")
     }
 
+    /// The run's summary as JSON (monitor -> anyone), once, at the end of the trial.
+    pub fn summary(&self) -> String {
+        self.key("summary")
+    }
+
     /// Liveliness token of a role.
     pub fn alive(&self, role: Role) -> String {
         self.key(&format!("alive/{}", role.name()))

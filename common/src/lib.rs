@@ -13,6 +13,7 @@ pub mod impair;
 pub mod keys;
 pub mod metrics;
 pub mod scenario;
+#[cfg(feature = "zenoh")]
 pub mod session;
 pub mod time;
 pub mod trajectory;

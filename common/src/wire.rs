@@ -135,6 +135,9 @@ pub enum RunEvent {
 pub enum Control {
     /// End the trial at the next tick (the streams and the recording close normally).
     Stop,
+    /// Start the trial (a plant started with `--wait-start` waits for it after the other
+    /// roles are present: `hilbench coordinate`).
+    Start,
 }
 
 impl Validate for Control {
@@ -298,6 +301,30 @@ pub fn decode_unvalidated<T: Message>(bytes: &[u8]) -> Result<T, WireError> {
     Ok(msg)
 }
 
+/// Frames raw `body` bytes as a message of type `T` (a valid checksum over whatever
+/// they are): for tests and fuzzing, which must reach the decoder behind the checksum.
+pub fn seal<T: Message>(body: &[u8]) -> Vec<u8> {
+    let mut bytes = body.to_vec();
+    bytes.extend_from_slice(&checksum(T::TAG, body).to_le_bytes());
+    bytes
+}
+
+/// The property every decoder holds on any input (the proptests and the fuzz targets):
+/// no panic, and whatever decodes is valid and survives a round trip. The first byte
+/// says what the rest is: odd, a body that gets a valid checksum ([`seal`]), so that
+/// postcard and the range checks see arbitrary bytes; even, a whole frame.
+pub fn check_decoder<T: Message + PartialEq + std::fmt::Debug>(data: &[u8]) {
+    let frame = match data.split_first() {
+        Some((mode, rest)) if mode & 1 == 1 => seal::<T>(rest),
+        Some((_, rest)) => rest.to_vec(),
+        None => Vec::new(),
+    };
+    if let Ok(msg) = decode::<T>(&frame) {
+        assert!(msg.validate().is_ok(), "{msg:?} decoded but is not valid");
+        assert_eq!(decode::<T>(&encode(&msg)).as_ref(), Ok(&msg), "round trip");
+    }
+}
+
 /// Decodes exactly one valid message from `bytes`.
 pub fn decode<T: Message>(bytes: &[u8]) -> Result<T, WireError> {
     let msg = decode_unvalidated::<T>(bytes)?;
@@ -411,6 +438,18 @@ mod tests {
         fn arbitrary_bytes_never_panic_and_never_decode(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {
             // a random payload passes a 32-bit checksum with probability 2^-32
             prop_assert!(!any_of_every_decoder(&bytes));
+        }
+
+        #[test]
+        fn every_decoder_holds_its_property_on_sealed_bodies(body in proptest::collection::vec(any::<u8>(), 0..96)) {
+            let sealed: Vec<u8> = std::iter::once(1).chain(body.iter().copied()).collect();
+            check_decoder::<Sample>(&sealed);
+            check_decoder::<Command>(&sealed);
+            check_decoder::<PlantStatus>(&sealed);
+            check_decoder::<ControllerTrace>(&sealed);
+            check_decoder::<RunEvent>(&sealed);
+            check_decoder::<Control>(&sealed);
+            check_decoder::<crate::metrics::LiveMetrics>(&sealed);
         }
 
         #[test]

@@ -9,6 +9,7 @@ use hil_common::wire::{decode, encode};
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
+use zenoh::Wait;
 
 /// After the plant's end event, how long to wait for the streams' last messages.
 pub const TAIL_TIMEOUT: Duration = Duration::from_secs(2);
@@ -16,6 +17,8 @@ pub const TAIL_TIMEOUT: Duration = Duration::from_secs(2);
 pub const PLANT_TIMEOUT: Duration = Duration::from_secs(30);
 /// Period of the live metrics stream: about 10 Hz.
 pub const METRICS_PERIOD: Duration = Duration::from_millis(100);
+/// How long the monitor lingers after publishing the summary to a coordinator.
+pub const SUMMARY_LINGER: Duration = Duration::from_millis(300);
 /// Name of the summary file in the run folder.
 pub const SUMMARY_FILE: &str = "summary.json";
 
@@ -62,6 +65,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
     let mut recorder = Recorder::create(&args.out.join(MCAP_FILE), &s)?;
     let metrics = stream_publisher(&session, keys.metrics())?;
     let metrics_json = stream_publisher(&session, keys.metrics_json())?;
+    let summary_pub = stream_publisher(&session, keys.summary())?;
     let mut next_metrics = Instant::now();
     let presence = Presence::watch(&session, &keys)?;
     let _token = declare_alive(&session, &keys, Role::Monitor)?;
@@ -106,8 +110,13 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
         write_figures(&col, &summary, &args.out)?;
     }
     let path = args.out.join(SUMMARY_FILE);
-    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
-        .with_context(|| format!("writing {}", path.display()))?;
+    let json = serde_json::to_string_pretty(&summary)?;
+    std::fs::write(&path, &json).with_context(|| format!("writing {}", path.display()))?;
+    // a coordinator elsewhere gets the summary over Zenoh: give the put time to leave
+    if summary_pub.matching_status().wait().is_ok_and(|m| m.matching()) {
+        put(&summary_pub, json.into_bytes())?;
+        std::thread::sleep(SUMMARY_LINGER);
+    }
     Ok(outcome.is_none())
 }
 

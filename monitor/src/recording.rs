@@ -13,8 +13,10 @@ use std::path::Path;
 /// Name of the recording in the run folder.
 pub const MCAP_FILE: &str = "run.mcap";
 /// Chunk size (bytes before compression): about a second of a run's streams, so that a
-/// killed monitor loses little.
-pub const CHUNK_BYTES: u64 = 64 * 1024;
+/// killed monitor loses little. The writer keeps an index entry per chunk for the
+/// file's summary (about 260 B each): 64 KiB chunks made the monitor grow by 65 KiB per
+/// minute in a soak, 256 KiB chunks a quarter of that.
+pub const CHUNK_BYTES: u64 = 256 * 1024;
 
 /// Topics of the recording.
 pub mod topic {

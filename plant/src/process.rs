@@ -42,10 +42,17 @@ const SENSOR_DELAY_RING: usize = 4096;
 /// How long the plant lingers after the trial for the monitor to drain its streams.
 pub const DRAIN_TIMEOUT: Duration = Duration::from_secs(10);
 
+/// How long a plant started with `--wait-start` waits for the start request.
+pub const START_TIMEOUT: Duration = Duration::from_secs(600);
+
 #[derive(Debug, clap::Args)]
 pub struct PlantArgs {
     #[command(flatten)]
     pub role: RoleArgs,
+    /// Once the controller and the monitor are present, wait for a start request on
+    /// hil/<id>/control (`hilbench coordinate`) before tick 0.
+    #[arg(long)]
+    pub wait_start: bool,
 }
 
 struct Io {
@@ -60,6 +67,8 @@ struct Io {
     presence: Presence,
     /// A stop was requested on the control key.
     stop: Arc<std::sync::atomic::AtomicBool>,
+    /// A start was requested on the control key.
+    start: Arc<std::sync::atomic::AtomicBool>,
     _commands_sub: zenoh::pubsub::Subscriber<()>,
     _control_sub: zenoh::pubsub::Subscriber<()>,
 }
@@ -87,6 +96,14 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     wait_matched(&io.sample, PRESENCE_TIMEOUT)?;
     wait_matched(&io.status, PRESENCE_TIMEOUT)?;
     wait_matched(&io.event, PRESENCE_TIMEOUT)?;
+    if args.wait_start {
+        let waited = Instant::now();
+        while !io.start.load(Ordering::Relaxed) {
+            anyhow::ensure!(waited.elapsed() < START_TIMEOUT, "no start request within {START_TIMEOUT:?}");
+            anyhow::ensure!(!io.controller_gone(), "the controller left before the start");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
     put(&io.event, encode(&RunEvent::Started { ticks: s.ticks() }))?;
     let mut board = Board::new(BoardConfig::from_scenario(&s));
     let mut c = PlantCounters::default();
@@ -130,11 +147,12 @@ impl Io {
             }
         })?;
         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let st = stop.clone();
-        let control = subscribe(session, keys.control(), move |bytes| {
-            if let Ok(Control::Stop) = decode::<Control>(bytes) {
-                st.store(true, Ordering::Relaxed);
-            }
+        let start = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (st, go) = (stop.clone(), start.clone());
+        let control = subscribe(session, keys.control(), move |bytes| match decode::<Control>(bytes) {
+            Ok(Control::Stop) => st.store(true, Ordering::Relaxed),
+            Ok(Control::Start) => go.store(true, Ordering::Relaxed),
+            Err(_) => {}
         })?;
         Ok(Io {
             sample: loop_publisher(session, keys.sample())?,
@@ -146,6 +164,7 @@ impl Io {
             command_bytes,
             presence: Presence::watch(session, keys)?,
             stop,
+            start,
             _commands_sub: sub,
             _control_sub: control,
         })
