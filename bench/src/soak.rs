@@ -72,6 +72,9 @@ pub struct Window {
     /// Times the plant's threads were preempted (involuntary context switches).
     pub plant_preempted: u64,
     pub misses: u64,
+    /// Late wake-ups of the canary: a thread of the soak process that sleeps to the same
+    /// deadlines as the plant and does nothing else.
+    pub canary_misses: u64,
 }
 
 /// Machine-wide counters read at each sample.
@@ -94,6 +97,10 @@ pub struct SoakReport {
     pub host_steal_s: f64,
     /// Deadline misses in windows where the host stole at least [`STOLEN_WINDOW_S`].
     pub misses_in_stolen_windows: u64,
+    /// The canary's late wake-ups (> h/2), and the plant's misses in windows where the
+    /// canary was late too: those are the machine's, not the bench's.
+    pub canary_misses: u64,
+    pub misses_with_canary: u64,
     /// Misses per window against the plant's preemptions in it, in quartiles of the
     /// windows by preemptions: (most preemptions in the quartile, misses per window).
     pub misses_by_preemption: Vec<(u64, f64)>,
@@ -139,7 +146,7 @@ pub fn preempted(pid: u32) -> Option<u64> {
 
 /// Sampling windows between consecutive counter readings, with the deadline misses of
 /// the ticks whose status arrived in them.
-pub fn windows(c: &[Counters], late_at_s: &[f64]) -> Vec<Window> {
+pub fn windows(c: &[Counters], late_at_s: &[f64], canary_late_at_s: &[f64]) -> Vec<Window> {
     let mut w: Vec<Window> = c
         .windows(2)
         .map(|p| Window {
@@ -148,16 +155,38 @@ pub fn windows(c: &[Counters], late_at_s: &[f64]) -> Vec<Window> {
             busy: (p[1].busy_s - p[0].busy_s) / (p[1].total_s - p[0].total_s).max(1e-9),
             plant_preempted: p[1].plant_preempted.saturating_sub(p[0].plant_preempted),
             misses: 0,
+            canary_misses: 0,
         })
         .collect();
     let end_s = c.last().map(|x| x.t_s).unwrap_or(0.0);
-    for t in late_at_s.iter().filter(|t| **t < end_s) {
-        let i = w.partition_point(|x| x.start_s <= *t);
-        if let Some(x) = i.checked_sub(1).and_then(|i| w.get_mut(i)) {
-            x.misses += 1;
+    let mut count = |times: &[f64], field: fn(&mut Window) -> &mut u64| {
+        for t in times.iter().filter(|t| **t < end_s) {
+            let i = w.partition_point(|x| x.start_s <= *t);
+            if let Some(x) = i.checked_sub(1).and_then(|i| w.get_mut(i)) {
+                *field(x) += 1;
+            }
+        }
+    };
+    count(late_at_s, |x| &mut x.misses);
+    count(canary_late_at_s, |x| &mut x.canary_misses);
+    w
+}
+
+/// The canary: sleeps to absolute deadlines every `period` (as the plant does) until
+/// `stop`; returns when (s since `start`) it woke up more than half a period late.
+fn canary(period: Duration, start: Instant, stop: &AtomicBool) -> Vec<f64> {
+    let t0 = Instant::now();
+    let mut late = Vec::new();
+    let mut k: u32 = 0;
+    while !stop.load(Ordering::Relaxed) {
+        k += 1;
+        let deadline = t0 + period * k;
+        hil_common::time::sleep_until(deadline);
+        if Instant::now().saturating_duration_since(deadline) > period / 2 {
+            late.push(start.elapsed().as_secs_f64());
         }
     }
-    w
+    late
 }
 
 /// The windows in quartiles by the plant's preemptions: (largest count, mean misses).
@@ -229,15 +258,20 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         secure: false,
     };
     let stop = Arc::new(AtomicBool::new(false));
+    let start = Instant::now();
+    let period = Duration::from_nanos(l.scenario.timing.tick_ns);
+    let st = stop.clone();
+    let canary_thread = std::thread::spawn(move || canary(period, start, &st));
     let mut sampler: Option<std::thread::JoinHandle<(Vec<RssSample>, Vec<Counters>)>> = None;
     let (every, total_s) = (Duration::from_secs_f64(args.every_s), args.minutes * 60.0);
     let result = launch(&l, |pids| {
         let pids: Vec<(String, u32)> = pids.iter().map(|(n, p)| ((*n).to_owned(), *p)).collect();
         let stop = stop.clone();
-        sampler = Some(std::thread::spawn(move || sample(&pids, every, total_s, &stop)));
+        sampler = Some(std::thread::spawn(move || sample(&pids, every, total_s, start, &stop)));
     })?;
     stop.store(true, Ordering::Relaxed);
     let (samples, steal) = sampler.and_then(|h| h.join().ok()).unwrap_or_default();
+    let canary_late = canary_thread.join().unwrap_or_default();
     let summary = result.summary.ok_or_else(|| anyhow::anyhow!("no summary in {}", out.display()))?;
     // when each late tick's status reached the monitor (its clock starts with ours)
     let slack_ns = l.scenario.timing.tick_ns / 2;
@@ -252,7 +286,9 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
             _ => None,
         })
         .collect();
-    let win = windows(&steal, &late_at_s);
+    // the monitor's clock starts once the plant is present, a few hundred ms after
+    // ours: small against the sampling windows (5 s by default)
+    let win = windows(&steal, &late_at_s, &canary_late);
     write_csv(&samples, &out.join("soak.csv"))?;
     write_csv(&win, &out.join("soak-windows.csv"))?;
     crate::plot::soak_figure(&samples, &win, total_s, &out.join("soak.png"), &out.join("soak.svg"))?;
@@ -265,6 +301,8 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         host_steal_s: steal.last().map(|s| s.steal_s).unwrap_or(0.0) - steal.first().map(|s| s.steal_s).unwrap_or(0.0),
         misses_by_preemption: by_preemption(&win),
         misses_in_stolen_windows: win.iter().filter(stolen).map(|w| w.misses).sum(),
+        canary_misses: canary_late.len() as u64,
+        misses_with_canary: win.iter().filter(|w| w.canary_misses > 0).map(|w| w.misses).sum(),
         windows: win.len(),
         stolen_windows: win.iter().filter(stolen).count(),
         watchdog_trips: summary.watchdog_trips,
@@ -274,8 +312,13 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     })
 }
 
-fn sample(pids: &[(String, u32)], every: Duration, total_s: f64, stop: &AtomicBool) -> (Vec<RssSample>, Vec<Counters>) {
-    let start = Instant::now();
+fn sample(
+    pids: &[(String, u32)],
+    every: Duration,
+    total_s: f64,
+    start: Instant,
+    stop: &AtomicBool,
+) -> (Vec<RssSample>, Vec<Counters>) {
     let mut out = Vec::new();
     let mut steal = Vec::new();
     let plant = pids.iter().find(|(r, _)| r == "plant").map(|(_, p)| *p);
@@ -321,7 +364,7 @@ fn write_csv<T: serde::Serialize>(samples: &[T], path: &std::path::Path) -> anyh
 impl SoakReport {
     pub fn to_text(&self) -> String {
         let mut t = format!(
-            "soak              {:.1} min, {} ticks, {}\ndeadline misses   {} ({} in the {} of {} windows where the host stole >= {} s; {:.1} s stolen in all)\nmisses/window     {} (quartiles of windows by the plant's preemptions: up to N preemptions, misses per window)\nwatchdog trips    {}\nL2_T true         {:.6} rad/s\n",
+            "soak              {:.1} min, {} ticks, {}\ndeadline misses   {} ({} in the {} of {} windows where the host stole >= {} s; {:.1} s stolen in all)\nmisses/window     {} (quartiles of windows by the plant's preemptions: up to N preemptions, misses per window)\ncanary            {} late wake-ups of a thread that only sleeps to the same deadlines; {} of the plant's misses in windows where it was late too\nwatchdog trips    {}\nL2_T true         {:.6} rad/s\n",
             self.minutes,
             self.ticks,
             self.outcome,
@@ -332,6 +375,8 @@ impl SoakReport {
             STOLEN_WINDOW_S,
             self.host_steal_s,
             self.misses_by_preemption.iter().map(|(n, m)| format!("<={n}: {m:.2}")).collect::<Vec<_>>().join(", "),
+            self.canary_misses,
+            self.misses_with_canary,
             self.watchdog_trips,
             self.l2_true_rad_s
         );
@@ -381,7 +426,8 @@ mod tests {
     fn misses_land_in_their_windows() {
         let c = |t_s, steal_s| Counters { t_s, steal_s, busy_s: t_s, total_s: 2.0 * t_s, plant_preempted: 0 };
         let steal = [c(0.0, 10.0), c(5.0, 10.0), c(10.0, 10.5), c(15.0, 10.5)];
-        let w = windows(&steal, &[1.0, 11.0, 12.0, 14.9, 20.0]);
+        let w = windows(&steal, &[1.0, 11.0, 12.0, 14.9, 20.0], &[12.5]);
+        assert_eq!(w.iter().map(|x| x.canary_misses).collect::<Vec<_>>(), [0, 0, 1]);
         assert!((w[0].busy - 0.5).abs() < 1e-12);
         assert!(cpu_times_s().is_some_and(|(_, busy, total)| busy <= total));
         assert!(preempted(std::process::id()).is_some());
