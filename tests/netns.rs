@@ -4,7 +4,8 @@
 //! routing engine). `hilbench coordinate` starts the trials once all three are present.
 //!
 //! Needs root and iproute2 (CI has both); the test makes its namespaces under names of
-//! its own and removes them, whatever happens.
+//! its own and removes them, whatever happens. A second test coordinates roles started
+//! by hand on loopback, without root.
 
 mod support;
 use std::path::PathBuf;
@@ -165,4 +166,45 @@ fn roles_in_three_namespaces_through_a_router() {
     println!("real time across the namespaces: rtt {rtt}, tick jitter {}", rt["tick_jitter_us"]);
     assert!(rtt["p50"].as_f64().unwrap() > 0.0 && rtt["count"].as_u64().unwrap() > 3000, "{rtt}");
     assert!(rt["messages"]["lost"].as_u64().unwrap() <= 1, "{}", rt["messages"]);
+}
+
+/// The same coordination on loopback, without root: three roles started by hand, the
+/// plant waiting for the start, `hilbench coordinate` through a `hilbench router`.
+#[test]
+fn coordinate_runs_roles_started_by_hand() {
+    let router = Router::start("coordinate-router");
+    let dir = run_dir("coordinate");
+    let scenario = dir.join("s.toml");
+    std::fs::write(&scenario, "clock = \"lockstep\"\n").unwrap();
+    let cfg = router.config_arg();
+    let mut roles = Killed(Vec::new());
+    for role in ["plant", "controller", "monitor"] {
+        let mut args =
+            vec![role, "--bench-id", "coord", "--scenario", scenario.to_str().unwrap(), "--zenoh-config", &cfg];
+        let out = dir.join("run");
+        let out = out.to_str().unwrap().to_owned();
+        match role {
+            "plant" => args.push("--wait-start"),
+            "monitor" => args.extend(["--out", &out]),
+            _ => {}
+        }
+        let log = std::fs::File::create(dir.join(format!("{role}.log"))).unwrap();
+        roles.0.push(Command::new(HILBENCH).args(&args).stderr(log).spawn().expect("a role starts"));
+    }
+    // the roles wait for the start: a lockstep trial would be over in 2 s, but nothing
+    // runs before the coordinator asks
+    std::thread::sleep(Duration::from_secs(2));
+    assert!(!dir.join("run").join("summary.json").exists());
+    let mut co = Command::new(HILBENCH)
+        .args(["coordinate", "--json", "--bench-id", "coord", "--zenoh-config", &cfg])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the coordinator starts");
+    let status = wait_bounded(&mut co, TIMEOUT);
+    let out = co.wait_with_output().expect("coordinator output");
+    assert!(status.is_some_and(|s| s.success()), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).expect("the coordinator prints the summary");
+    assert_same_tracking(&summary, &sim(&[]), "coordinated lockstep vs sim");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("all three roles present; started"));
 }
