@@ -75,6 +75,19 @@ pub fn free_port() -> anyhow::Result<u16> {
     anyhow::bail!("no free TCP port in {LISTEN_PORTS:?} on 127.0.0.1")
 }
 
+/// How long a process we started gets to start listening.
+pub const LISTEN_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Waits until something listens on 127.0.0.1:`port`.
+pub fn wait_listening(port: u16) -> anyhow::Result<()> {
+    let start = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        anyhow::ensure!(start.elapsed() < LISTEN_TIMEOUT, "nothing listened on port {port} within {LISTEN_TIMEOUT:?}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    Ok(())
+}
+
 struct Role {
     name: &'static str,
     child: Child,
@@ -115,13 +128,15 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     // the secure profile: a router of our own in the middle, started first
     let secure = if l.secure { Some(crate::secure::prepare(&l.out.join(crate::secure::DIR))?) } else { None };
     let mut router = None;
+    let mut router_ep = String::new();
     let endpoints: serde_json::Value = match &secure {
         Some(sec) => {
             let port = free_port()?;
+            router_ep = ep(port);
             let args = ["--zenoh-config".into(), sec.router_config.display().to_string(), "--listen".into(), ep(port)];
             router = Some(spawn(&exe, "router", &args, &l.out.join("router.log"))?);
-            crate::secure::wait_listening(port)?;
-            serde_json::json!({ "router": ep(port) })
+            wait_listening(port)?;
+            serde_json::json!({ "router": router_ep })
         }
         None => names
             .iter()
@@ -134,7 +149,7 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     let net_args = |i: usize| -> Vec<String> {
         match (&l.zenoh_config, &secure) {
             (Some(cfg), _) => vec!["--zenoh-config".into(), cfg.display().to_string()],
-            (None, Some(sec)) => sec.client_args(names[i], endpoints["router"].as_str().unwrap_or_default()),
+            (None, Some(sec)) => sec.client_args(names[i], &router_ep),
             (None, None) => {
                 let others: Vec<String> =
                     ports.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, p)| ep(*p)).collect();
@@ -163,9 +178,7 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
         let mut net = hil_common::session::NetworkArgs { profile: l.profile, ..Default::default() };
         match (&l.zenoh_config, &secure) {
             (Some(cfg), _) => net.zenoh_config = Some(cfg.clone()),
-            (None, Some(sec)) => {
-                sec.client_net(&mut net, crate::secure::OPERATOR, endpoints["router"].as_str().unwrap_or_default())
-            }
+            (None, Some(sec)) => sec.client_net(&mut net, crate::secure::OPERATOR, &router_ep),
             (None, None) => net.connect = ports.iter().map(|p| ep(*p)).collect(),
         }
         let (s, id, done) = (l.scenario.clone(), l.bench_id.clone(), finished.clone());

@@ -68,13 +68,17 @@ pub struct Variant {
     pub hub: Option<Hub>,
 }
 
-/// zenohd: HILBENCH_ZENOHD, else `target/tools/bin/zenohd` (where `.ci/run` installs
-/// it), else the PATH.
+/// zenohd: HILBENCH_ZENOHD, else `target/tools/bin/zenohd` beside this executable's
+/// `target/<profile>/` (where `.ci/run` installs it), else the PATH.
 pub fn find_zenohd() -> Option<PathBuf> {
-    let installed = PathBuf::from("target/tools/bin/zenohd");
+    let exe = std::env::current_exe().ok();
+    let installed = exe
+        .as_deref()
+        .and_then(|e| e.parent()?.parent().map(|target| target.join("tools/bin/zenohd")))
+        .unwrap_or_default();
     let on_path =
         std::env::var_os("PATH").and_then(|p| std::env::split_paths(&p).map(|d| d.join("zenohd")).find(|f| f.exists()));
-    std::env::var_os("HILBENCH_ZENOHD").map(PathBuf::from).or(installed.exists().then_some(installed)).or(on_path)
+    std::env::var_os("HILBENCH_ZENOHD").map(PathBuf::from).or(installed.is_file().then_some(installed)).or(on_path)
 }
 
 pub fn variants() -> Vec<Variant> {
@@ -113,13 +117,14 @@ fn start_hub(hub: &Hub, dir: &std::path::Path) -> anyhow::Result<RunningHub> {
     std::fs::create_dir_all(dir)?;
     let port = free_port()?;
     let ep = format!("tcp/127.0.0.1:{port}");
-    let router_cfg = dir.join("router.json5");
-    std::fs::write(
-        &router_cfg,
+    // a Zenoh JSON5 config: one mode, one endpoint, no multicast scouting
+    let config = |mode: &str, endpoints: &str| {
         format!(
-            "{{ mode: \"router\", listen: {{ endpoints: [\"{ep}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"
-        ),
-    )?;
+            "{{ mode: \"{mode}\", {endpoints}: {{ endpoints: [\"{ep}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"
+        )
+    };
+    let router_cfg = dir.join("router.json5");
+    std::fs::write(&router_cfg, config("router", "listen"))?;
     let mut cmd = match hub {
         Hub::Hilbench => {
             let mut c = std::process::Command::new(std::env::current_exe()?);
@@ -134,13 +139,8 @@ fn start_hub(hub: &Hub, dir: &std::path::Path) -> anyhow::Result<RunningHub> {
     };
     let child = cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn()?;
     let client_config = dir.join("client.json5");
-    std::fs::write(
-        &client_config,
-        format!(
-            "{{ mode: \"client\", connect: {{ endpoints: [\"{ep}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"
-        ),
-    )?;
-    crate::secure::wait_listening(port)?;
+    std::fs::write(&client_config, config("client", "connect"))?;
+    crate::launcher::wait_listening(port)?;
     Ok(RunningHub { child, client_config })
 }
 

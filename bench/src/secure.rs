@@ -5,7 +5,6 @@
 use anyhow::Context;
 use hil_common::session::NetworkArgs;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
 /// Folder of the run folder with the secure profile's files.
 pub const DIR: &str = "secure";
@@ -21,8 +20,6 @@ pub const OPERATOR: &str = "operator";
 pub const OBSERVER: &str = "observer";
 /// Random bytes of each fresh password (hex-encoded in the file).
 const PASSWORD_BYTES: usize = 16;
-/// How long the router gets to start listening.
-const ROUTER_START: Duration = Duration::from_secs(10);
 
 /// The secure profile's files of one run.
 #[derive(Debug, Clone)]
@@ -91,17 +88,4 @@ impl SecureFiles {
         net.zenoh_user = Some(user.into());
         net.zenoh_credentials = Some(self.credentials.clone());
     }
-}
-
-/// Waits until something listens on 127.0.0.1:`port`.
-pub fn wait_listening(port: u16) -> anyhow::Result<()> {
-    let start = Instant::now();
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        anyhow::ensure!(
-            start.elapsed() < ROUTER_START,
-            "the router did not listen on port {port} within {ROUTER_START:?}"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    Ok(())
 }

@@ -270,7 +270,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         sampler = Some(std::thread::spawn(move || sample(&pids, every, total_s, start, &stop)));
     })?;
     stop.store(true, Ordering::Relaxed);
-    let (samples, steal) = sampler.and_then(|h| h.join().ok()).unwrap_or_default();
+    let (samples, counters) = sampler.and_then(|h| h.join().ok()).unwrap_or_default();
     let canary_late = canary_thread.join().unwrap_or_default();
     let summary = result.summary.ok_or_else(|| anyhow::anyhow!("no summary in {}", out.display()))?;
     // when each late tick's status reached the monitor (its clock starts with ours)
@@ -288,7 +288,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         .collect();
     // the monitor's clock starts once the plant is present, a few hundred ms after
     // ours: small against the sampling windows (5 s by default)
-    let win = windows(&steal, &late_at_s, &canary_late);
+    let win = windows(&counters, &late_at_s, &canary_late);
     write_csv(&samples, &out.join("soak.csv"))?;
     write_csv(&win, &out.join("soak-windows.csv"))?;
     crate::plot::soak_figure(&samples, &win, total_s, &out.join("soak.png"), &out.join("soak.svg"))?;
@@ -298,7 +298,8 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         ticks: summary.ticks,
         outcome: summary.outcome.clone(),
         deadline_misses: summary.timing.as_ref().map(|t| t.deadline_misses).unwrap_or(0),
-        host_steal_s: steal.last().map(|s| s.steal_s).unwrap_or(0.0) - steal.first().map(|s| s.steal_s).unwrap_or(0.0),
+        host_steal_s: counters.last().map(|c| c.steal_s).unwrap_or(0.0)
+            - counters.first().map(|c| c.steal_s).unwrap_or(0.0),
         misses_by_preemption: by_preemption(&win),
         misses_in_stolen_windows: win.iter().filter(stolen).map(|w| w.misses).sum(),
         canary_misses: canary_late.len() as u64,
@@ -320,7 +321,7 @@ fn sample(
     stop: &AtomicBool,
 ) -> (Vec<RssSample>, Vec<Counters>) {
     let mut out = Vec::new();
-    let mut steal = Vec::new();
+    let mut counters = Vec::new();
     let plant = pids.iter().find(|(r, _)| r == "plant").map(|(_, p)| *p);
     let read = |t_s: f64| {
         cpu_times_s().map(|(steal_s, busy_s, total_s)| Counters {
@@ -336,7 +337,7 @@ fn sample(
         if Instant::now() >= next {
             next += every;
             let t_s = start.elapsed().as_secs_f64();
-            steal.extend(read(t_s));
+            counters.extend(read(t_s));
             let mut line = format!("soak {:>6.0} s of {total_s:.0} s: RSS", t_s);
             for (role, pid) in pids {
                 if let Some(kib) = rss_kib(*pid) {
@@ -348,8 +349,8 @@ fn sample(
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    steal.extend(read(start.elapsed().as_secs_f64()));
-    (out, steal)
+    counters.extend(read(start.elapsed().as_secs_f64()));
+    (out, counters)
 }
 
 fn write_csv<T: serde::Serialize>(samples: &[T], path: &std::path::Path) -> anyhow::Result<()> {
