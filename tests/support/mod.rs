@@ -194,7 +194,9 @@ fn wait_listening(endpoint: &str) {
 impl Router {
     pub fn start(name: &str) -> Router {
         let dir = run_dir(name);
-        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        // below the ephemeral range, like the launcher's: a port the kernel hands out to
+        // another session (Zenoh peers listen on port 0 by default) could be taken meanwhile
+        let port = hilbench::launcher::free_port().expect("a free port");
         let endpoint = format!("tcp/127.0.0.1:{port}");
         let child = spawn_router(&endpoint);
         let client_config = dir.join("client.json5");
