@@ -85,8 +85,13 @@ impl Rng {
 
 /// Attacks the bench until its end event, or `seconds`.
 pub fn attack(args: &AttackArgs) -> anyhow::Result<AttackReport> {
-    anyhow::ensure!(hil_common::keys::valid_bench_id(&args.bench_id), "--bench-id: not a bench id");
-    anyhow::ensure!(args.seconds.is_finite() && args.seconds > 0.0, "--seconds: must be > 0");
+    let bad = |m: String| -> anyhow::Error { hil_common::lifecycle::BadInput(m).into() };
+    if !hil_common::keys::valid_bench_id(&args.bench_id) {
+        return Err(bad(format!("--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{}`", args.bench_id)));
+    }
+    if !(args.seconds.is_finite() && args.seconds > 0.0) {
+        return Err(bad(format!("--seconds: must be > 0, got {}", args.seconds)));
+    }
     let keys = BenchKeys::new(&args.bench_id);
     let session = args.net.open()?;
     let (tx, rx) = mpsc::channel::<(String, Vec<u8>)>();

@@ -7,9 +7,11 @@ use hil_common::scenario::ClockMode;
 use hil_common::session::ZenohProfile;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use anyhow::Context;
 use zenoh::Wait;
 
-pub use hil_common::scenario::EXIT_BAD_INPUT;
+use hil_common::lifecycle::{BadInput, EXIT_ABORTED, exit_code_for_signal, exit_code_of};
+use hil_common::report;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -45,7 +47,7 @@ pub enum Cmd {
     /// Measure the loop against raw Zenoh ping-pong (figures for BENCHMARKS.md).
     Perf(crate::perf::PerfArgs),
     /// Run one trial of roles started elsewhere, once all three are present.
-    Coordinate(crate::coordinate::CoordinateArgs),
+    Coordinate(crate::launch::coordinate::CoordinateArgs),
     /// A long real-time run with each role's memory sampled (RSS over time, misses, trips).
     Soak(crate::soak::SoakArgs),
     /// A hostile session on a bench's keys: replays, bit flips, garbage (and forgeries).
@@ -67,10 +69,7 @@ pub struct ReplayArgs {
 fn replay(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
     let (summary, truncated) = hil_monitor::process::replay(&args.file)?;
     if truncated {
-        eprintln!(
-            "hilbench replay: {} ends before its footer; read up to its last complete chunk",
-            args.file.display()
-        );
+        report!("hilbench replay: {} ends before its footer; read up to its last complete chunk", args.file.display());
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -126,6 +125,9 @@ pub struct RunArgs {
     /// each role put only its own keys (config/secure/router.json5).
     #[arg(long, conflicts_with = "zenoh_config")]
     pub secure: bool,
+    /// Replace another run's files in the run folder (otherwise such a folder is refused).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -138,13 +140,7 @@ pub struct SimArgs {
 }
 
 fn sim(args: &SimArgs) -> anyhow::Result<ExitCode> {
-    let s = match args.scenario.resolve() {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("hilbench: {e}");
-            return Ok(ExitCode::from(EXIT_BAD_INPUT));
-        }
-    };
+    let s = args.scenario.resolve()?;
     let summary = crate::trial::run(&s);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -154,31 +150,32 @@ fn sim(args: &SimArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn bad_input(msg: impl std::fmt::Display) -> anyhow::Result<ExitCode> {
-    eprintln!("hilbench: {msg}");
-    Ok(ExitCode::from(EXIT_BAD_INPUT))
+fn bad_input(msg: impl std::fmt::Display) -> anyhow::Error {
+    BadInput(msg.to_string()).into()
+}
+
+/// The exit code of a trial by its summary: 0 if it completed (or the user stopped it
+/// from the dashboard), [`EXIT_ABORTED`] if it was cut short.
+fn trial_code(summary: &hil_common::metrics::Summary) -> ExitCode {
+    if summary.ended_normally() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_ABORTED) }
 }
 
 fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
-    let mut s = match args.scenario.resolve() {
-        Ok(s) => s,
-        Err(e) => return bad_input(e),
-    };
+    let mut s = args.scenario.resolve()?;
     if let Some(c) = args.clock {
         s.clock = c;
     }
-    let bench_id = args.bench_id.clone().unwrap_or_else(crate::launcher::fresh_bench_id);
+    let bench_id = args.bench_id.clone().unwrap_or_else(crate::launch::fresh_bench_id);
     if !valid_bench_id(&bench_id) {
-        return bad_input(format!("--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{bench_id}`"));
+        return Err(bad_input(format!("--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{bench_id}`")));
     }
-    if let Some(p) = &args.zenoh_config
-        && let Err(e) =
-            (hil_common::session::NetworkArgs { zenoh_config: Some(p.clone()), ..Default::default() }).config()
-    {
-        return bad_input(format!("--zenoh-config: {e}"));
+    if let Some(p) = &args.zenoh_config {
+        (hil_common::session::NetworkArgs { zenoh_config: Some(p.clone()), ..Default::default() })
+            .config()
+            .context("--zenoh-config")?;
     }
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
-    let launch = crate::launcher::Launch {
+    let launch = crate::launch::Launch {
         scenario: s,
         bench_id,
         out: out.clone(),
@@ -188,58 +185,62 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         tui: args.tui,
         figures: true,
         secure: args.secure,
+        overwrite: args.overwrite,
     };
     let json = args.json || args.tui;
-    let result = crate::launcher::launch(&launch, |pids| {
+    let result = crate::launch::launch(&launch, |pids| {
         if !json {
             let list: Vec<String> = pids.iter().map(|(n, p)| format!("{n} {p}")).collect();
-            eprintln!(
-                "hilbench: bench {} started ({}), run folder {}",
-                launch.bench_id,
-                list.join(", "),
-                out.display()
-            );
+            report!("hilbench: bench {} started ({}), run folder {}", launch.bench_id, list.join(", "), out.display());
         }
     })?;
-    for (role, what) in &result.failed {
-        eprintln!("hilbench: the {role} {what} (log: {})", out.join(format!("{role}.log")).display());
+    for f in &result.failed {
+        report!("hilbench: the {} {} (log: {})", f.role, f.what, f.log.display());
+        if let Some(e) = &f.log_error {
+            report!("hilbench: the {}'s log {} is incomplete: {e}; its last words:", f.role, f.log.display());
+            f.last_words.iter().for_each(|l| report!("  {l}"));
+        } else if let Some(l) = f.last_words.last() {
+            report!("  {l}");
+        }
     }
     match &result.summary {
         Some(summary) if json => println!("{}", serde_json::to_string_pretty(summary)?),
         Some(summary) => print!("{}", summary.to_text()),
-        None => eprintln!("hilbench: no summary was written to {}", out.display()),
+        None => report!("hilbench: no summary was written to {}", out.display()),
     }
-    let stopped = hil_common::wire::EndReason::Stopped.describe();
-    let complete = result.summary.as_ref().is_some_and(|s| s.outcome == "complete" || s.outcome == stopped);
-    Ok(if result.failed.is_empty() && complete { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(match (&result.summary, result.stopped_by) {
+        (_, Some(sig)) => ExitCode::from(exit_code_for_signal(sig)),
+        (Some(summary), None) if result.failed.is_empty() => trial_code(summary),
+        (Some(summary), None) if !summary.ended_normally() => ExitCode::from(EXIT_ABORTED),
+        _ => ExitCode::FAILURE,
+    })
 }
 
 fn soak(args: &crate::soak::SoakArgs) -> anyhow::Result<ExitCode> {
     if !(args.minutes.is_finite() && args.minutes > 0.0 && args.minutes <= crate::soak::MAX_MINUTES) {
-        return bad_input(format!("--minutes: must be in (0, {}], got {}", crate::soak::MAX_MINUTES, args.minutes));
+        return Err(bad_input(format!("--minutes: must be in (0, {}], got {}", crate::soak::MAX_MINUTES, args.minutes)));
     }
     if !(args.every_s.is_finite() && args.every_s >= 0.1) {
-        return bad_input(format!("--every-s: must be at least 0.1, got {}", args.every_s));
+        return Err(bad_input(format!("--every-s: must be at least 0.1, got {}", args.every_s)));
     }
-    if let Err(e) = args.scenario.resolve() {
-        return bad_input(e);
-    }
+    args.scenario.resolve()?;
     let report = crate::soak::soak(args)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         print!("{}", report.to_text());
     }
-    Ok(if report.outcome == "complete" { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if report.outcome == hil_common::wire::EndReason::Complete.describe() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(EXIT_ABORTED)
+    })
 }
 
 fn sweep(args: &crate::sweep::SweepArgs) -> anyhow::Result<ExitCode> {
-    if let Err(e) = args.scenario.resolve() {
-        return bad_input(e);
-    }
     let start = std::time::Instant::now();
     let rows = crate::sweep::sweep(args)?;
-    eprintln!(
+    report!(
         "hilbench sweep: {} rows in {} ({:.1} s); figure {}",
         rows.len(),
         args.out.join(crate::sweep::CSV_FILE).display(),
@@ -250,7 +251,17 @@ fn sweep(args: &crate::sweep::SweepArgs) -> anyhow::Result<ExitCode> {
 }
 
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            // help and version go to stdout and exit 0; bad flags exit 2 (clap's choice too)
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { hil_common::lifecycle::EXIT_BAD_INPUT } else { 0 });
+        }
+    };
+    if let Err(e) = hil_common::lifecycle::install_stop_handlers() {
+        report!("hilbench: cannot handle signals: {e}");
+    }
     let result = match &cli.cmd {
         Some(Cmd::Sim(a)) => sim(a),
         Some(Cmd::Run(a)) => run(a),
@@ -261,17 +272,17 @@ pub fn main() -> ExitCode {
         Some(Cmd::Sweep(a)) => sweep(a),
         Some(Cmd::Replay(a)) => replay(a),
         Some(Cmd::Paper(a)) => crate::paper::paper(a).map(|p| {
-            eprintln!("hilbench paper: {}", p.display());
+            report!("hilbench paper: {}", p.display());
             ExitCode::SUCCESS
         }),
         Some(Cmd::Perf(a)) => crate::perf::perf(a).map(|()| ExitCode::SUCCESS),
-        Some(Cmd::Coordinate(a)) => crate::coordinate::coordinate(a).and_then(|s| {
+        Some(Cmd::Coordinate(a)) => crate::launch::coordinate::coordinate(a).and_then(|s| {
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&s)?);
             } else {
                 print!("{}", s.to_text());
             }
-            Ok(if s.outcome == "complete" { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+            Ok(trial_code(&s))
         }),
         Some(Cmd::Soak(a)) => soak(a),
         Some(Cmd::Attack(a)) => crate::attack::attack(a).and_then(|r| {
@@ -281,11 +292,9 @@ pub fn main() -> ExitCode {
         Some(Cmd::Pong(a)) => crate::perf::pong(a).map(|()| ExitCode::SUCCESS),
         None => run(&RunArgs::default()),
     };
-    match result {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("hilbench: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    // errors become exit codes here, and only here
+    result.unwrap_or_else(|e| {
+        report!("hilbench: {e:#}");
+        ExitCode::from(exit_code_of(e.as_ref()))
+    })
 }

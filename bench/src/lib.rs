@@ -1,17 +1,21 @@
 //! hilbench: the launcher. `sim` runs a trial in one process; `run` starts the plant,
 //! controller and monitor processes over Zenoh; `plant`, `controller` and `monitor`
 //! run one role each.
+//!
+//! - [`cli`]: the command line; errors become exit codes in one place.
+//! - [`scenario_args`]: the scenario flags shared by `sim`, `run`, `sweep`, `soak`.
+//! - [`launch`]: `run`'s launcher (ports, roles, secure profile, dashboard, coordinator).
+//! - [`trial`]: the in-process trial (`sim`).
+//! - [`attack`]: a hostile session on a bench's keys.
+//! - [`paper`], [`sweep`], [`soak`], [`perf`]: the experiments; [`plot`]: their figures.
 
 pub mod attack;
 pub mod cli;
-pub mod coordinate;
-pub mod launcher;
+pub mod launch;
 pub mod paper;
 pub mod perf;
 pub mod plot;
 pub mod scenario_args;
-pub mod secure;
 pub mod soak;
 pub mod sweep;
 pub mod trial;
-pub mod tui;

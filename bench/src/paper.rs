@@ -8,6 +8,7 @@
 //! generator, so the reproduction is itself reproducible.
 
 use crate::trial::{TickRecord, run_traced};
+use anyhow::Context;
 use hil_common::impair::{LinkId, uniform};
 use hil_common::metrics::Summary;
 use hil_common::scenario::{Law, Scenario};
@@ -204,8 +205,10 @@ pub fn report(r: &Reproduction) -> String {
 
 /// Runs the reproduction and writes figures 5-8 and report.md into `out`.
 pub fn paper(args: &PaperArgs) -> anyhow::Result<PathBuf> {
-    anyhow::ensure!((1..=1000).contains(&args.runs), "--runs: must be in 1..=1000, got {}", args.runs);
-    std::fs::create_dir_all(&args.out)?;
+    if !(1..=1000).contains(&args.runs) {
+        return Err(hil_common::lifecycle::BadInput(format!("--runs: must be in 1..=1000, got {}", args.runs)).into());
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let r = reproduce(args.runs, args.seed);
     for (fig, (law, tr)) in (5..).zip(&r.traces) {
         let name = format!("figure{fig}_{}", law.name());

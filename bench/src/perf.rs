@@ -5,7 +5,7 @@
 //! settings. Measured: the same round trips back to back and paced at 400 Hz, then the
 //! bench's lockstep 10-s trial and its real-time loop. Each Zenoh set-up is a variant.
 
-use crate::launcher::{Launch, free_port, launch};
+use crate::launch::{Launch, free_port, launch};
 use anyhow::Context;
 use hil_common::hist::{LatencyHist, Percentiles};
 use hil_common::metrics::Summary;
@@ -140,7 +140,7 @@ fn start_hub(hub: &Hub, dir: &std::path::Path) -> anyhow::Result<RunningHub> {
     let child = cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn()?;
     let client_config = dir.join("client.json5");
     std::fs::write(&client_config, config("client", "connect"))?;
-    crate::launcher::wait_listening(port)?;
+    crate::launch::wait_listening(port)?;
     Ok(RunningHub { child, client_config })
 }
 
@@ -261,6 +261,7 @@ fn bench_run(
         tui: false,
         figures: false,
         secure: false,
+        overwrite: true,
     };
     let r = launch(&l, |_| {})?;
     r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

@@ -3,7 +3,7 @@
 //! Writes `soak.csv` and `soak.png`/`soak.svg` (RSS over time) beside the run's own
 //! files, and reports growth per role, deadline misses and watchdog trips.
 
-use crate::launcher::{Launch, launch};
+use crate::launch::{Launch, launch};
 use crate::scenario_args::ScenarioArgs;
 use hil_common::scenario::ClockMode;
 use hil_common::session::ZenohProfile;
@@ -244,7 +244,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     s.clock = ClockMode::Realtime;
     s.duration_s = args.minutes * 60.0;
     s.validate()?;
-    let bench_id = crate::launcher::fresh_bench_id();
+    let bench_id = crate::launch::fresh_bench_id();
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("soak-{bench_id}")));
     let l = Launch {
         scenario: s,
@@ -256,6 +256,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         tui: false,
         figures: true,
         secure: false,
+        overwrite: false,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let start = Instant::now();

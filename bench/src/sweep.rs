@@ -5,7 +5,7 @@
 //! (tests/lockstep.rs). Rows are appended to `sweep.csv` as runs finish, so a
 //! half-finished sweep resumes where it stopped; the curves go to `sweep.png`/`.svg`.
 
-use crate::launcher::{Launch, launch};
+use crate::launch::{Launch, launch};
 use crate::scenario_args::ScenarioArgs;
 use anyhow::Context;
 use hil_common::impair::{parse_duration_ns, parse_probability};
@@ -13,7 +13,7 @@ use hil_common::metrics::Summary;
 use hil_common::scenario::{ClockMode, Law, Scenario};
 use hil_common::session::ZenohProfile;
 use serde::{Deserialize, Serialize};
-use std::collections::{HashSet, VecDeque};
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -55,7 +55,13 @@ pub struct SweepArgs {
     pub jobs: Option<usize>,
     #[arg(long, value_enum, default_value_t = Engine::Processes)]
     pub engine: Engine,
+    /// Largest grid accepted (runs); a bigger one is refused with its count.
+    #[arg(long, default_value_t = DEFAULT_MAX_RUNS)]
+    pub max_runs: u64,
 }
+
+/// Largest grid `sweep` runs unless `--max-runs` allows more.
+pub const DEFAULT_MAX_RUNS: u64 = 100_000;
 
 /// One point of the grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -138,8 +144,38 @@ fn duration_or_zero(w: &str) -> Result<u64, String> {
     if w.trim() == "0" { Ok(0) } else { parse_duration_ns(w.trim()).map_err(|e| e.to_string()) }
 }
 
+/// Durations of one axis of the grid (ns): a range, counted without being expanded, or
+/// a list.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Durations {
+    Range { from_ns: u64, to_ns: u64, step_ns: u64 },
+    List(Vec<u64>),
+}
+
+impl Durations {
+    pub fn len(&self) -> u64 {
+        match self {
+            Durations::Range { from_ns, to_ns, step_ns } => (to_ns - from_ns) / step_ns + 1,
+            Durations::List(v) => v.len() as u64,
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn iter(&self) -> Box<dyn Iterator<Item = u64> + Send + '_> {
+        match self {
+            Durations::Range { from_ns, to_ns, step_ns } => {
+                Box::new((0..).map(move |i| from_ns + i * step_ns).take_while(move |d| d <= to_ns))
+            }
+            Durations::List(v) => Box::new(v.iter().copied()),
+        }
+    }
+}
+
 /// `A..B:STEP` or `x,y,z` of durations (ns).
-pub fn parse_durations(s: &str) -> Result<Vec<u64>, String> {
+pub fn parse_durations(s: &str) -> Result<Durations, String> {
     if let Some((range, step)) = s.split_once(':')
         && let Some((a, b)) = range.split_once("..")
     {
@@ -147,9 +183,9 @@ pub fn parse_durations(s: &str) -> Result<Vec<u64>, String> {
         if step == 0 || b < a {
             return Err(format!("`{s}`: need A <= B and STEP > 0"));
         }
-        return Ok((0..).map(|i| a + i * step).take_while(|d| *d <= b).collect());
+        return Ok(Durations::Range { from_ns: a, to_ns: b, step_ns: step });
     }
-    s.split(',').map(duration_or_zero).collect()
+    s.split(',').map(duration_or_zero).collect::<Result<_, _>>().map(Durations::List)
 }
 
 pub fn parse_losses(s: &str) -> Result<Vec<f64>, String> {
@@ -206,6 +242,7 @@ fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -
                 tui: false,
                 figures: false,
                 secure: false,
+                overwrite: true,
             };
             let r = launch(&l, |_| {})?;
             r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))
@@ -213,32 +250,74 @@ fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -
     }
 }
 
+/// The grid of a sweep, checked and counted before anything is allocated.
+pub struct Grid {
+    pub laws: Vec<Law>,
+    pub delays: Durations,
+    pub jitters: Durations,
+    pub losses: Vec<f64>,
+    pub seeds: u64,
+    pub first_seed: u64,
+}
+
+fn bad(flag: &str, e: impl std::fmt::Display) -> anyhow::Error {
+    hil_common::lifecycle::BadInput(format!("{flag}: {e}")).into()
+}
+
+impl Grid {
+    pub fn of(args: &SweepArgs, base: &Scenario) -> anyhow::Result<Grid> {
+        let laws = parse_controllers(&args.controllers).map_err(|e| bad("--controllers", e))?;
+        let delays = parse_durations(&args.delay).map_err(|e| bad("--delay", e))?;
+        let jitters = parse_durations(&args.jitter).map_err(|e| bad("--jitter", e))?;
+        let losses = parse_losses(&args.loss).map_err(|e| bad("--loss", e))?;
+        if args.seeds == 0 {
+            return Err(bad("--seeds", "must be at least 1, got 0"));
+        }
+        if args.jobs == Some(0) {
+            return Err(bad("--jobs", "must be at least 1, got 0"));
+        }
+        let g = Grid { laws, delays, jitters, losses, seeds: args.seeds, first_seed: base.seed };
+        let runs = g.runs();
+        if runs > u128::from(args.max_runs) {
+            return Err(bad(
+                "--max-runs",
+                format!("the grid has {runs} runs, above the limit of {}; narrow it or raise --max-runs", args.max_runs),
+            ));
+        }
+        Ok(g)
+    }
+
+    /// Runs in the grid (u128: a product of four axes cannot overflow it).
+    pub fn runs(&self) -> u128 {
+        [self.laws.len() as u64, self.delays.len(), self.jitters.len(), self.losses.len() as u64, self.seeds]
+            .into_iter()
+            .map(u128::from)
+            .product()
+    }
+
+    /// The grid's points, generated as they are asked for.
+    pub fn points(&self) -> impl Iterator<Item = Point> + Send + '_ {
+        self.laws.iter().flat_map(move |&law| {
+            self.jitters.iter().flat_map(move |jitter_ns| {
+                self.losses.iter().flat_map(move |&loss| {
+                    self.delays.iter().flat_map(move |delay_ns| {
+                        (0..self.seeds).map(move |i| Point { law, delay_ns, jitter_ns, loss, seed: self.first_seed + i })
+                    })
+                })
+            })
+        })
+    }
+}
+
 /// Runs the grid (skipping rows already in sweep.csv) and draws the curves.
 pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let base = args.scenario.resolve()?;
-    let laws = parse_controllers(&args.controllers).map_err(|e| anyhow::anyhow!("--controllers: {e}"))?;
-    let delays = parse_durations(&args.delay).map_err(|e| anyhow::anyhow!("--delay: {e}"))?;
-    let jitters = parse_durations(&args.jitter).map_err(|e| anyhow::anyhow!("--jitter: {e}"))?;
-    let losses = parse_losses(&args.loss).map_err(|e| anyhow::anyhow!("--loss: {e}"))?;
-    std::fs::create_dir_all(&args.out)?;
+    let grid = Grid::of(args, &base)?;
+    let _folder = hil_common::run_folder::RunFolder::lock(&args.out)?;
     let csv_path = args.out.join(CSV_FILE);
     let done: HashSet<_> = read_rows(&csv_path)?.iter().map(Row::key).collect();
-    let mut todo = VecDeque::new();
-    for &law in &laws {
-        for &jitter_ns in &jitters {
-            for &loss in &losses {
-                for &delay_ns in &delays {
-                    for i in 0..args.seeds {
-                        let p = Point { law, delay_ns, jitter_ns, loss, seed: base.seed + i };
-                        if !done.contains(&p.key()) {
-                            todo.push_back(p);
-                        }
-                    }
-                }
-            }
-        }
-    }
-    let total = todo.len();
+    let total = grid.points().filter(|p| !done.contains(&p.key())).count();
+    let todo = grid.points().filter(|p| !done.contains(&p.key()));
     let bar = indicatif::ProgressBar::new(total as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta} {msg}")
@@ -247,17 +326,19 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let fresh_file = !csv_path.exists();
     let file = std::fs::OpenOptions::new().create(true).append(true).open(&csv_path)?;
     let writer = Arc::new(Mutex::new(csv::WriterBuilder::new().has_headers(fresh_file).from_writer(file)));
-    let queue = Arc::new(Mutex::new(todo.into_iter().enumerate().collect::<VecDeque<_>>()));
+    let queue = Mutex::new(todo.enumerate());
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     let errors: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));
     std::thread::scope(|scope| {
         for _ in 0..jobs {
-            let (queue, writer, errors, bar, base) =
-                (queue.clone(), writer.clone(), errors.clone(), bar.clone(), &base);
+            let (queue, writer, errors, bar, base) = (&queue, writer.clone(), errors.clone(), bar.clone(), &base);
             let (engine, out) = (args.engine, args.out.clone());
             scope.spawn(move || {
                 loop {
-                    let Some((i, p)) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
+                    if hil_common::lifecycle::stop_requested() {
+                        break;
+                    }
+                    let Some((i, p)) = queue.lock().ok().and_then(|mut q| q.next()) else { break };
                     let id = format!("sweep-{}-{i}", std::process::id());
                     match run_point(engine, base, &p, &out, &id) {
                         Ok(s) => {
@@ -278,6 +359,10 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
         }
     });
     bar.finish();
+    if hil_common::lifecycle::stop_requested() {
+        return Err(hil_common::session::SessionError::Interrupted)
+            .with_context(|| format!("sweep stopped; the rows so far are in {} (run it again to resume)", csv_path.display()));
+    }
     let errors = errors.lock().map(|e| e.clone()).unwrap_or_default();
     anyhow::ensure!(errors.is_empty(), "{} runs failed: {}", errors.len(), errors.join("; "));
     let rows = read_rows(&csv_path)?;
@@ -336,8 +421,8 @@ mod tests {
 
     #[test]
     fn grids_parse() {
-        assert_eq!(parse_durations("0ms..2ms:0.5ms").unwrap(), vec![0, 500_000, 1_000_000, 1_500_000, 2_000_000]);
-        assert_eq!(parse_durations("0,0.5ms,1ms").unwrap(), vec![0, 500_000, 1_000_000]);
+        assert_eq!(parse_durations("0ms..2ms:0.5ms").unwrap().iter().collect::<Vec<_>>(), vec![0, 500_000, 1_000_000, 1_500_000, 2_000_000]);
+        assert_eq!(parse_durations("0,0.5ms,1ms").unwrap().iter().collect::<Vec<_>>(), vec![0, 500_000, 1_000_000]);
         assert_eq!(parse_losses("0,1%").unwrap(), vec![0.0, 0.01]);
         assert_eq!(parse_controllers("all").unwrap().len(), 3);
         assert!(parse_controllers("pid").is_err());

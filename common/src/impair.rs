@@ -101,17 +101,18 @@ fn err(word: &str, why: impl Into<String>) -> SpecError {
 
 /// "2.5ms", "250us", "1s", "800ns" -> ns.
 pub fn parse_duration_ns(w: &str) -> Result<Nanos, SpecError> {
-    let split =
-        w.find(|c: char| c.is_ascii_alphabetic()).ok_or_else(|| err(w, "a duration needs a unit: s, ms, us or ns"))?;
-    let (num, unit) = w.split_at(split);
-    let x: f64 = num.parse().map_err(|_| err(w, "not a number"))?;
-    let scale = match unit {
-        "s" => 1e9,
-        "ms" => 1e6,
-        "us" => 1e3,
-        "ns" => 1.0,
-        _ => return Err(err(w, "unknown unit (s, ms, us, ns)")),
-    };
+    // the unit is a suffix, so that numbers in exponent form ("1e3us") parse
+    let (num, scale) = [("ms", 1e6), ("us", 1e3), ("ns", 1.0), ("s", 1e9)]
+        .into_iter()
+        .find_map(|(unit, scale)| w.strip_suffix(unit).map(|n| (n, scale)))
+        .ok_or_else(|| {
+            if w.ends_with(|c: char| c.is_ascii_alphabetic()) {
+                err(w, "unknown unit (s, ms, us, ns)")
+            } else {
+                err(w, "a duration needs a unit: s, ms, us or ns")
+            }
+        })?;
+    let x: f64 = num.trim().parse().map_err(|_| err(w, "not a number"))?;
     let ns = x * scale;
     if !(ns.is_finite() && (0.0..=60e9).contains(&ns)) {
         return Err(err(w, "must be in 0..=60s"));

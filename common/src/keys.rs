@@ -4,7 +4,8 @@
 /// Prefix of every key of the project.
 pub const ROOT: &str = "hil";
 
-/// The three roles of a bench; each declares a liveliness token `hil/<id>/alive/<role>`.
+/// The three roles of a bench; each declares a liveliness token
+/// `hil/<id>/alive/<role>/<instance>`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Role {
     Plant,
@@ -93,20 +94,37 @@ impl BenchKeys {
         self.key("summary")
     }
 
-    /// Liveliness token of a role.
-    pub fn alive(&self, role: Role) -> String {
-        self.key(&format!("alive/{}", role.name()))
+    /// Liveliness token of one instance of a role: `hil/<id>/alive/<role>/<instance>`.
+    pub fn alive(&self, role: Role, instance: &str) -> String {
+        self.key(&format!("alive/{}/{instance}", role.name()))
     }
 
-    /// All liveliness tokens of this bench.
+    /// All liveliness tokens of this bench (with or without an instance chunk).
     pub fn alive_all(&self) -> String {
-        self.key("alive/*")
+        self.key("alive/**")
     }
 
-    /// The role named by a liveliness key of this bench.
-    pub fn role_of(&self, key: &str) -> Option<Role> {
-        key.strip_prefix(&self.key("alive/")).and_then(Role::from_name)
+    /// The role and instance named by a liveliness key of this bench. A token without
+    /// an instance chunk (`alive/plant`) is an instance too, named "": whatever declares
+    /// it claims the role.
+    pub fn role_of(&self, key: &str) -> Option<(Role, String)> {
+        let rest = key.strip_prefix(&self.key("alive/"))?;
+        let (role, instance) = rest.split_once('/').unwrap_or((rest, ""));
+        Some((Role::from_name(role)?, instance.to_owned()))
     }
+
+    /// Liveliness token a plant holds from its start to tick 0 (waiting for the other
+    /// roles, or for a start request with `--wait-start`): the other roles wait for the
+    /// start as long as it is present.
+    pub fn starting(&self) -> String {
+        self.key("starting")
+    }
+}
+
+/// A name for this process's instance of a role, unique on the bench: pid and time.
+pub fn instance_id() -> String {
+    let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+    format!("p{}-{}", std::process::id(), t % 1_000_000_000_000)
 }
 
 #[cfg(test)]
@@ -117,8 +135,11 @@ mod tests {
     fn keys_are_scoped_by_bench_id() {
         let a = BenchKeys::new("a");
         assert_eq!(a.sample(), "hil/a/sample");
-        assert_eq!(a.role_of("hil/a/alive/controller"), Some(Role::Controller));
-        assert_eq!(a.role_of("hil/b/alive/controller"), None);
+        assert_eq!(a.role_of("hil/a/alive/controller/p1-2"), Some((Role::Controller, "p1-2".into())));
+        assert_eq!(a.role_of("hil/a/alive/controller"), Some((Role::Controller, String::new())));
+        assert_eq!(a.role_of("hil/b/alive/controller/x"), None);
+        assert_eq!(a.role_of("hil/a/alive/pilot/x"), None);
+        assert_eq!(a.role_of(&a.alive(Role::Plant, "i")), Some((Role::Plant, "i".into())));
         assert!(valid_bench_id("run-42_x") && !valid_bench_id("a/b") && !valid_bench_id("*"));
     }
 }

@@ -6,12 +6,17 @@
 //! - [`scenario`]: the TOML scenario schema; its defaults reproduce the paper.
 //! - [`metrics`]: the L2_T criterion (eq. 24, discrete form) and the run summary.
 //! - [`wire`], [`keys`], [`session`]: postcard messages, key expressions, Zenoh set-up.
+//! - [`hist`]: latency histograms; [`impair`]: the link impairment model.
+//! - [`lifecycle`]: signals, exit codes, roles that end with their launcher.
+//! - [`run_folder`]: one owner per run folder, atomic writes.
 
 pub mod arm;
 pub mod hist;
 pub mod impair;
 pub mod keys;
+pub mod lifecycle;
 pub mod metrics;
+pub mod run_folder;
 pub mod scenario;
 #[cfg(feature = "zenoh")]
 pub mod session;

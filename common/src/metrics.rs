@@ -82,6 +82,11 @@ impl Tracking {
     }
 
     /// The tracking part of the summary, for a trial of N = `ticks` ticks.
+    /// Ticks the arm spent in the safe state so far.
+    pub fn safe_ticks(&self) -> u64 {
+        self.safe_ticks
+    }
+
     pub fn finish(&self, ticks: u32) -> TrackingSummary {
         let pct = |i: usize| {
             if self.max_qd[i] > 0.0 { 100.0 * self.max_abs_true[i] / self.max_qd[i] } else { f64::NAN }
@@ -110,7 +115,9 @@ pub struct TrackingSummary {
     pub l2_measured_rad_s: f64,
     pub max_abs_error_true_rad_s: [f64; 2],
     pub max_abs_error_measured_rad_s: [f64; 2],
-    /// Max true error as % of max |qd'_i| over the trial (section 4's form).
+    /// Max true error as % of max |qd'_i| over the trial (section 4's form); NaN
+    /// (JSON null) for a trial without a status.
+    #[serde(deserialize_with = "null_is_nan")]
     pub max_error_pct: [f64; 2],
     /// max |qd'_i| over the sampling instants of the trial.
     pub max_qd_dot_rad_s: [f64; 2],
@@ -199,6 +206,21 @@ pub struct WatchdogTrip {
     pub command_tick: u32,
     /// The tick at which a fresh command last took effect before the trip.
     pub last_effect_tick: u32,
+}
+
+impl Summary {
+    /// The trial ran to its end, or the user stopped it (dashboard): not cut short by
+    /// a fault. The one place outcomes are read back from their strings.
+    pub fn ended_normally(&self) -> bool {
+        use crate::wire::EndReason;
+        self.outcome == EndReason::Complete.describe() || self.outcome == EndReason::Stopped.describe()
+    }
+}
+
+/// JSON has no NaN: serde_json writes it as null; read null back as NaN.
+fn null_is_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    let v: [Option<f64>; 2] = Deserialize::deserialize(d)?;
+    Ok(v.map(|x| x.unwrap_or(f64::NAN)))
 }
 
 /// The run summary: printed by `sim`, written as `summary.json` by the monitor.

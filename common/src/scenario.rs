@@ -344,6 +344,9 @@ pub enum ScenarioError {
     Parse { path: String, message: String },
     #[error("scenario file {path}: {source}")]
     Io { path: String, source: std::io::Error },
+    /// A command-line value outside the scenario (e.g. `--bench-id`).
+    #[error("--{flag}: {message}")]
+    Flag { flag: String, message: String },
 }
 
 impl ScenarioError {
@@ -363,22 +366,6 @@ pub const MAX_COMPUTE_TIME_US: f64 = 1e6;
 /// Largest extra delay accepted (ticks).
 pub const MAX_DELAY_TICKS: u32 = 10_000;
 
-/// Exit code of every hilbench process on bad input (scenario values, flags): nothing
-/// was started.
-pub const EXIT_BAD_INPUT: u8 = 2;
-
-/// The exit code for an error: [`EXIT_BAD_INPUT`] if a [`ScenarioError`] is behind it, 1
-/// otherwise.
-pub fn exit_code_of(e: &(dyn std::error::Error + 'static)) -> u8 {
-    let mut cur = Some(e);
-    while let Some(err) = cur {
-        if err.is::<ScenarioError>() {
-            return EXIT_BAD_INPUT;
-        }
-        cur = err.source();
-    }
-    1
-}
 /// Longest wait for a lost peer (ms): ten minutes.
 pub const MAX_RECONNECT_MS: u32 = 600_000;
 /// Largest encoder resolution accepted (counts/rev) so that counts fit an i32 for 1000 rev.
@@ -427,10 +414,24 @@ impl Scenario {
                 format!("must be in 1..=1000 and divide timing.tick_ns = {}, got {}", t.tick_ns, t.substeps),
             ));
         }
-        if self.ticks() == 0 {
+        let h_s = t.tick_ns as f64 / 1e9;
+        let ticks_exact = self.duration_s / h_s;
+        if self.ticks() == 0 || ticks_exact < 1.0 - 1e-9 {
             return Err(ScenarioError::invalid(
                 "duration_s",
-                format!("must last at least one tick, got {}", self.duration_s),
+                format!("must last at least one tick (h = {} ms), got {} s", h_s * 1e3, self.duration_s),
+            ));
+        }
+        if (ticks_exact - ticks_exact.round()).abs() > 1e-6 {
+            return Err(ScenarioError::invalid(
+                "duration_s",
+                format!(
+                    "must be a whole number of ticks (h = {} ms): {} s is {ticks_exact:.3} ticks; {} s or {} s would do",
+                    h_s * 1e3,
+                    self.duration_s,
+                    ticks_exact.floor().max(1.0) * h_s,
+                    ticks_exact.ceil() * h_s
+                ),
             ));
         }
         finite_in("timing.compute_time_us", t.compute_time_us, 0.0, MAX_COMPUTE_TIME_US, "in [0, 1e6] us")?;

@@ -86,8 +86,8 @@ impl RoleArgs {
     /// The validated scenario and the bench's keys.
     pub fn load(&self) -> Result<(crate::scenario::Scenario, crate::keys::BenchKeys), crate::scenario::ScenarioError> {
         if !crate::keys::valid_bench_id(&self.bench_id) {
-            return Err(crate::scenario::ScenarioError::Invalid {
-                field: "bench-id".into(),
+            return Err(crate::scenario::ScenarioError::Flag {
+                flag: "bench-id".into(),
                 message: format!("must be 1-64 of [A-Za-z0-9_-], got `{}`", self.bench_id),
             });
         }
@@ -105,10 +105,19 @@ pub enum SessionError {
     Zenoh(String),
     #[error("timed out after {0:?} waiting for {1}")]
     Timeout(Duration, String),
+    #[error("{0}")]
+    Duplicate(String),
+    #[error("stopped by a signal")]
+    Interrupted,
 }
 
 fn zerr(e: impl std::fmt::Display) -> SessionError {
     SessionError::Zenoh(e.to_string())
+}
+
+/// Zenoh's config errors carry a debug dump after their first line.
+fn first_line(e: &impl std::fmt::Display) -> String {
+    e.to_string().lines().next().unwrap_or_default().to_owned()
 }
 
 fn json_list(xs: &[String]) -> String {
@@ -119,12 +128,12 @@ impl NetworkArgs {
     pub fn config(&self) -> Result<zenoh::Config, SessionError> {
         let mut c = match &self.zenoh_config {
             Some(p) => {
-                zenoh::Config::from_file(p).map_err(|e| SessionError::Config(format!("{}: {e}", p.display())))?
+                zenoh::Config::from_file(p).map_err(|e| SessionError::Config(format!("{}: {}", p.display(), first_line(&e))))?
             }
             None => {
                 let mut c = zenoh::Config::default();
                 let set = |c: &mut zenoh::Config, k: &str, v: &str| {
-                    c.insert_json5(k, v).map_err(|e| SessionError::Config(format!("{k}: {e}")))
+                    c.insert_json5(k, v).map_err(|e| SessionError::Config(format!("{k}: {}", first_line(&e))))
                 };
                 set(&mut c, "mode", "\"peer\"")?;
                 set(&mut c, "scouting/multicast/enabled", "false")?;
@@ -148,8 +157,11 @@ impl NetworkArgs {
             };
             for (k, v) in [("transport/auth/usrpwd/user", user), ("transport/auth/usrpwd/password", &password)] {
                 let v = serde_json::to_string(v).map_err(|e| SessionError::Config(e.to_string()))?;
-                c.insert_json5(k, &v).map_err(|e| SessionError::Config(format!("{k}: {e}")))?;
+                c.insert_json5(k, &v).map_err(|e| SessionError::Config(format!("{k}: {}", first_line(&e))))?;
             }
+        }
+        for (flag, eps) in [("--listen", &self.listen), ("--connect", &self.connect)] {
+            eps.iter().try_for_each(|e| check_endpoint(flag, e))?;
         }
         if !self.listen.is_empty() {
             c.insert_json5("listen/endpoints", &json_list(&self.listen))
@@ -165,6 +177,33 @@ impl NetworkArgs {
     pub fn open(&self) -> Result<zenoh::Session, SessionError> {
         zenoh::open(self.config()?).wait().map_err(zerr)
     }
+}
+
+/// Transports this build of Zenoh has.
+pub const TRANSPORTS: [&str; 3] = ["tcp", "udp", "unixsock-stream"];
+
+/// An endpoint of a flag must be `PROTOCOL/ADDRESS` of a transport we have, and for
+/// tcp/udp `HOST:PORT`; Zenoh's own error for a bad one is a debug dump.
+fn check_endpoint(flag: &str, endpoint: &str) -> Result<(), SessionError> {
+    let bad = |why: &str| {
+        SessionError::Config(format!(
+            "{flag}: `{endpoint}` is not a Zenoh endpoint ({why}; expected PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447)"
+        ))
+    };
+    let (proto, addr) = endpoint.split_once('/').ok_or_else(|| bad("no protocol"))?;
+    if !TRANSPORTS.contains(&proto) {
+        return Err(bad(&format!("protocol `{proto}` is not one of {}", TRANSPORTS.join(", "))));
+    }
+    let addr = addr.split(['?', '#']).next().unwrap_or_default();
+    if proto != "unixsock-stream" {
+        let (host, port) = addr.rsplit_once(':').ok_or_else(|| bad("no port"))?;
+        if host.is_empty() || port.parse::<u16>().is_err() {
+            return Err(bad("the address must be HOST:PORT with a port of 0-65535"));
+        }
+    } else if addr.is_empty() {
+        return Err(bad("no socket path"));
+    }
+    Ok(())
 }
 
 /// A relative user/password dictionary in a config file is relative to that file.
@@ -226,6 +265,9 @@ pub fn wait_matched(p: &zenoh::pubsub::Publisher<'_>, timeout: Duration) -> Resu
         if p.matching_status().wait().map_err(zerr)?.matching() {
             return Ok(());
         }
+        if crate::lifecycle::stop_requested() {
+            return Err(SessionError::Interrupted);
+        }
         if start.elapsed() > timeout {
             return Err(SessionError::Timeout(timeout, format!("a subscriber of {}", p.key_expr())));
         }
@@ -246,51 +288,102 @@ where
 }
 
 /// Which roles of a bench are present, from their liveliness tokens: a crash drops the
-/// token at once (the transport's lease), so a loss is seen without polling peers.
+/// token at once (the transport's lease), so a loss is seen without polling peers. Each
+/// token names one instance of a role; two instances of a role on one bench are a
+/// conflict ([`Presence::duplicate`]).
 pub struct Presence {
     state: std::sync::Arc<std::sync::Mutex<PresenceState>>,
-    _sub: zenoh::pubsub::Subscriber<()>,
+    _subs: [zenoh::pubsub::Subscriber<()>; 2],
 }
 
 #[derive(Default)]
 struct PresenceState {
-    alive: std::collections::HashSet<crate::keys::Role>,
-    /// Roles that were present and are gone, with the time their token vanished.
+    alive: std::collections::HashMap<crate::keys::Role, std::collections::HashSet<String>>,
+    /// Roles that were present and are gone, with the time their last token vanished.
     lost: std::collections::HashMap<crate::keys::Role, Instant>,
+    /// A plant holds its `starting` token (it waits for a start request).
+    starting: bool,
 }
+
+/// Lets go of a poisoned lock: presence is plain data, always consistent.
+fn lock(m: &std::sync::Mutex<PresenceState>) -> std::sync::MutexGuard<'_, PresenceState> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// How long a plant started with `--wait-start` waits for its start request; the other
+/// roles wait as long while its `starting` token is present (a plant holds it from its
+/// start to tick 0).
+pub const START_REQUEST_TIMEOUT: Duration = Duration::from_secs(600);
+
+/// How long a liveliness query for other instances of a role waits for answers.
+pub const LIVELINESS_QUERY_TIMEOUT: Duration = Duration::from_secs(1);
 
 impl Presence {
     pub fn watch(session: &zenoh::Session, keys: &crate::keys::BenchKeys) -> Result<Presence, SessionError> {
         let state = std::sync::Arc::new(std::sync::Mutex::new(PresenceState::default()));
         let st = state.clone();
         let k = keys.clone();
-        let sub = session
+        let roles = session
             .liveliness()
             .declare_subscriber(keys.alive_all())
             .history(true)
             .callback(move |sample| {
-                let Some(role) = k.role_of(sample.key_expr().as_str()) else {
+                let Some((role, instance)) = k.role_of(sample.key_expr().as_str()) else {
                     return;
                 };
-                let Ok(mut s) = st.lock() else { return };
+                let mut s = lock(&st);
                 match sample.kind() {
                     zenoh::sample::SampleKind::Put => {
-                        s.alive.insert(role);
+                        s.alive.entry(role).or_default().insert(instance);
                         s.lost.remove(&role);
                     }
                     zenoh::sample::SampleKind::Delete => {
-                        s.alive.remove(&role);
-                        s.lost.insert(role, Instant::now());
+                        let set = s.alive.entry(role).or_default();
+                        if set.remove(&instance) && set.is_empty() {
+                            s.lost.insert(role, Instant::now());
+                        }
                     }
                 }
             })
             .wait()
             .map_err(zerr)?;
-        Ok(Presence { state, _sub: sub })
+        let st = state.clone();
+        let starting = session
+            .liveliness()
+            .declare_subscriber(keys.starting())
+            .history(true)
+            .callback(move |sample| lock(&st).starting = sample.kind() == zenoh::sample::SampleKind::Put)
+            .wait()
+            .map_err(zerr)?;
+        Ok(Presence { state, _subs: [roles, starting] })
     }
 
     pub fn is_alive(&self, role: crate::keys::Role) -> bool {
-        self.state.lock().map(|s| s.alive.contains(&role)).unwrap_or(false)
+        self.count(role) > 0
+    }
+
+    /// How many instances of `role` hold a token now.
+    pub fn count(&self, role: crate::keys::Role) -> usize {
+        lock(&self.state).alive.get(&role).map_or(0, |s| s.len())
+    }
+
+    /// Instances of `role` other than `mine`.
+    pub fn others(&self, role: crate::keys::Role, mine: &str) -> Vec<String> {
+        let s = lock(&self.state);
+        let mut v: Vec<String> =
+            s.alive.get(&role).map(|set| set.iter().filter(|i| *i != mine).cloned().collect()).unwrap_or_default();
+        v.sort();
+        v
+    }
+
+    /// The first role with more than one instance present.
+    pub fn duplicate(&self) -> Option<crate::keys::Role> {
+        crate::keys::Role::ALL.into_iter().find(|r| self.count(*r) > 1)
+    }
+
+    /// A plant of this bench is waiting for a start request.
+    pub fn plant_starting(&self) -> bool {
+        lock(&self.state).starting
     }
 
     /// A role that was present and is gone (and has not come back).
@@ -300,13 +393,16 @@ impl Presence {
 
     /// How long a role that was present has been gone.
     pub fn lost_for(&self, role: crate::keys::Role) -> Option<Duration> {
-        self.state.lock().ok().and_then(|s| s.lost.get(&role).map(|t| t.elapsed()))
+        lock(&self.state).lost.get(&role).map(|t| t.elapsed())
     }
 
-    /// Waits until every role in `roles` is present.
+    /// Waits until every role in `roles` is present (a stop request ends the wait).
     pub fn wait_all(&self, roles: &[crate::keys::Role], timeout: Duration) -> Result<(), SessionError> {
         let start = Instant::now();
         while !roles.iter().all(|r| self.is_alive(*r)) {
+            if crate::lifecycle::stop_requested() {
+                return Err(SessionError::Interrupted);
+            }
             if start.elapsed() > timeout {
                 let missing: Vec<&str> = roles.iter().filter(|r| !self.is_alive(**r)).map(|r| r.name()).collect();
                 return Err(SessionError::Timeout(timeout, format!("the {} to be present", missing.join(", "))));
@@ -315,13 +411,70 @@ impl Presence {
         }
         Ok(())
     }
+
+    /// Refuses to go on if another instance of `role` is present, as this process's
+    /// subscriber sees it or as a liveliness query of the network answers now. `mine`:
+    /// this process's own instance, if it declared its token already.
+    pub fn refuse_duplicate(
+        &self,
+        session: &zenoh::Session,
+        keys: &crate::keys::BenchKeys,
+        role: crate::keys::Role,
+        mine: Option<&str>,
+    ) -> Result<(), SessionError> {
+        let mine = mine.unwrap_or("\u{0}");
+        let mut others = self.others(role, mine);
+        let replies = session
+            .liveliness()
+            .get(format!("{}/alive/{}/**", crate::keys::ROOT.to_owned() + "/" + &keys.id, role.name()))
+            .timeout(LIVELINESS_QUERY_TIMEOUT)
+            .wait()
+            .map_err(zerr)?;
+        while let Ok(reply) = replies.recv() {
+            if let Ok(sample) = reply.result()
+                && let Some((r, instance)) = keys.role_of(sample.key_expr().as_str())
+                && r == role
+                && instance != mine
+                && !others.contains(&instance)
+            {
+                others.push(instance);
+            }
+        }
+        if others.is_empty() {
+            return Ok(());
+        }
+        let names: Vec<String> = others.iter().map(|i| if i.is_empty() { "unnamed".into() } else { i.clone() }).collect();
+        Err(SessionError::Duplicate(format!(
+            "another {} is already on bench {} (instance {}); one {} per bench id",
+            role.name(),
+            keys.id,
+            names.join(", "),
+            role.name()
+        )))
+    }
 }
 
-/// Declares this process's liveliness token.
+/// This process's liveliness token, and the instance it names.
+pub struct Alive {
+    pub instance: String,
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+/// Declares this process's liveliness token (a fresh instance of `role`).
 pub fn declare_alive(
     session: &zenoh::Session,
     keys: &crate::keys::BenchKeys,
     role: crate::keys::Role,
+) -> Result<Alive, SessionError> {
+    let instance = crate::keys::instance_id();
+    let token = session.liveliness().declare_token(keys.alive(role, &instance)).wait().map_err(zerr)?;
+    Ok(Alive { instance, _token: token })
+}
+
+/// Declares the plant's `starting` token (held while it waits for a start request).
+pub fn declare_starting(
+    session: &zenoh::Session,
+    keys: &crate::keys::BenchKeys,
 ) -> Result<zenoh::liveliness::LivelinessToken, SessionError> {
-    session.liveliness().declare_token(keys.alive(role)).wait().map_err(zerr)
+    session.liveliness().declare_token(keys.starting()).wait().map_err(zerr)
 }

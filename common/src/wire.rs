@@ -175,6 +175,12 @@ pub enum EndReason {
     Stopped,
     /// The controller sent a non-finite or out-of-range torque.
     ControllerFault,
+    /// The controller's token was present, but not one command reached the plant.
+    NoCommand,
+    /// A second instance of a role joined the bench during the trial.
+    SecondPlant,
+    SecondController,
+    SecondMonitor,
 }
 
 impl EndReason {
@@ -186,7 +192,16 @@ impl EndReason {
             EndReason::Diverged => "aborted: plant state diverged",
             EndReason::Stopped => "aborted: stopped",
             EndReason::ControllerFault => "aborted: the controller sent a non-finite or out-of-range torque",
+            EndReason::NoCommand => "aborted: no command received from the controller",
+            EndReason::SecondPlant => "aborted: a second plant joined the bench",
+            EndReason::SecondController => "aborted: a second controller joined the bench",
+            EndReason::SecondMonitor => "aborted: a second monitor joined the bench",
         }
+    }
+
+    /// The trial ran to its end (a stop asked for by the user is an end too).
+    pub fn is_normal(self) -> bool {
+        matches!(self, EndReason::Complete | EndReason::Stopped)
     }
 }
 

@@ -4,8 +4,10 @@
 use crate::control::{AnyController, StepError};
 use anyhow::Context;
 use hil_common::keys::Role;
+use hil_common::lifecycle::{exit_code_of, stop_requested};
+use hil_common::report;
 use hil_common::session::{
-    Presence, RoleArgs, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
+    Presence, RoleArgs, SessionError, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
 };
 use hil_common::wire::{RunEvent, Sample, decode, encode};
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
@@ -14,6 +16,12 @@ use std::time::{Duration, Instant};
 
 /// How long the controller waits for the plant to appear.
 pub const PLANT_TIMEOUT: Duration = Duration::from_secs(30);
+/// How long the controller waits, once the plant is present, for it to start the trial
+/// (longer while the plant holds its `starting` token, up to the plant's own start wait).
+pub const START_WAIT: Duration = Duration::from_secs(10);
+/// After a stop request (signal), how long the controller goes on answering so that
+/// the plant can end the trial cleanly.
+pub const STOP_GRACE: Duration = Duration::from_secs(3);
 /// How often the main thread looks at the run's state.
 const POLL: Duration = Duration::from_millis(20);
 /// Fault injection: from this tick on, the controller sends NaN torques (the plant must
@@ -42,7 +50,13 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
     let last_tick = s.ticks();
     let nan_from = fault_nan_tick()?;
     let (rej, fail) = (rejected.clone(), failure.clone());
+    // answers only once this process is known to be the bench's one controller
+    let serving = Arc::new(AtomicBool::new(false));
+    let serve = serving.clone();
     let _sample_sub = subscribe(&session, keys.sample(), move |bytes| {
+        if !serve.load(Ordering::Relaxed) {
+            return;
+        }
         let start = Instant::now();
         // a malformed sample, or one beyond the trial's last tick, is rejected (counted);
         // a stale one (overtaken or a duplicate) is discarded: the link counters, not
@@ -70,16 +84,20 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
             f.get_or_insert(e.to_string());
         }
     })?;
-    let done = Arc::new(AtomicBool::new(false));
-    let d = done.clone();
-    let _event_sub = subscribe(&session, keys.event(), move |bytes| {
-        if let Ok(RunEvent::Done { .. }) = decode::<RunEvent>(bytes) {
-            d.store(true, Ordering::Relaxed);
-        }
+    let (done, started) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
+    let (d, st) = (done.clone(), started.clone());
+    let _event_sub = subscribe(&session, keys.event(), move |bytes| match decode::<RunEvent>(bytes) {
+        Ok(RunEvent::Done { .. }) => d.store(true, Ordering::Relaxed),
+        Ok(RunEvent::Started { .. }) => st.store(true, Ordering::Relaxed),
+        Err(_) => {}
     })?;
     let presence = Presence::watch(&session, &keys)?;
-    let _token = declare_alive(&session, &keys, Role::Controller)?;
+    presence.refuse_duplicate(&session, &keys, Role::Controller, None)?;
+    serving.store(true, Ordering::Relaxed);
+    let _alive = declare_alive(&session, &keys, Role::Controller)?;
     presence.wait_all(&[Role::Plant], PLANT_TIMEOUT)?;
+    let plant_seen = Instant::now();
+    let mut stop_at: Option<Instant> = None;
     loop {
         std::thread::sleep(POLL);
         if let Some(e) = failure.lock().ok().and_then(|f| f.clone()) {
@@ -87,6 +105,18 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
         }
         if done.load(Ordering::Relaxed) {
             return Ok(());
+        }
+        // a stop by signal: go on answering a little, the plant ends the trial
+        if stop_requested() && stop_at.get_or_insert_with(Instant::now).elapsed() > STOP_GRACE {
+            return Err(SessionError::Interrupted.into());
+        }
+        let start_wait = if presence.plant_starting() { hil_common::session::START_REQUEST_TIMEOUT } else { START_WAIT };
+        if !started.load(Ordering::Relaxed) && plant_seen.elapsed() > start_wait {
+            anyhow::bail!(
+                "the plant of bench {} is present but did not start the trial within {start_wait:?} \
+                 (a token without a plant behind it?)",
+                keys.id
+            );
         }
         if presence.lost_for(Role::Plant).is_some_and(|d| d >= s.timing.reconnect()) {
             anyhow::bail!("the plant of bench {} is gone (its liveliness token vanished)", keys.id);
@@ -103,11 +133,14 @@ fn fault_nan_tick() -> anyhow::Result<Option<u32>> {
 
 /// `controller` binary and `hilbench controller`.
 pub fn main_with(args: &ControllerArgs) -> std::process::ExitCode {
-    match run(args).context("controller") {
+    if let Err(e) = hil_common::lifecycle::install_stop_handlers() {
+        report!("controller: cannot handle signals: {e}");
+    }
+    match run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("controller: {e:#}");
-            std::process::ExitCode::from(hil_common::scenario::exit_code_of(e.as_ref()))
+            report!("controller: {e:#}");
+            std::process::ExitCode::from(exit_code_of(e.as_ref()))
         }
     }
 }

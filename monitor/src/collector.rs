@@ -129,6 +129,11 @@ impl Collector {
         None
     }
 
+    /// The plant's start event (or a status) has arrived.
+    pub fn started(&self) -> bool {
+        self.saw_started || self.started_ns.is_some()
+    }
+
     /// Everything of the trial has arrived: the plant's end, its last status, and the
     /// trace of the last tick.
     pub fn complete(&self, last_tick: u32) -> bool {
@@ -266,7 +271,15 @@ impl Collector {
             tracking: self.tracking.finish(self.ticks),
             watchdog_trips: c.watchdog_trips.max(self.trips_seen),
             link: l,
-            outcome: outcome.map(str::to_owned).unwrap_or_else(|| reason.describe().to_owned()),
+            outcome: outcome.map(str::to_owned).unwrap_or_else(|| match reason {
+                EndReason::NoCommand => format!(
+                    "{} (arm safe for {} of {} ticks)",
+                    reason.describe(),
+                    self.tracking.safe_ticks(),
+                    ticks_run
+                ),
+                _ => reason.describe().to_owned(),
+            }),
             timing: Some(TimingSummary {
                 rtt_us: self.rtt.percentiles_us(),
                 injected_us: self.injected.percentiles_us(),

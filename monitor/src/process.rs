@@ -4,8 +4,13 @@ use crate::collector::{Collector, Record};
 use crate::recording::{MCAP_FILE, Recorder};
 use anyhow::Context;
 use hil_common::keys::Role;
-use hil_common::session::{Presence, RoleArgs, declare_alive, put, stream_publisher, subscribe};
-use hil_common::wire::{decode, encode};
+use hil_common::lifecycle::{EXIT_ABORTED, exit_code_of, stop_requested};
+use hil_common::report;
+use hil_common::run_folder::{RunFolder, write_atomic};
+use hil_common::session::{
+    Presence, RoleArgs, START_REQUEST_TIMEOUT, declare_alive, put, stream_publisher, subscribe,
+};
+use hil_common::wire::{EndReason, decode, encode};
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -32,7 +37,20 @@ pub struct MonitorArgs {
     /// Skip the run's figures (sweeps draw their own).
     #[arg(long)]
     pub no_figures: bool,
+    /// Replace another run's files in the run folder (otherwise such a folder is refused).
+    #[arg(long)]
+    pub overwrite: bool,
+    /// The launcher owns the run folder (it holds the folder's lock for this run).
+    #[arg(long, hide = true)]
+    pub folder_owned_by_launcher: bool,
 }
+
+/// How long the monitor waits, once the plant is present, for the trial to start
+/// (longer while the plant holds its `starting` token).
+pub const START_WAIT: Duration = Duration::from_secs(10);
+/// After a stop request (signal), how long the monitor waits for the plant's end event
+/// before it closes the recording without it.
+pub const STOP_GRACE: Duration = Duration::from_secs(3);
 
 fn forward<T, F>(tx: &mpsc::Sender<(Instant, Record)>, wrap: F) -> impl FnMut(&[u8]) + Send + Sync + 'static
 where
@@ -52,9 +70,16 @@ where
 }
 
 /// Runs the monitor until the plant ends the trial (or vanishes); writes the summary.
-pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
+/// Returns what cut the trial short, if something did (None: it ended as the plant
+/// reported it).
+pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
     let (s, keys) = args.role.load()?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let _folder = if args.folder_owned_by_launcher {
+        std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+        None
+    } else {
+        Some(RunFolder::claim(&args.out, args.overwrite)?)
+    };
     let session = args.role.net.open()?;
     let (tx, rx) = mpsc::channel::<(Instant, Record)>();
     let _subs = [
@@ -68,13 +93,15 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
     let summary_pub = stream_publisher(&session, keys.summary())?;
     let mut next_metrics = Instant::now();
     let presence = Presence::watch(&session, &keys)?;
-    let _token = declare_alive(&session, &keys, Role::Monitor)?;
+    presence.refuse_duplicate(&session, &keys, Role::Monitor, None)?;
+    let _alive = declare_alive(&session, &keys, Role::Monitor)?;
     presence.wait_all(&[Role::Plant], PLANT_TIMEOUT)?;
     let t0 = Instant::now();
     let ns = |t: Instant| t.saturating_duration_since(t0).as_nanos() as u64;
     let mut col = Collector::new(&s);
     let mut ended: Option<(Instant, u32)> = None;
-    let mut outcome: Option<String> = None;
+    let mut cut: Option<Cut> = None;
+    let mut stop_at: Option<Instant> = None;
     loop {
         match rx.recv_timeout(Duration::from_millis(10)) {
             Ok((at, record)) => {
@@ -97,27 +124,66 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<bool> {
                 break;
             }
         } else if presence.lost_for(Role::Plant).is_some_and(|d| d >= s.timing.reconnect()) {
-            outcome = Some("aborted: plant lost".into());
+            cut = Some(Cut::PlantLost);
             break;
+        } else if stop_requested() && stop_at.get_or_insert_with(Instant::now).elapsed() > STOP_GRACE {
+            // the plant did not end the trial in time: close what we have
+            cut = Some(Cut::Stopped);
+            break;
+        } else if !col.started() {
+            let wait = if presence.plant_starting() { START_REQUEST_TIMEOUT } else { START_WAIT };
+            if t0.elapsed() > wait {
+                anyhow::bail!(
+                    "the plant of bench {} is present but did not start the trial within {wait:?} \
+                     (a token without a plant behind it?)",
+                    keys.id
+                );
+            }
         }
     }
-    let summary = col.summary(outcome.as_deref());
-    recorder.finish(outcome.as_deref(), ns(Instant::now()))?;
+    let outcome = cut.map(Cut::outcome);
+    let summary = col.summary(outcome);
+    recorder.finish(outcome, ns(Instant::now()))?;
     let live = col.live();
     put(&metrics, encode(&live))?;
     put(&metrics_json, serde_json::to_vec(&live)?)?;
     if !args.no_figures {
         write_figures(&col, &summary, &args.out)?;
     }
-    let path = args.out.join(SUMMARY_FILE);
+    // last, and whole or not at all: a folder with a summary holds one finished run
     let json = serde_json::to_string_pretty(&summary)?;
-    std::fs::write(&path, &json).with_context(|| format!("writing {}", path.display()))?;
+    write_atomic(&args.out.join(SUMMARY_FILE), json.as_bytes())?;
     // a coordinator elsewhere gets the summary over Zenoh: give the put time to leave
     if summary_pub.matching_status().wait().is_ok_and(|m| m.matching()) {
         put(&summary_pub, json.into_bytes())?;
         std::thread::sleep(SUMMARY_LINGER);
     }
-    Ok(outcome.is_none())
+    Ok(cut)
+}
+
+/// What ended a trial before the plant's end event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cut {
+    /// The plant's token vanished (and did not come back within the reconnect window).
+    PlantLost,
+    /// A stop request (signal) and no end event within [`STOP_GRACE`].
+    Stopped,
+}
+
+impl Cut {
+    pub fn outcome(self) -> &'static str {
+        match self {
+            Cut::PlantLost => "aborted: plant lost",
+            Cut::Stopped => EndReason::Stopped.describe(),
+        }
+    }
+
+    fn explain(self) -> &'static str {
+        match self {
+            Cut::PlantLost => "the plant vanished before the end of the trial; partial summary written",
+            Cut::Stopped => "stopped before the plant ended the trial; partial summary written",
+        }
+    }
 }
 
 /// errors.png/svg (per-joint velocity error over time, the paper's figures 5-7) and
@@ -149,15 +215,18 @@ pub fn replay(path: &std::path::Path) -> anyhow::Result<(hil_common::metrics::Su
 
 /// `monitor` binary and `hilbench monitor`.
 pub fn main_with(args: &MonitorArgs) -> std::process::ExitCode {
-    match run(args).context("monitor") {
-        Ok(true) => std::process::ExitCode::SUCCESS,
-        Ok(false) => {
-            eprintln!("monitor: the plant vanished before the end of the trial; partial summary written");
-            std::process::ExitCode::from(3)
+    if let Err(e) = hil_common::lifecycle::install_stop_handlers() {
+        report!("monitor: cannot handle signals: {e}");
+    }
+    match run(args) {
+        Ok(None) => std::process::ExitCode::SUCCESS,
+        Ok(Some(cut)) => {
+            report!("monitor: {}", cut.explain());
+            std::process::ExitCode::from(EXIT_ABORTED)
         }
         Err(e) => {
-            eprintln!("monitor: {e:#}");
-            std::process::ExitCode::from(hil_common::scenario::exit_code_of(e.as_ref()))
+            report!("monitor: {e:#}");
+            std::process::ExitCode::from(exit_code_of(e.as_ref()))
         }
     }
 }

@@ -4,6 +4,7 @@
 //! last complete chunk.
 
 use crate::collector::Record;
+use anyhow::Context;
 use hil_common::scenario::Scenario;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -66,6 +67,7 @@ pub struct Recorder {
     w: mcap::Writer<BufWriter<std::fs::File>>,
     channels: BTreeMap<&'static str, u16>,
     seq: u32,
+    path: std::path::PathBuf,
 }
 
 #[derive(Serialize)]
@@ -80,13 +82,17 @@ struct OutcomeMsg<'a> {
 
 impl Recorder {
     pub fn create(path: &Path, s: &Scenario) -> anyhow::Result<Recorder> {
+        Self::create_inner(path, s).with_context(|| format!("writing {}", path.display()))
+    }
+
+    fn create_inner(path: &Path, s: &Scenario) -> anyhow::Result<Recorder> {
         let file = BufWriter::new(std::fs::File::create(path)?);
         let w = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(CHUNK_BYTES))
             .profile("hilbench")
             .create(file)?;
-        let mut r = Recorder { w, channels: BTreeMap::new(), seq: 0 };
+        let mut r = Recorder { w, channels: BTreeMap::new(), seq: 0, path: path.to_owned() };
         for t in [topic::SCENARIO, topic::STATUS, topic::TRACE, topic::EVENT, topic::OUTCOME] {
             let schema = r.w.add_schema(t, "jsonschema", schema_of(t).as_bytes())?;
             let ch = r.w.add_channel(schema, t, "json", &BTreeMap::new())?;
@@ -106,7 +112,7 @@ impl Recorder {
             publish_time: log_time_ns,
         };
         self.seq = self.seq.wrapping_add(1);
-        self.w.write_to_known_channel(&header, &data)?;
+        self.w.write_to_known_channel(&header, &data).with_context(|| format!("writing {}", self.path.display()))?;
         Ok(())
     }
 
@@ -124,7 +130,7 @@ impl Recorder {
         if let Some(o) = outcome {
             self.put(topic::OUTCOME, log_time_ns, &OutcomeMsg { outcome: o })?;
         }
-        self.w.finish()?;
+        self.w.finish().with_context(|| format!("closing {}", self.path.display()))?;
         Ok(())
     }
 }
@@ -141,7 +147,14 @@ pub struct Replayed {
 
 /// Reads a recording back, up to its last complete chunk.
 pub fn read(path: &Path) -> anyhow::Result<Replayed> {
-    let bytes = std::fs::read(path)?;
+    let bad = |why: String| hil_common::lifecycle::BadInput(format!("{}: {why}", path.display()));
+    if path.is_dir() {
+        return Err(bad("is a folder, not a recording (give RUN/run.mcap)".into()).into());
+    }
+    let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(bad(format!("not an MCAP file ({} bytes, no MCAP magic at its start)", bytes.len())).into());
+    }
     let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())?;
     let mut scenario = None;
     let mut records = Vec::new();

@@ -9,12 +9,14 @@
 
 use crate::board::{Board, BoardConfig};
 use crate::network::{Impairments, SensorQueue};
-use anyhow::Context;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::metrics::LinkCounts;
 use hil_common::scenario::{ClockMode, Scenario};
+use hil_common::lifecycle::{EXIT_ABORTED, exit_code_of, stop_requested};
+use hil_common::report;
 use hil_common::session::{
-    Presence, RoleArgs, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
+    Presence, RoleArgs, SessionError, declare_alive, declare_starting, loop_publisher, put, stream_publisher, subscribe,
+    wait_matched,
 };
 use hil_common::time::{Nanos, Tick, sleep_until};
 use hil_common::wire::{
@@ -43,7 +45,7 @@ const SENSOR_DELAY_RING: usize = 4096;
 pub const DRAIN_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// How long a plant started with `--wait-start` waits for the start request.
-pub const START_TIMEOUT: Duration = Duration::from_secs(600);
+pub const START_TIMEOUT: Duration = hil_common::session::START_REQUEST_TIMEOUT;
 
 #[derive(Debug, clap::Args)]
 pub struct PlantArgs {
@@ -91,8 +93,13 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     let mut net = Impairments::from_scenario(&s)?;
     let session = args.role.net.open()?;
     let io = Io::declare(&session, &keys)?;
-    let _token = declare_alive(&session, &keys, Role::Plant)?;
+    io.presence.refuse_duplicate(&session, &keys, Role::Plant, None)?;
+    // held until the trial starts: the others wait for the start while it is there
+    let starting = declare_starting(&session, &keys)?;
+    let alive = declare_alive(&session, &keys, Role::Plant)?;
     io.presence.wait_all(&[Role::Controller, Role::Monitor], PRESENCE_TIMEOUT)?;
+    // a plant that joined as we did: the network knows of it by now
+    io.presence.refuse_duplicate(&session, &keys, Role::Plant, Some(&alive.instance))?;
     wait_matched(&io.sample, PRESENCE_TIMEOUT)?;
     wait_matched(&io.status, PRESENCE_TIMEOUT)?;
     wait_matched(&io.event, PRESENCE_TIMEOUT)?;
@@ -101,16 +108,25 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
         while !io.start.load(Ordering::Relaxed) {
             anyhow::ensure!(waited.elapsed() < START_TIMEOUT, "no start request within {START_TIMEOUT:?}");
             anyhow::ensure!(!io.controller_gone(), "the controller left before the start");
+            if stop_requested() {
+                return Err(SessionError::Interrupted.into());
+            }
             std::thread::sleep(Duration::from_millis(5));
         }
     }
     put(&io.event, encode(&RunEvent::Started { ticks: s.ticks() }))?;
+    drop(starting);
     let mut board = Board::new(BoardConfig::from_scenario(&s));
     let mut c = PlantCounters::default();
-    let reason = match s.clock {
+    let mut reason = match s.clock {
         ClockMode::Lockstep => lockstep(&s, &mut board, &mut net, &io, &mut c)?,
         ClockMode::Realtime => realtime(&s, &mut board, &mut net, &io, &mut c)?,
     };
+    // a controller whose token was there but that never answered did not control the arm
+    if reason == EndReason::Complete && c.commands_received == 0 && s.ticks() > 0 {
+        board.force_safe();
+        reason = EndReason::NoCommand;
+    }
     c.link.commands_stale = board.stale;
     c.link.commands_late = board.late;
     c.commands_rejected += board.rejected + io.rejected.load(Ordering::Relaxed);
@@ -183,6 +199,19 @@ impl Io {
         Ok(())
     }
 
+    /// Why the trial must end now, if it must: a stop request (control key or signal),
+    /// or a second instance of a role on the bench.
+    fn interruption(&self) -> Option<EndReason> {
+        if self.stop.load(Ordering::Relaxed) || stop_requested() {
+            return Some(EndReason::Stopped);
+        }
+        self.presence.duplicate().map(|r| match r {
+            Role::Plant => EndReason::SecondPlant,
+            Role::Controller => EndReason::SecondController,
+            Role::Monitor => EndReason::SecondMonitor,
+        })
+    }
+
     fn controller_gone(&self) -> bool {
         self.presence.was_lost(Role::Controller) || !self.presence.is_alive(Role::Controller)
     }
@@ -216,8 +245,9 @@ fn lockstep(
     let min_delay_ns = net.sensor_min_delay_ns();
     let pipeline = s.timing.lockstep_pipeline;
     for k in 0..=n {
-        if io.stop.load(Ordering::Relaxed) {
-            return Ok(EndReason::Stopped);
+        if let Some(r) = io.interruption() {
+            board.force_safe();
+            return Ok(r);
         }
         net.send(&mut queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link);
         // hand the controller, in delivery order, every sample delivered before any
@@ -264,6 +294,10 @@ fn lockstep(
                     }
                 }
                 Err(mpsc::RecvTimeoutError::Timeout) => {
+                    if let Some(r) = io.interruption() {
+                        board.force_safe();
+                        return Ok(r);
+                    }
                     if io.controller_gone() {
                         board.force_safe();
                         return Ok(EndReason::ControllerLost);
@@ -313,8 +347,9 @@ fn realtime(
     let ring = |tick: u32| tick as usize % SENSOR_DELAY_RING;
     let mut lost_at: Option<u32> = None;
     for k in 0..=n {
-        if io.stop.load(Ordering::Relaxed) {
-            return Ok(EndReason::Stopped);
+        if let Some(r) = io.interruption() {
+            board.force_safe();
+            return Ok(r);
         }
         let deadline = at(grid.t_ns(Tick(k)));
         // samples delayed by the sensor link leave when their time comes
@@ -392,16 +427,19 @@ fn realtime(
 
 /// `plant` binary and `hilbench plant`.
 pub fn main_with(args: &PlantArgs) -> std::process::ExitCode {
-    match run(args).context("plant") {
-        // a stop asked for on the control key is a normal end
-        Ok(EndReason::Complete | EndReason::Stopped) => std::process::ExitCode::SUCCESS,
+    if let Err(e) = hil_common::lifecycle::install_stop_handlers() {
+        report!("plant: cannot handle signals: {e}");
+    }
+    match run(args) {
+        // a stop asked for (control key, signal) is a normal end
+        Ok(r) if r.is_normal() => std::process::ExitCode::SUCCESS,
         Ok(r) => {
-            eprintln!("plant: {}", r.describe());
-            std::process::ExitCode::from(3)
+            report!("plant: {}", r.describe());
+            std::process::ExitCode::from(EXIT_ABORTED)
         }
         Err(e) => {
-            eprintln!("plant: {e:#}");
-            std::process::ExitCode::from(hil_common::scenario::exit_code_of(e.as_ref()))
+            report!("plant: {e:#}");
+            std::process::ExitCode::from(exit_code_of(e.as_ref()))
         }
     }
 }

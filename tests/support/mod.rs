@@ -196,7 +196,7 @@ impl Router {
         let dir = run_dir(name);
         // below the ephemeral range, like the launcher's: a port the kernel hands out to
         // another session (Zenoh peers listen on port 0 by default) could be taken meanwhile
-        let port = hilbench::launcher::free_port().expect("a free port");
+        let port = hilbench::launch::free_port().expect("a free port");
         let endpoint = format!("tcp/127.0.0.1:{port}");
         let child = spawn_router(&endpoint);
         let client_config = dir.join("client.json5");

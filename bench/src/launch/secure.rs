@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 /// Folder of the run folder with the secure profile's files.
 pub const DIR: &str = "secure";
 /// The router's configuration: authentication and access control.
-pub const ROUTER_CONFIG: &str = include_str!("../../config/secure/router.json5");
+pub const ROUTER_CONFIG: &str = include_str!("../../../config/secure/router.json5");
 /// A role's configuration: a client of the router.
-pub const CLIENT_CONFIG: &str = include_str!("../../config/secure/client.json5");
+pub const CLIENT_CONFIG: &str = include_str!("../../../config/secure/client.json5");
 /// Users of the access-control policy (the router's `subjects`).
 pub const USERS: [&str; 5] = ["plant", "controller", "monitor", OPERATOR, OBSERVER];
 /// May put stop requests on the control key (the dashboard).

@@ -1,0 +1,262 @@
+//! `hilbench run`: starts the plant, controller and monitor processes of one bench,
+//! watches them, stops them, and reads the monitor's summary.
+//!
+//! The roles are this same executable (`hilbench plant|controller|monitor`). Each
+//! listens on its own loopback port and connects to the others' (no multicast
+//! scouting), unless a Zenoh config file says otherwise. The launch goes in four steps:
+//! [`plan`] the topology, [`start`] the roles behind a guard that stops them on every
+//! exit path, [`supervise`] them to the end, and read the summary.
+//!
+//! - [`ports`]: loopback ports claimed among hilbench processes.
+//! - [`roles`]: the processes started, their logs, the guard.
+//! - [`secure`]: the secure profile (router with authentication and access control).
+//! - [`tui`]: the terminal dashboard. [`coordinate`]: one trial of roles started anywhere.
+
+pub mod coordinate;
+pub mod ports;
+pub mod roles;
+pub mod secure;
+pub mod tui;
+
+pub use ports::{free_port, loopback, wait_listening};
+
+use anyhow::Context;
+use hil_common::lifecycle::stop_requested;
+use hil_common::metrics::Summary;
+use hil_common::run_folder::RunFolder;
+use hil_common::scenario::Scenario;
+use hil_common::session::{NetworkArgs, ZenohProfile};
+use roles::{Role, Started, describe, spawn};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// After a role dies, how long the others get to end the trial and write what they have.
+pub const WIND_DOWN: Duration = Duration::from_secs(5);
+/// After a stop request (signal), how long the roles get to end the trial cleanly.
+pub const STOP_WIND_DOWN: Duration = Duration::from_secs(10);
+/// Start-up allowance on top of the trial's own duration.
+pub const STARTUP_ALLOWANCE: Duration = Duration::from_secs(60);
+
+/// The three roles, in the order they are started.
+pub const ROLES: [&str; 3] = ["plant", "controller", "monitor"];
+
+/// How to launch one bench.
+#[derive(Debug, Clone)]
+pub struct Launch {
+    pub scenario: Scenario,
+    pub bench_id: String,
+    pub out: PathBuf,
+    pub zenoh_config: Option<PathBuf>,
+    pub profile: ZenohProfile,
+    /// Extra environment of the three processes (e.g. ZENOH_RUNTIME).
+    pub env: Vec<(String, String)>,
+    /// Draw the terminal dashboard while the run goes.
+    pub tui: bool,
+    /// The monitor draws the run's figures (sweeps and perf do not need them).
+    pub figures: bool,
+    /// The secure profile: the roles are authenticated clients of a router that
+    /// enforces access control ([`secure`]).
+    pub secure: bool,
+    /// Replace another run's files in the run folder (otherwise it is refused).
+    pub overwrite: bool,
+}
+
+/// File of the run folder that lists where the bench's Zenoh sessions listen (JSON,
+/// role or "router" -> endpoint): a dashboard, a probe or `hilbench attack` joins there.
+pub const ENDPOINTS_FILE: &str = "endpoints.json";
+
+/// A role that did not end well.
+#[derive(Debug)]
+pub struct Failure {
+    pub role: String,
+    pub what: String,
+    pub log: PathBuf,
+    /// The last lines the role wrote on stderr.
+    pub last_words: Vec<String>,
+    /// Why its log is incomplete, if it is (a full disk).
+    pub log_error: Option<String>,
+}
+
+/// What became of a run.
+#[derive(Debug)]
+pub struct RunResult {
+    pub summary: Option<Summary>,
+    /// Roles that died (exit status not success) before the trial ended.
+    pub failed: Vec<Failure>,
+    /// The run was stopped by this signal (forwarded to the roles as SIGTERM).
+    pub stopped_by: Option<i32>,
+}
+
+/// A fresh bench id: process id and time, unique on this host.
+pub fn fresh_bench_id() -> String {
+    let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros()).unwrap_or(0);
+    format!("b{}-{}", std::process::id(), t % 1_000_000_000)
+}
+
+/// Where each role joins the network, and the router of the secure profile.
+struct Topology {
+    ports: Vec<u16>,
+    secure: Option<secure::SecureFiles>,
+    router_ep: String,
+}
+
+/// Draws the ports and, for the secure profile, writes its files.
+fn plan(l: &Launch) -> anyhow::Result<Topology> {
+    let ports: Vec<u16> = ROLES.iter().map(|_| free_port()).collect::<anyhow::Result<_>>()?;
+    let (secure, router_ep) = if l.secure {
+        (Some(secure::prepare(&l.out.join(secure::DIR))?), loopback(free_port()?))
+    } else {
+        (None, String::new())
+    };
+    Ok(Topology { ports, secure, router_ep })
+}
+
+impl Topology {
+    /// The network flags of role `i`.
+    fn net_args(&self, l: &Launch, i: usize) -> Vec<String> {
+        match (&l.zenoh_config, &self.secure) {
+            (Some(cfg), _) => vec!["--zenoh-config".into(), cfg.display().to_string()],
+            (None, Some(sec)) => sec.client_args(ROLES[i], &self.router_ep),
+            (None, None) => {
+                let others: Vec<String> =
+                    self.ports.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, p)| loopback(*p)).collect();
+                vec!["--listen".into(), loopback(self.ports[i]), "--connect".into(), others.join(",")]
+            }
+        }
+    }
+
+    /// endpoints.json: role (or router) -> endpoint.
+    fn endpoints(&self) -> serde_json::Value {
+        match &self.secure {
+            Some(_) => serde_json::json!({ "router": self.router_ep }),
+            None => ROLES
+                .iter()
+                .zip(&self.ports)
+                .map(|(n, p)| ((*n).to_owned(), serde_json::Value::from(loopback(*p))))
+                .collect::<serde_json::Map<_, _>>()
+                .into(),
+        }
+    }
+
+    /// How the dashboard joins.
+    fn dashboard_net(&self, l: &Launch) -> NetworkArgs {
+        let mut net = NetworkArgs { profile: l.profile, ..Default::default() };
+        match (&l.zenoh_config, &self.secure) {
+            (Some(cfg), _) => net.zenoh_config = Some(cfg.clone()),
+            (None, Some(sec)) => sec.client_net(&mut net, secure::OPERATOR, &self.router_ep),
+            (None, None) => net.connect = self.ports.iter().map(|p| loopback(*p)).collect(),
+        }
+        net
+    }
+}
+
+/// Starts the router (secure profile) and the three roles; the guard stops them all if
+/// anything later fails. The router, if any, is the guard's first entry.
+fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow::Result<(Started, usize)> {
+    let exe = std::env::current_exe().context("locating hilbench")?;
+    let mut started = Started::default();
+    if let Some(sec) = &top.secure {
+        let args = ["--zenoh-config".into(), sec.router_config.display().to_string(), "--listen".into(), top.router_ep.clone()];
+        started.roles.push(spawn(&exe, "router", &args, &l.env, &l.out.join("router.log"))?);
+        let port = top.router_ep.rsplit(':').next().and_then(|p| p.parse().ok()).unwrap_or(0);
+        wait_listening(port)?;
+    }
+    let first_role = started.roles.len();
+    std::fs::write(l.out.join(ENDPOINTS_FILE), serde_json::to_string_pretty(&top.endpoints())?)
+        .with_context(|| format!("writing {}", l.out.join(ENDPOINTS_FILE).display()))?;
+    for (i, name) in ROLES.iter().enumerate() {
+        let mut args =
+            vec!["--bench-id".into(), l.bench_id.clone(), "--scenario".into(), scenario_path.display().to_string()];
+        args.extend(top.net_args(l, i));
+        args.extend(["--profile".into(), l.profile.name().into()]);
+        if *name == "monitor" {
+            args.extend(["--out".into(), l.out.display().to_string(), "--folder-owned-by-launcher".into()]);
+            if !l.figures {
+                args.push("--no-figures".into());
+            }
+        }
+        started.roles.push(spawn(&exe, name, &args, &l.env, &l.out.join(format!("{name}.log")))?);
+    }
+    Ok((started, first_role))
+}
+
+/// Watches the roles to their end: a role that dies starts the others' wind-down, a
+/// stop request (signal) is forwarded to them as SIGTERM, a run past its deadline is
+/// killed. Returns the failures and the signal that stopped the run.
+fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Option<i32>)> {
+    let deadline = Instant::now() + Duration::from_secs_f64(l.scenario.duration_s * 3.0) + STARTUP_ALLOWANCE;
+    let mut failed = Vec::new();
+    let mut wind_down_from: Option<Instant> = None;
+    let mut stopped_by = None;
+    let mut fail = |r: &mut Role, what: String| {
+        let (last_words, log_error) = r.last_words();
+        failed.push(Failure { role: r.name.to_owned(), what, log: r.log.clone(), last_words, log_error });
+    };
+    loop {
+        if stop_requested() && stopped_by.is_none() {
+            stopped_by = Some(hil_common::lifecycle::stop_signal().unwrap_or(libc::SIGTERM));
+            roles.iter().for_each(|r| r.signal(libc::SIGTERM));
+        }
+        for r in roles.iter_mut().filter(|r| r.status.is_none()) {
+            if let Some(st) = r.child.try_wait()? {
+                // with a reconnect window the plant decides whether the trial goes on
+                // without the role that died (it may be restarted by hand)
+                let waits = l.scenario.timing.reconnect_ms > 0 && r.name != "plant";
+                r.status = Some(st);
+                if !st.success() {
+                    fail(r, describe(&st));
+                    if !waits {
+                        wind_down_from.get_or_insert_with(Instant::now);
+                    }
+                }
+            }
+        }
+        if roles.iter().all(|r| r.status.is_some()) {
+            break;
+        }
+        if roles[0].status.is_some() {
+            wind_down_from.get_or_insert_with(Instant::now);
+        }
+        let grace = if stopped_by.is_some() { STOP_WIND_DOWN } else { WIND_DOWN };
+        if Instant::now() > deadline || wind_down_from.is_some_and(|t| t.elapsed() > grace) {
+            for r in roles.iter_mut().filter(|r| r.status.is_none()) {
+                r.kill();
+                fail(r, "did not stop in time; killed".into());
+            }
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    Ok((failed, stopped_by))
+}
+
+/// Runs one bench to the end and returns the monitor's summary. `on_start` gets the
+/// roles' pids once they run.
+pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyhow::Result<RunResult> {
+    let _folder = RunFolder::claim(&l.out, l.overwrite)?;
+    let scenario_path = l.out.join("scenario.toml");
+    std::fs::write(&scenario_path, l.scenario.to_toml())
+        .with_context(|| format!("writing {}", scenario_path.display()))?;
+    let top = plan(l)?;
+    let (mut started, first_role) = start(l, &top, &scenario_path)?;
+    let pids: Vec<(&'static str, u32)> = started.roles[first_role..].iter().map(|r| (r.name, r.pid())).collect();
+    on_start(&pids);
+    let finished = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let dashboard = l.tui.then(|| {
+        let (s, id, done, net) = (l.scenario.clone(), l.bench_id.clone(), finished.clone(), top.dashboard_net(l));
+        std::thread::spawn(move || tui::run(&s, &id, net, done))
+    });
+    let (failed, stopped_by) = supervise(l, &mut started.roles[first_role..])?;
+    finished.store(true, std::sync::atomic::Ordering::Relaxed);
+    drop(started); // the router, if any
+    if let Some(h) = dashboard {
+        match h.join() {
+            Ok(Err(e)) => hil_common::report!("hilbench: dashboard: {e:#}"),
+            Err(_) => hil_common::report!("hilbench: dashboard thread panicked"),
+            Ok(Ok(())) => {}
+        }
+    }
+    let path = l.out.join(hil_monitor::process::SUMMARY_FILE);
+    let summary = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str(&t).ok());
+    Ok(RunResult { summary, failed, stopped_by })
+}

@@ -1,0 +1,140 @@
+//! How every process of the bench lives and ends: stop requests by signal, exit codes,
+//! roles that end with their launcher, and reports on stderr that never panic.
+//!
+//! SIGINT and SIGTERM do not kill a process of the bench: they set one flag
+//! ([`stop_requested`]) that each process turns into a clean stop (the plant ends the
+//! trial at the next tick, the monitor closes the recording and writes the summary).
+//! A second SIGINT ends the process at once.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, LazyLock};
+
+/// Exit code of a command that ran as asked.
+pub const EXIT_OK: u8 = 0;
+/// Exit code of any error that is not bad input (I/O, Zenoh, a role that died).
+pub const EXIT_FAILURE: u8 = 1;
+/// Exit code of bad input: flags, scenario values, paths, a conflicting run or role.
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code of a trial that ran but did not complete (aborted: ...).
+pub const EXIT_ABORTED: u8 = 3;
+
+/// Bad input found after parsing (a path, a conflicting peer): exits [`EXIT_BAD_INPUT`].
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+/// The exit code for an error: [`EXIT_BAD_INPUT`] if bad input is behind it (a
+/// [`crate::scenario::ScenarioError`], a [`BadInput`], a refused run folder, a Zenoh
+/// config that does not parse, a second instance of a role), 128 + the signal if a stop
+/// by signal interrupted a wait, [`EXIT_FAILURE`] otherwise.
+pub fn exit_code_of(e: &(dyn std::error::Error + 'static)) -> u8 {
+    let mut cur = Some(e);
+    while let Some(err) = cur {
+        let bad = err.is::<crate::scenario::ScenarioError>()
+            || err.is::<BadInput>()
+            || err.downcast_ref::<crate::run_folder::FolderError>().is_some_and(|f| f.is_bad_input());
+        #[cfg(feature = "zenoh")]
+        let bad = bad || matches!(
+            err.downcast_ref::<crate::session::SessionError>(),
+            Some(crate::session::SessionError::Config(_) | crate::session::SessionError::Duplicate(_))
+        );
+        if bad {
+            return EXIT_BAD_INPUT;
+        }
+        #[cfg(feature = "zenoh")]
+        if matches!(err.downcast_ref::<crate::session::SessionError>(), Some(crate::session::SessionError::Interrupted)) {
+            return exit_code_for_signal(stop_signal().unwrap_or(libc::SIGTERM));
+        }
+        cur = err.source();
+    }
+    EXIT_FAILURE
+}
+
+static STOP: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
+static SIGNAL: LazyLock<Arc<AtomicUsize>> = LazyLock::new(|| Arc::new(AtomicUsize::new(0)));
+
+/// Turns SIGINT and SIGTERM into a stop request (a second SIGINT exits at once, code 130).
+/// Idempotent: a second call does nothing.
+pub fn install_stop_handlers() -> std::io::Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    static INSTALLED: AtomicBool = AtomicBool::new(false);
+    if INSTALLED.swap(true, Ordering::SeqCst) {
+        return Ok(());
+    }
+    // order matters: the conditional exit sees the flag as it was before this signal
+    signal_hook::flag::register_conditional_shutdown(SIGINT, 130, STOP.clone())?;
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_usize(sig, SIGNAL.clone(), sig as usize)?;
+        signal_hook::flag::register(sig, STOP.clone())?;
+    }
+    Ok(())
+}
+
+/// A stop was requested (by a signal, or by [`request_stop`]).
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
+}
+
+/// Requests a stop from inside the process (as a signal would).
+pub fn request_stop() {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+/// The signal that asked for the stop, if one did.
+pub fn stop_signal() -> Option<i32> {
+    match SIGNAL.load(Ordering::Relaxed) {
+        0 => None,
+        s => Some(s as i32),
+    }
+}
+
+/// The conventional exit code of a process ended by signal `sig` (128 + sig).
+pub fn exit_code_for_signal(sig: i32) -> u8 {
+    (128 + sig.clamp(1, 127)) as u8
+}
+
+/// The child started by `cmd` gets SIGTERM when this thread's process dies, even by
+/// SIGKILL (Linux's parent-death signal): a role never outlives its launcher. Call from
+/// the thread that will wait for the child (the signal follows the forking thread).
+pub fn end_with_parent(cmd: &mut std::process::Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: getpid, prctl, getppid and raise are async-signal-safe; nothing allocates.
+    let parent = unsafe { libc::getpid() };
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // the parent may have died between fork and prctl
+            if libc::getppid() != parent {
+                libc::raise(libc::SIGTERM);
+            }
+            Ok(())
+        });
+    }
+}
+
+/// Writes one line to stderr; a closed or full stderr (a log on a full disk) is ignored
+/// instead of panicking as `eprintln!` does.
+pub fn report(line: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut err = std::io::stderr().lock();
+    let _ = err.write_fmt(line).and_then(|()| err.write_all(b"\n"));
+}
+
+/// `report!("...", args)`: [`report`] with `format!`'s syntax.
+#[macro_export]
+macro_rules! report {
+    ($($t:tt)*) => { $crate::lifecycle::report(format_args!($($t)*)) };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn signal_exit_codes_follow_the_shell_convention() {
+        assert_eq!(exit_code_for_signal(2), 130);
+        assert_eq!(exit_code_for_signal(15), 143);
+    }
+}

@@ -1,0 +1,395 @@
+//! A run is what it says it is (issue: one owner per run folder and role, clean stops
+//! on signals, bad input named). Each test reproduces what a careless or hostile user
+//! did: two runs in one folder, signals to the launcher and its process group, an
+//! impostor token, a second plant, a huge sweep, a full disk.
+
+mod support;
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+use support::*;
+use zenoh::Wait;
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+const TIMEOUT: Duration = Duration::from_secs(60);
+
+fn hilbench(args: &[&str]) -> std::process::Output {
+    Command::new(HILBENCH).args(args).output().expect("hilbench runs")
+}
+
+/// The processes of this machine whose command line holds `needle` (from /proc).
+fn processes_with(needle: &str) -> Vec<(i32, String)> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        // zombies have an empty cmdline; a live one names hilbench and the bench id
+        if cmd.contains("hilbench") && cmd.contains(needle) {
+            found.push((pid, cmd));
+        }
+    }
+    found
+}
+
+/// Waits (bounded) until no process of bench `id` runs.
+fn assert_none_left(id: &str) {
+    let needle = format!("--bench-id {id} ");
+    let start = Instant::now();
+    while !processes_with(&needle).is_empty() {
+        if start.elapsed() > Duration::from_secs(20) {
+            let left = processes_with(&needle);
+            for (pid, _) in &left {
+                // SAFETY: kill(2) on a leftover of this test's own bench id.
+                unsafe { libc::kill(*pid, libc::SIGKILL) };
+            }
+            panic!("processes left behind: {left:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Messages per topic that the standard MCAP reader of Python (`mcap`'s
+/// `make_reader().iter_messages()`, which seeks to the summary) reads from `file`.
+fn python_mcap_counts(file: &std::path::Path) -> serde_json::Value {
+    let script = "import sys, json\n\
+        from mcap.reader import make_reader\n\
+        n = {}\n\
+        with open(sys.argv[1], 'rb') as f:\n\
+        \x20   for _, c, _ in make_reader(f).iter_messages():\n\
+        \x20       n[c.topic] = n.get(c.topic, 0) + 1\n\
+        print(json.dumps(n))\n";
+    let out = Command::new("python3").args(["-c", script]).arg(file).output().expect("python3 runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !err.contains("No module named 'mcap'"),
+        "this test reads the recording with Python's mcap reader: pip install mcap==1.6.0 (.ci/run does)"
+    );
+    assert!(out.status.success(), "the standard MCAP reader failed on {}: {err}", file.display());
+    serde_json::from_slice(&out.stdout).expect("counts as JSON")
+}
+
+fn summary_of(dir: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json written");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+/// Sends `sig` to a run 1.5 s into a 20-s real-time trial (to the launcher, or to its
+/// whole process group as Ctrl-C in a terminal does) and checks the run stopped cleanly:
+/// every process gone, the summary says "aborted: stopped", the recording reads back
+/// with the standard reader.
+fn stop_by_signal(name: &str, sig: i32, group: bool) {
+    let dir = run_dir(name);
+    let mut cmd = Command::new(HILBENCH);
+    cmd.args(["run", "--clock", "realtime", "--duration", "20", "--bench-id", name, "--out"])
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    if group {
+        use std::os::unix::process::CommandExt;
+        cmd.process_group(0);
+    }
+    let mut child = cmd.spawn().expect("hilbench starts");
+    std::thread::sleep(Duration::from_millis(1500));
+    let target = if group { -(child.id() as i32) } else { child.id() as i32 };
+    // SAFETY: kill(2) on the launcher we started (or its own process group).
+    assert_eq!(unsafe { libc::kill(target, sig) }, 0);
+    let status = wait_bounded(&mut child, TIMEOUT).expect("the launcher ends after the signal");
+    assert_none_left(name);
+    if sig != libc::SIGKILL {
+        assert_eq!(status.code(), Some(128 + sig), "a run stopped by a signal exits 128 + the signal");
+    }
+    let s = summary_of(&dir);
+    assert_eq!(s["outcome"], "aborted: stopped", "{s}");
+    let ticks = s["samples_true"].as_u64().unwrap();
+    assert!((200..2000).contains(&ticks), "about 1.5 s of the trial: {ticks} statuses");
+    let counts = python_mcap_counts(&dir.join("run.mcap"));
+    assert_eq!(counts["/plant/status"].as_u64(), Some(ticks), "every status is in the recording: {counts}");
+    assert_eq!(counts["/scenario"], 1);
+}
+
+#[test]
+fn sigterm_to_the_launcher_stops_the_run_cleanly() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    stop_by_signal("sig-term", libc::SIGTERM, false);
+}
+
+#[test]
+fn sigint_to_the_launcher_stops_the_run_cleanly() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    stop_by_signal("sig-int", libc::SIGINT, false);
+}
+
+#[test]
+fn ctrl_c_to_the_process_group_stops_the_run_cleanly() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    stop_by_signal("sig-group", libc::SIGINT, true);
+}
+
+/// SIGKILL cannot be caught: the roles see their launcher die (parent-death signal)
+/// and stop as on SIGTERM.
+#[test]
+fn sigkill_of_the_launcher_leaves_no_role_running() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    stop_by_signal("sig-kill", libc::SIGKILL, false);
+}
+
+/// Two runs in one folder: the second is refused while the first runs (exit 2, naming
+/// the folder), and after it unless --overwrite; the first run is undisturbed.
+#[test]
+fn a_run_folder_has_one_owner() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let first = start("folder-a", &["--clock", "realtime", "--duration", "3"]);
+    let dir = first.dir.clone();
+    let out = hilbench(&["run", "--clock", "lockstep", "--duration", "1", "--bench-id", "folder-b", "--out", dir.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("in use by another run") && err.contains(dir.to_str().unwrap()), "{err}");
+    let done = first.finish(TIMEOUT);
+    assert!(done.status.is_some_and(|s| s.success()), "{}", done.stderr);
+    let s = done.expect_summary();
+    assert_eq!(s["outcome"], "complete");
+    assert_eq!(s["duration_s"], 3.0, "the folder holds the first run's scenario");
+    let again = hilbench(&["run", "--clock", "lockstep", "--duration", "1", "--bench-id", "folder-b", "--out", dir.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(2), "{err}");
+    assert!(err.contains("holds another run's files") && err.contains("--overwrite"), "{err}");
+    let replaced = hilbench(&[
+        "run", "--clock", "lockstep", "--duration", "1", "--bench-id", "folder-b", "--overwrite", "--json", "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(replaced.status.success(), "{}", String::from_utf8_lossy(&replaced.stderr));
+    assert_eq!(summary_of(&dir)["duration_s"], 1.0, "the folder now holds the second run");
+    assert!(!dir.join(".summary.json.tmp").exists());
+}
+
+/// A second `hilbench run` with the same bench id (its own folder): its plant finds the
+/// first one and refuses; the first trial is undisturbed.
+#[test]
+fn a_second_run_on_the_same_bench_id_is_refused() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let first = start("dup-run", &["--clock", "realtime", "--duration", "4"]);
+    std::thread::sleep(Duration::from_millis(1000));
+    // the second plant joins the first run's network, as a plant started by hand would
+    let eps = first.endpoints();
+    let connect: Vec<String> = eps.values().filter_map(|v| v.as_str().map(str::to_owned)).collect();
+    let second_dir = run_dir("dup-run-second");
+    let out = Command::new(HILBENCH)
+        .args(["plant", "--bench-id", "dup-run", "--scenario"])
+        .arg(first.dir.join("scenario.toml"))
+        .args(["--connect", &connect.join(",")])
+        .current_dir(&second_dir)
+        .output()
+        .expect("plant runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("another plant is already on bench dup-run"), "{err}");
+    assert!(!err.contains("plant: plant:"), "one prefix: {err}");
+    let done = first.finish(TIMEOUT);
+    let s = done.expect_summary();
+    assert_eq!(s["outcome"], "complete", "{s}");
+    assert!(s["l2_true_rad_s"].as_f64().unwrap() < 0.1, "the first trial tracked: {s}");
+}
+
+/// A Zenoh session of the test on a run's network (peer, connecting to its endpoints).
+fn join(endpoints: &[String]) -> zenoh::Session {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"peer\"").unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+    c.insert_json5("connect/endpoints", &serde_json::to_string(endpoints).unwrap()).unwrap();
+    zenoh::open(c).wait().expect("zenoh session")
+}
+
+/// A token `alive/plant/...` declared during a trial: the plant ends the trial with an
+/// outcome that says so, and the run exits 3.
+#[test]
+fn a_second_plant_during_a_trial_ends_it() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = start("dup-token", &["--clock", "realtime", "--duration", "6"]);
+    std::thread::sleep(Duration::from_millis(1500));
+    let eps: Vec<String> = run.endpoints().values().filter_map(|v| v.as_str().map(str::to_owned)).collect();
+    let session = join(&eps);
+    let _token = session.liveliness().declare_token("hil/dup-token/alive/plant/impostor").wait().unwrap();
+    let out = run.finish(TIMEOUT);
+    assert_eq!(out.status.and_then(|s| s.code()), Some(3), "{}", out.stderr);
+    let s = out.expect_summary();
+    assert_eq!(s["outcome"], "aborted: a second plant joined the bench", "{s}");
+    assert!(s["samples_true"].as_u64().unwrap() < 1400, "the trial ended early: {s}");
+}
+
+/// Roles started by hand on loopback, for the impostor tests.
+fn role(name: &str, id: &str, scenario: &std::path::Path, listen: u16, connect: &[u16], extra: &[&str]) -> std::process::Child {
+    let eps: Vec<String> = connect.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect();
+    Command::new(HILBENCH)
+        .args([name, "--bench-id", id, "--scenario"])
+        .arg(scenario)
+        .args(["--listen", &format!("tcp/127.0.0.1:{listen}"), "--connect", &eps.join(",")])
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("role starts")
+}
+
+fn stderr_of(child: &mut std::process::Child) -> String {
+    use std::io::Read;
+    let mut s = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_string(&mut s);
+    }
+    s
+}
+
+/// A session that declares `alive/controller` and never answers: the real-time plant
+/// runs its trial with the arm safe, and the outcome says no command came (exit 3).
+#[test]
+fn a_controller_token_that_never_answers_is_not_a_complete_trial() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let id = "mute-controller";
+    let dir = run_dir(id);
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, "duration_s = 1.0\nclock = \"realtime\"\n").unwrap();
+    let (pp, mp) = (hilbench::launch::free_port().unwrap(), hilbench::launch::free_port().unwrap());
+    let mut plant = role("plant", id, &scenario, pp, &[mp], &[]);
+    let out = dir.join("run");
+    let mut monitor = role("monitor", id, &scenario, mp, &[pp], &["--out", out.to_str().unwrap()]);
+    let session = join(&[format!("tcp/127.0.0.1:{pp}"), format!("tcp/127.0.0.1:{mp}")]);
+    // it hears everything (so the plant's publishers match) and answers nothing
+    let _sub = session.declare_subscriber(format!("hil/{id}/**")).callback(|_| {}).wait().unwrap();
+    let _token = session.liveliness().declare_token(format!("hil/{id}/alive/controller")).wait().unwrap();
+    let st = wait_bounded(&mut plant, TIMEOUT).expect("the plant ends");
+    let err = stderr_of(&mut plant);
+    assert_eq!(st.code(), Some(3), "{err}");
+    assert!(err.contains("no command received"), "{err}");
+    wait_bounded(&mut monitor, TIMEOUT).expect("the monitor ends");
+    let s = summary_of(&out);
+    let outcome = s["outcome"].as_str().unwrap();
+    assert!(outcome.starts_with("aborted: no command received"), "{outcome}");
+    // armed at tick 0, safe once the watchdog (W = 4 ticks) saw no command
+    assert!(outcome.contains("(arm safe for 396 of 400 ticks)"), "{outcome}");
+}
+
+/// A token `alive/plant` with no plant behind it: the controller and the monitor wait
+/// a bounded time for the trial to start, and say what they waited for.
+#[test]
+fn a_plant_token_without_a_plant_does_not_hold_the_others_forever() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let id = "ghost-plant";
+    let dir = run_dir(id);
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, "duration_s = 1.0\nclock = \"lockstep\"\n").unwrap();
+    let (cp, mp) = (hilbench::launch::free_port().unwrap(), hilbench::launch::free_port().unwrap());
+    let session = {
+        let mut c = zenoh::Config::default();
+        c.insert_json5("mode", "\"peer\"").unwrap();
+        c.insert_json5("scouting/multicast/enabled", "false").unwrap();
+        zenoh::open(c).wait().unwrap()
+    };
+    // a subscriber on every key, so that the roles' publishers find a match
+    let _sub = session.declare_subscriber(format!("hil/{id}/**")).callback(|_| {}).wait().unwrap();
+    let _token = session.liveliness().declare_token(format!("hil/{id}/alive/plant")).wait().unwrap();
+    let started = Instant::now();
+    let mut controller = role("controller", id, &scenario, cp, &[mp], &[]);
+    let mut monitor = role("monitor", id, &scenario, mp, &[cp], &["--out", dir.join("run").to_str().unwrap()]);
+    // the test's session joins both (it listens on nothing: it connects to them)
+    let link = join(&[format!("tcp/127.0.0.1:{cp}"), format!("tcp/127.0.0.1:{mp}")]);
+    let _sub2 = link.declare_subscriber(format!("hil/{id}/**")).callback(|_| {}).wait().unwrap();
+    let _token2 = link.liveliness().declare_token(format!("hil/{id}/alive/plant")).wait().unwrap();
+    for (name, child) in [("controller", &mut controller), ("monitor", &mut monitor)] {
+        let st = wait_bounded(child, Duration::from_secs(40)).unwrap_or_else(|| panic!("the {name} waited forever"));
+        let err = stderr_of(child);
+        assert!(!st.success(), "{name}: {err}");
+        assert!(err.contains("did not start the trial within"), "{name}: {err}");
+    }
+    assert!(started.elapsed() < Duration::from_secs(40));
+}
+
+/// A sweep of 9 x 10^7 runs is refused with its count before anything is allocated.
+#[test]
+fn a_huge_sweep_is_refused_with_its_count() {
+    let dir = run_dir("huge-sweep");
+    let start = Instant::now();
+    let out = hilbench(&["sweep", "--delay", "0ms..10s:1us", "--out", dir.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("90000009") && err.contains("--max-runs"), "{err}");
+    assert!(start.elapsed() < Duration::from_secs(5), "refused at once");
+    assert!(!dir.join("sweep.csv").exists(), "nothing ran");
+}
+
+/// Bad input of every command exits 2 and names the flag or path; exponent numbers
+/// parse; role errors carry one prefix.
+#[test]
+fn bad_input_exits_2_and_names_what_was_wrong() {
+    let dir = run_dir("bad-input");
+    let file = dir.join("a-file");
+    std::fs::write(&file, "not a folder").unwrap();
+    let empty = dir.join("empty.mcap");
+    std::fs::write(&empty, "").unwrap();
+    let random = dir.join("random.mcap");
+    std::fs::write(&random, [0x5a_u8; 300]).unwrap();
+    let missing = dir.join("missing.mcap");
+    let d = dir.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["attack", "--bench-id", "a/b", "--connect", "tcp/127.0.0.1:1"], "--bench-id"),
+        (vec!["coordinate", "--bench-id", "a b"], "--bench-id"),
+        (vec!["sweep", "--delay", "0ms..1ms:0ms", "--out", d], "--delay"),
+        (vec!["sweep", "--loss", "150%", "--out", d], "--loss"),
+        (vec!["sweep", "--controllers", "lqr", "--out", d], "--controllers"),
+        (vec!["sweep", "--seeds", "0", "--out", d], "--seeds"),
+        (vec!["sweep", "--jobs", "0", "--out", d], "--jobs"),
+        (vec!["paper", "--runs", "0", "--out", d], "--runs"),
+        (vec!["run", "--out", file.to_str().unwrap()], file.to_str().unwrap()),
+        (vec!["replay", missing.to_str().unwrap()], missing.to_str().unwrap()),
+        (vec!["replay", d], "is a folder"),
+        (vec!["replay", empty.to_str().unwrap()], "not an MCAP file"),
+        (vec!["replay", random.to_str().unwrap()], "not an MCAP file"),
+        (vec!["plant", "--bench-id", "x", "--scenario", "/nonexistent/s.toml"], "/nonexistent/s.toml"),
+        (vec!["attack", "--bench-id", "x", "--connect", "garbage"], "`garbage` is not a Zenoh endpoint"),
+        (vec!["sim", "--duration", "0.003"], "whole number of ticks"),
+        (vec!["sim", "--duration", "0.001"], "at least one tick"),
+    ];
+    for (args, what) in cases {
+        let out = hilbench(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(what), "{args:?}: `{what}` not in: {err}");
+        assert!(!err.contains("src/") && !err.contains("Error {"), "{args:?}: no debug dump: {err}");
+    }
+    // the plant's bench id is a flag, not a scenario field, and the prefix is said once
+    let scenario = dir.join("s.toml");
+    std::fs::write(&scenario, "").unwrap();
+    let out = hilbench(&["plant", "--bench-id", "a/b", "--scenario", scenario.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--bench-id") && !err.contains("scenario field") && !err.contains("plant: plant:"), "{err}");
+    // exponent form is a number
+    let ok = hilbench(&["sim", "--json", "--duration", "1", "--sensor-link", "delay 1e3us"]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+}
+
+/// The run folder on a 64 KiB tmpfs (a mount namespace of the test's own, no root
+/// needed where user namespaces are allowed): the monitor runs out of space; the run
+/// exits 1 with a message naming the file and the cause; no panic.
+#[test]
+fn a_full_disk_is_named_not_a_panic() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = run_dir("full-disk");
+    let mnt = dir.join("small");
+    std::fs::create_dir_all(&mnt).unwrap();
+    let script = format!(
+        "mount -t tmpfs -o size=64k tmpfs {m} && {h} run --clock lockstep --duration 4 --bench-id full-disk --out {m}/run; echo \"exit=$?\"",
+        m = mnt.display(),
+        h = HILBENCH
+    );
+    let unshare = if unsafe { libc::geteuid() } == 0 { vec!["-m"] } else { vec!["-r", "-m"] };
+    let out = Command::new("unshare").args(&unshare).args(["sh", "-c", &script]).output();
+    let out = out.expect("unshare(1) (util-linux) runs this test in a mount namespace of its own");
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(!text.contains("mount:") && !text.contains("unshare:"), "could not make the small tmpfs: {text}");
+    assert!(text.contains("exit=1"), "a full disk is an error (exit 1): {text}");
+    assert!(!text.contains("panicked") && !text.contains("exit=101"), "no panic: {text}");
+    assert!(text.contains("No space left on device"), "the cause is named: {text}");
+    assert!(text.contains("run.mcap") || text.contains(".log"), "the file is named: {text}");
+    assert_none_left("full-disk");
+}
