@@ -134,7 +134,11 @@ fn trial(hosts: &Hosts, dir: &std::path::Path, id: &str, clock: &str) -> serde_j
 fn roles_in_three_namespaces_through_a_router() {
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
-        eprintln!("SKIPPED: network namespaces need root (CI runs as root)");
+        // CI runs as root and must run this: there, a skip is a failure
+        assert!(std::env::var_os("HILBENCH_REQUIRE_ROOT_TESTS").is_none(), "netns test needs root, and CI requires it");
+        // written past the test harness's capture, so that a skip shows in every run
+        use std::io::Write;
+        let _ = writeln!(std::io::stderr(), "SKIPPED roles_in_three_namespaces_through_a_router: network namespaces need root");
         return;
     }
     let tag = format!("{}", std::process::id() % 100_000);

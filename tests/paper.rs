@@ -41,7 +41,17 @@ fn reproduction_series_and_report() {
     for law in Law::ALL {
         assert!(md.contains(&format!("| {} |", law.name())), "{md}");
     }
-    assert!(md.contains("agree"));
+    // each statement's verdict follows from the numbers of the runs, not from the text
+    let mean = |law: Law| {
+        let ss = &r.runs.iter().find(|(l, _)| *l == law).unwrap().1;
+        ss.iter().map(|s| s.tracking.l2_true_rad_s).sum::<f64>() / ss.len() as f64
+    };
+    let (id, pdc, pdp) = (mean(Law::InverseDynamics), mean(Law::PdCompensation), mean(Law::PdPlus));
+    let line = |start: &str| md.lines().find(|l| l.starts_with(start)).unwrap_or_else(|| panic!("no `{start}`: {md}"));
+    let said = |start: &str| line(start).contains(": agrees");
+    assert_eq!(said("- \"PD with compensation had the best performance\""), pdc < id && pdc < pdp, "{md}");
+    assert_eq!(said("- \"inverse dynamics ... presented the worst"), id > pdc && id > pdp, "{md}");
+    assert!(line("- \"PD with compensation had the best").contains(&format!("{pdc:.4}")), "{md}");
 }
 
 #[test]

@@ -95,14 +95,20 @@ fn injected_delay_adds_to_the_transport() {
 #[test]
 fn killed_monitor_leaves_a_readable_recording() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let Started { dir, mut child, pids, .. } = start_run("rt-kill-monitor", &["--duration", "6"]);
+    let Started { dir, mut child, pids, mut stderr } = start_run("rt-kill-monitor", &["--duration", "6"]);
     let pid = pids["monitor"];
     std::thread::sleep(Duration::from_millis(3000));
     sigkill(pid);
     let status = wait_bounded(&mut child, Duration::from_secs(30)).expect("launcher ends");
     assert!(!status.success(), "a dead monitor is a failed run");
+    // the plant ran its trial to the end without the monitor, and said nothing of a failure
     let plant_log = std::fs::read_to_string(dir.join("plant.log")).unwrap_or_default();
-    assert!(!plant_log.contains("Error"), "the loop must not fail with the monitor: {plant_log}");
+    assert!(plant_log.trim().is_empty(), "the loop must not fail with the monitor: {plant_log}");
+    let mut rest = String::new();
+    use std::io::Read;
+    stderr.read_to_string(&mut rest).unwrap();
+    assert!(rest.contains("monitor killed by signal 9"), "{rest}");
+    assert!(!rest.contains("the plant"), "only the monitor failed: {rest}");
     let out =
         std::process::Command::new(HILBENCH).args(["replay", "--json"]).arg(dir.join("run.mcap")).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

@@ -68,7 +68,7 @@ pub enum Arith {
     F32,
 }
 
-/// When a command takes effect once it has arrived (DESIGN.md, DSP timing step 4).
+/// When a command takes effect once it has arrived (docs/timing.md, step 4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Actuation {
