@@ -393,3 +393,93 @@ fn a_full_disk_is_named_not_a_panic() {
     assert!(text.contains("run.mcap") || text.contains(".log"), "the file is named: {text}");
     assert_none_left("full-disk");
 }
+
+/// An independent Zenoh client (this test's own session, not `hilbench attack`) floods
+/// a lockstep bench's keys at more than 10 000 messages a second: exact replays of what
+/// it overhears, bit-flipped and truncated copies, random bytes, empty and 4 KiB
+/// payloads. The monitor loses no genuine message and the summary is bit for bit the
+/// clean one.
+#[test]
+fn a_flood_pushes_out_no_genuine_message() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let trial = ["--clock", "lockstep", "--duration", "20"];
+    let clean = sim(&trial[2..]);
+    let run = start("flooded", &trial);
+    let eps: Vec<String> = run.endpoints().values().filter_map(|v| v.as_str().map(str::to_owned)).collect();
+    let session = join(&eps);
+    let heard: std::sync::Arc<Mutex<Vec<(String, Vec<u8>)>>> = Default::default();
+    let h = heard.clone();
+    let _sub = session
+        .declare_subscriber("hil/flooded/**")
+        .allowed_origin(zenoh::sample::Locality::Remote)
+        .callback(move |s| {
+            if let Ok(mut v) = h.lock() {
+                v.push((s.key_expr().as_str().to_owned(), s.payload().to_bytes().into_owned()));
+                if v.len() > 4096 {
+                    v.drain(..2048);
+                }
+            }
+        })
+        .wait()
+        .unwrap();
+    let keys = ["sample", "command", "status", "trace", "event", "control", "metrics"];
+    let pubs: Vec<_> = keys
+        .iter()
+        .map(|k| {
+            session
+                .declare_publisher(format!("hil/flooded/{k}"))
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .wait()
+                .unwrap()
+        })
+        .collect();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let st = stop.clone();
+    let flooder = std::thread::spawn(move || {
+        let mut sent = 0u64;
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut rnd = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let start = Instant::now();
+        while !st.load(std::sync::atomic::Ordering::Relaxed) && start.elapsed() < Duration::from_secs(60) {
+            let last = heard.lock().ok().and_then(|v| v.last().cloned());
+            for (i, p) in pubs.iter().enumerate() {
+                let mut payloads: Vec<Vec<u8>> = vec![vec![], vec![0xa5; 4096], (0..24).map(|_| rnd() as u8).collect()];
+                if let Some((key, bytes)) = &last
+                    && key.ends_with(keys[i])
+                {
+                    payloads.push(bytes.clone()); // an exact replay
+                    let mut flipped = bytes.clone();
+                    let bit = rnd() as usize % (flipped.len().max(1) * 8);
+                    if let Some(b) = flipped.get_mut(bit / 8) {
+                        *b ^= 1 << (bit % 8);
+                    }
+                    payloads.push(flipped);
+                    payloads.push(bytes[..bytes.len() / 2].to_vec());
+                }
+                for b in payloads {
+                    let _ = p.put(b).wait();
+                    sent += 1;
+                }
+            }
+            // about 20 000 messages a second
+            std::thread::sleep(Duration::from_micros(800));
+        }
+        (sent, start.elapsed())
+    });
+    let out = run.finish(TIMEOUT);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let (sent, took) = flooder.join().unwrap();
+    let rate = sent as f64 / took.as_secs_f64();
+    let summary = out.expect_summary();
+    println!("flood: {rate:.0} messages/s; summary {summary}; clean {clean}");
+    assert!(rate > 10_000.0, "the flood was {rate:.0} messages/s");
+    assert_eq!(summary["outcome"], "complete", "{}", out.stderr);
+    assert_same_tracking(&summary, &clean, "flooded lockstep vs sim");
+    assert_eq!(summary["messages"]["lost"], 0, "{summary}");
+    assert!(summary["messages"]["rejected"].as_u64().unwrap() > 1000, "the flood reached the roles: {summary}");
+}

@@ -9,12 +9,23 @@ use crate::time::{NS_PER_S, Tick, TickGrid};
 use crate::trajectory::desired_velocity;
 use serde::{Deserialize, Serialize};
 
+/// One in the fixed point of the measured error's sum: 2^64 (a squared error is kept
+/// to about 5e-20 (rad/s)^2; a day of ticks of errors up to 1e6 rad/s fits an i128).
+pub const FIXED_ONE: f64 = 18_446_744_073_709_551_616.0;
+
+fn to_fixed(x: f64) -> i128 {
+    // `as` saturates (and maps NaN to 0): a diverged run saturates the sum, never wraps
+    (x * FIXED_ONE).round() as i128
+}
+
 /// Accumulates eq. (24) and the per-joint maxima over a trial.
 #[derive(Debug, Clone)]
 pub struct Tracking {
     grid: TickGrid,
     sum_sq_true: f64,
-    sum_sq_measured: f64,
+    /// Sum of the squared measured errors in fixed point ([`FIXED_ONE`]): integer sums
+    /// do not depend on the order of their terms, and traces may come in any order.
+    sum_sq_measured_fixed: i128,
     max_abs_true: [f64; 2],
     max_abs_measured: [f64; 2],
     max_qd: [f64; 2],
@@ -29,7 +40,7 @@ impl Tracking {
         Tracking {
             grid,
             sum_sq_true: 0.0,
-            sum_sq_measured: 0.0,
+            sum_sq_measured_fixed: 0,
             max_abs_true: [0.0; 2],
             max_abs_measured: [0.0; 2],
             max_qd: [0.0; 2],
@@ -59,7 +70,8 @@ impl Tracking {
 
     /// The velocity error the controller saw at tick k (its estimate, its arithmetic).
     pub fn record_measured(&mut self, error_rad_s: [f64; 2]) {
-        self.sum_sq_measured += error_rad_s[0] * error_rad_s[0] + error_rad_s[1] * error_rad_s[1];
+        let sq = error_rad_s[0] * error_rad_s[0] + error_rad_s[1] * error_rad_s[1];
+        self.sum_sq_measured_fixed = self.sum_sq_measured_fixed.saturating_add(to_fixed(sq));
         for i in 0..2 {
             self.max_abs_measured[i] = self.max_abs_measured[i].max(error_rad_s[i].abs());
         }
@@ -93,7 +105,7 @@ impl Tracking {
         };
         TrackingSummary {
             l2_true_rad_s: self.l2(self.sum_sq_true, ticks),
-            l2_measured_rad_s: self.l2(self.sum_sq_measured, ticks),
+            l2_measured_rad_s: self.l2(self.sum_sq_measured_fixed as f64 / FIXED_ONE, ticks),
             max_abs_error_true_rad_s: self.max_abs_true,
             max_abs_error_measured_rad_s: self.max_abs_measured,
             max_error_pct: [pct(0), pct(1)],

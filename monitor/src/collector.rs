@@ -24,6 +24,11 @@ pub enum Record {
 /// Most records the figures' series holds: a 40-s trial at h = 2.5 ms in full.
 pub const MAX_RECORDS: usize = 16_384;
 
+/// Statuses held back to be handled in tick order when one arrives ahead of its
+/// predecessor (a replay overtaking the genuine message): past this many, the oldest
+/// missing status is counted lost and the buffer moves on.
+pub const REORDER_WINDOW: usize = 256;
+
 #[derive(Debug, Clone)]
 pub struct Collector {
     /// Receive time of the Started event and of the last message (ns, monitor clock).
@@ -64,6 +69,11 @@ pub struct Collector {
     deadline_slack_ns: u64,
     safe_now: bool,
     end: Option<(EndReason, PlantCounters)>,
+    /// Statuses ahead of `next_status`, by tick (see [`REORDER_WINDOW`]).
+    pending: std::collections::BTreeMap<u32, PlantStatus>,
+    /// Ticks whose trace was handled (one bit each): a trace is handled once, whatever
+    /// order its copies come in.
+    traced: Vec<u64>,
 }
 
 impl Collector {
@@ -99,6 +109,8 @@ impl Collector {
             deadline_slack_ns: s.timing.tick_ns / 2,
             safe_now: false,
             end: None,
+            pending: std::collections::BTreeMap::new(),
+            traced: Vec::new(),
         }
     }
 
@@ -137,14 +149,48 @@ impl Collector {
     /// Everything of the trial has arrived: the plant's end, its last status, and the
     /// trace of the last tick.
     pub fn complete(&self, last_tick: u32) -> bool {
-        self.last_status_tick == Some(last_tick) && self.last_trace_tick >= Some(last_tick)
+        self.last_status_tick == Some(last_tick) && self.pending.is_empty() && self.last_trace_tick >= Some(last_tick)
     }
 
+    /// Statuses come in tick order from the plant: one older than the next expected is
+    /// a copy (a replay, a duplicate); one ahead of it is held until its predecessors
+    /// arrive, so that a replay that overtakes the genuine message changes nothing.
     pub fn on_status(&mut self, st: &PlantStatus) {
-        if st.tick < self.next_status {
-            self.replayed += 1; // statuses come in order: an old one is a replay
+        if st.tick < self.next_status || self.pending.contains_key(&st.tick) {
+            self.replayed += 1;
             return;
         }
+        if st.tick > self.next_status {
+            self.pending.insert(st.tick, *st);
+            if self.pending.len() > REORDER_WINDOW {
+                self.release_oldest();
+            }
+            return;
+        }
+        self.apply_status(st);
+        while let Some(next) = self.pending.remove(&self.next_status) {
+            self.apply_status(&next);
+        }
+    }
+
+    /// Handles the oldest held status (the ones before it are lost) and what follows it.
+    fn release_oldest(&mut self) {
+        if let Some((_, st)) = self.pending.pop_first() {
+            self.apply_status(&st);
+            while let Some(next) = self.pending.remove(&self.next_status) {
+                self.apply_status(&next);
+            }
+        }
+    }
+
+    /// The end of the streams: every held status is handled, the missing ones counted.
+    pub fn flush(&mut self) {
+        while !self.pending.is_empty() {
+            self.release_oldest();
+        }
+    }
+
+    fn apply_status(&mut self, st: &PlantStatus) {
         self.status_gaps += u64::from(st.tick - self.next_status);
         self.next_status = st.tick + 1;
         self.last_status_tick = Some(st.tick);
@@ -236,16 +282,25 @@ impl Collector {
     }
 
     pub fn on_trace(&mut self, tr: &ControllerTrace) {
-        // the controller answers fresh samples only, in tick order: an old one is a replay
-        if self.last_trace_tick.is_some_and(|t| tr.tick <= t) {
+        // one trace per tick: a second copy is a replay, whatever came first (the sum
+        // behind the measured L2 does not depend on the order of the traces)
+        let (word, bit) = (tr.tick as usize / 64, tr.tick % 64);
+        if self.traced.len() <= word {
+            self.traced.resize(word + 1, 0);
+        }
+        if self.traced[word] & (1 << bit) != 0 {
             self.replayed += 1;
             return;
         }
+        self.traced[word] |= 1 << bit;
+        let newest = self.last_trace_tick.is_none_or(|t| tr.tick > t);
         self.tracking.record_measured(tr.error_rad_s);
         self.compute.record_ns(u64::from(tr.compute_ns));
         self.ctl_rejected = self.ctl_rejected.max(tr.rejected);
-        self.last_trace_tick = Some(tr.tick);
-        self.last_measured = tr.error_rad_s;
+        if newest {
+            self.last_trace_tick = Some(tr.tick);
+            self.last_measured = tr.error_rad_s;
+        }
     }
 
     pub fn on_end(&mut self, reason: EndReason, counters: PlantCounters) {

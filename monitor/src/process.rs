@@ -141,6 +141,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
             }
         }
     }
+    col.flush();
     let outcome = cut.map(Cut::outcome);
     let summary = col.summary(outcome);
     recorder.finish(outcome, ns(Instant::now()))?;
@@ -209,6 +210,7 @@ pub fn replay(path: &std::path::Path) -> anyhow::Result<(hil_common::metrics::Su
     for (at, record) in &r.records {
         col.handle(record, *at);
     }
+    col.flush();
     let outcome = r.outcome.or_else(|| r.truncated.then(|| "aborted: recording cut short".to_owned()));
     Ok((col.summary(outcome.as_deref()), r.truncated))
 }
