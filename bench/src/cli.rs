@@ -128,6 +128,14 @@ pub struct RunArgs {
     /// Replace another run's files in the run folder (otherwise such a folder is refused).
     #[arg(long)]
     pub overwrite: bool,
+    /// Run this shell command as the controller instead of the bench's own; it gets
+    /// HILBENCH_BENCH_ID, HILBENCH_CONNECT and HILBENCH_SCENARIO (docs/protocol.md).
+    #[arg(long, value_name = "COMMAND", conflicts_with_all = ["secure", "external_controller"])]
+    pub controller_cmd: Option<String>,
+    /// Start no controller: wait (up to 120 s) for one of this bench id to join from
+    /// anywhere (the endpoints and the scenario file are printed).
+    #[arg(long, conflicts_with = "secure")]
+    pub external_controller: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -186,6 +194,11 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         figures: true,
         secure: args.secure,
         overwrite: args.overwrite,
+        controller: match (&args.controller_cmd, args.external_controller) {
+            (Some(cmd), _) => crate::launch::ControllerSource::Command(cmd.clone()),
+            (None, true) => crate::launch::ControllerSource::External,
+            (None, false) => crate::launch::ControllerSource::Bench,
+        },
     };
     let json = args.json || args.tui;
     let result = crate::launch::launch(&launch, |pids| {

@@ -262,6 +262,7 @@ fn bench_run(
         figures: false,
         secure: false,
         overwrite: true,
+        controller: crate::launch::ControllerSource::Bench,
     };
     let r = launch(&l, |_| {})?;
     r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

@@ -257,6 +257,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         figures: true,
         secure: false,
         overwrite: false,
+        controller: crate::launch::ControllerSource::Bench,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let start = Instant::now();

@@ -243,6 +243,7 @@ fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -
                 figures: false,
                 secure: false,
                 overwrite: true,
+                controller: crate::launch::ControllerSource::Bench,
             };
             let r = launch(&l, |_| {})?;
             r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

@@ -3,10 +3,16 @@
 //! - [`laws`]: inverse dynamics (13)-(14), PD with compensation (15)-(16), PD+ (18)-(19).
 //! - [`estimator`]: joint velocity from encoder positions (backward difference).
 //! - [`control`]: the controller of one arm: sample in, command out, integral state z.
+//! - [`api`]: a controller of one's own: the [`Law`] trait and the [`Step`] trait.
+//! - [`process`]: the controller role over Zenoh; [`serve`] and [`serve_law`] put any
+//!   [`Step`] or [`Law`] in a bench's loop.
 
+pub mod api;
 pub mod control;
 pub mod estimator;
 pub mod laws;
 pub mod process;
 
+pub use api::{Law, LawStep, LawTick, Step};
 pub use control::{AnyController, ControllerConfig, StepError, StepOutput};
+pub use process::{role_from_env, serve, serve_law};

@@ -1,6 +1,7 @@
 //! The controller process: each sample is handled in Zenoh's receive callback, which
 //! computes and publishes the command at once (no thread hand-over on the loop's path).
 
+use crate::api::{Law, LawStep, Step};
 use crate::control::{AnyController, StepError};
 use anyhow::Context;
 use hil_common::keys::Role;
@@ -34,9 +35,38 @@ pub struct ControllerArgs {
     pub role: RoleArgs,
 }
 
-/// Runs the controller role until the plant ends the trial.
+/// Runs the bench's controller role until the plant ends the trial.
 pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
-    let (s, keys) = args.role.load()?;
+    let (s, _) = args.role.load()?;
+    serve(AnyController::from_scenario(&s), &args.role)
+}
+
+/// Puts a user's [`Law`] in the loop of the bench `role` names (its bench id, scenario
+/// and endpoints), until the plant ends the trial.
+pub fn serve_law<L: Law>(law: L, role: &RoleArgs) -> anyhow::Result<()> {
+    let (s, _) = role.load()?;
+    serve(LawStep::new(law, &s), role)
+}
+
+/// Role arguments from the environment an external controller gets from `hilbench run
+/// --controller-cmd` (HILBENCH_BENCH_ID, HILBENCH_CONNECT, HILBENCH_SCENARIO).
+pub fn role_from_env() -> anyhow::Result<RoleArgs> {
+    let var = |k: &str| std::env::var(k).with_context(|| format!("{k} is not set (hilbench run --controller-cmd sets it)"));
+    Ok(RoleArgs {
+        bench_id: var("HILBENCH_BENCH_ID")?,
+        scenario: var("HILBENCH_SCENARIO")?.into(),
+        net: hil_common::session::NetworkArgs {
+            connect: var("HILBENCH_CONNECT")?.split(',').filter(|e| !e.is_empty()).map(str::to_owned).collect(),
+            ..Default::default()
+        },
+    })
+}
+
+/// Serves `ctl` as the controller of the bench `role` names, until the plant ends the
+/// trial: each sample is handled in Zenoh's receive callback.
+pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
+    let (s, keys) = role.load()?;
+    let args = ControllerArgs { role: role.clone() };
     let session = args.role.net.open()?;
     let command = loop_publisher(&session, keys.command())?;
     let trace = stream_publisher(&session, keys.trace())?;
@@ -46,7 +76,6 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
     wait_matched(&trace, PLANT_TIMEOUT)?;
     let rejected = Arc::new(AtomicU32::new(0));
     let failure: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
-    let mut ctl = AnyController::from_scenario(&s);
     let last_tick = s.ticks();
     let nan_from = fault_nan_tick()?;
     let (rej, fail) = (rejected.clone(), failure.clone());

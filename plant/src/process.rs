@@ -55,6 +55,9 @@ pub struct PlantArgs {
     /// hil/<id>/control (`hilbench coordinate`) before tick 0.
     #[arg(long)]
     pub wait_start: bool,
+    /// How long to wait for the controller and the monitor to be present (s).
+    #[arg(long, value_name = "S", default_value_t = PRESENCE_TIMEOUT.as_secs())]
+    pub presence_timeout_s: u64,
 }
 
 struct Io {
@@ -97,7 +100,8 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     // held until the trial starts: the others wait for the start while it is there
     let starting = declare_starting(&session, &keys)?;
     let alive = declare_alive(&session, &keys, Role::Plant)?;
-    io.presence.wait_all(&[Role::Controller, Role::Monitor], PRESENCE_TIMEOUT)?;
+    let presence_timeout = Duration::from_secs(args.presence_timeout_s);
+    io.presence.wait_all(&[Role::Controller, Role::Monitor], presence_timeout)?;
     // a plant that joined as we did: the network knows of it by now
     io.presence.refuse_duplicate(&session, &keys, Role::Plant, Some(&alive.instance))?;
     wait_matched(&io.sample, PRESENCE_TIMEOUT)?;

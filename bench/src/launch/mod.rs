@@ -22,6 +22,7 @@ pub use ports::{free_port, loopback, wait_listening};
 
 use anyhow::Context;
 use hil_common::lifecycle::stop_requested;
+use hil_common::report;
 use hil_common::metrics::Summary;
 use hil_common::run_folder::RunFolder;
 use hil_common::scenario::Scenario;
@@ -59,7 +60,32 @@ pub struct Launch {
     pub secure: bool,
     /// Replace another run's files in the run folder (otherwise it is refused).
     pub overwrite: bool,
+    /// Which controller closes the loop.
+    pub controller: ControllerSource,
 }
+
+/// The controller of a launch: the bench's own, a command the launcher starts, or one
+/// started elsewhere that joins by the bench id (docs/protocol.md).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum ControllerSource {
+    #[default]
+    Bench,
+    /// A shell command, started with [`ENV_BENCH_ID`], [`ENV_CONNECT`] and
+    /// [`ENV_SCENARIO`] in its environment.
+    Command(String),
+    /// Nothing is started: the plant waits (bounded) for a controller to join.
+    External,
+}
+
+/// Environment of an external controller: the bench id.
+pub const ENV_BENCH_ID: &str = "HILBENCH_BENCH_ID";
+/// Environment of an external controller: comma-separated Zenoh endpoints to connect
+/// to (the plant's and the monitor's).
+pub const ENV_CONNECT: &str = "HILBENCH_CONNECT";
+/// Environment of an external controller: the run's scenario file (TOML).
+pub const ENV_SCENARIO: &str = "HILBENCH_SCENARIO";
+/// How long the plant waits for an external controller to appear.
+pub const EXTERNAL_CONTROLLER_WAIT: Duration = Duration::from_secs(120);
 
 /// File of the run folder that lists where the bench's Zenoh sessions listen (JSON,
 /// role or "router" -> endpoint): a dashboard, a probe or `hilbench attack` joins there.
@@ -111,7 +137,16 @@ fn plan(l: &Launch) -> anyhow::Result<Topology> {
     Ok(Topology { ports, secure, router_ep })
 }
 
+/// Index of the controller in [`ROLES`].
+const CONTROLLER: usize = 1;
+
 impl Topology {
+    /// The roles that listen: all three, or the plant and the monitor when the
+    /// controller is not the bench's (it connects to them).
+    fn listening(&self, l: &Launch) -> Vec<usize> {
+        (0..ROLES.len()).filter(|i| *i != CONTROLLER || l.controller == ControllerSource::Bench).collect()
+    }
+
     /// The network flags of role `i`.
     fn net_args(&self, l: &Launch, i: usize) -> Vec<String> {
         match (&l.zenoh_config, &self.secure) {
@@ -119,20 +154,28 @@ impl Topology {
             (None, Some(sec)) => sec.client_args(ROLES[i], &self.router_ep),
             (None, None) => {
                 let others: Vec<String> =
-                    self.ports.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, p)| loopback(*p)).collect();
+                    self.listening(l).into_iter().filter(|j| *j != i).map(|j| loopback(self.ports[j])).collect();
                 vec!["--listen".into(), loopback(self.ports[i]), "--connect".into(), others.join(",")]
             }
         }
     }
 
+    /// Where a controller joins: the plant's and the monitor's endpoints, or the router.
+    fn controller_connect(&self, l: &Launch) -> String {
+        match &self.secure {
+            Some(_) => self.router_ep.clone(),
+            None => self.listening(l).into_iter().filter(|j| *j != CONTROLLER).map(|j| loopback(self.ports[j])).collect::<Vec<_>>().join(","),
+        }
+    }
+
     /// endpoints.json: role (or router) -> endpoint.
-    fn endpoints(&self) -> serde_json::Value {
+    fn endpoints(&self, l: &Launch) -> serde_json::Value {
         match &self.secure {
             Some(_) => serde_json::json!({ "router": self.router_ep }),
-            None => ROLES
-                .iter()
-                .zip(&self.ports)
-                .map(|(n, p)| ((*n).to_owned(), serde_json::Value::from(loopback(*p))))
+            None => self
+                .listening(l)
+                .into_iter()
+                .map(|i| (ROLES[i].to_owned(), serde_json::Value::from(loopback(self.ports[i]))))
                 .collect::<serde_json::Map<_, _>>()
                 .into(),
         }
@@ -162,20 +205,47 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
         wait_listening(port)?;
     }
     let first_role = started.roles.len();
-    std::fs::write(l.out.join(ENDPOINTS_FILE), serde_json::to_string_pretty(&top.endpoints())?)
+    std::fs::write(l.out.join(ENDPOINTS_FILE), serde_json::to_string_pretty(&top.endpoints(l))?)
         .with_context(|| format!("writing {}", l.out.join(ENDPOINTS_FILE).display()))?;
     for (i, name) in ROLES.iter().enumerate() {
+        let log = l.out.join(format!("{name}.log"));
+        match (&l.controller, i == CONTROLLER) {
+            (ControllerSource::External, true) => continue,
+            (ControllerSource::Command(cmd), true) => {
+                let mut env = l.env.clone();
+                env.extend([
+                    (ENV_BENCH_ID.to_owned(), l.bench_id.clone()),
+                    (ENV_CONNECT.to_owned(), top.controller_connect(l)),
+                    (ENV_SCENARIO.to_owned(), scenario_path.display().to_string()),
+                ]);
+                started.roles.push(roles::spawn_shell(name, cmd, &env, &log)?);
+                continue;
+            }
+            _ => {}
+        }
         let mut args =
             vec!["--bench-id".into(), l.bench_id.clone(), "--scenario".into(), scenario_path.display().to_string()];
         args.extend(top.net_args(l, i));
         args.extend(["--profile".into(), l.profile.name().into()]);
+        if *name == "plant" && l.controller == ControllerSource::External {
+            args.extend(["--presence-timeout-s".into(), EXTERNAL_CONTROLLER_WAIT.as_secs().to_string()]);
+        }
         if *name == "monitor" {
             args.extend(["--out".into(), l.out.display().to_string(), "--folder-owned-by-launcher".into()]);
             if !l.figures {
                 args.push("--no-figures".into());
             }
         }
-        started.roles.push(spawn(&exe, name, &args, &l.env, &l.out.join(format!("{name}.log")))?);
+        started.roles.push(spawn(&exe, name, &args, &l.env, &log)?);
+    }
+    if l.controller == ControllerSource::External {
+        report!(
+            "hilbench: waiting up to {} s for a controller of bench {} ({ENV_CONNECT}={}, {ENV_SCENARIO}={})",
+            EXTERNAL_CONTROLLER_WAIT.as_secs(),
+            l.bench_id,
+            top.controller_connect(l),
+            scenario_path.display()
+        );
     }
     Ok((started, first_role))
 }
@@ -251,8 +321,8 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     drop(started); // the router, if any
     if let Some(h) = dashboard {
         match h.join() {
-            Ok(Err(e)) => hil_common::report!("hilbench: dashboard: {e:#}"),
-            Err(_) => hil_common::report!("hilbench: dashboard thread panicked"),
+            Ok(Err(e)) => report!("hilbench: dashboard: {e:#}"),
+            Err(_) => report!("hilbench: dashboard thread panicked"),
             Ok(Ok(())) => {}
         }
     }

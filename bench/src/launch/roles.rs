@@ -28,13 +28,32 @@ pub struct Role {
     pub log: PathBuf,
     heard: Arc<Mutex<Heard>>,
     tee: Option<std::thread::JoinHandle<()>>,
+    /// The role leads a process group of its own (a user's command): signals go to it.
+    group: bool,
 }
 
 /// Starts `exe NAME ARGS`, its stderr copied to `log`; it gets SIGTERM if we die.
 pub fn spawn(exe: &Path, name: &'static str, args: &[String], env: &[(String, String)], log: &Path) -> anyhow::Result<Role> {
-    let mut file = std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
     let mut cmd = Command::new(exe);
-    cmd.arg(name).args(args).envs(env.iter().cloned()).stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::piped());
+    cmd.arg(name).args(args);
+    start(cmd, name, env, log, false)
+}
+
+/// Starts a user's shell command in the role `name` (`sh -c COMMAND`), in a process
+/// group of its own, so that stopping it reaches whatever it started.
+pub fn spawn_shell(name: &'static str, command: &str, env: &[(String, String)], log: &Path) -> anyhow::Result<Role> {
+    let mut cmd = Command::new("sh");
+    cmd.arg("-c").arg(command);
+    start(cmd, name, env, log, true)
+}
+
+fn start(mut cmd: Command, name: &'static str, env: &[(String, String)], log: &Path, group: bool) -> anyhow::Result<Role> {
+    use std::os::unix::process::CommandExt;
+    let mut file = std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
+    cmd.envs(env.iter().cloned()).stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::piped());
+    if group {
+        cmd.process_group(0);
+    }
     hil_common::lifecycle::end_with_parent(&mut cmd);
     let mut child = cmd.spawn().with_context(|| format!("starting the {name}"))?;
     let heard = Arc::new(Mutex::new(Heard::default()));
@@ -57,7 +76,7 @@ pub fn spawn(exe: &Path, name: &'static str, args: &[String], env: &[(String, St
             }
         })
     });
-    Ok(Role { name, child, status: None, log: log.to_owned(), heard, tee })
+    Ok(Role { name, child, status: None, log: log.to_owned(), heard, tee, group })
 }
 
 impl Role {
@@ -68,8 +87,9 @@ impl Role {
     /// Sends `sig` to the role if it still runs.
     pub fn signal(&self, sig: i32) {
         if self.status.is_none() {
-            // SAFETY: kill(2) on the pid of a child we have not reaped yet.
-            unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+            let pid = self.child.id() as libc::pid_t;
+            // SAFETY: kill(2) on the pid (or group) of a child we have not reaped yet.
+            unsafe { libc::kill(if self.group { -pid } else { pid }, sig) };
         }
     }
 
@@ -86,10 +106,21 @@ impl Role {
     /// Kills the role (if it runs) and reaps it.
     pub fn kill(&mut self) -> Option<ExitStatus> {
         if self.status.is_none() {
+            self.signal(libc::SIGKILL);
             let _ = self.child.kill();
             self.status = self.child.wait().ok();
+        } else if self.group {
+            self.signal_group_leftovers();
         }
         self.status
+    }
+}
+
+impl Role {
+    /// A user's command may leave children behind its shell: end its group too.
+    fn signal_group_leftovers(&self) {
+        // SAFETY: kill(2) on the process group this role led; ESRCH if it is empty.
+        unsafe { libc::kill(-(self.child.id() as libc::pid_t), libc::SIGKILL) };
     }
 }
 
