@@ -448,6 +448,28 @@ mod tests {
         .any(|ok| *ok)
     }
 
+    fn hex(bytes: &[u8]) -> String {
+        bytes.iter().map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(" ")
+    }
+
+    /// The example frames of docs/protocol.md are what the bench sends.
+    #[test]
+    fn the_documented_frames_are_the_real_ones() {
+        let doc = include_str!("../../docs/protocol.md");
+        let sample = Sample { seq: 7, tick: 7, counts: [1234, -567], exact: None };
+        let command = Command { seq: 7, tick: 7, tau_nm: [12.5, -0.75] };
+        for frame in [
+            hex(&encode(&sample)),
+            hex(&encode(&command)),
+            hex(&encode(&RunEvent::Started { ticks: 4000 })),
+            hex(&encode(&Control::Stop)),
+            hex(&encode(&Control::Start)),
+        ] {
+            assert!(doc.contains(&frame), "docs/protocol.md lacks the frame {frame}");
+        }
+        assert_eq!(hex(&encode(&sample)), "07 07 a4 13 ed 08 00 1d d9 c2 df");
+    }
+
     proptest! {
         #[test]
         fn arbitrary_bytes_never_panic_and_never_decode(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {

@@ -238,15 +238,6 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
         }
         started.roles.push(spawn(&exe, name, &args, &l.env, &log)?);
     }
-    if l.controller == ControllerSource::External {
-        report!(
-            "hilbench: waiting up to {} s for a controller of bench {} ({ENV_CONNECT}={}, {ENV_SCENARIO}={})",
-            EXTERNAL_CONTROLLER_WAIT.as_secs(),
-            l.bench_id,
-            top.controller_connect(l),
-            scenario_path.display()
-        );
-    }
     Ok((started, first_role))
 }
 
@@ -311,6 +302,15 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     let (mut started, first_role) = start(l, &top, &scenario_path)?;
     let pids: Vec<(&'static str, u32)> = started.roles[first_role..].iter().map(|r| (r.name, r.pid())).collect();
     on_start(&pids);
+    if l.controller == ControllerSource::External {
+        report!(
+            "hilbench: waiting up to {} s for a controller of bench {} ({ENV_CONNECT}={}, {ENV_SCENARIO}={})",
+            EXTERNAL_CONTROLLER_WAIT.as_secs(),
+            l.bench_id,
+            top.controller_connect(l),
+            scenario_path.display()
+        );
+    }
     let finished = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let dashboard = l.tui.then(|| {
         let (s, id, done, net) = (l.scenario.clone(), l.bench_id.clone(), finished.clone(), top.dashboard_net(l));

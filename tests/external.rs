@@ -1,0 +1,137 @@
+//! Controllers that are not the bench's own, in the loop (`run --controller-cmd`,
+//! `run --external-controller`): the paper's PD+ written in Python from the wire
+//! protocol (docs/protocol.md), a Rust law of one's own (controller/examples/pi_law.rs),
+//! and faulty external controllers against which the plant's protections hold.
+
+mod support;
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::Duration;
+use support::*;
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+const TIMEOUT: Duration = Duration::from_secs(120);
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// `python3 PATH ARGS` as a shell command, after checking the Python zenoh package is there.
+fn python(script: &str, args: &str) -> String {
+    let check = Command::new("python3").args(["-c", "import zenoh"]).output().expect("python3 runs");
+    assert!(
+        check.status.success(),
+        "these tests run Python controllers: pip install eclipse-zenoh==1.10.2 (.ci/run does): {}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    format!("python3 {} {args}", repo().join(script).display())
+}
+
+const PD_PLUS: &str = "examples/python/pd_plus.py";
+
+/// In lockstep, the Python PD+ gives the bench's `--controller pd-plus` summary: equal
+/// to 1e-9 relative (here: bit for bit, the same operations in the same order).
+#[test]
+fn python_pd_plus_in_lockstep_gives_the_bench_summary() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let args = ["--controller", "pd-plus", "--duration", "4"];
+    let cmd = python(PD_PLUS, "");
+    let r = run("py-lockstep", &[&args[..], &["--clock", "lockstep", "--controller-cmd", &cmd]].concat(), TIMEOUT);
+    let live = r.expect_summary();
+    let bench = sim(&args);
+    assert_eq!(live["outcome"], "complete", "{}", r.stderr);
+    for k in ["l2_true_rad_s", "l2_measured_rad_s"] {
+        let (a, b) = (live[k].as_f64().unwrap(), bench[k].as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-9 * b.abs(), "{k}: {a} vs {b}");
+    }
+    for i in 0..2 {
+        let (a, b) = (live["max_abs_error_true_rad_s"][i].as_f64().unwrap(), bench["max_abs_error_true_rad_s"][i].as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-9 * b.abs(), "max error {i}: {a} vs {b}");
+    }
+    assert_eq!(live["saturated_ticks"], bench["saturated_ticks"]);
+    assert_eq!(live["messages"]["rejected"], 0);
+    println!("python pd+ lockstep L2 {} (bench {}); bit for bit: {}", live["l2_true_rad_s"], bench["l2_true_rad_s"], live["l2_true_rad_s"] == bench["l2_true_rad_s"]);
+}
+
+/// In real time, the Python PD+ completes a 10-s trial; its round trip is printed beside
+/// the bench's controller's (BENCHMARKS.md has the figures).
+#[test]
+fn python_pd_plus_in_real_time_completes() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let cmd = python(PD_PLUS, "");
+    let r = run("py-realtime", &["--controller", "pd-plus", "--clock", "realtime", "--controller-cmd", &cmd], TIMEOUT);
+    let s = r.expect_summary();
+    assert_eq!(s["outcome"], "complete", "{}", r.stderr);
+    assert!(s["l2_true_rad_s"].as_f64().unwrap() < 0.1, "it tracks: {s}");
+    println!("python pd+ real time: rtt {} L2 {}", s["rtt_us"], s["l2_true_rad_s"]);
+}
+
+/// A Rust law of one's own (controller/examples/pi_law.rs, built by `cargo test` with the
+/// workspace's examples) runs in the loop.
+#[test]
+fn the_rust_example_law_runs_in_the_loop() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let exe = std::env::current_exe().unwrap();
+    let example = exe.parent().and_then(|d| d.parent()).unwrap().join("examples").join("pi_law");
+    assert!(example.exists(), "{} not built: cargo build --release --examples", example.display());
+    let r = run("rust-law", &["--clock", "lockstep", "--duration", "2", "--controller-cmd", example.to_str().unwrap()], TIMEOUT);
+    let s = r.expect_summary();
+    assert_eq!(s["outcome"], "complete", "{}", r.stderr);
+    assert_eq!(s["samples_measured"], 801, "its traces reached the monitor: {s}");
+    let l2 = s["l2_true_rad_s"].as_f64().unwrap();
+    assert!(l2 > 0.0 && l2 < 2.0, "a PI law tracks, if less well than the paper's: {l2}");
+}
+
+/// `--external-controller` starts no controller and says where one joins; the bench's
+/// own controller started by hand there closes the loop, as in `sim`.
+#[test]
+fn an_external_controller_joins_by_bench_id() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let args = ["--controller", "pd-plus", "--duration", "2"];
+    let run = start("ext-join", &[&args[..], &["--clock", "lockstep", "--external-controller"]].concat());
+    let mut stderr = run.stderr;
+    let mut line = String::new();
+    use std::io::BufRead;
+    stderr.read_line(&mut line).unwrap();
+    let connect = line.split("HILBENCH_CONNECT=").nth(1).and_then(|r| r.split(", ").next()).unwrap_or_else(|| panic!("{line}"));
+    let scenario = line.split("HILBENCH_SCENARIO=").nth(1).map(|r| r.trim().trim_end_matches(')')).unwrap_or_else(|| panic!("{line}"));
+    let mut controller = Command::new(HILBENCH)
+        .args(["controller", "--bench-id", "ext-join", "--scenario", scenario, "--connect", connect])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Started { dir: run.dir, child: run.child, stderr, pids: run.pids };
+    let out = started.finish(TIMEOUT);
+    assert!(wait_bounded(&mut controller, TIMEOUT).is_some_and(|s| s.success()));
+    let s = out.expect_summary();
+    assert_eq!(s["outcome"], "complete", "{}", out.stderr);
+    assert_same_tracking(&s, &sim(&args), "external controller vs sim");
+}
+
+/// Faulty external controllers: the plant's protections hold as for the bench's own.
+#[test]
+fn the_plants_protections_hold_against_faulty_external_controllers() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let faulty = |mode: &str| python("tests/python/faulty.py", mode);
+    let rt = ["--controller", "pd-plus", "--clock", "realtime", "--duration", "2", "--controller-cmd"];
+    // NaN torques: never applied; the arm goes safe at once and the run ends
+    let r = run("ext-nan", &[&rt[..], &[&faulty("nan")]].concat(), TIMEOUT);
+    let s = r.expect_summary();
+    assert_eq!(s["outcome"], "aborted: the controller sent a non-finite or out-of-range torque", "{}", r.stderr);
+    assert_eq!(r.status.and_then(|s| s.code()), Some(3));
+    // random bytes instead of commands: every one rejected, none applied, arm safe
+    let r = run("ext-garbage", &[&rt[..], &[&faulty("garbage")]].concat(), TIMEOUT);
+    let s = r.expect_summary();
+    assert!(s["outcome"].as_str().unwrap().starts_with("aborted: no command received"), "{s}");
+    assert!(s["messages"]["rejected"].as_u64().unwrap() > 700, "{s}");
+    // nothing at all
+    let r = run("ext-silent", &[&rt[..], &[&faulty("silent")]].concat(), TIMEOUT);
+    let s = r.expect_summary();
+    assert!(s["outcome"].as_str().unwrap().starts_with("aborted: no command received"), "{s}");
+    // every answer 8 ms late (more than three ticks): counted late, the watchdog trips
+    let r = run("ext-late", &[&rt[..], &[&faulty("late")]].concat(), TIMEOUT);
+    let s = r.expect_summary();
+    assert!(s["link"]["commands_late"].as_u64().unwrap() > 100, "{s}");
+    assert!(s["watchdog_trips"].as_u64().unwrap() > 0 || s["safe_ticks"].as_u64().unwrap() > 0, "{s}");
+}
