@@ -136,6 +136,10 @@ pub struct RunArgs {
     /// anywhere (the endpoints and the scenario file are printed).
     #[arg(long, conflicts_with = "secure")]
     pub external_controller: bool,
+    /// Serve the run live to Foxglove (WebSocket, default 127.0.0.1:8765); open it in
+    /// Foxglove with the layout assets/foxglove/hilbench.json.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = hil_monitor::foxglove::DEFAULT_ADDR)]
+    pub foxglove: Option<String>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -199,6 +203,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             (None, true) => crate::launch::ControllerSource::External,
             (None, false) => crate::launch::ControllerSource::Bench,
         },
+        foxglove: args.foxglove.clone(),
     };
     let json = args.json || args.tui;
     let result = crate::launch::launch(&launch, |pids| {

@@ -263,6 +263,7 @@ fn bench_run(
         secure: false,
         overwrite: true,
         controller: crate::launch::ControllerSource::Bench,
+        foxglove: None,
     };
     let r = launch(&l, |_| {})?;
     r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

@@ -258,6 +258,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         secure: false,
         overwrite: false,
         controller: crate::launch::ControllerSource::Bench,
+        foxglove: None,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let start = Instant::now();

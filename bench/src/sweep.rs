@@ -244,6 +244,7 @@ fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -
                 secure: false,
                 overwrite: true,
                 controller: crate::launch::ControllerSource::Bench,
+                foxglove: None,
             };
             let r = launch(&l, |_| {})?;
             r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

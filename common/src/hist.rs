@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 /// p50, p99 and max of a latency distribution (us).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 pub struct Percentiles {
     pub p50: f64,
     pub p99: f64,

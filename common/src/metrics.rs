@@ -154,7 +154,9 @@ pub struct TickRecord {
 }
 
 /// What the links did to the loop's messages (in-process trial and processes alike).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, postcard::experimental::max_size::MaxSize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema, postcard::experimental::max_size::MaxSize,
+)]
 pub struct LinkCounts {
     pub samples_lost: u64,
     pub samples_duplicated: u64,
@@ -356,7 +358,7 @@ pub const WINDOW_TICKS: usize = 400;
 
 /// Live metrics of a run, on `hil/<bench-id>/metrics` (postcard) and
 /// `hil/<bench-id>/metrics/json` (the same as JSON) at about 10 Hz.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct LiveMetrics {
     /// The newest tick seen, of `ticks`.
     pub tick: u32,

@@ -69,7 +69,7 @@ pub mod flags {
 }
 
 /// The plant's truth at t_k and what happened over [t_k-1, t_k] (plant -> monitor).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema, MaxSize)]
 pub struct PlantStatus {
     pub tick: u32,
     pub q_rad: [f64; 2],
@@ -92,7 +92,7 @@ pub struct PlantStatus {
 }
 
 /// What the controller did with sample k (controller -> monitor).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema, MaxSize)]
 pub struct ControllerTrace {
     pub tick: u32,
     pub dq_measured_rad_s: [f64; 2],
@@ -108,7 +108,7 @@ pub struct ControllerTrace {
 }
 
 /// Counters the plant reports at the end of a trial.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, MaxSize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema, MaxSize)]
 pub struct PlantCounters {
     pub samples_sent: u64,
     pub commands_received: u64,
@@ -122,7 +122,7 @@ pub struct PlantCounters {
 }
 
 /// Start and end of a trial (plant -> all).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema, MaxSize)]
 pub enum RunEvent {
     /// Tick 0 is next; the trial has `ticks` ticks.
     Started { ticks: u32 },
@@ -166,7 +166,7 @@ impl Message for Control {
 }
 
 /// Why a trial ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema, MaxSize)]
 pub enum EndReason {
     Complete,
     ControllerLost,

@@ -40,6 +40,10 @@ pub struct MonitorArgs {
     /// Replace another run's files in the run folder (otherwise such a folder is refused).
     #[arg(long)]
     pub overwrite: bool,
+    /// Serve the run live over the Foxglove WebSocket protocol (default address
+    /// 127.0.0.1:8765; port 0: any free port).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::foxglove::DEFAULT_ADDR)]
+    pub foxglove: Option<String>,
     /// The launcher owns the run folder (it holds the folder's lock for this run).
     #[arg(long, hide = true)]
     pub folder_owned_by_launcher: bool,
@@ -88,6 +92,20 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
         subscribe(&session, keys.event(), forward(&tx, Record::Event))?,
     ];
     let mut recorder = Recorder::create(&args.out.join(MCAP_FILE), &s)?;
+    if let Some(addr) = &args.foxglove {
+        let channels = crate::recording::channels()
+            .into_iter()
+            .zip(1..)
+            .map(|((topic, name, schema), id)| crate::foxglove::Channel { id, topic, schema_name: name.into(), schema })
+            .collect();
+        let server = crate::foxglove::FoxgloveServer::start(addr, channels)
+            .map_err(|e| hil_common::lifecycle::BadInput(format!("--foxglove {addr}: {e}")))?;
+        report!(
+            "monitor: Foxglove live at ws://{} (in Foxglove: Open connection, Foxglove WebSocket, this URL; layout assets/foxglove/hilbench.json)",
+            server.local_addr()
+        );
+        recorder.serve_live(server);
+    }
     let metrics = stream_publisher(&session, keys.metrics())?;
     let metrics_json = stream_publisher(&session, keys.metrics_json())?;
     let summary_pub = stream_publisher(&session, keys.summary())?;
@@ -118,6 +136,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
             let live = col.live();
             put(&metrics, encode(&live))?;
             put(&metrics_json, serde_json::to_vec(&live)?)?;
+            recorder.metrics(&live, ns(Instant::now()))?;
         }
         if let Some((at, last_tick)) = ended {
             if col.complete(last_tick) || at.elapsed() > TAIL_TIMEOUT {

@@ -19,65 +19,108 @@ pub const MCAP_FILE: &str = "run.mcap";
 /// minute in a soak, 256 KiB chunks a quarter of that.
 pub const CHUNK_BYTES: u64 = 256 * 1024;
 
-/// Topics of the recording.
+/// Topics of the recording (and of the Foxglove server: the same names and schemas).
 pub mod topic {
     pub const SCENARIO: &str = "/scenario";
     pub const STATUS: &str = "/plant/status";
     pub const TRACE: &str = "/controller/trace";
     pub const EVENT: &str = "/plant/event";
     pub const OUTCOME: &str = "/monitor/outcome";
+    /// Derived by the monitor from each status: the true velocity error and the limits.
+    pub const TRACKING: &str = "/monitor/tracking";
+    /// The live metrics (about 10 Hz).
+    pub const METRICS: &str = "/monitor/metrics";
 }
 
-const NUM2: &str = r#"{"type":"array","items":{"type":"number"},"minItems":2,"maxItems":2}"#;
-
-fn schema_of(topic: &str) -> String {
-    let props: Vec<(&str, &str)> = match topic {
-        topic::STATUS => vec![
-            ("tick", r#"{"type":"integer"}"#),
-            ("q_rad", NUM2),
-            ("dq_rad_s", NUM2),
-            ("tau_applied_nm", NUM2),
-            ("flags", r#"{"type":"integer"}"#),
-            ("lateness_ns", r#"{"type":"integer"}"#),
-            ("rtt_ns", r#"{"type":"integer"}"#),
-            ("injected_ns", r#"{"type":"integer"}"#),
-            ("command_tick", r#"{"type":"integer"}"#),
-            ("last_effect_tick", r#"{"type":"integer"}"#),
-        ],
-        topic::TRACE => vec![
-            ("tick", r#"{"type":"integer"}"#),
-            ("dq_measured_rad_s", NUM2),
-            ("qd_dot_rad_s", NUM2),
-            ("error_rad_s", NUM2),
-            ("z_rad", NUM2),
-            ("tau_nm", NUM2),
-            ("compute_ns", r#"{"type":"integer"}"#),
-            ("rejected", r#"{"type":"integer"}"#),
-        ],
-        topic::SCENARIO => vec![("toml", r#"{"type":"string"}"#)],
-        topic::OUTCOME => vec![("outcome", r#"{"type":"string"}"#)],
-        _ => vec![],
-    };
-    let body: Vec<String> = props.iter().map(|(k, v)| format!("\"{k}\":{v}")).collect();
-    format!(r#"{{"type":"object","title":"{topic}","properties":{{{}}}}}"#, body.join(","))
+/// The run's scenario: its TOML, and every key as a row (for a table panel).
+#[derive(Serialize, schemars::JsonSchema)]
+pub struct ScenarioMsg {
+    pub toml: String,
+    pub entries: Vec<ScenarioEntry>,
 }
 
-/// Writes a run's streams as they are handled.
+#[derive(Serialize, schemars::JsonSchema)]
+pub struct ScenarioEntry {
+    pub key: String,
+    pub value: String,
+}
+
+/// How the run ended, when the monitor (not the plant) decided it.
+#[derive(Serialize, schemars::JsonSchema)]
+pub struct OutcomeMsg {
+    pub outcome: String,
+}
+
+/// The monitor's view of one status: desired against true velocity, the true error
+/// (qd' - q', what eq. (24) integrates) and the torques against their limits.
+#[derive(Serialize, schemars::JsonSchema)]
+pub struct TrackingMsg {
+    pub tick: u32,
+    pub t_s: f64,
+    pub qd_dot_rad_s: [f64; 2],
+    pub dq_rad_s: [f64; 2],
+    pub error_true_rad_s: [f64; 2],
+    pub tau_applied_nm: [f64; 2],
+    pub tau_limit_nm: [f64; 2],
+}
+
+/// The JSON Schema of `T`, stated as an object at its top (every message of the
+/// recording is a JSON object; an enum's schema is a `oneOf` of objects).
+fn schema<T: schemars::JsonSchema>() -> String {
+    let mut v = serde_json::to_value(schemars::schema_for!(T)).unwrap_or_default();
+    if let Some(obj) = v.as_object_mut() {
+        obj.entry("type").or_insert_with(|| "object".into());
+    }
+    v.to_string()
+}
+
+/// Every channel: topic, schema name, JSON Schema generated from the type recorded on it.
+pub fn channels() -> Vec<(&'static str, &'static str, String)> {
+    use hil_common::metrics::LiveMetrics;
+    use hil_common::wire::{ControllerTrace, PlantStatus, RunEvent};
+    vec![
+        (topic::SCENARIO, "hilbench.Scenario", schema::<ScenarioMsg>()),
+        (topic::STATUS, "hilbench.PlantStatus", schema::<PlantStatus>()),
+        (topic::TRACE, "hilbench.ControllerTrace", schema::<ControllerTrace>()),
+        (topic::EVENT, "hilbench.RunEvent", schema::<RunEvent>()),
+        (topic::OUTCOME, "hilbench.Outcome", schema::<OutcomeMsg>()),
+        (topic::TRACKING, "hilbench.Tracking", schema::<TrackingMsg>()),
+        (topic::METRICS, "hilbench.LiveMetrics", schema::<LiveMetrics>()),
+    ]
+}
+
+/// The scenario's keys as rows, `section.key = value`.
+fn entries(toml_text: &str) -> Vec<ScenarioEntry> {
+    fn walk(prefix: &str, v: &toml::Value, out: &mut Vec<ScenarioEntry>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    walk(&key, v, out);
+                }
+            }
+            other => out.push(ScenarioEntry { key: prefix.to_owned(), value: other.to_string() }),
+        }
+    }
+    let mut out = Vec::new();
+    if let Ok(v) = toml_text.parse::<toml::Value>() {
+        walk("", &v, &mut out);
+    }
+    out
+}
+
+/// Writes a run's streams as they are handled, and hands each message to the Foxglove
+/// server if one runs. Each message's log time is the run's simulated time (t_k of its
+/// tick); its publish time is when the monitor received it.
 pub struct Recorder {
     w: mcap::Writer<BufWriter<std::fs::File>>,
     channels: BTreeMap<&'static str, u16>,
     seq: u32,
     path: std::path::PathBuf,
-}
-
-#[derive(Serialize)]
-struct ScenarioMsg {
-    toml: String,
-}
-
-#[derive(Serialize)]
-struct OutcomeMsg<'a> {
-    outcome: &'a str,
+    grid: hil_common::time::TickGrid,
+    tau_limit_nm: [f64; 2],
+    last_sim_ns: u64,
+    live: Option<crate::foxglove::FoxgloveServer>,
 }
 
 impl Recorder {
@@ -92,43 +135,90 @@ impl Recorder {
             .chunk_size(Some(CHUNK_BYTES))
             .profile("hilbench")
             .create(file)?;
-        let mut r = Recorder { w, channels: BTreeMap::new(), seq: 0, path: path.to_owned() };
-        for t in [topic::SCENARIO, topic::STATUS, topic::TRACE, topic::EVENT, topic::OUTCOME] {
-            let schema = r.w.add_schema(t, "jsonschema", schema_of(t).as_bytes())?;
-            let ch = r.w.add_channel(schema, t, "json", &BTreeMap::new())?;
+        let mut r = Recorder {
+            w,
+            channels: BTreeMap::new(),
+            seq: 0,
+            path: path.to_owned(),
+            grid: s.timing.grid(),
+            tau_limit_nm: s.actuator.torque_limit_nm,
+            last_sim_ns: 0,
+            live: None,
+        };
+        for (t, name, schema) in channels() {
+            let id = r.w.add_schema(name, "jsonschema", schema.as_bytes())?;
+            let ch = r.w.add_channel(id, t, "json", &BTreeMap::new())?;
             r.channels.insert(t, ch);
         }
-        r.put(topic::SCENARIO, 0, &ScenarioMsg { toml: s.to_toml() })?;
+        let toml = s.to_toml();
+        r.put(topic::SCENARIO, 0, 0, &ScenarioMsg { entries: entries(&toml), toml })?;
         Ok(r)
     }
 
-    fn put<T: Serialize>(&mut self, topic: &'static str, log_time_ns: u64, msg: &T) -> anyhow::Result<()> {
+    /// Serves the recording's channels live over the Foxglove WebSocket protocol too.
+    pub fn serve_live(&mut self, server: crate::foxglove::FoxgloveServer) {
+        self.live = Some(server);
+    }
+
+    fn put<T: Serialize>(&mut self, topic: &'static str, sim_ns: u64, receive_ns: u64, msg: &T) -> anyhow::Result<()> {
         let channel_id = *self.channels.get(topic).ok_or_else(|| anyhow::anyhow!("no channel {topic}"))?;
         let data = serde_json::to_vec(msg)?;
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: self.seq,
-            log_time: log_time_ns,
-            publish_time: log_time_ns,
-        };
+        let header =
+            mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time: sim_ns, publish_time: receive_ns };
         self.seq = self.seq.wrapping_add(1);
         self.w.write_to_known_channel(&header, &data).with_context(|| format!("writing {}", self.path.display()))?;
+        if let Some(live) = &self.live {
+            live.publish(topic, sim_ns, &data);
+        }
         Ok(())
     }
 
-    /// One handled message, at the monitor's receive time.
-    pub fn record(&mut self, r: &Record, log_time_ns: u64) -> anyhow::Result<()> {
+    fn sim_ns(&self, tick: u32) -> u64 {
+        self.grid.t_ns(hil_common::time::Tick(tick))
+    }
+
+    /// One handled message, received at `receive_ns` (monitor clock).
+    pub fn record(&mut self, r: &Record, receive_ns: u64) -> anyhow::Result<()> {
+        use hil_common::wire::RunEvent;
         match r {
-            Record::Status(m) => self.put(topic::STATUS, log_time_ns, m),
-            Record::Trace(m) => self.put(topic::TRACE, log_time_ns, m),
-            Record::Event(m) => self.put(topic::EVENT, log_time_ns, m),
+            Record::Status(m) => {
+                let t = self.sim_ns(m.tick);
+                self.last_sim_ns = self.last_sim_ns.max(t);
+                self.put(topic::STATUS, t, receive_ns, m)?;
+                let t_s = t as f64 / hil_common::time::NS_PER_S;
+                let qd = hil_common::trajectory::desired_velocity(t_s);
+                let tracking = TrackingMsg {
+                    tick: m.tick,
+                    t_s,
+                    qd_dot_rad_s: [qd[0], qd[1]],
+                    dq_rad_s: m.dq_rad_s,
+                    error_true_rad_s: [qd[0] - m.dq_rad_s[0], qd[1] - m.dq_rad_s[1]],
+                    tau_applied_nm: m.tau_applied_nm,
+                    tau_limit_nm: self.tau_limit_nm,
+                };
+                self.put(topic::TRACKING, t, receive_ns, &tracking)
+            }
+            Record::Trace(m) => self.put(topic::TRACE, self.sim_ns(m.tick), receive_ns, m),
+            Record::Event(m) => {
+                let t = match m {
+                    RunEvent::Started { .. } => 0,
+                    RunEvent::Done { last_tick, .. } => self.sim_ns(*last_tick),
+                };
+                self.put(topic::EVENT, t, receive_ns, m)
+            }
             Record::Rejected => Ok(()),
         }
     }
 
-    pub fn finish(mut self, outcome: Option<&str>, log_time_ns: u64) -> anyhow::Result<()> {
+    /// The live metrics as of `receive_ns`.
+    pub fn metrics(&mut self, m: &hil_common::metrics::LiveMetrics, receive_ns: u64) -> anyhow::Result<()> {
+        self.put(topic::METRICS, self.sim_ns(m.tick), receive_ns, m)
+    }
+
+    pub fn finish(mut self, outcome: Option<&str>, receive_ns: u64) -> anyhow::Result<()> {
         if let Some(o) = outcome {
-            self.put(topic::OUTCOME, log_time_ns, &OutcomeMsg { outcome: o })?;
+            let t = self.last_sim_ns;
+            self.put(topic::OUTCOME, t, receive_ns, &OutcomeMsg { outcome: o.to_owned() })?;
         }
         self.w.finish().with_context(|| format!("closing {}", self.path.display()))?;
         Ok(())
@@ -175,9 +265,10 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
                 let toml = v["toml"].as_str().unwrap_or_default();
                 scenario = Some(Scenario::from_toml_str(toml, &path.display().to_string())?);
             }
-            topic::STATUS => records.push((m.log_time, Record::Status(serde_json::from_slice(data)?))),
-            topic::TRACE => records.push((m.log_time, Record::Trace(serde_json::from_slice(data)?))),
-            topic::EVENT => records.push((m.log_time, Record::Event(serde_json::from_slice(data)?))),
+            // the monitor's receive time is the publish time (the log time is simulated)
+            topic::STATUS => records.push((m.publish_time, Record::Status(serde_json::from_slice(data)?))),
+            topic::TRACE => records.push((m.publish_time, Record::Trace(serde_json::from_slice(data)?))),
+            topic::EVENT => records.push((m.publish_time, Record::Event(serde_json::from_slice(data)?))),
             topic::OUTCOME => {
                 let v: serde_json::Value = serde_json::from_slice(data)?;
                 outcome = v["outcome"].as_str().map(str::to_owned);

@@ -62,6 +62,8 @@ pub struct Launch {
     pub overwrite: bool,
     /// Which controller closes the loop.
     pub controller: ControllerSource,
+    /// The monitor serves the run over the Foxglove WebSocket protocol at this address.
+    pub foxglove: Option<String>,
 }
 
 /// The controller of a launch: the bench's own, a command the launcher starts, or one
@@ -232,6 +234,9 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
         }
         if *name == "monitor" {
             args.extend(["--out".into(), l.out.display().to_string(), "--folder-owned-by-launcher".into()]);
+            if let Some(addr) = &l.foxglove {
+                args.extend(["--foxglove".into(), addr.clone()]);
+            }
             if !l.figures {
                 args.push("--no-figures".into());
             }

@@ -9,6 +9,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 
+/// A role's stderr line holding this is shown to the user as it comes.
+pub const ANNOUNCE: &str = " live at ws://";
+
 /// Lines of a role's stderr the launcher keeps to show when the role fails.
 const TAIL_LINES: usize = 12;
 
@@ -64,6 +67,10 @@ fn start(mut cmd: Command, name: &'static str, env: &[(String, String)], log: &P
             use std::io::{BufRead, Write};
             for line in std::io::BufReader::new(stderr).lines() {
                 let Ok(line) = line else { break };
+                // what a role announces for the user (the Foxglove address) reaches them
+                if line.contains(ANNOUNCE) {
+                    hil_common::report!("hilbench: {line}");
+                }
                 let written = writeln!(file, "{line}");
                 let mut heard = h.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
                 if let Err(e) = written {
