@@ -46,12 +46,20 @@ fn python_pd_plus_in_lockstep_gives_the_bench_summary() {
         assert!((a - b).abs() <= 1e-9 * b.abs(), "{k}: {a} vs {b}");
     }
     for i in 0..2 {
-        let (a, b) = (live["max_abs_error_true_rad_s"][i].as_f64().unwrap(), bench["max_abs_error_true_rad_s"][i].as_f64().unwrap());
+        let (a, b) = (
+            live["max_abs_error_true_rad_s"][i].as_f64().unwrap(),
+            bench["max_abs_error_true_rad_s"][i].as_f64().unwrap(),
+        );
         assert!((a - b).abs() <= 1e-9 * b.abs(), "max error {i}: {a} vs {b}");
     }
     assert_eq!(live["saturated_ticks"], bench["saturated_ticks"]);
     assert_eq!(live["messages"]["rejected"], 0);
-    println!("python pd+ lockstep L2 {} (bench {}); bit for bit: {}", live["l2_true_rad_s"], bench["l2_true_rad_s"], live["l2_true_rad_s"] == bench["l2_true_rad_s"]);
+    println!(
+        "python pd+ lockstep L2 {} (bench {}); bit for bit: {}",
+        live["l2_true_rad_s"],
+        bench["l2_true_rad_s"],
+        live["l2_true_rad_s"] == bench["l2_true_rad_s"]
+    );
 }
 
 /// In real time, the Python PD+ completes a 10-s trial; its round trip is printed beside
@@ -75,7 +83,11 @@ fn the_rust_example_law_runs_in_the_loop() {
     let exe = std::env::current_exe().unwrap();
     let example = exe.parent().and_then(|d| d.parent()).unwrap().join("examples").join("pi_law");
     assert!(example.exists(), "{} not built: cargo build --release --examples", example.display());
-    let r = run("rust-law", &["--clock", "lockstep", "--duration", "2", "--controller-cmd", example.to_str().unwrap()], TIMEOUT);
+    let r = run(
+        "rust-law",
+        &["--clock", "lockstep", "--duration", "2", "--controller-cmd", example.to_str().unwrap()],
+        TIMEOUT,
+    );
     let s = r.expect_summary();
     assert_eq!(s["outcome"], "complete", "{}", r.stderr);
     assert_eq!(s["samples_measured"], 801, "its traces reached the monitor: {s}");
@@ -94,8 +106,13 @@ fn an_external_controller_joins_by_bench_id() {
     let mut line = String::new();
     use std::io::BufRead;
     stderr.read_line(&mut line).unwrap();
-    let connect = line.split("HILBENCH_CONNECT=").nth(1).and_then(|r| r.split(", ").next()).unwrap_or_else(|| panic!("{line}"));
-    let scenario = line.split("HILBENCH_SCENARIO=").nth(1).map(|r| r.trim().trim_end_matches(')')).unwrap_or_else(|| panic!("{line}"));
+    let connect =
+        line.split("HILBENCH_CONNECT=").nth(1).and_then(|r| r.split(", ").next()).unwrap_or_else(|| panic!("{line}"));
+    let scenario = line
+        .split("HILBENCH_SCENARIO=")
+        .nth(1)
+        .map(|r| r.trim().trim_end_matches(')'))
+        .unwrap_or_else(|| panic!("{line}"));
     let mut controller = Command::new(HILBENCH)
         .args(["controller", "--bench-id", "ext-join", "--scenario", scenario, "--connect", connect])
         .stderr(Stdio::piped())

@@ -106,7 +106,14 @@ fn a_foxglove_client_gets_every_tick_live_as_recorded() {
         panic!("the client did not subscribe: {}", String::from_utf8_lossy(&o.stderr));
     }
     let coord = Command::new(HILBENCH)
-        .args(["coordinate", "--json", "--bench-id", id, "--connect", &(0..3).map(|j| ep(ports[j])).collect::<Vec<_>>().join(",")])
+        .args([
+            "coordinate",
+            "--json",
+            "--bench-id",
+            id,
+            "--connect",
+            &(0..3).map(|j| ep(ports[j])).collect::<Vec<_>>().join(","),
+        ])
         .output()
         .expect("the coordinator runs");
     assert!(coord.status.success(), "{}", String::from_utf8_lossy(&coord.stderr));

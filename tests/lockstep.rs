@@ -106,7 +106,7 @@ fn live_metrics_reach_a_separate_session() {
     let r = run("metrics-id", &["--clock", "lockstep", "--zenoh-config", &router.config_arg()], TIMEOUT);
     assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
     let summary = r.expect_summary();
-    let decoded: Vec<hil_common::metrics::LiveMetrics> = std::iter::from_fn(|| bin.try_recv().ok().flatten())
+    let decoded: Vec<hil_common::wire::LiveMetrics> = std::iter::from_fn(|| bin.try_recv().ok().flatten())
         .map(|s| hil_common::wire::decode(&s.payload().to_bytes()).expect("a valid metrics frame"))
         .collect();
     let as_json: Vec<serde_json::Value> = std::iter::from_fn(|| json.try_recv().ok().flatten())

@@ -138,7 +138,10 @@ fn roles_in_three_namespaces_through_a_router() {
         assert!(std::env::var_os("HILBENCH_REQUIRE_ROOT_TESTS").is_none(), "netns test needs root, and CI requires it");
         // written past the test harness's capture, so that a skip shows in every run
         use std::io::Write;
-        let _ = writeln!(std::io::stderr(), "SKIPPED roles_in_three_namespaces_through_a_router: network namespaces need root");
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED roles_in_three_namespaces_through_a_router: network namespaces need root"
+        );
         return;
     }
     let tag = format!("{}", std::process::id() % 100_000);

@@ -1,7 +1,7 @@
 //! `hilbench paper`: what varies between runs, the data behind the figures, the report.
 
 use hil_common::scenario::{Law, Scenario};
-use hilbench::paper::{FRICTION_SPREAD, report, reproduce, run_scenario};
+use hilbench::experiments::paper::{FRICTION_SPREAD, report, reproduce, run_scenario};
 
 #[test]
 fn runs_vary_only_in_start_phase_and_friction_within_bounds() {

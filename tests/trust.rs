@@ -141,7 +141,17 @@ fn a_run_folder_has_one_owner() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let first = start("folder-a", &["--clock", "realtime", "--duration", "3"]);
     let dir = first.dir.clone();
-    let out = hilbench(&["run", "--clock", "lockstep", "--duration", "1", "--bench-id", "folder-b", "--out", dir.to_str().unwrap()]);
+    let out = hilbench(&[
+        "run",
+        "--clock",
+        "lockstep",
+        "--duration",
+        "1",
+        "--bench-id",
+        "folder-b",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("in use by another run") && err.contains(dir.to_str().unwrap()), "{err}");
@@ -150,12 +160,31 @@ fn a_run_folder_has_one_owner() {
     let s = done.expect_summary();
     assert_eq!(s["outcome"], "complete");
     assert_eq!(s["duration_s"], 3.0, "the folder holds the first run's scenario");
-    let again = hilbench(&["run", "--clock", "lockstep", "--duration", "1", "--bench-id", "folder-b", "--out", dir.to_str().unwrap()]);
+    let again = hilbench(&[
+        "run",
+        "--clock",
+        "lockstep",
+        "--duration",
+        "1",
+        "--bench-id",
+        "folder-b",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&again.stderr);
     assert_eq!(again.status.code(), Some(2), "{err}");
     assert!(err.contains("holds another run's files") && err.contains("--overwrite"), "{err}");
     let replaced = hilbench(&[
-        "run", "--clock", "lockstep", "--duration", "1", "--bench-id", "folder-b", "--overwrite", "--json", "--out",
+        "run",
+        "--clock",
+        "lockstep",
+        "--duration",
+        "1",
+        "--bench-id",
+        "folder-b",
+        "--overwrite",
+        "--json",
+        "--out",
         dir.to_str().unwrap(),
     ]);
     assert!(replaced.status.success(), "{}", String::from_utf8_lossy(&replaced.stderr));
@@ -218,7 +247,14 @@ fn a_second_plant_during_a_trial_ends_it() {
 }
 
 /// Roles started by hand on loopback, for the impostor tests.
-fn role(name: &str, id: &str, scenario: &std::path::Path, listen: u16, connect: &[u16], extra: &[&str]) -> std::process::Child {
+fn role(
+    name: &str,
+    id: &str,
+    scenario: &std::path::Path,
+    listen: u16,
+    connect: &[u16],
+    extra: &[&str],
+) -> std::process::Child {
     let eps: Vec<String> = connect.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect();
     Command::new(HILBENCH)
         .args([name, "--bench-id", id, "--scenario"])

@@ -1,16 +1,16 @@
 //! Command line of `hilbench`.
 
 use crate::scenario_args::ScenarioArgs;
+use anyhow::Context;
 use clap::{Parser, Subcommand};
 use hil_common::keys::valid_bench_id;
 use hil_common::scenario::ClockMode;
 use hil_common::session::ZenohProfile;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use anyhow::Context;
 use zenoh::Wait;
 
-use hil_common::lifecycle::{BadInput, EXIT_ABORTED, exit_code_for_signal, exit_code_of};
+use hil_common::exit::{BadInput, EXIT_ABORTED, exit_code_for_signal, exit_code_of};
 use hil_common::report;
 
 #[derive(Debug, Parser)]
@@ -41,20 +41,20 @@ pub enum Cmd {
     /// Re-derive a run's summary from its recording (run.mcap).
     Replay(ReplayArgs),
     /// Section 4 of the paper: figures 5-8 and report.md.
-    Paper(crate::paper::PaperArgs),
+    Paper(crate::experiments::paper::PaperArgs),
     /// A grid of lockstep runs over delay, jitter, loss, controllers and seeds.
-    Sweep(crate::sweep::SweepArgs),
+    Sweep(crate::experiments::sweep::SweepArgs),
     /// Measure the loop against raw Zenoh ping-pong (figures for BENCHMARKS.md).
-    Perf(crate::perf::PerfArgs),
+    Perf(crate::experiments::perf::PerfArgs),
     /// Run one trial of roles started elsewhere, once all three are present.
     Coordinate(crate::launch::coordinate::CoordinateArgs),
     /// A long real-time run with each role's memory sampled (RSS over time, misses, trips).
-    Soak(crate::soak::SoakArgs),
+    Soak(crate::experiments::soak::SoakArgs),
     /// A hostile session on a bench's keys: replays, bit flips, garbage (and forgeries).
     Attack(crate::attack::AttackArgs),
     /// The echo side of `perf`'s raw Zenoh baseline.
     #[command(hide = true)]
-    Pong(crate::perf::PongArgs),
+    Pong(crate::experiments::perf::PongArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -234,15 +234,19 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
-fn soak(args: &crate::soak::SoakArgs) -> anyhow::Result<ExitCode> {
-    if !(args.minutes.is_finite() && args.minutes > 0.0 && args.minutes <= crate::soak::MAX_MINUTES) {
-        return Err(bad_input(format!("--minutes: must be in (0, {}], got {}", crate::soak::MAX_MINUTES, args.minutes)));
+fn soak(args: &crate::experiments::soak::SoakArgs) -> anyhow::Result<ExitCode> {
+    if !(args.minutes.is_finite() && args.minutes > 0.0 && args.minutes <= crate::experiments::soak::MAX_MINUTES) {
+        return Err(bad_input(format!(
+            "--minutes: must be in (0, {}], got {}",
+            crate::experiments::soak::MAX_MINUTES,
+            args.minutes
+        )));
     }
     if !(args.every_s.is_finite() && args.every_s >= 0.1) {
         return Err(bad_input(format!("--every-s: must be at least 0.1, got {}", args.every_s)));
     }
     args.scenario.resolve()?;
-    let report = crate::soak::soak(args)?;
+    let report = crate::experiments::soak::soak(args)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -255,13 +259,13 @@ fn soak(args: &crate::soak::SoakArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
-fn sweep(args: &crate::sweep::SweepArgs) -> anyhow::Result<ExitCode> {
+fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode> {
     let start = std::time::Instant::now();
-    let rows = crate::sweep::sweep(args)?;
+    let rows = crate::experiments::sweep::sweep(args)?;
     report!(
         "hilbench sweep: {} rows in {} ({:.1} s); figure {}",
         rows.len(),
-        args.out.join(crate::sweep::CSV_FILE).display(),
+        args.out.join(crate::experiments::sweep::CSV_FILE).display(),
         start.elapsed().as_secs_f64(),
         args.out.join("sweep.png").display()
     );
@@ -274,7 +278,7 @@ pub fn main() -> ExitCode {
         Err(e) => {
             // help and version go to stdout and exit 0; bad flags exit 2 (clap's choice too)
             let _ = e.print();
-            return ExitCode::from(if e.use_stderr() { hil_common::lifecycle::EXIT_BAD_INPUT } else { 0 });
+            return ExitCode::from(if e.use_stderr() { hil_common::exit::EXIT_BAD_INPUT } else { 0 });
         }
     };
     if let Err(e) = hil_common::lifecycle::install_stop_handlers() {
@@ -289,11 +293,11 @@ pub fn main() -> ExitCode {
         Some(Cmd::Router(a)) => router(a),
         Some(Cmd::Sweep(a)) => sweep(a),
         Some(Cmd::Replay(a)) => replay(a),
-        Some(Cmd::Paper(a)) => crate::paper::paper(a).map(|p| {
+        Some(Cmd::Paper(a)) => crate::experiments::paper::paper(a).map(|p| {
             report!("hilbench paper: {}", p.display());
             ExitCode::SUCCESS
         }),
-        Some(Cmd::Perf(a)) => crate::perf::perf(a).map(|()| ExitCode::SUCCESS),
+        Some(Cmd::Perf(a)) => crate::experiments::perf::perf(a).map(|()| ExitCode::SUCCESS),
         Some(Cmd::Coordinate(a)) => crate::launch::coordinate::coordinate(a).and_then(|s| {
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&s)?);
@@ -307,7 +311,7 @@ pub fn main() -> ExitCode {
             println!("{}", serde_json::to_string_pretty(&r)?);
             Ok(ExitCode::SUCCESS)
         }),
-        Some(Cmd::Pong(a)) => crate::perf::pong(a).map(|()| ExitCode::SUCCESS),
+        Some(Cmd::Pong(a)) => crate::experiments::perf::pong(a).map(|()| ExitCode::SUCCESS),
         None => run(&RunArgs::default()),
     };
     // errors become exit codes here, and only here

@@ -7,15 +7,11 @@
 //! - [`launch`]: `run`'s launcher (ports, roles, secure profile, dashboard, coordinator).
 //! - [`trial`]: the in-process trial (`sim`).
 //! - [`attack`]: a hostile session on a bench's keys.
-//! - [`paper`], [`sweep`], [`soak`], [`perf`]: the experiments; [`plot`]: their figures.
+//! - [`experiments`]: `paper`, `sweep`, `soak`, `perf`, each with its figure.
 
 pub mod attack;
 pub mod cli;
+pub mod experiments;
 pub mod launch;
-pub mod paper;
-pub mod perf;
-pub mod plot;
 pub mod scenario_args;
-pub mod soak;
-pub mod sweep;
 pub mod trial;

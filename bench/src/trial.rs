@@ -3,9 +3,10 @@
 //! ([`hil_plant::network`]) and the same controller, split over three processes.
 
 pub use hil_common::metrics::TickRecord;
-use hil_common::metrics::{LinkCounts, Summary, Tracking};
+use hil_common::metrics::{Summary, Tracking};
 use hil_common::scenario::Scenario;
 use hil_common::time::Tick;
+use hil_common::wire::LinkCounts;
 use hil_controller::AnyController;
 use hil_plant::network::{Impairments, InFlight, SensorQueue};
 use hil_plant::{Board, BoardConfig};

@@ -7,10 +7,11 @@
 //! - [`metrics`]: the L2_T criterion (eq. 24, discrete form) and the run summary.
 //! - [`wire`], [`keys`], [`session`]: postcard messages, key expressions, Zenoh set-up.
 //! - [`hist`]: latency histograms; [`impair`]: the link impairment model.
-//! - [`lifecycle`]: signals, exit codes, roles that end with their launcher.
+//! - [`lifecycle`]: signals, roles that end with their launcher; [`exit`]: exit codes.
 //! - [`run_folder`]: one owner per run folder, atomic writes.
 
 pub mod arm;
+pub mod exit;
 pub mod hist;
 pub mod impair;
 pub mod keys;

@@ -1,5 +1,6 @@
-//! How every process of the bench lives and ends: stop requests by signal, exit codes,
-//! roles that end with their launcher, and reports on stderr that never panic.
+//! How every process of the bench lives and ends: stop requests by signal, roles that
+//! end with their launcher, and reports on stderr that never panic (exit codes:
+//! [`crate::exit`]).
 //!
 //! SIGINT and SIGTERM do not kill a process of the bench: they set one flag
 //! ([`stop_requested`]) that each process turns into a clean stop (the plant ends the
@@ -8,47 +9,6 @@
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, LazyLock};
-
-/// Exit code of a command that ran as asked.
-pub const EXIT_OK: u8 = 0;
-/// Exit code of any error that is not bad input (I/O, Zenoh, a role that died).
-pub const EXIT_FAILURE: u8 = 1;
-/// Exit code of bad input: flags, scenario values, paths, a conflicting run or role.
-pub const EXIT_BAD_INPUT: u8 = 2;
-/// Exit code of a trial that ran but did not complete (aborted: ...).
-pub const EXIT_ABORTED: u8 = 3;
-
-/// Bad input found after parsing (a path, a conflicting peer): exits [`EXIT_BAD_INPUT`].
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct BadInput(pub String);
-
-/// The exit code for an error: [`EXIT_BAD_INPUT`] if bad input is behind it (a
-/// [`crate::scenario::ScenarioError`], a [`BadInput`], a refused run folder, a Zenoh
-/// config that does not parse, a second instance of a role), 128 + the signal if a stop
-/// by signal interrupted a wait, [`EXIT_FAILURE`] otherwise.
-pub fn exit_code_of(e: &(dyn std::error::Error + 'static)) -> u8 {
-    let mut cur = Some(e);
-    while let Some(err) = cur {
-        let bad = err.is::<crate::scenario::ScenarioError>()
-            || err.is::<BadInput>()
-            || err.downcast_ref::<crate::run_folder::FolderError>().is_some_and(|f| f.is_bad_input());
-        #[cfg(feature = "zenoh")]
-        let bad = bad || matches!(
-            err.downcast_ref::<crate::session::SessionError>(),
-            Some(crate::session::SessionError::Config(_) | crate::session::SessionError::Duplicate(_))
-        );
-        if bad {
-            return EXIT_BAD_INPUT;
-        }
-        #[cfg(feature = "zenoh")]
-        if matches!(err.downcast_ref::<crate::session::SessionError>(), Some(crate::session::SessionError::Interrupted)) {
-            return exit_code_for_signal(stop_signal().unwrap_or(libc::SIGTERM));
-        }
-        cur = err.source();
-    }
-    EXIT_FAILURE
-}
 
 static STOP: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 static SIGNAL: LazyLock<Arc<AtomicUsize>> = LazyLock::new(|| Arc::new(AtomicUsize::new(0)));
@@ -86,11 +46,6 @@ pub fn stop_signal() -> Option<i32> {
         0 => None,
         s => Some(s as i32),
     }
-}
-
-/// The conventional exit code of a process ended by signal `sig` (128 + sig).
-pub fn exit_code_for_signal(sig: i32) -> u8 {
-    (128 + sig.clamp(1, 127)) as u8
 }
 
 /// The child started by `cmd` gets SIGTERM when this thread's process dies, even by
@@ -133,8 +88,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn signal_exit_codes_follow_the_shell_convention() {
-        assert_eq!(exit_code_for_signal(2), 130);
-        assert_eq!(exit_code_for_signal(15), 143);
+    fn a_requested_stop_is_seen() {
+        request_stop();
+        assert!(stop_requested());
     }
 }

@@ -7,6 +7,7 @@
 use crate::hist::Percentiles;
 use crate::time::{NS_PER_S, Tick, TickGrid};
 use crate::trajectory::desired_velocity;
+use crate::wire::LinkCounts;
 use serde::{Deserialize, Serialize};
 
 /// One in the fixed point of the measured error's sum: 2^64 (a squared error is kept
@@ -151,31 +152,6 @@ pub struct TickRecord {
     /// The error the controller computed from the newest sample it used by t_k.
     pub error_measured_rad_s: [f64; 2],
     pub tau_applied_nm: [f64; 2],
-}
-
-/// What the links did to the loop's messages (in-process trial and processes alike).
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema, postcard::experimental::max_size::MaxSize,
-)]
-pub struct LinkCounts {
-    pub samples_lost: u64,
-    pub samples_duplicated: u64,
-    /// Samples the controller discarded: overtaken (reordered) or duplicate copies.
-    pub samples_stale: u64,
-    pub commands_lost: u64,
-    pub commands_duplicated: u64,
-    /// Commands discarded by the plant as older than the newest applied.
-    pub commands_stale: u64,
-    /// Commands that took effect more than one tick after their sample.
-    pub commands_late: u64,
-}
-
-impl LinkCounts {
-    /// A message sent to `copies` deliveries: 0 lost, 2 duplicated.
-    pub fn count(lost: &mut u64, duplicated: &mut u64, copies: usize) {
-        *lost += u64::from(copies == 0);
-        *duplicated += u64::from(copies > 1);
-    }
 }
 
 /// Message counters of a process run.
@@ -355,45 +331,3 @@ mod tests {
 
 /// Ticks of the windowed L2 of the live metrics: the last second at h = 2.5 ms.
 pub const WINDOW_TICKS: usize = 400;
-
-/// Live metrics of a run, on `hil/<bench-id>/metrics` (postcard) and
-/// `hil/<bench-id>/metrics/json` (the same as JSON) at about 10 Hz.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
-pub struct LiveMetrics {
-    /// The newest tick seen, of `ticks`.
-    pub tick: u32,
-    pub ticks: u32,
-    /// eq. (24) over [0, t_tick] so far.
-    pub l2_true_rad_s: f64,
-    /// RMS of the true velocity error over the last [`WINDOW_TICKS`] ticks.
-    pub l2_window_rad_s: f64,
-    pub max_abs_error_true_rad_s: [f64; 2],
-    /// Ticks more than h/2 late so far (real time).
-    pub deadline_misses: u64,
-    pub rtt_us: crate::hist::Percentiles,
-    pub tick_jitter_us: crate::hist::Percentiles,
-    /// The watchdog holds the arm in the safe state now.
-    pub safe: bool,
-    pub watchdog_trips: u64,
-    pub saturated_ticks: [u64; 2],
-    /// Statuses that never arrived.
-    pub status_gaps: u64,
-    pub rejected: u64,
-}
-
-impl crate::wire::Validate for LiveMetrics {
-    fn validate(&self) -> Result<(), crate::wire::WireError> {
-        let (r, j) = (self.rtt_us, self.tick_jitter_us);
-        let [e1, e2] = self.max_abs_error_true_rad_s;
-        let xs = [self.l2_true_rad_s, self.l2_window_rad_s, e1, e2, r.p50, r.p99, r.max, j.p50, j.p99, j.max];
-        if xs.iter().all(|x| x.is_finite()) {
-            Ok(())
-        } else {
-            Err(crate::wire::WireError::OutOfRange("live metrics value"))
-        }
-    }
-}
-
-impl crate::wire::Message for LiveMetrics {
-    const TAG: u8 = 7;
-}

@@ -127,9 +127,8 @@ fn json_list(xs: &[String]) -> String {
 impl NetworkArgs {
     pub fn config(&self) -> Result<zenoh::Config, SessionError> {
         let mut c = match &self.zenoh_config {
-            Some(p) => {
-                zenoh::Config::from_file(p).map_err(|e| SessionError::Config(format!("{}: {}", p.display(), first_line(&e))))?
-            }
+            Some(p) => zenoh::Config::from_file(p)
+                .map_err(|e| SessionError::Config(format!("{}: {}", p.display(), first_line(&e))))?,
             None => {
                 let mut c = zenoh::Config::default();
                 let set = |c: &mut zenoh::Config, k: &str, v: &str| {
@@ -443,7 +442,8 @@ impl Presence {
         if others.is_empty() {
             return Ok(());
         }
-        let names: Vec<String> = others.iter().map(|i| if i.is_empty() { "unnamed".into() } else { i.clone() }).collect();
+        let names: Vec<String> =
+            others.iter().map(|i| if i.is_empty() { "unnamed".into() } else { i.clone() }).collect();
         Err(SessionError::Duplicate(format!(
             "another {} is already on bench {} (instance {}); one {} per bench id",
             role.name(),

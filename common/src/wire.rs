@@ -113,7 +113,7 @@ pub struct PlantCounters {
     pub samples_sent: u64,
     pub commands_received: u64,
     pub commands_rejected: u64,
-    pub link: crate::metrics::LinkCounts,
+    pub link: LinkCounts,
     pub watchdog_trips: u64,
     pub deadline_misses: u64,
     /// Largest sample and command payloads (bytes).
@@ -163,6 +163,79 @@ impl Message for RunEvent {
 }
 impl Message for Control {
     const TAG: u8 = 6;
+}
+// tag 7: LiveMetrics, below. The tags of every message type are in this one file, and
+// `tags_are_distinct` holds them to it.
+
+/// What the links did to the loop's messages (in-process trial and processes alike).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    Default,
+    PartialEq,
+    Serialize,
+    Deserialize,
+    schemars::JsonSchema,
+    postcard::experimental::max_size::MaxSize,
+)]
+pub struct LinkCounts {
+    pub samples_lost: u64,
+    pub samples_duplicated: u64,
+    /// Samples the controller discarded: overtaken (reordered) or duplicate copies.
+    pub samples_stale: u64,
+    pub commands_lost: u64,
+    pub commands_duplicated: u64,
+    /// Commands discarded by the plant as older than the newest applied.
+    pub commands_stale: u64,
+    /// Commands that took effect more than one tick after their sample.
+    pub commands_late: u64,
+}
+
+impl LinkCounts {
+    /// A message sent to `copies` deliveries: 0 lost, 2 duplicated.
+    pub fn count(lost: &mut u64, duplicated: &mut u64, copies: usize) {
+        *lost += u64::from(copies == 0);
+        *duplicated += u64::from(copies > 1);
+    }
+}
+
+/// Live metrics of a run, on `hil/<bench-id>/metrics` (postcard) and
+/// `hil/<bench-id>/metrics/json` (the same as JSON) at about 10 Hz.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+pub struct LiveMetrics {
+    /// The newest tick seen, of `ticks`.
+    pub tick: u32,
+    pub ticks: u32,
+    /// eq. (24) over [0, t_tick] so far.
+    pub l2_true_rad_s: f64,
+    /// RMS of the true velocity error over the last second of ticks (400 at h = 2.5 ms).
+    pub l2_window_rad_s: f64,
+    pub max_abs_error_true_rad_s: [f64; 2],
+    /// Ticks more than h/2 late so far (real time).
+    pub deadline_misses: u64,
+    pub rtt_us: crate::hist::Percentiles,
+    pub tick_jitter_us: crate::hist::Percentiles,
+    /// The watchdog holds the arm in the safe state now.
+    pub safe: bool,
+    pub watchdog_trips: u64,
+    pub saturated_ticks: [u64; 2],
+    /// Statuses that never arrived.
+    pub status_gaps: u64,
+    pub rejected: u64,
+}
+
+impl Validate for LiveMetrics {
+    fn validate(&self) -> Result<(), WireError> {
+        let (r, j) = (self.rtt_us, self.tick_jitter_us);
+        let [e1, e2] = self.max_abs_error_true_rad_s;
+        let xs = [self.l2_true_rad_s, self.l2_window_rad_s, e1, e2, r.p50, r.p99, r.max, j.p50, j.p99, j.max];
+        if xs.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(WireError::OutOfRange("live metrics value")) }
+    }
+}
+
+impl Message for LiveMetrics {
+    const TAG: u8 = 7;
 }
 
 /// Why a trial ended.
@@ -442,10 +515,25 @@ mod tests {
             decode::<ControllerTrace>(bytes).is_ok(),
             decode::<RunEvent>(bytes).is_ok(),
             decode::<Control>(bytes).is_ok(),
-            decode::<crate::metrics::LiveMetrics>(bytes).is_ok(),
+            decode::<LiveMetrics>(bytes).is_ok(),
         ]
         .iter()
         .any(|ok| *ok)
+    }
+
+    #[test]
+    fn tags_are_distinct() {
+        let tags = [
+            Sample::TAG,
+            Command::TAG,
+            PlantStatus::TAG,
+            ControllerTrace::TAG,
+            RunEvent::TAG,
+            Control::TAG,
+            LiveMetrics::TAG,
+        ];
+        let set: std::collections::HashSet<u8> = tags.into_iter().collect();
+        assert_eq!(set.len(), tags.len(), "{tags:?}");
     }
 
     fn hex(bytes: &[u8]) -> String {
@@ -486,7 +574,7 @@ mod tests {
             check_decoder::<ControllerTrace>(&sealed);
             check_decoder::<RunEvent>(&sealed);
             check_decoder::<Control>(&sealed);
-            check_decoder::<crate::metrics::LiveMetrics>(&sealed);
+            check_decoder::<LiveMetrics>(&sealed);
         }
 
         #[test]

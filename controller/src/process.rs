@@ -4,8 +4,9 @@
 use crate::api::{Law, LawStep, Step};
 use crate::control::{AnyController, StepError};
 use anyhow::Context;
+use hil_common::exit::exit_code_of;
 use hil_common::keys::Role;
-use hil_common::lifecycle::{exit_code_of, stop_requested};
+use hil_common::lifecycle::stop_requested;
 use hil_common::report;
 use hil_common::session::{
     Presence, RoleArgs, SessionError, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
@@ -51,7 +52,8 @@ pub fn serve_law<L: Law>(law: L, role: &RoleArgs) -> anyhow::Result<()> {
 /// Role arguments from the environment an external controller gets from `hilbench run
 /// --controller-cmd` (HILBENCH_BENCH_ID, HILBENCH_CONNECT, HILBENCH_SCENARIO).
 pub fn role_from_env() -> anyhow::Result<RoleArgs> {
-    let var = |k: &str| std::env::var(k).with_context(|| format!("{k} is not set (hilbench run --controller-cmd sets it)"));
+    let var =
+        |k: &str| std::env::var(k).with_context(|| format!("{k} is not set (hilbench run --controller-cmd sets it)"));
     Ok(RoleArgs {
         bench_id: var("HILBENCH_BENCH_ID")?,
         scenario: var("HILBENCH_SCENARIO")?.into(),
@@ -139,7 +141,8 @@ pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
         if stop_requested() && stop_at.get_or_insert_with(Instant::now).elapsed() > STOP_GRACE {
             return Err(SessionError::Interrupted.into());
         }
-        let start_wait = if presence.plant_starting() { hil_common::session::START_REQUEST_TIMEOUT } else { START_WAIT };
+        let start_wait =
+            if presence.plant_starting() { hil_common::session::START_REQUEST_TIMEOUT } else { START_WAIT };
         if !started.load(Ordering::Relaxed) && plant_seen.elapsed() > start_wait {
             anyhow::bail!(
                 "the plant of bench {} is present but did not start the trial within {start_wait:?} \

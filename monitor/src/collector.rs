@@ -4,11 +4,10 @@
 //! controller used), loop payload sizes, the plant's end-of-run event. Output: [`Summary`].
 
 use hil_common::hist::LatencyHist;
-use hil_common::metrics::{
-    LiveMetrics, MessageCounts, Summary, TickRecord, TimingSummary, Tracking, WINDOW_TICKS, WatchdogTrip,
-};
+use hil_common::metrics::{MessageCounts, Summary, TickRecord, TimingSummary, Tracking, WINDOW_TICKS, WatchdogTrip};
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::time::Tick;
+use hil_common::wire::LiveMetrics;
 use hil_common::wire::{ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent, flags};
 
 /// One message of a run's streams, as the monitor handles (and records) it.

@@ -162,7 +162,8 @@ fn handle_request(text: &str, subs: &mut Vec<(u32, u32)>) {
             }
         }
         Some("unsubscribe") => {
-            let ids: Vec<u64> = v["subscriptionIds"].as_array().into_iter().flatten().filter_map(|x| x.as_u64()).collect();
+            let ids: Vec<u64> =
+                v["subscriptionIds"].as_array().into_iter().flatten().filter_map(|x| x.as_u64()).collect();
             subs.retain(|(sid, _)| !ids.contains(&u64::from(*sid)));
         }
         _ => {}
@@ -218,7 +219,10 @@ mod tests {
     #[test]
     fn subscriptions_follow_the_requests() {
         let mut subs = Vec::new();
-        handle_request(r#"{"op":"subscribe","subscriptions":[{"id":3,"channelId":1},{"id":4,"channelId":2}]}"#, &mut subs);
+        handle_request(
+            r#"{"op":"subscribe","subscriptions":[{"id":3,"channelId":1},{"id":4,"channelId":2}]}"#,
+            &mut subs,
+        );
         assert_eq!(subs, vec![(3, 1), (4, 2)]);
         handle_request(r#"{"op":"unsubscribe","subscriptionIds":[3]}"#, &mut subs);
         assert_eq!(subs, vec![(4, 2)]);

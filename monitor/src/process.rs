@@ -3,13 +3,12 @@
 use crate::collector::{Collector, Record};
 use crate::recording::{MCAP_FILE, Recorder};
 use anyhow::Context;
+use hil_common::exit::{EXIT_ABORTED, exit_code_of};
 use hil_common::keys::Role;
-use hil_common::lifecycle::{EXIT_ABORTED, exit_code_of, stop_requested};
+use hil_common::lifecycle::stop_requested;
 use hil_common::report;
 use hil_common::run_folder::{RunFolder, write_atomic};
-use hil_common::session::{
-    Presence, RoleArgs, START_REQUEST_TIMEOUT, declare_alive, put, stream_publisher, subscribe,
-};
+use hil_common::session::{Presence, RoleArgs, START_REQUEST_TIMEOUT, declare_alive, put, stream_publisher, subscribe};
 use hil_common::wire::{EndReason, decode, encode};
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -99,7 +98,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
             .map(|((topic, name, schema), id)| crate::foxglove::Channel { id, topic, schema_name: name.into(), schema })
             .collect();
         let server = crate::foxglove::FoxgloveServer::start(addr, channels)
-            .map_err(|e| hil_common::lifecycle::BadInput(format!("--foxglove {addr}: {e}")))?;
+            .map_err(|e| hil_common::exit::BadInput(format!("--foxglove {addr}: {e}")))?;
         report!(
             "monitor: Foxglove live at ws://{} (in Foxglove: Open connection, Foxglove WebSocket, this URL; layout assets/foxglove/hilbench.json)",
             server.local_addr()

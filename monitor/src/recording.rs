@@ -76,7 +76,7 @@ fn schema<T: schemars::JsonSchema>() -> String {
 
 /// Every channel: topic, schema name, JSON Schema generated from the type recorded on it.
 pub fn channels() -> Vec<(&'static str, &'static str, String)> {
-    use hil_common::metrics::LiveMetrics;
+    use hil_common::wire::LiveMetrics;
     use hil_common::wire::{ControllerTrace, PlantStatus, RunEvent};
     vec![
         (topic::SCENARIO, "hilbench.Scenario", schema::<ScenarioMsg>()),
@@ -211,7 +211,7 @@ impl Recorder {
     }
 
     /// The live metrics as of `receive_ns`.
-    pub fn metrics(&mut self, m: &hil_common::metrics::LiveMetrics, receive_ns: u64) -> anyhow::Result<()> {
+    pub fn metrics(&mut self, m: &hil_common::wire::LiveMetrics, receive_ns: u64) -> anyhow::Result<()> {
         self.put(topic::METRICS, self.sim_ns(m.tick), receive_ns, m)
     }
 
@@ -237,7 +237,7 @@ pub struct Replayed {
 
 /// Reads a recording back, up to its last complete chunk.
 pub fn read(path: &Path) -> anyhow::Result<Replayed> {
-    let bad = |why: String| hil_common::lifecycle::BadInput(format!("{}: {why}", path.display()));
+    let bad = |why: String| hil_common::exit::BadInput(format!("{}: {why}", path.display()));
     if path.is_dir() {
         return Err(bad("is a folder, not a recording (give RUN/run.mcap)".into()).into());
     }

@@ -6,9 +6,9 @@
 //! gives each command its arrival time.
 
 use hil_common::impair::{LinkId, LinkModel, LinkSpec};
-use hil_common::metrics::LinkCounts;
 use hil_common::scenario::{Scenario, ScenarioError};
 use hil_common::time::Nanos;
+use hil_common::wire::LinkCounts;
 use hil_common::wire::Sample;
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap};

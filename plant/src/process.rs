@@ -9,16 +9,17 @@
 
 use crate::board::{Board, BoardConfig};
 use crate::network::{Impairments, SensorQueue};
+use hil_common::exit::{EXIT_ABORTED, exit_code_of};
 use hil_common::keys::{BenchKeys, Role};
-use hil_common::metrics::LinkCounts;
-use hil_common::scenario::{ClockMode, Scenario};
-use hil_common::lifecycle::{EXIT_ABORTED, exit_code_of, stop_requested};
+use hil_common::lifecycle::stop_requested;
 use hil_common::report;
+use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::session::{
-    Presence, RoleArgs, SessionError, declare_alive, declare_starting, loop_publisher, put, stream_publisher, subscribe,
-    wait_matched,
+    Presence, RoleArgs, SessionError, declare_alive, declare_starting, loop_publisher, put, stream_publisher,
+    subscribe, wait_matched,
 };
 use hil_common::time::{Nanos, Tick, sleep_until};
+use hil_common::wire::LinkCounts;
 use hil_common::wire::{
     Command, Control, EndReason, PlantCounters, RunEvent, Sample, decode, decode_unvalidated, encode,
 };

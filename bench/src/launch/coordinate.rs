@@ -5,8 +5,9 @@
 //! summary when the trial ends.
 
 use hil_common::keys::{BenchKeys, Role};
-use hil_common::metrics::{LiveMetrics, Summary};
+use hil_common::metrics::Summary;
 use hil_common::session::{NetworkArgs, Presence, put, stream_publisher, subscribe, wait_matched};
+use hil_common::wire::LiveMetrics;
 use hil_common::wire::{Control, decode, encode};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -37,7 +38,7 @@ pub struct CoordinateArgs {
 /// Waits for the roles, starts the trial, returns the monitor's summary.
 pub fn coordinate(args: &CoordinateArgs) -> anyhow::Result<Summary> {
     if !hil_common::keys::valid_bench_id(&args.bench_id) {
-        return Err(hil_common::lifecycle::BadInput(format!(
+        return Err(hil_common::exit::BadInput(format!(
             "--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{}`",
             args.bench_id
         ))

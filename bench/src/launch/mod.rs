@@ -22,8 +22,8 @@ pub use ports::{free_port, loopback, wait_listening};
 
 use anyhow::Context;
 use hil_common::lifecycle::stop_requested;
-use hil_common::report;
 use hil_common::metrics::Summary;
+use hil_common::report;
 use hil_common::run_folder::RunFolder;
 use hil_common::scenario::Scenario;
 use hil_common::session::{NetworkArgs, ZenohProfile};
@@ -166,7 +166,13 @@ impl Topology {
     fn controller_connect(&self, l: &Launch) -> String {
         match &self.secure {
             Some(_) => self.router_ep.clone(),
-            None => self.listening(l).into_iter().filter(|j| *j != CONTROLLER).map(|j| loopback(self.ports[j])).collect::<Vec<_>>().join(","),
+            None => self
+                .listening(l)
+                .into_iter()
+                .filter(|j| *j != CONTROLLER)
+                .map(|j| loopback(self.ports[j]))
+                .collect::<Vec<_>>()
+                .join(","),
         }
     }
 
@@ -201,7 +207,12 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
     let exe = std::env::current_exe().context("locating hilbench")?;
     let mut started = Started::default();
     if let Some(sec) = &top.secure {
-        let args = ["--zenoh-config".into(), sec.router_config.display().to_string(), "--listen".into(), top.router_ep.clone()];
+        let args = [
+            "--zenoh-config".into(),
+            sec.router_config.display().to_string(),
+            "--listen".into(),
+            top.router_ep.clone(),
+        ];
         started.roles.push(spawn(&exe, "router", &args, &l.env, &l.out.join("router.log"))?);
         let port = top.router_ep.rsplit(':').next().and_then(|p| p.parse().ok()).unwrap_or(0);
         wait_listening(port)?;

@@ -36,7 +36,13 @@ pub struct Role {
 }
 
 /// Starts `exe NAME ARGS`, its stderr copied to `log`; it gets SIGTERM if we die.
-pub fn spawn(exe: &Path, name: &'static str, args: &[String], env: &[(String, String)], log: &Path) -> anyhow::Result<Role> {
+pub fn spawn(
+    exe: &Path,
+    name: &'static str,
+    args: &[String],
+    env: &[(String, String)],
+    log: &Path,
+) -> anyhow::Result<Role> {
     let mut cmd = Command::new(exe);
     cmd.arg(name).args(args);
     start(cmd, name, env, log, false)
@@ -50,7 +56,13 @@ pub fn spawn_shell(name: &'static str, command: &str, env: &[(String, String)], 
     start(cmd, name, env, log, true)
 }
 
-fn start(mut cmd: Command, name: &'static str, env: &[(String, String)], log: &Path, group: bool) -> anyhow::Result<Role> {
+fn start(
+    mut cmd: Command,
+    name: &'static str,
+    env: &[(String, String)],
+    log: &Path,
+    group: bool,
+) -> anyhow::Result<Role> {
     use std::os::unix::process::CommandExt;
     let mut file = std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
     cmd.envs(env.iter().cloned()).stdin(Stdio::null()).stdout(Stdio::null()).stderr(Stdio::piped());

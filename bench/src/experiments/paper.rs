@@ -206,7 +206,7 @@ pub fn report(r: &Reproduction) -> String {
 /// Runs the reproduction and writes figures 5-8 and report.md into `out`.
 pub fn paper(args: &PaperArgs) -> anyhow::Result<PathBuf> {
     if !(1..=1000).contains(&args.runs) {
-        return Err(hil_common::lifecycle::BadInput(format!("--runs: must be in 1..=1000, got {}", args.runs)).into());
+        return Err(hil_common::exit::BadInput(format!("--runs: must be in 1..=1000, got {}", args.runs)).into());
     }
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     let r = reproduce(args.runs, args.seed);

@@ -3,6 +3,8 @@
 //! Writes `soak.csv` and `soak.png`/`soak.svg` (RSS over time) beside the run's own
 //! files, and reports growth per role, deadline misses and watchdog trips.
 
+pub mod figure;
+
 use crate::launch::{Launch, launch};
 use crate::scenario_args::ScenarioArgs;
 use hil_common::scenario::ClockMode;
@@ -294,7 +296,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     let win = windows(&counters, &late_at_s, &canary_late);
     write_csv(&samples, &out.join("soak.csv"))?;
     write_csv(&win, &out.join("soak-windows.csv"))?;
-    crate::plot::soak_figure(&samples, &win, total_s, &out.join("soak.png"), &out.join("soak.svg"))?;
+    figure::soak_figure(&samples, &win, total_s, &out.join("soak.png"), &out.join("soak.svg"))?;
     let stolen = |w: &&Window| w.steal_s >= STOLEN_WINDOW_S;
     Ok(SoakReport {
         minutes: args.minutes,

@@ -5,6 +5,8 @@
 //! (tests/lockstep.rs). Rows are appended to `sweep.csv` as runs finish, so a
 //! half-finished sweep resumes where it stopped; the curves go to `sweep.png`/`.svg`.
 
+pub mod figure;
+
 use crate::launch::{Launch, launch};
 use crate::scenario_args::ScenarioArgs;
 use anyhow::Context;
@@ -263,7 +265,7 @@ pub struct Grid {
 }
 
 fn bad(flag: &str, e: impl std::fmt::Display) -> anyhow::Error {
-    hil_common::lifecycle::BadInput(format!("{flag}: {e}")).into()
+    hil_common::exit::BadInput(format!("{flag}: {e}")).into()
 }
 
 impl Grid {
@@ -283,7 +285,10 @@ impl Grid {
         if runs > u128::from(args.max_runs) {
             return Err(bad(
                 "--max-runs",
-                format!("the grid has {runs} runs, above the limit of {}; narrow it or raise --max-runs", args.max_runs),
+                format!(
+                    "the grid has {runs} runs, above the limit of {}; narrow it or raise --max-runs",
+                    args.max_runs
+                ),
             ));
         }
         Ok(g)
@@ -303,7 +308,13 @@ impl Grid {
             self.jitters.iter().flat_map(move |jitter_ns| {
                 self.losses.iter().flat_map(move |&loss| {
                     self.delays.iter().flat_map(move |delay_ns| {
-                        (0..self.seeds).map(move |i| Point { law, delay_ns, jitter_ns, loss, seed: self.first_seed + i })
+                        (0..self.seeds).map(move |i| Point {
+                            law,
+                            delay_ns,
+                            jitter_ns,
+                            loss,
+                            seed: self.first_seed + i,
+                        })
                     })
                 })
             })
@@ -362,13 +373,14 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     });
     bar.finish();
     if hil_common::lifecycle::stop_requested() {
-        return Err(hil_common::session::SessionError::Interrupted)
-            .with_context(|| format!("sweep stopped; the rows so far are in {} (run it again to resume)", csv_path.display()));
+        return Err(hil_common::session::SessionError::Interrupted).with_context(|| {
+            format!("sweep stopped; the rows so far are in {} (run it again to resume)", csv_path.display())
+        });
     }
     let errors = errors.lock().map(|e| e.clone()).unwrap_or_default();
     anyhow::ensure!(errors.is_empty(), "{} runs failed: {}", errors.len(), errors.join("; "));
     let rows = read_rows(&csv_path)?;
-    crate::plot::sweep_figure(&rows, &args.out.join("sweep.png"), &args.out.join("sweep.svg"))?;
+    figure::sweep_figure(&rows, &args.out.join("sweep.png"), &args.out.join("sweep.svg"))?;
     Ok(rows)
 }
 
@@ -423,7 +435,10 @@ mod tests {
 
     #[test]
     fn grids_parse() {
-        assert_eq!(parse_durations("0ms..2ms:0.5ms").unwrap().iter().collect::<Vec<_>>(), vec![0, 500_000, 1_000_000, 1_500_000, 2_000_000]);
+        assert_eq!(
+            parse_durations("0ms..2ms:0.5ms").unwrap().iter().collect::<Vec<_>>(),
+            vec![0, 500_000, 1_000_000, 1_500_000, 2_000_000]
+        );
         assert_eq!(parse_durations("0,0.5ms,1ms").unwrap().iter().collect::<Vec<_>>(), vec![0, 500_000, 1_000_000]);
         assert_eq!(parse_losses("0,1%").unwrap(), vec![0.0, 0.01]);
         assert_eq!(parse_controllers("all").unwrap().len(), 3);

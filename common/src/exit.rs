@@ -1,0 +1,70 @@
+//! Exit codes, decided in one place: every command exits [`EXIT_OK`], [`EXIT_FAILURE`],
+//! [`EXIT_BAD_INPUT`], [`EXIT_ABORTED`] or 128 + the signal that stopped it, and
+//! [`exit_code_of`] maps an error to its code.
+
+/// Exit code of a command that ran as asked.
+pub const EXIT_OK: u8 = 0;
+/// Exit code of any error that is not bad input (I/O, Zenoh, a role that died).
+pub const EXIT_FAILURE: u8 = 1;
+/// Exit code of bad input: flags, scenario values, paths, a conflicting run or role.
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code of a trial that ran but did not complete (aborted: ...).
+pub const EXIT_ABORTED: u8 = 3;
+
+/// Bad input found after parsing (a path, a conflicting peer): exits [`EXIT_BAD_INPUT`].
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+/// The exit code for an error: [`EXIT_BAD_INPUT`] if bad input is behind it (a
+/// [`crate::scenario::ScenarioError`], a [`BadInput`], a refused run folder, a Zenoh
+/// config that does not parse, a second instance of a role), 128 + the signal if a stop
+/// by signal interrupted a wait, [`EXIT_FAILURE`] otherwise.
+pub fn exit_code_of(e: &(dyn std::error::Error + 'static)) -> u8 {
+    let mut cur = Some(e);
+    while let Some(err) = cur {
+        let bad = err.is::<crate::scenario::ScenarioError>()
+            || err.is::<BadInput>()
+            || err.downcast_ref::<crate::run_folder::FolderError>().is_some_and(|f| f.is_bad_input());
+        #[cfg(feature = "zenoh")]
+        let bad = bad
+            || matches!(
+                err.downcast_ref::<crate::session::SessionError>(),
+                Some(crate::session::SessionError::Config(_) | crate::session::SessionError::Duplicate(_))
+            );
+        if bad {
+            return EXIT_BAD_INPUT;
+        }
+        #[cfg(feature = "zenoh")]
+        if matches!(err.downcast_ref::<crate::session::SessionError>(), Some(crate::session::SessionError::Interrupted))
+        {
+            return exit_code_for_signal(crate::lifecycle::stop_signal().unwrap_or(libc::SIGTERM));
+        }
+        cur = err.source();
+    }
+    EXIT_FAILURE
+}
+
+/// The conventional exit code of a process ended by signal `sig` (128 + sig).
+pub fn exit_code_for_signal(sig: i32) -> u8 {
+    (128 + sig.clamp(1, 127)) as u8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn signal_exit_codes_follow_the_shell_convention() {
+        assert_eq!(exit_code_for_signal(2), 130);
+        assert_eq!(exit_code_for_signal(15), 143);
+    }
+
+    #[test]
+    fn bad_input_is_found_behind_context() {
+        let e: Box<dyn std::error::Error + 'static> = Box::new(BadInput("x".into()));
+        assert_eq!(exit_code_of(e.as_ref()), EXIT_BAD_INPUT);
+        let io = std::io::Error::other("disk");
+        assert_eq!(exit_code_of(&io), EXIT_FAILURE);
+    }
+}
