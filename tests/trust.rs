@@ -519,3 +519,27 @@ fn a_flood_pushes_out_no_genuine_message() {
     assert_eq!(summary["messages"]["lost"], 0, "{summary}");
     assert!(summary["messages"]["rejected"].as_u64().unwrap() > 1000, "the flood reached the roles: {summary}");
 }
+
+/// Standard profile: a well-formed forged sample of a future tick makes the controller
+/// skip the plant's own samples as stale. The lockstep plant sees an answer to a sample
+/// it never sent and ends the trial within a second, saying why, instead of waiting out
+/// its 10-s reply timeout.
+#[test]
+fn a_forged_future_sample_ends_a_lockstep_trial_at_once_saying_why() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = start("forged-sample", &["--clock", "lockstep", "--duration", "80"]);
+    std::thread::sleep(Duration::from_millis(800));
+    let eps: Vec<String> = run.endpoints().values().filter_map(|v| v.as_str().map(str::to_owned)).collect();
+    let session = join(&eps);
+    let forged = hil_common::wire::Sample { seq: 0, tick: 31_000, counts: [0, 0], exact: None };
+    session.put("hil/forged-sample/sample", hil_common::wire::encode(&forged)).wait().unwrap();
+    let put_at = Instant::now();
+    let out = run.finish(TIMEOUT);
+    let s = out.expect_summary();
+    assert!(
+        s["outcome"].as_str().unwrap().starts_with("aborted: the controller answered a sample the plant never sent"),
+        "{s}"
+    );
+    assert_eq!(out.status.and_then(|s| s.code()), Some(3), "{}", out.stderr);
+    assert!(put_at.elapsed() < Duration::from_secs(8), "ended {:?} after the forgery", put_at.elapsed());
+}

@@ -254,6 +254,9 @@ pub enum EndReason {
     SecondPlant,
     SecondController,
     SecondMonitor,
+    /// Lockstep: the controller answered a sample the plant never sent, and not the
+    /// plant's (a forged sample on the bench's keys made it skip them as stale).
+    ForgedSample,
 }
 
 impl EndReason {
@@ -269,6 +272,10 @@ impl EndReason {
             EndReason::SecondPlant => "aborted: a second plant joined the bench",
             EndReason::SecondController => "aborted: a second controller joined the bench",
             EndReason::SecondMonitor => "aborted: a second monitor joined the bench",
+            EndReason::ForgedSample => {
+                "aborted: the controller answered a sample the plant never sent (a forged sample on the bench's keys; \
+                 the secure profile keeps forgers out)"
+            }
         }
     }
 

@@ -32,6 +32,9 @@ use std::time::{Duration, Instant};
 pub const PRESENCE_TIMEOUT: Duration = Duration::from_secs(30);
 /// Lockstep: how long without a reply before the plant gives up on the controller.
 pub const LOCKSTEP_REPLY_TIMEOUT: Duration = Duration::from_secs(10);
+/// Lockstep: once a command answered a sample the plant never sent, how long the plant
+/// waits for the answers it expects before it calls the trial forged.
+pub const FORGED_SAMPLE_WAIT: Duration = Duration::from_secs(1);
 /// Real time: first deadline this long after start, so that tick 0 is on time.
 pub const START_MARGIN: Duration = Duration::from_millis(20);
 /// A tick whose sample leaves later than h / DEADLINE_SLACK_DIV after its deadline is
@@ -249,6 +252,9 @@ fn lockstep(
     let mut outstanding: std::collections::VecDeque<Outstanding> = std::collections::VecDeque::new();
     let min_delay_ns = net.sensor_min_delay_ns();
     let pipeline = s.timing.lockstep_pipeline;
+    // the newest sample handed out, and whether a command answered one never handed out
+    let mut published_max: Option<u32> = None;
+    let mut answered_unsent = false;
     for k in 0..=n {
         if let Some(r) = io.interruption() {
             board.force_safe();
@@ -263,6 +269,7 @@ fn lockstep(
         while let Some(d) = queue.pop_due(horizon) {
             io.publish_sample(&d.sample)?;
             c.samples_sent += 1;
+            published_max = published_max.max(Some(d.sample.tick));
             if d.fresh {
                 let arrivals = net.command_arrivals(d.sample.tick, d.at_ns);
                 LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, arrivals.len());
@@ -287,6 +294,9 @@ fn lockstep(
                 Ok((cmd, at)) => {
                     let Some(pos) = outstanding.iter().position(|o| o.tick == cmd.tick) else {
                         c.commands_rejected += 1; // not an answer to a sample of ours
+                        // an answer to a sample we never sent: the controller may have
+                        // been fed a forged one (and then skips ours as stale)
+                        answered_unsent |= published_max.is_none_or(|m| cmd.tick > m);
                         continue;
                     };
                     let Some(o) = outstanding.remove(pos) else { continue };
@@ -306,6 +316,10 @@ fn lockstep(
                     if io.controller_gone() {
                         board.force_safe();
                         return Ok(EndReason::ControllerLost);
+                    }
+                    if answered_unsent && waited.elapsed() > FORGED_SAMPLE_WAIT {
+                        board.force_safe();
+                        return Ok(EndReason::ForgedSample);
                     }
                     if waited.elapsed() > LOCKSTEP_REPLY_TIMEOUT {
                         let ticks: Vec<u32> = outstanding.iter().map(|o| o.tick).collect();
