@@ -252,18 +252,12 @@ fn bench_run(
 ) -> anyhow::Result<Summary> {
     let scenario = Scenario { clock, ..Scenario::default() };
     let l = Launch {
-        scenario,
-        bench_id: id.into(),
-        out: out.join(id),
         zenoh_config: hub.map(|h| h.client_config.clone()),
         profile: v.profile,
         env: v.env.clone(),
-        tui: false,
         figures: false,
-        secure: false,
         overwrite: true,
-        controller: crate::launch::ControllerSource::Bench,
-        foxglove: None,
+        ..Launch::new(scenario, id, out.join(id))
     };
     let r = launch(&l, |_| {})?;
     r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))

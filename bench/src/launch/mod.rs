@@ -66,6 +66,28 @@ pub struct Launch {
     pub foxglove: Option<String>,
 }
 
+impl Launch {
+    /// A launch of `scenario` as bench `bench_id` into `out` with the bench's own
+    /// controller, the standard profile, no dashboard and no Foxglove; the rest is set
+    /// field by field.
+    pub fn new(scenario: Scenario, bench_id: &str, out: PathBuf) -> Launch {
+        Launch {
+            scenario,
+            bench_id: bench_id.to_owned(),
+            out,
+            zenoh_config: None,
+            profile: ZenohProfile::default(),
+            env: Vec::new(),
+            tui: false,
+            figures: true,
+            secure: false,
+            overwrite: false,
+            controller: ControllerSource::Bench,
+            foxglove: None,
+        }
+    }
+}
+
 /// The controller of a launch: the bench's own, a command the launcher starts, or one
 /// started elsewhere that joins by the bench id (docs/protocol.md).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

@@ -8,7 +8,6 @@ pub mod figure;
 use crate::launch::{Launch, launch};
 use crate::scenario_args::ScenarioArgs;
 use hil_common::scenario::ClockMode;
-use hil_common::session::ZenohProfile;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -248,20 +247,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     s.validate()?;
     let bench_id = crate::launch::fresh_bench_id();
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("soak-{bench_id}")));
-    let l = Launch {
-        scenario: s,
-        bench_id,
-        out: out.clone(),
-        zenoh_config: None,
-        profile: ZenohProfile::default(),
-        env: Vec::new(),
-        tui: false,
-        figures: true,
-        secure: false,
-        overwrite: false,
-        controller: crate::launch::ControllerSource::Bench,
-        foxglove: None,
-    };
+    let l = Launch::new(s, &bench_id, out.clone());
     let stop = Arc::new(AtomicBool::new(false));
     let start = Instant::now();
     let period = Duration::from_nanos(l.scenario.timing.tick_ns);

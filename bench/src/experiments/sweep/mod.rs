@@ -13,7 +13,6 @@ use anyhow::Context;
 use hil_common::impair::{parse_duration_ns, parse_probability};
 use hil_common::metrics::Summary;
 use hil_common::scenario::{ClockMode, Law, Scenario};
-use hil_common::session::ZenohProfile;
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -234,20 +233,7 @@ fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -
     match engine {
         Engine::InProcess => Ok(crate::trial::run(&s)),
         Engine::Processes => {
-            let l = Launch {
-                scenario: s,
-                bench_id: id.into(),
-                out: out.join("runs").join(id),
-                zenoh_config: None,
-                profile: ZenohProfile::default(),
-                env: vec![],
-                tui: false,
-                figures: false,
-                secure: false,
-                overwrite: true,
-                controller: crate::launch::ControllerSource::Bench,
-                foxglove: None,
-            };
+            let l = Launch { figures: false, overwrite: true, ..Launch::new(s, id, out.join("runs").join(id)) };
             let r = launch(&l, |_| {})?;
             r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))
         }
