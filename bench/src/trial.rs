@@ -1,113 +1,113 @@
-//! The in-process trial: the plant's board, the links and the controller in one loop,
-//! in virtual time. The lockstep plant process runs the same board, the same links
-//! ([`hil_plant::network`]) and the same controller, split over three processes.
+//! The in-process trial: the plant's board, the links and the controller in one
+//! process, in virtual time, through the lockstep plant's own schedule
+//! ([`hil_plant::schedule::lockstep`]): the controller is reached by a call instead of
+//! over Zenoh, and the summary is accumulated here instead of at the monitor.
 
 pub use hil_common::metrics::TickRecord;
 use hil_common::metrics::{Summary, Tracking};
 use hil_common::scenario::Scenario;
 use hil_common::time::Tick;
-use hil_common::wire::LinkCounts;
+use hil_common::wire::{Command, EndReason, PlantCounters, Sample, flags};
 use hil_controller::AnyController;
-use hil_plant::network::{Impairments, InFlight, SensorQueue};
+use hil_plant::network::Impairments;
+use hil_plant::schedule::Port;
 use hil_plant::{Board, BoardConfig};
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
 
 /// Clock name of the in-process trial in the summary.
 pub const IN_PROCESS_CLOCK: &str = "in-process";
 
-struct Trial<'a> {
-    board: Board,
+/// The schedule's port in one process: the controller answers at once; each status is
+/// accumulated as the monitor accumulates the statuses it receives.
+struct InProcess<'a> {
     ctl: AnyController,
-    net: Impairments,
+    answers: VecDeque<(Command, Instant)>,
     tracking: Tracking,
-    links: LinkCounts,
     last_measured: [f64; 2],
     trace: Option<&'a mut Vec<TickRecord>>,
 }
 
-impl Trial<'_> {
-    /// The controller gets a sample; its command goes back over the command link
-    /// (unless the trial is over: `deliver` false).
-    fn controller_gets(&mut self, d: InFlight, deliver: bool) {
-        match self.ctl.step(&d.sample) {
-            Ok(out) => {
-                self.tracking.record_measured(out.trace.error_rad_s);
-                self.last_measured = out.trace.error_rad_s;
-                let arrivals = self.net.command_arrivals(d.sample.tick, d.at_ns);
-                LinkCounts::count(&mut self.links.commands_lost, &mut self.links.commands_duplicated, arrivals.len());
-                if deliver {
-                    for a in arrivals {
-                        self.board.deliver(out.command, a);
-                    }
-                }
-            }
-            Err(_) => self.links.samples_stale += 1,
+impl Port for InProcess<'_> {
+    fn hand(&mut self, sample: &Sample) -> anyhow::Result<()> {
+        // a stale sample gets no answer (the schedule knows it from the network)
+        if let Ok(out) = self.ctl.step(sample) {
+            self.tracking.record_measured(out.trace.error_rad_s);
+            self.last_measured = out.trace.error_rad_s;
+            self.answers.push_back((out.command, Instant::now()));
         }
+        Ok(())
+    }
+
+    fn answer(&mut self, _wait: Duration) -> anyhow::Result<Option<(Command, Instant)>> {
+        Ok(self.answers.pop_front())
+    }
+
+    fn idle(&mut self, _waited: Duration, missing: &[u32], _: bool) -> anyhow::Result<Option<EndReason>> {
+        anyhow::bail!("the controller did not answer samples {missing:?}")
+    }
+
+    fn interruption(&self) -> Option<EndReason> {
+        None
+    }
+
+    fn status(&mut self, board: &Board, _rtt_ns: u64) -> anyhow::Result<()> {
+        let st = board.status(0, 0, 0);
+        if st.tick > 0 {
+            // the status of tick k describes the interval [t_k-1, t_k]
+            let sat = [st.flags & flags::SATURATED_1 != 0, st.flags & flags::SATURATED_2 != 0];
+            self.tracking.record_interval(sat, st.flags & flags::SAFE != 0);
+        }
+        self.tracking.record_true(Tick(st.tick), st.dq_rad_s);
+        if let Some(tr) = self.trace.as_deref_mut() {
+            let t_s = self.tracking.t_s(Tick(st.tick));
+            let qd = hil_common::trajectory::desired_velocity(t_s);
+            tr.push(TickRecord {
+                tick: st.tick,
+                t_s,
+                error_true_rad_s: [qd[0] - st.dq_rad_s[0], qd[1] - st.dq_rad_s[1]],
+                error_measured_rad_s: self.last_measured,
+                tau_applied_nm: st.tau_applied_nm,
+            });
+        }
+        Ok(())
     }
 }
 
 /// Runs the whole trial; `trace` receives one record per tick when given.
 pub fn run_traced(s: &Scenario, trace: Option<&mut Vec<TickRecord>>) -> Summary {
-    let board = Board::new(BoardConfig::from_scenario(s));
-    let grid = board.grid();
+    let mut board = Board::new(BoardConfig::from_scenario(s));
     // the scenario was validated, links included: an ideal link is the only fallback
-    let net = Impairments::from_scenario(s).unwrap_or_else(|_| {
+    let mut net = Impairments::from_scenario(s).unwrap_or_else(|_| {
         Impairments::from_scenario(&Scenario { link: Default::default(), ..s.clone() }).expect("ideal links")
     });
-    let mut t = Trial {
-        board,
+    let mut port = InProcess {
         ctl: AnyController::from_scenario(s),
-        net,
-        tracking: Tracking::new(grid),
-        links: LinkCounts::default(),
+        answers: VecDeque::new(),
+        tracking: Tracking::new(board.grid()),
         last_measured: [f64::NAN; 2],
         trace,
     };
-    let mut queue = SensorQueue::default();
+    let mut c = PlantCounters::default();
     let n = s.ticks();
-    let mut outcome = "complete";
-    for k in 0..=n {
-        let status = t.board.status(0, 0, 0);
-        t.tracking.record_true(Tick(k), status.dq_rad_s);
-        t.net.send(&mut queue, t.board.latch(), grid.t_ns(Tick(k)), &mut t.links);
-        // everything the controller receives before t_k+1 may act within [t_k, t_k+1]
-        while let Some(d) = queue.pop_due(Some(grid.t_ns(Tick(k + 1)))) {
-            t.controller_gets(d, k < n);
-        }
-        if let Some(tr) = t.trace.as_deref_mut() {
-            let qd = hil_common::trajectory::desired_velocity(t.tracking.t_s(Tick(k)));
-            tr.push(TickRecord {
-                tick: k,
-                t_s: t.tracking.t_s(Tick(k)),
-                error_true_rad_s: [qd[0] - status.dq_rad_s[0], qd[1] - status.dq_rad_s[1]],
-                error_measured_rad_s: t.last_measured,
-                tau_applied_nm: status.tau_applied_nm,
-            });
-        }
-        if k < n {
-            let r = t.board.advance();
-            t.tracking.record_interval(r.saturated, r.safe);
-            if r.diverged {
-                outcome = "diverged";
-                break;
-            }
-        }
-    }
-    // samples still in flight at T reach the controller; their commands come too late
-    while let Some(d) = queue.pop_due(None) {
-        t.controller_gets(d, false);
-    }
-    t.links.commands_stale = t.board.stale;
-    t.links.commands_late = t.board.late;
+    let outcome =
+        match hil_plant::schedule::lockstep(n, s.timing.lockstep_pipeline, &mut board, &mut net, &mut port, &mut c) {
+            Ok(reason) => reason.describe().to_owned(),
+            Err(e) => format!("aborted: {e:#}"),
+        };
+    let mut link = c.link;
+    link.commands_stale = board.stale;
+    link.commands_late = board.late;
     Summary {
         controller: s.controller.law.name().into(),
         clock: IN_PROCESS_CLOCK.into(),
         duration_s: s.duration_s,
         ticks: n,
         seed: s.seed,
-        tracking: t.tracking.finish(n),
-        watchdog_trips: t.board.trips,
-        link: t.links,
-        outcome: outcome.into(),
+        tracking: port.tracking.finish(n),
+        watchdog_trips: board.trips,
+        link,
+        outcome,
         timing: None,
     }
 }

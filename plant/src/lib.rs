@@ -6,6 +6,9 @@
 //! - [`encoder`]: joint angles latched as integer counts.
 //! - [`board`]: the TMS320C31 board's timing: ticks, actuation policy, zero-order
 //!   hold, stale-command discard, watchdog. Both clocks drive this one board.
+//! - [`network`]: the virtual network (the links' delays, losses, duplicates, order).
+//! - [`schedule`]: the lockstep schedule, one for the in-process trial and the process.
+//! - [`process`]: the plant process over Zenoh (lockstep through [`schedule`], real time).
 
 pub mod actuator;
 pub mod board;
@@ -14,5 +17,6 @@ pub mod encoder;
 pub mod friction;
 pub mod network;
 pub mod process;
+pub mod schedule;
 
 pub use board::{Board, BoardConfig, Delivery, IntervalReport};

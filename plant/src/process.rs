@@ -225,15 +225,49 @@ impl Io {
     }
 }
 
-/// A fresh sample handed to the controller whose answer has not come back yet.
-struct Outstanding {
-    tick: u32,
-    /// Arrivals of its command at the plant (empty: the command link loses it).
-    arrivals: Vec<Nanos>,
-    /// The first time the command can act: the plant must have it before integrating
-    /// past this.
-    needed_ns: Nanos,
-    published: Instant,
+/// The lockstep schedule's port over Zenoh: samples published, answers from the
+/// command subscriber, statuses to the monitor.
+struct ZenohPort<'a> {
+    io: &'a Io,
+}
+
+impl crate::schedule::Port for ZenohPort<'_> {
+    fn hand(&mut self, sample: &Sample) -> anyhow::Result<()> {
+        self.io.publish_sample(sample)
+    }
+
+    fn answer(&mut self, wait: Duration) -> anyhow::Result<Option<(Command, Instant)>> {
+        match self.io.commands.recv_timeout(wait) {
+            Ok(a) => Ok(Some(a)),
+            Err(mpsc::RecvTimeoutError::Timeout) => Ok(None),
+            Err(mpsc::RecvTimeoutError::Disconnected) => anyhow::bail!("command subscriber closed"),
+        }
+    }
+
+    fn idle(&mut self, waited: Duration, missing: &[u32], answered_unsent: bool) -> anyhow::Result<Option<EndReason>> {
+        if let Some(r) = self.io.interruption() {
+            return Ok(Some(r));
+        }
+        if self.io.controller_gone() {
+            return Ok(Some(EndReason::ControllerLost));
+        }
+        if answered_unsent && waited > FORGED_SAMPLE_WAIT {
+            return Ok(Some(EndReason::ForgedSample));
+        }
+        anyhow::ensure!(
+            waited <= LOCKSTEP_REPLY_TIMEOUT,
+            "no command for samples {missing:?} within {LOCKSTEP_REPLY_TIMEOUT:?}"
+        );
+        Ok(None)
+    }
+
+    fn interruption(&self) -> Option<EndReason> {
+        self.io.interruption()
+    }
+
+    fn status(&mut self, board: &Board, rtt_ns: u64) -> anyhow::Result<()> {
+        self.io.publish_status(board, TickTiming { rtt_ns, ..TickTiming::default() })
+    }
 }
 
 fn lockstep(
@@ -243,106 +277,7 @@ fn lockstep(
     io: &Io,
     c: &mut PlantCounters,
 ) -> anyhow::Result<EndReason> {
-    let n = s.ticks();
-    let grid = board.grid();
-    let mut queue = SensorQueue::default();
-    let mut timing = TickTiming::default();
-    // answers still to come, in the order the controller will send them; with a delay
-    // of a tick or more, several are in flight and the plant does not wait for each
-    let mut outstanding: std::collections::VecDeque<Outstanding> = std::collections::VecDeque::new();
-    let min_delay_ns = net.sensor_min_delay_ns();
-    let pipeline = s.timing.lockstep_pipeline;
-    // the newest sample handed out, and whether a command answered one never handed out
-    let mut published_max: Option<u32> = None;
-    let mut answered_unsent = false;
-    for k in 0..=n {
-        if let Some(r) = io.interruption() {
-            board.force_safe();
-            return Ok(r);
-        }
-        net.send(&mut queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link);
-        // hand the controller, in delivery order, every sample delivered before any
-        // sample still to be taken can be (t_k+1 plus the link's least delay): the order
-        // is the in-process trial's, and the answers can be in flight while we integrate.
-        // At the end: everything in flight. A fresh sample gets an answer, a stale one not.
-        let horizon = (k < n).then(|| grid.t_ns(Tick(k + 1)) + min_delay_ns * u64::from(pipeline));
-        while let Some(d) = queue.pop_due(horizon) {
-            io.publish_sample(&d.sample)?;
-            c.samples_sent += 1;
-            published_max = published_max.max(Some(d.sample.tick));
-            if d.fresh {
-                let arrivals = net.command_arrivals(d.sample.tick, d.at_ns);
-                LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, arrivals.len());
-                let needed_ns = arrivals.iter().map(|a| board.effective_ns(*a)).min().unwrap_or(Nanos::MAX);
-                outstanding.push_back(Outstanding {
-                    tick: d.sample.tick,
-                    arrivals,
-                    needed_ns,
-                    published: Instant::now(),
-                });
-            } else {
-                c.link.samples_stale += 1;
-            }
-        }
-        io.publish_status(board, timing)?;
-        timing = TickTiming::default();
-        // before integrating [t_k, t_k+1]: every answer that can act in it (at the end: all)
-        let must_have = |o: &Outstanding| !pipeline || k == n || o.needed_ns < grid.t_ns(Tick(k + 1));
-        let waited = Instant::now();
-        while outstanding.iter().any(must_have) {
-            match io.commands.recv_timeout(Duration::from_millis(20)) {
-                Ok((cmd, at)) => {
-                    let Some(pos) = outstanding.iter().position(|o| o.tick == cmd.tick) else {
-                        c.commands_rejected += 1; // not an answer to a sample of ours
-                        // an answer to a sample we never sent: the controller may have
-                        // been fed a forged one (and then skips ours as stale)
-                        answered_unsent |= published_max.is_none_or(|m| cmd.tick > m);
-                        continue;
-                    };
-                    let Some(o) = outstanding.remove(pos) else { continue };
-                    c.commands_received += 1;
-                    timing.rtt_ns = at.duration_since(o.published).as_nanos() as u64;
-                    if k < n {
-                        for a in o.arrivals {
-                            board.deliver(cmd, a);
-                        }
-                    }
-                }
-                Err(mpsc::RecvTimeoutError::Timeout) => {
-                    if let Some(r) = io.interruption() {
-                        board.force_safe();
-                        return Ok(r);
-                    }
-                    if io.controller_gone() {
-                        board.force_safe();
-                        return Ok(EndReason::ControllerLost);
-                    }
-                    if answered_unsent && waited.elapsed() > FORGED_SAMPLE_WAIT {
-                        board.force_safe();
-                        return Ok(EndReason::ForgedSample);
-                    }
-                    if waited.elapsed() > LOCKSTEP_REPLY_TIMEOUT {
-                        let ticks: Vec<u32> = outstanding.iter().map(|o| o.tick).collect();
-                        anyhow::bail!("no command for samples {ticks:?} within {LOCKSTEP_REPLY_TIMEOUT:?}");
-                    }
-                }
-                Err(mpsc::RecvTimeoutError::Disconnected) => anyhow::bail!("command subscriber closed"),
-            }
-        }
-        if k == n {
-            break;
-        }
-        if board.fault_tick().is_some() {
-            board.advance();
-            io.publish_status(board, timing)?;
-            return Ok(EndReason::ControllerFault);
-        }
-        if board.advance().diverged {
-            io.publish_status(board, timing)?;
-            return Ok(EndReason::Diverged);
-        }
-    }
-    Ok(EndReason::Complete)
+    crate::schedule::lockstep(s.ticks(), s.timing.lockstep_pipeline, board, net, &mut ZenohPort { io }, c)
 }
 
 fn realtime(

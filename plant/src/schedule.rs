@@ -1,0 +1,137 @@
+//! The lockstep schedule, written once: the in-process trial (`hilbench sim`) and the
+//! lockstep plant process run this same function, so that they are bit-identical by
+//! construction and end the same ways.
+//!
+//! Inputs: the scenario, the board, the virtual network, and a [`Port`] to the
+//! controller (in process: a call; over Zenoh: publish, then wait for the answer).
+//! State: the samples in flight and the answers still to come. Outputs: the board's
+//! ticks, a status per tick through the port, the counters and how the trial ended.
+//!
+//! At tick k the plant latches sample k and puts it on the sensor link; it hands the
+//! controller, in delivery order, every sample delivered before any sample still to be
+//! taken can be (t_k+1, plus the link's least delay when pipelining); before integrating
+//! [t_k, t_k+1] it waits for every answer that can act in it (at the end: all). A fresh
+//! sample gets an answer, a stale one (overtaken, duplicated) not.
+
+use crate::board::Board;
+use crate::network::{Impairments, SensorQueue};
+use hil_common::time::{Nanos, Tick};
+use hil_common::wire::{Command, EndReason, LinkCounts, PlantCounters, Sample};
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// How long the schedule waits for an answer before asking the port what to do.
+pub const ANSWER_POLL: Duration = Duration::from_millis(20);
+
+/// The schedule's way to the controller and to whoever watches the plant.
+pub trait Port {
+    /// Hands the controller a sample.
+    fn hand(&mut self, sample: &Sample) -> anyhow::Result<()>;
+    /// The next answer, waiting up to `wait`, with the instant it came; None: none yet.
+    fn answer(&mut self, wait: Duration) -> anyhow::Result<Option<(Command, Instant)>>;
+    /// Answers the schedule waits for have not come for `waited`: the reason to end the
+    /// trial now, if there is one (an error if the trial cannot go on).
+    fn idle(&mut self, waited: Duration, missing: &[u32], answered_unsent: bool) -> anyhow::Result<Option<EndReason>>;
+    /// Before each tick: a reason to end the trial (a stop request, a second role).
+    fn interruption(&self) -> Option<EndReason>;
+    /// The status of the board at its current tick; `rtt_ns` the round trip of the
+    /// answer received since the previous status (0: none).
+    fn status(&mut self, board: &Board, rtt_ns: u64) -> anyhow::Result<()>;
+}
+
+/// A fresh sample handed to the controller whose answer has not come back yet.
+struct Outstanding {
+    tick: u32,
+    /// Arrivals of its command at the plant (empty: the command link loses it).
+    arrivals: Vec<Nanos>,
+    /// The first time the command can act: the plant must have it before integrating
+    /// past this.
+    needed_ns: Nanos,
+    handed: Instant,
+}
+
+/// Runs a lockstep trial of `ticks` ticks to its end.
+pub fn lockstep(
+    ticks: u32,
+    pipeline: bool,
+    board: &mut Board,
+    net: &mut Impairments,
+    port: &mut impl Port,
+    c: &mut PlantCounters,
+) -> anyhow::Result<EndReason> {
+    let n = ticks;
+    let grid = board.grid();
+    let mut queue = SensorQueue::default();
+    let mut rtt_ns = 0;
+    // answers still to come, in the order the controller will send them; with a delay
+    // of a tick or more, several are in flight and the plant does not wait for each
+    let mut outstanding: VecDeque<Outstanding> = VecDeque::new();
+    let min_delay_ns = net.sensor_min_delay_ns();
+    // the newest sample handed out, and whether a command answered one never handed out
+    let mut handed_max: Option<u32> = None;
+    let mut answered_unsent = false;
+    for k in 0..=n {
+        if let Some(r) = port.interruption() {
+            board.force_safe();
+            return Ok(r);
+        }
+        net.send(&mut queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link);
+        let horizon = (k < n).then(|| grid.t_ns(Tick(k + 1)) + min_delay_ns * u64::from(pipeline));
+        while let Some(d) = queue.pop_due(horizon) {
+            port.hand(&d.sample)?;
+            c.samples_sent += 1;
+            handed_max = handed_max.max(Some(d.sample.tick));
+            if d.fresh {
+                let arrivals = net.command_arrivals(d.sample.tick, d.at_ns);
+                LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, arrivals.len());
+                let needed_ns = arrivals.iter().map(|a| board.effective_ns(*a)).min().unwrap_or(Nanos::MAX);
+                outstanding.push_back(Outstanding { tick: d.sample.tick, arrivals, needed_ns, handed: Instant::now() });
+            } else {
+                c.link.samples_stale += 1;
+            }
+        }
+        port.status(board, rtt_ns)?;
+        rtt_ns = 0;
+        // before integrating [t_k, t_k+1]: every answer that can act in it (at the end: all)
+        let must_have = |o: &Outstanding| !pipeline || k == n || o.needed_ns < grid.t_ns(Tick(k + 1));
+        let waited = Instant::now();
+        while outstanding.iter().any(must_have) {
+            let Some((cmd, at)) = port.answer(ANSWER_POLL)? else {
+                let missing: Vec<u32> = outstanding.iter().map(|o| o.tick).collect();
+                if let Some(r) = port.idle(waited.elapsed(), &missing, answered_unsent)? {
+                    board.force_safe();
+                    return Ok(r);
+                }
+                continue;
+            };
+            let Some(pos) = outstanding.iter().position(|o| o.tick == cmd.tick) else {
+                c.commands_rejected += 1; // not an answer to a sample of ours
+                // an answer to a sample never handed out: the controller may have been
+                // fed a forged one (and then skips ours as stale)
+                answered_unsent |= handed_max.is_none_or(|m| cmd.tick > m);
+                continue;
+            };
+            let Some(o) = outstanding.remove(pos) else { continue };
+            c.commands_received += 1;
+            rtt_ns = at.saturating_duration_since(o.handed).as_nanos() as u64;
+            if k < n {
+                for a in o.arrivals {
+                    board.deliver(cmd, a);
+                }
+            }
+        }
+        if k == n {
+            break;
+        }
+        if board.fault_tick().is_some() {
+            board.advance();
+            port.status(board, rtt_ns)?;
+            return Ok(EndReason::ControllerFault);
+        }
+        if board.advance().diverged {
+            port.status(board, rtt_ns)?;
+            return Ok(EndReason::Diverged);
+        }
+    }
+    Ok(EndReason::Complete)
+}
