@@ -64,6 +64,54 @@ pub fn role_from_env() -> anyhow::Result<RoleArgs> {
     })
 }
 
+/// What answers each sample in Zenoh's receive callback.
+struct Answerer {
+    command: zenoh::pubsub::Publisher<'static>,
+    trace: zenoh::pubsub::Publisher<'static>,
+    /// Samples rejected so far (malformed, beyond the trial, without a needed state).
+    rejected: AtomicU32,
+    /// The first publishing error, for the main thread.
+    failure: Arc<Mutex<Option<String>>>,
+    serving: Arc<AtomicBool>,
+    last_tick: u32,
+    /// Fault injection ([`FAULT_NAN_ENV`]).
+    nan_from: Option<u32>,
+}
+
+impl Answerer {
+    fn answer<S: Step>(&self, ctl: &mut S, bytes: &[u8]) {
+        if !self.serving.load(Ordering::Relaxed) {
+            return;
+        }
+        let start = Instant::now();
+        // a malformed sample, or one beyond the trial's last tick, is rejected (counted);
+        // a stale one (overtaken or a duplicate) is discarded: the link counters, not
+        // `rejected`, account for it
+        let sample = decode::<Sample>(bytes).ok().filter(|s| s.tick <= self.last_tick);
+        let mut out = match sample.map(|sample| ctl.step(&sample)) {
+            Some(Ok(out)) => out,
+            Some(Err(StepError::Stale { .. })) => return,
+            Some(Err(StepError::MissingExact(_))) | None => {
+                self.rejected.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
+        };
+        if self.nan_from.is_some_and(|k| out.command.tick >= k) {
+            out.command.tau_nm = [f64::NAN; 2];
+        }
+        let sent = put(&self.command, encode(&out.command)).and_then(|()| {
+            out.trace.compute_ns = start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
+            out.trace.rejected = self.rejected.load(Ordering::Relaxed);
+            put(&self.trace, encode(&out.trace))
+        });
+        if let Err(e) = sent
+            && let Ok(mut f) = self.failure.lock()
+        {
+            f.get_or_insert(e.to_string());
+        }
+    }
+}
+
 /// Serves `ctl` as the controller of the bench `role` names, until the plant ends the
 /// trial: each sample is handled in Zenoh's receive callback.
 pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
@@ -76,45 +124,19 @@ pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
     // and the monitor our trace, or the first messages would go nowhere
     wait_matched(&command, PLANT_TIMEOUT)?;
     wait_matched(&trace, PLANT_TIMEOUT)?;
-    let rejected = Arc::new(AtomicU32::new(0));
     let failure: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
-    let last_tick = s.ticks();
-    let nan_from = fault_nan_tick()?;
-    let (rej, fail) = (rejected.clone(), failure.clone());
     // answers only once this process is known to be the bench's one controller
     let serving = Arc::new(AtomicBool::new(false));
-    let serve = serving.clone();
-    let _sample_sub = subscribe(&session, keys.sample(), move |bytes| {
-        if !serve.load(Ordering::Relaxed) {
-            return;
-        }
-        let start = Instant::now();
-        // a malformed sample, or one beyond the trial's last tick, is rejected (counted);
-        // a stale one (overtaken or a duplicate) is discarded: the link counters, not
-        // `rejected`, account for it
-        let sample = decode::<Sample>(bytes).ok().filter(|s| s.tick <= last_tick);
-        let mut out = match sample.map(|sample| ctl.step(&sample)) {
-            Some(Ok(out)) => out,
-            Some(Err(StepError::Stale { .. })) => return,
-            Some(Err(StepError::MissingExact(_))) | None => {
-                rej.fetch_add(1, Ordering::Relaxed);
-                return;
-            }
-        };
-        if nan_from.is_some_and(|k| out.command.tick >= k) {
-            out.command.tau_nm = [f64::NAN; 2];
-        }
-        let sent = put(&command, encode(&out.command)).and_then(|()| {
-            out.trace.compute_ns = start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
-            out.trace.rejected = rej.load(Ordering::Relaxed);
-            put(&trace, encode(&out.trace))
-        });
-        if let Err(e) = sent
-            && let Ok(mut f) = fail.lock()
-        {
-            f.get_or_insert(e.to_string());
-        }
-    })?;
+    let answer = Answerer {
+        command,
+        trace,
+        rejected: AtomicU32::new(0),
+        failure: failure.clone(),
+        serving: serving.clone(),
+        last_tick: s.ticks(),
+        nan_from: fault_nan_tick()?,
+    };
+    let _sample_sub = subscribe(&session, keys.sample(), move |bytes| answer.answer(&mut ctl, bytes))?;
     let (done, started) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
     let (d, st) = (done.clone(), started.clone());
     let _event_sub = subscribe(&session, keys.event(), move |bytes| match decode::<RunEvent>(bytes) {

@@ -92,18 +92,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
     ];
     let mut recorder = Recorder::create(&args.out.join(MCAP_FILE), &s)?;
     if let Some(addr) = &args.foxglove {
-        let channels = crate::recording::channels()
-            .into_iter()
-            .zip(1..)
-            .map(|((topic, name, schema), id)| crate::foxglove::Channel { id, topic, schema_name: name.into(), schema })
-            .collect();
-        let server = crate::foxglove::FoxgloveServer::start(addr, channels)
-            .map_err(|e| hil_common::exit::BadInput(format!("--foxglove {addr}: {e}")))?;
-        report!(
-            "monitor: Foxglove live at ws://{} (in Foxglove: Open connection, Foxglove WebSocket, this URL; layout assets/foxglove/hilbench.json)",
-            server.local_addr()
-        );
-        recorder.serve_live(server);
+        recorder.serve_live(serve_foxglove(addr)?);
     }
     let metrics = stream_publisher(&session, keys.metrics())?;
     let metrics_json = stream_publisher(&session, keys.metrics_json())?;
@@ -159,25 +148,64 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
             }
         }
     }
-    col.flush();
-    let outcome = cut.map(Cut::outcome);
-    let summary = col.summary(outcome);
-    recorder.finish(outcome, ns(Instant::now()))?;
-    let live = col.live();
-    put(&metrics, encode(&live))?;
-    put(&metrics_json, serde_json::to_vec(&live)?)?;
-    if !args.no_figures {
-        write_figures(&col, &summary, &args.out)?;
-    }
-    // last, and whole or not at all: a folder with a summary holds one finished run
-    let json = serde_json::to_string_pretty(&summary)?;
-    write_atomic(&args.out.join(SUMMARY_FILE), json.as_bytes())?;
-    // a coordinator elsewhere gets the summary over Zenoh: give the put time to leave
-    if summary_pub.matching_status().wait().is_ok_and(|m| m.matching()) {
-        put(&summary_pub, json.into_bytes())?;
-        std::thread::sleep(SUMMARY_LINGER);
-    }
+    let ending = Ending { metrics: &metrics, metrics_json: &metrics_json, summary_pub: &summary_pub };
+    ending.write(args, col, recorder, cut, ns(Instant::now()))?;
     Ok(cut)
+}
+
+/// Starts the Foxglove server on `addr` with the recording's channels, and says where.
+fn serve_foxglove(addr: &str) -> anyhow::Result<crate::foxglove::FoxgloveServer> {
+    let channels = crate::recording::channels()
+        .into_iter()
+        .zip(1..)
+        .map(|((topic, name, schema), id)| crate::foxglove::Channel { id, topic, schema_name: name.into(), schema })
+        .collect();
+    let server = crate::foxglove::FoxgloveServer::start(addr, channels)
+        .map_err(|e| hil_common::exit::BadInput(format!("--foxglove {addr}: {e}")))?;
+    report!(
+        "monitor: Foxglove live at ws://{} (in Foxglove: Open connection, Foxglove WebSocket, this URL; layout assets/foxglove/hilbench.json)",
+        server.local_addr()
+    );
+    Ok(server)
+}
+
+/// The end of a run: the summary, the recording's summary section, the last live
+/// metrics, the figures, then summary.json (last, atomically) and its copy over Zenoh.
+struct Ending<'a> {
+    metrics: &'a zenoh::pubsub::Publisher<'static>,
+    metrics_json: &'a zenoh::pubsub::Publisher<'static>,
+    summary_pub: &'a zenoh::pubsub::Publisher<'static>,
+}
+
+impl Ending<'_> {
+    fn write(
+        &self,
+        args: &MonitorArgs,
+        mut col: Collector,
+        recorder: Recorder,
+        cut: Option<Cut>,
+        now_ns: u64,
+    ) -> anyhow::Result<()> {
+        col.flush();
+        let outcome = cut.map(Cut::outcome);
+        let summary = col.summary(outcome);
+        recorder.finish(outcome, now_ns)?;
+        let live = col.live();
+        put(self.metrics, encode(&live))?;
+        put(self.metrics_json, serde_json::to_vec(&live)?)?;
+        if !args.no_figures {
+            write_figures(&col, &summary, &args.out)?;
+        }
+        // last, and whole or not at all: a folder with a summary holds one finished run
+        let json = serde_json::to_string_pretty(&summary)?;
+        write_atomic(&args.out.join(SUMMARY_FILE), json.as_bytes())?;
+        // a coordinator elsewhere gets the summary over Zenoh: give the put time to leave
+        if self.summary_pub.matching_status().wait().is_ok_and(|m| m.matching()) {
+            put(self.summary_pub, json.into_bytes())?;
+            std::thread::sleep(SUMMARY_LINGER);
+        }
+        Ok(())
+    }
 }
 
 /// What ended a trial before the plant's end event.

@@ -50,6 +50,87 @@ struct Outstanding {
     handed: Instant,
 }
 
+/// What the schedule keeps between ticks.
+struct InFlight {
+    queue: SensorQueue,
+    /// Answers still to come, in the order the controller will send them; with a delay
+    /// of a tick or more, several are in flight and the plant does not wait for each.
+    outstanding: VecDeque<Outstanding>,
+    /// The newest sample handed out, and whether a command answered one never handed out.
+    handed_max: Option<u32>,
+    answered_unsent: bool,
+    /// Round trip of the answer received since the last status.
+    rtt_ns: u64,
+}
+
+impl InFlight {
+    /// Hands the controller, in delivery order, every sample due by `horizon` (None:
+    /// all), and notes the answers to expect.
+    fn hand_due(
+        &mut self,
+        horizon: Option<Nanos>,
+        board: &Board,
+        net: &mut Impairments,
+        port: &mut impl Port,
+        c: &mut PlantCounters,
+    ) -> anyhow::Result<()> {
+        while let Some(d) = self.queue.pop_due(horizon) {
+            port.hand(&d.sample)?;
+            c.samples_sent += 1;
+            self.handed_max = self.handed_max.max(Some(d.sample.tick));
+            if d.fresh {
+                let arrivals = net.command_arrivals(d.sample.tick, d.at_ns);
+                LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, arrivals.len());
+                let needed_ns = arrivals.iter().map(|a| board.effective_ns(*a)).min().unwrap_or(Nanos::MAX);
+                let o = Outstanding { tick: d.sample.tick, arrivals, needed_ns, handed: Instant::now() };
+                self.outstanding.push_back(o);
+            } else {
+                c.link.samples_stale += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits for every outstanding answer `must_have` picks and delivers each to the
+    /// board (unless `deliver` is false: the trial is over). Some(reason): the port
+    /// ended the trial meanwhile.
+    fn collect(
+        &mut self,
+        must_have: impl Fn(&Outstanding) -> bool,
+        deliver: bool,
+        board: &mut Board,
+        port: &mut impl Port,
+        c: &mut PlantCounters,
+    ) -> anyhow::Result<Option<EndReason>> {
+        let waited = Instant::now();
+        while self.outstanding.iter().any(&must_have) {
+            let Some((cmd, at)) = port.answer(ANSWER_POLL)? else {
+                let missing: Vec<u32> = self.outstanding.iter().map(|o| o.tick).collect();
+                if let Some(r) = port.idle(waited.elapsed(), &missing, self.answered_unsent)? {
+                    return Ok(Some(r));
+                }
+                continue;
+            };
+            let Some(pos) = self.outstanding.iter().position(|o| o.tick == cmd.tick) else {
+                c.commands_rejected += 1; // not an answer to a sample of ours
+                // an answer to a sample never handed out: the controller may have been
+                // fed a forged one (and then skips ours as stale)
+                self.answered_unsent |= self.handed_max.is_none_or(|m| cmd.tick > m);
+                continue;
+            };
+            let Some(o) = self.outstanding.remove(pos) else { continue };
+            c.commands_received += 1;
+            self.rtt_ns = at.saturating_duration_since(o.handed).as_nanos() as u64;
+            if deliver {
+                for a in o.arrivals {
+                    board.deliver(cmd, a);
+                }
+            }
+        }
+        Ok(None)
+    }
+}
+
 /// Runs a lockstep trial of `ticks` ticks to its end.
 pub fn lockstep(
     ticks: u32,
@@ -61,75 +142,41 @@ pub fn lockstep(
 ) -> anyhow::Result<EndReason> {
     let n = ticks;
     let grid = board.grid();
-    let mut queue = SensorQueue::default();
-    let mut rtt_ns = 0;
-    // answers still to come, in the order the controller will send them; with a delay
-    // of a tick or more, several are in flight and the plant does not wait for each
-    let mut outstanding: VecDeque<Outstanding> = VecDeque::new();
+    let mut f = InFlight {
+        queue: SensorQueue::default(),
+        outstanding: VecDeque::new(),
+        handed_max: None,
+        answered_unsent: false,
+        rtt_ns: 0,
+    };
     let min_delay_ns = net.sensor_min_delay_ns();
-    // the newest sample handed out, and whether a command answered one never handed out
-    let mut handed_max: Option<u32> = None;
-    let mut answered_unsent = false;
     for k in 0..=n {
         if let Some(r) = port.interruption() {
             board.force_safe();
             return Ok(r);
         }
-        net.send(&mut queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link);
+        net.send(&mut f.queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link);
         let horizon = (k < n).then(|| grid.t_ns(Tick(k + 1)) + min_delay_ns * u64::from(pipeline));
-        while let Some(d) = queue.pop_due(horizon) {
-            port.hand(&d.sample)?;
-            c.samples_sent += 1;
-            handed_max = handed_max.max(Some(d.sample.tick));
-            if d.fresh {
-                let arrivals = net.command_arrivals(d.sample.tick, d.at_ns);
-                LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, arrivals.len());
-                let needed_ns = arrivals.iter().map(|a| board.effective_ns(*a)).min().unwrap_or(Nanos::MAX);
-                outstanding.push_back(Outstanding { tick: d.sample.tick, arrivals, needed_ns, handed: Instant::now() });
-            } else {
-                c.link.samples_stale += 1;
-            }
-        }
-        port.status(board, rtt_ns)?;
-        rtt_ns = 0;
+        f.hand_due(horizon, board, net, port, c)?;
+        port.status(board, f.rtt_ns)?;
+        f.rtt_ns = 0;
         // before integrating [t_k, t_k+1]: every answer that can act in it (at the end: all)
-        let must_have = |o: &Outstanding| !pipeline || k == n || o.needed_ns < grid.t_ns(Tick(k + 1));
-        let waited = Instant::now();
-        while outstanding.iter().any(must_have) {
-            let Some((cmd, at)) = port.answer(ANSWER_POLL)? else {
-                let missing: Vec<u32> = outstanding.iter().map(|o| o.tick).collect();
-                if let Some(r) = port.idle(waited.elapsed(), &missing, answered_unsent)? {
-                    board.force_safe();
-                    return Ok(r);
-                }
-                continue;
-            };
-            let Some(pos) = outstanding.iter().position(|o| o.tick == cmd.tick) else {
-                c.commands_rejected += 1; // not an answer to a sample of ours
-                // an answer to a sample never handed out: the controller may have been
-                // fed a forged one (and then skips ours as stale)
-                answered_unsent |= handed_max.is_none_or(|m| cmd.tick > m);
-                continue;
-            };
-            let Some(o) = outstanding.remove(pos) else { continue };
-            c.commands_received += 1;
-            rtt_ns = at.saturating_duration_since(o.handed).as_nanos() as u64;
-            if k < n {
-                for a in o.arrivals {
-                    board.deliver(cmd, a);
-                }
-            }
+        let next_ns = grid.t_ns(Tick(k + 1));
+        let must_have = |o: &Outstanding| !pipeline || k == n || o.needed_ns < next_ns;
+        if let Some(r) = f.collect(must_have, k < n, board, port, c)? {
+            board.force_safe();
+            return Ok(r);
         }
         if k == n {
             break;
         }
         if board.fault_tick().is_some() {
             board.advance();
-            port.status(board, rtt_ns)?;
+            port.status(board, f.rtt_ns)?;
             return Ok(EndReason::ControllerFault);
         }
         if board.advance().diverged {
-            port.status(board, rtt_ns)?;
+            port.status(board, f.rtt_ns)?;
             return Ok(EndReason::Diverged);
         }
     }
