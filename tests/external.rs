@@ -154,3 +154,57 @@ fn the_plants_protections_hold_against_faulty_external_controllers() {
     assert!(s["link"]["commands_late"].as_u64().unwrap() > 100, "{s}");
     assert!(s["rtt_us"]["p50"].as_f64().unwrap() > 8000.0, "{s}");
 }
+
+/// A board without Zenoh, in Python, running the paper's PD+ behind `hilbench bridge`:
+/// over UDP and over a pseudo-terminal (COBS-framed), each gives the bench's PD+
+/// summary in lockstep, and the bridge reports what it forwarded and its own latency.
+#[test]
+fn boards_over_udp_and_serial_run_pd_plus_through_the_bridge() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let args = ["--controller", "pd-plus", "--duration", "2"];
+    let bench = sim(&args);
+    let board_py = repo().join("tests/python/board.py");
+    for link in ["udp", "serial"] {
+        let name = format!("bridge-{link}");
+        let dir = run_dir(&format!("{name}-board"));
+        // the board reads the same scenario the run will use
+        let scenario = dir.join("scenario.toml");
+        std::fs::write(&scenario, "duration_s = 2.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n").unwrap();
+        let port = hilbench::launch::free_port().unwrap().to_string();
+        let mut board = Command::new("python3");
+        board.arg(&board_py);
+        match link {
+            "udp" => board.args(["udp", &port]),
+            _ => board.arg("serial"),
+        };
+        let mut board = board.arg(&scenario).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        let mut first = String::new();
+        {
+            use std::io::BufRead;
+            std::io::BufReader::new(board.stdout.as_mut().unwrap()).read_line(&mut first).unwrap();
+        }
+        let target = match link {
+            "udp" => format!("--udp 127.0.0.1:{port}"),
+            _ => format!("--serial {}", first.trim()),
+        };
+        let bridge = format!(
+            "{HILBENCH} bridge --bench-id $HILBENCH_BENCH_ID --scenario $HILBENCH_SCENARIO --connect $HILBENCH_CONNECT {target}"
+        );
+        let r = run(&name, &[&args[..], &["--clock", "lockstep", "--controller-cmd", &bridge]].concat(), TIMEOUT);
+        let _ = board.kill();
+        let _ = board.wait();
+        let live = r.expect_summary();
+        assert_eq!(live["outcome"], "complete", "{link}: {}", r.stderr);
+        assert_same_tracking(&live, &bench, &format!("PD+ on a board over {link} vs the bench's"));
+        let log = std::fs::read_to_string(r.dir.join("controller.log")).unwrap();
+        let report: serde_json::Value = serde_json::from_str(
+            log.lines().find_map(|l| l.strip_prefix("hilbench bridge: ")).unwrap_or_else(|| panic!("{log}")),
+        )
+        .unwrap();
+        assert_eq!(report["forwarded"], 801, "{report}");
+        assert_eq!(report["answered"], 801, "{report}");
+        assert_eq!(report["malformed"], 0, "{report}");
+        assert!(report["bridge_us"]["p50"].as_f64().unwrap() > 0.0, "{report}");
+        println!("bridge over {link}: {report}");
+    }
+}

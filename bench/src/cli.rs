@@ -52,6 +52,9 @@ pub enum Cmd {
     Soak(crate::experiments::soak::SoakArgs),
     /// A hostile session on a bench's keys: replays, bit flips, garbage (and forgeries).
     Attack(crate::attack::AttackArgs),
+    /// The controller role for a board without Zenoh: samples to it, its commands back,
+    /// over UDP (one frame per datagram) or serial (COBS-framed).
+    Bridge(crate::bridge::BridgeArgs),
     /// The echo side of `perf`'s raw Zenoh baseline.
     #[command(hide = true)]
     Pong(crate::experiments::perf::PongArgs),
@@ -309,6 +312,11 @@ pub fn main() -> ExitCode {
         Some(Cmd::Soak(a)) => soak(a),
         Some(Cmd::Attack(a)) => crate::attack::attack(a).and_then(|r| {
             println!("{}", serde_json::to_string_pretty(&r)?);
+            Ok(ExitCode::SUCCESS)
+        }),
+        Some(Cmd::Bridge(a)) => crate::bridge::bridge(a).and_then(|r| {
+            // on stderr: as a launcher's controller, that is the role's log
+            report!("hilbench bridge: {}", serde_json::to_string(&r)?);
             Ok(ExitCode::SUCCESS)
         }),
         Some(Cmd::Pong(a)) => crate::experiments::perf::pong(a).map(|()| ExitCode::SUCCESS),

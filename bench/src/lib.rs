@@ -7,9 +7,11 @@
 //! - [`launch`]: `run`'s launcher (ports, roles, secure profile, dashboard, coordinator).
 //! - [`trial`]: the in-process trial (`sim`).
 //! - [`attack`]: a hostile session on a bench's keys.
+//! - [`bridge`]: the controller role for a board over UDP or serial.
 //! - [`experiments`]: `paper`, `sweep`, `soak`, `perf`, each with its figure.
 
 pub mod attack;
+pub mod bridge;
 pub mod cli;
 pub mod experiments;
 pub mod launch;

@@ -32,8 +32,10 @@ impl Port for InProcess<'_> {
     fn hand(&mut self, sample: &Sample) -> anyhow::Result<()> {
         // a stale sample gets no answer (the schedule knows it from the network)
         if let Ok(out) = self.ctl.step(sample) {
-            self.tracking.record_measured(out.trace.error_rad_s);
-            self.last_measured = out.trace.error_rad_s;
+            if let Some(trace) = out.trace {
+                self.tracking.record_measured(trace.error_rad_s);
+                self.last_measured = trace.error_rad_s;
+            }
             self.answers.push_back((out.command, Instant::now()));
         }
         Ok(())

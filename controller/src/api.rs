@@ -124,6 +124,6 @@ impl<L: Law> Step for LawStep<L> {
             compute_ns: 0,
             rejected: 0,
         };
-        Ok(StepOutput { command, trace })
+        Ok(StepOutput { command, trace: Some(trace) })
     }
 }

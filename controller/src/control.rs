@@ -52,13 +52,16 @@ pub enum StepError {
     Stale { tick: u32, newest: u32 },
     #[error("sample of tick {0} lacks the exact state this scenario needs")]
     MissingExact(u32),
+    #[error("no answer to the sample of tick {0}")]
+    Unanswered(u32),
 }
 
 /// The command for the plant and the trace for the monitor.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepOutput {
     pub command: Command,
-    pub trace: ControllerTrace,
+    /// What the controller saw, for the monitor (None: a controller that tells nothing).
+    pub trace: Option<ControllerTrace>,
 }
 
 /// The controller in arithmetic `T`.
@@ -138,7 +141,7 @@ impl<T: RealField + Copy> Controller<T> {
             compute_ns: 0,
             rejected: 0,
         };
-        Ok(StepOutput { command, trace })
+        Ok(StepOutput { command, trace: Some(trace) })
     }
 }
 
@@ -181,14 +184,14 @@ mod tests {
     fn integral_uses_errors_up_to_the_previous_tick() {
         let mut c = AnyController::from_scenario(&Scenario::default());
         let out0 = c.step(&sample(0, [0, 0])).unwrap();
-        assert_eq!(out0.trace.z_rad, [0.0, 0.0]);
+        assert_eq!(out0.trace.unwrap().z_rad, [0.0, 0.0]);
         let out1 = c.step(&sample(1, [0, 0])).unwrap();
         // z_1 = h e_0, e_0 = qd'(0) - 0 = 0; z_2 = z_1 + h e_1
-        assert_eq!(out1.trace.z_rad, [0.0, 0.0]);
+        assert_eq!(out1.trace.unwrap().z_rad, [0.0, 0.0]);
         let out2 = c.step(&sample(2, [0, 0])).unwrap();
         let h = 0.0025;
         for i in 0..2 {
-            assert!((out2.trace.z_rad[i] - h * out1.trace.error_rad_s[i]).abs() < 1e-15);
+            assert!((out2.trace.unwrap().z_rad[i] - h * out1.trace.unwrap().error_rad_s[i]).abs() < 1e-15);
         }
     }
 
@@ -199,7 +202,7 @@ mod tests {
         assert_eq!(c.step(&sample(3, [99, 99])), Err(StepError::Stale { tick: 3, newest: 3 }));
         assert!(matches!(c.step(&sample(1, [0, 0])), Err(StepError::Stale { .. })));
         let out = c.step(&sample(4, [10, 10])).unwrap();
-        assert_eq!(out.trace.dq_measured_rad_s, [0.0, 0.0]);
+        assert_eq!(out.trace.unwrap().dq_measured_rad_s, [0.0, 0.0]);
         assert_eq!(out.command.seq, 1);
     }
 

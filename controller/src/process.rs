@@ -90,7 +90,7 @@ impl Answerer {
         let sample = decode::<Sample>(bytes).ok().filter(|s| s.tick <= self.last_tick);
         let mut out = match sample.map(|sample| ctl.step(&sample)) {
             Some(Ok(out)) => out,
-            Some(Err(StepError::Stale { .. })) => return,
+            Some(Err(StepError::Stale { .. } | StepError::Unanswered(_))) => return,
             Some(Err(StepError::MissingExact(_))) | None => {
                 self.rejected.fetch_add(1, Ordering::Relaxed);
                 return;
@@ -99,10 +99,13 @@ impl Answerer {
         if self.nan_from.is_some_and(|k| out.command.tick >= k) {
             out.command.tau_nm = [f64::NAN; 2];
         }
-        let sent = put(&self.command, encode(&out.command)).and_then(|()| {
-            out.trace.compute_ns = start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
-            out.trace.rejected = self.rejected.load(Ordering::Relaxed);
-            put(&self.trace, encode(&out.trace))
+        let sent = put(&self.command, encode(&out.command)).and_then(|()| match out.trace.as_mut() {
+            Some(trace) => {
+                trace.compute_ns = start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
+                trace.rejected = self.rejected.load(Ordering::Relaxed);
+                put(&self.trace, encode(trace))
+            }
+            None => Ok(()),
         });
         if let Err(e) = sent
             && let Ok(mut f) = self.failure.lock()

@@ -1,0 +1,278 @@
+//! `hilbench bridge`: the bench's controller role for a board that speaks no Zenoh.
+//! Each fresh sample's frame goes to the board as it is (docs/protocol.md), and the
+//! board's command frame (and, if it sends one, its trace frame) comes back:
+//!
+//! - UDP (`--udp ADDR`): one frame per datagram, answers to the bridge's address;
+//! - serial (`--serial DEVICE --baud N`): frames COBS-encoded, each ended by a 0 byte.
+//!
+//! Inputs: the bench's samples; the board's frames. State: the newest sample
+//! forwarded, the counters. Outputs: the commands (and traces) on the bench's keys, and
+//! at the end a JSON report of what the board returned late, malformed or not at all,
+//! and of the bridge's own added latency.
+
+use hil_common::hist::LatencyHist;
+use hil_common::session::RoleArgs;
+use hil_common::wire::{Command, ControllerTrace, Sample, decode, encode};
+use hil_controller::{Step, StepError, StepOutput};
+use std::io::{Read, Write};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, clap::Args)]
+pub struct BridgeArgs {
+    #[command(flatten)]
+    pub role: RoleArgs,
+    /// The board's UDP address (HOST:PORT).
+    #[arg(long, value_name = "ADDR", conflicts_with = "serial", required_unless_present = "serial")]
+    pub udp: Option<String>,
+    /// The board's serial device (COBS-framed frames).
+    #[arg(long, value_name = "DEVICE")]
+    pub serial: Option<std::path::PathBuf>,
+    /// Baud rate of the serial device.
+    #[arg(long, default_value_t = 115_200)]
+    pub baud: u32,
+    /// How long the bridge waits for the board's answer to a sample (ms).
+    #[arg(long, value_name = "MS", default_value_t = 2000)]
+    pub answer_timeout_ms: u64,
+}
+
+/// What the bridge saw of the board.
+#[derive(Debug, Default, Clone, serde::Serialize)]
+pub struct BridgeReport {
+    pub forwarded: u64,
+    pub answered: u64,
+    /// Answers to an older sample than the one waited for.
+    pub late: u64,
+    /// Frames from the board that are neither a command nor a trace.
+    pub malformed: u64,
+    /// Samples the board did not answer within the timeout.
+    pub unanswered: u64,
+    /// The bridge's own time per sample, the board's excluded (us).
+    pub bridge_us: hil_common::hist::Percentiles,
+}
+
+/// COBS (consistent overhead byte stuffing): `data` without zero bytes, then the 0
+/// delimiter.
+pub fn cobs_encode(data: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(data.len() + data.len() / 254 + 2);
+    let mut code_at = out.len();
+    out.push(0);
+    let mut code = 1u8;
+    for &b in data {
+        if b == 0 {
+            out[code_at] = code;
+            code_at = out.len();
+            out.push(0);
+            code = 1;
+        } else {
+            out.push(b);
+            code += 1;
+            if code == 0xff {
+                out[code_at] = code;
+                code_at = out.len();
+                out.push(0);
+                code = 1;
+            }
+        }
+    }
+    out[code_at] = code;
+    out.push(0);
+    out
+}
+
+/// Decodes one COBS packet (without its 0 delimiter); None if it is malformed.
+pub fn cobs_decode(packet: &[u8]) -> Option<Vec<u8>> {
+    let mut out = Vec::with_capacity(packet.len());
+    let mut i = 0;
+    while i < packet.len() {
+        let code = packet[i] as usize;
+        if code == 0 || i + code > packet.len() {
+            return None;
+        }
+        let end = i + code;
+        out.extend_from_slice(&packet[i + 1..end]);
+        i = end;
+        if code < 0xff && i < packet.len() {
+            out.push(0);
+        }
+    }
+    Some(out)
+}
+
+/// The way to the board.
+enum Link {
+    Udp(std::net::UdpSocket),
+    Serial { port: std::fs::File, pending: Vec<u8> },
+}
+
+fn raw_serial(path: &std::path::Path, baud: u32) -> anyhow::Result<std::fs::File> {
+    use std::os::fd::AsRawFd;
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)
+        .map_err(|e| hil_common::exit::BadInput(format!("--serial {}: {e}", path.display())))?;
+    // SAFETY: termios calls on a descriptor we own, into a zeroed struct of their own type.
+    unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        if libc::tcgetattr(file.as_raw_fd(), &mut t) != 0 {
+            anyhow::bail!("--serial {}: not a terminal device: {}", path.display(), std::io::Error::last_os_error());
+        }
+        libc::cfmakeraw(&mut t);
+        let speed = match baud {
+            9600 => libc::B9600,
+            57_600 => libc::B57600,
+            115_200 => libc::B115200,
+            230_400 => libc::B230400,
+            460_800 => libc::B460800,
+            921_600 => libc::B921600,
+            other => return Err(hil_common::exit::BadInput(format!("--baud {other}: not a standard rate")).into()),
+        };
+        libc::cfsetspeed(&mut t, speed);
+        t.c_cc[libc::VMIN] = 0;
+        t.c_cc[libc::VTIME] = 1; // reads return within 0.1 s
+        libc::tcsetattr(file.as_raw_fd(), libc::TCSANOW, &t);
+    }
+    Ok(file)
+}
+
+impl Link {
+    fn open(args: &BridgeArgs) -> anyhow::Result<Link> {
+        if let Some(addr) = &args.udp {
+            let sock = std::net::UdpSocket::bind("0.0.0.0:0")?;
+            sock.connect(addr).map_err(|e| hil_common::exit::BadInput(format!("--udp {addr}: {e}")))?;
+            return Ok(Link::Udp(sock));
+        }
+        let path = args.serial.as_ref().ok_or_else(|| hil_common::exit::BadInput("--udp or --serial".into()))?;
+        Ok(Link::Serial { port: raw_serial(path, args.baud)?, pending: Vec::new() })
+    }
+
+    fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
+        match self {
+            Link::Udp(s) => s.send(frame).map(|_| ()),
+            Link::Serial { port, .. } => port.write_all(&cobs_encode(frame)),
+        }
+    }
+
+    /// The next frame from the board before `deadline`.
+    fn recv(&mut self, deadline: Instant) -> Option<Vec<u8>> {
+        loop {
+            let left = deadline.checked_duration_since(Instant::now())?;
+            match self {
+                Link::Udp(s) => {
+                    let _ = s.set_read_timeout(Some(left.max(Duration::from_micros(100))));
+                    let mut buf = [0u8; 1024];
+                    if let Ok(n) = s.recv(&mut buf) {
+                        return Some(buf[..n].to_vec());
+                    }
+                }
+                Link::Serial { port, pending } => {
+                    if let Some(end) = pending.iter().position(|b| *b == 0) {
+                        let packet: Vec<u8> = pending.drain(..=end).collect();
+                        return Some(cobs_decode(&packet[..packet.len() - 1]).unwrap_or_default());
+                    }
+                    let mut buf = [0u8; 512];
+                    match port.read(&mut buf) {
+                        Ok(n) if n > 0 => pending.extend_from_slice(&buf[..n]),
+                        _ => std::thread::sleep(Duration::from_micros(200)),
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The board as the bench's controller.
+struct BoardStep {
+    link: Link,
+    timeout: Duration,
+    newest: Option<u32>,
+    report: Arc<Mutex<(BridgeReport, LatencyHist)>>,
+}
+
+impl Step for BoardStep {
+    fn step(&mut self, sample: &Sample) -> Result<StepOutput, StepError> {
+        if let Some(newest) = self.newest
+            && sample.tick <= newest
+        {
+            return Err(StepError::Stale { tick: sample.tick, newest });
+        }
+        self.newest = Some(sample.tick);
+        let start = Instant::now();
+        let mut guard = self.report.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let (r, hist) = &mut *guard;
+        if self.link.send(&encode(sample)).is_err() {
+            r.unanswered += 1;
+            return Err(StepError::Unanswered(sample.tick));
+        }
+        r.forwarded += 1;
+        let sent = Instant::now();
+        let deadline = sent + self.timeout;
+        let (mut command, mut trace) = (None, None);
+        while command.is_none() || trace.is_none() {
+            // once the command is in, a trace gets a short grace, not the whole timeout
+            let until =
+                if command.is_some() { deadline.min(Instant::now() + Duration::from_millis(2)) } else { deadline };
+            let Some(frame) = self.link.recv(until) else { break };
+            if let Ok(c) = decode::<Command>(&frame) {
+                match c.tick.cmp(&sample.tick) {
+                    std::cmp::Ordering::Equal => command = Some(c),
+                    _ => r.late += 1,
+                }
+            } else if let Ok(t) = decode::<ControllerTrace>(&frame) {
+                if t.tick == sample.tick {
+                    trace = Some(t);
+                }
+            } else {
+                r.malformed += 1;
+            }
+        }
+        let answered = Instant::now();
+        let Some(command) = command else {
+            r.unanswered += 1;
+            return Err(StepError::Unanswered(sample.tick));
+        };
+        r.answered += 1;
+        hist.record_ns((sent - start).as_nanos() as u64 + answered.elapsed().as_nanos() as u64);
+        Ok(StepOutput { command, trace })
+    }
+}
+
+/// Runs the bridge until the plant ends the trial; returns its report.
+pub fn bridge(args: &BridgeArgs) -> anyhow::Result<BridgeReport> {
+    let report = Arc::new(Mutex::new((BridgeReport::default(), LatencyHist::new())));
+    let step = BoardStep {
+        link: Link::open(args)?,
+        timeout: Duration::from_millis(args.answer_timeout_ms),
+        newest: None,
+        report: report.clone(),
+    };
+    hil_controller::serve(step, &args.role)?;
+    let (mut r, hist) = report.lock().map(|g| g.clone()).unwrap_or_default();
+    r.bridge_us = hist.percentiles_us();
+    Ok(r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cobs_round_trips_and_has_no_zero_inside() {
+        for data in [
+            vec![],
+            vec![0],
+            vec![1, 0, 2, 0, 0, 3],
+            (0..600).map(|i| (i % 7) as u8).collect::<Vec<u8>>(),
+            vec![5; 300],
+        ] {
+            let enc = cobs_encode(&data);
+            assert_eq!(enc.last(), Some(&0));
+            assert!(!enc[..enc.len() - 1].contains(&0), "{data:?}");
+            assert_eq!(cobs_decode(&enc[..enc.len() - 1]), Some(data.clone()), "{data:?}");
+        }
+        // the example of the COBS paper's family: 11 22 00 33 -> 03 11 22 02 33 00
+        assert_eq!(cobs_encode(&[0x11, 0x22, 0x00, 0x33]), vec![0x03, 0x11, 0x22, 0x02, 0x33, 0x00]);
+        assert_eq!(cobs_decode(&[0x05, 1]), None, "a code past the end is malformed");
+    }
+}
