@@ -371,6 +371,14 @@ pub const MAX_RECONNECT_MS: u32 = 600_000;
 /// Largest encoder resolution accepted (counts/rev) so that counts fit an i32 for 1000 rev.
 pub const MAX_ENCODER_COUNTS: i64 = 2_000_000;
 
+fn finite_in(field: &str, x: f64, lo: f64, hi: f64, what: &str) -> Result<(), ScenarioError> {
+    if x.is_finite() && x >= lo && x <= hi {
+        Ok(())
+    } else {
+        Err(ScenarioError::invalid(field, format!("must be {what}, got {x}")))
+    }
+}
+
 impl Scenario {
     pub fn from_toml_str(text: &str, path: &str) -> Result<Scenario, ScenarioError> {
         toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.into(), message: e.to_string() })
@@ -393,13 +401,13 @@ impl Scenario {
 
     /// Checks every value; the error names the field and the allowed range.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        let finite_in = |field: &str, x: f64, lo: f64, hi: f64, what: &str| {
-            if x.is_finite() && x >= lo && x <= hi {
-                Ok(())
-            } else {
-                Err(ScenarioError::invalid(field, format!("must be {what}, got {x}")))
-            }
-        };
+        self.validate_timing()?;
+        self.validate_model()?;
+        self.validate_devices()
+    }
+
+    /// The trial's length and the board's timing.
+    fn validate_timing(&self) -> Result<(), ScenarioError> {
         finite_in("duration_s", self.duration_s, f64::MIN_POSITIVE, MAX_DURATION_S, "in (0, 86400] s")?;
         let t = &self.timing;
         if !TICK_NS_RANGE.contains(&t.tick_ns) {
@@ -447,6 +455,11 @@ impl Scenario {
                 format!("must be in 0..={MAX_RECONNECT_MS}, got {}", t.reconnect_ms),
             ));
         }
+        Ok(())
+    }
+
+    /// The controller's gains, the arm and the controller's model of it.
+    fn validate_model(&self) -> Result<(), ScenarioError> {
         let gains = self.controller.gains();
         for (name, g) in [("controller.kv", gains.kv), ("controller.ki", gains.ki)] {
             for (i, x) in g.iter().enumerate() {
@@ -474,6 +487,11 @@ impl Scenario {
         for (name, x) in self.controller.model_error.fields() {
             finite_in(&format!("controller.model_error.{name}"), x, -0.99, 10.0, "a relative error in [-0.99, 10]")?;
         }
+        Ok(())
+    }
+
+    /// Friction, sensors, actuators, the initial state and the links.
+    fn validate_devices(&self) -> Result<(), ScenarioError> {
         for (i, x) in self.friction.coulomb_nm.iter().enumerate() {
             finite_in(&format!("friction.coulomb_nm[{i}]"), *x, 0.0, 1e4, "in [0, 1e4] N m")?;
         }

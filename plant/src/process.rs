@@ -280,6 +280,61 @@ fn lockstep(
     crate::schedule::lockstep(s.ticks(), s.timing.lockstep_pipeline, board, net, &mut ZenohPort { io }, c)
 }
 
+/// Real time: the commands that arrived since the last tick, each given its injected
+/// compute and command-link delay (`up_ns`: the injected sensor delay of a tick's
+/// sample), delivered to the board. Returns the tick's round-trip timing.
+fn take_commands(
+    io: &Io,
+    board: &mut Board,
+    net: &mut Impairments,
+    c: &mut PlantCounters,
+    t0: Instant,
+    up_ns: &dyn Fn(u32) -> Nanos,
+) -> TickTiming {
+    let grid = board.grid();
+    let mut timing = TickTiming::default();
+    while let Ok((cmd, arrived)) = io.commands.try_recv() {
+        c.commands_received += 1;
+        let real_ns = arrived.saturating_duration_since(t0).as_nanos() as Nanos;
+        let injected = net.injected_command_ns(cmd.tick);
+        LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, injected.len());
+        for inj in injected {
+            timing.rtt_ns = (real_ns + inj).saturating_sub(grid.t_ns(Tick(cmd.tick)));
+            timing.injected_ns = up_ns(cmd.tick) + inj;
+            board.deliver(cmd, real_ns + inj);
+        }
+    }
+    timing
+}
+
+/// Real time, a dead controller: without a reconnect window, the watchdog takes the arm
+/// to the safe state, then the trial ends; with one, the arm goes safe at once and the
+/// plant waits for a controller to come back (a fresh command re-arms by the policy).
+/// True: the trial ends.
+fn controller_gone_for_good(
+    io: &Io,
+    board: &mut Board,
+    lost_at: &mut Option<u32>,
+    k: u32,
+    reconnect_ticks: u64,
+    w: u64,
+) -> bool {
+    if !io.presence.was_lost(Role::Controller) {
+        *lost_at = None;
+        return false;
+    }
+    let gone = u64::from(k) - u64::from(*lost_at.get_or_insert(k));
+    if reconnect_ticks > 0 {
+        board.force_safe();
+        return gone > reconnect_ticks;
+    }
+    if board.is_safe() || gone > 2 * w {
+        board.force_safe();
+        return true;
+    }
+    false
+}
+
 fn realtime(
     s: &Scenario,
     board: &mut Board,
@@ -315,21 +370,11 @@ fn realtime(
         sleep_until(deadline);
         let mut timing = TickTiming::default();
         if k > 0 {
-            while let Ok((cmd, arrived)) = io.commands.try_recv() {
-                c.commands_received += 1;
-                let real_ns = arrived.saturating_duration_since(t0).as_nanos() as Nanos;
-                let injected = net.injected_command_ns(cmd.tick);
-                LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, injected.len());
-                let up = match sensor_delay_ns[ring(cmd.tick)] {
-                    (t, d) if t == cmd.tick => d,
-                    _ => 0,
-                };
-                for inj in injected {
-                    timing.rtt_ns = (real_ns + inj).saturating_sub(grid.t_ns(Tick(cmd.tick)));
-                    timing.injected_ns = up + inj;
-                    board.deliver(cmd, real_ns + inj);
-                }
-            }
+            let up_ns = |tick: u32| match sensor_delay_ns[ring(tick)] {
+                (t, d) if t == tick => d,
+                _ => 0,
+            };
+            timing = take_commands(io, board, net, c, t0, &up_ns);
             if board.advance().diverged {
                 io.publish_status(board, timing)?;
                 return Ok(EndReason::Diverged);
@@ -350,23 +395,8 @@ fn realtime(
         if board.fault_tick().is_some() {
             return Ok(EndReason::ControllerFault);
         }
-        // a dead controller: without a reconnect window, the watchdog takes the arm to
-        // the safe state, then we stop; with one, the arm goes safe at once and we wait
-        // for a controller to come back (a fresh command re-arms by the policy)
-        if !io.presence.was_lost(Role::Controller) {
-            lost_at = None;
-        } else {
-            let l = u64::from(*lost_at.get_or_insert(k));
-            let k64 = u64::from(k);
-            if reconnect_ticks > 0 {
-                board.force_safe();
-                if k64 - l > reconnect_ticks {
-                    return Ok(EndReason::ControllerLost);
-                }
-            } else if board.is_safe() || k64 - l > 2 * w {
-                board.force_safe();
-                return Ok(EndReason::ControllerLost);
-            }
+        if controller_gone_for_good(io, board, &mut lost_at, k, reconnect_ticks, w) {
+            return Ok(EndReason::ControllerLost);
         }
     }
     // the answers to the last samples are still in flight: count them, they are not lost

@@ -80,6 +80,38 @@ fn verdict(ok: bool) -> &'static str {
 }
 
 /// report.md: the emulator's numbers beside the paper's statements.
+/// The table of report.md: each law's L2 statistics and max errors beside the paper's.
+fn table(s: &mut String, stats: &[(Law, L2Stats, [f64; 2])]) {
+    let _ = writeln!(
+        s,
+        "| controller | L2_T mean (rad/s) | sd | min | max | max error joint 1 (% of max qd') | joint 2 | paper's max errors |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for (law, st, pct) in stats {
+        let paper = PAPER_MAX_ERROR_PCT
+            .iter()
+            .find(|(l, _)| l == law)
+            .map(|(_, p)| format!("{} %, {} %", p[0], p[1]))
+            .unwrap_or_else(|| "\"similar to PD with compensation\"".into());
+        let _ = writeln!(
+            s,
+            "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.2} | {:.2} | {} |",
+            law.name(),
+            st.mean,
+            st.sd,
+            st.min,
+            st.max,
+            pct[0],
+            pct[1],
+            paper
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nmax error % is of the computed max |qd'_i| over the trial (2.859 and 7.640 rad/s): eq. (21) as printed exceeds the printed bound (22) on joint 1.\n"
+    );
+}
+
 pub fn report(r: &Reproduction) -> String {
     let stats: Vec<(Law, L2Stats, [f64; 2])> = r
         .runs
@@ -107,34 +139,7 @@ pub fn report(r: &Reproduction) -> String {
          was not tuned to match the paper.\n",
         FRICTION_SPREAD * 100.0
     );
-    let _ = writeln!(
-        s,
-        "| controller | L2_T mean (rad/s) | sd | min | max | max error joint 1 (% of max qd') | joint 2 | paper's max errors |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    for (law, st, pct) in &stats {
-        let paper = PAPER_MAX_ERROR_PCT
-            .iter()
-            .find(|(l, _)| l == law)
-            .map(|(_, p)| format!("{} %, {} %", p[0], p[1]))
-            .unwrap_or_else(|| "\"similar to PD with compensation\"".into());
-        let _ = writeln!(
-            s,
-            "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.2} | {:.2} | {} |",
-            law.name(),
-            st.mean,
-            st.sd,
-            st.min,
-            st.max,
-            pct[0],
-            pct[1],
-            paper
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\nmax error % is of the computed max |qd'_i| over the trial (2.859 and 7.640 rad/s): eq. (21) as printed exceeds the printed bound (22) on joint 1.\n"
-    );
+    table(&mut s, &stats);
     let _ = writeln!(s, "## The paper's statements\n");
     let best = pdc.0.mean < pdp.0.mean && pdc.0.mean < id.0.mean;
     let _ = writeln!(
