@@ -120,6 +120,56 @@ pub fn parse_duration_ns(w: &str) -> Result<Nanos, SpecError> {
     Ok(ns.round() as Nanos)
 }
 
+/// `distribution NAME [TABLE]`, from the word after `distribution` (at `*i`).
+fn parse_distribution(words: &[&str], i: &mut usize, w: &str) -> Result<Distribution, SpecError> {
+    let name = *words.get(*i).ok_or_else(|| err(w, "needs a name"))?;
+    *i += 1;
+    Ok(match name {
+        "uniform" => Distribution::Uniform,
+        "normal" => Distribution::Normal,
+        "pareto" => Distribution::Pareto,
+        "paretonormal" => Distribution::Paretonormal,
+        "table" => {
+            let list = words.get(*i).ok_or_else(|| err(name, "needs comma-separated delays"))?;
+            *i += 1;
+            let t: Vec<Nanos> = list.split(',').map(parse_duration_ns).collect::<Result<_, _>>()?;
+            if t.is_empty() {
+                return Err(err(list, "empty table"));
+            }
+            Distribution::Table(t)
+        }
+        other => return Err(err(other, "unknown distribution (uniform, normal, pareto, paretonormal, table)")),
+    })
+}
+
+/// `loss P%` or `loss gemodel P% R% [1-H% [1-K%]]`, from the word after `loss`.
+fn parse_loss(words: &[&str], i: &mut usize, w: &str) -> Result<Loss, SpecError> {
+    let is_pct = |w: &str| w.ends_with('%') || w.parse::<f64>().is_ok();
+    let first = *words.get(*i).ok_or_else(|| err(w, "needs a probability or gemodel"))?;
+    *i += 1;
+    if first != "gemodel" {
+        let p = parse_probability(first)?;
+        return Ok(if p == 0.0 { Loss::None } else { Loss::Bernoulli { p } });
+    }
+    let mut ps = Vec::new();
+    while ps.len() < 4 && words.get(*i).is_some_and(|w| is_pct(w)) {
+        ps.push(parse_probability(words[*i])?);
+        *i += 1;
+    }
+    if ps.len() < 2 {
+        return Err(err(first, "needs at least p and r"));
+    }
+    if ps[1] == 0.0 {
+        return Err(err(words[*i - ps.len() + 1], "r = 0 never leaves the bad state"));
+    }
+    Ok(Loss::GilbertElliott {
+        p: ps[0],
+        r: ps[1],
+        loss_bad: ps.get(2).copied().unwrap_or(1.0),
+        loss_good: ps.get(3).copied().unwrap_or(0.0),
+    })
+}
+
 /// "1%" -> 0.01; also a bare fraction "0.01".
 pub fn parse_probability(w: &str) -> Result<f64, SpecError> {
     let p = match w.strip_suffix('%') {
@@ -141,7 +191,6 @@ impl LinkSpec {
         let mut i = 0;
         let next_is_value = |i: usize, f: &dyn Fn(&str) -> bool| words.get(i).is_some_and(|w| f(w));
         let is_duration = |w: &str| w.starts_with(|c: char| c.is_ascii_digit() || c == '.') && !w.ends_with('%');
-        let is_pct = |w: &str| w.ends_with('%') || w.parse::<f64>().is_ok();
         while i < words.len() {
             let w = words[i];
             i += 1;
@@ -162,57 +211,8 @@ impl LinkSpec {
                         }
                     }
                 }
-                "distribution" => {
-                    let name = *words.get(i).ok_or_else(|| err(w, "needs a name"))?;
-                    i += 1;
-                    s.distribution = match name {
-                        "uniform" => Distribution::Uniform,
-                        "normal" => Distribution::Normal,
-                        "pareto" => Distribution::Pareto,
-                        "paretonormal" => Distribution::Paretonormal,
-                        "table" => {
-                            let list = words.get(i).ok_or_else(|| err(name, "needs comma-separated delays"))?;
-                            i += 1;
-                            let t: Vec<Nanos> = list.split(',').map(parse_duration_ns).collect::<Result<_, _>>()?;
-                            if t.is_empty() {
-                                return Err(err(list, "empty table"));
-                            }
-                            Distribution::Table(t)
-                        }
-                        other => {
-                            return Err(err(
-                                other,
-                                "unknown distribution (uniform, normal, pareto, paretonormal, table)",
-                            ));
-                        }
-                    };
-                }
-                "loss" => {
-                    let first = *words.get(i).ok_or_else(|| err(w, "needs a probability or gemodel"))?;
-                    i += 1;
-                    if first == "gemodel" {
-                        let mut ps = Vec::new();
-                        while ps.len() < 4 && next_is_value(i, &is_pct) {
-                            ps.push(parse_probability(words[i])?);
-                            i += 1;
-                        }
-                        if ps.len() < 2 {
-                            return Err(err(first, "needs at least p and r"));
-                        }
-                        if ps[1] == 0.0 {
-                            return Err(err(words[i - ps.len() + 1], "r = 0 never leaves the bad state"));
-                        }
-                        s.loss = Loss::GilbertElliott {
-                            p: ps[0],
-                            r: ps[1],
-                            loss_bad: ps.get(2).copied().unwrap_or(1.0),
-                            loss_good: ps.get(3).copied().unwrap_or(0.0),
-                        };
-                    } else {
-                        let p = parse_probability(first)?;
-                        s.loss = if p == 0.0 { Loss::None } else { Loss::Bernoulli { p } };
-                    }
-                }
+                "distribution" => s.distribution = parse_distribution(&words, &mut i, w)?,
+                "loss" => s.loss = parse_loss(&words, &mut i, w)?,
                 "duplicate" => {
                     s.duplicate = parse_probability(words.get(i).ok_or_else(|| err(w, "needs a probability"))?)?;
                     i += 1;

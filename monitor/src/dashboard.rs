@@ -147,10 +147,27 @@ impl Dashboard {
                 ("q'2", &self.measured[1], Color::Magenta),
             ],
         );
+        self.torques_and_counters(f, rows[2], &live);
+        let bottom = Layout::default()
+            .direction(Direction::Horizontal)
+            .constraints([Constraint::Percentage(50), Constraint::Percentage(50)])
+            .split(rows[3]);
+        let [rtt, jitter, _] = self.col.timing_hists();
+        self.histogram(f, bottom[0], "round trip", rtt.1);
+        self.histogram(f, bottom[1], "tick lateness", jitter.1);
+        let footer = match &self.outcome {
+            Some(o) => format!("run ended: {o}"),
+            None => "q or Ctrl-C: stop the run (the recording is closed cleanly)".into(),
+        };
+        f.render_widget(Paragraph::new(footer).style(Style::default().fg(Color::Yellow)), rows[4]);
+    }
+
+    /// The torques against their limits, and the link and fault counters.
+    fn torques_and_counters(&self, f: &mut Frame, area: Rect, live: &hil_common::wire::LiveMetrics) {
         let mid = Layout::default()
             .direction(Direction::Horizontal)
             .constraints([Constraint::Percentage(50), Constraint::Percentage(50)])
-            .split(rows[2]);
+            .split(area);
         let torque: Vec<Line> = (0..2)
             .map(|j| {
                 let frac = (self.tau_nm[j].abs() / self.limits_nm[j]).min(1.0);
@@ -179,18 +196,6 @@ impl Dashboard {
             Line::from(format!("gaps {} rejected {} misses {}", live.status_gaps, live.rejected, live.deadline_misses)),
         ];
         f.render_widget(Paragraph::new(counters).block(Block::bordered().title("links and faults")), mid[1]);
-        let bottom = Layout::default()
-            .direction(Direction::Horizontal)
-            .constraints([Constraint::Percentage(50), Constraint::Percentage(50)])
-            .split(rows[3]);
-        let [rtt, jitter, _] = self.col.timing_hists();
-        self.histogram(f, bottom[0], "round trip", rtt.1);
-        self.histogram(f, bottom[1], "tick lateness", jitter.1);
-        let footer = match &self.outcome {
-            Some(o) => format!("run ended: {o}"),
-            None => "q or Ctrl-C: stop the run (the recording is closed cleanly)".into(),
-        };
-        f.render_widget(Paragraph::new(footer).style(Style::default().fg(Color::Yellow)), rows[4]);
     }
 
     fn chart(&self, f: &mut Frame, area: Rect, title: &str, series: &[(&str, &VecDeque<(f64, f64)>, Color)]) {

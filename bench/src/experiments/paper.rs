@@ -112,6 +112,28 @@ fn table(s: &mut String, stats: &[(Law, L2Stats, [f64; 2])]) {
     );
 }
 
+/// The lines of report.md that set each law's max errors beside the paper's.
+fn max_errors(s: &mut String, get: &dyn Fn(Law) -> (L2Stats, [f64; 2])) {
+    for (law, paper) in PAPER_MAX_ERROR_PCT {
+        let (_, pct) = get(law);
+        let _ = writeln!(
+            s,
+            "- {} max errors {} % / {} % in the paper: the emulator gives {:.1} % / {:.1} %: {}.",
+            law.name(),
+            paper[0],
+            paper[1],
+            pct[0],
+            pct[1],
+            verdict(
+                pct[0] <= paper[0] * 1.5
+                    && pct[0] >= paper[0] / 1.5
+                    && pct[1] <= paper[1] * 1.5
+                    && pct[1] >= paper[1] / 1.5
+            )
+        );
+    }
+}
+
 pub fn report(r: &Reproduction) -> String {
     let stats: Vec<(Law, L2Stats, [f64; 2])> = r
         .runs
@@ -174,24 +196,7 @@ pub fn report(r: &Reproduction) -> String {
         verdict(worst),
         id.0.mean
     );
-    for (law, paper) in PAPER_MAX_ERROR_PCT {
-        let (_, pct) = get(law);
-        let _ = writeln!(
-            s,
-            "- {} max errors {} % / {} % in the paper: the emulator gives {:.1} % / {:.1} %: {}.",
-            law.name(),
-            paper[0],
-            paper[1],
-            pct[0],
-            pct[1],
-            verdict(
-                pct[0] <= paper[0] * 1.5
-                    && pct[0] >= paper[0] / 1.5
-                    && pct[1] <= paper[1] * 1.5
-                    && pct[1] >= paper[1] / 1.5
-            )
-        );
-    }
+    max_errors(&mut s, &get);
     let _ = writeln!(
         s,
         "\n## What explains the differences\n\n\
