@@ -6,7 +6,6 @@
 pub use hil_common::metrics::TickRecord;
 use hil_common::metrics::{Summary, Tracking};
 use hil_common::scenario::Scenario;
-use hil_common::time::Tick;
 use hil_common::wire::{Command, EndReason, PlantCounters, Sample, flags};
 use hil_controller::AnyController;
 use hil_plant::network::Impairments;
@@ -60,9 +59,9 @@ impl Port for InProcess<'_> {
             let sat = [st.flags & flags::SATURATED_1 != 0, st.flags & flags::SATURATED_2 != 0];
             self.tracking.record_interval(sat, st.flags & flags::SAFE != 0);
         }
-        self.tracking.record_true(Tick(st.tick), st.dq_rad_s);
+        self.tracking.record_true(st.tick, st.dq_rad_s);
         if let Some(tr) = self.trace.as_deref_mut() {
-            let t_s = self.tracking.t_s(Tick(st.tick));
+            let t_s = self.tracking.t_s(st.tick);
             let qd = hil_common::trajectory::desired_velocity(t_s);
             tr.push(TickRecord {
                 tick: st.tick,

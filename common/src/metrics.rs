@@ -5,7 +5,7 @@
 //! the monitor process, so that both give bit-identical figures from the same samples.
 
 use crate::hist::Percentiles;
-use crate::time::{NS_PER_S, Tick, TickGrid};
+use crate::time::{NS_PER_S, TickGrid};
 use crate::trajectory::desired_velocity;
 use crate::wire::LinkCounts;
 use serde::{Deserialize, Serialize};
@@ -53,12 +53,12 @@ impl Tracking {
     }
 
     /// t_k in seconds, the argument of eq. (21) at tick k.
-    pub fn t_s(&self, tick: Tick) -> f64 {
+    pub fn t_s(&self, tick: u32) -> f64 {
         self.grid.t_ns(tick) as f64 / NS_PER_S
     }
 
     /// The plant's true velocity at the sampling instant t_k.
-    pub fn record_true(&mut self, tick: Tick, dq_true_rad_s: [f64; 2]) {
+    pub fn record_true(&mut self, tick: u32, dq_true_rad_s: [f64; 2]) {
         let qd = desired_velocity(self.t_s(tick));
         let e = [qd[0] - dq_true_rad_s[0], qd[1] - dq_true_rad_s[1]];
         self.sum_sq_true += e[0] * e[0] + e[1] * e[1];
@@ -319,8 +319,8 @@ mod tests {
     fn perfect_tracking_has_zero_true_error() {
         let mut m = Tracking::new(GRID);
         for k in 0..=100 {
-            let qd = desired_velocity(m.t_s(Tick(k)));
-            m.record_true(Tick(k), [qd[0], qd[1]]);
+            let qd = desired_velocity(m.t_s(k));
+            m.record_true(k, [qd[0], qd[1]]);
         }
         let s = m.finish(100);
         assert_eq!(s.l2_true_rad_s, 0.0);

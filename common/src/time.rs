@@ -1,7 +1,5 @@
 //! Simulated time: integer nanoseconds, so that ticks and delays add up exactly.
 
-use serde::{Deserialize, Serialize};
-
 /// Nanoseconds of simulated (or wall-clock) time since tick 0.
 pub type Nanos = u64;
 
@@ -10,10 +8,6 @@ pub const PAPER_TICK_NS: Nanos = 2_500_000;
 
 /// Nanoseconds per second.
 pub const NS_PER_S: f64 = 1e9;
-
-/// Index of a sampling instant t_k = k h.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-pub struct Tick(pub u32);
 
 /// The board's tick grid: period h and S integration substeps per tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -24,8 +18,8 @@ pub struct TickGrid {
 
 impl TickGrid {
     /// t_k = k h.
-    pub fn t_ns(&self, tick: Tick) -> Nanos {
-        u64::from(tick.0) * self.period_ns
+    pub fn t_ns(&self, tick: u32) -> Nanos {
+        u64::from(tick) * self.period_ns
     }
 
     /// Length of one integration substep, h / S (exact: validated to divide h).
@@ -81,6 +75,6 @@ mod tests {
         let grid = TickGrid { period_ns: PAPER_TICK_NS, substeps: 10 };
         assert_eq!(grid.ticks_in(10.0), 4000);
         assert_eq!(grid.substep_ns(), 250_000);
-        assert_eq!(grid.t_ns(Tick(3)), 7_500_000);
+        assert_eq!(grid.t_ns(3), 7_500_000);
     }
 }

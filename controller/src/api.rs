@@ -11,7 +11,7 @@
 use crate::control::{StepError, StepOutput};
 use crate::estimator::BackwardDifference;
 use hil_common::scenario::Scenario;
-use hil_common::time::{NS_PER_S, Tick, TickGrid};
+use hil_common::time::{NS_PER_S, TickGrid};
 use hil_common::trajectory::{desired_acceleration, desired_velocity};
 use hil_common::wire::{Command, ControllerTrace, Sample, counts_to_rad};
 use nalgebra::Vector2;
@@ -97,7 +97,7 @@ impl<L: Law> Step for LawStep<L> {
         if let Some((_, e_j)) = self.last {
             self.z = [0, 1].map(|i| self.z[i] + e_j[i] * dt_s);
         }
-        let t_s = self.grid.t_ns(Tick(s.tick)) as f64 / NS_PER_S;
+        let t_s = self.grid.t_ns(s.tick) as f64 / NS_PER_S;
         let (qd, qdd) = (desired_velocity(t_s), desired_acceleration(t_s));
         let x = LawTick {
             tick: s.tick,

@@ -11,7 +11,7 @@ use crate::estimator::BackwardDifference;
 use crate::laws::{LawInput, LawParams, torque};
 use hil_common::arm::{ArmModel, ArmParams};
 use hil_common::scenario::{Arith, Gains, Law, Scenario, VelocitySource};
-use hil_common::time::{NS_PER_S, Tick, TickGrid};
+use hil_common::time::{NS_PER_S, TickGrid};
 use hil_common::trajectory::{desired_acceleration, desired_velocity};
 use hil_common::wire::{Command, ControllerTrace, Sample, counts_to_rad};
 use nalgebra::{RealField, Vector2};
@@ -122,7 +122,7 @@ impl<T: RealField + Copy> Controller<T> {
         if let Some((j, e_j)) = self.last {
             self.z += e_j * (h_s * c(f64::from(s.tick - j)));
         }
-        let t: T = c(self.cfg.grid.t_ns(Tick(s.tick)) as f64 / NS_PER_S);
+        let t: T = c(self.cfg.grid.t_ns(s.tick) as f64 / NS_PER_S);
         let qd_dot = desired_velocity(t);
         let x = LawInput { q, dq, qd_dot, qd_ddot: desired_acceleration(t), z: self.z };
         let tau = torque(&self.law, &self.model, &x);

@@ -6,7 +6,6 @@
 use hil_common::hist::LatencyHist;
 use hil_common::metrics::{MessageCounts, Summary, TickRecord, TimingSummary, Tracking, WINDOW_TICKS, WatchdogTrip};
 use hil_common::scenario::{ClockMode, Scenario};
-use hil_common::time::Tick;
 use hil_common::wire::LiveMetrics;
 use hil_common::wire::{ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent, flags};
 
@@ -197,8 +196,8 @@ impl Collector {
             let sat = [st.flags & flags::SATURATED_1 != 0, st.flags & flags::SATURATED_2 != 0];
             self.tracking.record_interval(sat, st.flags & flags::SAFE != 0);
         }
-        self.tracking.record_true(Tick(st.tick), st.dq_rad_s);
-        let t_s = self.tracking.t_s(Tick(st.tick));
+        self.tracking.record_true(st.tick, st.dq_rad_s);
+        let t_s = self.tracking.t_s(st.tick);
         let qd = hil_common::trajectory::desired_velocity(t_s);
         let e = [qd[0] - st.dq_rad_s[0], qd[1] - st.dq_rad_s[1]];
         if st.tick % self.record_stride == 0 {
@@ -272,7 +271,7 @@ impl Collector {
 
     /// t_k in seconds for tick `k`.
     pub fn t_s_of(&self, k: u32) -> f64 {
-        self.tracking.t_s(Tick(k))
+        self.tracking.t_s(k)
     }
 
     /// The histograms behind the timing figure.

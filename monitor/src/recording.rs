@@ -174,7 +174,7 @@ impl Recorder {
     }
 
     fn sim_ns(&self, tick: u32) -> u64 {
-        self.grid.t_ns(hil_common::time::Tick(tick))
+        self.grid.t_ns(tick)
     }
 
     /// One handled message, received at `receive_ns` (monitor clock).

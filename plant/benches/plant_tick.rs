@@ -10,7 +10,7 @@ fn tick(c: &mut Criterion) {
     let mut board = Board::new(BoardConfig::from_scenario(&s));
     c.bench_function("plant/tick (10 RK4 substeps)", |b| {
         b.iter(|| {
-            let k = board.tick().0;
+            let k = board.tick();
             board.deliver(Command { seq: k, tick: k, tau_nm: [30.0, 2.0] }, board.grid().t_ns(board.tick()));
             board.advance();
             board.latch()

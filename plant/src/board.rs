@@ -16,7 +16,7 @@ use crate::encoder::Encoder;
 use crate::friction::Coulomb;
 use hil_common::arm::ArmModel;
 use hil_common::scenario::{Actuation, Rearm, Scenario, VelocitySource};
-use hil_common::time::{Nanos, Tick, TickGrid};
+use hil_common::time::{Nanos, TickGrid};
 use hil_common::wire::{Command, ExactState, PlantStatus, Sample, Validate, flags};
 use nalgebra::Vector2;
 use std::collections::VecDeque;
@@ -90,7 +90,7 @@ struct Pending {
 #[derive(Debug, Clone)]
 pub struct Board {
     cfg: BoardConfig,
-    tick: Tick,
+    tick: u32,
     x: ArmState,
     /// The command in force (zero-order hold), before saturation.
     tau_cmd_nm: [f64; 2],
@@ -115,7 +115,7 @@ impl Board {
         Board {
             x: cfg.initial,
             cfg,
-            tick: Tick(0),
+            tick: 0,
             tau_cmd_nm: [0.0; 2],
             tau_applied_nm: Vector2::zeros(),
             newest_applied: None,
@@ -132,7 +132,7 @@ impl Board {
         }
     }
 
-    pub fn tick(&self) -> Tick {
+    pub fn tick(&self) -> u32 {
         self.tick
     }
 
@@ -157,8 +157,8 @@ impl Board {
     pub fn latch(&self) -> Sample {
         let q = [self.x.q_rad[0], self.x.q_rad[1]];
         Sample {
-            seq: self.tick.0,
-            tick: self.tick.0,
+            seq: self.tick,
+            tick: self.tick,
             counts: self.cfg.encoder.read(q),
             exact: self
                 .cfg
@@ -170,7 +170,7 @@ impl Board {
     /// The truth at t_k and the flags of the interval that ended there.
     pub fn status(&self, lateness_ns: u32, rtt_ns: u32, injected_ns: u32) -> PlantStatus {
         PlantStatus {
-            tick: self.tick.0,
+            tick: self.tick,
             q_rad: [self.x.q_rad[0], self.x.q_rad[1]],
             dq_rad_s: [self.x.dq_rad_s[0], self.x.dq_rad_s[1]],
             tau_applied_nm: [self.tau_applied_nm[0], self.tau_applied_nm[1]],
@@ -200,7 +200,7 @@ impl Board {
             self.force_safe();
             return Delivery::Fault;
         }
-        if cmd.tick > self.tick.0 {
+        if cmd.tick > self.tick {
             self.rejected += 1;
             return Delivery::Rejected("answers a sample not yet taken");
         }
@@ -232,8 +232,8 @@ impl Board {
             }
             self.tau_cmd_nm = p.cmd.tau_nm;
             self.newest_applied = Some(p.cmd.tick);
-            self.last_effect_tick = self.tick.0;
-            if p.effective_ns > self.cfg.grid.t_ns(Tick(p.cmd.tick + 1)) {
+            self.last_effect_tick = self.tick;
+            if p.effective_ns > self.cfg.grid.t_ns(p.cmd.tick + 1) {
                 self.late += 1;
                 self.flags |= flags::LATE;
             }
@@ -245,7 +245,7 @@ impl Board {
 
     fn watchdog(&mut self) -> bool {
         let w = self.cfg.watchdog_ticks;
-        if w > 0 && !self.safe && self.tick.0 - self.last_effect_tick >= w {
+        if w > 0 && !self.safe && self.tick - self.last_effect_tick >= w {
             self.safe = true;
             self.trips += 1;
             self.flags |= flags::TRIPPED;
@@ -315,7 +315,7 @@ impl Board {
         if saturated[1] {
             self.flags |= flags::SATURATED_2;
         }
-        self.tick = Tick(self.tick.0 + 1);
+        self.tick = self.tick + 1;
         IntervalReport { saturated, safe: self.safe, tripped, diverged: self.diverged }
     }
 }
@@ -388,7 +388,7 @@ mod tests {
         assert!(b.is_safe());
         assert_eq!(b.status(0, 0, 0).tau_applied_nm, [0.0, 0.0]);
         let now = b.grid().t_ns(b.tick());
-        b.deliver(cmd(b.tick().0, 20.0), now);
+        b.deliver(cmd(b.tick(), 20.0), now);
         let r = b.advance();
         assert!(!r.safe && b.status(0, 0, 0).tau_applied_nm[0] == 20.0);
     }

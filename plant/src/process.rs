@@ -18,7 +18,7 @@ use hil_common::session::{
     Presence, RoleArgs, SessionError, declare_alive, declare_starting, loop_publisher, put, stream_publisher,
     subscribe, wait_matched,
 };
-use hil_common::time::{Nanos, Tick, sleep_until};
+use hil_common::time::{Nanos, sleep_until};
 use hil_common::wire::LinkCounts;
 use hil_common::wire::{
     Command, Control, EndReason, PlantCounters, RunEvent, Sample, decode, decode_unvalidated, encode,
@@ -141,8 +141,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     c.watchdog_trips = board.trips;
     c.sample_bytes = io.sample_bytes.load(Ordering::Relaxed);
     c.command_bytes = io.command_bytes.load(Ordering::Relaxed);
-    let done =
-        RunEvent::Done { last_tick: board.tick().0, complete: reason == EndReason::Complete, reason, counters: c };
+    let done = RunEvent::Done { last_tick: board.tick(), complete: reason == EndReason::Complete, reason, counters: c };
     put(&io.event, encode(&done))?;
     // the monitor leaves once it has everything; do not cut its streams short
     let start = Instant::now();
@@ -299,7 +298,7 @@ fn take_commands(
         let injected = net.injected_command_ns(cmd.tick);
         LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, injected.len());
         for inj in injected {
-            timing.rtt_ns = (real_ns + inj).saturating_sub(grid.t_ns(Tick(cmd.tick)));
+            timing.rtt_ns = (real_ns + inj).saturating_sub(grid.t_ns(cmd.tick));
             timing.injected_ns = up_ns(cmd.tick) + inj;
             board.deliver(cmd, real_ns + inj);
         }
@@ -360,9 +359,9 @@ fn realtime(
             board.force_safe();
             return Ok(r);
         }
-        let deadline = at(grid.t_ns(Tick(k)));
+        let deadline = at(grid.t_ns(k));
         // samples delayed by the sensor link leave when their time comes
-        while let Some(d) = queue.pop_due(Some(grid.t_ns(Tick(k)))) {
+        while let Some(d) = queue.pop_due(Some(grid.t_ns(k))) {
             sleep_until(at(d.at_ns));
             io.publish_sample(&d.sample)?;
             c.samples_sent += 1;
@@ -380,7 +379,7 @@ fn realtime(
                 return Ok(EndReason::Diverged);
             }
         }
-        if let Some(d) = net.send(&mut queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link) {
+        if let Some(d) = net.send(&mut queue, board.latch(), grid.t_ns(k), &mut c.link) {
             sensor_delay_ns[ring(k)] = (k, d);
         }
         while let Some(d) = queue.pop_due(Some(Instant::now().saturating_duration_since(t0).as_nanos() as Nanos + 1)) {

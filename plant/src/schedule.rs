@@ -15,7 +15,7 @@
 
 use crate::board::Board;
 use crate::network::{Impairments, SensorQueue};
-use hil_common::time::{Nanos, Tick};
+use hil_common::time::Nanos;
 use hil_common::wire::{Command, EndReason, LinkCounts, PlantCounters, Sample};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -155,13 +155,13 @@ pub fn lockstep(
             board.force_safe();
             return Ok(r);
         }
-        net.send(&mut f.queue, board.latch(), grid.t_ns(Tick(k)), &mut c.link);
-        let horizon = (k < n).then(|| grid.t_ns(Tick(k + 1)) + min_delay_ns * u64::from(pipeline));
+        net.send(&mut f.queue, board.latch(), grid.t_ns(k), &mut c.link);
+        let horizon = (k < n).then(|| grid.t_ns(k + 1) + min_delay_ns * u64::from(pipeline));
         f.hand_due(horizon, board, net, port, c)?;
         port.status(board, f.rtt_ns)?;
         f.rtt_ns = 0;
         // before integrating [t_k, t_k+1]: every answer that can act in it (at the end: all)
-        let next_ns = grid.t_ns(Tick(k + 1));
+        let next_ns = grid.t_ns(k + 1);
         let must_have = |o: &Outstanding| !pipeline || k == n || o.needed_ns < next_ns;
         if let Some(r) = f.collect(must_have, k < n, board, port, c)? {
             board.force_safe();

@@ -115,7 +115,9 @@ impl Row {
 
     /// The controller stopped tracking: watchdog, saturation or a cut-short run.
     pub fn lost_tracking(&self) -> bool {
-        self.watchdog_trips > 0 || self.saturated_ticks_1 + self.saturated_ticks_2 > 0 || self.outcome != "complete"
+        self.watchdog_trips > 0
+            || self.saturated_ticks_1 + self.saturated_ticks_2 > 0
+            || self.outcome != hil_common::wire::EndReason::Complete.describe()
     }
 
     fn new(p: &Point, s: &Summary) -> Row {
