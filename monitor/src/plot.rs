@@ -13,6 +13,18 @@ static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 /// The family every figure uses.
 pub const FAMILY: &str = "sans-serif";
 
+/// The one PNG+SVG writer: `$draw(root, args...)` drawn into a PNG and an SVG of
+/// `$size` pixels, with the shipped font registered.
+#[macro_export]
+macro_rules! png_and_svg {
+    ($draw:ident, $size:expr, $png:expr, $svg:expr $(, $arg:expr)*) => {{
+        $crate::plot::register_font();
+        $draw(&plotters::prelude::BitMapBackend::new($png, $size).into_drawing_area() $(, $arg)*)?;
+        $draw(&plotters::prelude::SVGBackend::new($svg, $size).into_drawing_area() $(, $arg)*)?;
+        Ok(())
+    }};
+}
+
 /// Registers the shipped font (once).
 pub fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
@@ -125,10 +137,7 @@ where
 
 /// Per-joint velocity error over time (the paper's figures 5-7).
 pub fn error_figure(tr: &[TickRecord], title: &str, png: &Path, svg: &Path) -> anyhow::Result<()> {
-    register_font();
-    draw_errors(&BitMapBackend::new(png, RUN_FIGURE_SIZE).into_drawing_area(), tr, title)?;
-    draw_errors(&SVGBackend::new(svg, RUN_FIGURE_SIZE).into_drawing_area(), tr, title)?;
-    Ok(())
+    crate::png_and_svg!(draw_errors, RUN_FIGURE_SIZE, png, svg, tr, title)
 }
 
 fn draw_bars<DB: DrawingBackend>(
@@ -188,10 +197,7 @@ where
 
 /// L2 mean and spread per controller (the paper's figure 8).
 pub fn l2_bars(bars: &[(String, L2Stats)], runs: u64, png: &Path, svg: &Path) -> anyhow::Result<()> {
-    register_font();
-    draw_bars(&BitMapBackend::new(png, (900, 600)).into_drawing_area(), bars, runs)?;
-    draw_bars(&SVGBackend::new(svg, (900, 600)).into_drawing_area(), bars, runs)?;
-    Ok(())
+    crate::png_and_svg!(draw_bars, (900, 600), png, svg, bars, runs)
 }
 
 fn draw_hists<DB: DrawingBackend>(
@@ -247,8 +253,5 @@ where
 
 /// Histograms of a run's timing (round trip, tick jitter, compute time).
 pub fn timing_figure(hists: &[(&str, &LatencyHist)], title: &str, png: &Path, svg: &Path) -> anyhow::Result<()> {
-    register_font();
-    draw_hists(&BitMapBackend::new(png, (1500, 500)).into_drawing_area(), hists, title)?;
-    draw_hists(&SVGBackend::new(svg, (1500, 500)).into_drawing_area(), hists, title)?;
-    Ok(())
+    crate::png_and_svg!(draw_hists, (1500, 500), png, svg, hists, title)
 }

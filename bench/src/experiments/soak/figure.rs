@@ -1,6 +1,6 @@
 //! The soak's figure: each role's RSS over time, and deadline misses against host steal.
 
-use hil_monitor::plot::{FAMILY, PALETTE, draw_legend, register_font};
+use hil_monitor::plot::{FAMILY, PALETTE, draw_legend};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -93,8 +93,5 @@ pub fn soak_figure(
     png: &Path,
     svg: &Path,
 ) -> anyhow::Result<()> {
-    register_font();
-    draw_soak(&BitMapBackend::new(png, SOAK_SIZE).into_drawing_area(), samples, windows, total_s)?;
-    draw_soak(&SVGBackend::new(svg, SOAK_SIZE).into_drawing_area(), samples, windows, total_s)?;
-    Ok(())
+    hil_monitor::png_and_svg!(draw_soak, SOAK_SIZE, png, svg, samples, windows, total_s)
 }

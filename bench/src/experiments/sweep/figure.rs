@@ -2,7 +2,7 @@
 //! colours and legend style are the monitor's).
 
 use super::{Row, curves};
-use hil_monitor::plot::{FAMILY, PALETTE, draw_legend, register_font};
+use hil_monitor::plot::{FAMILY, PALETTE, draw_legend};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -72,8 +72,5 @@ where
 
 /// Draws the sweep's curves into a PNG and an SVG.
 pub fn sweep_figure(rows: &[Row], png: &Path, svg: &Path) -> anyhow::Result<()> {
-    register_font();
-    draw_sweep(&BitMapBackend::new(png, SWEEP_SIZE).into_drawing_area(), rows)?;
-    draw_sweep(&SVGBackend::new(svg, SWEEP_SIZE).into_drawing_area(), rows)?;
-    Ok(())
+    hil_monitor::png_and_svg!(draw_sweep, SWEEP_SIZE, png, svg, rows)
 }
