@@ -422,7 +422,15 @@ fn a_full_disk_is_named_not_a_panic() {
     let out = Command::new("unshare").args(&unshare).args(["sh", "-c", &script]).output();
     let out = out.expect("unshare(1) (util-linux) runs this test in a mount namespace of its own");
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(!text.contains("mount:") && !text.contains("unshare:"), "could not make the small tmpfs: {text}");
+    let no_mount = text.contains("mount:") || text.contains("unshare:");
+    if no_mount && unsafe { libc::geteuid() } != 0 && std::env::var_os("HILBENCH_REQUIRE_ROOT_TESTS").is_none() {
+        // written past the test harness's capture, so that a skip shows in every run
+        use std::io::Write;
+        let _ =
+            writeln!(std::io::stderr(), "SKIPPED a_full_disk_is_named_not_a_panic: no mount namespace here: {text}");
+        return;
+    }
+    assert!(!no_mount, "could not make the small tmpfs: {text}");
     assert!(text.contains("exit=1"), "a full disk is an error (exit 1): {text}");
     assert!(!text.contains("panicked") && !text.contains("exit=101"), "no panic: {text}");
     assert!(text.contains("No space left on device"), "the cause is named: {text}");
