@@ -86,9 +86,7 @@ impl Rng {
 /// Attacks the bench until its end event, or `seconds`.
 pub fn attack(args: &AttackArgs) -> anyhow::Result<AttackReport> {
     let bad = |m: String| -> anyhow::Error { hil_common::exit::BadInput(m).into() };
-    if !hil_common::keys::valid_bench_id(&args.bench_id) {
-        return Err(bad(format!("--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{}`", args.bench_id)));
-    }
+    hil_common::keys::check_bench_id(&args.bench_id).map_err(|e| bad(format!("--bench-id: {e}")))?;
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         return Err(bad(format!("--seconds: must be > 0, got {}", args.seconds)));
     }

@@ -192,11 +192,7 @@ struct BoardStep {
 
 impl Step for BoardStep {
     fn step(&mut self, sample: &Sample) -> Result<StepOutput, StepError> {
-        if let Some(newest) = self.newest
-            && sample.tick <= newest
-        {
-            return Err(StepError::Stale { tick: sample.tick, newest });
-        }
+        hil_controller::control::check_fresh(self.newest, sample.tick)?;
         self.newest = Some(sample.tick);
         let start = Instant::now();
         let mut guard = self.report.lock().unwrap_or_else(std::sync::PoisonError::into_inner);

@@ -3,7 +3,6 @@
 use crate::scenario_args::ScenarioArgs;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use hil_common::keys::valid_bench_id;
 use hil_common::scenario::ClockMode;
 use hil_common::session::ZenohProfile;
 use std::path::PathBuf;
@@ -181,9 +180,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         s.clock = c;
     }
     let bench_id = args.bench_id.clone().unwrap_or_else(crate::launch::fresh_bench_id);
-    if !valid_bench_id(&bench_id) {
-        return Err(bad_input(format!("--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{bench_id}`")));
-    }
+    hil_common::keys::check_bench_id(&bench_id).map_err(|e| bad_input(format!("--bench-id: {e}")))?;
     if let Some(p) = &args.zenoh_config {
         (hil_common::session::NetworkArgs { zenoh_config: Some(p.clone()), ..Default::default() })
             .config()

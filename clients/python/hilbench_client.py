@@ -15,6 +15,7 @@ tick order; ``state`` is a dict it may keep anything in.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import struct
@@ -274,7 +275,7 @@ def serve(law: Callable[[Sample, dict], Answer], bench: Optional[Bench] = None, 
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/endpoints", str(bench.connect).replace("'", '"'))
+    conf.insert_json5("connect/endpoints", json.dumps(bench.connect))
     session = zenoh.open(conf)
     command = session.declare_publisher(
         bench.key("command"), congestion_control=zenoh.CongestionControl.BLOCK,

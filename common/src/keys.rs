@@ -40,6 +40,11 @@ pub fn valid_bench_id(id: &str) -> bool {
     !id.is_empty() && id.len() <= 64 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
+/// [`valid_bench_id`], with the message every command gives for a bad one.
+pub fn check_bench_id(id: &str) -> Result<(), String> {
+    if valid_bench_id(id) { Ok(()) } else { Err(format!("must be 1-64 of [A-Za-z0-9_-], got `{id}`")) }
+}
+
 impl BenchKeys {
     pub fn new(id: &str) -> Self {
         BenchKeys { id: id.to_owned() }

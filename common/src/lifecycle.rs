@@ -10,6 +10,10 @@
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, LazyLock};
 
+/// After a stop request, how long the controller and the monitor go on (answering,
+/// collecting) so that the plant can end the trial and its end event arrive.
+pub const STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
+
 static STOP: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 static SIGNAL: LazyLock<Arc<AtomicUsize>> = LazyLock::new(|| Arc::new(AtomicUsize::new(0)));
 

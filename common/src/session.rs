@@ -85,12 +85,8 @@ pub struct RoleArgs {
 impl RoleArgs {
     /// The validated scenario and the bench's keys.
     pub fn load(&self) -> Result<(crate::scenario::Scenario, crate::keys::BenchKeys), crate::scenario::ScenarioError> {
-        if !crate::keys::valid_bench_id(&self.bench_id) {
-            return Err(crate::scenario::ScenarioError::Flag {
-                flag: "bench-id".into(),
-                message: format!("must be 1-64 of [A-Za-z0-9_-], got `{}`", self.bench_id),
-            });
-        }
+        crate::keys::check_bench_id(&self.bench_id)
+            .map_err(|message| crate::scenario::ScenarioError::Flag { flag: "bench-id".into(), message })?;
         let s = crate::scenario::Scenario::from_file(&self.scenario)?;
         s.validate()?;
         Ok((s, crate::keys::BenchKeys::new(&self.bench_id)))
@@ -314,6 +310,10 @@ fn lock(m: &std::sync::Mutex<PresenceState>) -> std::sync::MutexGuard<'_, Presen
 /// start to tick 0).
 pub const START_REQUEST_TIMEOUT: Duration = Duration::from_secs(600);
 
+/// How long a role waits, once the plant is present, for the trial to start, unless the
+/// plant holds its `starting` token (then [`START_REQUEST_TIMEOUT`]).
+pub const START_WAIT: Duration = Duration::from_secs(10);
+
 /// How long a liveliness query for other instances of a role waits for answers.
 pub const LIVELINESS_QUERY_TIMEOUT: Duration = Duration::from_secs(1);
 
@@ -375,14 +375,17 @@ impl Presence {
         v
     }
 
-    /// The first role with more than one instance present.
+    /// The first role with more than one instance present (one lock: the plant asks
+    /// at every tick).
     pub fn duplicate(&self) -> Option<crate::keys::Role> {
-        crate::keys::Role::ALL.into_iter().find(|r| self.count(*r) > 1)
+        let s = lock(&self.state);
+        crate::keys::Role::ALL.into_iter().find(|r| s.alive.get(r).is_some_and(|set| set.len() > 1))
     }
 
-    /// A plant of this bench is waiting for a start request.
-    pub fn plant_starting(&self) -> bool {
-        lock(&self.state).starting
+    /// How long to wait for the trial to start now: [`START_REQUEST_TIMEOUT`] while a
+    /// plant holds its `starting` token, [`START_WAIT`] otherwise.
+    pub fn start_wait(&self) -> Duration {
+        if lock(&self.state).starting { START_REQUEST_TIMEOUT } else { START_WAIT }
     }
 
     /// A role that was present and is gone (and has not come back).
@@ -423,12 +426,8 @@ impl Presence {
     ) -> Result<(), SessionError> {
         let mine = mine.unwrap_or("\u{0}");
         let mut others = self.others(role, mine);
-        let replies = session
-            .liveliness()
-            .get(format!("{}/alive/{}/**", crate::keys::ROOT.to_owned() + "/" + &keys.id, role.name()))
-            .timeout(LIVELINESS_QUERY_TIMEOUT)
-            .wait()
-            .map_err(zerr)?;
+        let replies =
+            session.liveliness().get(keys.alive(role, "**")).timeout(LIVELINESS_QUERY_TIMEOUT).wait().map_err(zerr)?;
         while let Ok(reply) = replies.recv() {
             if let Ok(sample) = reply.result()
                 && let Some((r, instance)) = keys.role_of(sample.key_expr().as_str())

@@ -8,12 +8,12 @@
 //! Lower level, [`Step`] is what the serve loop calls: sample in, command and trace
 //! out. The bench's own controller ([`crate::AnyController`]) is a [`Step`].
 
-use crate::control::{StepError, StepOutput};
+use crate::control::{StepError, StepOutput, check_fresh, position_rad};
 use crate::estimator::BackwardDifference;
 use hil_common::scenario::Scenario;
 use hil_common::time::{NS_PER_S, TickGrid};
 use hil_common::trajectory::{desired_acceleration, desired_velocity};
-use hil_common::wire::{Command, ControllerTrace, Sample, counts_to_rad};
+use hil_common::wire::{Command, ControllerTrace, Sample};
 use nalgebra::Vector2;
 
 /// One step of a controller: sample k in, command k (and its trace) out.
@@ -81,16 +81,8 @@ impl<L: Law> LawStep<L> {
 
 impl<L: Law> Step for LawStep<L> {
     fn step(&mut self, s: &Sample) -> Result<StepOutput, StepError> {
-        if let Some((newest, _)) = self.last
-            && s.tick <= newest
-        {
-            return Err(StepError::Stale { tick: s.tick, newest });
-        }
-        let q = match (self.counts_per_rev, &s.exact) {
-            (Some(n), _) => [counts_to_rad(s.counts[0], n[0]), counts_to_rad(s.counts[1], n[1])],
-            (None, Some(e)) => e.q_rad,
-            (None, None) => return Err(StepError::MissingExact(s.tick)),
-        };
+        check_fresh(self.last.map(|(t, _)| t), s.tick)?;
+        let q = position_rad(self.counts_per_rev, s)?;
         let h_s = self.grid.period_s();
         let dq = self.estimator.update(s.tick, Vector2::from(q), h_s);
         let dt_s = self.last.map_or(h_s, |(j, _)| h_s * f64::from(s.tick - j));

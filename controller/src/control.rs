@@ -56,6 +56,24 @@ pub enum StepError {
     Unanswered(u32),
 }
 
+/// A sample is fresh if it is newer than the newest one used (`newest`); else stale.
+pub fn check_fresh(newest: Option<u32>, tick: u32) -> Result<(), StepError> {
+    match newest {
+        Some(newest) if tick <= newest => Err(StepError::Stale { tick, newest }),
+        _ => Ok(()),
+    }
+}
+
+/// The joint angles of a sample: its encoder counts (`counts_per_rev`), or its exact
+/// state where the scenario has no encoder.
+pub fn position_rad(counts_per_rev: Option<[i64; 2]>, s: &Sample) -> Result<[f64; 2], StepError> {
+    match (counts_per_rev, &s.exact) {
+        (Some(n), _) => Ok([counts_to_rad(s.counts[0], n[0]), counts_to_rad(s.counts[1], n[1])]),
+        (None, Some(e)) => Ok(e.q_rad),
+        (None, None) => Err(StepError::MissingExact(s.tick)),
+    }
+}
+
 /// The command for the plant and the trace for the monitor.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepOutput {
@@ -94,24 +112,12 @@ impl<T: RealField + Copy> Controller<T> {
         }
     }
 
-    fn position(&self, s: &Sample) -> Result<Vector2<f64>, StepError> {
-        match (self.cfg.encoder_counts, &s.exact) {
-            (Some(n), _) => Ok(Vector2::new(counts_to_rad(s.counts[0], n[0]), counts_to_rad(s.counts[1], n[1]))),
-            (None, Some(e)) => Ok(Vector2::from(e.q_rad)),
-            (None, None) => Err(StepError::MissingExact(s.tick)),
-        }
-    }
-
     /// Sample k in, command k out.
     pub fn step(&mut self, s: &Sample) -> Result<StepOutput, StepError> {
-        if let Some((newest, _)) = self.last
-            && s.tick <= newest
-        {
-            return Err(StepError::Stale { tick: s.tick, newest });
-        }
+        check_fresh(self.last.map(|(t, _)| t), s.tick)?;
         let c = |x: f64| -> T { nalgebra::convert(x) };
         let h_s: T = c(self.cfg.grid.period_s());
-        let q: Vector2<T> = self.position(s)?.map(c);
+        let q: Vector2<T> = Vector2::from(position_rad(self.cfg.encoder_counts, s)?).map(c);
         let dq_est = self.estimator.update(s.tick, q, h_s);
         let dq = match (self.cfg.velocity, &s.exact) {
             (VelocitySource::BackwardDifference, _) => dq_est,

@@ -6,7 +6,7 @@ use crate::control::{AnyController, StepError};
 use anyhow::Context;
 use hil_common::exit::exit_code_of;
 use hil_common::keys::Role;
-use hil_common::lifecycle::stop_requested;
+use hil_common::lifecycle::{STOP_GRACE, stop_requested};
 use hil_common::report;
 use hil_common::session::{
     Presence, RoleArgs, SessionError, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
@@ -18,12 +18,6 @@ use std::time::{Duration, Instant};
 
 /// How long the controller waits for the plant to appear.
 pub const PLANT_TIMEOUT: Duration = Duration::from_secs(30);
-/// How long the controller waits, once the plant is present, for it to start the trial
-/// (longer while the plant holds its `starting` token, up to the plant's own start wait).
-pub const START_WAIT: Duration = Duration::from_secs(10);
-/// After a stop request (signal), how long the controller goes on answering so that
-/// the plant can end the trial cleanly.
-pub const STOP_GRACE: Duration = Duration::from_secs(3);
 /// How often the main thread looks at the run's state.
 const POLL: Duration = Duration::from_millis(20);
 /// Fault injection: from this tick on, the controller sends NaN torques (the plant must
@@ -166,8 +160,7 @@ pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
         if stop_requested() && stop_at.get_or_insert_with(Instant::now).elapsed() > STOP_GRACE {
             return Err(SessionError::Interrupted.into());
         }
-        let start_wait =
-            if presence.plant_starting() { hil_common::session::START_REQUEST_TIMEOUT } else { START_WAIT };
+        let start_wait = presence.start_wait();
         if !started.load(Ordering::Relaxed) && plant_seen.elapsed() > start_wait {
             anyhow::bail!(
                 "the plant of bench {} is present but did not start the trial within {start_wait:?} \

@@ -18,6 +18,9 @@ use tungstenite::Message;
 
 /// The WebSocket subprotocol of Foxglove's live connections.
 pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
+/// What the monitor's line announcing the server holds before the address (a launcher
+/// shows lines holding it to the user).
+pub const ANNOUNCE: &str = " live at ws://";
 /// Default address of `--foxglove` (Foxglove's default connection string).
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 /// Messages queued for one client before the server drops what it cannot take.

@@ -8,7 +8,7 @@ use hil_common::keys::Role;
 use hil_common::lifecycle::stop_requested;
 use hil_common::report;
 use hil_common::run_folder::{RunFolder, write_atomic};
-use hil_common::session::{Presence, RoleArgs, START_REQUEST_TIMEOUT, declare_alive, put, stream_publisher, subscribe};
+use hil_common::session::{Presence, RoleArgs, declare_alive, put, stream_publisher, subscribe};
 use hil_common::wire::{EndReason, decode, encode};
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -47,13 +47,6 @@ pub struct MonitorArgs {
     #[arg(long, hide = true)]
     pub folder_owned_by_launcher: bool,
 }
-
-/// How long the monitor waits, once the plant is present, for the trial to start
-/// (longer while the plant holds its `starting` token).
-pub const START_WAIT: Duration = Duration::from_secs(10);
-/// After a stop request (signal), how long the monitor waits for the plant's end event
-/// before it closes the recording without it.
-pub const STOP_GRACE: Duration = Duration::from_secs(3);
 
 fn forward<T, F>(tx: &mpsc::Sender<(Instant, Record)>, wrap: F) -> impl FnMut(&[u8]) + Send + Sync + 'static
 where
@@ -133,12 +126,14 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
         } else if presence.lost_for(Role::Plant).is_some_and(|d| d >= s.timing.reconnect()) {
             cut = Some(Cut::PlantLost);
             break;
-        } else if stop_requested() && stop_at.get_or_insert_with(Instant::now).elapsed() > STOP_GRACE {
+        } else if stop_requested()
+            && stop_at.get_or_insert_with(Instant::now).elapsed() > hil_common::lifecycle::STOP_GRACE
+        {
             // the plant did not end the trial in time: close what we have
             cut = Some(Cut::Stopped);
             break;
         } else if !col.started() {
-            let wait = if presence.plant_starting() { START_REQUEST_TIMEOUT } else { START_WAIT };
+            let wait = presence.start_wait();
             if t0.elapsed() > wait {
                 anyhow::bail!(
                     "the plant of bench {} is present but did not start the trial within {wait:?} \
@@ -163,7 +158,8 @@ fn serve_foxglove(addr: &str) -> anyhow::Result<crate::foxglove::FoxgloveServer>
     let server = crate::foxglove::FoxgloveServer::start(addr, channels)
         .map_err(|e| hil_common::exit::BadInput(format!("--foxglove {addr}: {e}")))?;
     report!(
-        "monitor: Foxglove live at ws://{} (in Foxglove: Open connection, Foxglove WebSocket, this URL; layout assets/foxglove/hilbench.json)",
+        "monitor: Foxglove{}{} (in Foxglove: Open connection, Foxglove WebSocket, this URL; layout assets/foxglove/hilbench.json)",
+        crate::foxglove::ANNOUNCE,
         server.local_addr()
     );
     Ok(server)
@@ -213,7 +209,7 @@ impl Ending<'_> {
 pub enum Cut {
     /// The plant's token vanished (and did not come back within the reconnect window).
     PlantLost,
-    /// A stop request (signal) and no end event within [`STOP_GRACE`].
+    /// A stop request (signal) and no end event within [`hil_common::lifecycle::STOP_GRACE`].
     Stopped,
 }
 

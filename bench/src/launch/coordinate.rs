@@ -37,13 +37,8 @@ pub struct CoordinateArgs {
 
 /// Waits for the roles, starts the trial, returns the monitor's summary.
 pub fn coordinate(args: &CoordinateArgs) -> anyhow::Result<Summary> {
-    if !hil_common::keys::valid_bench_id(&args.bench_id) {
-        return Err(hil_common::exit::BadInput(format!(
-            "--bench-id: must be 1-64 of [A-Za-z0-9_-], got `{}`",
-            args.bench_id
-        ))
-        .into());
-    }
+    hil_common::keys::check_bench_id(&args.bench_id)
+        .map_err(|e| hil_common::exit::BadInput(format!("--bench-id: {e}")))?;
     let keys = BenchKeys::new(&args.bench_id);
     let session = args.net.open()?;
     let (tx, summaries) = mpsc::channel::<Vec<u8>>();

@@ -9,9 +9,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 
-/// A role's stderr line holding this is shown to the user as it comes.
-pub const ANNOUNCE: &str = " live at ws://";
-
 /// Lines of a role's stderr the launcher keeps to show when the role fails.
 const TAIL_LINES: usize = 12;
 
@@ -80,7 +77,7 @@ fn start(
             for line in std::io::BufReader::new(stderr).lines() {
                 let Ok(line) = line else { break };
                 // what a role announces for the user (the Foxglove address) reaches them
-                if line.contains(ANNOUNCE) {
+                if line.contains(hil_monitor::foxglove::ANNOUNCE) {
                     hil_common::report!("hilbench: {line}");
                 }
                 let written = writeln!(file, "{line}");
@@ -122,24 +119,18 @@ impl Role {
         (heard.tail.iter().cloned().collect(), heard.log_error.clone())
     }
 
-    /// Kills the role (if it runs) and reaps it.
+    /// Kills the role (if it runs) and reaps it; a user's command's whole process group
+    /// too, whatever its shell left behind.
     pub fn kill(&mut self) -> Option<ExitStatus> {
+        if self.group {
+            // SAFETY: kill(2) on the process group this role led; ESRCH if it is empty.
+            unsafe { libc::kill(-(self.child.id() as libc::pid_t), libc::SIGKILL) };
+        }
         if self.status.is_none() {
-            self.signal(libc::SIGKILL);
             let _ = self.child.kill();
             self.status = self.child.wait().ok();
-        } else if self.group {
-            self.signal_group_leftovers();
         }
         self.status
-    }
-}
-
-impl Role {
-    /// A user's command may leave children behind its shell: end its group too.
-    fn signal_group_leftovers(&self) {
-        // SAFETY: kill(2) on the process group this role led; ESRCH if it is empty.
-        unsafe { libc::kill(-(self.child.id() as libc::pid_t), libc::SIGKILL) };
     }
 }
 
