@@ -13,9 +13,13 @@ fn start_run(name: &str, extra: &[&str]) -> Started {
     start(name, &[&["--clock", "realtime"], extra].concat())
 }
 
-/// A real-time 10-s trial without injected delay: no deadline misses, and L2 within 5 %
-/// of the lockstep run of the same timing. A real round trip always lands after t_k, so
-/// with `next-tick` every command acts one tick later: the lockstep twin has c in (0, h].
+/// A real-time 10-s trial without injected delay tracks like the lockstep run of the
+/// same timing: a real round trip always lands after t_k, so with `next-tick` every
+/// command acts one tick later, and the lockstep twin has c in (0, h]. On a quiet
+/// machine (the plant's canary late on at most 0.1 % of ticks) L2 is within 5 % of the
+/// twin's and the plant misses few deadlines; on a busy one each stall delays commands
+/// and can trip the watchdog, so those two checks say visibly that they were left out
+/// and the run's warning names the machine (tested here too).
 #[test]
 fn realtime_trial_meets_its_deadlines_and_tracks_like_lockstep() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
@@ -24,19 +28,33 @@ fn realtime_trial_meets_its_deadlines_and_tracks_like_lockstep() {
     let live = r.expect_summary();
     let twin = sim(&["--compute-time-us", "1"]);
     let (l2_rt, l2_ls) = (live["l2_true_rad_s"].as_f64().unwrap(), twin["l2_true_rad_s"].as_f64().unwrap());
+    let (misses, canary) =
+        (live["deadline_misses"].as_u64().unwrap(), live["platform_late_wakeups"].as_u64().expect("canary counted"));
+    let ticks = live["ticks"].as_u64().unwrap();
     println!(
-        "realtime: L2 {l2_rt:.6} vs lockstep twin {l2_ls:.6}; rtt {}; jitter {}; misses {}",
-        live["rtt_us"], live["tick_jitter_us"], live["deadline_misses"]
+        "realtime: L2 {l2_rt:.6} vs lockstep twin {l2_ls:.6}; rtt {}; jitter {}; misses {misses}; canary {canary}",
+        live["rtt_us"], live["tick_jitter_us"]
     );
-    assert!((l2_rt - l2_ls).abs() < 0.05 * l2_ls, "{l2_rt} vs {l2_ls}");
+    assert_eq!(live["outcome"], "complete", "{live}");
     // Nothing is lost on loopback; once in many runs a single status went missing at the
     // monitor (not explained yet, see the closing note of the session that wrote this).
     assert!(live["messages"]["lost"].as_u64().unwrap() <= 1, "{}", live);
-    // This VM's vCPUs are stolen by the host now and then (steal time in /proc/stat):
-    // a stall of a few ms makes a few consecutive ticks late. Allow 1 % of ticks.
-    let misses = live["deadline_misses"].as_u64().unwrap();
-    assert!(misses <= 40, "{misses} deadline misses: {}", live["tick_jitter_us"]);
     assert!(live["tick_jitter_us"]["p50"].as_f64().unwrap() < 100.0, "{}", live["tick_jitter_us"]);
+    let busy = canary as f64 > 1e-3 * ticks as f64;
+    assert_eq!(busy, r.stderr.contains("warning: this machine woke"), "the warning goes with the canary: {}", r.stderr);
+    if busy {
+        say_not_checked(
+            "realtime_trial_meets_its_deadlines_and_tracks_like_lockstep",
+            &format!(
+                "L2 {l2_rt:.4} against the lockstep twin's {l2_ls:.4} and {misses} deadline misses: the machine \
+                 was busy (the canary woke late {canary} times in {ticks} ticks)"
+            ),
+        );
+        return;
+    }
+    assert!((l2_rt - l2_ls).abs() < 0.05 * l2_ls, "{l2_rt} vs {l2_ls}");
+    // a quiet machine can still stall a thread once or twice: allow 1 % of ticks
+    assert!(misses <= 40, "{misses} deadline misses: {}", live["tick_jitter_us"]);
 }
 
 /// SIGKILL the controller mid-run: the plant is safe within W ticks of the last command

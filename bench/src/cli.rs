@@ -226,6 +226,9 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         Some(summary) => print!("{}", summary.to_text()),
         None => report!("hilbench: no summary was written to {}", out.display()),
     }
+    if let Some(w) = result.summary.as_ref().and_then(|s| s.timing.as_ref()?.busy_warning(s.ticks)) {
+        report!("hilbench: warning: {w}");
+    }
     Ok(match (&result.summary, result.stopped_by) {
         (_, Some(sig)) => ExitCode::from(exit_code_for_signal(sig)),
         (Some(summary), None) if result.failed.is_empty() => trial_code(summary),

@@ -2,7 +2,8 @@
 //!
 //! - [`arm`]: the two-link direct-drive arm of section 4 (eq. 7, Table 1).
 //! - [`trajectory`]: the desired joint velocity, eq. (21), and its derivative.
-//! - [`time`]: simulated time as integer nanoseconds, counted in ticks of h.
+//! - [`time`]: simulated time as integer nanoseconds, counted in ticks of h;
+//!   [`canary`]: the platform's own lateness beside the real-time loop's.
 //! - [`scenario`]: the TOML scenario schema; its defaults reproduce the paper.
 //! - [`metrics`]: the L2_T criterion (eq. 24, discrete form) and the run summary.
 //! - [`wire`], [`keys`], [`session`]: postcard messages, key expressions, Zenoh set-up.
@@ -11,6 +12,7 @@
 //! - [`run_folder`]: one owner per run folder, atomic writes.
 
 pub mod arm;
+pub mod canary;
 pub mod exit;
 pub mod hist;
 pub mod impair;

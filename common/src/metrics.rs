@@ -176,6 +176,10 @@ pub struct TimingSummary {
     /// Controller compute time (us).
     pub compute_us: Percentiles,
     pub deadline_misses: u64,
+    /// Late wake-ups (> h/2) of the plant's canary, a thread that only sleeps to the same
+    /// deadlines: the machine's own lateness beside the plant's misses.
+    #[serde(default)]
+    pub platform_late_wakeups: u64,
     pub messages: MessageCounts,
     /// Encoded sizes on the wire (bytes, largest seen).
     pub sample_bytes: u64,
@@ -185,6 +189,34 @@ pub struct TimingSummary {
     /// The first watchdog trip: its tick and the tick of the command then in force.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub first_trip: Option<WatchdogTrip>,
+}
+
+impl TimingSummary {
+    /// The machine woke the canary late on more than [`crate::canary::BUSY_FRACTION`] of
+    /// the trial's ticks.
+    pub fn platform_busy(&self, ticks: u32) -> bool {
+        crate::canary::is_busy(self.platform_late_wakeups, u64::from(ticks))
+    }
+
+    /// What a busy machine does to a real-time result, for the user; None when it was
+    /// not busy.
+    pub fn busy_warning(&self, ticks: u32) -> Option<String> {
+        self.platform_busy(ticks).then(|| {
+            format!(
+                "this machine woke a thread that only sleeps to the tick deadlines more than h/2 late \
+                 {} times in {} ticks (more than {} %): a 2.5-ms loop does not tolerate that. The plant's {} \
+                 deadline misses are the machine's as much as the bench's; each stall delays commands \
+                 and can trip the watchdog, so L2 and the round trip's tail are worse than the bench \
+                 alone makes them. Use a quieter machine, isolated cores or a real-time kernel, or \
+                 lockstep for results that do not depend on the machine (README: real time on an \
+                 ordinary machine).",
+                self.platform_late_wakeups,
+                ticks,
+                crate::canary::BUSY_FRACTION * 100.0,
+                self.deadline_misses
+            )
+        })
+    }
 }
 
 /// When the watchdog first tripped.
@@ -270,7 +302,7 @@ impl Summary {
                 "round trip        p50 {:.1} us, p99 {:.1} us, max {:.1} us (injected p50 {:.1} us)\n\
                  tick jitter       p50 {:.1} us, p99 {:.1} us, max {:.1} us\n\
                  compute           p50 {:.1} us, p99 {:.1} us\n\
-                 deadline misses   {}\nmessages          sent {}, received {}, lost {}, stale {}, rejected {}\n\
+                 deadline misses   {}\nplatform          {} late wake-ups of a thread that only sleeps to the same deadlines{}\nmessages          sent {}, received {}, lost {}, stale {}, rejected {}\n\
                  wire sizes        sample {} B, command {} B\nwall time         {:.3} s\n",
                 tm.rtt_us.p50,
                 tm.rtt_us.p99,
@@ -282,6 +314,8 @@ impl Summary {
                 tm.compute_us.p50,
                 tm.compute_us.p99,
                 tm.deadline_misses,
+                tm.platform_late_wakeups,
+                if tm.platform_busy(self.ticks) { " (a busy machine: see the warning)" } else { "" },
                 tm.messages.sent,
                 tm.messages.received,
                 tm.messages.lost,

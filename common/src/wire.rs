@@ -119,6 +119,9 @@ pub struct PlantCounters {
     /// Largest sample and command payloads (bytes).
     pub sample_bytes: u64,
     pub command_bytes: u64,
+    /// Real time: late wake-ups (> h/2) of the plant's canary, a thread that only sleeps
+    /// to the same deadlines ([`crate::canary`]); 0 in lockstep.
+    pub platform_late_wakeups: u64,
 }
 
 /// Start and end of a trial (plant -> all).

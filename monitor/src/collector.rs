@@ -339,6 +339,7 @@ impl Collector {
                 tick_jitter_us: self.jitter.percentiles_us(),
                 compute_us: self.compute.percentiles_us(),
                 deadline_misses: c.deadline_misses,
+                platform_late_wakeups: c.platform_late_wakeups,
                 messages: MessageCounts {
                     sent,
                     received,

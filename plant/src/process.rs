@@ -9,6 +9,7 @@
 
 use crate::board::{Board, BoardConfig};
 use crate::network::{Impairments, SensorQueue};
+use hil_common::canary::Canary;
 use hil_common::exit::{EXIT_ABORTED, exit_code_of};
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::lifecycle::stop_requested;
@@ -38,8 +39,9 @@ pub const FORGED_SAMPLE_WAIT: Duration = Duration::from_secs(1);
 /// Real time: first deadline this long after start, so that tick 0 is on time.
 pub const START_MARGIN: Duration = Duration::from_millis(20);
 /// A tick whose sample leaves later than h / DEADLINE_SLACK_DIV after its deadline is
-/// a deadline miss: the controller then has less than half a period.
-pub const DEADLINE_SLACK_DIV: u64 = 2;
+/// a deadline miss: the controller then has less than half a period (the canary's
+/// threshold for a late wake-up, [`hil_common::canary::LATE_DIV`]).
+pub const DEADLINE_SLACK_DIV: u64 = hil_common::canary::LATE_DIV as u64;
 /// Real time: how long the plant waits after the last tick for the answers in flight.
 pub const END_GRACE: Duration = Duration::from_millis(50);
 /// Ticks of sensor delays the real-time loop remembers: answers older than this many
@@ -334,6 +336,8 @@ fn controller_gone_for_good(
     false
 }
 
+/// Real time, with the canary ([`hil_common::canary`]) sleeping to the same deadlines:
+/// its late wake-ups go in the counters beside the plant's misses.
 fn realtime(
     s: &Scenario,
     board: &mut Board,
@@ -341,12 +345,30 @@ fn realtime(
     io: &Io,
     c: &mut PlantCounters,
 ) -> anyhow::Result<EndReason> {
+    let t0 = Instant::now() + START_MARGIN;
+    let canary = Canary::start(Duration::from_nanos(board.grid().period_ns), t0)
+        .inspect_err(|e| report!("plant: no canary thread ({e}): the platform's lateness is not measured"))
+        .ok();
+    let r = realtime_ticks(s, board, net, io, c, t0);
+    if let Some(canary) = canary {
+        c.platform_late_wakeups = canary.finish().late();
+    }
+    r
+}
+
+fn realtime_ticks(
+    s: &Scenario,
+    board: &mut Board,
+    net: &mut Impairments,
+    io: &Io,
+    c: &mut PlantCounters,
+    t0: Instant,
+) -> anyhow::Result<EndReason> {
     let n = s.ticks();
     let grid = board.grid();
     let slack_ns = grid.period_ns / DEADLINE_SLACK_DIV;
     let w = u64::from(s.timing.watchdog_ticks.max(1));
     let reconnect_ticks = s.timing.reconnect_ticks();
-    let t0 = Instant::now() + START_MARGIN;
     let at = |ns: Nanos| t0 + Duration::from_nanos(ns);
     let mut queue = SensorQueue::default();
     // injected sensor delay of the recent ticks' samples, for the round trip's injected

@@ -239,3 +239,10 @@ pub fn sigkill(pid: i32) {
     let rc = unsafe { libc::kill(pid, libc::SIGKILL) };
     assert_eq!(rc, 0, "kill -9 {pid}");
 }
+
+/// Says on the real stderr (past the harness's capture, so that it shows in every run)
+/// that a test left a check out, and why.
+pub fn say_not_checked(test: &str, why: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "NOT CHECKED in {test}: {why}");
+}

@@ -102,6 +102,9 @@ pub struct SoakReport {
     /// canary was late too: those are the machine's, not the bench's.
     pub canary_misses: u64,
     pub misses_with_canary: u64,
+    /// The plant's own canary (a thread of the plant process, the summary's
+    /// `platform_late_wakeups`), and the plant's misses as a multiple of it.
+    pub plant_canary_misses: u64,
     /// Misses per window against the plant's preemptions in it, in quartiles of the
     /// windows by preemptions: (most preemptions in the quartile, misses per window).
     pub misses_by_preemption: Vec<(u64, f64)>,
@@ -173,23 +176,6 @@ pub fn windows(c: &[Counters], late_at_s: &[f64], canary_late_at_s: &[f64]) -> V
     w
 }
 
-/// The canary: sleeps to absolute deadlines every `period` (as the plant does) until
-/// `stop`; returns when (s since `start`) it woke up more than half a period late.
-fn canary(period: Duration, start: Instant, stop: &AtomicBool) -> Vec<f64> {
-    let t0 = Instant::now();
-    let mut late = Vec::new();
-    let mut k: u32 = 0;
-    while !stop.load(Ordering::Relaxed) {
-        k += 1;
-        let deadline = t0 + period * k;
-        hil_common::time::sleep_until(deadline);
-        if Instant::now().saturating_duration_since(deadline) > period / 2 {
-            late.push(start.elapsed().as_secs_f64());
-        }
-    }
-    late
-}
-
 /// The windows in quartiles by the plant's preemptions: (largest count, mean misses).
 fn by_preemption(w: &[Window]) -> Vec<(u64, f64)> {
     let mut sorted: Vec<&Window> = w.iter().collect();
@@ -251,8 +237,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     let stop = Arc::new(AtomicBool::new(false));
     let start = Instant::now();
     let period = Duration::from_nanos(l.scenario.timing.tick_ns);
-    let st = stop.clone();
-    let canary_thread = std::thread::spawn(move || canary(period, start, &st));
+    let canary = hil_common::canary::Canary::start(period, start)?;
     let mut sampler: Option<std::thread::JoinHandle<(Vec<RssSample>, Vec<Counters>)>> = None;
     let (every, total_s) = (Duration::from_secs_f64(args.every_s), args.minutes * 60.0);
     let result = launch(&l, |pids| {
@@ -262,7 +247,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     })?;
     stop.store(true, Ordering::Relaxed);
     let (samples, counters) = sampler.and_then(|h| h.join().ok()).unwrap_or_default();
-    let canary_late = canary_thread.join().unwrap_or_default();
+    let canary_late: Vec<f64> = canary.finish().late_at.iter().map(Duration::as_secs_f64).collect();
     let summary = result.summary.ok_or_else(|| anyhow::anyhow!("no summary in {}", out.display()))?;
     // when each late tick's status reached the monitor (its clock starts with ours)
     let slack_ns = l.scenario.timing.tick_ns / 2;
@@ -294,6 +279,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
         misses_by_preemption: by_preemption(&win),
         misses_in_stolen_windows: win.iter().filter(stolen).map(|w| w.misses).sum(),
         canary_misses: canary_late.len() as u64,
+        plant_canary_misses: summary.timing.as_ref().map(|t| t.platform_late_wakeups).unwrap_or(0),
         misses_with_canary: win.iter().filter(|w| w.canary_misses > 0).map(|w| w.misses).sum(),
         windows: win.len(),
         stolen_windows: win.iter().filter(stolen).count(),
@@ -356,7 +342,7 @@ fn write_csv<T: serde::Serialize>(samples: &[T], path: &std::path::Path) -> anyh
 impl SoakReport {
     pub fn to_text(&self) -> String {
         let mut t = format!(
-            "soak              {:.1} min, {} ticks, {}\ndeadline misses   {} ({} in the {} of {} windows where the host stole >= {} s; {:.1} s stolen in all)\nmisses/window     {} (quartiles of windows by the plant's preemptions: up to N preemptions, misses per window)\ncanary            {} late wake-ups of a thread that only sleeps to the same deadlines; {} of the plant's misses in windows where it was late too\nwatchdog trips    {}\nL2_T true         {:.6} rad/s\n",
+            "soak              {:.1} min, {} ticks, {}\ndeadline misses   {} ({} in the {} of {} windows where the host stole >= {} s; {:.1} s stolen in all)\nmisses/window     {} (quartiles of windows by the plant's preemptions: up to N preemptions, misses per window)\ncanary            {} late wake-ups of a thread that only sleeps to the same deadlines; {} of the plant's misses in windows where it was late too\nplant's canary    {} late wake-ups (the same, in the plant process): misses / canary {}\nwatchdog trips    {}\nL2_T true         {:.6} rad/s\n",
             self.minutes,
             self.ticks,
             self.outcome,
@@ -369,6 +355,11 @@ impl SoakReport {
             self.misses_by_preemption.iter().map(|(n, m)| format!("<={n}: {m:.2}")).collect::<Vec<_>>().join(", "),
             self.canary_misses,
             self.misses_with_canary,
+            self.plant_canary_misses,
+            match self.plant_canary_misses {
+                0 => "-".to_owned(),
+                n => format!("{:.2}", self.deadline_misses as f64 / n as f64),
+            },
             self.watchdog_trips,
             self.l2_true_rad_s
         );
