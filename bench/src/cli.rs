@@ -27,6 +27,9 @@ pub struct Cli {
 pub enum Cmd {
     /// Run a whole trial in this process (deterministic, virtual time).
     Sim(SimArgs),
+    /// Predict: the delay and jitter margins and the expected cost of each law for a
+    /// scenario, from the linearised sampled loop.
+    Analyze(SimArgs),
     /// Run a trial as three processes (plant, controller, monitor) over Zenoh.
     Run(RunArgs),
     /// The plant role alone.
@@ -164,6 +167,17 @@ fn sim(args: &SimArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn analyze(args: &SimArgs) -> anyhow::Result<ExitCode> {
+    let s = args.scenario.resolve()?;
+    let a = hil_analysis::analyze(&s);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&a)?);
+    } else {
+        print!("{}", a.to_text());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn bad_input(msg: impl std::fmt::Display) -> anyhow::Error {
     BadInput(msg.to_string()).into()
 }
@@ -289,6 +303,7 @@ pub fn main() -> ExitCode {
     }
     let result = match &cli.cmd {
         Some(Cmd::Sim(a)) => sim(a),
+        Some(Cmd::Analyze(a)) => analyze(a),
         Some(Cmd::Run(a)) => run(a),
         Some(Cmd::Plant(a)) => return hil_plant::process::main_with(a),
         Some(Cmd::Controller(a)) => return hil_controller::process::main_with(a),

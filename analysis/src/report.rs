@@ -1,0 +1,374 @@
+//! `analyze`: the predictions for a scenario, per law, as a table or JSON.
+//!
+//! Each law is linearised at frozen points along the trial's desired motion; a margin is
+//! that of the worst point (the configuration q2 where it is smallest). Frozen-time
+//! eigenvalues are not a proof for the time-varying loop: a loop can be unstable with
+//! every frozen point stable (the motion varies fast against the loop's time constants:
+//! eq. (21)'s joint 1 oscillates at 15 rad/s) or stay bounded with some unstable ones (it
+//! passes through them quickly). The predictions say where tracking is lost, not by how
+//! much; saturation, Coulomb friction and the quantisation are outside the linear loop.
+
+use crate::arm_loop::arm_loop;
+use crate::cost::{Noise, TickDelays, constant_delay_cost, random_delay_cost};
+use crate::jitter::jitter_margin_at;
+use crate::linear::{Frozen, along_trajectory, linearise};
+use crate::margins::{Policy, boundary_s, first_unstable_ticks, rho};
+use crate::sampled::Loop;
+use hil_common::scenario::{Actuation, Law, Scenario};
+use hil_plant::network::Impairments;
+use serde::Serialize;
+
+/// The largest constant delay the analysis looks at (s).
+pub const MAX_DELAY_S: f64 = 0.010;
+/// Frozen points along the trial's motion.
+pub const FROZEN_POINTS: usize = 24;
+/// Draws of the links to estimate the random delays' distribution.
+const DELAY_DRAWS: u32 = 20_000;
+
+/// The predictions for one law.
+#[derive(Debug, Clone, Serialize)]
+pub struct LawAnalysis {
+    pub law: String,
+    /// The largest constant extra delay that keeps the loop stable under the scenario's
+    /// actuation policy (ms); null when it is not stable at the scenario's own delay.
+    pub delay_margin_ms: Option<f64>,
+    /// The same in whole extra ticks with `next-tick` actuation.
+    pub delay_margin_ticks: Option<u32>,
+    /// The first unstable total delay, with the hold split at any instant (ms); null:
+    /// stable up to 10 ms.
+    pub boundary_ms: Option<f64>,
+    /// The first unstable total delay in whole ticks (`next-tick`).
+    pub unstable_ticks: Option<u32>,
+    /// Where the margin is smallest: q2 and the time on the motion.
+    pub worst_q2_rad: f64,
+    pub worst_t_s: f64,
+    /// rho at the scenario's delay, worst point.
+    pub rho_nominal: f64,
+    /// The jitter margin at the scenario's delay (ms): extra time-varying delay in
+    /// [0, J] that the small-gain bound proves harmless (at most h - f).
+    pub jitter_margin_ms: f64,
+    /// Predicted RMS velocity error of the linear loop under the noise (rad/s), at the
+    /// scenario's delay (random delays: the jump-linear loop); null: not (mean-square)
+    /// stable.
+    pub expected_rms_rad_s: Option<f64>,
+    /// Random delays: the stationary probability that the command in force is older
+    /// than one tick, and that it is older than the watchdog allows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub p_age_over_1: Option<f64>,
+    /// (total delay ms, rho) at the worst point, 0 to 10 ms.
+    pub rho_curve: Vec<(f64, f64)>,
+}
+
+/// The predictions for a scenario.
+#[derive(Debug, Clone, Serialize)]
+pub struct Analysis {
+    pub h_ms: f64,
+    pub actuation: String,
+    /// The scenario's constant command delay: K h + c + the links' least delays (ms).
+    pub nominal_delay_ms: f64,
+    /// The delay the board gives it (rounded up to a tick or a substep).
+    pub effective_delay_ms: f64,
+    /// The links draw random delays (jitter, loss, reordering).
+    pub random_delays: bool,
+    /// The scenario's own law, and its predictions at the top level.
+    pub law: String,
+    pub delay_margin_ms: Option<f64>,
+    pub delay_margin_ticks: Option<u32>,
+    pub worst_q2_rad: f64,
+    pub jitter_margin_ms: f64,
+    pub laws: Vec<LawAnalysis>,
+    /// Where the prediction can be wrong.
+    pub caveats: Vec<&'static str>,
+}
+
+pub const CAVEATS: [&str; 4] = [
+    "frozen-time eigenvalues are not a proof for a time-varying loop: the motion's configuration and velocity change as fast as the loop settles (joint 1 oscillates at 15 rad/s)",
+    "the linear loop has no torque saturation, Coulomb friction (a disturbance here) or quantisation: tracking can be lost by saturation before the predicted margin, and a poorly damped stable loop already tracks badly",
+    "the plant acts at substep boundaries; on-arrival delays are rounded up to them",
+    "random delays are taken per command, independent, in whole ticks (exact for next-tick, conservative by up to h for on-arrival); the jitter margin is a sufficient bound",
+];
+
+/// The noise of the scenario ([`crate::cost`]).
+pub fn noise(s: &Scenario) -> Noise {
+    let q = |counts: i64| if counts > 0 { std::f64::consts::TAU / counts as f64 } else { 0.0 };
+    let c = s.sensor.encoder_counts;
+    Noise {
+        position_var: [q(c[0]).powi(2) / 12.0, q(c[1]).powi(2) / 12.0],
+        torque_var: [s.friction.coulomb_nm[0].powi(2), s.friction.coulomb_nm[1].powi(2)],
+    }
+}
+
+fn policy(s: &Scenario) -> Policy {
+    let g = s.timing.grid();
+    Policy { actuation: s.timing.actuation, h_s: g.period_s(), substep_s: g.substep_ns() as f64 / 1e9 }
+}
+
+/// The constant part of a command's delay (s): K h + c and each link's least delay.
+pub fn nominal_delay_s(s: &Scenario) -> f64 {
+    let least = |l: &hil_common::scenario::LinkSection| l.spec().map(|x| x.min_delay_ns()).unwrap_or(0);
+    (s.timing.command_latency_ns() + least(&s.link.sensor) + least(&s.link.command) + least(&s.link.compute)) as f64
+        / 1e9
+}
+
+/// The links draw random delays.
+pub fn has_random_delays(s: &Scenario) -> bool {
+    [&s.link.sensor, &s.link.command, &s.link.compute].iter().any(|l| l.spec().is_ok_and(|x| {
+        x.jitter_ns > 0 || x.loss != hil_common::impair::Loss::None || x.reorder > 0.0 || matches!(x.distribution, hil_common::impair::Distribution::Table(_))
+    }))
+}
+
+/// The distribution of a command's delay in whole ticks, from the scenario's own link
+/// models: sensor delay (a sample overtaken by a newer one is never answered) + compute
+/// + command link, rounded up to a tick.
+pub fn tick_delays(s: &Scenario, max_ticks: usize) -> TickDelays {
+    let mut p = vec![0.0; max_ticks + 1];
+    let Ok(mut net) = Impairments::from_scenario(s) else { return TickDelays { p } };
+    let h = s.timing.tick_ns;
+    let n = DELAY_DRAWS;
+    let sensor: Vec<Option<u64>> =
+        (0..n).map(|k| net.sample_deliveries(k, u64::from(k) * h).into_iter().min()).collect();
+    // a sample is used if no newer one reached the controller before it
+    let mut newest_arrival = u64::MAX;
+    let mut used = vec![false; n as usize];
+    for k in (0..n as usize).rev() {
+        if let Some(at) = sensor[k] {
+            used[k] = at < newest_arrival;
+            newest_arrival = newest_arrival.min(at);
+        }
+    }
+    for k in 0..n {
+        let (Some(at), true) = (sensor[k as usize], used[k as usize]) else { continue };
+        let Some(arrive) = net.command_arrivals(k, at).into_iter().min() else { continue };
+        let ticks = (arrive - u64::from(k) * h).div_ceil(h) as usize;
+        if ticks <= max_ticks {
+            p[ticks] += 1.0 / f64::from(n);
+        }
+    }
+    TickDelays { p }
+}
+
+fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
+    let pol = policy(s);
+    let h = pol.h_s;
+    let d0 = nominal_delay_s(s);
+    let loops: Vec<Loop> =
+        points.iter().map(|p| arm_loop(&linearise(s, law, p), s.controller.velocity, h)).collect();
+    let max_ticks = (MAX_DELAY_S / h).round() as usize;
+    // whole ticks at every point; the fractional boundary searched from each point's
+    // last stable whole tick (rho grows with the delay on these loops: the scan from 0
+    // finds the same boundaries, at four times the cost)
+    let mut unstable_ticks: Option<usize> = None;
+    let mut worst = (f64::INFINITY, 0usize);
+    for (i, lp) in loops.iter().enumerate() {
+        let n = first_unstable_ticks(lp, 0, max_ticks + 1);
+        if let Some(n) = n {
+            unstable_ticks = Some(unstable_ticks.map_or(n, |m| m.min(n)));
+        }
+        let from = n.map_or(MAX_DELAY_S, |n| (n.saturating_sub(1) as f64 * h).min(MAX_DELAY_S));
+        let b = boundary_s(lp, from, MAX_DELAY_S).unwrap_or(f64::INFINITY);
+        if b < worst.0 {
+            worst = (b, i);
+        }
+    }
+    let (b, wi) = worst;
+    let boundary = b.is_finite().then_some(b);
+    let lp = &loops[wi];
+    let d0_ticks = (d0 / h - 1e-9).ceil().max(0.0) as usize;
+    let eff = pol.effective_s(d0);
+    let delay_margin_ticks = match unstable_ticks {
+        Some(n) if n > d0_ticks => Some((n - 1 - d0_ticks) as u32),
+        Some(_) => None,
+        None => Some((max_ticks + 1 - d0_ticks) as u32),
+    };
+    let delay_margin_ms = match pol.actuation {
+        // whole ticks: the first unstable tick over every point
+        Actuation::NextTick => delay_margin_ticks.map(|_| {
+            let first_bad = unstable_ticks.map_or(MAX_DELAY_S + h, |n| n as f64 * h);
+            ((first_bad - h) - d0).max(0.0) * 1e3
+        }),
+        Actuation::OnArrival => pol.margin_s(d0, boundary, MAX_DELAY_S).map(|x| x * 1e3),
+    };
+    let rho_curve: Vec<(f64, f64)> =
+        (0..=80).map(|i| MAX_DELAY_S * i as f64 / 80.0).map(|d| (d * 1e3, rho(lp, d))).collect();
+    let unscaled = crate::arm_loop::VELOCITY_ROWS.end;
+    let noise = noise(s);
+    let (expected, p_age) = if has_random_delays(s) {
+        let cap = (s.timing.watchdog_ticks.max(1) as usize).min(8);
+        let jc = random_delay_cost(lp, s.controller.velocity, &tick_delays(s, cap + 4), cap, &noise);
+        (jc.j, Some(jc.p_older))
+    } else {
+        (constant_delay_cost(lp, s.controller.velocity, eff, &noise), None)
+    };
+    LawAnalysis {
+        law: law.name().to_owned(),
+        delay_margin_ms,
+        delay_margin_ticks,
+        boundary_ms: boundary.map(|x| x * 1e3),
+        unstable_ticks: unstable_ticks.map(|n| n as u32),
+        worst_q2_rad: points[wi].q_rad[1],
+        worst_t_s: points[wi].t_s,
+        rho_nominal: rho(lp, eff),
+        jitter_margin_ms: jitter_margin_at(lp, eff, unscaled) * 1e3,
+        expected_rms_rad_s: expected.map(f64::sqrt),
+        p_age_over_1: p_age,
+        rho_curve,
+    }
+}
+
+/// The frozen points of a scenario's trial.
+pub fn frozen_points(s: &Scenario) -> Vec<Frozen> {
+    along_trajectory(s.initial.q_rad, s.duration_s, FROZEN_POINTS)
+}
+
+/// The predictions for every law of the scenario (its own first).
+pub fn analyze(s: &Scenario) -> Analysis {
+    let points = frozen_points(s);
+    let mut laws = vec![s.controller.law];
+    laws.extend(Law::ALL.iter().copied().filter(|l| *l != s.controller.law));
+    let per: Vec<LawAnalysis> = laws.iter().map(|l| analyze_law(s, *l, &points)).collect();
+    let pol = policy(s);
+    let d0 = nominal_delay_s(s);
+    let own = &per[0];
+    Analysis {
+        h_ms: pol.h_s * 1e3,
+        actuation: match s.timing.actuation {
+            Actuation::NextTick => "next-tick".into(),
+            Actuation::OnArrival => "on-arrival".into(),
+        },
+        nominal_delay_ms: d0 * 1e3,
+        effective_delay_ms: pol.effective_s(d0) * 1e3,
+        random_delays: has_random_delays(s),
+        law: own.law.clone(),
+        delay_margin_ms: own.delay_margin_ms,
+        delay_margin_ticks: own.delay_margin_ticks,
+        worst_q2_rad: own.worst_q2_rad,
+        jitter_margin_ms: own.jitter_margin_ms,
+        caveats: CAVEATS.to_vec(),
+        laws: per,
+    }
+}
+
+impl Analysis {
+    /// A table a person reads.
+    pub fn to_text(&self) -> String {
+        let opt = |x: Option<f64>, unit: &str| x.map_or("-".to_owned(), |v| format!("{v:.3}{unit}"));
+        let mut t = format!(
+            "h {:.3} ms, {} actuation, delay {:.3} ms (acts at {:.3} ms){}\n\n",
+            self.h_ms,
+            self.actuation,
+            self.nominal_delay_ms,
+            self.effective_delay_ms,
+            if self.random_delays { ", random delays on the links" } else { "" }
+        );
+        t += &format!(
+            "{:<24} {:>12} {:>8} {:>11} {:>9} {:>8} {:>8} {:>10} {:>12}\n",
+            "law", "margin ms", "ticks", "boundary", "unst. at", "worst q2", "rho", "jitter ms", "RMS rad/s"
+        );
+        for l in &self.laws {
+            t += &format!(
+                "{:<24} {:>12} {:>8} {:>11} {:>9} {:>8.3} {:>8.4} {:>10.3} {:>12}\n",
+                l.law,
+                opt(l.delay_margin_ms, ""),
+                l.delay_margin_ticks.map_or("-".to_owned(), |n| n.to_string()),
+                opt(l.boundary_ms, " ms"),
+                l.unstable_ticks.map_or("-".to_owned(), |n| format!("{n} ticks")),
+                l.worst_q2_rad,
+                l.rho_nominal,
+                l.jitter_margin_ms,
+                opt(l.expected_rms_rad_s, ""),
+            );
+        }
+        t += "\nmargin: extra constant delay that keeps the loop stable under this actuation; ticks: the same in\n\
+              whole ticks with next-tick; boundary: first unstable total delay with the hold split at any instant;\n\
+              jitter: extra time-varying delay proven harmless (small gain); RMS: the linear loop's velocity error\n\
+              under encoder and Coulomb noise. Where this can be wrong:\n";
+        for c in &self.caveats {
+            t += &format!("- {c}\n");
+        }
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linear::{at_rest, linearise};
+    use crate::margins::rho;
+    use hil_common::arm::{ArmModel, ArmParams};
+    use hil_common::scenario::VelocitySource;
+    use nalgebra::Vector2;
+
+    /// Section 3's DC-motor reduction (eqs. 10-12): with M = J and C = F constant and
+    /// g = 0 each law is a PI velocity loop, d tau = -kv' dv + ki' dz, with section 3's
+    /// gains (inverse dynamics kv' = J Kv - F, ki' = J Ki: F is cancelled by C' q'; PD with
+    /// compensation J L + Kv, F L + Ki; PD+ Kv, Ki: F acts on qd'). The linearisation
+    /// finds them; and the sampled loop of J v' = -F v + u, exact velocity, no delay
+    /// (v_k+1 = phi v_k + gamma u_k, z_k+1 = z_k - h v_k) has the characteristic
+    /// polynomial z^2 - (1 + a) z + a + h gamma ki' with a = phi - gamma kv'.
+    #[test]
+    fn the_dc_motor_reduction_gives_the_pi_loop_polynomial() {
+        let arm = ArmParams { l1_m: 0.0, lc1_m: 0.0, lc2_m: 0.0, m2_kg: 0.0, ..ArmParams::PAPER };
+        let s = Scenario { arm, ..Scenario::default() };
+        let jm = ArmModel::<f64>::new(&arm).inertia(&Vector2::zeros())[(0, 0)];
+        let f = arm.b1_nms;
+        let h = s.timing.grid().period_s();
+        for law in Law::ALL {
+            let g = law.paper_gains();
+            let (kv, ki, lam) = (g.kv[0], g.ki[0], g.ki[0] / g.kv[0]);
+            let (kv_pi, ki_pi) = match law {
+                Law::InverseDynamics => (jm * kv - f, jm * ki),
+                Law::PdCompensation => (jm * lam + kv, f * lam + ki),
+                Law::PdPlus => (kv, ki),
+            };
+            let lin = linearise(&s, law, &at_rest(0.3));
+            assert!((lin.k_dq[(0, 0)] + kv_pi).abs() < 1e-6 * kv_pi.abs(), "{law:?}: {}", lin.k_dq);
+            assert!((lin.k_z[(0, 0)] - ki_pi).abs() < 1e-6 * ki_pi.abs(), "{law:?}: {}", lin.k_z);
+            // the motor alone (joint 2 another motor, uncoupled)
+            let d = |a: f64, b: f64| nalgebra::Matrix2::new(a, 0.0, 0.0, b);
+            let motor = crate::linear::VelocityLoop {
+                a_v: d(-f / jm, -1.0),
+                b_v: d(1.0 / jm, 1.0),
+                k_dq: d(-kv_pi, -1.0),
+                k_z: d(ki_pi, 1.0),
+            };
+            let lp = crate::arm_loop::arm_loop(&motor, VelocitySource::Exact, h);
+            let cl = lp.close(crate::sampled::Delay { ticks: 0, frac_s: 0.0 });
+            // joint 1's block: rows/cols 0 (v1) and 2 (z1)
+            let sub = nalgebra::Matrix2::new(cl.f[(0, 0)], cl.f[(0, 2)], cl.f[(2, 0)], cl.f[(2, 2)]);
+            let phi = (-f / jm * h).exp();
+            let gamma = (1.0 - phi) / f;
+            let a = phi - gamma * kv_pi;
+            let want = [-(1.0 + a), a + h * gamma * ki_pi];
+            let got = [-sub.trace(), sub.determinant()];
+            for i in 0..2 {
+                assert!((got[i] - want[i]).abs() < 1e-12, "{law:?}: {got:?} vs {want:?}");
+            }
+        }
+    }
+
+    /// With no delay and the paper's gains every law is stable at every configuration.
+    #[test]
+    fn no_delay_is_stable_at_every_q2() {
+        let s = Scenario::default();
+        let h = s.timing.grid().period_s();
+        for law in Law::ALL {
+            for i in 0..=72 {
+                let q2 = -std::f64::consts::PI + std::f64::consts::TAU * f64::from(i) / 72.0;
+                for velocity in [VelocitySource::BackwardDifference, VelocitySource::Exact] {
+                    let lp = crate::arm_loop::arm_loop(&linearise(&s, law, &at_rest(q2)), velocity, h);
+                    let r = rho(&lp, 0.0);
+                    assert!(r < 1.0, "{law:?} at q2 = {q2}: rho {r}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_paper_scenario_has_whole_tick_margins_and_a_table() {
+        let a = analyze(&Scenario::default());
+        assert_eq!(a.laws.len(), 3);
+        assert!(a.laws.iter().all(|l| l.delay_margin_ticks.is_some() && l.boundary_ms.is_some()));
+        let text = a.to_text();
+        assert!(text.contains("inverse-dynamics") && text.contains("frozen-time"), "{text}");
+    }
+}
