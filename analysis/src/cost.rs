@@ -42,6 +42,8 @@ pub struct TickDelays {
 const MAX_ITERATIONS: usize = 20_000;
 const CONVERGED: f64 = 1e-10;
 const DIVERGED: f64 = 1e12;
+/// Relative size of the extrapolated remainder at which the iteration stops.
+const EXTRAPOLATED: f64 = 1e-8;
 
 /// The loop with its noise inputs: X~ = [X, eps_k-1], n = [eps_k, w_k].
 struct NoisyLoop {
@@ -144,6 +146,10 @@ pub struct JumpCost {
 
 /// J of the loop with random delays `d` (ages capped at `cap` ticks).
 pub fn random_delay_cost(lp: &Loop, velocity: VelocitySource, d: &TickDelays, cap: usize, noise: &Noise) -> JumpCost {
+    // every command arrives within `top` ticks: no age exceeds it (fewer modes, a
+    // smaller state)
+    let top = d.p.iter().rposition(|&x| x > 0.0).unwrap_or(0);
+    let cap = if d.p.iter().sum::<f64>() > 1.0 - 1e-9 { cap.min(top.max(1)) } else { cap };
     let chain = age_chain(d, cap);
     let loops: Vec<NoisyLoop> =
         (0..=cap).map(|a| noisy(lp, &lp.close_with_slots(Delay { ticks: a, frac_s: 0.0 }, cap + 1), velocity)).collect();
@@ -167,28 +173,42 @@ pub fn random_delay_cost(lp: &Loop, velocity: VelocitySource, d: &TickDelays, ca
     }
     let p_older = pi.iter().skip(2).sum();
     let dim = loops[0].f.nrows();
+    let ft: Vec<DMatrix<f64>> = loops.iter().map(|l| l.f.transpose()).collect();
     let mut q: Vec<DMatrix<f64>> = vec![DMatrix::zeros(dim, dim); cap + 1];
-    let mut last = 0.0;
+    let mut next: Vec<DMatrix<f64>> = q.clone();
+    let (mut mix, mut tmp) = (DMatrix::zeros(dim, dim), DMatrix::zeros(dim, dim));
+    let (mut last, mut last_step) = (0.0, f64::NAN);
     for it in 0..MAX_ITERATIONS {
-        let mut next = Vec::with_capacity(cap + 1);
         for b in 0..=cap {
-            let mut mix = DMatrix::zeros(dim, dim);
+            mix.fill(0.0);
             for a in 0..=cap {
                 if chain[a][b] > 0.0 {
-                    mix += &q[a] * chain[a][b];
+                    mix.zip_apply(&q[a], |m, x| *m += chain[a][b] * x);
                 }
             }
-            next.push(&loops[b].f * mix * loops[b].f.transpose() + &gwg[b] * pi[b]);
+            tmp.gemm(1.0, &loops[b].f, &mix, 0.0);
+            next[b].copy_from(&gwg[b]);
+            next[b].gemm(1.0, &tmp, &ft[b], pi[b]);
         }
-        q = next;
+        std::mem::swap(&mut q, &mut next);
         let j: f64 = q.iter().map(velocity_cost).sum();
         if !j.is_finite() || j > DIVERGED {
             return JumpCost { j: None, p_older };
         }
-        if it > 10 && (j - last).abs() <= CONVERGED * j {
+        // the sum converges geometrically: when the steps shrink by r < 1 a tick, the
+        // rest of it is step r / (1 - r) (Aitken); stop once that is negligible
+        let step = j - last;
+        let r = step / last_step;
+        if it > 10 && r.is_finite() && (0.0..1.0).contains(&r) {
+            let rest = step * r / (1.0 - r);
+            if rest.abs() <= EXTRAPOLATED * j {
+                return JumpCost { j: Some(j + rest), p_older };
+            }
+        }
+        if it > 10 && step.abs() <= CONVERGED * j {
             return JumpCost { j: Some(j), p_older };
         }
-        last = j;
+        (last, last_step) = (j, step);
     }
     JumpCost { j: None, p_older }
 }

@@ -9,6 +9,7 @@
 //! - [`jitter`]: the jitter margin by a small-gain bound on the sampled loop.
 //! - [`cost`]: the stationary cost of the loop under noise and random delays.
 //! - [`report`]: [`analyze`] of a scenario, as a table or JSON.
+//! - [`predict`]: one law's loops built once, many scenarios' predictions on them.
 
 pub mod arm_loop;
 pub mod cost;
@@ -16,6 +17,7 @@ pub mod expm;
 pub mod jitter;
 pub mod linear;
 pub mod margins;
+pub mod predict;
 pub mod report;
 pub mod sampled;
 

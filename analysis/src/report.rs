@@ -23,7 +23,7 @@ pub const MAX_DELAY_S: f64 = 0.010;
 /// Frozen points along the trial's motion.
 pub const FROZEN_POINTS: usize = 24;
 /// Draws of the links to estimate the random delays' distribution.
-const DELAY_DRAWS: u32 = 20_000;
+const DELAY_DRAWS: u32 = 4_000;
 
 /// The predictions for one law.
 #[derive(Debug, Clone, Serialize)]
@@ -98,7 +98,7 @@ pub fn noise(s: &Scenario) -> Noise {
     }
 }
 
-fn policy(s: &Scenario) -> Policy {
+pub fn policy(s: &Scenario) -> Policy {
     let g = s.timing.grid();
     Policy { actuation: s.timing.actuation, h_s: g.period_s(), substep_s: g.substep_ns() as f64 / 1e9 }
 }
@@ -370,5 +370,50 @@ mod tests {
         assert!(a.laws.iter().all(|l| l.delay_margin_ticks.is_some() && l.boundary_ms.is_some()));
         let text = a.to_text();
         assert!(text.contains("inverse-dynamics") && text.contains("frozen-time"), "{text}");
+    }
+}
+
+#[cfg(test)]
+mod cost_tests {
+    use super::*;
+    use crate::cost::{TickDelays, constant_delay_cost, random_delay_cost};
+    use crate::linear::linearise;
+    use hil_common::scenario::VelocitySource;
+
+    /// A "random" delay that is always one tick is the constant delay of one tick: the
+    /// jump-linear cost and the Lyapunov cost agree.
+    #[test]
+    fn a_certain_delay_costs_what_the_constant_one_does() {
+        let s = Scenario::default();
+        let h = s.timing.grid().period_s();
+        let p = frozen_points(&s)[5];
+        let lp = arm_loop(&linearise(&s, Law::PdPlus, &p), VelocitySource::BackwardDifference, h);
+        let n = noise(&s);
+        let constant = constant_delay_cost(&lp, VelocitySource::BackwardDifference, h, &n).unwrap();
+        let jump = random_delay_cost(&lp, VelocitySource::BackwardDifference, &TickDelays { p: vec![0.0, 1.0] }, 4, &n);
+        assert!((jump.j.unwrap() - constant).abs() < 1e-4 * constant, "{jump:?} vs {constant}");
+        assert_eq!(jump.p_older, 0.0);
+        // and three ticks (unstable for PD+) diverge
+        let three = random_delay_cost(&lp, VelocitySource::BackwardDifference, &TickDelays { p: vec![0.0, 0.0, 0.0, 1.0] }, 4, &n);
+        assert_eq!(three.j, None);
+    }
+}
+
+#[cfg(test)]
+mod timing_probe {
+    #[test]
+    #[ignore]
+    fn probe() {
+        use super::*;
+        let mut s = Scenario::default();
+        s.link.sensor.netem = "delay 3ms 1ms".into();
+        let t = std::time::Instant::now();
+        let d = tick_delays(&s, 8);
+        eprintln!("tick_delays {:?} {:?}", t.elapsed(), d);
+        let p = frozen_points(&s)[5];
+        let lp = arm_loop(&linearise(&s, Law::PdPlus, &p), s.controller.velocity, 0.0025);
+        let t = std::time::Instant::now();
+        let j = crate::cost::random_delay_cost(&lp, s.controller.velocity, &d, 4, &noise(&s));
+        eprintln!("jump {:?} {:?}", t.elapsed(), j);
     }
 }

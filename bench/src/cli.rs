@@ -279,6 +279,19 @@ fn soak(args: &crate::experiments::soak::SoakArgs) -> anyhow::Result<ExitCode> {
 fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode> {
     let start = std::time::Instant::now();
     let rows = crate::experiments::sweep::sweep(args)?;
+    let ms = |x: Option<f64>| x.map_or("beyond the grid".to_owned(), |v| format!("{v:.1} ms"));
+    for ((law, jitter_us, loss), predicted, measured) in crate::experiments::sweep::onsets(&rows) {
+        report!(
+            "hilbench sweep: {law}, jitter {:.1} ms, loss {:.1} %: predicted unstable from {}, stopped tracking from {}",
+            jitter_us / 1e3,
+            loss * 100.0,
+            ms(predicted),
+            ms(measured)
+        );
+    }
+    if let Some((rho, n)) = crate::experiments::sweep::rank_correlation(&rows) {
+        report!("hilbench sweep: predicted RMS against measured L2: Spearman rank correlation {rho:.3} over {n} rows");
+    }
     report!(
         "hilbench sweep: {} rows in {} ({:.1} s); figure {}",
         rows.len(),

@@ -11,6 +11,7 @@ use crate::launch::{Launch, launch};
 use crate::scenario_args::ScenarioArgs;
 use anyhow::Context;
 use hil_common::impair::{parse_duration_ns, parse_probability};
+use hil_analysis::predict::{Prediction, Predictor};
 use hil_common::metrics::Summary;
 use hil_common::scenario::{ClockMode, Law, Scenario};
 use serde::{Deserialize, Serialize};
@@ -42,6 +43,9 @@ pub struct SweepArgs {
     /// Jitter levels (uniform, netem's default shape): a list, e.g. 0,0.5ms,1ms.
     #[arg(long, default_value = "0")]
     pub jitter: String,
+    /// Shape of the jitter: uniform (netem's default), normal, pareto, paretonormal.
+    #[arg(long, default_value = "uniform", value_parser = ["uniform", "normal", "pareto", "paretonormal"])]
+    pub distribution: String,
     /// Loss levels of the sensor link: a list, e.g. 0,1%.
     #[arg(long, default_value = "0")]
     pub loss: String,
@@ -56,6 +60,9 @@ pub struct SweepArgs {
     pub jobs: Option<usize>,
     #[arg(long, value_enum, default_value_t = Engine::Processes)]
     pub engine: Engine,
+    /// Leave out the linearised loop's predictions (the predicted columns are NaN).
+    #[arg(long)]
+    pub no_predictions: bool,
     /// Largest grid accepted (runs); a bigger one is refused with its count.
     #[arg(long, default_value_t = DEFAULT_MAX_RUNS)]
     pub max_runs: u64,
@@ -68,6 +75,8 @@ pub const DEFAULT_MAX_RUNS: u64 = 100_000;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Point {
     pub law: Law,
+    /// The jitter's shape (a netem distribution name).
+    pub distribution: &'static str,
     pub delay_ns: u64,
     pub jitter_ns: u64,
     pub loss: f64,
@@ -76,9 +85,10 @@ pub struct Point {
 
 impl Point {
     /// The key of its row in sweep.csv (the same as [`Row::key`]).
-    fn key(&self) -> (String, u64, u64, u64, u64) {
+    fn key(&self) -> (String, String, u64, u64, u64, u64) {
         (
             self.law.name().into(),
+            self.distribution.into(),
             (self.delay_ns as f64 / 1e3).to_bits(),
             (self.jitter_ns as f64 / 1e3).to_bits(),
             self.loss.to_bits(),
@@ -93,6 +103,9 @@ pub struct Row {
     pub controller: String,
     pub delay_us: f64,
     pub jitter_us: f64,
+    /// The jitter's shape.
+    #[serde(default = "uniform")]
+    pub distribution: String,
     pub loss: f64,
     pub seed: u64,
     pub l2_true_rad_s: f64,
@@ -106,11 +119,28 @@ pub struct Row {
     pub samples_lost: u64,
     pub commands_late: u64,
     pub outcome: String,
+    /// The linearised sampled loop's prediction for this point (`hilbench analyze`):
+    /// stable (mean-square, with random delays), the largest spectral radius over the
+    /// motion at the constant delay, and the expected RMS velocity error (NaN: unstable).
+    #[serde(default)]
+    pub predicted_stable: bool,
+    #[serde(default = "nan")]
+    pub predicted_rho: f64,
+    #[serde(default = "nan")]
+    pub predicted_rms_rad_s: f64,
+}
+
+fn uniform() -> String {
+    "uniform".into()
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 impl Row {
-    fn key(&self) -> (String, u64, u64, u64, u64) {
-        (self.controller.clone(), self.delay_us.to_bits(), self.jitter_us.to_bits(), self.loss.to_bits(), self.seed)
+    fn key(&self) -> (String, String, u64, u64, u64, u64) {
+        (self.controller.clone(), self.distribution.clone(), self.delay_us.to_bits(), self.jitter_us.to_bits(), self.loss.to_bits(), self.seed)
     }
 
     /// The controller stopped tracking: watchdog, saturation or a cut-short run.
@@ -120,12 +150,13 @@ impl Row {
             || self.outcome != hil_common::wire::EndReason::Complete.describe()
     }
 
-    fn new(p: &Point, s: &Summary) -> Row {
+    fn new(p: &Point, s: &Summary, pred: &Prediction) -> Row {
         let t = &s.tracking;
         Row {
             controller: p.law.name().into(),
             delay_us: p.delay_ns as f64 / 1e3,
             jitter_us: p.jitter_ns as f64 / 1e3,
+            distribution: p.distribution.into(),
             loss: p.loss,
             seed: p.seed,
             l2_true_rad_s: t.l2_true_rad_s,
@@ -139,6 +170,9 @@ impl Row {
             samples_lost: s.link.samples_lost,
             commands_late: s.link.commands_late,
             outcome: s.outcome.clone(),
+            predicted_stable: pred.stable,
+            predicted_rho: pred.rho,
+            predicted_rms_rad_s: pred.rms_rad_s,
         }
     }
 }
@@ -212,7 +246,7 @@ pub fn scenario_of(base: &Scenario, p: &Point) -> Scenario {
     s.clock = ClockMode::Lockstep;
     let mut netem = format!("delay {}ns", p.delay_ns);
     if p.jitter_ns > 0 {
-        netem += &format!(" {}ns", p.jitter_ns);
+        netem += &format!(" {}ns distribution {}", p.jitter_ns, p.distribution);
     }
     if p.loss > 0.0 {
         netem += &format!(" loss {}", p.loss);
@@ -245,6 +279,7 @@ fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -
 /// The grid of a sweep, checked and counted before anything is allocated.
 pub struct Grid {
     pub laws: Vec<Law>,
+    pub distribution: &'static str,
     pub delays: Durations,
     pub jitters: Durations,
     pub losses: Vec<f64>,
@@ -268,7 +303,11 @@ impl Grid {
         if args.jobs == Some(0) {
             return Err(bad("--jobs", "must be at least 1, got 0"));
         }
-        let g = Grid { laws, delays, jitters, losses, seeds: args.seeds, first_seed: base.seed };
+        let distribution = ["uniform", "normal", "pareto", "paretonormal"]
+            .into_iter()
+            .find(|d| *d == args.distribution)
+            .ok_or_else(|| bad("--distribution", format!("unknown distribution `{}`", args.distribution)))?;
+        let g = Grid { laws, distribution, delays, jitters, losses, seeds: args.seeds, first_seed: base.seed };
         let runs = g.runs();
         if runs > u128::from(args.max_runs) {
             return Err(bad(
@@ -298,6 +337,7 @@ impl Grid {
                     self.delays.iter().flat_map(move |delay_ns| {
                         (0..self.seeds).map(move |i| Point {
                             law,
+                            distribution: self.distribution,
                             delay_ns,
                             jitter_ns,
                             loss,
@@ -330,9 +370,16 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let queue = Mutex::new(todo.enumerate());
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     let errors: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));
+    // each law's linearised loops, built once for every point
+    let predictors: Vec<(Law, Predictor)> = if args.no_predictions {
+        Vec::new()
+    } else {
+        grid.laws.iter().map(|&l| (l, Predictor::new(&base, l))).collect()
+    };
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             let (queue, writer, errors, bar, base) = (&queue, writer.clone(), errors.clone(), bar.clone(), &base);
+            let predictors = &predictors;
             let (engine, out) = (args.engine, args.out.clone());
             scope.spawn(move || {
                 loop {
@@ -343,8 +390,13 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
                     let id = format!("sweep-{}-{i}", std::process::id());
                     match run_point(engine, base, &p, &out, &id) {
                         Ok(s) => {
+                            let pred = predictors
+                                .iter()
+                                .find(|(l, _)| *l == p.law)
+                                .map(|(_, pr)| pr.at(&scenario_of(base, &p)))
+                                .unwrap_or(Prediction { stable: false, rho: f64::NAN, rms_rad_s: f64::NAN });
                             if let Ok(mut w) = writer.lock() {
-                                let _ = w.serialize(Row::new(&p, &s));
+                                let _ = w.serialize(Row::new(&p, &s, &pred));
                                 let _ = w.flush();
                             }
                         }
@@ -372,6 +424,56 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     Ok(rows)
 }
 
+/// Per curve (controller, jitter, loss): the first delay (ms) the linear loop predicts
+/// unstable and the first at which the runs stopped tracking (None: not in the grid).
+pub fn onsets(rows: &[Row]) -> Vec<((String, f64, f64), Option<f64>, Option<f64>)> {
+    curves(rows)
+        .into_iter()
+        .map(|(k, stats)| {
+            let predicted = stats.iter().find(|s| !s.predicted_stable).map(|s| s.delay_ms);
+            let measured = stats.iter().find(|s| s.lost_tracking).map(|s| s.delay_ms);
+            (k, predicted, measured)
+        })
+        .collect()
+}
+
+/// Spearman's rank correlation between the predicted RMS error and the measured L2 over
+/// the rows where both are finite (None: fewer than three such rows, or no spread).
+pub fn rank_correlation(rows: &[Row]) -> Option<(f64, usize)> {
+    let pairs: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r.predicted_rms_rad_s.is_finite() && r.l2_true_rad_s.is_finite())
+        .map(|r| (r.predicted_rms_rad_s, r.l2_true_rad_s))
+        .collect();
+    if pairs.len() < 3 {
+        return None;
+    }
+    // ranks with ties averaged
+    let ranks = |v: Vec<f64>| -> Vec<f64> {
+        let mut idx: Vec<usize> = (0..v.len()).collect();
+        idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+        let mut r = vec![0.0; v.len()];
+        let mut i = 0;
+        while i < idx.len() {
+            let mut j = i;
+            while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
+                j += 1;
+            }
+            for &k in &idx[i..=j] {
+                r[k] = (i + j) as f64 / 2.0;
+            }
+            i = j + 1;
+        }
+        r
+    };
+    let (a, b) = (ranks(pairs.iter().map(|p| p.0).collect()), ranks(pairs.iter().map(|p| p.1).collect()));
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(&b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let (va, vb): (f64, f64) = (a.iter().map(|x| (x - ma).powi(2)).sum(), b.iter().map(|y| (y - mb).powi(2)).sum());
+    (va > 0.0 && vb > 0.0).then(|| (cov / (va * vb).sqrt(), pairs.len()))
+}
+
 /// Mean and spread over seeds of the rows of one curve point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stat {
@@ -380,6 +482,9 @@ pub struct Stat {
     pub min: f64,
     pub max: f64,
     pub lost_tracking: bool,
+    /// Predicted: stable at this delay, and the expected RMS error (mean over seeds).
+    pub predicted_stable: bool,
+    pub predicted_rms: f64,
 }
 
 /// The curves of a sweep: (controller, jitter_us, loss) -> points sorted by delay.
@@ -409,6 +514,8 @@ pub fn curves(rows: &[Row]) -> Vec<((String, f64, f64), Vec<Stat>)> {
                         min: l2.iter().copied().fold(f64::INFINITY, f64::min),
                         max: l2.iter().copied().fold(f64::NEG_INFINITY, f64::max),
                         lost_tracking: at.iter().any(|r| r.lost_tracking()),
+                        predicted_stable: at.iter().all(|r| r.predicted_stable),
+                        predicted_rms: at.iter().map(|r| r.predicted_rms_rad_s).sum::<f64>() / at.len() as f64,
                     }
                 })
                 .collect();
@@ -440,6 +547,7 @@ mod tests {
             controller: "pd-plus".into(),
             delay_us: d,
             jitter_us: 0.0,
+            distribution: "uniform".into(),
             loss: 0.0,
             seed,
             l2_true_rad_s: l2,
@@ -453,11 +561,31 @@ mod tests {
             samples_lost: 0,
             commands_late: 0,
             outcome: "complete".into(),
+            predicted_stable: trips == 0,
+            predicted_rho: 0.9,
+            predicted_rms_rad_s: l2 / 2.0,
         };
         let rows = vec![row(0.0, 0, 1.0, 0), row(0.0, 1, 3.0, 0), row(1000.0, 0, 5.0, 2)];
         let c = curves(&rows);
         assert_eq!(c.len(), 1);
-        assert_eq!(c[0].1[0], Stat { delay_ms: 0.0, mean: 2.0, min: 1.0, max: 3.0, lost_tracking: false });
-        assert!(c[0].1[1].lost_tracking);
+        let want = Stat {
+            delay_ms: 0.0,
+            mean: 2.0,
+            min: 1.0,
+            max: 3.0,
+            lost_tracking: false,
+            predicted_stable: true,
+            predicted_rms: 1.0,
+        };
+        assert_eq!(c[0].1[0], want);
+        assert!(c[0].1[1].lost_tracking && !c[0].1[1].predicted_stable);
+        // predicted = measured / 2 on every row: the ranks agree exactly
+        let (rho, n) = rank_correlation(&rows).unwrap();
+        assert!((rho - 1.0).abs() < 1e-12 && n == 3, "{rho}");
+        let mut reversed = rows.clone();
+        for r in &mut reversed {
+            r.predicted_rms_rad_s = 1.0 / r.l2_true_rad_s;
+        }
+        assert!((rank_correlation(&reversed).unwrap().0 + 1.0).abs() < 1e-12);
     }
 }

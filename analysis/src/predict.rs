@@ -1,0 +1,94 @@
+//! Predictions for many scenarios of one law: the linearised loops built once, then
+//! each scenario's delay and noise evaluated on them (what `hilbench sweep` adds to each
+//! row of sweep.csv).
+
+use crate::arm_loop::arm_loop;
+use crate::cost::{constant_delay_cost, random_delay_cost};
+use crate::linear::linearise;
+use crate::margins::rho;
+use crate::report::{frozen_points, has_random_delays, nominal_delay_s, noise, policy, tick_delays};
+use crate::sampled::Loop;
+use hil_common::scenario::{Law, Scenario};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// The loops of one law at the frozen points of a base scenario, and the predictions
+/// made so far (by the scenario's delays and noise: the seed does not enter).
+#[derive(Debug)]
+pub struct Predictor {
+    loops: Vec<Loop>,
+    /// The point whose loop is nearest to instability at one tick of delay: the cost
+    /// is computed there.
+    worst: usize,
+    made: Mutex<HashMap<String, Arc<OnceLock<Prediction>>>>,
+}
+
+/// What the linear loop predicts for one scenario.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Prediction {
+    /// Stable at every frozen point (random delays: mean-square stable at the worst).
+    pub stable: bool,
+    /// The largest spectral radius over the frozen points at the constant delay.
+    pub rho: f64,
+    /// Predicted RMS velocity error (rad/s); NaN when not stable.
+    pub rms_rad_s: f64,
+}
+
+impl Predictor {
+    /// `base` gives the arm, gains, model error, velocity source, period and motion.
+    pub fn new(base: &Scenario, law: Law) -> Predictor {
+        let h = base.timing.grid().period_s();
+        let loops: Vec<Loop> = frozen_points(base)
+            .iter()
+            .map(|p| arm_loop(&linearise(base, law, p), base.controller.velocity, h))
+            .collect();
+        let worst = (0..loops.len()).max_by(|&a, &b| rho(&loops[a], h).total_cmp(&rho(&loops[b], h))).unwrap_or(0);
+        Predictor { loops, worst, made: Mutex::new(HashMap::new()) }
+    }
+
+    /// The prediction for scenario `s` (the base's law and arm, its own delays and noise;
+    /// random delays are drawn with the seed of the first scenario of its kind).
+    pub fn at(&self, s: &Scenario) -> Prediction {
+        // constant delays: the prediction depends on the effective delay and the noise
+        // only (many delays act at the same tick)
+        let n = noise(s);
+        let key = if has_random_delays(s) {
+            format!(
+                "random {:?} {} {} {:?} {:?} {:?} {:?} {}",
+                s.timing.actuation,
+                s.timing.compute_time_us,
+                s.timing.delay_ticks,
+                s.link.sensor.netem,
+                s.link.command.netem,
+                s.link.compute.netem,
+                n,
+                s.timing.watchdog_ticks
+            )
+        } else {
+            format!("constant {} {:?}", policy(s).effective_s(nominal_delay_s(s)).to_bits(), n)
+        };
+        // one computation per kind, however many workers ask for it at once
+        let cell = match self.made.lock() {
+            Ok(mut m) => m.entry(key).or_default().clone(),
+            Err(_) => return self.predict(s),
+        };
+        *cell.get_or_init(|| self.predict(s))
+    }
+
+    /// [`Predictor::at`] without the memory of earlier predictions.
+    pub fn predict(&self, s: &Scenario) -> Prediction {
+        let pol = policy(s);
+        let eff = pol.effective_s(nominal_delay_s(s));
+        let r = self.loops.iter().map(|lp| rho(lp, eff)).fold(0.0, f64::max);
+        let lp = &self.loops[self.worst];
+        let n = noise(s);
+        let (stable, j) = if has_random_delays(s) {
+            let cap = (s.timing.watchdog_ticks.max(1) as usize).min(8);
+            let jc = random_delay_cost(lp, s.controller.velocity, &tick_delays(s, cap + 4), cap, &n);
+            (jc.j.is_some() && r < 1.0, jc.j)
+        } else {
+            (r < 1.0, constant_delay_cost(lp, s.controller.velocity, eff, &n))
+        };
+        Prediction { stable, rho: r, rms_rad_s: if stable { j.map_or(f64::NAN, f64::sqrt) } else { f64::NAN } }
+    }
+}
