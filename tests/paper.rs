@@ -74,3 +74,37 @@ fn paper_command_writes_figures_and_report() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The figure-8 study: its lines, its verdicts computed from the numbers, and one finding
+/// that can fail: with one tick of delay (the DAC written at the next interrupt) PD with
+/// compensation tracks better than inverse dynamics (measured: 0.046 against 0.052).
+#[test]
+fn the_study_lines_and_the_one_tick_finding() {
+    use hilbench::experiments::paper::study::{Change, candidates, combinations, report, run_lines};
+    let one_tick = vec![Change::ComputeNextTick(50.0)];
+    assert!(candidates().contains(&one_tick));
+    let lines = run_lines(&[vec![], one_tick.clone()], 3, 0, 2, &|| {});
+    assert_eq!(lines.len(), 2);
+    let (base, tick) = (&lines[0], &lines[1]);
+    let mean = |l: &hilbench::experiments::paper::study::Line, law: Law| l.get(law).0.mean;
+    assert!(
+        mean(tick, Law::PdCompensation) < mean(tick, Law::InverseDynamics),
+        "one tick: PDC {} vs ID {}",
+        mean(tick, Law::PdCompensation),
+        mean(tick, Law::InverseDynamics)
+    );
+    // the paper's scenario: inverse dynamics is best here, so neither statement holds
+    assert!(mean(base, Law::InverseDynamics) < mean(base, Law::PdCompensation));
+    for l in &lines {
+        let (id, pdc, pdp) = (mean(l, Law::InverseDynamics), mean(l, Law::PdCompensation), mean(l, Law::PdPlus));
+        assert_eq!(l.verdict.pdc_best, pdc < id && pdc < pdp);
+        assert_eq!(l.verdict.id_worst, id > pdc && id > pdp);
+    }
+    let combos = combinations(&lines);
+    let md = report(&lines, &[], 3);
+    let row = md.lines().find(|r| r.starts_with("| compute 50 us, DAC at the next tick |")).expect("the one-tick row");
+    assert!(row.ends_with(if tick.verdict.id_worst { "| yes |" } else { "| no |" }), "{row}");
+    assert!(md.contains("### Findings"), "{md}");
+    // a single mover makes no pair with itself
+    assert!(combos.iter().all(|c| c.len() == 2));
+}

@@ -21,6 +21,9 @@ pub struct Predictor {
     /// is computed there.
     worst: usize,
     made: Mutex<HashMap<String, Arc<OnceLock<Prediction>>>>,
+    /// Random delays are drawn with the base scenario's seed: a prediction does not
+    /// depend on which row asked first.
+    seed: u64,
 }
 
 /// What the linear loop predicts for one scenario.
@@ -43,7 +46,7 @@ impl Predictor {
             .map(|p| arm_loop(&linearise(base, law, p), base.controller.velocity, h))
             .collect();
         let worst = (0..loops.len()).max_by(|&a, &b| rho(&loops[a], h).total_cmp(&rho(&loops[b], h))).unwrap_or(0);
-        Predictor { loops, worst, made: Mutex::new(HashMap::new()) }
+        Predictor { loops, worst, made: Mutex::new(HashMap::new()), seed: base.seed }
     }
 
     /// The prediction for scenario `s` (the base's law and arm, its own delays and noise;
@@ -72,7 +75,7 @@ impl Predictor {
             Ok(mut m) => m.entry(key).or_default().clone(),
             Err(_) => return self.predict(s),
         };
-        *cell.get_or_init(|| self.predict(s))
+        *cell.get_or_init(|| self.predict(&Scenario { seed: self.seed, ..s.clone() }))
     }
 
     /// [`Predictor::at`] without the memory of earlier predictions.

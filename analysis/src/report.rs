@@ -44,6 +44,11 @@ pub struct LawAnalysis {
     pub worst_t_s: f64,
     /// rho at the scenario's delay, worst point.
     pub rho_nominal: f64,
+    /// The velocity loop's rates at the worst point (1/s): the eigenvalues of
+    /// -(A_v + B_v K_dq), dv' = -R dv + ... (real parts, smaller first). A loop of rate k
+    /// with a delay d loses its phase margin near d = pi / (2 k): the faster joint sets
+    /// the margin.
+    pub loop_rates_per_s: [f64; 2],
     /// The jitter margin at the scenario's delay (ms): extra time-varying delay in
     /// [0, J] that the small-gain bound proves harmless (at most h - f).
     pub jitter_margin_ms: f64,
@@ -173,6 +178,11 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
     let (b, wi) = worst;
     let boundary = b.is_finite().then_some(b);
     let lp = &loops[wi];
+    let lin = linearise(s, law, &points[wi]);
+    let r = -(lin.a_v + lin.b_v * lin.k_dq);
+    let (half_tr, det) = (r.trace() / 2.0, r.determinant());
+    let disc = half_tr * half_tr - det;
+    let loop_rates_per_s = if disc >= 0.0 { [half_tr - disc.sqrt(), half_tr + disc.sqrt()] } else { [half_tr, half_tr] };
     let d0_ticks = (d0 / h - 1e-9).ceil().max(0.0) as usize;
     let eff = pol.effective_s(d0);
     let delay_margin_ticks = match unstable_ticks {
@@ -208,6 +218,7 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
         worst_q2_rad: points[wi].q_rad[1],
         worst_t_s: points[wi].t_s,
         rho_nominal: rho(lp, eff),
+        loop_rates_per_s,
         jitter_margin_ms: jitter_margin_at(lp, eff, unscaled) * 1e3,
         expected_rms_rad_s: expected.map(f64::sqrt),
         p_age_over_1: p_age,
@@ -261,18 +272,19 @@ impl Analysis {
             if self.random_delays { ", random delays on the links" } else { "" }
         );
         t += &format!(
-            "{:<24} {:>12} {:>8} {:>11} {:>9} {:>8} {:>8} {:>10} {:>12}\n",
-            "law", "margin ms", "ticks", "boundary", "unst. at", "worst q2", "rho", "jitter ms", "RMS rad/s"
+            "{:<18} {:>9} {:>6} {:>11} {:>9} {:>8} {:>15} {:>7} {:>9} {:>9}\n",
+            "law", "margin ms", "ticks", "boundary", "unst. at", "worst q2", "rates 1/s", "rho", "jitter ms", "RMS rad/s"
         );
         for l in &self.laws {
             t += &format!(
-                "{:<24} {:>12} {:>8} {:>11} {:>9} {:>8.3} {:>8.4} {:>10.3} {:>12}\n",
+                "{:<18} {:>9} {:>6} {:>11} {:>9} {:>8.3} {:>15} {:>7.4} {:>9.3} {:>9}\n",
                 l.law,
                 opt(l.delay_margin_ms, ""),
                 l.delay_margin_ticks.map_or("-".to_owned(), |n| n.to_string()),
                 opt(l.boundary_ms, " ms"),
                 l.unstable_ticks.map_or("-".to_owned(), |n| format!("{n} ticks")),
                 l.worst_q2_rad,
+                format!("{:.0}, {:.0}", l.loop_rates_per_s[0], l.loop_rates_per_s[1]),
                 l.rho_nominal,
                 l.jitter_margin_ms,
                 opt(l.expected_rms_rad_s, ""),
@@ -280,6 +292,7 @@ impl Analysis {
         }
         t += "\nmargin: extra constant delay that keeps the loop stable under this actuation; ticks: the same in\n\
               whole ticks with next-tick; boundary: first unstable total delay with the hold split at any instant;\n\
+              rates: the velocity loop's eigen-rates at the worst configuration (the faster sets the margin);\n\
               jitter: extra time-varying delay proven harmless (small gain); RMS: the linear loop's velocity error\n\
               under encoder and Coulomb noise. Where this can be wrong:\n";
         for c in &self.caveats {

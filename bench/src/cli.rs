@@ -280,13 +280,15 @@ fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode
     let start = std::time::Instant::now();
     let rows = crate::experiments::sweep::sweep(args)?;
     let ms = |x: Option<f64>| x.map_or("beyond the grid".to_owned(), |v| format!("{v:.1} ms"));
-    for ((law, jitter_us, loss), predicted, measured) in crate::experiments::sweep::onsets(&rows) {
+    for o in crate::experiments::sweep::onsets(&rows) {
+        let (law, jitter_us, loss) = &o.curve;
         report!(
-            "hilbench sweep: {law}, jitter {:.1} ms, loss {:.1} %: predicted unstable from {}, stopped tracking from {}",
+            "hilbench sweep: {law}, jitter {:.1} ms, loss {:.1} %: predicted unstable from {}, measured unstable from {} (stopped tracking from {})",
             jitter_us / 1e3,
             loss * 100.0,
-            ms(predicted),
-            ms(measured)
+            ms(o.predicted_ms),
+            ms(o.unstable_ms),
+            ms(o.stopped_ms)
         );
     }
     if let Some((rho, n)) = crate::experiments::sweep::rank_correlation(&rows) {

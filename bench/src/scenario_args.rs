@@ -38,6 +38,10 @@ pub struct ScenarioArgs {
     /// Coulomb friction per joint (N m); 0,0 turns it off.
     #[arg(long, value_name = "F1,F2", value_parser = pair::<f64>, allow_hyphen_values = true)]
     pub coulomb: Option<[f64; 2]>,
+    /// Static (breakaway) friction per joint (N m), at least the Coulomb level: stiction
+    /// with a Stribeck curve down to the Coulomb level.
+    #[arg(long, value_name = "F1,F2", value_parser = pair::<f64>, allow_hyphen_values = true)]
+    pub static_friction: Option<[f64; 2]>,
     /// Controller compute time c (us), in virtual time.
     #[arg(long, value_name = "U", allow_negative_numbers = true)]
     pub compute_time_us: Option<f64>,
@@ -85,6 +89,9 @@ impl ScenarioArgs {
         }
         if let Some(v) = self.encoder_counts {
             s.sensor.encoder_counts = v;
+        }
+        if let Some(v) = self.static_friction {
+            s.friction.static_nm = Some(v);
         }
         if let Some(v) = self.coulomb {
             s.friction.coulomb_nm = v;

@@ -140,11 +140,23 @@ pub struct FrictionSection {
     /// Coulomb friction level per joint (N m); 0 turns it off. Default (7.17, 1.734),
     /// identified for this arm in the literature (Reyes and Kelly 2001).
     pub coulomb_nm: [f64; 2],
+    /// Static (breakaway) friction per joint (N m), at least the Coulomb level: a joint
+    /// at rest moves once the torque on it exceeds this, and the friction of a sliding
+    /// joint falls from it to the Coulomb level along a Stribeck curve,
+    /// fc + (fs - fc) exp(-(v / vs)^2). None: no stiction (fs = fc).
+    pub static_nm: Option<[f64; 2]>,
+    /// Stribeck velocity vs (rad/s) of that curve.
+    pub stribeck_rad_s: f64,
 }
+
+/// Stribeck velocity used when a scenario sets a static friction level but no velocity
+/// (rad/s): the breakaway excess is gone at a few hundredths of a rad/s, a typical
+/// order for direct-drive joints (an assumption, not a measurement of the paper's arm).
+pub const DEFAULT_STRIBECK_RAD_S: f64 = 0.05;
 
 impl Default for FrictionSection {
     fn default() -> Self {
-        FrictionSection { coulomb_nm: DEFAULT_COULOMB_NM }
+        FrictionSection { coulomb_nm: DEFAULT_COULOMB_NM, static_nm: None, stribeck_rad_s: DEFAULT_STRIBECK_RAD_S }
     }
 }
 
@@ -495,6 +507,13 @@ impl Scenario {
         for (i, x) in self.friction.coulomb_nm.iter().enumerate() {
             finite_in(&format!("friction.coulomb_nm[{i}]"), *x, 0.0, 1e4, "in [0, 1e4] N m")?;
         }
+        if let Some(fs) = self.friction.static_nm {
+            for (i, x) in fs.iter().enumerate() {
+                let fc = self.friction.coulomb_nm[i];
+                finite_in(&format!("friction.static_nm[{i}]"), *x, fc, 1e4, "in [coulomb_nm, 1e4] N m")?;
+            }
+        }
+        finite_in("friction.stribeck_rad_s", self.friction.stribeck_rad_s, 1e-6, 1e3, "in [1e-6, 1e3] rad/s")?;
         let counts = self.sensor.encoder_counts;
         if counts != [0, 0] {
             for (i, n) in counts.iter().enumerate() {

@@ -48,7 +48,11 @@ impl BoardConfig {
             rearm: s.timing.rearm,
             actuator: Actuator { limit_nm: s.actuator.torque_limit_nm, dac_bits: s.actuator.dac_bits },
             encoder: Encoder { counts_per_rev: quantized.then_some(counts) },
-            coulomb: Coulomb { fc_nm: s.friction.coulomb_nm },
+            coulomb: Coulomb {
+                fc_nm: s.friction.coulomb_nm,
+                fs_nm: s.friction.static_nm.unwrap_or(s.friction.coulomb_nm),
+                vs_rad_s: s.friction.stribeck_rad_s,
+            },
             exact_in_sample: !quantized || s.controller.velocity == VelocitySource::Exact,
             model: ArmModel::new(&s.arm),
             initial: ArmState { q_rad: s.initial.q_rad.into(), dq_rad_s: s.initial.dq_rad_s.into() },

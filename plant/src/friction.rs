@@ -13,10 +13,15 @@ use nalgebra::{Matrix2, Vector2};
 /// Projected Gauss-Seidel sweeps over the two joints; the 2x2 problem converges in a few.
 const PGS_SWEEPS: usize = 8;
 
-/// Coulomb friction levels per joint (N m); zero disables a joint's friction.
+/// Coulomb friction levels per joint (N m); zero disables a joint's friction. With a
+/// static level fs > fc a joint at rest holds up to fs, and a sliding one feels
+/// fc + (fs - fc) exp(-(v / vs)^2) (the Stribeck curve).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coulomb {
     pub fc_nm: [f64; 2],
+    /// Static level; equal to `fc_nm` for plain Coulomb friction.
+    pub fs_nm: [f64; 2],
+    pub vs_rad_s: f64,
 }
 
 /// The friction torque of one substep and which joints stick.
@@ -27,6 +32,24 @@ pub struct FrictionSolution {
 }
 
 impl Coulomb {
+    /// Plain Coulomb friction (no stiction).
+    pub fn plain(fc_nm: [f64; 2]) -> Coulomb {
+        Coulomb { fc_nm, fs_nm: fc_nm, vs_rad_s: 1.0 }
+    }
+
+    /// The most friction joint i can give at velocity `v`: fs at rest, the Stribeck
+    /// curve when sliding (fc exactly without stiction).
+    fn bound(&self, i: usize, v: f64) -> f64 {
+        let (fc, fs) = (self.fc_nm[i], self.fs_nm[i]);
+        if fs <= fc {
+            fc
+        } else if v == 0.0 {
+            fs
+        } else {
+            fc + (fs - fc) * (-(v / self.vs_rad_s).powi(2)).exp()
+        }
+    }
+
     pub fn is_off(&self) -> bool {
         self.fc_nm == [0.0, 0.0]
     }
@@ -70,8 +93,9 @@ impl Coulomb {
                 }
                 // the friction on joint i that would stop it, given joint j's friction
                 let stop: f64 = (v_free[i] - w[(i, j)] * f[j]) / w[(i, i)];
-                stuck[i] = stop.abs() <= self.fc_nm[i];
-                f[i] = stop.clamp(-self.fc_nm[i], self.fc_nm[i]);
+                let bound = self.bound(i, dq[i]);
+                stuck[i] = stop.abs() <= bound;
+                f[i] = stop.clamp(-bound, bound);
             }
             if f == before {
                 break;
@@ -103,7 +127,7 @@ mod tests {
     #[test]
     fn torque_below_breakaway_does_not_move_the_arm() {
         let m = ArmModel::new(&ArmParams::PAPER);
-        let c = Coulomb { fc_nm: [7.17, 1.734] };
+        let c = Coulomb::plain([7.17, 1.734]);
         let mut x = ArmState::REST;
         for _ in 0..4000 {
             x = step(&c, &m, &x, Vector2::new(7.0, 1.7));
@@ -115,7 +139,7 @@ mod tests {
     #[test]
     fn torque_above_breakaway_moves_it() {
         let m = ArmModel::new(&ArmParams::PAPER);
-        let c = Coulomb { fc_nm: [7.17, 1.734] };
+        let c = Coulomb::plain([7.17, 1.734]);
         let mut x = ArmState::REST;
         for _ in 0..40 {
             x = step(&c, &m, &x, Vector2::new(20.0, 0.0));
@@ -124,10 +148,30 @@ mod tests {
     }
 
     #[test]
+    fn stiction_holds_above_the_coulomb_level_until_breakaway() {
+        let m = ArmModel::new(&ArmParams::PAPER);
+        let c = Coulomb { fc_nm: [7.17, 1.734], fs_nm: [10.0, 2.5], vs_rad_s: 0.05 };
+        // 9 N m: above Coulomb, below static: the arm stays
+        let mut x = ArmState::REST;
+        for _ in 0..4000 {
+            x = step(&c, &m, &x, Vector2::new(9.0, 0.0));
+        }
+        assert_eq!(x.dq_rad_s, Vector2::zeros());
+        // 11 N m breaks away, and once sliding the friction falls towards 7.17
+        for _ in 0..400 {
+            x = step(&c, &m, &x, Vector2::new(11.0, 0.0));
+        }
+        assert!(x.dq_rad_s[0] > 0.02, "{:?}", x.dq_rad_s);
+        let sliding = c.bound(0, x.dq_rad_s[0]);
+        assert!(sliding < 10.0 && sliding > 7.17, "{sliding}");
+        assert!((c.bound(0, 1.0) - 7.17).abs() < 1e-6 && c.bound(0, 0.0) == 10.0);
+    }
+
+    #[test]
     fn a_sliding_joint_stops_exactly_and_stays_stopped() {
         // joint 2 alone (joint 1 held by a large friction), spinning, no torque
         let m = ArmModel::new(&ArmParams { b1_nms: 0.0, b2_nms: 0.0, g_m_s2: 0.0, ..ArmParams::PAPER });
-        let c = Coulomb { fc_nm: [1e4, 1.734] };
+        let c = Coulomb::plain([1e4, 1.734]);
         let mut x = ArmState { q_rad: Vector2::zeros(), dq_rad_s: Vector2::new(0.0, 2.0) };
         let mut stopped_at = None;
         for k in 0..8000 {

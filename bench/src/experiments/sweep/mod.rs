@@ -424,15 +424,41 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     Ok(rows)
 }
 
-/// Per curve (controller, jitter, loss): the first delay (ms) the linear loop predicts
-/// unstable and the first at which the runs stopped tracking (None: not in the grid).
-pub fn onsets(rows: &[Row]) -> Vec<((String, f64, f64), Option<f64>, Option<f64>)> {
+/// Where each curve (controller, jitter, loss) loses it, by delay (ms; None: not in the
+/// grid).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Onset {
+    pub curve: (String, f64, f64),
+    /// The first delay the linear loop predicts unstable (mean-square, with jitter).
+    pub predicted_ms: Option<f64>,
+    /// The first at which a run saturated a motor or the mean L2 reached 3x the curve's
+    /// value at its first delay: the loop lost stability.
+    pub unstable_ms: Option<f64>,
+    /// The first at which a run stopped tracking in any way (also a single watchdog trip).
+    pub stopped_ms: Option<f64>,
+}
+
+/// The onsets of every curve of a sweep.
+pub fn onsets(rows: &[Row]) -> Vec<Onset> {
     curves(rows)
         .into_iter()
         .map(|(k, stats)| {
-            let predicted = stats.iter().find(|s| !s.predicted_stable).map(|s| s.delay_ms);
-            let measured = stats.iter().find(|s| s.lost_tracking).map(|s| s.delay_ms);
-            (k, predicted, measured)
+            let base = stats.first().map_or(f64::NAN, |s| s.mean);
+            let saturated = |d: f64| {
+                rows.iter().any(|r| {
+                    r.controller == k.0
+                        && r.jitter_us == k.1
+                        && r.loss == k.2
+                        && r.delay_us / 1e3 == d
+                        && r.saturated_ticks_1 + r.saturated_ticks_2 > 0
+                })
+            };
+            Onset {
+                predicted_ms: stats.iter().find(|s| !s.predicted_stable).map(|s| s.delay_ms),
+                unstable_ms: stats.iter().find(|s| saturated(s.delay_ms) || s.mean >= 3.0 * base).map(|s| s.delay_ms),
+                stopped_ms: stats.iter().find(|s| s.lost_tracking).map(|s| s.delay_ms),
+                curve: k,
+            }
         })
         .collect()
 }

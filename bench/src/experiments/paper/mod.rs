@@ -7,6 +7,8 @@
 //! position and velocity). Both come from the run's seed through the counter-based
 //! generator, so the reproduction is itself reproducible.
 
+pub mod study;
+
 use crate::trial::{TickRecord, run_traced};
 use anyhow::Context;
 use hil_common::impair::{LinkId, uniform};
@@ -33,6 +35,12 @@ pub struct PaperArgs {
     /// First seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Leave out the figure-8 study of unmodelled effects.
+    #[arg(long)]
+    pub no_study: bool,
+    /// Trials at once in the study (default: one per core).
+    #[arg(long)]
+    pub jobs: Option<usize>,
 }
 
 /// The scenario of run `seed` of `law`: the paper's defaults plus what varies.
@@ -60,12 +68,17 @@ pub struct Reproduction {
 }
 
 pub fn reproduce(runs: u64, first_seed: u64) -> Reproduction {
+    reproduce_under(runs, first_seed, &[])
+}
+
+/// [`reproduce`] with the study's `changes` ([`study::Change`]) applied to every run.
+pub fn reproduce_under(runs: u64, first_seed: u64, changes: &[study::Change]) -> Reproduction {
     let mut out = Reproduction { runs: Vec::new(), traces: Vec::new() };
     for law in Law::ALL {
         let mut summaries = Vec::new();
         for i in 0..runs {
             let mut tr = Vec::new();
-            summaries.push(run_traced(&run_scenario(law, first_seed + i), (i == 0).then_some(&mut tr)));
+            summaries.push(run_traced(&study::scenario(law, first_seed + i, changes), (i == 0).then_some(&mut tr)));
             if i == 0 {
                 out.traces.push((law, tr));
             }
@@ -213,20 +226,16 @@ pub fn report(r: &Reproduction) -> String {
     s
 }
 
-/// Runs the reproduction and writes figures 5-8 and report.md into `out`.
-pub fn paper(args: &PaperArgs) -> anyhow::Result<PathBuf> {
-    if !(1..=1000).contains(&args.runs) {
-        return Err(hil_common::exit::BadInput(format!("--runs: must be in 1..=1000, got {}", args.runs)).into());
-    }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let r = reproduce(args.runs, args.seed);
+/// Figures 5-7 (the first run's errors) and 8 (L2 bars) of a reproduction, named with
+/// `suffix` ("" for the paper's scenario) and titled with `under`.
+fn figures(r: &Reproduction, runs: u64, out: &std::path::Path, suffix: &str, under: &str) -> anyhow::Result<()> {
     for (fig, (law, tr)) in (5..).zip(&r.traces) {
-        let name = format!("figure{fig}_{}", law.name());
+        let name = format!("figure{fig}_{}{suffix}", law.name());
         hil_monitor::plot::error_figure(
             tr,
-            &format!("Figure {fig}: joint velocity errors, {} (run 1)", law.name()),
-            &args.out.join(format!("{name}.png")),
-            &args.out.join(format!("{name}.svg")),
+            &format!("Figure {fig}: joint velocity errors, {} (run 1){under}", law.name()),
+            &out.join(format!("{name}.png")),
+            &out.join(format!("{name}.svg")),
         )?;
     }
     let bars: Vec<(String, L2Stats)> = r
@@ -236,8 +245,66 @@ pub fn paper(args: &PaperArgs) -> anyhow::Result<PathBuf> {
             (law.name().to_owned(), L2Stats::of(&ss.iter().map(|s| s.tracking.l2_true_rad_s).collect::<Vec<_>>()))
         })
         .collect();
-    hil_monitor::plot::l2_bars(&bars, args.runs, &args.out.join("figure8_l2.png"), &args.out.join("figure8_l2.svg"))?;
+    hil_monitor::plot::l2_bars(
+        &bars,
+        runs,
+        &out.join(format!("figure8_l2{suffix}.png")),
+        &out.join(format!("figure8_l2{suffix}.svg")),
+    )
+}
+
+/// Runs the reproduction and the study, and writes figures 5-8 and report.md into `out`.
+pub fn paper(args: &PaperArgs) -> anyhow::Result<PathBuf> {
+    if !(1..=1000).contains(&args.runs) {
+        return Err(hil_common::exit::BadInput(format!("--runs: must be in 1..=1000, got {}", args.runs)).into());
+    }
+    if args.jobs == Some(0) {
+        return Err(hil_common::exit::BadInput("--jobs: must be at least 1, got 0".into()).into());
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let r = reproduce(args.runs, args.seed);
+    figures(&r, args.runs, &args.out, "", "")?;
+    let mut md = report(&r);
+    if !args.no_study {
+        md += &run_study(args)?;
+    }
     let path = args.out.join("report.md");
-    std::fs::write(&path, report(&r))?;
+    std::fs::write(&path, md)?;
     Ok(path)
+}
+
+/// The study: the single effects, then their combinations, with a progress bar; the
+/// figures of the first effect set that gives the paper's ranking.
+fn run_study(args: &PaperArgs) -> anyhow::Result<String> {
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let singles_sets = study::candidates();
+    let per_line = 3 * args.runs;
+    let bar = indicatif::ProgressBar::new(singles_sets.len() as u64 * per_line);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("study {bar:40} {pos}/{len} trials, {elapsed} elapsed, ETA {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let tick = || bar.inc(1);
+    let singles = study::run_lines(&singles_sets, args.runs, args.seed, jobs, &tick);
+    let combo_sets = study::combinations(&singles);
+    bar.inc_length(combo_sets.len() as u64 * per_line);
+    let combos = study::run_lines(&combo_sets, args.runs, args.seed, jobs, &tick);
+    bar.finish_and_clear();
+    if hil_common::lifecycle::stop_requested() {
+        return Err(hil_common::session::SessionError::Interrupted).context("paper study stopped");
+    }
+    let mut md = study::report(&singles, &combos, args.runs);
+    let first = singles.iter().filter(|l| !l.changes.is_empty()).chain(&combos).find(|l| l.verdict.ranking());
+    if let Some(l) = first {
+        let r = reproduce_under(args.runs, args.seed, &l.changes);
+        figures(&r, args.runs, &args.out, "_study", &format!(", under {}", l.name()))?;
+        let _ = writeln!(
+            md,
+            "
+Figures 5-8 under \"{}\" (the first effect set above that gives the ranking) are `figure5_inverse-dynamics_study.png` \
+             to `figure8_l2_study.png`, beside the paper's scenario's.",
+            l.name()
+        );
+    }
+    Ok(md)
 }
