@@ -1,6 +1,8 @@
 //! `hilbench perf`: the bench's loop against raw Zenoh, measured in one run.
 //!
-//! Baseline: raw Zenoh ping-pong between this process and a `hilbench pong` child,
+//! The floor: raw TCP ping-pong over loopback with the same payloads and pacing (the
+//! socket under Zenoh's TCP transport). Baseline: raw Zenoh ping-pong between this
+//! process and a `hilbench pong` child,
 //! payloads of the loop's sizes (sample out, command back), the loop's publisher
 //! settings. Measured: the same round trips back to back and paced at 400 Hz, then the
 //! bench's lockstep 10-s trial and its real-time loop. Each Zenoh set-up is a variant.
@@ -42,8 +44,11 @@ pub struct PerfArgs {
 
 #[derive(Debug, clap::Args)]
 pub struct PongArgs {
-    #[arg(long)]
+    #[arg(long, default_value = "")]
     pub bench_id: String,
+    /// The TCP floor's echo: connect to this address and answer each ping.
+    #[arg(long, value_name = "ADDR")]
+    pub tcp: Option<String>,
     #[command(flatten)]
     pub net: NetworkArgs,
 }
@@ -162,10 +167,90 @@ pub struct VariantReport {
     pub realtime_deadline_misses: u64,
     /// realtime rtt p50 and p99 over raw 400 Hz p50 and p99 (target: <= 1).
     pub realtime_rtt_ratio: [f64; 2],
+    /// realtime rtt p50 and p99, and raw Zenoh at 400 Hz p50 and p99, over the TCP
+    /// floor's 400-Hz p50 and p99 (the same run).
+    pub realtime_over_tcp: [f64; 2],
+    pub raw_over_tcp: [f64; 2],
+}
+
+/// What `perf` measured: the floor, then each variant.
+#[derive(Debug, Clone, Serialize)]
+pub struct PerfReport {
+    pub tcp_floor: TcpFloor,
+    pub variants: Vec<VariantReport>,
+}
+
+/// The floor under every loop figure: raw TCP ping-pong between this process and a
+/// `hilbench pong --tcp` child over loopback (Nagle off), the loop's payload sizes,
+/// back to back and at 400 Hz on absolute deadlines.
+#[derive(Debug, Clone, Serialize)]
+pub struct TcpFloor {
+    pub back_to_back_s: f64,
+    pub back_to_back_us: Percentiles,
+    pub at_400hz_us: Percentiles,
+}
+
+/// The pong side of the TCP floor: answer each ping of PING_BYTES with PONG_BYTES.
+fn tcp_pong(addr: &str) -> anyhow::Result<()> {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).with_context(|| format!("connecting to {addr}"))?;
+    s.set_nodelay(true)?;
+    let (mut ping, reply) = ([0u8; PING_BYTES], [0u8; PONG_BYTES]);
+    while s.read_exact(&mut ping).is_ok() {
+        s.write_all(&reply)?;
+    }
+    Ok(())
+}
+
+/// Measures the TCP floor ([`TcpFloor`]).
+pub fn tcp_floor() -> anyhow::Result<TcpFloor> {
+    use std::io::{Read, Write};
+    let listener = std::net::TcpListener::bind("127.0.0.1:0")?;
+    let addr = listener.local_addr()?.to_string();
+    let mut child = std::process::Command::new(std::env::current_exe()?)
+        .args(["pong", "--tcp", &addr])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .context("starting the TCP pong")?;
+    let result = (|| {
+        listener.set_nonblocking(false)?;
+        let (mut s, _) = listener.accept()?;
+        s.set_nodelay(true)?;
+        s.set_read_timeout(Some(Duration::from_secs(5)))?;
+        let (ping, mut back) = ([0u8; PING_BYTES], [0u8; PONG_BYTES]);
+        let mut one = || -> anyhow::Result<u64> {
+            let t = Instant::now();
+            s.write_all(&ping)?;
+            s.read_exact(&mut back).context("no TCP pong within 5 s")?;
+            Ok(t.elapsed().as_nanos() as u64)
+        };
+        for _ in 0..WARMUP {
+            one()?;
+        }
+        let mut b2b = LatencyHist::new();
+        let start = Instant::now();
+        for _ in 0..ROUND_TRIPS {
+            b2b.record_ns(one()?);
+        }
+        let total = start.elapsed().as_secs_f64();
+        let mut paced = LatencyHist::new();
+        let t0 = Instant::now() + Duration::from_millis(10);
+        for k in 0..ROUND_TRIPS {
+            sleep_until(t0 + Duration::from_nanos(k as u64 * PAPER_TICK_NS));
+            paced.record_ns(one()?);
+        }
+        Ok(TcpFloor { back_to_back_s: total, back_to_back_us: b2b.percentiles_us(), at_400hz_us: paced.percentiles_us() })
+    })();
+    let _ = child.kill();
+    let _ = child.wait();
+    result
 }
 
 /// The pong side of the baseline: every ping is answered at once.
 pub fn pong(args: &PongArgs) -> anyhow::Result<()> {
+    if let Some(addr) = &args.tcp {
+        return tcp_pong(addr);
+    }
     let session = args.net.open()?;
     let key = format!("hil/{}/perf/pong", args.bench_id);
     let publisher = loop_publisher(&session, key)?;
@@ -263,7 +348,7 @@ fn bench_run(
     r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))
 }
 
-pub fn measure(v: &Variant, out: &std::path::Path) -> anyhow::Result<VariantReport> {
+pub fn measure(v: &Variant, out: &std::path::Path, floor: &TcpFloor) -> anyhow::Result<VariantReport> {
     let tag = format!("perf-{}-{}", v.name, std::process::id());
     let hub = v.hub.as_ref().map(|h| start_hub(h, &out.join(format!("{tag}-hub")))).transpose()?;
     eprintln!("perf [{}]: raw Zenoh ping-pong, {ROUND_TRIPS} round trips back to back and at 400 Hz", v.name);
@@ -284,16 +369,22 @@ pub fn measure(v: &Variant, out: &std::path::Path) -> anyhow::Result<VariantRepo
         realtime_jitter_us: rt_t.tick_jitter_us,
         realtime_deadline_misses: rt_t.deadline_misses,
         realtime_rtt_ratio: [rt_t.rtt_us.p50 / raw_paced.p50, rt_t.rtt_us.p99 / raw_paced.p99],
+        realtime_over_tcp: [rt_t.rtt_us.p50 / floor.at_400hz_us.p50, rt_t.rtt_us.p99 / floor.at_400hz_us.p99],
+        raw_over_tcp: [raw_paced.p50 / floor.at_400hz_us.p50, raw_paced.p99 / floor.at_400hz_us.p99],
     })
 }
 
-pub fn render(reports: &[VariantReport]) -> String {
-    let mut s = String::from(
-        "| variant | raw b2b 4000 RTT (s) | raw b2b p50/p99 (us) | raw 400 Hz p50/p99/max (us) | lockstep 10-s wall (s) | lockstep / raw b2b | realtime rtt p50/p99/max (us) | rtt ratio p50, p99 | tick jitter p50/p99/max (us) | misses |\n|---|---|---|---|---|---|---|---|---|---|\n",
+pub fn render(report: &PerfReport) -> String {
+    let f = &report.tcp_floor;
+    let mut s = format!(
+        "TCP floor (raw TCP ping-pong, loopback, {PING_BYTES} B out, {PONG_BYTES} B back): back to back {:.3} s for {ROUND_TRIPS} \
+         (p50 {:.0} us, p99 {:.0} us); at 400 Hz p50 {:.0} us, p99 {:.0} us, max {:.0} us\n\n",
+        f.back_to_back_s, f.back_to_back_us.p50, f.back_to_back_us.p99, f.at_400hz_us.p50, f.at_400hz_us.p99, f.at_400hz_us.max
     );
-    for r in reports {
+    s += "| variant | raw b2b 4000 RTT (s) | raw b2b p50/p99 (us) | raw 400 Hz p50/p99/max (us) | raw 400 Hz / TCP p50, p99 | lockstep 10-s wall (s) | lockstep / raw b2b | realtime rtt p50/p99/max (us) | rtt / raw p50, p99 | rtt / TCP p50, p99 | tick jitter p50/p99/max (us) | misses |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for r in &report.variants {
         s += &format!(
-            "| {} | {:.3} | {:.0}/{:.0} | {:.0}/{:.0}/{:.0} | {:.3} | {:.2} | {:.0}/{:.0}/{:.0} | {:.2}, {:.2} | {:.1}/{:.1}/{:.0} | {} |\n",
+            "| {} | {:.3} | {:.0}/{:.0} | {:.0}/{:.0}/{:.0} | {:.1}, {:.1} | {:.3} | {:.2} | {:.0}/{:.0}/{:.0} | {:.2}, {:.2} | {:.1}, {:.1} | {:.1}/{:.1}/{:.0} | {} |\n",
             r.variant.name,
             r.raw_back_to_back_s,
             r.raw_back_to_back_us.p50,
@@ -301,6 +392,8 @@ pub fn render(reports: &[VariantReport]) -> String {
             r.raw_400hz_us.p50,
             r.raw_400hz_us.p99,
             r.raw_400hz_us.max,
+            r.raw_over_tcp[0],
+            r.raw_over_tcp[1],
             r.lockstep_wall_s,
             r.lockstep_ratio,
             r.realtime_rtt_us.p50,
@@ -308,6 +401,8 @@ pub fn render(reports: &[VariantReport]) -> String {
             r.realtime_rtt_us.max,
             r.realtime_rtt_ratio[0],
             r.realtime_rtt_ratio[1],
+            r.realtime_over_tcp[0],
+            r.realtime_over_tcp[1],
             r.realtime_jitter_us.p50,
             r.realtime_jitter_us.p99,
             r.realtime_jitter_us.max,
@@ -324,14 +419,17 @@ pub fn perf(args: &PerfArgs) -> anyhow::Result<()> {
         .filter(|v| args.variants.is_empty() || args.variants.iter().any(|n| n == v.name))
         .collect();
     anyhow::ensure!(!chosen.is_empty(), "--variants: none of {:?} is known", args.variants);
-    let mut reports = Vec::new();
+    eprintln!("perf: the TCP floor, {ROUND_TRIPS} round trips back to back and at 400 Hz");
+    let tcp_floor = tcp_floor()?;
+    let mut variants = Vec::new();
     for v in &chosen {
-        reports.push(measure(v, &out)?);
+        variants.push(measure(v, &out, &tcp_floor)?);
     }
+    let report = PerfReport { tcp_floor, variants };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&reports)?);
+        println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print!("{}", render(&reports));
+        print!("{}", render(&report));
     }
     Ok(())
 }

@@ -103,9 +103,6 @@ pub struct Row {
     pub controller: String,
     pub delay_us: f64,
     pub jitter_us: f64,
-    /// The jitter's shape.
-    #[serde(default = "uniform")]
-    pub distribution: String,
     pub loss: f64,
     pub seed: u64,
     pub l2_true_rad_s: f64,
@@ -128,6 +125,9 @@ pub struct Row {
     pub predicted_rho: f64,
     #[serde(default = "nan")]
     pub predicted_rms_rad_s: f64,
+    /// The jitter's shape (last: the columns before it keep their places).
+    #[serde(default = "uniform")]
+    pub distribution: String,
 }
 
 fn uniform() -> String {
