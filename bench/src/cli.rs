@@ -145,6 +145,10 @@ pub struct RunArgs {
     /// Foxglove with the layout assets/foxglove/hilbench.json.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = hil_monitor::foxglove::DEFAULT_ADDR)]
     pub foxglove: Option<String>,
+    /// Niceness of the monitor process, 0..=19 (0: the same priority as the loop).
+    #[arg(long, value_name = "N", default_value_t = crate::launch::MONITOR_NICE,
+          value_parser = clap::value_parser!(i32).range(0..=19))]
+    pub monitor_nice: i32,
 }
 
 #[derive(Debug, clap::Args)]
@@ -218,6 +222,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             (None, false) => crate::launch::ControllerSource::Bench,
         },
         foxglove: args.foxglove.clone(),
+        monitor_nice: args.monitor_nice,
     };
     let json = args.json || args.tui;
     let result = crate::launch::launch(&launch, |pids| {

@@ -64,7 +64,16 @@ pub struct Launch {
     pub controller: ControllerSource,
     /// The monitor serves the run over the Foxglove WebSocket protocol at this address.
     pub foxglove: Option<String>,
+    /// Niceness of the monitor process (0: as the others). The monitor is off the loop;
+    /// at a lower priority its compression and file writes yield the cores to the plant
+    /// and the controller.
+    pub monitor_nice: i32,
 }
+
+/// The monitor's default niceness: 0, as the loop. A niced monitor (`--monitor-nice 10`)
+/// did not measurably help in the soaks of BENCHMARKS.md, where the host's steal time
+/// decided the misses; it stays a knob, not a default.
+pub const MONITOR_NICE: i32 = 0;
 
 impl Launch {
     /// A launch of `scenario` as bench `bench_id` into `out` with the bench's own
@@ -84,6 +93,7 @@ impl Launch {
             overwrite: false,
             controller: ControllerSource::Bench,
             foxglove: None,
+            monitor_nice: MONITOR_NICE,
         }
     }
 }
@@ -235,7 +245,7 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
             "--listen".into(),
             top.router_ep.clone(),
         ];
-        started.roles.push(spawn(&exe, "router", &args, &l.env, &l.out.join("router.log"))?);
+        started.roles.push(spawn(&exe, "router", &args, &l.env, &l.out.join("router.log"), 0)?);
         let port = top.router_ep.rsplit(':').next().and_then(|p| p.parse().ok()).unwrap_or(0);
         wait_listening(port)?;
     }
@@ -274,7 +284,8 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
                 args.push("--no-figures".into());
             }
         }
-        started.roles.push(spawn(&exe, name, &args, &l.env, &log)?);
+        let nice = if *name == "monitor" { l.monitor_nice } else { 0 };
+        started.roles.push(spawn(&exe, name, &args, &l.env, &log, nice)?);
     }
     Ok((started, first_role))
 }

@@ -32,16 +32,30 @@ pub struct Role {
     group: bool,
 }
 
-/// Starts `exe NAME ARGS`, its stderr copied to `log`; it gets SIGTERM if we die.
+/// Starts `exe NAME ARGS`, its stderr copied to `log`; it gets SIGTERM if we die. A
+/// `nice` above 0 lowers the whole process's priority from its first instruction (every
+/// thread it starts inherits it).
 pub fn spawn(
     exe: &Path,
     name: &'static str,
     args: &[String],
     env: &[(String, String)],
     log: &Path,
+    nice: i32,
 ) -> anyhow::Result<Role> {
     let mut cmd = Command::new(exe);
     cmd.arg(name).args(args);
+    if nice > 0 {
+        use std::os::unix::process::CommandExt;
+        // SAFETY: setpriority is async-signal-safe and allocates nothing. A failure
+        // leaves the priority as it was, which is harmless.
+        unsafe {
+            cmd.pre_exec(move || {
+                libc::setpriority(libc::PRIO_PROCESS, 0, nice);
+                Ok(())
+            });
+        }
+    }
     start(cmd, name, env, log, false)
 }
 
