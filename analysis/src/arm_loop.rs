@@ -34,7 +34,7 @@ pub fn arm_loop(v: &VelocityLoop, velocity: VelocitySource, h_s: f64) -> Loop {
             bc.view_mut((0, 2), (2, 2)).copy_from(&(-&i2));
             let mut dc = DMatrix::zeros(2, 4);
             dc.view_mut((0, 2), (2, 2)).copy_from(&(dm(&v.k_dq) / h_s));
-            Loop { a, b, reset, ac: i2.clone(), bc, cc: dm(&v.k_z), dc, h_s }
+            Loop { a, b, reset, ac: i2.clone(), bc, cc: dm(&v.k_z), dc, h_s, hold_h: Default::default() }
         }
         VelocitySource::Exact => Loop {
             a: dm(&v.a_v),
@@ -45,6 +45,7 @@ pub fn arm_loop(v: &VelocityLoop, velocity: VelocitySource, h_s: f64) -> Loop {
             cc: dm(&v.k_z),
             dc: dm(&v.k_dq),
             h_s,
+            hold_h: Default::default(),
         },
     }
 }

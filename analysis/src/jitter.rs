@@ -18,10 +18,12 @@ use crate::expm::zoh;
 use crate::sampled::{ClosedLoop, Delay, Loop};
 use nalgebra::{Complex, DMatrix, Matrix2};
 
-/// Frequencies on [0, pi] at which ||G|| is evaluated.
-const FREQUENCIES: usize = 96;
+/// Frequencies on [0, pi] at which ||G|| is evaluated first; the peak of the chosen
+/// scaling is then refined between its neighbours (golden section, [`REFINE_STEPS`]).
+const FREQUENCIES: usize = 48;
+const REFINE_STEPS: usize = 16;
 /// Jitter widths tried on (0, h - f].
-const WIDTHS: usize = 64;
+const WIDTHS: usize = 32;
 /// Scalings of the position rows of the plant state (1e-3 .. 1e3).
 const SCALINGS: [f64; 13] = [1e-3, 3e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1e3];
 
@@ -52,24 +54,32 @@ fn sigma_real(m: &DMatrix<f64>) -> f64 {
     sigma_max_gram(&Matrix2::new(g[(0, 0)], 0.0, 0.0, g[(1, 1)]), g[(0, 1)])
 }
 
-/// G(e^{i w}) for the frequencies: rows y = u_{k-n-1} - u_{k-n}, columns the plant state.
-fn transfer(cl: &ClosedLoop) -> Vec<DMatrix<Complex<f64>>> {
-    let n = cl.delay.ticks;
-    let dim = cl.dim();
-    let cy = (&cl.u[n + 1] - &cl.u[n]).map(|x| Complex::new(x, 0.0));
-    let mut bw = DMatrix::<Complex<f64>>::zeros(dim, cl.nx);
-    for i in 0..cl.nx {
-        bw[(i, i)] = Complex::new(1.0, 0.0);
+/// The closed loop's pieces of G(z) = Cy (zI - F)^-1 Bw, in complex arithmetic.
+struct Transfer {
+    f: DMatrix<Complex<f64>>,
+    bw: DMatrix<Complex<f64>>,
+    cy: DMatrix<Complex<f64>>,
+}
+
+impl Transfer {
+    /// y = u_{k-n-1} - u_{k-n}; w enters the plant state.
+    fn of(cl: &ClosedLoop) -> Transfer {
+        let n = cl.delay.ticks;
+        let dim = cl.dim();
+        let cy = (&cl.u[n + 1] - &cl.u[n]).map(|x| Complex::new(x, 0.0));
+        let mut bw = DMatrix::<Complex<f64>>::zeros(dim, cl.nx);
+        for i in 0..cl.nx {
+            bw[(i, i)] = Complex::new(1.0, 0.0);
+        }
+        Transfer { f: cl.f.map(|x| Complex::new(x, 0.0)), bw, cy }
     }
-    let f = cl.f.map(|x| Complex::new(x, 0.0));
-    (0..=FREQUENCIES)
-        .filter_map(|i| {
-            let w = std::f64::consts::PI * i as f64 / FREQUENCIES as f64;
-            let z = Complex::new(w.cos(), w.sin());
-            let m = DMatrix::<Complex<f64>>::identity(dim, dim) * z - &f;
-            m.lu().solve(&bw).map(|x| &cy * x)
-        })
-        .collect()
+
+    /// G(e^{i w}).
+    fn at(&self, w: f64) -> Option<DMatrix<Complex<f64>>> {
+        let dim = self.f.nrows();
+        let m = DMatrix::<Complex<f64>>::identity(dim, dim) * Complex::new(w.cos(), w.sin()) - &self.f;
+        m.lu().solve(&self.bw).map(|x| &self.cy * x)
+    }
 }
 
 /// The scaling T = diag(1 on the first `unscaled` rows, s on the rest).
@@ -85,9 +95,10 @@ fn scale_cols(g: &DMatrix<Complex<f64>>, unscaled: usize, s: f64) -> DMatrix<Com
 /// stable): the largest J <= h - f the small-gain bound proves. `unscaled`: the plant
 /// rows left out of the scaling search (the velocity rows).
 pub fn jitter_margin_s(lp: &Loop, cl: &ClosedLoop, unscaled: usize) -> f64 {
-    let h = lp.h_s;
-    let room = h - cl.delay.frac_s;
-    let g = transfer(cl);
+    let room = lp.h_s - cl.delay.frac_s;
+    let tf = Transfer::of(cl);
+    let grid: Vec<f64> = (0..=FREQUENCIES).map(|i| std::f64::consts::PI * i as f64 / FREQUENCIES as f64).collect();
+    let g: Vec<Option<DMatrix<Complex<f64>>>> = grid.iter().map(|&w| tf.at(w)).collect();
     let widths: Vec<(f64, DMatrix<f64>)> = (1..=WIDTHS)
         .map(|j| {
             let delta = room * j as f64 / WIDTHS as f64;
@@ -96,10 +107,11 @@ pub fn jitter_margin_s(lp: &Loop, cl: &ClosedLoop, unscaled: usize) -> f64 {
             (delta, phi * gamma)
         })
         .collect();
-    let scalings: &[f64] = if unscaled >= cl.nx { &[1.0] } else { &SCALINGS };
-    let mut best: f64 = 0.0;
-    for &s in scalings {
-        let gain = g.iter().map(|gi| sigma_complex(&scale_cols(gi, unscaled, s))).fold(0.0, f64::max);
+    let gain_at = |gi: &Option<DMatrix<Complex<f64>>>, s: f64| {
+        gi.as_ref().map_or(f64::INFINITY, |m| sigma_complex(&scale_cols(m, unscaled, s)))
+    };
+    // the largest width whose worst E keeps the loop gain below 1
+    let reached = |gain: f64, s: f64| {
         let mut worst_e: f64 = 0.0;
         let mut reached = 0.0;
         for (delta, e) in &widths {
@@ -113,9 +125,32 @@ pub fn jitter_margin_s(lp: &Loop, cl: &ClosedLoop, unscaled: usize) -> f64 {
             }
             reached = *delta;
         }
-        best = best.max(reached);
+        reached
+    };
+    let scalings: &[f64] = if unscaled >= cl.nx { &[1.0] } else { &SCALINGS };
+    // the best scaling on the coarse grid
+    let (mut best_s, mut best_peak, mut best_j) = (1.0, 0usize, -1.0);
+    for &s in scalings {
+        let (peak, gain) =
+            g.iter().map(|gi| gain_at(gi, s)).enumerate().fold((0, 0.0), |a, (i, x)| if x > a.1 { (i, x) } else { a });
+        let j = reached(gain, s);
+        if j > best_j {
+            (best_s, best_peak, best_j) = (s, peak, j);
+        }
     }
-    best
+    // its peak refined between the grid's neighbours: a sharp resonance between two
+    // grid points would otherwise be missed and the margin overstated
+    let (mut a, mut b) = (grid[best_peak.saturating_sub(1)], grid[(best_peak + 1).min(FREQUENCIES)]);
+    let gain_w = |w: f64| gain_at(&tf.at(w), best_s);
+    let mut gain = g.iter().map(|gi| gain_at(gi, best_s)).fold(0.0, f64::max);
+    let phi = 0.5 * (5f64.sqrt() - 1.0);
+    for _ in 0..REFINE_STEPS {
+        let (c, d) = (b - phi * (b - a), a + phi * (b - a));
+        let (gc, gd) = (gain_w(c), gain_w(d));
+        gain = gain.max(gc).max(gd);
+        if gc > gd { b = d } else { a = c }
+    }
+    reached(gain, best_s)
 }
 
 /// The jitter margin at the constant delay `d_s` (0 when the loop is not stable there).

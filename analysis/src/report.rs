@@ -62,6 +62,9 @@ pub struct LawAnalysis {
     pub p_age_over_1: Option<f64>,
     /// (total delay ms, rho) at the worst point, 0 to 10 ms.
     pub rho_curve: Vec<(f64, f64)>,
+    /// (constant delay ms, jitter margin ms) at the worst point, every h/2 from 0 to the
+    /// boundary: how much time-varying delay each constant delay leaves room for.
+    pub jitter_curve: Vec<(f64, f64)>,
 }
 
 /// The predictions for a scenario.
@@ -201,6 +204,13 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
     let rho_curve: Vec<(f64, f64)> =
         (0..=80).map(|i| MAX_DELAY_S * i as f64 / 80.0).map(|d| (d * 1e3, rho(lp, d))).collect();
     let unscaled = crate::arm_loop::VELOCITY_ROWS.end;
+    let half = h / 2.0;
+    let last = boundary.map_or(MAX_DELAY_S, |b| b.min(MAX_DELAY_S));
+    let jitter_curve: Vec<(f64, f64)> = (0..)
+        .map(|k| k as f64 * half)
+        .take_while(|d| *d < last - 1e-12)
+        .map(|d| (d * 1e3, jitter_margin_at(lp, d, unscaled) * 1e3))
+        .collect();
     let noise = noise(s);
     let (expected, p_age) = if has_random_delays(s) {
         let cap = (s.timing.watchdog_ticks.max(1) as usize).min(8);
@@ -223,6 +233,7 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
         expected_rms_rad_s: expected.map(f64::sqrt),
         p_age_over_1: p_age,
         rho_curve,
+        jitter_curve,
     }
 }
 

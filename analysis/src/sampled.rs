@@ -26,6 +26,8 @@ pub struct Loop {
     pub cc: DMatrix<f64>,
     pub dc: DMatrix<f64>,
     pub h_s: f64,
+    /// (Phi(h), Gamma(h)), computed once for every delay of this loop.
+    pub hold_h: std::sync::OnceLock<(DMatrix<f64>, DMatrix<f64>)>,
 }
 
 /// A command delay in whole periods and a fraction of one.
@@ -97,10 +99,15 @@ impl Loop {
         let slots = slots.max(n + 1);
         let dim = nx + nc + nu * slots;
         let h = self.h_s;
-        let (phi, _) = zoh(&self.a, &self.b, h);
-        let (phi_rest, gamma_b) = zoh(&self.a, &self.b, h - delay.frac_s);
-        let (_, gamma_f) = zoh(&self.a, &self.b, delay.frac_s);
-        let gamma_a = &phi_rest * gamma_f;
+        let (phi, gamma_h) = self.hold_h.get_or_init(|| zoh(&self.a, &self.b, h));
+        let (phi_rest, gamma_b, gamma_a) = if delay.frac_s == 0.0 {
+            (phi.clone(), gamma_h.clone(), DMatrix::zeros(nx, nu))
+        } else {
+            let (phi_rest, gamma_b) = zoh(&self.a, &self.b, h - delay.frac_s);
+            let (_, gamma_f) = zoh(&self.a, &self.b, delay.frac_s);
+            let gamma_a = &phi_rest * gamma_f;
+            (phi_rest, gamma_b, gamma_a)
+        };
         // u_{k-j} as a row block over X
         let mut u = Vec::with_capacity(n + 2);
         let mut u0 = DMatrix::zeros(nu, dim);
@@ -115,7 +122,7 @@ impl Loop {
         let mut f = DMatrix::zeros(dim, dim);
         // plant
         let mut plant = DMatrix::zeros(nx, dim);
-        plant.view_mut((0, 0), (nx, nx)).copy_from(&(&phi * &self.reset));
+        plant.view_mut((0, 0), (nx, nx)).copy_from(&(phi * &self.reset));
         plant += &gamma_a * &u[n + 1] + &gamma_b * &u[n];
         f.view_mut((0, 0), (nx, dim)).copy_from(&plant);
         // controller
@@ -157,6 +164,7 @@ pub(crate) mod tests_support {
             cc: DMatrix::zeros(1, 0),
             dc: one(-a),
             h_s: 1.0,
+            hold_h: Default::default(),
         }
     }
 }

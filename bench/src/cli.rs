@@ -149,6 +149,10 @@ pub struct RunArgs {
     #[arg(long, value_name = "N", default_value_t = crate::launch::MONITOR_NICE,
           value_parser = clap::value_parser!(i32).range(0..=19))]
     pub monitor_nice: i32,
+    /// Real time: run the plant's tick thread under SCHED_FIFO at this priority (1..=99;
+    /// root or an RLIMIT_RTPRIO; refused: the plant says so and ticks as before).
+    #[arg(long, value_name = "P", default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
+    pub fifo_priority: i32,
 }
 
 #[derive(Debug, clap::Args)]
@@ -223,6 +227,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         },
         foxglove: args.foxglove.clone(),
         monitor_nice: args.monitor_nice,
+        fifo_priority: args.fifo_priority,
     };
     let json = args.json || args.tui;
     let result = crate::launch::launch(&launch, |pids| {

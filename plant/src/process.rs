@@ -64,6 +64,11 @@ pub struct PlantArgs {
     /// How long to wait for the controller and the monitor to be present (s).
     #[arg(long, value_name = "S", default_value_t = PRESENCE_TIMEOUT.as_secs())]
     pub presence_timeout_s: u64,
+    /// Real time: run the tick thread under SCHED_FIFO at this priority (1..=99; needs
+    /// root or an RLIMIT_RTPRIO; 0: the ordinary scheduler). Where it is refused the
+    /// plant says so and ticks as before.
+    #[arg(long, value_name = "P", default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
+    pub fifo_priority: i32,
 }
 
 struct Io {
@@ -130,7 +135,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     let mut c = PlantCounters::default();
     let mut reason = match s.clock {
         ClockMode::Lockstep => lockstep(&s, &mut board, &mut net, &io, &mut c)?,
-        ClockMode::Realtime => realtime(&s, &mut board, &mut net, &io, &mut c)?,
+        ClockMode::Realtime => realtime(&s, &mut board, &mut net, &io, &mut c, args.fifo_priority)?,
     };
     // a controller whose token was there but that never answered did not control the arm
     if reason == EndReason::Complete && c.commands_received == 0 && s.ticks() > 0 {
@@ -344,16 +349,32 @@ fn realtime(
     net: &mut Impairments,
     io: &Io,
     c: &mut PlantCounters,
+    fifo_priority: i32,
 ) -> anyhow::Result<EndReason> {
     let t0 = Instant::now() + START_MARGIN;
     let canary = Canary::start(Duration::from_nanos(board.grid().period_ns), t0)
         .inspect_err(|e| report!("plant: no canary thread ({e}): the platform's lateness is not measured"))
         .ok();
+    // after the canary is started: a thread inherits its creator's policy, and the
+    // canary must stay an ordinary thread to measure the platform
+    if fifo_priority > 0 {
+        if let Err(e) = raise_this_thread(fifo_priority) {
+            report!("plant: the tick thread stays on the ordinary scheduler: SCHED_FIFO {fifo_priority} refused ({e})");
+        }
+    }
     let r = realtime_ticks(s, board, net, io, c, t0);
     if let Some(canary) = canary {
         c.platform_late_wakeups = canary.finish().late();
     }
     r
+}
+
+/// Puts the calling thread under SCHED_FIFO at `priority`.
+fn raise_this_thread(priority: i32) -> std::io::Result<()> {
+    let param = libc::sched_param { sched_priority: priority };
+    // SAFETY: pthread_self is always valid for the calling thread; param outlives the call.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if rc == 0 { Ok(()) } else { Err(std::io::Error::from_raw_os_error(rc)) }
 }
 
 fn realtime_ticks(

@@ -68,6 +68,8 @@ pub struct Launch {
     /// at a lower priority its compression and file writes yield the cores to the plant
     /// and the controller.
     pub monitor_nice: i32,
+    /// Real time: the plant's tick thread under SCHED_FIFO at this priority (0: off).
+    pub fifo_priority: i32,
 }
 
 /// The monitor's default niceness: 0, as the loop. A niced monitor (`--monitor-nice 10`)
@@ -94,6 +96,7 @@ impl Launch {
             controller: ControllerSource::Bench,
             foxglove: None,
             monitor_nice: MONITOR_NICE,
+            fifo_priority: 0,
         }
     }
 }
@@ -272,6 +275,9 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
             vec!["--bench-id".into(), l.bench_id.clone(), "--scenario".into(), scenario_path.display().to_string()];
         args.extend(top.net_args(l, i));
         args.extend(["--profile".into(), l.profile.name().into()]);
+        if *name == "plant" && l.fifo_priority > 0 {
+            args.extend(["--fifo-priority".into(), l.fifo_priority.to_string()]);
+        }
         if *name == "plant" && l.controller == ControllerSource::External {
             args.extend(["--presence-timeout-s".into(), EXTERNAL_CONTROLLER_WAIT.as_secs().to_string()]);
         }
