@@ -202,6 +202,24 @@ fn tcp_pong(addr: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// ROUND_TRIPS round trips of `one` back to back, then ROUND_TRIPS at 400 Hz on
+/// absolute deadlines: (total back-to-back time s, its percentiles, the paced ones).
+fn round_trips(mut one: impl FnMut() -> anyhow::Result<u64>) -> anyhow::Result<(f64, Percentiles, Percentiles)> {
+    let mut b2b = LatencyHist::new();
+    let start = Instant::now();
+    for _ in 0..ROUND_TRIPS {
+        b2b.record_ns(one()?);
+    }
+    let total = start.elapsed().as_secs_f64();
+    let mut paced = LatencyHist::new();
+    let t0 = Instant::now() + Duration::from_millis(10);
+    for k in 0..ROUND_TRIPS {
+        sleep_until(t0 + Duration::from_nanos(k as u64 * PAPER_TICK_NS));
+        paced.record_ns(one()?);
+    }
+    Ok((total, b2b.percentiles_us(), paced.percentiles_us()))
+}
+
 /// Measures the TCP floor ([`TcpFloor`]).
 pub fn tcp_floor() -> anyhow::Result<TcpFloor> {
     use std::io::{Read, Write};
@@ -227,19 +245,8 @@ pub fn tcp_floor() -> anyhow::Result<TcpFloor> {
         for _ in 0..WARMUP {
             one()?;
         }
-        let mut b2b = LatencyHist::new();
-        let start = Instant::now();
-        for _ in 0..ROUND_TRIPS {
-            b2b.record_ns(one()?);
-        }
-        let total = start.elapsed().as_secs_f64();
-        let mut paced = LatencyHist::new();
-        let t0 = Instant::now() + Duration::from_millis(10);
-        for k in 0..ROUND_TRIPS {
-            sleep_until(t0 + Duration::from_nanos(k as u64 * PAPER_TICK_NS));
-            paced.record_ns(one()?);
-        }
-        Ok(TcpFloor { back_to_back_s: total, back_to_back_us: b2b.percentiles_us(), at_400hz_us: paced.percentiles_us() })
+        let (total, b2b, paced) = round_trips(one)?;
+        Ok(TcpFloor { back_to_back_s: total, back_to_back_us: b2b, at_400hz_us: paced })
     })();
     let _ = child.kill();
     let _ = child.wait();
@@ -309,19 +316,7 @@ fn raw_ping_pong(v: &Variant, id: &str, hub: Option<&RunningHub>) -> anyhow::Res
                 warm += 1;
             }
         }
-        let mut b2b = LatencyHist::new();
-        let start = Instant::now();
-        for _ in 0..ROUND_TRIPS {
-            b2b.record_ns(one()?);
-        }
-        let total = start.elapsed().as_secs_f64();
-        let mut paced = LatencyHist::new();
-        let t0 = Instant::now() + Duration::from_millis(10);
-        for k in 0..ROUND_TRIPS {
-            sleep_until(t0 + Duration::from_nanos(k as u64 * PAPER_TICK_NS));
-            paced.record_ns(one()?);
-        }
-        Ok((total, b2b.percentiles_us(), paced.percentiles_us()))
+        round_trips(one)
     })();
     let _ = child.kill();
     let _ = child.wait();

@@ -176,7 +176,9 @@ pub fn report(r: &Reproduction) -> String {
     );
     table(&mut s, &stats);
     let _ = writeln!(s, "## The paper's statements\n");
-    let best = pdc.0.mean < pdp.0.mean && pdc.0.mean < id.0.mean;
+    // the same verdicts as every line of the study
+    let v = study::verdict(&stats);
+    let best = v.pdc_best;
     let _ = writeln!(
         s,
         "- \"PD with compensation had the best performance\" (smallest mean L2): {} (means {:.4}, {:.4} PD+, {:.4} inverse dynamics).",
@@ -202,7 +204,7 @@ pub fn report(r: &Reproduction) -> String {
         pdc.0.sd,
         id.0.sd
     );
-    let worst = id.0.mean > pdc.0.mean && id.0.mean > pdp.0.mean;
+    let worst = v.id_worst;
     let _ = writeln!(
         s,
         "- \"inverse dynamics ... presented the worst L2 average\": {} ({:.4}).",
