@@ -422,22 +422,3 @@ mod cost_tests {
         assert_eq!(three.j, None);
     }
 }
-
-#[cfg(test)]
-mod timing_probe {
-    #[test]
-    #[ignore]
-    fn probe() {
-        use super::*;
-        let mut s = Scenario::default();
-        s.link.sensor.netem = "delay 3ms 1ms".into();
-        let t = std::time::Instant::now();
-        let d = tick_delays(&s, 8);
-        eprintln!("tick_delays {:?} {:?}", t.elapsed(), d);
-        let p = frozen_points(&s)[5];
-        let lp = arm_loop(&linearise(&s, Law::PdPlus, &p), s.controller.velocity, 0.0025);
-        let t = std::time::Instant::now();
-        let j = crate::cost::random_delay_cost(&lp, s.controller.velocity, &d, 4, &noise(&s));
-        eprintln!("jump {:?} {:?}", t.elapsed(), j);
-    }
-}

@@ -330,6 +330,12 @@ pub fn report(singles: &[Line], combos: &[Line], runs: u64) -> String {
             yes(l.verdict.id_worst)
         );
     }
+    findings(&mut s, singles, combos);
+    s
+}
+
+/// The findings of report.md, computed from the lines.
+fn findings(s: &mut String, singles: &[Line], combos: &[Line]) {
     let _ = writeln!(s, "\n### Findings (computed from the runs above)\n");
     let all: Vec<&Line> = singles.iter().chain(combos).collect();
     let ranking_singles: Vec<&Line> =
@@ -388,7 +394,6 @@ pub fn report(singles: &[Line], combos: &[Line], runs: u64) -> String {
          amplifier dynamics, flexibility in the links and the drives, and a trajectory that exceeded the joints' \
          capabilities more than the printed bounds say."
     );
-    s
 }
 
 #[cfg(test)]

@@ -4,6 +4,7 @@
 use super::{Row, curves};
 use hil_monitor::plot::{FAMILY, PALETTE, draw_legend};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -55,35 +56,7 @@ where
                     .map(|s| PathElement::new(vec![(s.delay_ms, s.min), (s.delay_ms, s.max)], color.stroke_width(1))),
             )?;
             chart.draw_series(stats.iter().map(|s| Circle::new((s.delay_ms, s.mean), 3, color.filled())))?;
-            // the prediction: the linear loop's RMS error scaled to the measured L2 at the
-            // first delay, dashed; where it predicts the loop unstable, a dashed vertical
-            let first = stats.iter().find(|s| s.predicted_rms.is_finite() && s.predicted_rms > 0.0);
-            if let Some(f) = first {
-                let k = f.mean / f.predicted_rms;
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        stats
-                            .iter()
-                            .filter(|s| s.predicted_rms.is_finite())
-                            .map(|s| (s.delay_ms, (s.predicted_rms * k).min(y_max))),
-                        6,
-                        4,
-                        color.stroke_width(1),
-                    ))?
-                    .label(format!("predicted RMS x {k:.2} (scaled to the measured L2 at {:.1} ms)", f.delay_ms))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(1)));
-            }
-            if let Some(s) = stats.iter().find(|s| !s.predicted_stable) {
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        [(s.delay_ms, 0.0), (s.delay_ms, y_max)],
-                        3,
-                        3,
-                        color.stroke_width(2),
-                    ))?
-                    .label(format!("predicted unstable from {:.1} ms", s.delay_ms))
-                    .legend(move |(x, y)| PathElement::new(vec![(x + 9, y - 6), (x + 9, y + 6)], color.stroke_width(2)));
-            }
+            draw_prediction(&mut chart, stats, color, y_max)?;
             // where the controller first stopped tracking (watchdog, saturation, cut short)
             if let Some(s) = stats.iter().find(|s| s.lost_tracking) {
                 chart.draw_series(std::iter::once(Cross::new(
@@ -96,6 +69,47 @@ where
         draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     }
     root.present()?;
+    Ok(())
+}
+
+/// The prediction on a panel: the linear loop's RMS error scaled to the measured L2 at
+/// the first delay, dashed; where it predicts the loop unstable, a dotted vertical.
+fn draw_prediction<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    stats: &[super::Stat],
+    color: RGBColor,
+    y_max: f64,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let first = stats.iter().find(|s| s.predicted_rms.is_finite() && s.predicted_rms > 0.0);
+    if let Some(f) = first {
+        let k = f.mean / f.predicted_rms;
+        chart
+            .draw_series(DashedLineSeries::new(
+                stats
+                    .iter()
+                    .filter(|s| s.predicted_rms.is_finite())
+                    .map(|s| (s.delay_ms, (s.predicted_rms * k).min(y_max))),
+                6,
+                4,
+                color.stroke_width(1),
+            ))?
+            .label(format!("predicted RMS x {k:.2} (scaled to the measured L2 at {:.1} ms)", f.delay_ms))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(1)));
+    }
+    if let Some(s) = stats.iter().find(|s| !s.predicted_stable) {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(s.delay_ms, 0.0), (s.delay_ms, y_max)],
+                3,
+                3,
+                color.stroke_width(2),
+            ))?
+            .label(format!("predicted unstable from {:.1} ms", s.delay_ms))
+            .legend(move |(x, y)| PathElement::new(vec![(x + 9, y - 6), (x + 9, y + 6)], color.stroke_width(2)));
+    }
     Ok(())
 }
 
