@@ -55,7 +55,7 @@ struct NoisyLoop {
 fn noisy(lp: &Loop, cl: &ClosedLoop, velocity: VelocitySource) -> NoisyLoop {
     let (nx, nc, nu, dim) = (cl.nx, cl.nc, cl.nu, cl.dim());
     let np = 2;
-    let (_, gamma_h) = zoh(&lp.a, &lp.b, lp.h_s);
+    let (_, gamma_h) = lp.hold();
     // an additive error eta on the positions the controller reads
     let mut p = DMatrix::zeros(nx, np);
     if let Some(rows) = position_rows(velocity) {
@@ -75,7 +75,7 @@ fn noisy(lp: &Loop, cl: &ClosedLoop, velocity: VelocitySource) -> NoisyLoop {
     f.view_mut((0, dim), (dim, np)).copy_from(&(-&m));
     let mut g = DMatrix::zeros(dim + np, np + nu);
     g.view_mut((0, 0), (dim, np)).copy_from(&m);
-    g.view_mut((0, np), (nx, nu)).copy_from(&gamma_h);
+    g.view_mut((0, np), (nx, nu)).copy_from(gamma_h);
     g.view_mut((dim, 0), (np, np)).copy_from(&DMatrix::identity(np, np));
     NoisyLoop { f, g }
 }

@@ -3,10 +3,9 @@
 //! row of sweep.csv).
 
 use crate::arm_loop::arm_loop;
-use crate::cost::{constant_delay_cost, random_delay_cost};
 use crate::linear::linearise;
 use crate::margins::rho;
-use crate::report::{frozen_points, has_random_delays, nominal_delay_s, noise, policy, tick_delays};
+use crate::report::{expected_cost, frozen_points, has_random_delays, nominal_delay_s, noise, policy};
 use crate::sampled::Loop;
 use hil_common::scenario::{Law, Scenario};
 use std::collections::HashMap;
@@ -83,15 +82,9 @@ impl Predictor {
         let pol = policy(s);
         let eff = pol.effective_s(nominal_delay_s(s));
         let r = self.loops.iter().map(|lp| rho(lp, eff)).fold(0.0, f64::max);
-        let lp = &self.loops[self.worst];
-        let n = noise(s);
-        let (stable, j) = if has_random_delays(s) {
-            let cap = (s.timing.watchdog_ticks.max(1) as usize).min(8);
-            let jc = random_delay_cost(lp, s.controller.velocity, &tick_delays(s, cap + 4), cap, &n);
-            (jc.j.is_some() && r < 1.0, jc.j)
-        } else {
-            (r < 1.0, constant_delay_cost(lp, s.controller.velocity, eff, &n))
-        };
+        let (j, _) = expected_cost(s, &self.loops[self.worst], eff);
+        // random delays: also mean-square stable at the worst point
+        let stable = r < 1.0 && (j.is_some() || !has_random_delays(s));
         Prediction { stable, rho: r, rms_rad_s: if stable { j.map_or(f64::NAN, f64::sqrt) } else { f64::NAN } }
     }
 }

@@ -22,6 +22,8 @@ use serde::Serialize;
 pub const MAX_DELAY_S: f64 = 0.010;
 /// Frozen points along the trial's motion.
 pub const FROZEN_POINTS: usize = 24;
+/// The oldest command age the jump-linear model keeps (ticks; at most the watchdog's).
+const MAX_AGE_TICKS: usize = 8;
 /// Draws of the links to estimate the random delays' distribution.
 const DELAY_DRAWS: u32 = 4_000;
 
@@ -57,7 +59,7 @@ pub struct LawAnalysis {
     /// stable.
     pub expected_rms_rad_s: Option<f64>,
     /// Random delays: the stationary probability that the command in force is older
-    /// than one tick, and that it is older than the watchdog allows.
+    /// than one tick.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub p_age_over_1: Option<f64>,
     /// (total delay ms, rho) at the worst point, 0 to 10 ms.
@@ -155,12 +157,26 @@ pub fn tick_delays(s: &Scenario, max_ticks: usize) -> TickDelays {
     TickDelays { p }
 }
 
+/// J (rad^2/s^2) of loop `lp` under the scenario's noise and delays (None: not
+/// mean-square stable), and with random delays the stationary probability that the
+/// command in force is older than one tick. `eff_s`: the effective constant delay.
+pub fn expected_cost(s: &Scenario, lp: &Loop, eff_s: f64) -> (Option<f64>, Option<f64>) {
+    let noise = noise(s);
+    if has_random_delays(s) {
+        let cap = (s.timing.watchdog_ticks.max(1) as usize).min(MAX_AGE_TICKS);
+        let jc = random_delay_cost(lp, s.controller.velocity, &tick_delays(s, cap + 4), cap, &noise);
+        (jc.j, Some(jc.p_older))
+    } else {
+        (constant_delay_cost(lp, s.controller.velocity, eff_s, &noise), None)
+    }
+}
+
 fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
     let pol = policy(s);
     let h = pol.h_s;
     let d0 = nominal_delay_s(s);
-    let loops: Vec<Loop> =
-        points.iter().map(|p| arm_loop(&linearise(s, law, p), s.controller.velocity, h)).collect();
+    let lins: Vec<_> = points.iter().map(|p| linearise(s, law, p)).collect();
+    let loops: Vec<Loop> = lins.iter().map(|lin| arm_loop(lin, s.controller.velocity, h)).collect();
     let max_ticks = (MAX_DELAY_S / h).round() as usize;
     // whole ticks at every point; the fractional boundary searched from each point's
     // last stable whole tick (rho grows with the delay on these loops: the scan from 0
@@ -181,7 +197,7 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
     let (b, wi) = worst;
     let boundary = b.is_finite().then_some(b);
     let lp = &loops[wi];
-    let lin = linearise(s, law, &points[wi]);
+    let lin = &lins[wi];
     let r = -(lin.a_v + lin.b_v * lin.k_dq);
     let (half_tr, det) = (r.trace() / 2.0, r.determinant());
     let disc = half_tr * half_tr - det;
@@ -211,14 +227,7 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
         .take_while(|d| *d < last - 1e-12)
         .map(|d| (d * 1e3, jitter_margin_at(lp, d, unscaled) * 1e3))
         .collect();
-    let noise = noise(s);
-    let (expected, p_age) = if has_random_delays(s) {
-        let cap = (s.timing.watchdog_ticks.max(1) as usize).min(8);
-        let jc = random_delay_cost(lp, s.controller.velocity, &tick_delays(s, cap + 4), cap, &noise);
-        (jc.j, Some(jc.p_older))
-    } else {
-        (constant_delay_cost(lp, s.controller.velocity, eff, &noise), None)
-    };
+    let (expected, p_age) = expected_cost(s, lp, eff);
     LawAnalysis {
         law: law.name().to_owned(),
         delay_margin_ms,

@@ -50,9 +50,6 @@ impl Delay {
         Delay { ticks: ticks as usize, frac_s: if frac < 1e-12 { 0.0 } else { frac * h_s } }
     }
 
-    pub fn seconds(&self, h_s: f64) -> f64 {
-        self.ticks as f64 * h_s + self.frac_s
-    }
 }
 
 /// The closed loop's matrices: X_k+1 = F X_k, and the maps the analyses read.
@@ -66,24 +63,18 @@ pub struct ClosedLoop {
     pub delay: Delay,
     /// u_{k-j} = U_j X_k for j = 0..=n+1.
     pub u: Vec<DMatrix<f64>>,
-    /// Phi, and Phi_f = e^{A(h-f)} (what a pulse inside the period is carried by).
-    pub phi: DMatrix<f64>,
 }
 
 impl ClosedLoop {
     pub fn dim(&self) -> usize {
         self.f.nrows()
     }
-
-    /// The rows of the plant state in X.
-    pub fn plant_rows(&self) -> std::ops::Range<usize> {
-        0..self.nx
-    }
 }
 
 impl Loop {
-    pub fn nx(&self) -> usize {
-        self.a.nrows()
+    /// (Phi(h), Gamma(h)): the hold over a whole period, computed once per loop.
+    pub fn hold(&self) -> &(DMatrix<f64>, DMatrix<f64>) {
+        self.hold_h.get_or_init(|| zoh(&self.a, &self.b, self.h_s))
     }
 
     /// The closed loop with command delay `delay`.
@@ -99,14 +90,13 @@ impl Loop {
         let slots = slots.max(n + 1);
         let dim = nx + nc + nu * slots;
         let h = self.h_s;
-        let (phi, gamma_h) = self.hold_h.get_or_init(|| zoh(&self.a, &self.b, h));
-        let (phi_rest, gamma_b, gamma_a) = if delay.frac_s == 0.0 {
-            (phi.clone(), gamma_h.clone(), DMatrix::zeros(nx, nu))
+        let (phi, gamma_h) = self.hold();
+        let (gamma_b, gamma_a) = if delay.frac_s == 0.0 {
+            (gamma_h.clone(), DMatrix::zeros(nx, nu))
         } else {
             let (phi_rest, gamma_b) = zoh(&self.a, &self.b, h - delay.frac_s);
             let (_, gamma_f) = zoh(&self.a, &self.b, delay.frac_s);
-            let gamma_a = &phi_rest * gamma_f;
-            (phi_rest, gamma_b, gamma_a)
+            (gamma_b, phi_rest * gamma_f)
         };
         // u_{k-j} as a row block over X
         let mut u = Vec::with_capacity(n + 2);
@@ -132,7 +122,7 @@ impl Loop {
         for (j, uj) in u.iter().take(slots).enumerate() {
             f.view_mut((nx + nc + nu * j, 0), (nu, dim)).copy_from(uj);
         }
-        ClosedLoop { f, nx, nc, nu, delay, u, phi: phi_rest }
+        ClosedLoop { f, nx, nc, nu, delay, u }
     }
 }
 

@@ -145,14 +145,8 @@ pub struct RunArgs {
     /// Foxglove with the layout assets/foxglove/hilbench.json.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = hil_monitor::foxglove::DEFAULT_ADDR)]
     pub foxglove: Option<String>,
-    /// Niceness of the monitor process, 0..=19 (0: the same priority as the loop).
-    #[arg(long, value_name = "N", default_value_t = crate::launch::MONITOR_NICE,
-          value_parser = clap::value_parser!(i32).range(0..=19))]
-    pub monitor_nice: i32,
-    /// Real time: run the plant's tick thread under SCHED_FIFO at this priority (1..=99;
-    /// root or an RLIMIT_RTPRIO; refused: the plant says so and ticks as before).
-    #[arg(long, value_name = "P", default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
-    pub fifo_priority: i32,
+    #[command(flatten)]
+    pub priority: crate::launch::PriorityArgs,
 }
 
 #[derive(Debug, clap::Args)]
@@ -226,8 +220,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             (None, false) => crate::launch::ControllerSource::Bench,
         },
         foxglove: args.foxglove.clone(),
-        monitor_nice: args.monitor_nice,
-        fifo_priority: args.fifo_priority,
+        priority: args.priority,
     };
     let json = args.json || args.tui;
     let result = crate::launch::launch(&launch, |pids| {

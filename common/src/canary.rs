@@ -38,11 +38,6 @@ impl CanaryLog {
     pub fn late(&self) -> u64 {
         self.late_at.len() as u64
     }
-
-    /// More than [`BUSY_FRACTION`] of the deadlines were late.
-    pub fn busy(&self) -> bool {
-        is_busy(self.late(), self.deadlines)
-    }
 }
 
 /// `late` of `deadlines` is more than [`BUSY_FRACTION`].

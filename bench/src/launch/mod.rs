@@ -64,12 +64,29 @@ pub struct Launch {
     pub controller: ControllerSource,
     /// The monitor serves the run over the Foxglove WebSocket protocol at this address.
     pub foxglove: Option<String>,
-    /// Niceness of the monitor process (0: as the others). The monitor is off the loop;
-    /// at a lower priority its compression and file writes yield the cores to the plant
-    /// and the controller.
+    /// The monitor's niceness (off the loop: at a lower priority its compression and
+    /// file writes yield the cores to the plant and the controller) and the plant's
+    /// tick-thread priority ([`PriorityArgs`]).
+    pub priority: PriorityArgs,
+}
+
+/// The real-time knobs of `run` and `soak`: where the loop's processes run.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct PriorityArgs {
+    /// Niceness of the monitor process, 0..=19 (0: the same priority as the loop).
+    #[arg(long, value_name = "N", default_value_t = MONITOR_NICE,
+          value_parser = clap::value_parser!(i32).range(0..=19))]
     pub monitor_nice: i32,
-    /// Real time: the plant's tick thread under SCHED_FIFO at this priority (0: off).
+    /// Real time: run the plant's tick thread under SCHED_FIFO at this priority (1..=99;
+    /// root or an RLIMIT_RTPRIO; refused: the plant says so and ticks as before).
+    #[arg(long, value_name = "P", default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
     pub fifo_priority: i32,
+}
+
+impl Default for PriorityArgs {
+    fn default() -> Self {
+        PriorityArgs { monitor_nice: MONITOR_NICE, fifo_priority: 0 }
+    }
 }
 
 /// The monitor's default niceness: 0, as the loop. A niced monitor (`--monitor-nice 10`)
@@ -95,8 +112,7 @@ impl Launch {
             overwrite: false,
             controller: ControllerSource::Bench,
             foxglove: None,
-            monitor_nice: MONITOR_NICE,
-            fifo_priority: 0,
+            priority: PriorityArgs::default(),
         }
     }
 }
@@ -275,8 +291,8 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
             vec!["--bench-id".into(), l.bench_id.clone(), "--scenario".into(), scenario_path.display().to_string()];
         args.extend(top.net_args(l, i));
         args.extend(["--profile".into(), l.profile.name().into()]);
-        if *name == "plant" && l.fifo_priority > 0 {
-            args.extend(["--fifo-priority".into(), l.fifo_priority.to_string()]);
+        if *name == "plant" && l.priority.fifo_priority > 0 {
+            args.extend(["--fifo-priority".into(), l.priority.fifo_priority.to_string()]);
         }
         if *name == "plant" && l.controller == ControllerSource::External {
             args.extend(["--presence-timeout-s".into(), EXTERNAL_CONTROLLER_WAIT.as_secs().to_string()]);
@@ -290,7 +306,7 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
                 args.push("--no-figures".into());
             }
         }
-        let nice = if *name == "monitor" { l.monitor_nice } else { 0 };
+        let nice = if *name == "monitor" { l.priority.monitor_nice } else { 0 };
         started.roles.push(spawn(&exe, name, &args, &l.env, &log, nice)?);
     }
     Ok((started, first_role))

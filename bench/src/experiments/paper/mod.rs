@@ -125,6 +125,11 @@ fn table(s: &mut String, stats: &[(Law, L2Stats, [f64; 2])]) {
     );
 }
 
+/// Max errors within a factor 1.5 of the paper's on both joints.
+pub fn near_paper_max_errors(pct: [f64; 2], paper: [f64; 2]) -> bool {
+    (0..2).all(|j| pct[j] >= paper[j] / 1.5 && pct[j] <= paper[j] * 1.5)
+}
+
 /// The lines of report.md that set each law's max errors beside the paper's.
 fn max_errors(s: &mut String, get: &dyn Fn(Law) -> (L2Stats, [f64; 2])) {
     for (law, paper) in PAPER_MAX_ERROR_PCT {
@@ -137,12 +142,7 @@ fn max_errors(s: &mut String, get: &dyn Fn(Law) -> (L2Stats, [f64; 2])) {
             paper[1],
             pct[0],
             pct[1],
-            verdict(
-                pct[0] <= paper[0] * 1.5
-                    && pct[0] >= paper[0] / 1.5
-                    && pct[1] <= paper[1] * 1.5
-                    && pct[1] >= paper[1] / 1.5
-            )
+            verdict(near_paper_max_errors(pct, paper))
         );
     }
 }
@@ -302,8 +302,7 @@ fn run_study(args: &PaperArgs) -> anyhow::Result<String> {
         figures(&r, args.runs, &args.out, "_study", &format!(", under {}", l.name()))?;
         let _ = writeln!(
             md,
-            "
-Figures 5-8 under \"{}\" (the first effect set above that gives the ranking) are `figure5_inverse-dynamics_study.png` \
+            "\nFigures 5-8 under \"{}\" (the first effect set above that gives the ranking) are `figure5_inverse-dynamics_study.png` \
              to `figure8_l2_study.png`, beside the paper's scenario's.",
             l.name()
         );

@@ -178,8 +178,7 @@ impl Line {
     /// The paper's max errors reached for `law` (within a factor 1.5 on each joint).
     pub fn reaches_paper_max_errors(&self, law: Law) -> Option<bool> {
         let (_, paper) = PAPER_MAX_ERROR_PCT.iter().find(|(l, _)| *l == law)?;
-        let (_, pct) = self.get(law);
-        Some((0..2).all(|j| pct[j] >= paper[j] / 1.5 && pct[j] <= paper[j] * 1.5))
+        Some(super::near_paper_max_errors(self.get(law).1, *paper))
     }
 }
 

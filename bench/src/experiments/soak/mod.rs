@@ -38,13 +38,8 @@ pub struct SoakArgs {
     /// Print the report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
-    /// Niceness of the monitor process, 0..=19 (as `hilbench run`).
-    #[arg(long, value_name = "N", default_value_t = crate::launch::MONITOR_NICE,
-          value_parser = clap::value_parser!(i32).range(0..=19))]
-    pub monitor_nice: i32,
-    /// The plant's tick thread under SCHED_FIFO at this priority (as `hilbench run`).
-    #[arg(long, value_name = "P", default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
-    pub fifo_priority: i32,
+    #[command(flatten)]
+    pub priority: crate::launch::PriorityArgs,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
 }
@@ -240,11 +235,7 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     s.validate()?;
     let bench_id = crate::launch::fresh_bench_id();
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("soak-{bench_id}")));
-    let l = Launch {
-        monitor_nice: args.monitor_nice,
-        fifo_priority: args.fifo_priority,
-        ..Launch::new(s, &bench_id, out.clone())
-    };
+    let l = Launch { priority: args.priority, ..Launch::new(s, &bench_id, out.clone()) };
     let stop = Arc::new(AtomicBool::new(false));
     let start = Instant::now();
     let period = Duration::from_nanos(l.scenario.timing.tick_ns);

@@ -44,7 +44,7 @@ pub struct SweepArgs {
     #[arg(long, default_value = "0")]
     pub jitter: String,
     /// Shape of the jitter: uniform (netem's default), normal, pareto, paretonormal.
-    #[arg(long, default_value = "uniform", value_parser = ["uniform", "normal", "pareto", "paretonormal"])]
+    #[arg(long, default_value = "uniform", value_parser = DISTRIBUTIONS)]
     pub distribution: String,
     /// Loss levels of the sensor link: a list, e.g. 0,1%.
     #[arg(long, default_value = "0")]
@@ -67,6 +67,9 @@ pub struct SweepArgs {
     #[arg(long, default_value_t = DEFAULT_MAX_RUNS)]
     pub max_runs: u64,
 }
+
+/// The jitter shapes a sweep offers (netem's distribution names).
+pub const DISTRIBUTIONS: [&str; 4] = ["uniform", "normal", "pareto", "paretonormal"];
 
 /// Largest grid `sweep` runs unless `--max-runs` allows more.
 pub const DEFAULT_MAX_RUNS: u64 = 100_000;
@@ -303,7 +306,7 @@ impl Grid {
         if args.jobs == Some(0) {
             return Err(bad("--jobs", "must be at least 1, got 0"));
         }
-        let distribution = ["uniform", "normal", "pareto", "paretonormal"]
+        let distribution = DISTRIBUTIONS
             .into_iter()
             .find(|d| *d == args.distribution)
             .ok_or_else(|| bad("--distribution", format!("unknown distribution `{}`", args.distribution)))?;
