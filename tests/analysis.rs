@@ -70,7 +70,10 @@ fn the_fractional_boundary_is_the_measured_onset_within_a_fifth_of_a_tick() {
             .find(|&c| lost(&run(c), base, 3.0))
             .expect("tracking is lost within 10 ms");
         println!("{law}: predicted boundary {predicted_us:.0} us, measured onset {onset_us:.0} us");
-        assert!((onset_us - predicted_us).abs() <= h_us / 5.0, "{law}: predicted {predicted_us} us, measured {onset_us} us");
+        assert!(
+            (onset_us - predicted_us).abs() <= h_us / 5.0,
+            "{law}: predicted {predicted_us} us, measured {onset_us} us"
+        );
     }
 }
 

@@ -151,8 +151,9 @@ pub fn random_delay_cost(lp: &Loop, velocity: VelocitySource, d: &TickDelays, ca
     let top = d.p.iter().rposition(|&x| x > 0.0).unwrap_or(0);
     let cap = if d.p.iter().sum::<f64>() > 1.0 - 1e-9 { cap.min(top.max(1)) } else { cap };
     let chain = age_chain(d, cap);
-    let loops: Vec<NoisyLoop> =
-        (0..=cap).map(|a| noisy(lp, &lp.close_with_slots(Delay { ticks: a, frac_s: 0.0 }, cap + 1), velocity)).collect();
+    let loops: Vec<NoisyLoop> = (0..=cap)
+        .map(|a| noisy(lp, &lp.close_with_slots(Delay { ticks: a, frac_s: 0.0 }, cap + 1), velocity))
+        .collect();
     let w = noise_cov(noise);
     let gwg: Vec<DMatrix<f64>> = loops.iter().map(|l| &l.g * &w * l.g.transpose()).collect();
     // the chain's stationary distribution

@@ -56,12 +56,7 @@ pub fn along_trajectory(q0_rad: [f64; 2], duration_s: f64, n: usize) -> Vec<Froz
 
 /// The frozen point at configuration q2 with the arm at rest (q1 = 0, qd' = qd'' = 0).
 pub fn at_rest(q2_rad: f64) -> Frozen {
-    Frozen {
-        t_s: 0.0,
-        q_rad: Vector2::new(0.0, q2_rad),
-        dq_rad_s: Vector2::zeros(),
-        ddq_rad_s2: Vector2::zeros(),
-    }
+    Frozen { t_s: 0.0, q_rad: Vector2::new(0.0, q2_rad), dq_rad_s: Vector2::zeros(), ddq_rad_s2: Vector2::zeros() }
 }
 
 /// The linearised velocity loop at one frozen point.
@@ -98,13 +93,8 @@ pub fn linearise(s: &Scenario, law: Law, p: &Frozen) -> VelocityLoop {
     let model = ArmModel::<f64>::new(&s.arm.scaled_by(&s.controller.model_error));
     let gains = if law == s.controller.law { s.controller.gains() } else { law.paper_gains() };
     let params = LawParams::<f64>::new(law, &gains);
-    let input = |dq: Vector2<f64>, z: Vector2<f64>| LawInput {
-        q: p.q_rad,
-        dq,
-        qd_dot: p.dq_rad_s,
-        qd_ddot: p.ddq_rad_s2,
-        z,
-    };
+    let input =
+        |dq: Vector2<f64>, z: Vector2<f64>| LawInput { q: p.q_rad, dq, qd_dot: p.dq_rad_s, qd_ddot: p.ddq_rad_s2, z };
     let tau0 = torque(&params, &model, &input(p.dq_rad_s, Vector2::zeros()));
     let accel = |dq: Vector2<f64>| arm.forward_dynamics(&p.q_rad, &dq, &tau0).unwrap_or(Vector2::repeat(f64::NAN));
     VelocityLoop {

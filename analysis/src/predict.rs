@@ -5,7 +5,7 @@
 use crate::arm_loop::arm_loop;
 use crate::linear::linearise;
 use crate::margins::rho;
-use crate::report::{expected_cost, frozen_points, has_random_delays, nominal_delay_s, noise, policy};
+use crate::report::{expected_cost, frozen_points, has_random_delays, noise, nominal_delay_s, policy};
 use crate::sampled::Loop;
 use hil_common::scenario::{Law, Scenario};
 use std::collections::HashMap;

@@ -122,9 +122,14 @@ pub fn nominal_delay_s(s: &Scenario) -> f64 {
 
 /// The links draw random delays.
 pub fn has_random_delays(s: &Scenario) -> bool {
-    [&s.link.sensor, &s.link.command, &s.link.compute].iter().any(|l| l.spec().is_ok_and(|x| {
-        x.jitter_ns > 0 || x.loss != hil_common::impair::Loss::None || x.reorder > 0.0 || matches!(x.distribution, hil_common::impair::Distribution::Table(_))
-    }))
+    [&s.link.sensor, &s.link.command, &s.link.compute].iter().any(|l| {
+        l.spec().is_ok_and(|x| {
+            x.jitter_ns > 0
+                || x.loss != hil_common::impair::Loss::None
+                || x.reorder > 0.0
+                || matches!(x.distribution, hil_common::impair::Distribution::Table(_))
+        })
+    })
 }
 
 /// The distribution of a command's delay in whole ticks, from the scenario's own link
@@ -201,7 +206,8 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
     let r = -(lin.a_v + lin.b_v * lin.k_dq);
     let (half_tr, det) = (r.trace() / 2.0, r.determinant());
     let disc = half_tr * half_tr - det;
-    let loop_rates_per_s = if disc >= 0.0 { [half_tr - disc.sqrt(), half_tr + disc.sqrt()] } else { [half_tr, half_tr] };
+    let loop_rates_per_s =
+        if disc >= 0.0 { [half_tr - disc.sqrt(), half_tr + disc.sqrt()] } else { [half_tr, half_tr] };
     let d0_ticks = (d0 / h - 1e-9).ceil().max(0.0) as usize;
     let eff = pol.effective_s(d0);
     let delay_margin_ticks = match unstable_ticks {
@@ -293,7 +299,16 @@ impl Analysis {
         );
         t += &format!(
             "{:<18} {:>9} {:>6} {:>11} {:>9} {:>8} {:>15} {:>7} {:>9} {:>9}\n",
-            "law", "margin ms", "ticks", "boundary", "unst. at", "worst q2", "rates 1/s", "rho", "jitter ms", "RMS rad/s"
+            "law",
+            "margin ms",
+            "ticks",
+            "boundary",
+            "unst. at",
+            "worst q2",
+            "rates 1/s",
+            "rho",
+            "jitter ms",
+            "RMS rad/s"
         );
         for l in &self.laws {
             t += &format!(
@@ -427,7 +442,13 @@ mod cost_tests {
         assert!((jump.j.unwrap() - constant).abs() < 1e-4 * constant, "{jump:?} vs {constant}");
         assert_eq!(jump.p_older, 0.0);
         // and three ticks (unstable for PD+) diverge
-        let three = random_delay_cost(&lp, VelocitySource::BackwardDifference, &TickDelays { p: vec![0.0, 0.0, 0.0, 1.0] }, 4, &n);
+        let three = random_delay_cost(
+            &lp,
+            VelocitySource::BackwardDifference,
+            &TickDelays { p: vec![0.0, 0.0, 0.0, 1.0] },
+            4,
+            &n,
+        );
         assert_eq!(three.j, None);
     }
 }

@@ -49,7 +49,6 @@ impl Delay {
         }
         Delay { ticks: ticks as usize, frac_s: if frac < 1e-12 { 0.0 } else { frac * h_s } }
     }
-
 }
 
 /// The closed loop's matrices: X_k+1 = F X_k, and the maps the analyses read.

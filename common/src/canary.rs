@@ -56,9 +56,7 @@ impl Canary {
     pub fn start(period: Duration, t0: Instant) -> std::io::Result<Canary> {
         let stop = Arc::new(AtomicBool::new(false));
         let st = stop.clone();
-        let thread = std::thread::Builder::new()
-            .name("canary".into())
-            .spawn(move || watch(period, t0, &st))?;
+        let thread = std::thread::Builder::new().name("canary".into()).spawn(move || watch(period, t0, &st))?;
         Ok(Canary { stop, thread: Some(thread) })
     }
 

@@ -374,7 +374,12 @@ pub fn render(report: &PerfReport) -> String {
     let mut s = format!(
         "TCP floor (raw TCP ping-pong, loopback, {PING_BYTES} B out, {PONG_BYTES} B back): back to back {:.3} s for {ROUND_TRIPS} \
          (p50 {:.0} us, p99 {:.0} us); at 400 Hz p50 {:.0} us, p99 {:.0} us, max {:.0} us\n\n",
-        f.back_to_back_s, f.back_to_back_us.p50, f.back_to_back_us.p99, f.at_400hz_us.p50, f.at_400hz_us.p99, f.at_400hz_us.max
+        f.back_to_back_s,
+        f.back_to_back_us.p50,
+        f.back_to_back_us.p99,
+        f.at_400hz_us.p50,
+        f.at_400hz_us.p99,
+        f.at_400hz_us.max
     );
     s += "| variant | raw b2b 4000 RTT (s) | raw b2b p50/p99 (us) | raw 400 Hz p50/p99/max (us) | raw 400 Hz / TCP p50, p99 | lockstep 10-s wall (s) | lockstep / raw b2b | realtime rtt p50/p99/max (us) | rtt / raw p50, p99 | rtt / TCP p50, p99 | tick jitter p50/p99/max (us) | misses |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for r in &report.variants {

@@ -257,10 +257,8 @@ pub fn run_lines(sets: &[Vec<Change>], runs: u64, first_seed: u64, jobs: usize, 
 /// dynamics worst, where the paper's scenario has neither), at most `MAX_PAIRS`, and all
 /// of them together.
 pub fn combinations(singles: &[Line]) -> Vec<Vec<Change>> {
-    let movers: Vec<&Line> = singles
-        .iter()
-        .filter(|l| !l.changes.is_empty() && (l.verdict.pdc_best || l.verdict.id_worst))
-        .collect();
+    let movers: Vec<&Line> =
+        singles.iter().filter(|l| !l.changes.is_empty() && (l.verdict.pdc_best || l.verdict.id_worst)).collect();
     let mut out = Vec::new();
     // one value per kind of change: two compute times (or two model errors) do not add
     let kind = |c: &Change| match c {
@@ -337,8 +335,7 @@ pub fn report(singles: &[Line], combos: &[Line], runs: u64) -> String {
 fn findings(s: &mut String, singles: &[Line], combos: &[Line]) {
     let _ = writeln!(s, "\n### Findings (computed from the runs above)\n");
     let all: Vec<&Line> = singles.iter().chain(combos).collect();
-    let ranking_singles: Vec<&Line> =
-        singles.iter().filter(|l| !l.changes.is_empty() && l.verdict.ranking()).collect();
+    let ranking_singles: Vec<&Line> = singles.iter().filter(|l| !l.changes.is_empty() && l.verdict.ranking()).collect();
     let ranking_combos: Vec<&Line> = combos.iter().filter(|l| l.verdict.ranking()).collect();
     let names = |v: &[&Line]| v.iter().map(|l| format!("\"{}\"", l.name())).collect::<Vec<_>>().join(", ");
     if !ranking_singles.is_empty() {
@@ -369,8 +366,7 @@ fn findings(s: &mut String, singles: &[Line], combos: &[Line]) {
     );
     for law in [Law::InverseDynamics, Law::PdCompensation] {
         let paper = PAPER_MAX_ERROR_PCT.iter().find(|(l, _)| *l == law).map(|x| x.1).unwrap_or([0.0; 2]);
-        let reach: Vec<&Line> =
-            all.iter().copied().filter(|l| l.reaches_paper_max_errors(law) == Some(true)).collect();
+        let reach: Vec<&Line> = all.iter().copied().filter(|l| l.reaches_paper_max_errors(law) == Some(true)).collect();
         let top = all
             .iter()
             .map(|l| (l.get(law).1, l.name()))
@@ -383,7 +379,11 @@ fn findings(s: &mut String, singles: &[Line], combos: &[Line]) {
             law.name(),
             paper[0],
             paper[1],
-            if reach.is_empty() { "reached under none of the effects tried".to_owned() } else { format!("reached under {}", names(&reach)) }
+            if reach.is_empty() {
+                "reached under none of the effects tried".to_owned()
+            } else {
+                format!("reached under {}", names(&reach))
+            }
         );
     }
     let _ = writeln!(

@@ -101,12 +101,7 @@ where
     }
     if let Some(s) = stats.iter().find(|s| !s.predicted_stable) {
         chart
-            .draw_series(DashedLineSeries::new(
-                [(s.delay_ms, 0.0), (s.delay_ms, y_max)],
-                3,
-                3,
-                color.stroke_width(2),
-            ))?
+            .draw_series(DashedLineSeries::new([(s.delay_ms, 0.0), (s.delay_ms, y_max)], 3, 3, color.stroke_width(2)))?
             .label(format!("predicted unstable from {:.1} ms", s.delay_ms))
             .legend(move |(x, y)| PathElement::new(vec![(x + 9, y - 6), (x + 9, y + 6)], color.stroke_width(2)));
     }

@@ -10,8 +10,8 @@ pub mod figure;
 use crate::launch::{Launch, launch};
 use crate::scenario_args::ScenarioArgs;
 use anyhow::Context;
-use hil_common::impair::{parse_duration_ns, parse_probability};
 use hil_analysis::predict::{Prediction, Predictor};
+use hil_common::impair::{parse_duration_ns, parse_probability};
 use hil_common::metrics::Summary;
 use hil_common::scenario::{ClockMode, Law, Scenario};
 use serde::{Deserialize, Serialize};
@@ -143,7 +143,14 @@ fn nan() -> f64 {
 
 impl Row {
     fn key(&self) -> (String, String, u64, u64, u64, u64) {
-        (self.controller.clone(), self.distribution.clone(), self.delay_us.to_bits(), self.jitter_us.to_bits(), self.loss.to_bits(), self.seed)
+        (
+            self.controller.clone(),
+            self.distribution.clone(),
+            self.delay_us.to_bits(),
+            self.jitter_us.to_bits(),
+            self.loss.to_bits(),
+            self.seed,
+        )
     }
 
     /// The controller stopped tracking: watchdog, saturation or a cut-short run.
