@@ -42,6 +42,15 @@ pub const START_MARGIN: Duration = Duration::from_millis(20);
 /// a deadline miss: the controller then has less than half a period (the canary's
 /// threshold for a late wake-up, [`hil_common::canary::LATE_DIV`]).
 pub const DEADLINE_SLACK_DIV: u64 = hil_common::canary::LATE_DIV as u64;
+/// Real time: a tick's status leaves h / STATUS_PHASE_DIV after its deadline, out of the
+/// loop's way (the sample is out and the command usually back by then): published at
+/// the deadline, right behind the sample, it delayed the round trip (BENCHMARKS.md,
+/// "Affinity per role").
+pub const STATUS_PHASE_DIV: u64 = 2;
+/// Real time: the canary sleeps to deadlines h / CANARY_PHASE_DIV after the loop's, so
+/// that its wake-ups do not land in the loop's round trip on a shared core; the
+/// platform's lateness does not depend on the phase.
+pub const CANARY_PHASE_DIV: u32 = 4;
 /// Real time: how long the plant waits after the last tick for the answers in flight.
 pub const END_GRACE: Duration = Duration::from_millis(50);
 /// Ticks of sensor delays the real-time loop remembers: answers older than this many
@@ -352,7 +361,8 @@ fn realtime(
     fifo_priority: i32,
 ) -> anyhow::Result<EndReason> {
     let t0 = Instant::now() + START_MARGIN;
-    let canary = Canary::start(Duration::from_nanos(board.grid().period_ns), t0)
+    let period = Duration::from_nanos(board.grid().period_ns);
+    let canary = Canary::start(period, t0 + period / CANARY_PHASE_DIV)
         .inspect_err(|e| report!("plant: no canary thread ({e}): the platform's lateness is not measured"))
         .ok();
     // after the canary is started: a thread inherits its creator's policy, and the
@@ -375,6 +385,23 @@ fn raise_this_thread(priority: i32) -> std::io::Result<()> {
     // SAFETY: pthread_self is always valid for the calling thread; param outlives the call.
     let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
     if rc == 0 { Ok(()) } else { Err(std::io::Error::from_raw_os_error(rc)) }
+}
+
+/// Publishes the samples of the sensor link due strictly before `before_ns`, each when
+/// its time comes.
+fn send_due(
+    queue: &mut SensorQueue,
+    io: &Io,
+    c: &mut PlantCounters,
+    before_ns: Nanos,
+    at: &impl Fn(Nanos) -> Instant,
+) -> anyhow::Result<()> {
+    while let Some(d) = queue.pop_due(Some(before_ns)) {
+        sleep_until(at(d.at_ns));
+        io.publish_sample(&d.sample)?;
+        c.samples_sent += 1;
+    }
+    Ok(())
 }
 
 fn realtime_ticks(
@@ -404,11 +431,7 @@ fn realtime_ticks(
         }
         let deadline = at(grid.t_ns(k));
         // samples delayed by the sensor link leave when their time comes
-        while let Some(d) = queue.pop_due(Some(grid.t_ns(k))) {
-            sleep_until(at(d.at_ns));
-            io.publish_sample(&d.sample)?;
-            c.samples_sent += 1;
-        }
+        send_due(&mut queue, io, c, grid.t_ns(k), &at)?;
         sleep_until(deadline);
         let mut timing = TickTiming::default();
         if k > 0 {
@@ -432,6 +455,11 @@ fn realtime_ticks(
         timing.lateness_ns = Instant::now().saturating_duration_since(deadline).as_nanos() as u64;
         if timing.lateness_ns > slack_ns {
             c.deadline_misses += 1;
+        }
+        let status_ns = grid.t_ns(k) + grid.period_ns / STATUS_PHASE_DIV;
+        send_due(&mut queue, io, c, status_ns, &at)?;
+        if let Some(wait) = at(status_ns).checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
         }
         io.publish_status(board, timing)?;
         if board.fault_tick().is_some() {

@@ -7,7 +7,8 @@
 //! settings. Measured: the same round trips back to back and paced at 400 Hz, then the
 //! bench's lockstep 10-s trial and its real-time loop. Each Zenoh set-up is a variant.
 
-use crate::launch::{Launch, free_port, launch};
+use crate::launch::affinity::{Affinity, CpuSet};
+use crate::launch::{Launch, PriorityArgs, free_port, launch};
 use anyhow::Context;
 use hil_common::hist::{LatencyHist, Percentiles};
 use hil_common::metrics::Summary;
@@ -40,6 +41,11 @@ pub struct PerfArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// The CPUs of the bench's roles (as `run --affinity`); the TCP floor and the raw
+    /// Zenoh ping-pong run both their ends where the plant runs, so that every figure
+    /// of a run has the same placement.
+    #[arg(long, value_name = "SPEC", default_value = "auto", value_parser = Affinity::parse)]
+    pub affinity: Affinity,
 }
 
 #[derive(Debug, clap::Args)]
@@ -176,6 +182,9 @@ pub struct VariantReport {
 /// What `perf` measured: the floor, then each variant.
 #[derive(Debug, Clone, Serialize)]
 pub struct PerfReport {
+    /// The CPUs of plant, controller and monitor (empty: the scheduler's choice); the
+    /// floor's and the raw ping-pong's two ends ran on the plant's.
+    pub cpus: [String; 3],
     pub tcp_floor: TcpFloor,
     pub variants: Vec<VariantReport>,
 }
@@ -325,6 +334,7 @@ fn raw_ping_pong(v: &Variant, id: &str, hub: Option<&RunningHub>) -> anyhow::Res
 
 fn bench_run(
     v: &Variant,
+    affinity: Affinity,
     clock: ClockMode,
     out: &std::path::Path,
     id: &str,
@@ -337,21 +347,27 @@ fn bench_run(
         env: v.env.clone(),
         figures: false,
         overwrite: true,
+        priority: PriorityArgs { affinity, ..PriorityArgs::default() },
         ..Launch::new(scenario, id, out.join(id))
     };
     let r = launch(&l, |_| {})?;
     r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))
 }
 
-pub fn measure(v: &Variant, out: &std::path::Path, floor: &TcpFloor) -> anyhow::Result<VariantReport> {
+pub fn measure(
+    v: &Variant,
+    affinity: Affinity,
+    out: &std::path::Path,
+    floor: &TcpFloor,
+) -> anyhow::Result<VariantReport> {
     let tag = format!("perf-{}-{}", v.name, std::process::id());
     let hub = v.hub.as_ref().map(|h| start_hub(h, &out.join(format!("{tag}-hub")))).transpose()?;
     eprintln!("perf [{}]: raw Zenoh ping-pong, {ROUND_TRIPS} round trips back to back and at 400 Hz", v.name);
     let (raw_total, raw_b2b, raw_paced) = raw_ping_pong(v, &tag, hub.as_ref())?;
     eprintln!("perf [{}]: lockstep 10-s trial", v.name);
-    let ls = bench_run(v, ClockMode::Lockstep, out, &format!("{tag}-ls"), hub.as_ref())?;
+    let ls = bench_run(v, affinity, ClockMode::Lockstep, out, &format!("{tag}-ls"), hub.as_ref())?;
     eprintln!("perf [{}]: real-time 10-s trial", v.name);
-    let rt = bench_run(v, ClockMode::Realtime, out, &format!("{tag}-rt"), hub.as_ref())?;
+    let rt = bench_run(v, affinity, ClockMode::Realtime, out, &format!("{tag}-rt"), hub.as_ref())?;
     let (ls_t, rt_t) = (ls.timing.context("lockstep timing")?, rt.timing.context("realtime timing")?);
     Ok(VariantReport {
         variant: v.clone(),
@@ -371,7 +387,15 @@ pub fn measure(v: &Variant, out: &std::path::Path, floor: &TcpFloor) -> anyhow::
 
 pub fn render(report: &PerfReport) -> String {
     let f = &report.tcp_floor;
+    let cpu = |c: &String| if c.is_empty() { "any".to_owned() } else { c.clone() };
     let mut s = format!(
+        "CPUs: plant {}, controller {}, monitor {}; the floor's and the raw ping-pong's both ends: {}\n",
+        cpu(&report.cpus[0]),
+        cpu(&report.cpus[1]),
+        cpu(&report.cpus[2]),
+        cpu(&report.cpus[0])
+    );
+    s += &format!(
         "TCP floor (raw TCP ping-pong, loopback, {PING_BYTES} B out, {PONG_BYTES} B back): back to back {:.3} s for {ROUND_TRIPS} \
          (p50 {:.0} us, p99 {:.0} us); at 400 Hz p50 {:.0} us, p99 {:.0} us, max {:.0} us\n\n",
         f.back_to_back_s,
@@ -419,13 +443,19 @@ pub fn perf(args: &PerfArgs) -> anyhow::Result<()> {
         .filter(|v| args.variants.is_empty() || args.variants.iter().any(|n| n == v.name))
         .collect();
     anyhow::ensure!(!chosen.is_empty(), "--variants: none of {:?} is known", args.variants);
+    let sets = args.affinity.sets(CpuSet::allowed());
+    // before any thread or child exists: the floor's pong, the raw pong and Zenoh's
+    // runtime threads of this process inherit the plant's CPUs
+    if !sets[0].is_empty() {
+        sets[0].pin_this_thread().context("--affinity: confining the ping side to the plant's CPUs")?;
+    }
     eprintln!("perf: the TCP floor, {ROUND_TRIPS} round trips back to back and at 400 Hz");
     let tcp_floor = tcp_floor()?;
     let mut variants = Vec::new();
     for v in &chosen {
-        variants.push(measure(v, &out, &tcp_floor)?);
+        variants.push(measure(v, Affinity::Explicit(sets), &out, &tcp_floor)?);
     }
-    let report = PerfReport { tcp_floor, variants };
+    let report = PerfReport { cpus: sets.map(|c| c.to_string()), tcp_floor, variants };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -7,11 +7,13 @@
 //! [`plan`] the topology, [`start`] the roles behind a guard that stops them on every
 //! exit path, [`supervise`] them to the end, and read the summary.
 //!
+//! - [`affinity`]: the CPUs each role runs on.
 //! - [`ports`]: loopback ports claimed among hilbench processes.
 //! - [`roles`]: the processes started, their logs, the guard.
 //! - [`secure`]: the secure profile (router with authentication and access control).
 //! - [`tui`]: the terminal dashboard. [`coordinate`]: one trial of roles started anywhere.
 
+pub mod affinity;
 pub mod coordinate;
 pub mod ports;
 pub mod roles;
@@ -81,11 +83,15 @@ pub struct PriorityArgs {
     /// root or an RLIMIT_RTPRIO; refused: the plant says so and ticks as before).
     #[arg(long, value_name = "P", default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
     pub fifo_priority: i32,
+    /// The CPUs of each role: `auto` (plant and controller on one CPU, the monitor on
+    /// the others), `off` (the scheduler decides) or `plant=1,controller=1,monitor=0`.
+    #[arg(long, value_name = "SPEC", default_value = "auto", value_parser = affinity::Affinity::parse)]
+    pub affinity: affinity::Affinity,
 }
 
 impl Default for PriorityArgs {
     fn default() -> Self {
-        PriorityArgs { monitor_nice: MONITOR_NICE, fifo_priority: 0 }
+        PriorityArgs { monitor_nice: MONITOR_NICE, fifo_priority: 0, affinity: affinity::Affinity::default() }
     }
 }
 
@@ -264,13 +270,14 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
             "--listen".into(),
             top.router_ep.clone(),
         ];
-        started.roles.push(spawn(&exe, "router", &args, &l.env, &l.out.join("router.log"), 0)?);
+        started.roles.push(spawn(&exe, "router", &args, &l.env, &l.out.join("router.log"), 0, Default::default())?);
         let port = top.router_ep.rsplit(':').next().and_then(|p| p.parse().ok()).unwrap_or(0);
         wait_listening(port)?;
     }
     let first_role = started.roles.len();
     std::fs::write(l.out.join(ENDPOINTS_FILE), serde_json::to_string_pretty(&top.endpoints(l))?)
         .with_context(|| format!("writing {}", l.out.join(ENDPOINTS_FILE).display()))?;
+    let cpus = l.priority.affinity.sets(affinity::CpuSet::allowed());
     for (i, name) in ROLES.iter().enumerate() {
         let log = l.out.join(format!("{name}.log"));
         match (&l.controller, i == CONTROLLER) {
@@ -307,7 +314,7 @@ fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow:
             }
         }
         let nice = if *name == "monitor" { l.priority.monitor_nice } else { 0 };
-        started.roles.push(spawn(&exe, name, &args, &l.env, &log, nice)?);
+        started.roles.push(spawn(&exe, name, &args, &l.env, &log, nice, cpus[i])?);
     }
     Ok((started, first_role))
 }

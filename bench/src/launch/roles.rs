@@ -3,6 +3,7 @@
 //! reaches the user even when its log cannot be written), and the [`Started`] guard
 //! stops whatever is still running on every exit path.
 
+use super::affinity::CpuSet;
 use anyhow::Context;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -34,7 +35,8 @@ pub struct Role {
 
 /// Starts `exe NAME ARGS`, its stderr copied to `log`; it gets SIGTERM if we die. A
 /// `nice` above 0 lowers the whole process's priority from its first instruction (every
-/// thread it starts inherits it).
+/// thread it starts inherits it); a non-empty `cpus` confines it to those CPUs the same
+/// way.
 pub fn spawn(
     exe: &Path,
     name: &'static str,
@@ -42,16 +44,25 @@ pub fn spawn(
     env: &[(String, String)],
     log: &Path,
     nice: i32,
+    cpus: CpuSet,
 ) -> anyhow::Result<Role> {
     let mut cmd = Command::new(exe);
     cmd.arg(name).args(args);
-    if nice > 0 {
+    if nice > 0 || !cpus.is_empty() {
         use std::os::unix::process::CommandExt;
-        // SAFETY: setpriority is async-signal-safe and allocates nothing. A failure
-        // leaves the priority as it was, which is harmless.
+        let set = cpus.to_libc();
+        let pin = !cpus.is_empty();
+        // SAFETY: setpriority and sched_setaffinity are plain system calls (async-signal-
+        // safe, no allocation; the set was built before the fork). A failure leaves the
+        // priority or the CPUs as they were, which is harmless.
         unsafe {
             cmd.pre_exec(move || {
-                libc::setpriority(libc::PRIO_PROCESS, 0, nice);
+                if nice > 0 {
+                    libc::setpriority(libc::PRIO_PROCESS, 0, nice);
+                }
+                if pin {
+                    libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+                }
                 Ok(())
             });
         }

@@ -7,7 +7,8 @@
 
 pub mod figure;
 
-use crate::launch::{Launch, launch};
+use crate::launch::affinity::{Affinity, CpuSet};
+use crate::launch::{Launch, PriorityArgs, launch};
 use crate::scenario_args::ScenarioArgs;
 use anyhow::Context;
 use hil_analysis::predict::{Prediction, Predictor};
@@ -274,12 +275,19 @@ fn read_rows(path: &Path) -> anyhow::Result<Vec<Row>> {
     Ok(r.deserialize::<Row>().filter_map(Result::ok).collect())
 }
 
-fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str) -> anyhow::Result<Summary> {
+/// One point; `slot` is the job running it (its bench's loop gets a CPU of its own).
+fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str, slot: usize) -> anyhow::Result<Summary> {
     let s = scenario_of(base, p);
     match engine {
         Engine::InProcess => Ok(crate::trial::run(&s)),
         Engine::Processes => {
-            let l = Launch { figures: false, overwrite: true, ..Launch::new(s, id, out.join("runs").join(id)) };
+            let affinity = Affinity::spread(slot, CpuSet::allowed());
+            let l = Launch {
+                figures: false,
+                overwrite: true,
+                priority: PriorityArgs { affinity, ..PriorityArgs::default() },
+                ..Launch::new(s, id, out.join("runs").join(id))
+            };
             let r = launch(&l, |_| {})?;
             r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))
         }
@@ -387,7 +395,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
         grid.laws.iter().map(|&l| (l, Predictor::new(&base, l))).collect()
     };
     std::thread::scope(|scope| {
-        for _ in 0..jobs {
+        for slot in 0..jobs {
             let (queue, writer, errors, bar, base) = (&queue, writer.clone(), errors.clone(), bar.clone(), &base);
             let predictors = &predictors;
             let (engine, out) = (args.engine, args.out.clone());
@@ -398,7 +406,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
                     }
                     let Some((i, p)) = queue.lock().ok().and_then(|mut q| q.next()) else { break };
                     let id = format!("sweep-{}-{i}", std::process::id());
-                    match run_point(engine, base, &p, &out, &id) {
+                    match run_point(engine, base, &p, &out, &id, slot) {
                         Ok(s) => {
                             let pred = predictors
                                 .iter()
