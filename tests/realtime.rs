@@ -22,17 +22,33 @@ fn start_run(name: &str, extra: &[&str]) -> Started {
 /// and the run's warning names the machine (tested here too).
 #[test]
 fn realtime_trial_meets_its_deadlines_and_tracks_like_lockstep() {
+    tracks_like_lockstep("pd-compensation");
+}
+
+/// The same for the other two laws (issue 17: within 5 % for each controller).
+#[test]
+fn realtime_inverse_dynamics_tracks_like_lockstep() {
+    tracks_like_lockstep("inverse-dynamics");
+}
+
+#[test]
+fn realtime_pd_plus_tracks_like_lockstep() {
+    tracks_like_lockstep("pd-plus");
+}
+
+fn tracks_like_lockstep(law: &str) {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let r = run("rt-10s", &["--clock", "realtime"], Duration::from_secs(90));
+    let r = run(&format!("rt-10s-{law}"), &["--clock", "realtime", "--controller", law], Duration::from_secs(90));
     assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
     let live = r.expect_summary();
-    let twin = sim(&["--compute-time-us", "1"]);
+    assert_eq!(live["controller"], law);
+    let twin = sim(&["--compute-time-us", "1", "--controller", law]);
     let (l2_rt, l2_ls) = (live["l2_true_rad_s"].as_f64().unwrap(), twin["l2_true_rad_s"].as_f64().unwrap());
     let (misses, canary) =
         (live["deadline_misses"].as_u64().unwrap(), live["platform_late_wakeups"].as_u64().expect("canary counted"));
     let ticks = live["ticks"].as_u64().unwrap();
     println!(
-        "realtime: L2 {l2_rt:.6} vs lockstep twin {l2_ls:.6}; rtt {}; jitter {}; misses {misses}; canary {canary}",
+        "realtime {law}: L2 {l2_rt:.6} vs lockstep twin {l2_ls:.6}; rtt {}; jitter {}; misses {misses}; canary {canary}",
         live["rtt_us"], live["tick_jitter_us"]
     );
     assert_eq!(live["outcome"], "complete", "{live}");
@@ -44,7 +60,7 @@ fn realtime_trial_meets_its_deadlines_and_tracks_like_lockstep() {
     assert_eq!(busy, r.stderr.contains("warning: this machine woke"), "the warning goes with the canary: {}", r.stderr);
     if busy {
         say_not_checked(
-            "realtime_trial_meets_its_deadlines_and_tracks_like_lockstep",
+            &format!("the real-time trial of {law}"),
             &format!(
                 "L2 {l2_rt:.4} against the lockstep twin's {l2_ls:.4} and {misses} deadline misses: the machine \
                  was busy (the canary woke late {canary} times in {ticks} ticks)"
