@@ -60,10 +60,11 @@ impl Drop for Hosts {
     }
 }
 
-/// zenohd if `.ci/run` installed it (or HILBENCH_ZENOHD names one), else None.
+/// zenohd: HILBENCH_ZENOHD, else the workspace's build of it beside hilbench
+/// (tools/zenohd; `cargo test --workspace` builds it), else None.
 fn zenohd() -> Option<PathBuf> {
-    let installed = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/tools/bin/zenohd");
-    std::env::var_os("HILBENCH_ZENOHD").map(PathBuf::from).or(Some(installed)).filter(|p| p.exists())
+    let beside = std::path::Path::new(HILBENCH).with_file_name("zenohd");
+    std::env::var_os("HILBENCH_ZENOHD").map(PathBuf::from).or(Some(beside)).filter(|p| p.exists())
 }
 
 fn in_ns(ns: &str, program: &std::path::Path, args: &[&str], log: &std::path::Path) -> Child {
@@ -158,7 +159,14 @@ fn roles_in_three_namespaces_through_a_router() {
     .unwrap();
     let (program, args): (PathBuf, Vec<&str>) = match zenohd() {
         Some(z) => (z, vec!["--config", router_cfg.to_str().unwrap()]),
-        None => (PathBuf::from(HILBENCH), vec!["router", "--zenoh-config", router_cfg.to_str().unwrap()]),
+        None => {
+            // CI builds the workspace, zenohd with it: there the stock router must be the one
+            assert!(
+                std::env::var_os("HILBENCH_REQUIRE_ROOT_TESTS").is_none(),
+                "no zenohd beside {HILBENCH} (cargo test --workspace builds it) and CI requires the stock router"
+            );
+            (PathBuf::from(HILBENCH), vec!["router", "--zenoh-config", router_cfg.to_str().unwrap()])
+        }
     };
     eprintln!("router in the middle: {}", program.display());
     let _router = Killed(vec![in_ns(&hosts.router, &program, &args, &dir.join("router.log"))]);

@@ -79,14 +79,10 @@ pub struct Variant {
     pub hub: Option<Hub>,
 }
 
-/// zenohd: HILBENCH_ZENOHD, else `target/tools/bin/zenohd` beside this executable's
-/// `target/<profile>/` (where `.ci/run` installs it), else the PATH.
+/// zenohd: HILBENCH_ZENOHD, else beside this executable (the workspace builds it from
+/// tools/zenohd into the same `target/<profile>/`), else the PATH.
 pub fn find_zenohd() -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok();
-    let installed = exe
-        .as_deref()
-        .and_then(|e| e.parent()?.parent().map(|target| target.join("tools/bin/zenohd")))
-        .unwrap_or_default();
+    let installed = std::env::current_exe().map(|e| e.with_file_name("zenohd")).unwrap_or_default();
     let on_path =
         std::env::var_os("PATH").and_then(|p| std::env::split_paths(&p).map(|d| d.join("zenohd")).find(|f| f.exists()));
     std::env::var_os("HILBENCH_ZENOHD").map(PathBuf::from).or(installed.is_file().then_some(installed)).or(on_path)
@@ -186,6 +182,9 @@ pub struct PerfReport {
     /// floor's and the raw ping-pong's two ends ran on the plant's.
     pub cpus: [String; 3],
     pub tcp_floor: TcpFloor,
+    /// Raw Zenoh ping-pong (standard profile, peer to peer) over unix sockets in place
+    /// of loopback TCP, at 400 Hz: does the transport under Zenoh matter?
+    pub raw_unixsock_400hz_us: Percentiles,
     pub variants: Vec<VariantReport>,
 }
 
@@ -281,9 +280,27 @@ pub fn pong(args: &PongArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn raw_ping_pong(v: &Variant, id: &str, hub: Option<&RunningHub>) -> anyhow::Result<(f64, Percentiles, Percentiles)> {
+/// The two listen endpoints of a raw ping-pong: TCP on loopback, or unix sockets.
+fn ping_pong_endpoints(unix: bool) -> anyhow::Result<(String, String)> {
     let (p_ping, p_pong) = (free_port()?, free_port()?);
-    let (ep_ping, ep_pong) = (format!("tcp/127.0.0.1:{p_ping}"), format!("tcp/127.0.0.1:{p_pong}"));
+    Ok(if unix {
+        // sockets named by the claimed ports: unique among hilbench processes
+        let sock =
+            |p: u16| format!("unixsock-stream/{}", std::env::temp_dir().join(format!("hilbench-{p}.sock")).display());
+        (sock(p_ping), sock(p_pong))
+    } else {
+        (format!("tcp/127.0.0.1:{p_ping}"), format!("tcp/127.0.0.1:{p_pong}"))
+    })
+}
+
+fn raw_ping_pong(
+    v: &Variant,
+    id: &str,
+    hub: Option<&RunningHub>,
+    unix: bool,
+) -> anyhow::Result<(f64, Percentiles, Percentiles)> {
+    let (ep_ping, ep_pong) = ping_pong_endpoints(unix)?;
+    let (ep_ping_name, ep_pong_name) = (ep_ping.clone(), ep_pong.clone());
     let pong_net: Vec<String> = match hub {
         Some(h) => vec!["--zenoh-config".into(), h.client_config.display().to_string()],
         None => vec!["--listen".into(), ep_pong.clone(), "--connect".into(), ep_ping.clone()],
@@ -329,6 +346,13 @@ fn raw_ping_pong(v: &Variant, id: &str, hub: Option<&RunningHub>) -> anyhow::Res
     })();
     let _ = child.kill();
     let _ = child.wait();
+    // a killed pong leaves its socket (and Zenoh's lock file beside it)
+    for ep in [&ep_ping_name, &ep_pong_name] {
+        if let Some(path) = ep.strip_prefix("unixsock-stream/") {
+            let _ = std::fs::remove_file(path);
+            let _ = std::fs::remove_file(format!("{path}.lock"));
+        }
+    }
     result
 }
 
@@ -363,7 +387,7 @@ pub fn measure(
     let tag = format!("perf-{}-{}", v.name, std::process::id());
     let hub = v.hub.as_ref().map(|h| start_hub(h, &out.join(format!("{tag}-hub")))).transpose()?;
     eprintln!("perf [{}]: raw Zenoh ping-pong, {ROUND_TRIPS} round trips back to back and at 400 Hz", v.name);
-    let (raw_total, raw_b2b, raw_paced) = raw_ping_pong(v, &tag, hub.as_ref())?;
+    let (raw_total, raw_b2b, raw_paced) = raw_ping_pong(v, &tag, hub.as_ref(), false)?;
     eprintln!("perf [{}]: lockstep 10-s trial", v.name);
     let ls = bench_run(v, affinity, ClockMode::Lockstep, out, &format!("{tag}-ls"), hub.as_ref())?;
     eprintln!("perf [{}]: real-time 10-s trial", v.name);
@@ -404,6 +428,15 @@ pub fn render(report: &PerfReport) -> String {
         f.at_400hz_us.p50,
         f.at_400hz_us.p99,
         f.at_400hz_us.max
+    );
+    let u = &report.raw_unixsock_400hz_us;
+    s += &format!(
+        "Raw Zenoh over unix sockets (standard, peer to peer) at 400 Hz: p50 {:.0} us, p99 {:.0} us, max {:.0} us ({:.1}x, {:.1}x the TCP floor)\n\n",
+        u.p50,
+        u.p99,
+        u.max,
+        u.p50 / f.at_400hz_us.p50,
+        u.p99 / f.at_400hz_us.p99
     );
     s += "| variant | raw b2b 4000 RTT (s) | raw b2b p50/p99 (us) | raw 400 Hz p50/p99/max (us) | raw 400 Hz / TCP p50, p99 | lockstep 10-s wall (s) | lockstep / raw b2b | realtime rtt p50/p99/max (us) | rtt / raw p50, p99 | rtt / TCP p50, p99 | tick jitter p50/p99/max (us) | misses |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for r in &report.variants {
@@ -451,11 +484,15 @@ pub fn perf(args: &PerfArgs) -> anyhow::Result<()> {
     }
     eprintln!("perf: the TCP floor, {ROUND_TRIPS} round trips back to back and at 400 Hz");
     let tcp_floor = tcp_floor()?;
+    eprintln!("perf: raw Zenoh ping-pong over unix sockets");
+    let standard = Variant { name: "unixsock", profile: ZenohProfile::Standard, env: vec![], hub: None };
+    let (_, _, raw_unixsock_400hz_us) =
+        raw_ping_pong(&standard, &format!("perf-unix-{}", std::process::id()), None, true)?;
     let mut variants = Vec::new();
     for v in &chosen {
         variants.push(measure(v, Affinity::Explicit(sets), &out, &tcp_floor)?);
     }
-    let report = PerfReport { cpus: sets.map(|c| c.to_string()), tcp_floor, variants };
+    let report = PerfReport { cpus: sets.map(|c| c.to_string()), tcp_floor, raw_unixsock_400hz_us, variants };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
