@@ -96,3 +96,26 @@ fn bad_run_and_role_input_exits_2_before_starting_anything() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `--affinity` names roles and CPUs; an unknown role, a malformed list or a CPU this
+/// process may not use is refused before anything starts (exit 2, the value named).
+#[test]
+fn bad_affinity_exits_2_and_names_what_is_wrong() {
+    // SAFETY: sched_getaffinity fills the zeroed set we own.
+    let cpu63_allowed = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) == 0 && libc::CPU_ISSET(63, &set)
+    };
+    let mut cases = vec![("robot=1", "`robot` is not a role"), ("plant=3-1", "runs backwards"), ("1,2", "expected")];
+    if !cpu63_allowed {
+        cases.push(("plant=63", "CPU 63 is not one this process may use"));
+    }
+    for cmd in ["run", "soak"] {
+        for (spec, says) in &cases {
+            let out = hilbench(&[cmd, "--affinity", spec, "--duration", "1"]);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{cmd} --affinity {spec}: {err}");
+            assert!(err.contains(says), "{cmd} --affinity {spec}: {err}");
+        }
+    }
+}

@@ -180,6 +180,11 @@ fn analyze(args: &SimArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `--affinity` names only CPUs this process may use.
+fn check_affinity(a: crate::launch::affinity::Affinity) -> anyhow::Result<()> {
+    a.check(crate::launch::affinity::CpuSet::allowed()).map_err(|e| bad_input(format!("--affinity: {e}")))
+}
+
 fn bad_input(msg: impl std::fmt::Display) -> anyhow::Error {
     BadInput(msg.to_string()).into()
 }
@@ -202,6 +207,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             .config()
             .context("--zenoh-config")?;
     }
+    check_affinity(args.priority.affinity)?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
     let launch = crate::launch::Launch {
         scenario: s,
@@ -223,12 +229,26 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         priority: args.priority,
     };
     let json = args.json || args.tui;
+    let cpus = launch.priority.affinity.sets(crate::launch::affinity::CpuSet::allowed());
+    let user_controller = launch.controller != crate::launch::ControllerSource::Bench;
     let result = crate::launch::launch(&launch, |pids| {
         if !json {
             let list: Vec<String> = pids.iter().map(|(n, p)| format!("{n} {p}")).collect();
             report!("hilbench: bench {} started ({}), run folder {}", launch.bench_id, list.join(", "), out.display());
         }
     })?;
+    // where each role ran (--affinity), as the launcher chose it; after the run, so that
+    // the lines a run prints while it starts stay as they were
+    let pinned: Vec<String> = crate::launch::ROLES
+        .iter()
+        .zip(cpus)
+        // a controller of the user's runs where its command puts it
+        .filter(|(r, set)| !set.is_empty() && (**r != "controller" || !user_controller))
+        .map(|(r, set)| format!("{r} {set}"))
+        .collect();
+    if !json && !pinned.is_empty() {
+        report!("hilbench: CPUs {}", pinned.join(", "));
+    }
     for f in &result.failed {
         report!("hilbench: the {} {} (log: {})", f.role, f.what, f.log.display());
         if let Some(e) = &f.log_error {
@@ -265,6 +285,7 @@ fn soak(args: &crate::experiments::soak::SoakArgs) -> anyhow::Result<ExitCode> {
     if !(args.every_s.is_finite() && args.every_s >= 0.1) {
         return Err(bad_input(format!("--every-s: must be at least 0.1, got {}", args.every_s)));
     }
+    check_affinity(args.priority.affinity)?;
     args.scenario.resolve()?;
     let report = crate::experiments::soak::soak(args)?;
     if args.json {
@@ -333,7 +354,9 @@ pub fn main() -> ExitCode {
             report!("hilbench paper: {}", p.display());
             ExitCode::SUCCESS
         }),
-        Some(Cmd::Perf(a)) => crate::experiments::perf::perf(a).map(|()| ExitCode::SUCCESS),
+        Some(Cmd::Perf(a)) => {
+            check_affinity(a.affinity).and_then(|()| crate::experiments::perf::perf(a)).map(|()| ExitCode::SUCCESS)
+        }
         Some(Cmd::Coordinate(a)) => crate::launch::coordinate::coordinate(a).and_then(|s| {
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&s)?);

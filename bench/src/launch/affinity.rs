@@ -147,6 +147,21 @@ impl Affinity {
         }
     }
 
+    /// A set naming a CPU this process may not use is refused (the kernel would refuse
+    /// it at the role's start, and the role would run anywhere).
+    pub fn check(self, allowed: CpuSet) -> Result<(), String> {
+        let Affinity::Explicit(sets) = self else { return Ok(()) };
+        for (role, set) in ROLES.iter().zip(sets) {
+            let outside = CpuSet(set.0 & !allowed.0);
+            if !outside.is_empty() {
+                return Err(format!(
+                    "{role}={set}: CPU {outside} is not one this process may use (allowed: {allowed})"
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// `auto` for the `slot`-th of several benches run side by side (a sweep's jobs):
     /// each one's loop on its own CPU, counting down from the last, its monitor on the
     /// others.
@@ -199,6 +214,9 @@ mod tests {
         assert!(Affinity::parse("plant=1,plant=2").unwrap_err().contains("twice"));
         assert!(Affinity::parse("1,2").unwrap_err().contains("expected"));
         assert_eq!(Affinity::parse("off").unwrap().sets(CpuSet(3)), [CpuSet(0); 3]);
+        let e = Affinity::parse("plant=1,monitor=0,5").unwrap().check(CpuSet(0b11)).unwrap_err();
+        assert!(e.contains("monitor=0,5: CPU 5 is not one this process may use (allowed: 0,1)"), "{e}");
+        assert!(a.check(CpuSet(0b11)).is_ok() && Affinity::Auto.check(CpuSet(0)).is_ok());
     }
 
     #[test]
