@@ -120,6 +120,28 @@ fn sigint_to_the_launcher_stops_the_run_cleanly() {
     stop_by_signal("sig-int", libc::SIGINT, false);
 }
 
+/// SIGTERM then SIGINT to the plant alone: what a Ctrl-C to the process group becomes
+/// when the plant handles the launcher's forwarded SIGTERM before the group's SIGINT.
+/// That is one stop, not the "second Ctrl-C" that exits at once: the plant ends the
+/// trial, its end event reaches the monitor, the run says "aborted: stopped".
+#[test]
+fn sigterm_then_sigint_is_one_stop_not_two() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = start("term-int", &["--clock", "realtime", "--duration", "20"]);
+    std::thread::sleep(Duration::from_millis(1500));
+    let plant = run.pids["plant"];
+    // SAFETY: kill(2) on the plant our run started.
+    assert_eq!(unsafe { libc::kill(plant, libc::SIGTERM) }, 0);
+    std::thread::sleep(Duration::from_millis(2));
+    // SAFETY: as above.
+    unsafe { libc::kill(plant, libc::SIGINT) };
+    let out = run.finish(TIMEOUT);
+    let s = out.expect_summary();
+    assert_eq!(s["outcome"], "aborted: stopped", "{}\n{s}", out.stderr);
+    assert!(s["messages"]["sent"].as_u64().unwrap() > 0, "the plant's end event, with its counters, arrived: {s}");
+    assert!(!out.stderr.contains("code 130"), "the plant did not exit at once: {}", out.stderr);
+}
+
 #[test]
 fn ctrl_c_to_the_process_group_stops_the_run_cleanly() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());

@@ -16,6 +16,11 @@ pub const STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
 
 static STOP: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 static SIGNAL: LazyLock<Arc<AtomicUsize>> = LazyLock::new(|| Arc::new(AtomicUsize::new(0)));
+/// A SIGINT has been seen: only a second one exits at once. (Armed by any stop, a
+/// Ctrl-C to the whole process group killed roles silently: the launcher forwards the
+/// stop as SIGTERM, and a role that handled that SIGTERM before the group's SIGINT,
+/// one CPU for two processes makes that likely, took the SIGINT for a second one.)
+static INTERRUPTED: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 
 /// Turns SIGINT and SIGTERM into a stop request (a second SIGINT exits at once, code 130).
 /// Idempotent: a second call does nothing.
@@ -26,7 +31,8 @@ pub fn install_stop_handlers() -> std::io::Result<()> {
         return Ok(());
     }
     // order matters: the conditional exit sees the flag as it was before this signal
-    signal_hook::flag::register_conditional_shutdown(SIGINT, 130, STOP.clone())?;
+    signal_hook::flag::register_conditional_shutdown(SIGINT, 130, INTERRUPTED.clone())?;
+    signal_hook::flag::register(SIGINT, INTERRUPTED.clone())?;
     for sig in [SIGINT, SIGTERM] {
         signal_hook::flag::register_usize(sig, SIGNAL.clone(), sig as usize)?;
         signal_hook::flag::register(sig, STOP.clone())?;
