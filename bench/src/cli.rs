@@ -229,24 +229,16 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         priority: args.priority,
     };
     let json = args.json || args.tui;
-    let cpus = launch.priority.affinity.sets(crate::launch::affinity::CpuSet::allowed());
-    let user_controller = launch.controller != crate::launch::ControllerSource::Bench;
     let result = crate::launch::launch(&launch, |pids| {
         if !json {
             let list: Vec<String> = pids.iter().map(|(n, p)| format!("{n} {p}")).collect();
             report!("hilbench: bench {} started ({}), run folder {}", launch.bench_id, list.join(", "), out.display());
         }
     })?;
-    // where each role ran (--affinity), as the launcher chose it; after the run, so that
-    // the lines a run prints while it starts stay as they were
-    let pinned: Vec<String> = crate::launch::ROLES
-        .iter()
-        .zip(cpus)
-        // a controller of the user's runs where its command puts it
-        .filter(|(r, set)| !set.is_empty() && (**r != "controller" || !user_controller))
-        .map(|(r, set)| format!("{r} {set}"))
-        .collect();
-    if !json && !pinned.is_empty() {
+    // where the launcher confined its roles (--affinity); after the run, so that the
+    // lines a run prints while it starts stay as they were
+    if !json && !result.cpus.is_empty() {
+        let pinned: Vec<String> = result.cpus.iter().map(|(r, set)| format!("{r} {set}")).collect();
         report!("hilbench: CPUs {}", pinned.join(", "));
     }
     for f in &result.failed {

@@ -16,10 +16,10 @@ pub const STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
 
 static STOP: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 static SIGNAL: LazyLock<Arc<AtomicUsize>> = LazyLock::new(|| Arc::new(AtomicUsize::new(0)));
-/// A SIGINT has been seen: only a second one exits at once. (Armed by any stop, a
-/// Ctrl-C to the whole process group killed roles silently: the launcher forwards the
-/// stop as SIGTERM, and a role that handled that SIGTERM before the group's SIGINT,
-/// one CPU for two processes makes that likely, took the SIGINT for a second one.)
+/// A SIGINT has been seen: only a second one exits at once. (When any stop armed the
+/// exit, a Ctrl-C to the whole process group killed roles silently: the launcher
+/// forwards the stop as SIGTERM, and a role that handled that SIGTERM before the
+/// group's SIGINT took the SIGINT for a second one.)
 static INTERRUPTED: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 
 /// Turns SIGINT and SIGTERM into a stop request (a second SIGINT exits at once, code 130).

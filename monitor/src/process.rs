@@ -124,9 +124,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
                 break;
             }
         } else if presence.lost_for(Role::Plant).is_some_and(|d| d >= s.timing.reconnect()) {
-            // asked to stop (Ctrl-C reaches the whole process group), a plant that left
-            // before its last event reached us was stopped too, not lost
-            cut = Some(if stop_requested() { Cut::Stopped } else { Cut::PlantLost });
+            cut = Some(Cut::PlantLost);
             break;
         } else if stop_requested()
             && stop_at.get_or_insert_with(Instant::now).elapsed() > hil_common::lifecycle::STOP_GRACE

@@ -170,6 +170,8 @@ pub struct RunResult {
     pub failed: Vec<Failure>,
     /// The run was stopped by this signal (forwarded to the roles as SIGTERM).
     pub stopped_by: Option<i32>,
+    /// The roles the launcher confined to CPUs (`--affinity`), and their CPUs.
+    pub cpus: Vec<(&'static str, affinity::CpuSet)>,
 }
 
 /// A fresh bench id: process id and time, unique on this host.
@@ -379,6 +381,7 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     let top = plan(l)?;
     let (mut started, first_role) = start(l, &top, &scenario_path)?;
     let pids: Vec<(&'static str, u32)> = started.roles[first_role..].iter().map(|r| (r.name, r.pid())).collect();
+    let cpus = started.roles[first_role..].iter().filter(|r| !r.cpus.is_empty()).map(|r| (r.name, r.cpus)).collect();
     on_start(&pids);
     if l.controller == ControllerSource::External {
         report!(
@@ -406,5 +409,5 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     }
     let path = l.out.join(hil_monitor::process::SUMMARY_FILE);
     let summary = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str(&t).ok());
-    Ok(RunResult { summary, failed, stopped_by })
+    Ok(RunResult { summary, failed, stopped_by, cpus })
 }

@@ -31,6 +31,8 @@ pub struct Role {
     tee: Option<std::thread::JoinHandle<()>>,
     /// The role leads a process group of its own (a user's command): signals go to it.
     group: bool,
+    /// The CPUs it was confined to (empty: wherever the scheduler puts it).
+    pub cpus: CpuSet,
 }
 
 /// Starts `exe NAME ARGS`, its stderr copied to `log`; it gets SIGTERM if we die. A
@@ -67,7 +69,7 @@ pub fn spawn(
             });
         }
     }
-    start(cmd, name, env, log, false)
+    start(cmd, name, env, log, false, cpus)
 }
 
 /// Starts a user's shell command in the role `name` (`sh -c COMMAND`), in a process
@@ -75,7 +77,7 @@ pub fn spawn(
 pub fn spawn_shell(name: &'static str, command: &str, env: &[(String, String)], log: &Path) -> anyhow::Result<Role> {
     let mut cmd = Command::new("sh");
     cmd.arg("-c").arg(command);
-    start(cmd, name, env, log, true)
+    start(cmd, name, env, log, true, CpuSet::default())
 }
 
 fn start(
@@ -84,6 +86,7 @@ fn start(
     env: &[(String, String)],
     log: &Path,
     group: bool,
+    cpus: CpuSet,
 ) -> anyhow::Result<Role> {
     use std::os::unix::process::CommandExt;
     let mut file = std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
@@ -117,7 +120,7 @@ fn start(
             }
         })
     });
-    Ok(Role { name, child, status: None, log: log.to_owned(), heard, tee, group })
+    Ok(Role { name, child, status: None, log: log.to_owned(), heard, tee, group, cpus })
 }
 
 impl Role {

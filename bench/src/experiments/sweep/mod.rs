@@ -275,13 +275,19 @@ fn read_rows(path: &Path) -> anyhow::Result<Vec<Row>> {
     Ok(r.deserialize::<Row>().filter_map(Result::ok).collect())
 }
 
-/// One point; `slot` is the job running it (its bench's loop gets a CPU of its own).
-fn run_point(engine: Engine, base: &Scenario, p: &Point, out: &Path, id: &str, slot: usize) -> anyhow::Result<Summary> {
+/// One point; `affinity` is its job's (each job's bench loop gets a CPU of its own).
+fn run_point(
+    engine: Engine,
+    base: &Scenario,
+    p: &Point,
+    out: &Path,
+    id: &str,
+    affinity: Affinity,
+) -> anyhow::Result<Summary> {
     let s = scenario_of(base, p);
     match engine {
         Engine::InProcess => Ok(crate::trial::run(&s)),
         Engine::Processes => {
-            let affinity = Affinity::spread(slot, CpuSet::allowed());
             let l = Launch {
                 figures: false,
                 overwrite: true,
@@ -394,8 +400,10 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     } else {
         grid.laws.iter().map(|&l| (l, Predictor::new(&base, l))).collect()
     };
+    let allowed = CpuSet::allowed();
     std::thread::scope(|scope| {
         for slot in 0..jobs {
+            let affinity = Affinity::spread(slot, allowed);
             let (queue, writer, errors, bar, base) = (&queue, writer.clone(), errors.clone(), bar.clone(), &base);
             let predictors = &predictors;
             let (engine, out) = (args.engine, args.out.clone());
@@ -406,7 +414,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
                     }
                     let Some((i, p)) = queue.lock().ok().and_then(|mut q| q.next()) else { break };
                     let id = format!("sweep-{}-{i}", std::process::id());
-                    match run_point(engine, base, &p, &out, &id, slot) {
+                    match run_point(engine, base, &p, &out, &id, affinity) {
                         Ok(s) => {
                             let pred = predictors
                                 .iter()
