@@ -192,7 +192,7 @@ fn bad_input(msg: impl std::fmt::Display) -> anyhow::Error {
 /// The exit code of a trial by its summary: 0 if it completed (or the user stopped it
 /// from the dashboard), [`EXIT_ABORTED`] if it was cut short.
 fn trial_code(summary: &hil_common::metrics::Summary) -> ExitCode {
-    if summary.ended_normally() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_ABORTED) }
+    if summary.outcome.ended_normally() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_ABORTED) }
 }
 
 fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
@@ -261,7 +261,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     Ok(match (&result.summary, result.stopped_by) {
         (_, Some(sig)) => ExitCode::from(exit_code_for_signal(sig)),
         (Some(summary), None) if result.failed.is_empty() => trial_code(summary),
-        (Some(summary), None) if !summary.ended_normally() => ExitCode::from(EXIT_ABORTED),
+        (Some(summary), None) if !summary.outcome.ended_normally() => ExitCode::from(EXIT_ABORTED),
         _ => ExitCode::FAILURE,
     })
 }
@@ -285,11 +285,7 @@ fn soak(args: &crate::experiments::soak::SoakArgs) -> anyhow::Result<ExitCode> {
     } else {
         print!("{}", report.to_text());
     }
-    Ok(if report.outcome == hil_common::wire::EndReason::Complete.describe() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(EXIT_ABORTED)
-    })
+    Ok(if report.outcome.is_complete() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_ABORTED) })
 }
 
 fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode> {

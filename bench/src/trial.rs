@@ -1,39 +1,35 @@
 //! The in-process trial: the plant's board, the links and the controller in one
 //! process, in virtual time, through the lockstep plant's own schedule
 //! ([`hil_plant::schedule::lockstep`]): the controller is reached by a call instead of
-//! over Zenoh, and the summary is accumulated here instead of at the monitor.
+//! over Zenoh, and the monitor's [`Collector`] gets the same statuses, traces and end
+//! event the monitor process would, so that the summary is made in one place.
 
 pub use hil_common::metrics::TickRecord;
-use hil_common::metrics::{Summary, Tracking};
+use hil_common::metrics::{Outcome, RunClock, Summary};
 use hil_common::scenario::Scenario;
-use hil_common::wire::{Command, EndReason, PlantCounters, Sample, flags};
+use hil_common::wire::{Command, EndReason, PlantCounters, Sample};
 use hil_controller::AnyController;
+use hil_monitor::collector::Collector;
 use hil_plant::network::Impairments;
 use hil_plant::schedule::Port;
 use hil_plant::{Board, BoardConfig};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-/// Clock name of the in-process trial in the summary.
-pub const IN_PROCESS_CLOCK: &str = "in-process";
-
-/// The schedule's port in one process: the controller answers at once; each status is
-/// accumulated as the monitor accumulates the statuses it receives.
-struct InProcess<'a> {
+/// The schedule's port in one process: the controller answers at once; its traces and
+/// the board's statuses go to the collector as they would reach the monitor.
+struct InProcess {
     ctl: AnyController,
     answers: VecDeque<(Command, Instant)>,
-    tracking: Tracking,
-    last_measured: [f64; 2],
-    trace: Option<&'a mut Vec<TickRecord>>,
+    col: Collector,
 }
 
-impl Port for InProcess<'_> {
+impl Port for InProcess {
     fn hand(&mut self, sample: &Sample) -> anyhow::Result<()> {
         // a stale sample gets no answer (the schedule knows it from the network)
         if let Ok(out) = self.ctl.step(sample) {
-            if let Some(trace) = out.trace {
-                self.tracking.record_measured(trace.error_rad_s);
-                self.last_measured = trace.error_rad_s;
+            if let Some(trace) = &out.trace {
+                self.col.on_trace(trace);
             }
             self.answers.push_back((out.command, Instant::now()));
         }
@@ -53,29 +49,14 @@ impl Port for InProcess<'_> {
     }
 
     fn status(&mut self, board: &Board, _rtt_ns: u64) -> anyhow::Result<()> {
-        let st = board.status(0, 0, 0);
-        if st.tick > 0 {
-            // the status of tick k describes the interval [t_k-1, t_k]
-            let sat = [st.flags & flags::SATURATED_1 != 0, st.flags & flags::SATURATED_2 != 0];
-            self.tracking.record_interval(sat, st.flags & flags::SAFE != 0);
-        }
-        self.tracking.record_true(st.tick, st.dq_rad_s);
-        if let Some(tr) = self.trace.as_deref_mut() {
-            let t_s = self.tracking.t_s(st.tick);
-            let qd = hil_common::trajectory::desired_velocity(t_s);
-            tr.push(TickRecord {
-                tick: st.tick,
-                t_s,
-                error_true_rad_s: [qd[0] - st.dq_rad_s[0], qd[1] - st.dq_rad_s[1]],
-                error_measured_rad_s: self.last_measured,
-                tau_applied_nm: st.tau_applied_nm,
-            });
-        }
+        self.col.on_status(&board.status(0, 0, 0));
         Ok(())
     }
 }
 
-/// Runs the whole trial; `trace` receives one record per tick when given.
+/// Runs the whole trial; `trace` receives the collector's series of the run (one
+/// record per tick up to [`hil_monitor::collector::MAX_RECORDS`], evenly thinned past
+/// it) when given.
 pub fn run_traced(s: &Scenario, trace: Option<&mut Vec<TickRecord>>) -> Summary {
     let mut board = Board::new(BoardConfig::from_scenario(s));
     // the scenario was validated, links included: an ideal link is the only fallback
@@ -85,32 +66,23 @@ pub fn run_traced(s: &Scenario, trace: Option<&mut Vec<TickRecord>>) -> Summary 
     let mut port = InProcess {
         ctl: AnyController::from_scenario(s),
         answers: VecDeque::new(),
-        tracking: Tracking::new(board.grid()),
-        last_measured: [f64::NAN; 2],
-        trace,
+        col: Collector::on_clock(s, RunClock::InProcess),
     };
     let mut c = PlantCounters::default();
-    let n = s.ticks();
-    let outcome =
-        match hil_plant::schedule::lockstep(n, s.timing.lockstep_pipeline, &mut board, &mut net, &mut port, &mut c) {
-            Ok(reason) => reason.describe().to_owned(),
-            Err(e) => format!("aborted: {e:#}"),
-        };
-    let mut link = c.link;
-    link.commands_stale = board.stale;
-    link.commands_late = board.late;
-    Summary {
-        controller: s.controller.law.name().into(),
-        clock: IN_PROCESS_CLOCK.into(),
-        duration_s: s.duration_s,
-        ticks: n,
-        seed: s.seed,
-        tracking: port.tracking.finish(n),
-        watchdog_trips: board.trips,
-        link,
-        outcome,
-        timing: None,
+    let ran =
+        hil_plant::schedule::lockstep(s.ticks(), s.timing.lockstep_pipeline, &mut board, &mut net, &mut port, &mut c);
+    board.settle_counters(&mut c);
+    // a schedule that failed ended the trial where it stood: its counters still count
+    let (reason, failed) = match ran {
+        Ok(reason) => (reason, None),
+        Err(e) => (EndReason::Stopped, Some(Outcome::Failed(format!("{e:#}")))),
+    };
+    port.col.on_end(reason, c);
+    port.col.flush();
+    if let Some(trace) = trace {
+        trace.extend_from_slice(&port.col.records);
     }
+    port.col.summary(failed)
 }
 
 /// Runs the whole trial and returns its summary.

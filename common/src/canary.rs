@@ -113,8 +113,11 @@ mod tests {
         let c = Canary::start(Duration::from_millis(10), t0).unwrap();
         std::thread::sleep(Duration::from_millis(20));
         let log = c.finish();
-        assert!(log.late() >= 99 && log.deadlines >= log.late(), "{log:?}");
-        assert!(log.late_at[0] == Duration::from_millis(10), "{log:?}");
+        // every deadline over at the start is slept to once and counted late, in order
+        assert!(log.deadlines >= 100 && log.late() >= 99, "{log:?}");
+        for (k, at) in log.late_at.iter().take(99).enumerate() {
+            assert_eq!(*at, Duration::from_millis(10 * (k as u64 + 1)), "{log:?}");
+        }
         assert!(log.max_late_ns > 900_000_000);
     }
 }

@@ -5,7 +5,8 @@
 //! - [`time`]: simulated time as integer nanoseconds, counted in ticks of h;
 //!   [`canary`]: the platform's own lateness beside the real-time loop's.
 //! - [`scenario`]: the TOML scenario schema; its defaults reproduce the paper.
-//! - [`metrics`]: the L2_T criterion (eq. 24, discrete form) and the run summary.
+//! - [`metrics`]: the L2_T criterion (eq. 24, discrete form) and the run summary;
+//!   [`outcome`]: how a run ended and its clock, as types.
 //! - [`wire`], [`keys`], [`session`]: postcard messages, key expressions, Zenoh set-up.
 //! - [`hist`]: latency histograms; [`impair`]: the link impairment model.
 //! - [`lifecycle`]: signals, roles that end with their launcher; [`exit`]: exit codes.
@@ -19,6 +20,7 @@ pub mod impair;
 pub mod keys;
 pub mod lifecycle;
 pub mod metrics;
+pub mod outcome;
 pub mod run_folder;
 pub mod scenario;
 #[cfg(feature = "zenoh")]

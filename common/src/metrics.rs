@@ -5,6 +5,8 @@
 //! the monitor process, so that both give bit-identical figures from the same samples.
 
 use crate::hist::Percentiles;
+pub use crate::outcome::{Outcome, RunClock};
+use crate::scenario::Law;
 use crate::time::{NS_PER_S, TickGrid};
 use crate::trajectory::desired_velocity;
 use crate::wire::LinkCounts;
@@ -230,15 +232,6 @@ pub struct WatchdogTrip {
     pub last_effect_tick: u32,
 }
 
-impl Summary {
-    /// The trial ran to its end, or the user stopped it (dashboard): not cut short by
-    /// a fault. The one place outcomes are read back from their strings.
-    pub fn ended_normally(&self) -> bool {
-        use crate::wire::EndReason;
-        self.outcome == EndReason::Complete.describe() || self.outcome == EndReason::Stopped.describe()
-    }
-}
-
 /// JSON has no NaN: serde_json writes it as null; read null back as NaN.
 fn null_is_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
     let v: [Option<f64>; 2] = Deserialize::deserialize(d)?;
@@ -248,8 +241,8 @@ fn null_is_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Er
 /// The run summary: printed by `sim`, written as `summary.json` by the monitor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
-    pub controller: String,
-    pub clock: String,
+    pub controller: Law,
+    pub clock: RunClock,
     pub duration_s: f64,
     pub ticks: u32,
     pub seed: u64,
@@ -258,7 +251,7 @@ pub struct Summary {
     pub watchdog_trips: u64,
     pub link: LinkCounts,
     /// How the run ended: "complete", or what cut it short.
-    pub outcome: String,
+    pub outcome: Outcome,
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub timing: Option<TimingSummary>,
 }
@@ -273,7 +266,7 @@ impl Summary {
              max |error|       {:.4}, {:.4} rad/s  ({:.2} %, {:.2} % of max |qd'|)\n\
              saturated ticks   {}, {}\nwatchdog trips    {} ({} safe ticks)\n\
              links             samples lost {}, duplicated {}, stale {}; commands lost {}, duplicated {}, stale {}, late {}\n",
-            self.controller,
+            self.controller.name(),
             self.clock,
             self.outcome,
             self.duration_s,

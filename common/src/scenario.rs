@@ -41,6 +41,12 @@ impl Law {
     }
 }
 
+impl std::fmt::Display for Law {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Diagonal gain matrices Kv, Ki (units depend on the law: 1/s and 1/s^2 for inverse
 /// dynamics, N m s/rad and N m/rad for the other two).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

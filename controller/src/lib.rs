@@ -11,8 +11,10 @@ pub mod api;
 pub mod control;
 pub mod estimator;
 pub mod laws;
+#[cfg(feature = "zenoh")]
 pub mod process;
 
 pub use api::{Law, LawStep, LawTick, Step};
 pub use control::{AnyController, ControllerConfig, StepError, StepOutput};
+#[cfg(feature = "zenoh")]
 pub use process::{role_from_env, serve, serve_law};

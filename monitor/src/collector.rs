@@ -4,8 +4,10 @@
 //! controller used), loop payload sizes, the plant's end-of-run event. Output: [`Summary`].
 
 use hil_common::hist::LatencyHist;
-use hil_common::metrics::{MessageCounts, Summary, TickRecord, TimingSummary, Tracking, WINDOW_TICKS, WatchdogTrip};
-use hil_common::scenario::{ClockMode, Scenario};
+use hil_common::metrics::{
+    MessageCounts, Outcome, RunClock, Summary, TickRecord, TimingSummary, Tracking, WINDOW_TICKS, WatchdogTrip,
+};
+use hil_common::scenario::{Law, Scenario};
 use hil_common::wire::LiveMetrics;
 use hil_common::wire::{ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent, flags};
 
@@ -33,8 +35,8 @@ pub struct Collector {
     started_ns: Option<u64>,
     saw_started: bool,
     last_ns: u64,
-    controller: String,
-    clock: ClockMode,
+    controller: Law,
+    clock: RunClock,
     duration_s: f64,
     ticks: u32,
     seed: u64,
@@ -75,13 +77,20 @@ pub struct Collector {
 }
 
 impl Collector {
+    /// The collector of a run of `s` on its own clock.
     pub fn new(s: &Scenario) -> Self {
+        Self::on_clock(s, s.clock.into())
+    }
+
+    /// The collector of a run of `s` on `clock` (`sim`: [`RunClock::InProcess`], whose
+    /// summary has no timing part).
+    pub fn on_clock(s: &Scenario, clock: RunClock) -> Self {
         Collector {
             started_ns: None,
             saw_started: false,
             last_ns: 0,
-            controller: s.controller.law.name().into(),
-            clock: s.clock,
+            controller: s.controller.law,
+            clock,
             duration_s: s.duration_s,
             ticks: s.ticks(),
             seed: s.seed,
@@ -226,7 +235,7 @@ impl Collector {
             self.rtt.record_ns(u64::from(st.rtt_ns));
             self.injected.record_ns(u64::from(st.injected_ns));
         }
-        if self.clock == ClockMode::Realtime {
+        if self.clock == RunClock::Realtime {
             self.jitter.record_ns(u64::from(st.lateness_ns));
         }
         if st.flags & flags::TRIPPED != 0 {
@@ -265,8 +274,8 @@ impl Collector {
         }
     }
 
-    pub fn controller(&self) -> &str {
-        &self.controller
+    pub fn controller(&self) -> Law {
+        self.controller
     }
 
     /// t_k in seconds for tick `k`.
@@ -306,34 +315,27 @@ impl Collector {
     }
 
     /// The summary so far; `outcome` overrides the plant's when the run was cut short.
-    pub fn summary(&self, outcome: Option<&str>) -> Summary {
+    /// The one place a [`Summary`] is made: the monitor, `replay` and `sim` all call it.
+    pub fn summary(&self, outcome: Option<Outcome>) -> Summary {
         let wall_s = self.started_ns.map(|t| self.last_ns.saturating_sub(t) as f64 / 1e9).unwrap_or(0.0);
         let (reason, c) = self.end.unwrap_or((EndReason::Stopped, PlantCounters::default()));
         let ticks_run = self.last_status_tick.unwrap_or(0);
         let (sent, received) = (c.samples_sent, c.commands_received);
         let l = c.link;
         Summary {
-            controller: self.controller.clone(),
-            clock: match self.clock {
-                ClockMode::Lockstep => "lockstep".into(),
-                ClockMode::Realtime => "realtime".into(),
-            },
+            controller: self.controller,
+            clock: self.clock,
             duration_s: self.duration_s,
             ticks: if reason == EndReason::Complete { self.ticks } else { ticks_run },
             seed: self.seed,
             tracking: self.tracking.finish(self.ticks),
             watchdog_trips: c.watchdog_trips.max(self.trips_seen),
             link: l,
-            outcome: outcome.map(str::to_owned).unwrap_or_else(|| match reason {
-                EndReason::NoCommand => format!(
-                    "{} (arm safe for {} of {} ticks)",
-                    reason.describe(),
-                    self.tracking.safe_ticks(),
-                    ticks_run
-                ),
-                _ => reason.describe().to_owned(),
+            outcome: outcome.unwrap_or(match reason {
+                EndReason::NoCommand => Outcome::NoCommand { safe_ticks: self.tracking.safe_ticks(), ticks: ticks_run },
+                _ => Outcome::Ended(reason),
             }),
-            timing: Some(TimingSummary {
+            timing: (self.clock != RunClock::InProcess).then(|| TimingSummary {
                 rtt_us: self.rtt.percentiles_us(),
                 injected_us: self.injected.percentiles_us(),
                 tick_jitter_us: self.jitter.percentiles_us(),

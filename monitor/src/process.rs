@@ -6,10 +6,11 @@ use anyhow::Context;
 use hil_common::exit::{EXIT_ABORTED, exit_code_of};
 use hil_common::keys::Role;
 use hil_common::lifecycle::stop_requested;
+use hil_common::metrics::Outcome;
 use hil_common::report;
 use hil_common::run_folder::{RunFolder, write_atomic};
 use hil_common::session::{Presence, RoleArgs, declare_alive, put, stream_publisher, subscribe};
-use hil_common::wire::{EndReason, decode, encode};
+use hil_common::wire::{decode, encode};
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -184,8 +185,8 @@ impl Ending<'_> {
     ) -> anyhow::Result<()> {
         col.flush();
         let outcome = cut.map(Cut::outcome);
-        let summary = col.summary(outcome);
-        recorder.finish(outcome, now_ns)?;
+        let summary = col.summary(outcome.clone());
+        recorder.finish(outcome.as_ref(), now_ns)?;
         let live = col.live();
         put(self.metrics, encode(&live))?;
         put(self.metrics_json, serde_json::to_vec(&live)?)?;
@@ -214,10 +215,10 @@ pub enum Cut {
 }
 
 impl Cut {
-    pub fn outcome(self) -> &'static str {
+    pub fn outcome(self) -> Outcome {
         match self {
-            Cut::PlantLost => "aborted: plant lost",
-            Cut::Stopped => EndReason::Stopped.describe(),
+            Cut::PlantLost => Outcome::PlantLost,
+            Cut::Stopped => Outcome::STOPPED,
         }
     }
 
@@ -238,7 +239,9 @@ pub fn write_figures(
 ) -> anyhow::Result<()> {
     let title = format!(
         "Joint velocity errors, {} ({}, L2_T {:.4} rad/s)",
-        summary.controller, summary.clock, summary.tracking.l2_true_rad_s
+        summary.controller.name(),
+        summary.clock,
+        summary.tracking.l2_true_rad_s
     );
     crate::plot::error_figure(&col.records, &title, &out.join("errors.png"), &out.join("errors.svg"))?;
     let title = format!("Timing of the loop ({}, {} ticks)", summary.clock, summary.ticks);
@@ -253,8 +256,8 @@ pub fn replay(path: &std::path::Path) -> anyhow::Result<(hil_common::metrics::Su
         col.handle(record, *at);
     }
     col.flush();
-    let outcome = r.outcome.or_else(|| r.truncated.then(|| "aborted: recording cut short".to_owned()));
-    Ok((col.summary(outcome.as_deref()), r.truncated))
+    let outcome = r.outcome.or_else(|| r.truncated.then_some(Outcome::RecordingCutShort));
+    Ok((col.summary(outcome), r.truncated))
 }
 
 /// `monitor` binary and `hilbench monitor`.

@@ -5,6 +5,7 @@
 
 use crate::collector::Record;
 use anyhow::Context;
+use hil_common::metrics::Outcome;
 use hil_common::scenario::Scenario;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -215,10 +216,10 @@ impl Recorder {
         self.put(topic::METRICS, self.sim_ns(m.tick), receive_ns, m)
     }
 
-    pub fn finish(mut self, outcome: Option<&str>, receive_ns: u64) -> anyhow::Result<()> {
+    pub fn finish(mut self, outcome: Option<&Outcome>, receive_ns: u64) -> anyhow::Result<()> {
         if let Some(o) = outcome {
             let t = self.last_sim_ns;
-            self.put(topic::OUTCOME, t, receive_ns, &OutcomeMsg { outcome: o.to_owned() })?;
+            self.put(topic::OUTCOME, t, receive_ns, &OutcomeMsg { outcome: o.to_string() })?;
         }
         self.w.finish().with_context(|| format!("closing {}", self.path.display()))?;
         Ok(())
@@ -230,7 +231,7 @@ pub struct Replayed {
     pub scenario: Scenario,
     /// (receive time ns, message) in the order the monitor handled them.
     pub records: Vec<(u64, Record)>,
-    pub outcome: Option<String>,
+    pub outcome: Option<Outcome>,
     /// The file ended before its footer (the monitor was killed): read to the last chunk.
     pub truncated: bool,
 }
@@ -271,7 +272,8 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
             topic::EVENT => records.push((m.publish_time, Record::Event(serde_json::from_slice(data)?))),
             topic::OUTCOME => {
                 let v: serde_json::Value = serde_json::from_slice(data)?;
-                outcome = v["outcome"].as_str().map(str::to_owned);
+                let text = v["outcome"].as_str().unwrap_or_default();
+                outcome = Some(Outcome::parse(text).ok_or_else(|| bad(format!("not an outcome: {text:?}")))?);
             }
             _ => {}
         }

@@ -258,6 +258,15 @@ impl Board {
         false
     }
 
+    /// The board's own counts, into the counters of the plant's end event: stale and
+    /// late commands, watchdog trips; the commands it rejected are added.
+    pub fn settle_counters(&self, c: &mut hil_common::wire::PlantCounters) {
+        c.link.commands_stale = self.stale;
+        c.link.commands_late = self.late;
+        c.commands_rejected += self.rejected;
+        c.watchdog_trips = self.trips;
+    }
+
     /// Puts the arm in the safe state now (e.g. the controller's liveliness vanished).
     pub fn force_safe(&mut self) {
         if !self.safe {

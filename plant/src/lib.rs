@@ -16,6 +16,7 @@ pub mod dynamics;
 pub mod encoder;
 pub mod friction;
 pub mod network;
+#[cfg(feature = "zenoh")]
 pub mod process;
 pub mod schedule;
 

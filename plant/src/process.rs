@@ -151,10 +151,8 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
         board.force_safe();
         reason = EndReason::NoCommand;
     }
-    c.link.commands_stale = board.stale;
-    c.link.commands_late = board.late;
-    c.commands_rejected += board.rejected + io.rejected.load(Ordering::Relaxed);
-    c.watchdog_trips = board.trips;
+    board.settle_counters(&mut c);
+    c.commands_rejected += io.rejected.load(Ordering::Relaxed);
     c.sample_bytes = io.sample_bytes.load(Ordering::Relaxed);
     c.command_bytes = io.command_bytes.load(Ordering::Relaxed);
     let done = RunEvent::Done { last_tick: board.tick(), complete: reason == EndReason::Complete, reason, counters: c };

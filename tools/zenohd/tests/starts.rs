@@ -1,6 +1,6 @@
 //! The router this workspace builds is zenohd 1.10.2: it names its version and routes
 //! a listen endpoint it is given. (The integration test also makes `cargo test` build
-//! the `zenohd` binary itself, for tests/netns.rs and `hilbench perf`.)
+//! the `zenohd` binary itself, for bench/tests/netns.rs and `hilbench perf`.)
 
 use std::process::Command;
 use std::time::{Duration, Instant};

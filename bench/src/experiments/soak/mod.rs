@@ -94,7 +94,7 @@ pub struct Counters {
 pub struct SoakReport {
     pub minutes: f64,
     pub ticks: u32,
-    pub outcome: String,
+    pub outcome: hil_common::metrics::Outcome,
     pub deadline_misses: u64,
     /// CPU time the host stole from this VM over the run (s, all vCPUs).
     pub host_steal_s: f64,

@@ -2,7 +2,7 @@
 //!
 //! Each point is a lockstep run (three processes over Zenoh, isolated by bench id) or,
 //! with `--engine in-process`, the in-process trial, which is bit-identical to it
-//! (tests/lockstep.rs). Rows are appended to `sweep.csv` as runs finish, so a
+//! (bench/tests/lockstep.rs). Rows are appended to `sweep.csv` as runs finish, so a
 //! half-finished sweep resumes where it stopped; the curves go to `sweep.png`/`.svg`.
 
 pub mod figure;
@@ -119,7 +119,7 @@ pub struct Row {
     pub safe_ticks: u64,
     pub samples_lost: u64,
     pub commands_late: u64,
-    pub outcome: String,
+    pub outcome: hil_common::metrics::Outcome,
     /// The linearised sampled loop's prediction for this point (`hilbench analyze`):
     /// stable (mean-square, with random delays), the largest spectral radius over the
     /// motion at the constant delay, and the expected RMS velocity error (NaN: unstable).
@@ -156,9 +156,7 @@ impl Row {
 
     /// The controller stopped tracking: watchdog, saturation or a cut-short run.
     pub fn lost_tracking(&self) -> bool {
-        self.watchdog_trips > 0
-            || self.saturated_ticks_1 + self.saturated_ticks_2 > 0
-            || self.outcome != hil_common::wire::EndReason::Complete.describe()
+        self.watchdog_trips > 0 || self.saturated_ticks_1 + self.saturated_ticks_2 > 0 || !self.outcome.is_complete()
     }
 
     fn new(p: &Point, s: &Summary, pred: &Prediction) -> Row {
@@ -612,7 +610,7 @@ mod tests {
             safe_ticks: 0,
             samples_lost: 0,
             commands_late: 0,
-            outcome: "complete".into(),
+            outcome: hil_common::metrics::Outcome::COMPLETE,
             predicted_stable: trips == 0,
             predicted_rho: 0.9,
             predicted_rms_rad_s: l2 / 2.0,

@@ -15,17 +15,10 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// `python3 tests/python/foxglove_check.py ARGS`.
+/// `PYTHON bench/tests/python/foxglove_check.py ARGS`.
 fn check(args: &[&str]) -> std::process::Output {
-    let script = repo().join("tests/python/foxglove_check.py");
-    let out = Command::new("python3").arg(script).args(args).output().expect("python3 runs");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !err.contains("No module named"),
-        "this test needs Python's mcap, jsonschema and websockets (pip install mcap==1.6.0 \
-         jsonschema==4.26.0 websockets==15.0.1; .ci/run does): {err}"
-    );
-    out
+    let script = repo().join("bench/tests/python/foxglove_check.py");
+    Command::new(python()).arg(script).args(args).output().expect("the tests' Python runs")
 }
 
 #[test]
@@ -80,8 +73,8 @@ fn a_foxglove_client_gets_every_tick_live_as_recorded() {
     }
     // the client subscribes before the trial starts, so it can get every tick
     let live = dir.join("live.json");
-    let script = repo().join("tests/python/foxglove_check.py");
-    let mut client = Command::new("python3")
+    let script = repo().join("bench/tests/python/foxglove_check.py");
+    let mut client = Command::new(python())
         .arg(&script)
         .args(["client", &format!("ws://{fox}"), live.to_str().unwrap(), "/plant/status", "801"])
         .stdout(Stdio::piped())

@@ -1,4 +1,4 @@
-"""A faulty external controller for tests/external.rs: the paper's PD+ (examples/python)
+"""A faulty external controller for bench/tests/external.rs: the paper's PD+ (examples/python)
 whose answers are spoiled as the first argument says: nan (NaN torques from tick 100),
 garbage (random bytes instead of commands), silent (answers nothing), late (each answer
 8 ms after its sample)."""
@@ -9,8 +9,8 @@ import sys
 import time
 
 here = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(here, "..", "..", "clients", "python"))
-sys.path.insert(0, os.path.join(here, "..", "..", "examples", "python"))
+sys.path.insert(0, os.path.join(here, "..", "..", "..", "clients", "python"))
+sys.path.insert(0, os.path.join(here, "..", "..", "..", "examples", "python"))
 import hilbench_client as hc  # noqa: E402
 import pd_plus  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""A board without Zenoh for tests/external.rs: the paper's PD+ (examples/python)
+"""A board without Zenoh for bench/tests/external.rs: the paper's PD+ (examples/python)
 answering the frames `hilbench bridge` sends it.
 
   board.py udp PORT SCENARIO      one frame per datagram on 127.0.0.1:PORT
@@ -15,8 +15,8 @@ import sys
 import tty
 
 here = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(here, "..", "..", "clients", "python"))
-sys.path.insert(0, os.path.join(here, "..", "..", "examples", "python"))
+sys.path.insert(0, os.path.join(here, "..", "..", "..", "clients", "python"))
+sys.path.insert(0, os.path.join(here, "..", "..", "..", "examples", "python"))
 import hilbench_client as hc  # noqa: E402
 import pd_plus  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""Checks for tests/foxglove.rs, from the specifications, not from hilbench's code.
+"""Checks for bench/tests/foxglove.rs, from the specifications, not from hilbench's code.
 
   check RUN.mcap LAYOUT.json
       every channel's schema is a JSON Schema of "type": "object" that validates every

@@ -2,6 +2,10 @@
 //! every wait is bounded, and what a test starts it kills by pid.
 #![allow(dead_code)]
 
+mod python;
+#[allow(unused_imports)]
+pub use python::{python, python_str};
+
 use serde_json::Value;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};

@@ -1,6 +1,6 @@
 //! Faults of real processes, each stating what is lost: a controller killed and
 //! restarted, the plant killed, the Zenoh path cut and restored, a controller that sends
-//! NaN. (A controller or a monitor killed for good: tests/realtime.rs.) Real-time tests
+//! NaN. (A controller or a monitor killed for good: bench/tests/realtime.rs.) Real-time tests
 //! share the machine's two cores: they run one at a time.
 
 mod support;

@@ -59,12 +59,8 @@ fn python_mcap_counts(file: &std::path::Path) -> serde_json::Value {
         \x20   for _, c, _ in make_reader(f).iter_messages():\n\
         \x20       n[c.topic] = n.get(c.topic, 0) + 1\n\
         print(json.dumps(n))\n";
-    let out = Command::new("python3").args(["-c", script]).arg(file).output().expect("python3 runs");
+    let out = Command::new(python()).args(["-c", script]).arg(file).output().expect("the tests' Python runs");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        !err.contains("No module named 'mcap'"),
-        "this test reads the recording with Python's mcap reader: pip install mcap==1.6.0 (.ci/run does)"
-    );
     assert!(out.status.success(), "the standard MCAP reader failed on {}: {err}", file.display());
     serde_json::from_slice(&out.stdout).expect("counts as JSON")
 }

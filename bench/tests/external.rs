@@ -17,15 +17,9 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// `python3 PATH ARGS` as a shell command, after checking the Python zenoh package is there.
+/// `PYTHON PATH ARGS` as a shell command, with the tests' own Python (support/python.rs).
 fn python(script: &str, args: &str) -> String {
-    let check = Command::new("python3").args(["-c", "import zenoh"]).output().expect("python3 runs");
-    assert!(
-        check.status.success(),
-        "these tests run Python controllers: pip install eclipse-zenoh==1.10.2 (.ci/run does): {}",
-        String::from_utf8_lossy(&check.stderr)
-    );
-    format!("python3 {} {args}", repo().join(script).display())
+    format!("{} {} {args}", python_str(), repo().join(script).display())
 }
 
 const PD_PLUS: &str = "examples/python/pd_plus.py";
@@ -132,7 +126,7 @@ fn an_external_controller_joins_by_bench_id() {
 #[test]
 fn the_plants_protections_hold_against_faulty_external_controllers() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let faulty = |mode: &str| python("tests/python/faulty.py", mode);
+    let faulty = |mode: &str| python("bench/tests/python/faulty.py", mode);
     let rt = ["--controller", "pd-plus", "--clock", "realtime", "--duration", "2", "--controller-cmd"];
     // NaN torques: never applied; the arm goes safe at once and the run ends
     let r = run("ext-nan", &[&rt[..], &[&faulty("nan")]].concat(), TIMEOUT);
@@ -165,7 +159,7 @@ fn boards_over_udp_and_serial_run_pd_plus_through_the_bridge() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let args = ["--controller", "pd-plus", "--duration", "2"];
     let bench = sim(&args);
-    let board_py = repo().join("tests/python/board.py");
+    let board_py = repo().join("bench/tests/python/board.py");
     for link in ["udp", "serial"] {
         let name = format!("bridge-{link}");
         let dir = run_dir(&format!("{name}-board"));
@@ -173,7 +167,7 @@ fn boards_over_udp_and_serial_run_pd_plus_through_the_bridge() {
         let scenario = dir.join("scenario.toml");
         std::fs::write(&scenario, "duration_s = 2.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n").unwrap();
         let port = hilbench::launch::free_port().unwrap().to_string();
-        let mut board = Command::new("python3");
+        let mut board = Command::new(support::python());
         board.arg(&board_py);
         match link {
             "udp" => board.args(["udp", &port]),

@@ -100,11 +100,25 @@ fn the_study_lines_and_the_one_tick_finding() {
         assert_eq!(l.verdict.pdc_best, pdc < id && pdc < pdp);
         assert_eq!(l.verdict.id_worst, id > pdc && id > pdp);
     }
-    let combos = combinations(&lines);
     let md = report(&lines, &[], 3);
     let row = md.lines().find(|r| r.starts_with("| compute 50 us, DAC at the next tick |")).expect("the one-tick row");
     assert!(row.ends_with(if tick.verdict.id_worst { "| yes |" } else { "| no |" }), "{row}");
-    assert!(md.contains("### Findings"), "{md}");
-    // a single mover makes no pair with itself
-    assert!(combos.iter().all(|c| c.len() == 2));
+    // the findings name the one-tick line as the smallest set giving the ranking exactly
+    // when its verdict says so, and say no single effect does otherwise
+    let finding =
+        md.lines().find(|l| l.starts_with("- The smallest set") || l.starts_with("- No ")).expect("a finding");
+    assert_eq!(finding.contains("\"compute 50 us, DAC at the next tick\""), tick.verdict.ranking(), "{md}");
+    // pairs: movers of different kinds pair up, two of one kind (two compute times) do
+    // not, and a line that moves nothing is never paired
+    let mover = |changes: Vec<Change>| hilbench::experiments::paper::study::Line {
+        changes,
+        laws: tick.laws.clone(),
+        verdict: tick.verdict,
+    };
+    let still = hilbench::experiments::paper::study::Line { verdict: base.verdict, ..mover(vec![Change::F32]) };
+    assert!(tick.verdict.pdc_best || tick.verdict.id_worst, "the one-tick line moves the ranking");
+    assert!(!still.verdict.pdc_best && !still.verdict.id_worst, "the paper's scenario does not");
+    let pairs = combinations(&[mover(one_tick.clone()), mover(vec![Change::Coulomb(1.5)]), still]);
+    assert_eq!(pairs, vec![[one_tick.clone(), vec![Change::Coulomb(1.5)]].concat()]);
+    assert!(combinations(&[mover(one_tick.clone()), mover(vec![Change::ComputeOnArrival(2000.0)])]).is_empty());
 }
