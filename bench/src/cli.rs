@@ -93,8 +93,9 @@ pub struct RouterArgs {
 fn router(args: &RouterArgs) -> anyhow::Result<ExitCode> {
     let mut cfg = args.net.config()?;
     cfg.insert_json5("mode", "\"router\"").map_err(|e| anyhow::anyhow!("{e}"))?;
-    let _session = zenoh::open(cfg).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
-    eprintln!("hilbench router: listening on {:?}", args.net.listen);
+    let session = args.net.open_with(cfg)?;
+    let listening: Vec<String> = session.info().locators().wait().iter().map(ToString::to_string).collect();
+    hil_common::report!("hilbench router: listening on {}", listening.join(", "));
     loop {
         std::thread::park();
     }

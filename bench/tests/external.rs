@@ -166,11 +166,10 @@ fn boards_over_udp_and_serial_run_pd_plus_through_the_bridge() {
         // the board reads the same scenario the run will use
         let scenario = dir.join("scenario.toml");
         std::fs::write(&scenario, "duration_s = 2.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n").unwrap();
-        let port = hilbench::launch::free_port().unwrap().to_string();
         let mut board = Command::new(support::python());
         board.arg(&board_py);
         match link {
-            "udp" => board.args(["udp", &port]),
+            "udp" => board.args(["udp", "0"]),
             _ => board.arg("serial"),
         };
         let mut board = board.arg(&scenario).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
@@ -180,7 +179,7 @@ fn boards_over_udp_and_serial_run_pd_plus_through_the_bridge() {
             std::io::BufReader::new(board.stdout.as_mut().unwrap()).read_line(&mut first).unwrap();
         }
         let target = match link {
-            "udp" => format!("--udp 127.0.0.1:{port}"),
+            "udp" => format!("--udp 127.0.0.1:{}", first.trim()),
             _ => format!("--serial {}", first.trim()),
         };
         let bridge = format!(

@@ -49,28 +49,28 @@ fn a_foxglove_client_gets_every_tick_live_as_recorded() {
     let dir = run_dir(id);
     let scenario = dir.join("s.toml");
     std::fs::write(&scenario, "clock = \"lockstep\"\nduration_s = 2.0\n").unwrap();
-    let ports: Vec<u16> = (0..4).map(|_| hilbench::launch::free_port().unwrap()).collect();
-    let ep = |p: u16| format!("tcp/127.0.0.1:{p}");
     let out = dir.join("run");
-    let fox = format!("127.0.0.1:{}", ports[3]);
-    let mut roles = Vec::new();
-    for (i, role) in ["plant", "controller", "monitor"].into_iter().enumerate() {
-        let others: Vec<String> = (0..3).filter(|j| *j != i).map(|j| ep(ports[j])).collect();
-        let mut c = Command::new(HILBENCH);
-        c.args([role, "--bench-id", id, "--scenario", scenario.to_str().unwrap()])
-            .args(["--listen", &ep(ports[i]), "--connect", &others.join(",")])
-            .stderr(std::fs::File::create(dir.join(format!("{role}.log"))).unwrap());
-        match role {
-            "plant" => {
-                c.arg("--wait-start");
-            }
-            "monitor" => {
-                c.args(["--out", out.to_str().unwrap(), "--foxglove", &fox]);
-            }
-            _ => {}
+    // each role listens where the system says and connects to the roles before it; the
+    // monitor's Foxglove server too (port 0), and it says where
+    let (plant, plant_ep) = spawn_role("plant", id, &scenario, &[], &["--wait-start"]);
+    let (controller, ctl_ep) = spawn_role("controller", id, &scenario, &[plant_ep.clone()], &[]);
+    let connect = [plant_ep.clone(), ctl_ep.clone()];
+    let (mut monitor, mon_ep) =
+        spawn_role("monitor", id, &scenario, &connect, &["--out", out.to_str().unwrap(), "--foxglove", "127.0.0.1:0"]);
+    let fox = {
+        use std::io::BufRead;
+        let mut err = std::io::BufReader::new(monitor.stderr.take().unwrap());
+        let mut line = String::new();
+        while !line.contains(hil_monitor::foxglove::ANNOUNCE) {
+            line.clear();
+            assert!(err.read_line(&mut line).unwrap_or(0) > 0, "the monitor did not announce its Foxglove server");
         }
-        roles.push(c.spawn().expect("a role starts"));
-    }
+        // the monitor's later lines go nowhere: keep the pipe open and drained
+        std::thread::spawn(move || std::io::copy(&mut err, &mut std::io::sink()));
+        line.split(hil_monitor::foxglove::ANNOUNCE).nth(1).unwrap().split_whitespace().next().unwrap().to_owned()
+    };
+    let mut roles = vec![plant, controller, monitor];
+    let eps = [plant_ep, ctl_ep, mon_ep];
     // the client subscribes before the trial starts, so it can get every tick
     let live = dir.join("live.json");
     let script = repo().join("bench/tests/python/foxglove_check.py");
@@ -99,14 +99,7 @@ fn a_foxglove_client_gets_every_tick_live_as_recorded() {
         panic!("the client did not subscribe: {}", String::from_utf8_lossy(&o.stderr));
     }
     let coord = Command::new(HILBENCH)
-        .args([
-            "coordinate",
-            "--json",
-            "--bench-id",
-            id,
-            "--connect",
-            &(0..3).map(|j| ep(ports[j])).collect::<Vec<_>>().join(","),
-        ])
+        .args(["coordinate", "--json", "--bench-id", id, "--connect", &eps.join(",")])
         .output()
         .expect("the coordinator runs");
     assert!(coord.status.success(), "{}", String::from_utf8_lossy(&coord.stderr));

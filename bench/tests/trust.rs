@@ -265,26 +265,6 @@ fn a_second_plant_during_a_trial_ends_it() {
 }
 
 /// Roles started by hand on loopback, for the impostor tests.
-fn role(
-    name: &str,
-    id: &str,
-    scenario: &std::path::Path,
-    listen: u16,
-    connect: &[u16],
-    extra: &[&str],
-) -> std::process::Child {
-    let eps: Vec<String> = connect.iter().map(|p| format!("tcp/127.0.0.1:{p}")).collect();
-    Command::new(HILBENCH)
-        .args([name, "--bench-id", id, "--scenario"])
-        .arg(scenario)
-        .args(["--listen", &format!("tcp/127.0.0.1:{listen}"), "--connect", &eps.join(",")])
-        .args(extra)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("role starts")
-}
-
 fn stderr_of(child: &mut std::process::Child) -> String {
     use std::io::Read;
     let mut s = String::new();
@@ -303,11 +283,10 @@ fn a_controller_token_that_never_answers_is_not_a_complete_trial() {
     let dir = run_dir(id);
     let scenario = dir.join("scenario.toml");
     std::fs::write(&scenario, "duration_s = 1.0\nclock = \"realtime\"\n").unwrap();
-    let (pp, mp) = (hilbench::launch::free_port().unwrap(), hilbench::launch::free_port().unwrap());
-    let mut plant = role("plant", id, &scenario, pp, &[mp], &[]);
+    let (mut plant, pp) = spawn_role("plant", id, &scenario, &[], &[]);
     let out = dir.join("run");
-    let mut monitor = role("monitor", id, &scenario, mp, &[pp], &["--out", out.to_str().unwrap()]);
-    let session = join(&[format!("tcp/127.0.0.1:{pp}"), format!("tcp/127.0.0.1:{mp}")]);
+    let (mut monitor, mp) = spawn_role("monitor", id, &scenario, &[pp.clone()], &["--out", out.to_str().unwrap()]);
+    let session = join(&[pp, mp]);
     // it hears everything (so the plant's publishers match) and answers nothing
     let _sub = session.declare_subscriber(format!("hil/{id}/**")).callback(|_| {}).wait().unwrap();
     let _token = session.liveliness().declare_token(format!("hil/{id}/alive/controller")).wait().unwrap();
@@ -332,7 +311,6 @@ fn a_plant_token_without_a_plant_does_not_hold_the_others_forever() {
     let dir = run_dir(id);
     let scenario = dir.join("scenario.toml");
     std::fs::write(&scenario, "duration_s = 1.0\nclock = \"lockstep\"\n").unwrap();
-    let (cp, mp) = (hilbench::launch::free_port().unwrap(), hilbench::launch::free_port().unwrap());
     let session = {
         let mut c = zenoh::Config::default();
         c.insert_json5("mode", "\"peer\"").unwrap();
@@ -343,10 +321,11 @@ fn a_plant_token_without_a_plant_does_not_hold_the_others_forever() {
     let _sub = session.declare_subscriber(format!("hil/{id}/**")).callback(|_| {}).wait().unwrap();
     let _token = session.liveliness().declare_token(format!("hil/{id}/alive/plant")).wait().unwrap();
     let started = Instant::now();
-    let mut controller = role("controller", id, &scenario, cp, &[mp], &[]);
-    let mut monitor = role("monitor", id, &scenario, mp, &[cp], &["--out", dir.join("run").to_str().unwrap()]);
+    let (mut controller, cp) = spawn_role("controller", id, &scenario, &[], &[]);
+    let run = dir.join("run");
+    let (mut monitor, mp) = spawn_role("monitor", id, &scenario, &[cp.clone()], &["--out", run.to_str().unwrap()]);
     // the test's session joins both (it listens on nothing: it connects to them)
-    let link = join(&[format!("tcp/127.0.0.1:{cp}"), format!("tcp/127.0.0.1:{mp}")]);
+    let link = join(&[cp, mp]);
     let _sub2 = link.declare_subscriber(format!("hil/{id}/**")).callback(|_| {}).wait().unwrap();
     let _token2 = link.liveliness().declare_token(format!("hil/{id}/alive/plant")).wait().unwrap();
     for (name, child) in [("controller", &mut controller), ("monitor", &mut monitor)] {

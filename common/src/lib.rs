@@ -9,6 +9,8 @@
 //!   [`outcome`]: how a run ended and its clock, as types.
 //! - [`wire`], [`keys`], [`session`]: postcard messages, key expressions, Zenoh set-up.
 //! - [`hist`]: latency histograms; [`impair`]: the link impairment model.
+//! - [`role`]: the runtime of every role process (its `main`, joining a bench,
+//!   following the plant's trial).
 //! - [`lifecycle`]: signals, roles that end with their launcher; [`exit`]: exit codes.
 //! - [`run_folder`]: one owner per run folder, atomic writes.
 
@@ -21,6 +23,8 @@ pub mod keys;
 pub mod lifecycle;
 pub mod metrics;
 pub mod outcome;
+#[cfg(feature = "zenoh")]
+pub mod role;
 pub mod run_folder;
 pub mod scenario;
 #[cfg(feature = "zenoh")]

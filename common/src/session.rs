@@ -10,7 +10,7 @@ use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
 
 /// Where a process joins the Zenoh network.
-#[derive(Debug, Clone, Default, clap::Args)]
+#[derive(Debug, Clone, Default, PartialEq, clap::Args)]
 pub struct NetworkArgs {
     /// A standard Zenoh JSON5 configuration file (replaces the default profile).
     #[arg(long, value_name = "FILE")]
@@ -31,7 +31,16 @@ pub struct NetworkArgs {
     /// environment variable HILBENCH_ZENOH_PASSWORD).
     #[arg(long, value_name = "FILE", requires = "zenoh_user")]
     pub zenoh_credentials: Option<PathBuf>,
+    /// Once the session listens, write the endpoints it listens on to FILE, one a line
+    /// (with `--listen tcp/127.0.0.1:0`: the port the system gave; the launcher reads
+    /// it, so that no two processes are ever handed one port).
+    #[arg(long, value_name = "FILE")]
+    pub endpoint_file: Option<PathBuf>,
 }
+
+/// The endpoint to listen on for "any free loopback port": the system picks it when the
+/// session binds, and [`NetworkArgs::endpoint_file`] says which it picked.
+pub const LOOPBACK_ANY: &str = "tcp/127.0.0.1:0";
 
 /// Environment variable holding the password of `--zenoh-user` when no credentials
 /// file is given.
@@ -83,6 +92,14 @@ pub struct RoleArgs {
 }
 
 impl RoleArgs {
+    /// The command line that gives a child process these arguments.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a =
+            vec!["--bench-id".into(), self.bench_id.clone(), "--scenario".into(), self.scenario.display().to_string()];
+        a.extend(self.net.to_args());
+        a
+    }
+
     /// The validated scenario and the bench's keys.
     pub fn load(&self) -> Result<(crate::scenario::Scenario, crate::keys::BenchKeys), crate::scenario::ScenarioError> {
         crate::keys::check_bench_id(&self.bench_id)
@@ -105,6 +122,10 @@ pub enum SessionError {
     Duplicate(String),
     #[error("stopped by a signal")]
     Interrupted,
+    #[error(
+        "the plant of bench {0} is present but did not start the trial within {1:?} (a token without a plant behind it?)"
+    )]
+    NotStarted(String, Duration),
 }
 
 fn zerr(e: impl std::fmt::Display) -> SessionError {
@@ -121,6 +142,33 @@ fn json_list(xs: &[String]) -> String {
 }
 
 impl NetworkArgs {
+    /// The command line that gives a child process these arguments (the launcher's
+    /// roles): `NetworkArgs::parse(to_args())` is `self`.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a: Vec<String> = Vec::new();
+        let mut flag = |k: &str, v: String| a.extend([k.to_owned(), v]);
+        if let Some(c) = &self.zenoh_config {
+            flag("--zenoh-config", c.display().to_string());
+        }
+        if !self.listen.is_empty() {
+            flag("--listen", self.listen.join(","));
+        }
+        if !self.connect.is_empty() {
+            flag("--connect", self.connect.join(","));
+        }
+        flag("--profile", self.profile.name().to_owned());
+        if let Some(u) = &self.zenoh_user {
+            flag("--zenoh-user", u.clone());
+        }
+        if let Some(c) = &self.zenoh_credentials {
+            flag("--zenoh-credentials", c.display().to_string());
+        }
+        if let Some(f) = &self.endpoint_file {
+            flag("--endpoint-file", f.display().to_string());
+        }
+        a
+    }
+
     pub fn config(&self) -> Result<zenoh::Config, SessionError> {
         let mut c = match &self.zenoh_config {
             Some(p) => zenoh::Config::from_file(p)
@@ -170,7 +218,18 @@ impl NetworkArgs {
     }
 
     pub fn open(&self) -> Result<zenoh::Session, SessionError> {
-        zenoh::open(self.config()?).wait().map_err(zerr)
+        self.open_with(self.config()?)
+    }
+
+    /// Opens a session of `config` (this network's, perhaps changed: the router's mode)
+    /// and reports where it listens ([`NetworkArgs::endpoint_file`]).
+    pub fn open_with(&self, config: zenoh::Config) -> Result<zenoh::Session, SessionError> {
+        let session = zenoh::open(config).wait().map_err(zerr)?;
+        if let Some(file) = &self.endpoint_file {
+            let eps: String = session.info().locators().wait().iter().map(|l| format!("{l}\n")).collect();
+            crate::run_folder::write_atomic(file, eps.as_bytes()).map_err(|e| SessionError::Config(e.to_string()))?;
+        }
+        Ok(session)
     }
 }
 
@@ -476,4 +535,35 @@ pub fn declare_starting(
     keys: &crate::keys::BenchKeys,
 ) -> Result<zenoh::liveliness::LivelinessToken, SessionError> {
     session.liveliness().declare_token(keys.starting()).wait().map_err(zerr)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        net: NetworkArgs,
+    }
+
+    /// What the launcher renders for a child is what the child parses.
+    #[test]
+    fn network_args_render_the_command_line_they_parse_from() {
+        use clap::Parser;
+        let full = NetworkArgs {
+            zenoh_config: Some("/run/client.json5".into()),
+            listen: vec![LOOPBACK_ANY.into()],
+            connect: vec!["tcp/127.0.0.1:7447".into(), "tcp/127.0.0.1:7448".into()],
+            profile: ZenohProfile::Lowlatency,
+            zenoh_user: Some("plant".into()),
+            zenoh_credentials: Some("/run/credentials.txt".into()),
+            endpoint_file: Some("/run/endpoint-plant".into()),
+        };
+        for net in [full, NetworkArgs::default()] {
+            let args = net.to_args();
+            let parsed = Cli::try_parse_from(std::iter::once("role".to_owned()).chain(args.clone())).unwrap();
+            assert_eq!(parsed.net, net, "{args:?}");
+        }
+    }
 }

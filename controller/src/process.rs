@@ -4,20 +4,14 @@
 use crate::api::{Law, LawStep, Step};
 use crate::control::{AnyController, StepError};
 use anyhow::Context;
-use hil_common::exit::exit_code_of;
 use hil_common::keys::Role;
-use hil_common::lifecycle::{STOP_GRACE, stop_requested};
-use hil_common::report;
-use hil_common::session::{
-    Presence, RoleArgs, SessionError, declare_alive, loop_publisher, put, stream_publisher, subscribe, wait_matched,
-};
+use hil_common::role::{Cut, Follower, PEER_TIMEOUT, role_main};
+use hil_common::session::{RoleArgs, SessionError, loop_publisher, put, stream_publisher, subscribe, wait_matched};
 use hil_common::wire::{RunEvent, Sample, decode, encode};
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// How long the controller waits for the plant to appear.
-pub const PLANT_TIMEOUT: Duration = Duration::from_secs(30);
 /// How often the main thread looks at the run's state.
 const POLL: Duration = Duration::from_millis(20);
 /// Fault injection: from this tick on, the controller sends NaN torques (the plant must
@@ -119,10 +113,9 @@ pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
     let trace = stream_publisher(&session, keys.trace())?;
     // the plant starts once it sees our token: by then the plant must hear our commands
     // and the monitor our trace, or the first messages would go nowhere
-    wait_matched(&command, PLANT_TIMEOUT)?;
-    wait_matched(&trace, PLANT_TIMEOUT)?;
+    wait_matched(&command, PEER_TIMEOUT)?;
+    wait_matched(&trace, PEER_TIMEOUT)?;
     let failure: Arc<Mutex<Option<String>>> = Arc::new(Mutex::new(None));
-    // answers only once this process is known to be the bench's one controller
     let serving = Arc::new(AtomicBool::new(false));
     let answer = Answerer {
         command,
@@ -141,13 +134,10 @@ pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
         Ok(RunEvent::Started { .. }) => st.store(true, Ordering::Relaxed),
         Err(_) => {}
     })?;
-    let presence = Presence::watch(&session, &keys)?;
-    presence.refuse_duplicate(&session, &keys, Role::Controller, None)?;
-    serving.store(true, Ordering::Relaxed);
-    let _alive = declare_alive(&session, &keys, Role::Controller)?;
-    presence.wait_all(&[Role::Plant], PLANT_TIMEOUT)?;
-    let plant_seen = Instant::now();
-    let mut stop_at: Option<Instant> = None;
+    // answers only once this process is known to be the bench's one controller
+    let mut follower = Follower::join(&session, &keys, Role::Controller, s.timing.reconnect(), || {
+        serving.store(true, Ordering::Relaxed)
+    })?;
     loop {
         std::thread::sleep(POLL);
         if let Some(e) = failure.lock().ok().and_then(|f| f.clone()) {
@@ -156,20 +146,12 @@ pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
         if done.load(Ordering::Relaxed) {
             return Ok(());
         }
-        // a stop by signal: go on answering a little, the plant ends the trial
-        if stop_requested() && stop_at.get_or_insert_with(Instant::now).elapsed() > STOP_GRACE {
-            return Err(SessionError::Interrupted.into());
-        }
-        let start_wait = presence.start_wait();
-        if !started.load(Ordering::Relaxed) && plant_seen.elapsed() > start_wait {
-            anyhow::bail!(
-                "the plant of bench {} is present but did not start the trial within {start_wait:?} \
-                 (a token without a plant behind it?)",
-                keys.id
-            );
-        }
-        if presence.lost_for(Role::Plant).is_some_and(|d| d >= s.timing.reconnect()) {
-            anyhow::bail!("the plant of bench {} is gone (its liveliness token vanished)", keys.id);
+        match follower.check(started.load(Ordering::Relaxed))? {
+            Some(Cut::Stopped) => return Err(SessionError::Interrupted.into()),
+            Some(Cut::PlantLost) => {
+                anyhow::bail!("the plant of bench {} is gone (its liveliness token vanished)", keys.id)
+            }
+            None => {}
         }
     }
 }
@@ -183,14 +165,5 @@ fn fault_nan_tick() -> anyhow::Result<Option<u32>> {
 
 /// `controller` binary and `hilbench controller`.
 pub fn main_with(args: &ControllerArgs) -> std::process::ExitCode {
-    if let Err(e) = hil_common::lifecycle::install_stop_handlers() {
-        report!("controller: cannot handle signals: {e}");
-    }
-    match run(args) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            report!("controller: {e:#}");
-            std::process::ExitCode::from(exit_code_of(e.as_ref()))
-        }
-    }
+    role_main("controller", || run(args).map(|()| std::process::ExitCode::SUCCESS))
 }

@@ -3,13 +3,14 @@
 use crate::collector::{Collector, Record};
 use crate::recording::{MCAP_FILE, Recorder};
 use anyhow::Context;
-use hil_common::exit::{EXIT_ABORTED, exit_code_of};
+use hil_common::exit::EXIT_ABORTED;
 use hil_common::keys::Role;
-use hil_common::lifecycle::stop_requested;
 use hil_common::metrics::Outcome;
 use hil_common::report;
+pub use hil_common::role::Cut;
+use hil_common::role::{Follower, role_main};
 use hil_common::run_folder::{RunFolder, write_atomic};
-use hil_common::session::{Presence, RoleArgs, declare_alive, put, stream_publisher, subscribe};
+use hil_common::session::{RoleArgs, put, stream_publisher, subscribe};
 use hil_common::wire::{decode, encode};
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -18,8 +19,6 @@ use zenoh::Wait;
 
 /// After the plant's end event, how long to wait for the streams' last messages.
 pub const TAIL_TIMEOUT: Duration = Duration::from_secs(2);
-/// How long the monitor waits for the plant to appear.
-pub const PLANT_TIMEOUT: Duration = Duration::from_secs(30);
 /// Period of the live metrics stream: about 10 Hz.
 pub const METRICS_PERIOD: Duration = Duration::from_millis(100);
 /// How long the monitor lingers after publishing the summary to a coordinator.
@@ -47,6 +46,28 @@ pub struct MonitorArgs {
     /// The launcher owns the run folder (it holds the folder's lock for this run).
     #[arg(long, hide = true)]
     pub folder_owned_by_launcher: bool,
+}
+
+impl MonitorArgs {
+    /// The command line that gives a child process (the launcher's monitor) these
+    /// arguments.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = self.role.to_args();
+        a.extend(["--out".into(), self.out.display().to_string()]);
+        for (on, flag) in [
+            (self.no_figures, "--no-figures"),
+            (self.overwrite, "--overwrite"),
+            (self.folder_owned_by_launcher, "--folder-owned-by-launcher"),
+        ] {
+            if on {
+                a.push(flag.into());
+            }
+        }
+        if let Some(addr) = &self.foxglove {
+            a.extend(["--foxglove".into(), addr.clone()]);
+        }
+        a
+    }
 }
 
 fn forward<T, F>(tx: &mpsc::Sender<(Instant, Record)>, wrap: F) -> impl FnMut(&[u8]) + Send + Sync + 'static
@@ -92,16 +113,12 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
     let metrics_json = stream_publisher(&session, keys.metrics_json())?;
     let summary_pub = stream_publisher(&session, keys.summary())?;
     let mut next_metrics = Instant::now();
-    let presence = Presence::watch(&session, &keys)?;
-    presence.refuse_duplicate(&session, &keys, Role::Monitor, None)?;
-    let _alive = declare_alive(&session, &keys, Role::Monitor)?;
-    presence.wait_all(&[Role::Plant], PLANT_TIMEOUT)?;
-    let t0 = Instant::now();
+    let mut follower = Follower::join(&session, &keys, Role::Monitor, s.timing.reconnect(), || {})?;
+    let t0 = follower.plant_seen();
     let ns = |t: Instant| t.saturating_duration_since(t0).as_nanos() as u64;
     let mut col = Collector::new(&s);
     let mut ended: Option<(Instant, u32)> = None;
     let mut cut: Option<Cut> = None;
-    let mut stop_at: Option<Instant> = None;
     loop {
         match rx.recv_timeout(Duration::from_millis(10)) {
             Ok((at, record)) => {
@@ -124,24 +141,11 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
             if col.complete(last_tick) || at.elapsed() > TAIL_TIMEOUT {
                 break;
             }
-        } else if presence.lost_for(Role::Plant).is_some_and(|d| d >= s.timing.reconnect()) {
-            cut = Some(Cut::PlantLost);
+        } else if let Some(c) = follower.check(col.started())? {
+            // the plant is gone, or did not end the trial in time after a stop: close
+            // what we have
+            cut = Some(c);
             break;
-        } else if stop_requested()
-            && stop_at.get_or_insert_with(Instant::now).elapsed() > hil_common::lifecycle::STOP_GRACE
-        {
-            // the plant did not end the trial in time: close what we have
-            cut = Some(Cut::Stopped);
-            break;
-        } else if !col.started() {
-            let wait = presence.start_wait();
-            if t0.elapsed() > wait {
-                anyhow::bail!(
-                    "the plant of bench {} is present but did not start the trial within {wait:?} \
-                     (a token without a plant behind it?)",
-                    keys.id
-                );
-            }
         }
     }
     let ending = Ending { metrics: &metrics, metrics_json: &metrics_json, summary_pub: &summary_pub };
@@ -205,17 +209,14 @@ impl Ending<'_> {
     }
 }
 
-/// What ended a trial before the plant's end event.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Cut {
-    /// The plant's token vanished (and did not come back within the reconnect window).
-    PlantLost,
-    /// A stop request (signal) and no end event within [`hil_common::lifecycle::STOP_GRACE`].
-    Stopped,
+/// Why a cut trial ended, for the summary and for the user.
+trait CutText {
+    fn outcome(self) -> Outcome;
+    fn explain(self) -> &'static str;
 }
 
-impl Cut {
-    pub fn outcome(self) -> Outcome {
+impl CutText for Cut {
+    fn outcome(self) -> Outcome {
         match self {
             Cut::PlantLost => Outcome::PlantLost,
             Cut::Stopped => Outcome::STOPPED,
@@ -262,18 +263,13 @@ pub fn replay(path: &std::path::Path) -> anyhow::Result<(hil_common::metrics::Su
 
 /// `monitor` binary and `hilbench monitor`.
 pub fn main_with(args: &MonitorArgs) -> std::process::ExitCode {
-    if let Err(e) = hil_common::lifecycle::install_stop_handlers() {
-        report!("monitor: cannot handle signals: {e}");
-    }
-    match run(args) {
-        Ok(None) => std::process::ExitCode::SUCCESS,
-        Ok(Some(cut)) => {
-            report!("monitor: {}", cut.explain());
-            std::process::ExitCode::from(EXIT_ABORTED)
-        }
-        Err(e) => {
-            report!("monitor: {e:#}");
-            std::process::ExitCode::from(exit_code_of(e.as_ref()))
-        }
-    }
+    role_main("monitor", || {
+        Ok::<_, anyhow::Error>(match run(args)? {
+            None => std::process::ExitCode::SUCCESS,
+            Some(cut) => {
+                report!("monitor: {}", cut.explain());
+                std::process::ExitCode::from(EXIT_ABORTED)
+            }
+        })
+    })
 }

@@ -10,10 +10,11 @@
 use crate::board::{Board, BoardConfig};
 use crate::network::{Impairments, SensorQueue};
 use hil_common::canary::Canary;
-use hil_common::exit::{EXIT_ABORTED, exit_code_of};
+use hil_common::exit::EXIT_ABORTED;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::lifecycle::stop_requested;
 use hil_common::report;
+use hil_common::role::{PEER_TIMEOUT, role_main};
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::session::{
     Presence, RoleArgs, SessionError, declare_alive, declare_starting, loop_publisher, put, stream_publisher,
@@ -30,7 +31,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 /// How long the plant waits for the other roles before tick 0.
-pub const PRESENCE_TIMEOUT: Duration = Duration::from_secs(30);
+pub const PRESENCE_TIMEOUT: Duration = PEER_TIMEOUT;
 /// Lockstep: how long without a reply before the plant gives up on the controller.
 pub const LOCKSTEP_REPLY_TIMEOUT: Duration = Duration::from_secs(10);
 /// Lockstep: once a command answered a sample the plant never sent, how long the plant
@@ -80,6 +81,19 @@ pub struct PlantArgs {
     pub fifo_priority: i32,
 }
 
+impl PlantArgs {
+    /// The command line that gives a child process (the launcher's plant) these arguments.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = self.role.to_args();
+        if self.wait_start {
+            a.push("--wait-start".into());
+        }
+        a.extend(["--presence-timeout-s".into(), self.presence_timeout_s.to_string()]);
+        a.extend(["--fifo-priority".into(), self.fifo_priority.to_string()]);
+        a
+    }
+}
+
 struct Io {
     sample: zenoh::pubsub::Publisher<'static>,
     status: zenoh::pubsub::Publisher<'static>,
@@ -124,9 +138,9 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     io.presence.wait_all(&[Role::Controller, Role::Monitor], presence_timeout)?;
     // a plant that joined as we did: the network knows of it by now
     io.presence.refuse_duplicate(&session, &keys, Role::Plant, Some(&alive.instance))?;
-    wait_matched(&io.sample, PRESENCE_TIMEOUT)?;
-    wait_matched(&io.status, PRESENCE_TIMEOUT)?;
-    wait_matched(&io.event, PRESENCE_TIMEOUT)?;
+    for publisher in [&io.sample, &io.status, &io.event] {
+        wait_matched(publisher, PEER_TIMEOUT)?;
+    }
     if args.wait_start {
         let waited = Instant::now();
         while !io.start.load(Ordering::Relaxed) {
@@ -479,19 +493,14 @@ fn realtime_ticks(
 
 /// `plant` binary and `hilbench plant`.
 pub fn main_with(args: &PlantArgs) -> std::process::ExitCode {
-    if let Err(e) = hil_common::lifecycle::install_stop_handlers() {
-        report!("plant: cannot handle signals: {e}");
-    }
-    match run(args) {
-        // a stop asked for (control key, signal) is a normal end
-        Ok(r) if r.is_normal() => std::process::ExitCode::SUCCESS,
-        Ok(r) => {
-            report!("plant: {}", r.describe());
-            std::process::ExitCode::from(EXIT_ABORTED)
-        }
-        Err(e) => {
-            report!("plant: {e:#}");
-            std::process::ExitCode::from(exit_code_of(e.as_ref()))
-        }
-    }
+    role_main("plant", || {
+        Ok::<_, anyhow::Error>(match run(args)? {
+            // a stop asked for (control key, signal) is a normal end
+            r if r.is_normal() => std::process::ExitCode::SUCCESS,
+            r => {
+                report!("plant: {}", r.describe());
+                std::process::ExitCode::from(EXIT_ABORTED)
+            }
+        })
+    })
 }

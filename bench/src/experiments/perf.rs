@@ -8,17 +8,18 @@
 //! bench's lockstep 10-s trial and its real-time loop. Each Zenoh set-up is a variant.
 
 use crate::launch::affinity::{Affinity, CpuSet};
-use crate::launch::{Launch, PriorityArgs, free_port, launch};
+use crate::launch::{Launch, PriorityArgs, launch};
 use anyhow::Context;
 use hil_common::hist::{LatencyHist, Percentiles};
 use hil_common::metrics::Summary;
 use hil_common::scenario::{ClockMode, Scenario};
-use hil_common::session::{NetworkArgs, ZenohProfile, loop_publisher, put, subscribe, wait_matched};
+use hil_common::session::{LOOPBACK_ANY, NetworkArgs, ZenohProfile, loop_publisher, put, subscribe, wait_matched};
 use hil_common::time::{PAPER_TICK_NS, sleep_until};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
+use zenoh::Wait;
 
 /// Round trips of the baseline: as many as the ticks of a 10-s trial.
 pub const ROUND_TRIPS: usize = 4000;
@@ -122,33 +123,83 @@ impl Drop for RunningHub {
 
 fn start_hub(hub: &Hub, dir: &std::path::Path) -> anyhow::Result<RunningHub> {
     std::fs::create_dir_all(dir)?;
-    let port = free_port()?;
-    let ep = format!("tcp/127.0.0.1:{port}");
     // a Zenoh JSON5 config: one mode, one endpoint, no multicast scouting
-    let config = |mode: &str, endpoints: &str| {
+    let config = |mode: &str, endpoints: &str, ep: &str| {
         format!(
             "{{ mode: \"{mode}\", {endpoints}: {{ endpoints: [\"{ep}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"
         )
     };
     let router_cfg = dir.join("router.json5");
-    std::fs::write(&router_cfg, config("router", "listen"))?;
-    let mut cmd = match hub {
+    // a port the system gives: the router says which
+    std::fs::write(&router_cfg, config("router", "listen", LOOPBACK_ANY))?;
+    let endpoint_file = dir.join("router.endpoint");
+    let _ = std::fs::remove_file(&endpoint_file);
+    let (mut child, ep) = match hub {
         Hub::Hilbench => {
-            let mut c = std::process::Command::new(std::env::current_exe()?);
-            c.arg("router").arg("--zenoh-config").arg(&router_cfg);
-            c
+            let mut child = std::process::Command::new(std::env::current_exe()?)
+                .arg("router")
+                .arg("--zenoh-config")
+                .arg(&router_cfg)
+                .arg("--endpoint-file")
+                .arg(&endpoint_file)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()?;
+            let ep = endpoint_from(&mut child, || {
+                std::fs::read_to_string(&endpoint_file).ok().and_then(|t| t.lines().next().map(str::to_owned))
+            });
+            (child, ep)
         }
         Hub::Zenohd(z) => {
-            let mut c = std::process::Command::new(z);
-            c.arg("--config").arg(&router_cfg);
-            c
+            // zenohd says where it listens in its log: "Zenoh can be reached at: tcp/..."
+            let mut child = std::process::Command::new(z)
+                .arg("--config")
+                .arg(&router_cfg)
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::null())
+                .spawn()?;
+            let (tx, rx) = mpsc::channel();
+            let out = child.stdout.take();
+            std::thread::spawn(move || {
+                use std::io::BufRead;
+                for line in out.into_iter().flat_map(|o| std::io::BufReader::new(o).lines()).map_while(Result::ok) {
+                    if let Some(at) = line.find("tcp/127.0.0.1:") {
+                        let digits: String = line[at + 14..].chars().take_while(char::is_ascii_digit).collect();
+                        let _ = tx.send(format!("tcp/127.0.0.1:{digits}"));
+                    }
+                }
+            });
+            let ep = endpoint_from(&mut child, || rx.try_recv().ok());
+            (child, ep)
         }
     };
-    let child = cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn()?;
+    let ep = match ep {
+        Ok(ep) => ep,
+        Err(e) => {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(e);
+        }
+    };
     let client_config = dir.join("client.json5");
-    std::fs::write(&client_config, config("client", "connect"))?;
-    crate::launch::wait_listening(port)?;
+    std::fs::write(&client_config, config("client", "connect", &ep))?;
     Ok(RunningHub { child, client_config })
+}
+
+/// Waits (bounded) for a router we started to say where it listens.
+fn endpoint_from(child: &mut std::process::Child, mut said: impl FnMut() -> Option<String>) -> anyhow::Result<String> {
+    let start = Instant::now();
+    loop {
+        if let Some(ep) = said() {
+            return Ok(ep);
+        }
+        anyhow::ensure!(child.try_wait()?.is_none(), "the router exited before it listened");
+        anyhow::ensure!(
+            start.elapsed() < crate::launch::ports::LISTEN_TIMEOUT,
+            "the router did not say where it listens"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -280,17 +331,18 @@ pub fn pong(args: &PongArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The two listen endpoints of a raw ping-pong: TCP on loopback, or unix sockets.
-fn ping_pong_endpoints(unix: bool) -> anyhow::Result<(String, String)> {
-    let (p_ping, p_pong) = (free_port()?, free_port()?);
-    Ok(if unix {
-        // sockets named by the claimed ports: unique among hilbench processes
-        let sock =
-            |p: u16| format!("unixsock-stream/{}", std::env::temp_dir().join(format!("hilbench-{p}.sock")).display());
-        (sock(p_ping), sock(p_pong))
+/// Where the ping side of a raw ping-pong listens: a port the system gives on
+/// loopback, or a unix socket named by this process and a count (unique on the host).
+fn ping_endpoint(unix: bool) -> String {
+    static N: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    if unix {
+        let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let path = std::env::temp_dir().join(format!("hilbench-{}-{n}.sock", std::process::id()));
+        let _ = std::fs::remove_file(&path);
+        format!("unixsock-stream/{}", path.display())
     } else {
-        (format!("tcp/127.0.0.1:{p_ping}"), format!("tcp/127.0.0.1:{p_pong}"))
-    })
+        LOOPBACK_ANY.to_owned()
+    }
 }
 
 fn raw_ping_pong(
@@ -299,29 +351,32 @@ fn raw_ping_pong(
     hub: Option<&RunningHub>,
     unix: bool,
 ) -> anyhow::Result<(f64, Percentiles, Percentiles)> {
-    let (ep_ping, ep_pong) = ping_pong_endpoints(unix)?;
-    let (ep_ping_name, ep_pong_name) = (ep_ping.clone(), ep_pong.clone());
-    let pong_net: Vec<String> = match hub {
-        Some(h) => vec!["--zenoh-config".into(), h.client_config.display().to_string()],
-        None => vec!["--listen".into(), ep_pong.clone(), "--connect".into(), ep_ping.clone()],
+    // the ping side listens (on a port the system gives, or a fresh socket), the pong
+    // process connects to where it got
+    let ep_ping = ping_endpoint(unix);
+    let net = match hub {
+        Some(h) => {
+            NetworkArgs { zenoh_config: Some(h.client_config.clone()), profile: v.profile, ..Default::default() }
+        }
+        None => NetworkArgs { listen: vec![ep_ping.clone()], profile: v.profile, ..Default::default() },
+    };
+    let session = net.open()?;
+    let pong_net = match hub {
+        Some(_) => NetworkArgs { listen: Vec::new(), ..net.clone() },
+        None => {
+            let got = session.info().locators().wait();
+            let at = got.first().context("the ping session listens nowhere")?.to_string();
+            NetworkArgs { connect: vec![at], profile: v.profile, ..Default::default() }
+        }
     };
     let mut child = std::process::Command::new(std::env::current_exe()?)
-        .args(["pong", "--bench-id", id, "--profile", v.profile.name()])
-        .args(&pong_net)
+        .args(["pong", "--bench-id", id])
+        .args(pong_net.to_args())
         .envs(v.env.iter().map(|(k, x)| (k, x)))
         .stderr(std::process::Stdio::null())
         .spawn()
         .context("starting pong")?;
     let result = (|| {
-        let net = match hub {
-            Some(h) => {
-                NetworkArgs { zenoh_config: Some(h.client_config.clone()), profile: v.profile, ..Default::default() }
-            }
-            None => {
-                NetworkArgs { listen: vec![ep_ping], connect: vec![ep_pong], profile: v.profile, ..Default::default() }
-            }
-        };
-        let session = net.open()?;
         let ping = loop_publisher(&session, format!("hil/{id}/perf/ping"))?;
         let (tx, rx) = mpsc::channel::<Instant>();
         let _sub = subscribe(&session, format!("hil/{id}/perf/pong"), move |_| {
@@ -346,12 +401,11 @@ fn raw_ping_pong(
     })();
     let _ = child.kill();
     let _ = child.wait();
-    // a killed pong leaves its socket (and Zenoh's lock file beside it)
-    for ep in [&ep_ping_name, &ep_pong_name] {
-        if let Some(path) = ep.strip_prefix("unixsock-stream/") {
-            let _ = std::fs::remove_file(path);
-            let _ = std::fs::remove_file(format!("{path}.lock"));
-        }
+    drop(session);
+    // the socket (and Zenoh's lock file beside it)
+    if let Some(path) = ep_ping.strip_prefix("unixsock-stream/") {
+        let _ = std::fs::remove_file(path);
+        let _ = std::fs::remove_file(format!("{path}.lock"));
     }
     result
 }

@@ -2,13 +2,14 @@
 //! watches them, stops them, and reads the monitor's summary.
 //!
 //! The roles are this same executable (`hilbench plant|controller|monitor`). Each
-//! listens on its own loopback port and connects to the others' (no multicast
-//! scouting), unless a Zenoh config file says otherwise. The launch goes in four steps:
+//! listens on a loopback port the system gives it, says which, and connects to the
+//! roles started before it (no multicast scouting), unless a Zenoh config file says
+//! otherwise. The launch goes in four steps:
 //! [`plan`] the topology, [`start`] the roles behind a guard that stops them on every
 //! exit path, [`supervise`] them to the end, and read the summary.
 //!
 //! - [`affinity`]: the CPUs each role runs on.
-//! - [`ports`]: loopback ports claimed among hilbench processes.
+//! - [`ports`]: where a process started listens, as it reports it.
 //! - [`roles`]: the processes started, their logs, the guard.
 //! - [`secure`]: the secure profile (router with authentication and access control).
 //! - [`tui`]: the terminal dashboard. [`coordinate`]: one trial of roles started anywhere.
@@ -20,7 +21,7 @@ pub mod roles;
 pub mod secure;
 pub mod tui;
 
-pub use ports::{free_port, loopback, wait_listening};
+pub use ports::await_endpoint;
 
 use anyhow::Context;
 use hil_common::lifecycle::stop_requested;
@@ -28,7 +29,10 @@ use hil_common::metrics::Summary;
 use hil_common::report;
 use hil_common::run_folder::RunFolder;
 use hil_common::scenario::Scenario;
-use hil_common::session::{NetworkArgs, ZenohProfile};
+use hil_common::session::{LOOPBACK_ANY, NetworkArgs, RoleArgs, ZenohProfile};
+use hil_controller::process::ControllerArgs;
+use hil_monitor::process::MonitorArgs;
+use hil_plant::process::PlantArgs;
 use roles::{Role, Started, describe, spawn};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -180,69 +184,69 @@ pub fn fresh_bench_id() -> String {
     format!("b{}-{}", std::process::id(), t % 1_000_000_000)
 }
 
-/// Where each role joins the network, and the router of the secure profile.
+/// Where each role joins the network, and the router of the secure profile: filled in
+/// as the processes start, each listening on a port the system gives it and saying
+/// which ([`NetworkArgs::endpoint_file`]), so that no two are ever handed one port.
 struct Topology {
-    ports: Vec<u16>,
+    /// Role (index in [`ROLES`]) -> the endpoint it listens on, once it does.
+    endpoints: [Option<String>; 3],
     secure: Option<secure::SecureFiles>,
     router_ep: String,
 }
 
-/// Draws the ports and, for the secure profile, writes its files.
+/// For the secure profile, writes its files.
 fn plan(l: &Launch) -> anyhow::Result<Topology> {
-    let ports: Vec<u16> = ROLES.iter().map(|_| free_port()).collect::<anyhow::Result<_>>()?;
-    let (secure, router_ep) = if l.secure {
-        (Some(secure::prepare(&l.out.join(secure::DIR))?), loopback(free_port()?))
-    } else {
-        (None, String::new())
-    };
-    Ok(Topology { ports, secure, router_ep })
+    let secure = if l.secure { Some(secure::prepare(&l.out.join(secure::DIR))?) } else { None };
+    Ok(Topology { endpoints: Default::default(), secure, router_ep: String::new() })
 }
 
 /// Index of the controller in [`ROLES`].
 const CONTROLLER: usize = 1;
+/// The order the roles start in: each connects to those before it, and a controller
+/// that is not the bench's joins the plant and the monitor.
+const START_ORDER: [usize; 3] = [0, 2, CONTROLLER];
+
+/// Where a process of the run says it listens (in the run folder).
+fn endpoint_file(l: &Launch, name: &str) -> PathBuf {
+    l.out.join(format!(".endpoint-{name}"))
+}
 
 impl Topology {
-    /// The roles that listen: all three, or the plant and the monitor when the
-    /// controller is not the bench's (it connects to them).
-    fn listening(&self, l: &Launch) -> Vec<usize> {
-        (0..ROLES.len()).filter(|i| *i != CONTROLLER || l.controller == ControllerSource::Bench).collect()
+    /// The endpoints of the roles started so far, but `except`.
+    fn listening(&self, except: usize) -> Vec<String> {
+        (0..ROLES.len()).filter(|j| *j != except).filter_map(|j| self.endpoints[j].clone()).collect()
     }
 
-    /// The network flags of role `i`.
-    fn net_args(&self, l: &Launch, i: usize) -> Vec<String> {
+    /// The network of role `i`: the user's config, the router, or a free loopback
+    /// port of its own and the roles before it.
+    fn net(&self, l: &Launch, i: usize) -> NetworkArgs {
+        let mut net = NetworkArgs { profile: l.profile, ..Default::default() };
         match (&l.zenoh_config, &self.secure) {
-            (Some(cfg), _) => vec!["--zenoh-config".into(), cfg.display().to_string()],
-            (None, Some(sec)) => sec.client_args(ROLES[i], &self.router_ep),
+            (Some(cfg), _) => net.zenoh_config = Some(cfg.clone()),
+            (None, Some(sec)) => sec.client_net(&mut net, ROLES[i], &self.router_ep),
             (None, None) => {
-                let others: Vec<String> =
-                    self.listening(l).into_iter().filter(|j| *j != i).map(|j| loopback(self.ports[j])).collect();
-                vec!["--listen".into(), loopback(self.ports[i]), "--connect".into(), others.join(",")]
+                net.listen = vec![LOOPBACK_ANY.into()];
+                net.endpoint_file = Some(endpoint_file(l, ROLES[i]));
+                net.connect = self.listening(i);
             }
         }
+        net
     }
 
     /// Where a controller joins: the plant's and the monitor's endpoints, or the router.
-    fn controller_connect(&self, l: &Launch) -> String {
+    fn controller_connect(&self) -> String {
         match &self.secure {
             Some(_) => self.router_ep.clone(),
-            None => self
-                .listening(l)
-                .into_iter()
-                .filter(|j| *j != CONTROLLER)
-                .map(|j| loopback(self.ports[j]))
-                .collect::<Vec<_>>()
-                .join(","),
+            None => self.listening(CONTROLLER).join(","),
         }
     }
 
     /// endpoints.json: role (or router) -> endpoint.
-    fn endpoints(&self, l: &Launch) -> serde_json::Value {
+    fn endpoints(&self) -> serde_json::Value {
         match &self.secure {
             Some(_) => serde_json::json!({ "router": self.router_ep }),
-            None => self
-                .listening(l)
-                .into_iter()
-                .map(|i| (ROLES[i].to_owned(), serde_json::Value::from(loopback(self.ports[i]))))
+            None => (0..ROLES.len())
+                .filter_map(|i| Some((ROLES[i].to_owned(), serde_json::Value::from(self.endpoints[i].clone()?))))
                 .collect::<serde_json::Map<_, _>>()
                 .into(),
         }
@@ -254,70 +258,90 @@ impl Topology {
         match (&l.zenoh_config, &self.secure) {
             (Some(cfg), _) => net.zenoh_config = Some(cfg.clone()),
             (None, Some(sec)) => sec.client_net(&mut net, secure::OPERATOR, &self.router_ep),
-            (None, None) => net.connect = self.ports.iter().map(|p| loopback(*p)).collect(),
+            (None, None) => net.connect = self.listening(usize::MAX),
         }
         net
     }
 }
 
+/// The command line of role `i` of a launch.
+fn role_args(l: &Launch, top: &Topology, i: usize, scenario_path: &std::path::Path) -> Vec<String> {
+    let role = RoleArgs { bench_id: l.bench_id.clone(), scenario: scenario_path.to_owned(), net: top.net(l, i) };
+    match ROLES[i] {
+        "plant" => PlantArgs {
+            role,
+            wait_start: false,
+            presence_timeout_s: if l.controller == ControllerSource::External {
+                EXTERNAL_CONTROLLER_WAIT.as_secs()
+            } else {
+                hil_plant::process::PRESENCE_TIMEOUT.as_secs()
+            },
+            fifo_priority: l.priority.fifo_priority,
+        }
+        .to_args(),
+        "monitor" => MonitorArgs {
+            role,
+            out: l.out.clone(),
+            no_figures: !l.figures,
+            overwrite: false,
+            foxglove: l.foxglove.clone(),
+            folder_owned_by_launcher: true,
+        }
+        .to_args(),
+        _ => ControllerArgs { role }.role.to_args(),
+    }
+}
+
 /// Starts the router (secure profile) and the three roles; the guard stops them all if
-/// anything later fails. The router, if any, is the guard's first entry.
-fn start(l: &Launch, top: &Topology, scenario_path: &std::path::Path) -> anyhow::Result<(Started, usize)> {
+/// anything later fails. The router, if any, is the guard's first entry; the roles
+/// follow in the order of [`ROLES`].
+fn start(l: &Launch, top: &mut Topology, scenario_path: &std::path::Path) -> anyhow::Result<(Started, usize)> {
     let exe = std::env::current_exe().context("locating hilbench")?;
     let mut started = Started::default();
     if let Some(sec) = &top.secure {
-        let args = [
-            "--zenoh-config".into(),
-            sec.router_config.display().to_string(),
-            "--listen".into(),
-            top.router_ep.clone(),
-        ];
-        started.roles.push(spawn(&exe, "router", &args, &l.env, &l.out.join("router.log"), 0, Default::default())?);
-        let port = top.router_ep.rsplit(':').next().and_then(|p| p.parse().ok()).unwrap_or(0);
-        wait_listening(port)?;
+        let net = NetworkArgs {
+            zenoh_config: Some(sec.router_config.clone()),
+            listen: vec![LOOPBACK_ANY.into()],
+            endpoint_file: Some(endpoint_file(l, "router")),
+            ..Default::default()
+        };
+        let log = l.out.join("router.log");
+        started.roles.push(spawn(&exe, "router", &net.to_args(), &l.env, &log, 0, Default::default())?);
+        top.router_ep = await_endpoint(started.roles.last_mut().expect("just pushed"), &endpoint_file(l, "router"))?;
     }
     let first_role = started.roles.len();
-    std::fs::write(l.out.join(ENDPOINTS_FILE), serde_json::to_string_pretty(&top.endpoints(l))?)
-        .with_context(|| format!("writing {}", l.out.join(ENDPOINTS_FILE).display()))?;
     let cpus = l.priority.affinity.sets(affinity::CpuSet::allowed());
-    for (i, name) in ROLES.iter().enumerate() {
+    for i in START_ORDER {
+        let name = ROLES[i];
         let log = l.out.join(format!("{name}.log"));
-        match (&l.controller, i == CONTROLLER) {
+        let role = match (&l.controller, i == CONTROLLER) {
             (ControllerSource::External, true) => continue,
             (ControllerSource::Command(cmd), true) => {
                 let mut env = l.env.clone();
                 env.extend([
                     (ENV_BENCH_ID.to_owned(), l.bench_id.clone()),
-                    (ENV_CONNECT.to_owned(), top.controller_connect(l)),
+                    (ENV_CONNECT.to_owned(), top.controller_connect()),
                     (ENV_SCENARIO.to_owned(), scenario_path.display().to_string()),
                 ]);
-                started.roles.push(roles::spawn_shell(name, cmd, &env, &log)?);
-                continue;
+                roles::spawn_shell(name, cmd, &env, &log)?
             }
-            _ => {}
-        }
-        let mut args =
-            vec!["--bench-id".into(), l.bench_id.clone(), "--scenario".into(), scenario_path.display().to_string()];
-        args.extend(top.net_args(l, i));
-        args.extend(["--profile".into(), l.profile.name().into()]);
-        if *name == "plant" && l.priority.fifo_priority > 0 {
-            args.extend(["--fifo-priority".into(), l.priority.fifo_priority.to_string()]);
-        }
-        if *name == "plant" && l.controller == ControllerSource::External {
-            args.extend(["--presence-timeout-s".into(), EXTERNAL_CONTROLLER_WAIT.as_secs().to_string()]);
-        }
-        if *name == "monitor" {
-            args.extend(["--out".into(), l.out.display().to_string(), "--folder-owned-by-launcher".into()]);
-            if let Some(addr) = &l.foxglove {
-                args.extend(["--foxglove".into(), addr.clone()]);
+            _ => {
+                let nice = if name == "monitor" { l.priority.monitor_nice } else { 0 };
+                let args = role_args(l, top, i, scenario_path);
+                spawn(&exe, name, &args, &l.env, &log, nice, cpus[i])?
             }
-            if !l.figures {
-                args.push("--no-figures".into());
-            }
+        };
+        started.roles.push(role);
+        let reports = !matches!((&l.controller, i == CONTROLLER), (ControllerSource::Command(_), true));
+        if reports && l.zenoh_config.is_none() && top.secure.is_none() {
+            top.endpoints[i] =
+                Some(await_endpoint(started.roles.last_mut().expect("just pushed"), &endpoint_file(l, name))?);
         }
-        let nice = if *name == "monitor" { l.priority.monitor_nice } else { 0 };
-        started.roles.push(spawn(&exe, name, &args, &l.env, &log, nice, cpus[i])?);
     }
+    let order = |r: &Role| ROLES.iter().position(|n| *n == r.name).unwrap_or(0);
+    started.roles[first_role..].sort_by_key(order);
+    std::fs::write(l.out.join(ENDPOINTS_FILE), serde_json::to_string_pretty(&top.endpoints())?)
+        .with_context(|| format!("writing {}", l.out.join(ENDPOINTS_FILE).display()))?;
     Ok((started, first_role))
 }
 
@@ -378,8 +402,8 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     let scenario_path = l.out.join("scenario.toml");
     std::fs::write(&scenario_path, l.scenario.to_toml())
         .with_context(|| format!("writing {}", scenario_path.display()))?;
-    let top = plan(l)?;
-    let (mut started, first_role) = start(l, &top, &scenario_path)?;
+    let mut top = plan(l)?;
+    let (mut started, first_role) = start(l, &mut top, &scenario_path)?;
     let pids: Vec<(&'static str, u32)> = started.roles[first_role..].iter().map(|r| (r.name, r.pid())).collect();
     let cpus = started.roles[first_role..].iter().filter(|r| !r.cpus.is_empty()).map(|r| (r.name, r.cpus)).collect();
     on_start(&pids);
@@ -388,7 +412,7 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
             "hilbench: waiting up to {} s for a controller of bench {} ({ENV_CONNECT}={}, {ENV_SCENARIO}={})",
             EXTERNAL_CONTROLLER_WAIT.as_secs(),
             l.bench_id,
-            top.controller_connect(l),
+            top.controller_connect(),
             scenario_path.display()
         );
     }

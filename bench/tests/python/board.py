@@ -1,7 +1,7 @@
 """A board without Zenoh for bench/tests/external.rs: the paper's PD+ (examples/python)
 answering the frames `hilbench bridge` sends it.
 
-  board.py udp PORT SCENARIO      one frame per datagram on 127.0.0.1:PORT
+  board.py udp PORT SCENARIO      one frame per datagram on 127.0.0.1:PORT (0: any; prints it)
   board.py serial SCENARIO        a pseudo-terminal; prints its path, then serves
                                   COBS-framed frames (each ended by a 0 byte)
 
@@ -75,7 +75,8 @@ def serve_udp(port, scenario):
     answer = board_for(scenario)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", int(port)))
-    print("listening", flush=True)
+    # port 0: the system gives one; say which
+    print(sock.getsockname()[1], flush=True)
     sock.settimeout(60)
     while True:
         try:

@@ -173,16 +173,61 @@ pub fn assert_same_tracking(a: &Value, b: &Value, what: &str) {
     }
 }
 
-/// A Zenoh router (`hilbench router`) on a fresh loopback port, killed on drop, and a
-/// client config that joins it: one Zenoh network for several benches and the test.
+/// Starts `cmd` (a role or a router, its other flags given) listening on a loopback
+/// port the system gives it, and returns it with the endpoint it reports (bounded).
+pub fn spawn_listening(mut cmd: Command, name: &str) -> (Child, String) {
+    let file = run_dir_path("endpoints").join(format!("{name}-{}", std::process::id()));
+    std::fs::create_dir_all(file.parent().unwrap()).unwrap();
+    let _ = std::fs::remove_file(&file);
+    let mut child = cmd
+        .args(["--listen", "tcp/127.0.0.1:0", "--endpoint-file"])
+        .arg(&file)
+        .spawn()
+        .unwrap_or_else(|e| panic!("{name} starts: {e}"));
+    let start = Instant::now();
+    loop {
+        if let Some(ep) = std::fs::read_to_string(&file).ok().and_then(|t| t.lines().next().map(str::to_owned)) {
+            return (child, ep);
+        }
+        if let Ok(Some(st)) = child.try_wait() {
+            panic!("{name} exited before it listened: {st}");
+        }
+        if start.elapsed() > Duration::from_secs(20) {
+            let _ = child.kill();
+            panic!("{name} did not listen within 20 s");
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// `hilbench ROLE --bench-id ID --scenario FILE EXTRA`, listening on a port of its own
+/// (reported), connected to `connect`, its stderr piped.
+pub fn spawn_role(
+    role: &str,
+    id: &str,
+    scenario: &std::path::Path,
+    connect: &[String],
+    extra: &[&str],
+) -> (Child, String) {
+    let mut c = Command::new(HILBENCH);
+    c.args([role, "--bench-id", id, "--scenario"])
+        .arg(scenario)
+        .args(extra)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    if !connect.is_empty() {
+        c.args(["--connect", &connect.join(",")]);
+    }
+    spawn_listening(c, &format!("{id}-{role}"))
+}
+
+/// A Zenoh router (`hilbench router`) on a loopback port the system gives it, killed on
+/// drop, and a client config that joins it: one Zenoh network for several benches and
+/// the test.
 pub struct Router {
     child: Child,
     pub endpoint: String,
     pub client_config: PathBuf,
-}
-
-fn spawn_router(endpoint: &str) -> Child {
-    Command::new(HILBENCH).args(["router", "--listen", endpoint]).stderr(Stdio::null()).spawn().expect("router starts")
 }
 
 /// Waits (bounded) until something listens on a `tcp/127.0.0.1:PORT` endpoint.
@@ -198,18 +243,15 @@ fn wait_listening(endpoint: &str) {
 impl Router {
     pub fn start(name: &str) -> Router {
         let dir = run_dir(name);
-        // below the ephemeral range, like the launcher's: a port the kernel hands out to
-        // another session (Zenoh peers listen on port 0 by default) could be taken meanwhile
-        let port = hilbench::launch::free_port().expect("a free port");
-        let endpoint = format!("tcp/127.0.0.1:{port}");
-        let child = spawn_router(&endpoint);
+        let mut cmd = Command::new(HILBENCH);
+        cmd.arg("router").stderr(Stdio::null());
+        let (child, endpoint) = spawn_listening(cmd, name);
         let client_config = dir.join("client.json5");
         std::fs::write(
             &client_config,
             format!("{{ mode: \"client\", connect: {{ endpoints: [\"{endpoint}\"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"),
         )
         .unwrap();
-        wait_listening(&endpoint);
         Router { child, endpoint, client_config }
     }
 
@@ -223,9 +265,13 @@ impl Router {
         let _ = self.child.wait();
     }
 
-    /// A new router on the same endpoint.
+    /// A new router on the same endpoint (the port it had: the clients know no other).
     pub fn restart(&mut self) {
-        self.child = spawn_router(&self.endpoint);
+        self.child = Command::new(HILBENCH)
+            .args(["router", "--listen", &self.endpoint])
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("router starts");
         wait_listening(&self.endpoint);
     }
 }

@@ -1,0 +1,106 @@
+//! The runtime every role process shares (the plant, the controller, the monitor and
+//! the bridge, which is a controller): its `main` (signals, the error report, the exit
+//! code), and for the roles that follow the plant, the joining of a bench and the
+//! rules of a trial seen from outside the plant.
+//!
+//! Inputs: the session, the bench's keys, the role, the reconnect window. State: the
+//! presence of the bench's roles, when the plant was seen, when a stop was asked.
+//! Output: what the follower should do now ([`Follower::check`]).
+
+use crate::keys::{BenchKeys, Role};
+use crate::lifecycle::{STOP_GRACE, stop_requested};
+use crate::session::{Alive, Presence, SessionError, declare_alive};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// How long a role waits for the roles it needs (the plant for the others; the others
+/// for the plant), and for its publishers to find their subscribers.
+pub const PEER_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// The `main` of a role process: stop requests by signal, then `run`; an error is
+/// reported as "ROLE: ..." and decides the exit code ([`crate::exit`]).
+pub fn role_main<E>(role: &str, run: impl FnOnce() -> Result<ExitCode, E>) -> ExitCode
+where
+    E: std::fmt::Display + AsRef<dyn std::error::Error + Send + Sync + 'static>,
+{
+    if let Err(e) = crate::lifecycle::install_stop_handlers() {
+        crate::report!("{role}: cannot handle signals: {e}");
+    }
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            crate::report!("{role}: {e:#}");
+            ExitCode::from(crate::exit::exit_code_of(e.as_ref()))
+        }
+    }
+}
+
+/// What ended a trial for a follower before the plant's end event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cut {
+    /// The plant's token vanished (and did not come back within the reconnect window).
+    PlantLost,
+    /// A stop request (signal) and no end event within [`STOP_GRACE`].
+    Stopped,
+}
+
+/// A role that follows the plant (the controller, the monitor), on its bench.
+pub struct Follower {
+    pub presence: Presence,
+    keys: BenchKeys,
+    reconnect: Duration,
+    plant_seen: Instant,
+    stop_at: Option<Instant>,
+    _alive: Alive,
+}
+
+impl Follower {
+    /// Joins the bench as `role`: refused if another `role` is there, then present (its
+    /// token), then waits (bounded) for the plant. `ready` runs between the refusal and
+    /// the token: whatever must be in place before the plant may start (the controller
+    /// arms its answers there).
+    pub fn join(
+        session: &zenoh::Session,
+        keys: &BenchKeys,
+        role: Role,
+        reconnect: Duration,
+        ready: impl FnOnce(),
+    ) -> Result<Follower, SessionError> {
+        let presence = Presence::watch(session, keys)?;
+        presence.refuse_duplicate(session, keys, role, None)?;
+        ready();
+        let alive = declare_alive(session, keys, role)?;
+        presence.wait_all(&[Role::Plant], PEER_TIMEOUT)?;
+        Ok(Follower {
+            presence,
+            keys: keys.clone(),
+            reconnect,
+            plant_seen: Instant::now(),
+            stop_at: None,
+            _alive: alive,
+        })
+    }
+
+    /// When the plant was first seen.
+    pub fn plant_seen(&self) -> Instant {
+        self.plant_seen
+    }
+
+    /// One look at the trial, for a follower that has not seen its end (`started`: the
+    /// plant's start event came). A plant present that never starts is an error naming
+    /// what was waited for.
+    pub fn check(&mut self, started: bool) -> Result<Option<Cut>, SessionError> {
+        if self.presence.lost_for(Role::Plant).is_some_and(|d| d >= self.reconnect) {
+            return Ok(Some(Cut::PlantLost));
+        }
+        // a stop by signal: go on a little, the plant ends the trial
+        if stop_requested() && self.stop_at.get_or_insert_with(Instant::now).elapsed() > STOP_GRACE {
+            return Ok(Some(Cut::Stopped));
+        }
+        let wait = self.presence.start_wait();
+        if !started && self.plant_seen.elapsed() > wait {
+            return Err(SessionError::NotStarted(self.keys.id.clone(), wait));
+        }
+        Ok(None)
+    }
+}
