@@ -96,9 +96,12 @@ fn router(args: &RouterArgs) -> anyhow::Result<ExitCode> {
     let session = args.net.open_with(cfg)?;
     let listening: Vec<String> = session.info().locators().wait().iter().map(ToString::to_string).collect();
     hil_common::report!("hilbench router: listening on {}", listening.join(", "));
-    loop {
-        std::thread::park();
+    // SIGINT or SIGTERM ends it (128 + the signal)
+    while !hil_common::lifecycle::stop_requested() {
+        std::thread::sleep(std::time::Duration::from_millis(20));
     }
+    drop(session);
+    Ok(ExitCode::from(exit_code_for_signal(hil_common::lifecycle::stop_signal().unwrap_or(libc::SIGTERM))))
 }
 
 #[derive(Debug, Default, clap::Args)]
@@ -167,7 +170,11 @@ fn sim(args: &SimArgs) -> anyhow::Result<ExitCode> {
     } else {
         print!("{}", summary.to_text());
     }
-    Ok(ExitCode::SUCCESS)
+    // a signal ended the trial at the next tick ("aborted: stopped"): 128 + the signal
+    Ok(match hil_common::lifecycle::stop_signal() {
+        Some(sig) => ExitCode::from(exit_code_for_signal(sig)),
+        None => ExitCode::SUCCESS,
+    })
 }
 
 fn analyze(args: &SimArgs) -> anyhow::Result<ExitCode> {
@@ -209,6 +216,11 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             .context("--zenoh-config")?;
     }
     check_affinity(args.priority.affinity)?;
+    if args.tui && !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
+        return Err(bad_input(
+            "--tui draws on a terminal, and stdout is not one (leave --tui out, or run it in a terminal)",
+        ));
+    }
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
     let launch = crate::launch::Launch {
         scenario: s,
@@ -256,7 +268,11 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         Some(summary) => print!("{}", summary.to_text()),
         None => report!("hilbench: no summary was written to {}", out.display()),
     }
-    if let Some(w) = result.summary.as_ref().and_then(|s| s.timing.as_ref()?.busy_warning(s.ticks)) {
+    if let Some(w) = result
+        .summary
+        .as_ref()
+        .and_then(|s| s.timing.as_ref()?.busy_warning(s.ticks, s.duration_s / f64::from(s.ticks.max(1))))
+    {
         report!("hilbench: warning: {w}");
     }
     Ok(match (&result.summary, result.stopped_by) {

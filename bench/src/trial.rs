@@ -44,8 +44,10 @@ impl Port for InProcess {
         anyhow::bail!("the controller did not answer samples {missing:?}")
     }
 
+    /// A stop request (SIGINT, SIGTERM) ends the trial at the next tick, as the
+    /// lockstep plant's does.
     fn interruption(&self) -> Option<EndReason> {
-        None
+        hil_common::lifecycle::stop_requested().then_some(EndReason::Stopped)
     }
 
     fn status(&mut self, board: &Board, _rtt_ns: u64) -> anyhow::Result<()> {

@@ -99,16 +99,20 @@ fn an_external_controller_joins_by_bench_id() {
     let args = ["--controller", "pd-plus", "--duration", "2"];
     let run = start("ext-join", &[&args[..], &["--clock", "lockstep", "--external-controller"]].concat());
     let mut stderr = run.stderr;
-    let mut line = String::new();
+    // the launcher says where a controller joins as KEY=VALUE lines a shell can take
+    let mut said = std::collections::HashMap::new();
     use std::io::BufRead;
-    stderr.read_line(&mut line).unwrap();
-    let connect =
-        line.split("HILBENCH_CONNECT=").nth(1).and_then(|r| r.split(", ").next()).unwrap_or_else(|| panic!("{line}"));
-    let scenario = line
-        .split("HILBENCH_SCENARIO=")
-        .nth(1)
-        .map(|r| r.trim().trim_end_matches(')'))
-        .unwrap_or_else(|| panic!("{line}"));
+    while said.len() < 3 {
+        let mut line = String::new();
+        assert!(stderr.read_line(&mut line).unwrap() > 0, "the launcher did not say where to join: {said:?}");
+        if let Some((k, v)) = line.trim_end().split_once('=')
+            && k.starts_with("HILBENCH_")
+        {
+            said.insert(k.to_owned(), v.to_owned());
+        }
+    }
+    assert_eq!(said["HILBENCH_BENCH_ID"], "ext-join");
+    let (connect, scenario) = (&said["HILBENCH_CONNECT"], &said["HILBENCH_SCENARIO"]);
     let mut controller = Command::new(HILBENCH)
         .args(["controller", "--bench-id", "ext-join", "--scenario", scenario, "--connect", connect])
         .stderr(Stdio::piped())
@@ -137,6 +141,13 @@ fn the_plants_protections_hold_against_faulty_external_controllers() {
     let r = run("ext-garbage", &[&rt[..], &[&faulty("garbage")]].concat(), TIMEOUT);
     let s = r.expect_summary();
     assert!(s["outcome"].as_str().unwrap().starts_with("aborted: no command received"), "{s}");
+    assert!(s["messages"]["rejected"].as_u64().unwrap() > 700, "{s}");
+    // well-formed answers to samples never taken: every one rejected, nothing applied
+    // (a trial in which no command took effect is not complete)
+    let r = run("ext-future", &[&rt[..], &[&faulty("future")]].concat(), TIMEOUT);
+    let s = r.expect_summary();
+    assert!(s["outcome"].as_str().unwrap().starts_with("aborted: no command received"), "{s}");
+    assert_eq!(r.status.and_then(|s| s.code()), Some(3), "{}", r.stderr);
     assert!(s["messages"]["rejected"].as_u64().unwrap() > 700, "{s}");
     // nothing at all
     let r = run("ext-silent", &[&rt[..], &[&faulty("silent")]].concat(), TIMEOUT);

@@ -89,11 +89,20 @@ impl Tracking {
         self.safe_ticks += u64::from(safe);
     }
 
-    /// eq. (24), discrete form, over T = N h.
-    fn l2(&self, sum_sq: f64, ticks: u32) -> f64 {
+    /// eq. (24), discrete form, over T = N h, from `samples` of the N + 1 instants.
+    /// With all of them (every complete run) it is the paper's sum; with some missing
+    /// (statuses lost on the way, a trial cut short) the missing ones are not taken as
+    /// zero error: the mean square of those recorded stands in for every instant. With
+    /// none, it is not measured: NaN (JSON null).
+    fn l2(&self, sum_sq: f64, ticks: u32, samples: u64) -> f64 {
         let h_s = self.grid.period_s();
         let t_s = f64::from(ticks) * h_s;
-        (sum_sq * h_s / t_s).sqrt()
+        let instants = u64::from(ticks) + 1;
+        match samples {
+            0 => f64::NAN,
+            n if n >= instants => (sum_sq * h_s / t_s).sqrt(),
+            n => (sum_sq / n as f64 * instants as f64 * h_s / t_s).sqrt(),
+        }
     }
 
     /// The tracking part of the summary, for a trial of N = `ticks` ticks.
@@ -107,8 +116,8 @@ impl Tracking {
             if self.max_qd[i] > 0.0 { 100.0 * self.max_abs_true[i] / self.max_qd[i] } else { f64::NAN }
         };
         TrackingSummary {
-            l2_true_rad_s: self.l2(self.sum_sq_true, ticks),
-            l2_measured_rad_s: self.l2(self.sum_sq_measured_fixed as f64 / FIXED_ONE, ticks),
+            l2_true_rad_s: self.l2(self.sum_sq_true, ticks, self.samples_true),
+            l2_measured_rad_s: self.l2(self.sum_sq_measured_fixed as f64 / FIXED_ONE, ticks, self.samples_measured),
             max_abs_error_true_rad_s: self.max_abs_true,
             max_abs_error_measured_rad_s: self.max_abs_measured,
             max_error_pct: [pct(0), pct(1)],
@@ -124,9 +133,13 @@ impl Tracking {
 /// Tracking figures of a trial (the part that lockstep and the in-process trial share).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrackingSummary {
-    /// eq. (24) on the plant's true velocity error at t_k, k = 0..=N.
+    /// eq. (24) on the plant's true velocity error at t_k, k = 0..=N (over the ticks
+    /// recorded, when some were not); NaN (JSON null) for a trial without a status.
+    #[serde(deserialize_with = "null_is_nan_f64")]
     pub l2_true_rad_s: f64,
-    /// eq. (24) on the error the controller saw.
+    /// eq. (24) on the error the controller saw (its traces); NaN (JSON null) when it
+    /// sent none: not measured, not a perfect score.
+    #[serde(deserialize_with = "null_is_nan_f64")]
     pub l2_measured_rad_s: f64,
     pub max_abs_error_true_rad_s: [f64; 2],
     pub max_abs_error_measured_rad_s: [f64; 2],
@@ -200,21 +213,21 @@ impl TimingSummary {
         crate::canary::is_busy(self.platform_late_wakeups, u64::from(ticks))
     }
 
-    /// What a busy machine does to a real-time result, for the user; None when it was
-    /// not busy.
-    pub fn busy_warning(&self, ticks: u32) -> Option<String> {
+    /// What a busy machine does to a real-time result of `ticks` ticks of h = `tick_s`,
+    /// for the user; None when it was not busy.
+    pub fn busy_warning(&self, ticks: u32, tick_s: f64) -> Option<String> {
         self.platform_busy(ticks).then(|| {
             format!(
                 "this machine woke a thread that only sleeps to the tick deadlines more than h/2 late \
-                 {} times in {} ticks (more than {} %): a 2.5-ms loop does not tolerate that. The plant's {} \
+                 {} times in {} ticks (more than {} %): a {}-ms loop does not tolerate that. The plant's {} \
                  deadline misses are the machine's as much as the bench's; each stall delays commands \
                  and can trip the watchdog, so L2 and the round trip's tail are worse than the bench \
                  alone makes them. Use a quieter machine, isolated cores or a real-time kernel, or \
-                 lockstep for results that do not depend on the machine (README: real time on an \
-                 ordinary machine).",
+                 lockstep for results that do not depend on the machine (docs/realtime.md).",
                 self.platform_late_wakeups,
                 ticks,
                 crate::canary::BUSY_FRACTION * 100.0,
+                tick_s * 1e3,
                 self.deadline_misses
             )
         })
@@ -230,6 +243,11 @@ pub struct WatchdogTrip {
     pub command_tick: u32,
     /// The tick at which a fresh command last took effect before the trip.
     pub last_effect_tick: u32,
+}
+
+/// JSON has no NaN: serde_json writes it as null; read null back as NaN.
+fn null_is_nan_f64<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// JSON has no NaN: serde_json writes it as null; read null back as NaN.
@@ -262,7 +280,7 @@ impl Summary {
         let t = &self.tracking;
         let mut s = format!(
             "controller        {}\nclock             {}\noutcome           {}\nduration          {} s ({} ticks), seed {}\n\
-             L2_T true         {:.6} rad/s\nL2_T measured     {:.6} rad/s\n\
+             L2_T true         {}\nL2_T measured     {}\n\
              max |error|       {:.4}, {:.4} rad/s  ({:.2} %, {:.2} % of max |qd'|)\n\
              saturated ticks   {}, {}\nwatchdog trips    {} ({} safe ticks)\n\
              links             samples lost {}, duplicated {}, stale {}; commands lost {}, duplicated {}, stale {}, late {}\n",
@@ -272,8 +290,8 @@ impl Summary {
             self.duration_s,
             self.ticks,
             self.seed,
-            t.l2_true_rad_s,
-            t.l2_measured_rad_s,
+            rad_s_or_not_measured(t.l2_true_rad_s),
+            rad_s_or_not_measured(t.l2_measured_rad_s),
             t.max_abs_error_true_rad_s[0],
             t.max_abs_error_true_rad_s[1],
             t.max_error_pct[0],
@@ -323,10 +341,39 @@ impl Summary {
     }
 }
 
+/// "0.046324 rad/s", or "not measured" for NaN (nothing to measure it from).
+fn rad_s_or_not_measured(x: f64) -> String {
+    if x.is_nan() { "not measured".to_owned() } else { format!("{x:.6} rad/s") }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::time::PAPER_TICK_NS;
+
+    /// Missing instants are not zero error: the recorded ones' mean square stands in;
+    /// with none recorded, L2 is not measured.
+    #[test]
+    fn lost_samples_do_not_improve_l2_and_none_is_not_measured() {
+        let n = 400u32;
+        let mut all = Tracking::new(GRID);
+        let mut half = Tracking::new(GRID);
+        for k in 0..=n {
+            all.record_measured([3.0, 4.0]);
+            if k % 2 == 0 {
+                half.record_measured([3.0, 4.0]);
+            }
+        }
+        let (a, h) = (all.finish(n).l2_measured_rad_s, half.finish(n).l2_measured_rad_s);
+        assert!((a - h).abs() < 1e-12, "all {a}, half {h}");
+        let none = Tracking::new(GRID).finish(n);
+        assert!(none.l2_measured_rad_s.is_nan() && none.l2_true_rad_s.is_nan());
+        let json = serde_json::to_value(&none).unwrap();
+        assert!(json["l2_measured_rad_s"].is_null(), "{json}");
+        let back: TrackingSummary = serde_json::from_value(json).unwrap();
+        assert!(back.l2_measured_rad_s.is_nan());
+        assert_eq!(rad_s_or_not_measured(f64::NAN), "not measured");
+    }
 
     const GRID: TickGrid = TickGrid { period_ns: PAPER_TICK_NS, substeps: 10 };
 

@@ -35,6 +35,26 @@ where
     }
 }
 
+/// Joins the bench as `role`, for every role: refused if another `role` is there, then
+/// `ready` (what must be in place before the others may count on this process: the
+/// plant's `starting` token, the controller's answers), then present (its token), then
+/// waits (bounded) for the roles it `needs`.
+pub fn join<T>(
+    presence: &Presence,
+    session: &zenoh::Session,
+    keys: &BenchKeys,
+    role: Role,
+    needs: &[Role],
+    timeout: Duration,
+    ready: impl FnOnce() -> Result<T, SessionError>,
+) -> Result<(Alive, T), SessionError> {
+    presence.refuse_duplicate(session, keys, role, None)?;
+    let readied = ready()?;
+    let alive = declare_alive(session, keys, role)?;
+    presence.wait_all(needs, timeout)?;
+    Ok((alive, readied))
+}
+
 /// What ended a trial for a follower before the plant's end event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Cut {
@@ -55,10 +75,8 @@ pub struct Follower {
 }
 
 impl Follower {
-    /// Joins the bench as `role`: refused if another `role` is there, then present (its
-    /// token), then waits (bounded) for the plant. `ready` runs between the refusal and
-    /// the token: whatever must be in place before the plant may start (the controller
-    /// arms its answers there).
+    /// Joins the bench as `role` ([`join`]) and waits for the plant. `ready` runs before
+    /// the token: the controller arms its answers there.
     pub fn join(
         session: &zenoh::Session,
         keys: &BenchKeys,
@@ -67,10 +85,10 @@ impl Follower {
         ready: impl FnOnce(),
     ) -> Result<Follower, SessionError> {
         let presence = Presence::watch(session, keys)?;
-        presence.refuse_duplicate(session, keys, role, None)?;
-        ready();
-        let alive = declare_alive(session, keys, role)?;
-        presence.wait_all(&[Role::Plant], PEER_TIMEOUT)?;
+        let (alive, ()) = join(&presence, session, keys, role, &[Role::Plant], PEER_TIMEOUT, || {
+            ready();
+            Ok(())
+        })?;
         Ok(Follower {
             presence,
             keys: keys.clone(),

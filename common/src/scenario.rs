@@ -375,6 +375,9 @@ impl ScenarioError {
 
 /// Longest trial accepted (s): one day.
 pub const MAX_DURATION_S: f64 = 86_400.0;
+/// Most ticks N = T / h of a trial: a day at 1 kHz fits; the tick count, the monitor's
+/// per-tick bookkeeping and the recording stay bounded (a u32 tick would wrap at 2^32).
+pub const MAX_TICKS: f64 = 100_000_000.0;
 /// Shortest and longest tick accepted (ns): 10 us to 1 s.
 pub const TICK_NS_RANGE: std::ops::RangeInclusive<u64> = 10_000..=1_000_000_000;
 /// Substeps per tick accepted.
@@ -442,6 +445,17 @@ impl Scenario {
         }
         let h_s = t.tick_ns as f64 / 1e9;
         let ticks_exact = self.duration_s / h_s;
+        if ticks_exact > MAX_TICKS {
+            return Err(ScenarioError::invalid(
+                "duration_s",
+                format!(
+                    "must be at most {MAX_TICKS} ticks (T / h), got {} s / {} ms = {ticks_exact:.0} ticks: \
+                     a shorter duration_s or a longer timing.tick_ns",
+                    self.duration_s,
+                    h_s * 1e3
+                ),
+            ));
+        }
         if self.ticks() == 0 || ticks_exact < 1.0 - 1e-9 {
             return Err(ScenarioError::invalid(
                 "duration_s",

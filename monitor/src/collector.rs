@@ -260,7 +260,9 @@ impl Collector {
         LiveMetrics {
             tick: self.last_status_tick.unwrap_or(0),
             ticks: self.ticks,
-            l2_true_rad_s: t.l2_true_rad_s,
+            // before the first status there is no error yet (the summary says "not
+            // measured"; a metrics frame carries finite numbers)
+            l2_true_rad_s: if t.samples_true == 0 { 0.0 } else { t.l2_true_rad_s },
             l2_window_rad_s: window_l2,
             max_abs_error_true_rad_s: t.max_abs_error_true_rad_s,
             deadline_misses: self.late_ticks,
@@ -405,6 +407,33 @@ mod tests {
         assert_eq!((live.tick, live.l2_true_rad_s, live.deadline_misses), (400, l2, 1));
         assert!((live.l2_window_rad_s - (0.01f64.powi(2) + 0.02f64.powi(2)).sqrt()).abs() < 1e-12);
         assert_eq!(c.summary(None).timing.unwrap().wall_s, 1.0);
+    }
+
+    /// Statuses lost on the way (a stopped monitor) do not count as ticks of zero
+    /// error, and a controller that sent no trace has no measured L2 ("not measured",
+    /// JSON null), not a perfect one.
+    #[test]
+    fn lost_statuses_do_not_flatter_l2_and_no_trace_is_not_measured() {
+        let s = Scenario { duration_s: 1.0, ..Scenario::default() };
+        let (mut all, mut some) = (Collector::new(&s), Collector::new(&s));
+        for k in 0..=400u32 {
+            let qd = desired_velocity(f64::from(k) * 0.0025);
+            let st = Record::Status(status(k, [qd[0] - 0.03, qd[1] - 0.04], 0));
+            all.handle(&st, u64::from(k));
+            // 300 of 401 lost
+            if k % 4 == 0 {
+                some.handle(&st, u64::from(k));
+            }
+        }
+        all.flush();
+        some.flush();
+        let (a, b) = (all.summary(None), some.summary(None));
+        assert!((a.tracking.l2_true_rad_s - b.tracking.l2_true_rad_s).abs() < 1e-12, "{a:?} vs {b:?}");
+        assert_eq!(b.tracking.samples_true, 101);
+        assert!(b.tracking.l2_measured_rad_s.is_nan());
+        let json = serde_json::to_value(&b).unwrap();
+        assert!(json["l2_measured_rad_s"].is_null(), "{json}");
+        assert!(b.to_text().contains("L2_T measured     not measured"), "{}", b.to_text());
     }
 
     /// A long run keeps a bounded, evenly thinned series; the summary still sees every tick.

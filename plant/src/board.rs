@@ -258,6 +258,11 @@ impl Board {
         false
     }
 
+    /// Some command of the controller took effect during the trial.
+    pub fn applied_any(&self) -> bool {
+        self.newest_applied.is_some()
+    }
+
     /// The board's own counts, into the counters of the plant's end event: stale and
     /// late commands, watchdog trips; the commands it rejected are added.
     pub fn settle_counters(&self, c: &mut hil_common::wire::PlantCounters) {

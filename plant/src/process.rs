@@ -14,11 +14,10 @@ use hil_common::exit::EXIT_ABORTED;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::lifecycle::stop_requested;
 use hil_common::report;
-use hil_common::role::{PEER_TIMEOUT, role_main};
+use hil_common::role::{self, PEER_TIMEOUT, role_main};
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::session::{
-    Presence, RoleArgs, SessionError, declare_alive, declare_starting, loop_publisher, put, stream_publisher,
-    subscribe, wait_matched,
+    Presence, RoleArgs, SessionError, declare_starting, loop_publisher, put, stream_publisher, subscribe, wait_matched,
 };
 use hil_common::time::{Nanos, sleep_until};
 use hil_common::wire::LinkCounts;
@@ -130,12 +129,18 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     let mut net = Impairments::from_scenario(&s)?;
     let session = args.role.net.open()?;
     let io = Io::declare(&session, &keys)?;
-    io.presence.refuse_duplicate(&session, &keys, Role::Plant, None)?;
-    // held until the trial starts: the others wait for the start while it is there
-    let starting = declare_starting(&session, &keys)?;
-    let alive = declare_alive(&session, &keys, Role::Plant)?;
     let presence_timeout = Duration::from_secs(args.presence_timeout_s);
-    io.presence.wait_all(&[Role::Controller, Role::Monitor], presence_timeout)?;
+    // `starting` is held until the trial starts: the others wait for the start while
+    // it is there
+    let (alive, starting) = role::join(
+        &io.presence,
+        &session,
+        &keys,
+        Role::Plant,
+        &[Role::Controller, Role::Monitor],
+        presence_timeout,
+        || declare_starting(&session, &keys),
+    )?;
     // a plant that joined as we did: the network knows of it by now
     io.presence.refuse_duplicate(&session, &keys, Role::Plant, Some(&alive.instance))?;
     for publisher in [&io.sample, &io.status, &io.event] {
@@ -160,8 +165,9 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
         ClockMode::Lockstep => lockstep(&s, &mut board, &mut net, &io, &mut c)?,
         ClockMode::Realtime => realtime(&s, &mut board, &mut net, &io, &mut c, args.fifo_priority)?,
     };
-    // a controller whose token was there but that never answered did not control the arm
-    if reason == EndReason::Complete && c.commands_received == 0 && s.ticks() > 0 {
+    // a controller whose token was there but none of whose commands ever took effect
+    // (it never answered, or every answer was rejected or stale) did not control the arm
+    if reason == EndReason::Complete && !board.applied_any() && s.ticks() > 0 {
         board.force_safe();
         reason = EndReason::NoCommand;
     }

@@ -44,7 +44,7 @@ pub const STOP_WIND_DOWN: Duration = Duration::from_secs(10);
 /// Start-up allowance on top of the trial's own duration.
 pub const STARTUP_ALLOWANCE: Duration = Duration::from_secs(60);
 
-/// The three roles, in the order they are started.
+/// The three roles, in the order they are reported (they start in [`START_ORDER`]).
 pub const ROLES: [&str; 3] = ["plant", "controller", "monitor"];
 
 /// How to launch one bench.
@@ -318,7 +318,13 @@ fn start(l: &Launch, top: &mut Topology, scenario_path: &std::path::Path) -> any
             (ControllerSource::External, true) => continue,
             (ControllerSource::Command(cmd), true) => {
                 let mut env = l.env.clone();
+                // `hilbench bridge ...` in the command is this hilbench, found first
+                let path = std::env::var_os("PATH").unwrap_or_default();
+                let dirs =
+                    exe.parent().map(std::path::Path::to_path_buf).into_iter().chain(std::env::split_paths(&path));
+                let path = std::env::join_paths(dirs).context("the controller command's PATH")?;
                 env.extend([
+                    ("PATH".to_owned(), path.to_string_lossy().into_owned()),
                     (ENV_BENCH_ID.to_owned(), l.bench_id.clone()),
                     (ENV_CONNECT.to_owned(), top.controller_connect()),
                     (ENV_SCENARIO.to_owned(), scenario_path.display().to_string()),
@@ -408,9 +414,11 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     let cpus = started.roles[first_role..].iter().filter(|r| !r.cpus.is_empty()).map(|r| (r.name, r.cpus)).collect();
     on_start(&pids);
     if l.controller == ControllerSource::External {
+        // then the three values as lines a shell can take (`export` each)
         report!(
-            "hilbench: waiting up to {} s for a controller of bench {} ({ENV_CONNECT}={}, {ENV_SCENARIO}={})",
+            "hilbench: waiting up to {} s for a controller of bench {}; it joins with:\n{ENV_BENCH_ID}={}\n{ENV_CONNECT}={}\n{ENV_SCENARIO}={}",
             EXTERNAL_CONTROLLER_WAIT.as_secs(),
+            l.bench_id,
             l.bench_id,
             top.controller_connect(),
             scenario_path.display()

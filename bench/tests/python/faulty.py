@@ -33,6 +33,9 @@ def frame(seq, tick, tau):
         return bytes(random.getrandbits(8) for _ in range(random.randint(0, 40)))
     if mode == "silent":
         return None
+    if mode == "future":
+        # well formed, but answering a sample the plant has not taken: every one rejected
+        return hc.encode_command(seq, tick + 1000, tau)
     return hc.encode_command(seq, tick, tau)
 
 

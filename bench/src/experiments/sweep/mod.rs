@@ -413,6 +413,8 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
                     let Some((i, p)) = queue.lock().ok().and_then(|mut q| q.next()) else { break };
                     let id = format!("sweep-{}-{i}", std::process::id());
                     match run_point(engine, base, &p, &out, &id, affinity) {
+                        // a point a stop request cut short is no row: a resumed sweep runs it again
+                        Ok(s) if s.outcome == hil_common::metrics::Outcome::STOPPED => {}
                         Ok(s) => {
                             let pred = predictors
                                 .iter()
