@@ -187,6 +187,10 @@ struct BoardStep {
     link: Link,
     timeout: Duration,
     newest: Option<u32>,
+    /// Whether the board sends traces (None: not known before its first answer). After
+    /// a command, a board that does gets a little time for its trace; one that does not
+    /// (traces are optional) is not waited for.
+    sends_traces: Option<bool>,
     report: Arc<Mutex<(BridgeReport, LatencyHist)>>,
 }
 
@@ -206,9 +210,13 @@ impl Step for BoardStep {
         let deadline = sent + self.timeout;
         let (mut command, mut trace) = (None, None);
         while command.is_none() || trace.is_none() {
-            // once the command is in, a trace gets a short grace, not the whole timeout
-            let until =
-                if command.is_some() { deadline.min(Instant::now() + Duration::from_millis(2)) } else { deadline };
+            // once the command is in, a trace gets a short grace (from a board that sends
+            // traces), not the whole timeout
+            let until = match (command.is_some(), self.sends_traces) {
+                (false, _) => deadline,
+                (true, Some(false)) => break,
+                (true, _) => deadline.min(Instant::now() + Duration::from_millis(2)),
+            };
             let Some(frame) = self.link.recv(until) else { break };
             if let Ok(c) = decode::<Command>(&frame) {
                 match c.tick.cmp(&sample.tick) {
@@ -216,6 +224,7 @@ impl Step for BoardStep {
                     _ => r.late += 1,
                 }
             } else if let Ok(t) = decode::<ControllerTrace>(&frame) {
+                self.sends_traces = Some(true);
                 if t.tick == sample.tick {
                     trace = Some(t);
                 }
@@ -224,6 +233,7 @@ impl Step for BoardStep {
             }
         }
         let answered = Instant::now();
+        self.sends_traces.get_or_insert(trace.is_some());
         let Some(command) = command else {
             r.unanswered += 1;
             return Err(StepError::Unanswered(sample.tick));
@@ -241,6 +251,7 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<BridgeReport> {
         link: Link::open(args)?,
         timeout: Duration::from_millis(args.answer_timeout_ms),
         newest: None,
+        sends_traces: None,
         report: report.clone(),
     };
     hil_controller::serve(step, &args.role)?;

@@ -216,6 +216,10 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             .context("--zenoh-config")?;
     }
     check_affinity(args.priority.affinity)?;
+    if let Some(addr) = &args.foxglove {
+        std::net::ToSocketAddrs::to_socket_addrs(addr.as_str())
+            .map_err(|e| bad_input(format!("--foxglove {addr}: not an address to listen on (HOST:PORT): {e}")))?;
+    }
     if args.tui && !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
         return Err(bad_input(
             "--tui draws on a terminal, and stdout is not one (leave --tui out, or run it in a terminal)",

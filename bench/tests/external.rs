@@ -214,3 +214,44 @@ fn boards_over_udp_and_serial_run_pd_plus_through_the_bridge() {
         println!("bridge over {link}: {report}");
     }
 }
+
+/// A board that answers every sample but sends no trace (traces are optional): in real
+/// time the bridge does not wait for the trace after each command, so the loop keeps
+/// up; and with no trace the measured L2 is not measured (null), not a perfect 0.
+#[test]
+fn a_board_without_traces_keeps_up_and_its_measured_l2_is_null() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = run_dir("bridge-no-trace-board");
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, "duration_s = 3.0\nclock = \"realtime\"\n[controller]\nlaw = \"pd-plus\"\n").unwrap();
+    let mut board = Command::new(support::python())
+        .arg(repo().join("bench/tests/python/board.py"))
+        .args(["udp", "0"])
+        .arg(&scenario)
+        .env("HILBENCH_BOARD_NO_TRACE", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut port = String::new();
+    {
+        use std::io::BufRead;
+        std::io::BufReader::new(board.stdout.as_mut().unwrap()).read_line(&mut port).unwrap();
+    }
+    let bridge = format!(
+        "hilbench bridge --bench-id $HILBENCH_BENCH_ID --scenario $HILBENCH_SCENARIO --connect $HILBENCH_CONNECT --udp 127.0.0.1:{}",
+        port.trim()
+    );
+    let args = ["--controller", "pd-plus", "--duration", "3", "--clock", "realtime", "--controller-cmd", &bridge];
+    let r = run("bridge-no-trace", &args, TIMEOUT);
+    let _ = board.kill();
+    let _ = board.wait();
+    let s = r.expect_summary();
+    assert_eq!(s["outcome"], "complete", "{}", r.stderr);
+    assert!(s["l2_measured_rad_s"].is_null(), "no trace, no measured L2: {s}");
+    assert_eq!(s["samples_measured"], 0);
+    // waiting 2 ms for a trace after every command put the loop seconds behind
+    let p50 = s["rtt_us"]["p50"].as_f64().unwrap();
+    assert!(p50 < 20_000.0, "round trip p50 {p50} us");
+    assert!(s["link"]["commands_late"].as_u64().unwrap() < 120, "{}", s["link"]);
+}

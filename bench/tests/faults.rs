@@ -64,7 +64,7 @@ fn a_killed_plant_ends_the_others_cleanly() {
     assert!(out.stderr.contains("plant killed by signal 9"), "{}", out.stderr);
     assert!(log(&out.dir, "controller").contains("the plant of bench kill-plant is gone"), "{}", out.stderr);
     assert!(log(&out.dir, "monitor").contains("the plant vanished"), "{}", log(&out.dir, "monitor"));
-    assert!(!out.stderr.contains("did not stop in time"), "{}", out.stderr);
+    assert!(!out.stderr.contains("; killed"), "the others stopped on their own: {}", out.stderr);
     let s = out.expect_summary();
     assert_eq!(s["outcome"], "aborted: plant lost");
     let n = s["samples_true"].as_u64().unwrap();

@@ -92,3 +92,171 @@ fn a_controller_command_finds_this_hilbench_by_name() {
     assert_eq!(s["outcome"], "complete", "{}", r.stderr);
     assert_same_tracking(&s, &sim(&args), "a controller found on PATH vs sim");
 }
+
+/// A role's stderr is bytes: one byte of invalid UTF-8 does not end the launcher's copy
+/// (the role would then die of SIGPIPE at its next line); the log keeps what follows.
+#[test]
+fn invalid_utf8_on_a_roles_stderr_is_logged_not_fatal() {
+    let args = ["--duration", "1"];
+    let cmd = "printf 'bad \\377 byte\\n' >&2; sleep 0.3; echo after the bad byte >&2; \
+               exec hilbench controller --bench-id $HILBENCH_BENCH_ID --scenario $HILBENCH_SCENARIO --connect $HILBENCH_CONNECT";
+    let r = run(
+        "utf8-stderr",
+        &[&args[..], &["--clock", "lockstep", "--controller-cmd", cmd]].concat(),
+        Duration::from_secs(60),
+    );
+    let s = r.expect_summary();
+    assert_eq!(s["outcome"], "complete", "{}", r.stderr);
+    let log = std::fs::read(r.dir.join("controller.log")).unwrap();
+    let text = String::from_utf8_lossy(&log);
+    assert!(log.windows(3).any(|w| w == b"\xff b"), "the byte is logged as it came: {text}");
+    assert!(text.contains("after the bad byte"), "{text}");
+}
+
+/// The processes of this machine whose command line holds `needle`.
+fn processes_with(needle: &str) -> Vec<i32> {
+    std::fs::read_dir("/proc")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let pid: i32 = e.file_name().to_string_lossy().parse().ok()?;
+            let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+            String::from_utf8_lossy(&cmd).replace('\0', " ").contains(needle).then_some(pid)
+        })
+        .collect()
+}
+
+/// A controller command that exits at once and leaves a process behind holding its
+/// stderr: the launcher does not hang on that stream, and kills what it left.
+#[test]
+fn a_controller_command_that_leaves_a_process_behind_does_not_hang_the_launcher() {
+    let marker = "987.6543";
+    let cmd = format!("sleep {marker} & exit 1");
+    let start = Instant::now();
+    let r = run(
+        "left-behind",
+        &["--clock", "lockstep", "--duration", "1", "--controller-cmd", &cmd],
+        Duration::from_secs(90),
+    );
+    assert!(r.status.is_some(), "the launcher hung: {}", r.stderr);
+    assert!(start.elapsed() < Duration::from_secs(60), "{:?}", start.elapsed());
+    assert!(!r.status.unwrap().success(), "{}", r.stderr);
+    std::thread::sleep(Duration::from_millis(300));
+    let left = processes_with(&format!("sleep {marker}"));
+    for pid in &left {
+        // SAFETY: kill(2) on what this test's command started, to leave nothing behind
+        unsafe { libc::kill(*pid, libc::SIGKILL) };
+    }
+    assert!(left.is_empty(), "left running: {left:?}");
+}
+
+/// A `--foxglove` address that is not one is bad input, found before anything starts.
+#[test]
+fn a_bad_foxglove_address_is_refused_before_the_run() {
+    let dir = run_dir("bad-foxglove");
+    let out = Command::new(HILBENCH).args(["run", "--foxglove", "not an address", "--out"]).arg(&dir).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--foxglove"), "{err}");
+    assert!(!dir.join("plant.log").exists(), "nothing started");
+}
+
+/// A recording whose scenario is out of range (written here with Python's standard MCAP
+/// writer) is refused by `replay` naming the field, not re-derived as "complete".
+#[test]
+fn replay_refuses_a_recorded_scenario_out_of_range() {
+    let dir = run_dir("replay-bad-scenario");
+    let file = dir.join("run.mcap");
+    let script = "import sys, json\n\
+        from mcap.writer import Writer\n\
+        with open(sys.argv[1], 'wb') as f:\n\
+        \x20   w = Writer(f)\n\
+        \x20   w.start()\n\
+        \x20   s = w.register_schema(name='scenario', encoding='jsonschema', data=b'{}')\n\
+        \x20   c = w.register_channel(topic='/scenario', message_encoding='json', schema_id=s)\n\
+        \x20   w.add_message(channel_id=c, log_time=0, publish_time=0, data=json.dumps({'toml': 'duration_s = -5.0\\n'}).encode())\n\
+        \x20   w.finish()\n";
+    let made = Command::new(python()).args(["-c", script]).arg(&file).output().unwrap();
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    let out = Command::new(HILBENCH).arg("replay").arg(&file).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("duration_s") && err.contains("run.mcap"), "{err}");
+}
+
+/// A compute time is drawn like a delay: loss, duplicates or reordering on it would be
+/// silently meaningless, so they are refused naming the field.
+#[test]
+fn loss_on_the_compute_time_is_refused() {
+    for spec in ["loss 50%", "delay 1ms duplicate 5%", "reorder 10%"] {
+        let out = Command::new(HILBENCH).args(["sim", "--compute-link", spec]).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{spec}: {err}");
+        assert!(err.contains("link.compute.netem") && err.contains("delay words"), "{spec}: {err}");
+    }
+    let ok = Command::new(HILBENCH).args(["sim", "--compute-link", "delay 1ms 0.5ms"]).output().unwrap();
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+}
+
+/// A partial `[controller.model_error]` means no error in the parameters not given
+/// (it was refused naming a field the user never wrote, at the arm's own value).
+#[test]
+fn a_partial_model_error_table_leaves_the_rest_exact() {
+    let dir = run_dir("partial-model-error");
+    let partial = dir.join("partial.toml");
+    std::fs::write(&partial, "duration_s = 2.0\n[controller.model_error]\nm2_kg = 0.2\n").unwrap();
+    let out = Command::new(HILBENCH).args(["sim", "--json", "--scenario"]).arg(&partial).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let with: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let exact = sim(&["--duration", "2"]);
+    assert_ne!(with["l2_true_rad_s"], exact["l2_true_rad_s"], "the given error has its effect");
+    let unknown = dir.join("unknown.toml");
+    std::fs::write(&unknown, "[controller.model_error]\nm3_kg = 0.2\n").unwrap();
+    let out = Command::new(HILBENCH).args(["sim", "--scenario"]).arg(&unknown).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("m3_kg"), "{err}");
+}
+
+/// One deadline rule for the launcher, consistent with what it says: an external
+/// controller is given the 120 s the launcher announces, and a lockstep trial its ticks.
+#[test]
+fn the_launchers_deadline_covers_what_it_promises() {
+    use hilbench::launch::{ControllerSource, EXTERNAL_CONTROLLER_WAIT, Launch, run_deadline};
+    let s = hil_common::scenario::Scenario { duration_s: 2.0, ..Default::default() };
+    let mut l = Launch::new(s.clone(), "deadline", std::env::temp_dir());
+    l.controller = ControllerSource::External;
+    assert!(run_deadline(&l) > EXTERNAL_CONTROLLER_WAIT + Duration::from_secs(6), "{:?}", run_deadline(&l));
+    // 10-us ticks in lockstep: 100 000 ticks for a 1-s trial take far longer than 3 T
+    let mut fast = s;
+    fast.duration_s = 1.0;
+    fast.clock = hil_common::scenario::ClockMode::Lockstep;
+    fast.timing.tick_ns = 10_000;
+    let l = Launch::new(fast, "deadline", std::env::temp_dir());
+    assert!(run_deadline(&l) >= Duration::from_secs(200), "{:?}", run_deadline(&l));
+}
+
+/// A completed real-time trial whose loop broke (the controller stalled 300 ms) says so
+/// plainly: `degraded` names the watchdog and the safe ticks, in the summary and in
+/// its text; it still exits 0 (it completed: the summary says how well).
+#[test]
+fn a_completed_trial_whose_loop_broke_says_it_was_degraded() {
+    let run = start("stalled-controller", &["--clock", "realtime", "--duration", "4"]);
+    std::thread::sleep(Duration::from_millis(1500));
+    let ctl = run.pids["controller"];
+    // SAFETY: kill(2) on the controller the launcher reported for this test's run
+    unsafe { libc::kill(ctl, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_millis(300));
+    unsafe { libc::kill(ctl, libc::SIGCONT) };
+    let out = run.finish(Duration::from_secs(60));
+    let s = out.expect_summary();
+    assert_eq!(s["outcome"], "complete", "{}", out.stderr);
+    assert!(out.status.is_some_and(|st| st.success()), "{}", out.stderr);
+    let degraded: Vec<String> =
+        s["degraded"].as_array().expect("a list").iter().map(|v| v.as_str().unwrap().to_owned()).collect();
+    assert!(degraded.iter().any(|d| d.contains("watchdog tripped")), "{degraded:?}");
+    let text = Command::new(HILBENCH).arg("replay").arg(out.dir.join("run.mcap")).output().unwrap();
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(text.contains("degraded") && text.contains("watchdog tripped"), "{text}");
+}

@@ -152,4 +152,16 @@ fn killed_monitor_leaves_a_readable_recording() {
     // about 3 s of 400 Hz were recorded, less what the last chunk held
     assert!((400..1300).contains(&n), "{n} statuses read back");
     assert_eq!(s["messages"]["lost"], 0, "the statuses read back are the first n, in order: {s}");
+    // and Python's standard MCAP reader reads it too, as far (a seeking reader: it finds
+    // the interim footer, no summary, and reads the chunks from the start)
+    let script = "import sys\n\
+        from mcap.reader import make_reader\n\
+        with open(sys.argv[1], 'rb') as f:\n\
+        \x20   r = make_reader(f)\n\
+        \x20   assert r.get_summary() is None\n\
+        \x20   print(sum(1 for _, c, _ in r.iter_messages() if c.topic == '/plant/status'))\n";
+    let py = std::process::Command::new(python()).args(["-c", script]).arg(dir.join("run.mcap")).output().unwrap();
+    assert!(py.status.success(), "the standard reader failed: {}", String::from_utf8_lossy(&py.stderr));
+    let statuses: u64 = String::from_utf8_lossy(&py.stdout).trim().parse().unwrap();
+    assert_eq!(statuses, n, "the standard reader reads the statuses replay reads");
 }

@@ -67,6 +67,24 @@ impl ArmParams {
         ]
     }
 
+    /// The field called `name`, to set.
+    pub fn field_mut(&mut self, name: &str) -> Option<&mut f64> {
+        Some(match name {
+            "l1_m" => &mut self.l1_m,
+            "l2_m" => &mut self.l2_m,
+            "lc1_m" => &mut self.lc1_m,
+            "lc2_m" => &mut self.lc2_m,
+            "m1_kg" => &mut self.m1_kg,
+            "m2_kg" => &mut self.m2_kg,
+            "i1_kgm2" => &mut self.i1_kgm2,
+            "i2_kgm2" => &mut self.i2_kgm2,
+            "g_m_s2" => &mut self.g_m_s2,
+            "b1_nms" => &mut self.b1_nms,
+            "b2_nms" => &mut self.b2_nms,
+            _ => return None,
+        })
+    }
+
     /// Each parameter scaled by (1 + rel), rel taken field by field from `rel_error`.
     pub fn scaled_by(&self, rel_error: &ArmParams) -> ArmParams {
         ArmParams {

@@ -270,6 +270,11 @@ pub struct Summary {
     pub link: LinkCounts,
     /// How the run ended: "complete", or what cut it short.
     pub outcome: Outcome,
+    /// Why the result is worse than the loop alone makes it, when it is (the watchdog
+    /// tripped, the arm was safe, commands acted late, statuses were lost, the machine
+    /// was busy): empty for a clean trial. A degraded trial that completed still exits 0.
+    #[serde(default)]
+    pub degraded: Vec<String>,
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub timing: Option<TimingSummary>,
 }
@@ -308,6 +313,9 @@ impl Summary {
             self.link.commands_stale,
             self.link.commands_late,
         );
+        if !self.degraded.is_empty() {
+            s += &format!("degraded          {}\n", self.degraded.join("; "));
+        }
         if let Some(tm) = &self.timing {
             s += &format!(
                 "round trip        p50 {:.1} us, p99 {:.1} us, max {:.1} us (injected p50 {:.1} us)\n\
@@ -340,6 +348,10 @@ impl Summary {
         s
     }
 }
+
+/// Commands that act after their next tick, beyond this share of the ticks, degrade
+/// a trial (1 %: a loop that holds its timing sees next to none).
+pub const LATE_SHARE: f64 = 0.01;
 
 /// "0.046324 rad/s", or "not measured" for NaN (nothing to measure it from).
 fn rad_s_or_not_measured(x: f64) -> String {

@@ -114,8 +114,25 @@ pub struct ControllerSection {
     pub ki: Option<[f64; 2]>,
     pub velocity: VelocitySource,
     pub arith: Arith,
-    /// Relative error of the controller's model per arm parameter (0.1 = 10 % high).
+    /// Relative error of the controller's model per arm parameter (0.1 = 10 % high);
+    /// a parameter not given has none (not the arm's value, as a plain `ArmParams`
+    /// table would default it).
+    #[serde(deserialize_with = "relative_errors")]
     pub model_error: ArmParams,
+}
+
+/// `[controller.model_error]`: the parameters given, every other one 0 (no error).
+fn relative_errors<'de, D: serde::Deserializer<'de>>(d: D) -> Result<ArmParams, D::Error> {
+    use serde::de::Error;
+    let given = std::collections::BTreeMap::<String, f64>::deserialize(d)?;
+    let mut e = ArmParams::ZERO;
+    for (name, x) in given {
+        let names: Vec<&str> = e.fields().iter().map(|(n, _)| *n).collect();
+        *e.field_mut(&name).ok_or_else(|| {
+            D::Error::custom(format!("unknown field `{name}`, expected one of {}", names.join(", ")))
+        })? = x;
+    }
+    Ok(e)
 }
 
 impl Default for ControllerSection {
@@ -559,6 +576,18 @@ impl Scenario {
             ("link.compute.netem", &self.link.compute),
         ] {
             l.spec().map_err(|e| ScenarioError::invalid(name, e.to_string()))?;
+        }
+        // a compute time is drawn like a delay: it has no loss, duplicates or reordering
+        let compute =
+            self.link.compute.spec().map_err(|e| ScenarioError::invalid("link.compute.netem", e.to_string()))?;
+        if compute.loss != crate::impair::Loss::None || compute.duplicate > 0.0 || compute.reorder > 0.0 {
+            return Err(ScenarioError::invalid(
+                "link.compute.netem",
+                format!(
+                    "a compute time takes only delay words (delay D [J [C%]] [distribution ...]), got `{}`",
+                    self.link.compute.netem
+                ),
+            ));
         }
         let bits = self.actuator.dac_bits;
         if bits != 0 && !(2..=32).contains(&bits) {

@@ -316,6 +316,41 @@ impl Collector {
         self.end = Some((reason, counters));
     }
 
+    /// What made the result worse than the loop alone makes it, said plainly.
+    fn degraded(&self, c: &PlantCounters, ticks_run: u32) -> Vec<String> {
+        let mut why = Vec::new();
+        let trips = c.watchdog_trips.max(self.trips_seen);
+        if trips > 0 || self.tracking.safe_ticks() > 0 {
+            why.push(format!(
+                "the watchdog tripped {trips} times and the arm was safe for {} ticks (no torque applied there)",
+                self.tracking.safe_ticks()
+            ));
+        }
+        let late = c.link.commands_late;
+        if late as f64 > hil_common::metrics::LATE_SHARE * f64::from(ticks_run.max(1)) {
+            why.push(format!(
+                "{late} commands ({:.1} % of the ticks) acted after their next tick",
+                100.0 * late as f64 / f64::from(ticks_run.max(1))
+            ));
+        }
+        if self.status_gaps > 0 {
+            why.push(format!(
+                "{} statuses never reached the monitor: the tracking figures are over the {} ticks recorded",
+                self.status_gaps,
+                self.tracking.finish(self.ticks).samples_true
+            ));
+        }
+        if self.clock == RunClock::Realtime
+            && hil_common::canary::is_busy(c.platform_late_wakeups, u64::from(ticks_run))
+        {
+            why.push(format!(
+                "the machine was busy (a thread that only sleeps woke late {} times)",
+                c.platform_late_wakeups
+            ));
+        }
+        why
+    }
+
     /// The summary so far; `outcome` overrides the plant's when the run was cut short.
     /// The one place a [`Summary`] is made: the monitor, `replay` and `sim` all call it.
     pub fn summary(&self, outcome: Option<Outcome>) -> Summary {
@@ -324,6 +359,7 @@ impl Collector {
         let ticks_run = self.last_status_tick.unwrap_or(0);
         let (sent, received) = (c.samples_sent, c.commands_received);
         let l = c.link;
+        let degraded = self.degraded(&c, ticks_run);
         Summary {
             controller: self.controller,
             clock: self.clock,
@@ -337,6 +373,7 @@ impl Collector {
                 EndReason::NoCommand => Outcome::NoCommand { safe_ticks: self.tracking.safe_ticks(), ticks: ticks_run },
                 _ => Outcome::Ended(reason),
             }),
+            degraded,
             timing: (self.clock != RunClock::InProcess).then(|| TimingSummary {
                 rtt_us: self.rtt.percentiles_us(),
                 injected_us: self.injected.percentiles_us(),

@@ -13,5 +13,6 @@ pub mod foxglove;
 pub mod plot;
 pub mod process;
 pub mod recording;
+pub mod sealed;
 
 pub use collector::Collector;

@@ -4,12 +4,12 @@
 //! last complete chunk.
 
 use crate::collector::Record;
+use crate::sealed::Sealed;
 use anyhow::Context;
 use hil_common::metrics::Outcome;
 use hil_common::scenario::Scenario;
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::io::BufWriter;
 use std::path::Path;
 
 /// Name of the recording in the run folder.
@@ -114,7 +114,9 @@ fn entries(toml_text: &str) -> Vec<ScenarioEntry> {
 /// server if one runs. Each message's log time is the run's simulated time (t_k of its
 /// tick); its publish time is when the monitor received it.
 pub struct Recorder {
-    w: mcap::Writer<BufWriter<std::fs::File>>,
+    w: mcap::Writer<Sealed>,
+    /// The file behind the writer, sealed after each record ([`crate::sealed`]).
+    sink: Sealed,
     channels: BTreeMap<&'static str, u16>,
     seq: u32,
     path: std::path::PathBuf,
@@ -130,14 +132,19 @@ impl Recorder {
     }
 
     fn create_inner(path: &Path, s: &Scenario) -> anyhow::Result<Recorder> {
-        let file = BufWriter::new(std::fs::File::create(path)?);
+        let sink = Sealed::new(std::fs::File::create(path)?);
         let w = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(CHUNK_BYTES))
+            // each chunk is made in memory and written whole: a monitor killed at any
+            // moment leaves whole chunks (a seeking writer leaves the open chunk's length
+            // as 2^64-1, which the standard readers refuse)
+            .disable_seeking(true)
             .profile("hilbench")
-            .create(file)?;
+            .create(sink.clone())?;
         let mut r = Recorder {
             w,
+            sink,
             channels: BTreeMap::new(),
             seq: 0,
             path: path.to_owned(),
@@ -153,6 +160,9 @@ impl Recorder {
         }
         let toml = s.to_toml();
         r.put(topic::SCENARIO, 0, 0, &ScenarioMsg { entries: entries(&toml), toml })?;
+        // the header, schemas and channels on disk from the start
+        r.w.flush()?;
+        r.sink.seal()?;
         Ok(r)
     }
 
@@ -168,6 +178,8 @@ impl Recorder {
             mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time: sim_ns, publish_time: receive_ns };
         self.seq = self.seq.wrapping_add(1);
         self.w.write_to_known_channel(&header, &data).with_context(|| format!("writing {}", self.path.display()))?;
+        // a chunk the writer finished reaches the file whole, sealed
+        self.sink.seal().with_context(|| format!("writing {}", self.path.display()))?;
         if let Some(live) = &self.live {
             live.publish(topic, sim_ns, &data);
         }
@@ -222,8 +234,17 @@ impl Recorder {
             self.put(topic::OUTCOME, t, receive_ns, &OutcomeMsg { outcome: o.to_string() })?;
         }
         self.w.finish().with_context(|| format!("closing {}", self.path.display()))?;
+        self.sink.finish().with_context(|| format!("closing {}", self.path.display()))?;
         Ok(())
     }
+}
+
+/// The file ends in a footer without a summary section: the recording's interim end
+/// ([`crate::sealed`]), never closed by its monitor.
+fn interim_footer(bytes: &[u8]) -> bool {
+    let Some(at) = bytes.len().checked_sub(8 + crate::sealed::FOOTER_BYTES) else { return false };
+    let footer = &bytes[at..at + crate::sealed::FOOTER_BYTES];
+    footer[0] == 0x02 && footer[9..17] == [0; 8]
 }
 
 /// What a recording holds.
@@ -264,7 +285,10 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
             topic::SCENARIO => {
                 let v: serde_json::Value = serde_json::from_slice(data)?;
                 let toml = v["toml"].as_str().unwrap_or_default();
-                scenario = Some(Scenario::from_toml_str(toml, &path.display().to_string())?);
+                let s = Scenario::from_toml_str(toml, &path.display().to_string())?;
+                // a recording's scenario is input like any other: no trial of it is re-derived
+                s.validate().map_err(|e| bad(format!("its scenario: {e}")))?;
+                scenario = Some(s);
             }
             // the monitor's receive time is the publish time (the log time is simulated)
             topic::STATUS => records.push((m.publish_time, Record::Status(serde_json::from_slice(data)?))),
@@ -278,8 +302,9 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
             _ => {}
         }
     }
-    // a file without its footer ends in a truncated record or stops short of the summary
-    truncated |= !bytes.ends_with(mcap::MAGIC);
+    // a file without its footer ends in a truncated record or stops short of the summary;
+    // one a killed monitor left ends in the interim footer, which has no summary
+    truncated |= !bytes.ends_with(mcap::MAGIC) || interim_footer(&bytes);
     let scenario = scenario.ok_or_else(|| anyhow::anyhow!("{}: no scenario record", path.display()))?;
     Ok(Replayed { scenario, records, outcome, truncated })
 }

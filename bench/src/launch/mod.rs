@@ -41,8 +41,30 @@ use std::time::{Duration, Instant};
 pub const WIND_DOWN: Duration = Duration::from_secs(5);
 /// After a stop request (signal), how long the roles get to end the trial cleanly.
 pub const STOP_WIND_DOWN: Duration = Duration::from_secs(10);
-/// Start-up allowance on top of the trial's own duration.
+/// Start-up allowance on top of the plant's wait for the other roles and the trial.
 pub const STARTUP_ALLOWANCE: Duration = Duration::from_secs(60);
+/// Lockstep: wall time allowed per tick on top of 3 T (a lockstep tick over processes
+/// takes 0.1-0.3 ms here; the trial's wall time has no bound in T alone).
+pub const LOCKSTEP_TICK_ALLOWANCE: Duration = Duration::from_millis(2);
+
+/// The launcher's one deadline for a run, from the start: the plant's wait for the
+/// other roles (120 s for an external controller, else 30 s), plus
+/// [`STARTUP_ALLOWANCE`], plus the trial: 3 T, and in lockstep
+/// [`LOCKSTEP_TICK_ALLOWANCE`] a tick more. Roles still running then are killed, and
+/// the launcher says which deadline it was.
+pub fn run_deadline(l: &Launch) -> Duration {
+    let presence = if l.controller == ControllerSource::External {
+        EXTERNAL_CONTROLLER_WAIT
+    } else {
+        hil_plant::process::PRESENCE_TIMEOUT
+    };
+    let trial = Duration::from_secs_f64(l.scenario.duration_s * 3.0)
+        + match l.scenario.clock {
+            hil_common::scenario::ClockMode::Lockstep => LOCKSTEP_TICK_ALLOWANCE * l.scenario.ticks(),
+            hil_common::scenario::ClockMode::Realtime => Duration::ZERO,
+        };
+    presence + STARTUP_ALLOWANCE + trial
+}
 
 /// The three roles, in the order they are reported (they start in [`START_ORDER`]).
 pub const ROLES: [&str; 3] = ["plant", "controller", "monitor"];
@@ -355,7 +377,8 @@ fn start(l: &Launch, top: &mut Topology, scenario_path: &std::path::Path) -> any
 /// stop request (signal) is forwarded to them as SIGTERM, a run past its deadline is
 /// killed. Returns the failures and the signal that stopped the run.
 fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Option<i32>)> {
-    let deadline = Instant::now() + Duration::from_secs_f64(l.scenario.duration_s * 3.0) + STARTUP_ALLOWANCE;
+    let allowed = run_deadline(l);
+    let deadline = Instant::now() + allowed;
     let mut failed = Vec::new();
     let mut wind_down_from: Option<Instant> = None;
     let mut stopped_by = None;
@@ -389,10 +412,21 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
             wind_down_from.get_or_insert_with(Instant::now);
         }
         let grace = if stopped_by.is_some() { STOP_WIND_DOWN } else { WIND_DOWN };
-        if Instant::now() > deadline || wind_down_from.is_some_and(|t| t.elapsed() > grace) {
+        let past_deadline = Instant::now() > deadline;
+        if past_deadline || wind_down_from.is_some_and(|t| t.elapsed() > grace) {
+            let why = if past_deadline {
+                format!(
+                    "still running at the launcher's deadline ({:.0} s: the wait for the roles, {} s to start, the trial's 3 T{}); killed",
+                    allowed.as_secs_f64(),
+                    STARTUP_ALLOWANCE.as_secs(),
+                    if l.scenario.clock == hil_common::scenario::ClockMode::Lockstep { " and 2 ms a tick" } else { "" }
+                )
+            } else {
+                format!("did not stop within {} s after the run's end began; killed", grace.as_secs())
+            };
             for r in roles.iter_mut().filter(|r| r.status.is_none()) {
                 r.kill();
-                fail(r, "did not stop in time; killed".into());
+                fail(r, why.clone());
             }
             break;
         }

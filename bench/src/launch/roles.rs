@@ -29,6 +29,8 @@ pub struct Role {
     pub log: PathBuf,
     heard: Arc<Mutex<Heard>>,
     tee: Option<std::thread::JoinHandle<()>>,
+    /// Says when the stderr copy has ended.
+    tee_done: std::sync::mpsc::Receiver<()>,
     /// The role leads a process group of its own (a user's command): signals go to it.
     group: bool,
     /// The CPUs it was confined to (empty: wherever the scheduler puts it).
@@ -99,29 +101,68 @@ fn start(
     let heard = Arc::new(Mutex::new(Heard::default()));
     let stderr = child.stderr.take();
     let h = heard.clone();
+    let (done_tx, done) = std::sync::mpsc::channel();
     let tee = stderr.map(|stderr| {
         std::thread::spawn(move || {
-            use std::io::{BufRead, Write};
-            for line in std::io::BufReader::new(stderr).lines() {
-                let Ok(line) = line else { break };
-                // what a role announces for the user (the Foxglove address) reaches them
-                if line.contains(hil_monitor::foxglove::ANNOUNCE) {
-                    hil_common::report!("hilbench: {line}");
-                }
-                let written = writeln!(file, "{line}");
-                let mut heard = h.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-                if let Err(e) = written {
-                    heard.log_error.get_or_insert(e.to_string());
-                }
-                heard.tail.push_back(line);
-                if heard.tail.len() > TAIL_LINES {
-                    heard.tail.pop_front();
-                }
-            }
+            copy_log(stderr, &mut file, &h);
+            let _ = done_tx.send(());
         })
     });
-    Ok(Role { name, child, status: None, log: log.to_owned(), heard, tee, group, cpus })
+    Ok(Role { name, child, status: None, log: log.to_owned(), heard, tee, tee_done: done, group, cpus })
 }
+
+/// Most bytes of a role's stderr the launcher writes to its log; past it the log says
+/// it was cut and the rest is read and dropped (the role never blocks on its stderr).
+pub const LOG_CAP_BYTES: u64 = 64 << 20;
+/// Longest line kept whole: a longer one is written in pieces of this size.
+const LINE_PIECE_BYTES: usize = 64 << 10;
+
+/// Copies a role's stderr into its log, as bytes (invalid UTF-8 included, written as
+/// is), in bounded pieces, up to [`LOG_CAP_BYTES`]; keeps its last lines (lossily
+/// decoded) for the user. Reads to the end whatever happens to the log, so that the
+/// role never gets SIGPIPE from us.
+fn copy_log(stderr: impl std::io::Read, file: &mut std::fs::File, heard: &Mutex<Heard>) {
+    use std::io::{BufRead, Write};
+    let mut r = std::io::BufReader::new(stderr);
+    let mut written = 0u64;
+    let mut piece = Vec::new();
+    loop {
+        piece.clear();
+        match std::io::Read::take(&mut r, LINE_PIECE_BYTES as u64).read_until(b'\n', &mut piece) {
+            Ok(0) | Err(_) => break,
+            Ok(_) => {}
+        }
+        let line = String::from_utf8_lossy(&piece).trim_end_matches('\n').to_owned();
+        // what a role announces for the user (the Foxglove address) reaches them
+        if line.contains(hil_monitor::foxglove::ANNOUNCE) {
+            hil_common::report!("hilbench: {line}");
+        }
+        let mut h = heard.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if written < LOG_CAP_BYTES {
+            written += piece.len() as u64;
+            let mut res = file.write_all(&piece);
+            if !piece.ends_with(b"\n") && piece.len() < LINE_PIECE_BYTES {
+                res = res.and_then(|()| file.write_all(b"\n"));
+            }
+            if written >= LOG_CAP_BYTES {
+                res = res.and_then(|()| {
+                    writeln!(file, "[hilbench: log cut at {LOG_CAP_BYTES} bytes; the rest was dropped]")
+                });
+            }
+            if let Err(e) = res {
+                h.log_error.get_or_insert(e.to_string());
+            }
+        }
+        h.tail.push_back(line);
+        if h.tail.len() > TAIL_LINES {
+            h.tail.pop_front();
+        }
+    }
+}
+
+/// How long the launcher waits for a role's stderr to close after the role ended (a
+/// process the role left behind may hold it open).
+const TEE_WAIT: std::time::Duration = std::time::Duration::from_secs(2);
 
 impl Role {
     pub fn pid(&self) -> u32 {
@@ -140,7 +181,11 @@ impl Role {
     /// What the role said last, and whether its log is missing some of it (the last
     /// lines of its stderr, for the user when the role failed).
     pub fn last_words(&mut self) -> (Vec<String>, Option<String>) {
-        if let Some(t) = self.tee.take() {
+        // the copy ends when the role's stderr closes; a process it left behind may hold
+        // it open (`sleep 1000 &` in a command): then what was heard by now is all
+        if self.tee_done.recv_timeout(TEE_WAIT).is_ok()
+            && let Some(t) = self.tee.take()
+        {
             let _ = t.join();
         }
         let heard = self.heard.lock().unwrap_or_else(std::sync::PoisonError::into_inner);

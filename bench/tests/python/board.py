@@ -5,7 +5,8 @@ answering the frames `hilbench bridge` sends it.
   board.py serial SCENARIO        a pseudo-terminal; prints its path, then serves
                                   COBS-framed frames (each ended by a 0 byte)
 
-For each sample frame it sends back the command frame, then the trace frame."""
+For each sample frame it sends back the command frame, then the trace frame (none
+with HILBENCH_BOARD_NO_TRACE=1: the trace is optional)."""
 
 import os
 import pty
@@ -33,6 +34,8 @@ def board_for(scenario_path):
         a = law(s, state)
         cmd = hc.encode_command(seq[0], s.tick, a.tau_nm)
         seq[0] += 1
+        if os.environ.get("HILBENCH_BOARD_NO_TRACE") == "1":
+            return [cmd]
         trace = hc.encode_trace(hc.Trace(s.tick, a.dq_measured_rad_s, a.qd_dot_rad_s, a.error_rad_s, a.z_rad, a.tau_nm))
         return [cmd, trace]
 
