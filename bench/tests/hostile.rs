@@ -260,3 +260,39 @@ fn a_completed_trial_whose_loop_broke_says_it_was_degraded() {
     let text = String::from_utf8_lossy(&text.stdout);
     assert!(text.contains("degraded") && text.contains("watchdog tripped"), "{text}");
 }
+
+/// A figure that cannot be written (here `errors.png` is a folder; a disk that fills
+/// while the figures are drawn is the same) loses that figure, not the summary: it was
+/// written first; the monitor exits 1 naming the figure's file.
+#[test]
+fn a_figure_that_cannot_be_written_does_not_lose_the_summary() {
+    let id = "figure-fails";
+    let dir = run_dir(id);
+    let scenario = dir.join("s.toml");
+    std::fs::write(&scenario, "clock = \"lockstep\"\nduration_s = 1.0\n").unwrap();
+    let out = dir.join("run");
+    std::fs::create_dir_all(out.join("errors.png")).unwrap();
+    let (mut plant, plant_ep) = spawn_role("plant", id, &scenario, &[], &[]);
+    let (mut controller, ctl_ep) = spawn_role("controller", id, &scenario, &[plant_ep.clone()], &[]);
+    // the launcher's way: it owns the folder (so the folder's own checks are not in the way)
+    let (mut monitor, _) = spawn_role(
+        "monitor",
+        id,
+        &scenario,
+        &[plant_ep, ctl_ep],
+        &["--out", out.to_str().unwrap(), "--folder-owned-by-launcher"],
+    );
+    let st = wait_bounded(&mut monitor, Duration::from_secs(60)).expect("the monitor ends");
+    let mut err = String::new();
+    use std::io::Read;
+    monitor.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    for r in [&mut plant, &mut controller] {
+        wait_bounded(r, Duration::from_secs(30));
+    }
+    assert_eq!(st.code(), Some(1), "{err}");
+    assert!(err.contains("errors.png"), "the file is named: {err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).expect("summary.json written"))
+            .unwrap();
+    assert_eq!(s["outcome"], "complete", "{s}");
+}

@@ -48,4 +48,22 @@ fn engines_agree_and_a_sweep_resumes() {
     assert!(sweep(&a, "processes").status.success());
     assert_eq!(std::fs::read_dir(a.join("runs")).unwrap().count(), before + 2, "only the missing runs ran again");
     assert_eq!(rows(&a), rb);
+    // a last row torn mid-field (a killed sweep) is dropped and run again, not joined
+    let csv = std::fs::read_to_string(b.join("sweep.csv")).unwrap();
+    std::fs::write(b.join("sweep.csv"), &csv[..csv.len() - 20]).unwrap();
+    let out = sweep(&b, "in-process");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("torn last row"));
+    assert_eq!(rows(&b), ra, "every row whole, none twice");
+    // the same grid of another base scenario is not this folder's sweep: refused, named
+    let other = Command::new(HILBENCH)
+        .args(["sweep", "--controllers", "pd-plus,inverse-dynamics", "--delay", "0ms..5ms:2.5ms", "--jitter", "0,1ms"])
+        .args(["--seeds", "2", "--duration", "2", "--engine", "in-process", "--out"])
+        .arg(&b)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&other.stderr);
+    assert_eq!(other.status.code(), Some(2), "{err}");
+    assert!(err.contains("another base scenario"), "{err}");
+    assert_eq!(rows(&b), ra, "nothing was added");
 }

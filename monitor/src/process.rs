@@ -194,16 +194,17 @@ impl Ending<'_> {
         let live = col.live();
         put(self.metrics, encode(&live))?;
         put(self.metrics_json, serde_json::to_vec(&live)?)?;
-        if !args.no_figures {
-            write_figures(&col, &summary, &args.out)?;
-        }
-        // last, and whole or not at all: a folder with a summary holds one finished run
+        // the summary before the figures, whole or not at all: a disk that fills while
+        // the figures are drawn loses a figure, never the result
         let json = serde_json::to_string_pretty(&summary)?;
         write_atomic(&args.out.join(SUMMARY_FILE), json.as_bytes())?;
         // a coordinator elsewhere gets the summary over Zenoh: give the put time to leave
         if self.summary_pub.matching_status().wait().is_ok_and(|m| m.matching()) {
             put(self.summary_pub, json.into_bytes())?;
             std::thread::sleep(SUMMARY_LINGER);
+        }
+        if !args.no_figures {
+            write_figures(&col, &summary, &args.out)?;
         }
         Ok(())
     }
@@ -244,9 +245,13 @@ pub fn write_figures(
         summary.clock,
         summary.tracking.l2_true_rad_s
     );
-    crate::plot::error_figure(&col.records, &title, &out.join("errors.png"), &out.join("errors.svg"))?;
+    let [png, svg] = ["errors.png", "errors.svg"].map(|f| out.join(f));
+    crate::plot::error_figure(&col.records, &title, &png, &svg)
+        .with_context(|| format!("drawing {} and {}", png.display(), svg.display()))?;
     let title = format!("Timing of the loop ({}, {} ticks)", summary.clock, summary.ticks);
-    crate::plot::timing_figure(&col.timing_hists(), &title, &out.join("timing.png"), &out.join("timing.svg"))
+    let [png, svg] = ["timing.png", "timing.svg"].map(|f| out.join(f));
+    crate::plot::timing_figure(&col.timing_hists(), &title, &png, &svg)
+        .with_context(|| format!("drawing {} and {}", png.display(), svg.display()))
 }
 
 /// Re-derives a run's summary from its recording (up to the last complete chunk).

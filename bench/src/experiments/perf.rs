@@ -163,6 +163,10 @@ fn start_hub(hub: &Hub, dir: &std::path::Path) -> anyhow::Result<RunningHub> {
             std::thread::spawn(move || {
                 use std::io::BufRead;
                 for line in out.into_iter().flat_map(|o| std::io::BufReader::new(o).lines()).map_while(Result::ok) {
+                    // not the echo of its config, which names port 0
+                    if !line.contains("can be reached at") {
+                        continue;
+                    }
                     if let Some(at) = line.find("tcp/127.0.0.1:") {
                         let digits: String = line[at + 14..].chars().take_while(char::is_ascii_digit).collect();
                         let _ = tx.send(format!("tcp/127.0.0.1:{digits}"));

@@ -22,6 +22,9 @@ use std::sync::{Arc, Mutex};
 
 /// Name of the results file in the sweep folder.
 pub const CSV_FILE: &str = "sweep.csv";
+/// The base scenario a sweep folder's rows were made with: a resumed sweep must have
+/// the same one (its rows are keyed by the grid point alone).
+pub const BASE_FILE: &str = "sweep-scenario.toml";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Engine {
@@ -264,6 +267,46 @@ pub fn scenario_of(base: &Scenario, p: &Point) -> Scenario {
     s
 }
 
+/// The folder's rows were made with `base`, or it has none yet (then it records
+/// `base`); rows of another scenario (another duration, friction, gains...) are refused,
+/// not reported as this sweep's.
+fn claim_base(out: &Path, base: &Scenario) -> anyhow::Result<()> {
+    let (csv, file) = (out.join(CSV_FILE), out.join(BASE_FILE));
+    let ours = base.to_toml();
+    match std::fs::read_to_string(&file) {
+        Ok(theirs) if theirs == ours => Ok(()),
+        Ok(_) => Err(hil_common::exit::BadInput(format!(
+            "{}: its rows are of another base scenario ({}); run this sweep into another --out, or remove the folder's {CSV_FILE} and {BASE_FILE}",
+            out.display(),
+            file.display()
+        ))
+        .into()),
+        Err(_) if csv.exists() => Err(hil_common::exit::BadInput(format!(
+            "{}: its rows were made with a scenario it did not record ({} missing); run this sweep into another --out, or remove {}",
+            out.display(),
+            file.display(),
+            csv.display()
+        ))
+        .into()),
+        Err(_) => hil_common::run_folder::write_atomic(&file, ours.as_bytes()).map_err(Into::into),
+    }
+}
+
+/// A row cut mid-line (the sweep was killed while writing it) is removed, so that the
+/// next row does not join it.
+fn drop_torn_tail(path: &Path) -> anyhow::Result<()> {
+    let Ok(bytes) = std::fs::read(path) else { return Ok(()) };
+    if bytes.is_empty() || bytes.ends_with(b"\n") {
+        return Ok(());
+    }
+    let keep = bytes.iter().rposition(|b| *b == b'\n').map_or(0, |i| i + 1);
+    let f =
+        std::fs::OpenOptions::new().write(true).open(path).with_context(|| format!("opening {}", path.display()))?;
+    f.set_len(keep as u64).with_context(|| format!("cutting the torn last row of {}", path.display()))?;
+    hil_common::report!("hilbench sweep: {}: dropped a torn last row ({} bytes)", path.display(), bytes.len() - keep);
+    Ok(())
+}
+
 fn read_rows(path: &Path) -> anyhow::Result<Vec<Row>> {
     if !path.exists() {
         return Ok(Vec::new());
@@ -378,6 +421,8 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let grid = Grid::of(args, &base)?;
     let _folder = hil_common::run_folder::RunFolder::lock(&args.out)?;
     let csv_path = args.out.join(CSV_FILE);
+    claim_base(&args.out, &base)?;
+    drop_torn_tail(&csv_path)?;
     let done: HashSet<_> = read_rows(&csv_path)?.iter().map(Row::key).collect();
     let total = grid.points().filter(|p| !done.contains(&p.key())).count();
     let todo = grid.points().filter(|p| !done.contains(&p.key()));
