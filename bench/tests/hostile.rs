@@ -113,20 +113,6 @@ fn invalid_utf8_on_a_roles_stderr_is_logged_not_fatal() {
     assert!(text.contains("after the bad byte"), "{text}");
 }
 
-/// The processes of this machine whose command line holds `needle`.
-fn processes_with(needle: &str) -> Vec<i32> {
-    std::fs::read_dir("/proc")
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let pid: i32 = e.file_name().to_string_lossy().parse().ok()?;
-            let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
-            String::from_utf8_lossy(&cmd).replace('\0', " ").contains(needle).then_some(pid)
-        })
-        .collect()
-}
-
 /// A controller command that exits at once and leaves a process behind holding its
 /// stderr: the launcher does not hang on that stream, and kills what it left.
 #[test]
@@ -143,8 +129,8 @@ fn a_controller_command_that_leaves_a_process_behind_does_not_hang_the_launcher(
     assert!(start.elapsed() < Duration::from_secs(60), "{:?}", start.elapsed());
     assert!(!r.status.unwrap().success(), "{}", r.stderr);
     std::thread::sleep(Duration::from_millis(300));
-    let left = processes_with(&format!("sleep {marker}"));
-    for pid in &left {
+    let left = processes_with(&[&format!("sleep {marker}")]);
+    for (pid, _) in &left {
         // SAFETY: kill(2) on what this test's command started, to leave nothing behind
         unsafe { libc::kill(*pid, libc::SIGKILL) };
     }

@@ -17,28 +17,13 @@ fn hilbench(args: &[&str]) -> std::process::Output {
     Command::new(HILBENCH).args(args).output().expect("hilbench runs")
 }
 
-/// The processes of this machine whose command line holds `needle` (from /proc).
-fn processes_with(needle: &str) -> Vec<(i32, String)> {
-    let mut found = Vec::new();
-    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
-        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
-        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
-        // zombies have an empty cmdline; a live one names hilbench and the bench id
-        if cmd.contains("hilbench") && cmd.contains(needle) {
-            found.push((pid, cmd));
-        }
-    }
-    found
-}
-
 /// Waits (bounded) until no process of bench `id` runs.
 fn assert_none_left(id: &str) {
     let needle = format!("--bench-id {id} ");
     let start = Instant::now();
-    while !processes_with(&needle).is_empty() {
+    while !processes_with(&["hilbench", &needle]).is_empty() {
         if start.elapsed() > Duration::from_secs(20) {
-            let left = processes_with(&needle);
+            let left = processes_with(&["hilbench", &needle]);
             for (pid, _) in &left {
                 // SAFETY: kill(2) on a leftover of this test's own bench id.
                 unsafe { libc::kill(*pid, libc::SIGKILL) };

@@ -47,20 +47,7 @@ impl Outcome {
 
     /// Reads back the text [`fmt::Display`] writes.
     pub fn parse(text: &str) -> Option<Outcome> {
-        const REASONS: [EndReason; 11] = [
-            EndReason::Complete,
-            EndReason::ControllerLost,
-            EndReason::MonitorLost,
-            EndReason::Diverged,
-            EndReason::Stopped,
-            EndReason::ControllerFault,
-            EndReason::NoCommand,
-            EndReason::SecondPlant,
-            EndReason::SecondController,
-            EndReason::SecondMonitor,
-            EndReason::ForgedSample,
-        ];
-        if let Some(r) = REASONS.iter().find(|r| r.describe() == text) {
+        if let Some(r) = EndReason::ALL.iter().find(|r| r.describe() == text) {
             return Some(Outcome::Ended(*r));
         }
         match text {

@@ -64,6 +64,16 @@ pub enum Cut {
     Stopped,
 }
 
+impl Cut {
+    /// The run's outcome when a follower's view of it was cut.
+    pub fn outcome(self) -> crate::outcome::Outcome {
+        match self {
+            Cut::PlantLost => crate::outcome::Outcome::PlantLost,
+            Cut::Stopped => crate::outcome::Outcome::STOPPED,
+        }
+    }
+}
+
 /// A role that follows the plant (the controller, the monitor), on its bench.
 pub struct Follower {
     pub presence: Presence,

@@ -127,10 +127,11 @@ fn relative_errors<'de, D: serde::Deserializer<'de>>(d: D) -> Result<ArmParams, 
     let given = std::collections::BTreeMap::<String, f64>::deserialize(d)?;
     let mut e = ArmParams::ZERO;
     for (name, x) in given {
-        let names: Vec<&str> = e.fields().iter().map(|(n, _)| *n).collect();
-        *e.field_mut(&name).ok_or_else(|| {
+        let unknown = || {
+            let names: Vec<&str> = ArmParams::ZERO.fields().iter().map(|(n, _)| *n).collect();
             D::Error::custom(format!("unknown field `{name}`, expected one of {}", names.join(", ")))
-        })? = x;
+        };
+        *e.field_mut(&name).ok_or_else(unknown)? = x;
     }
     Ok(e)
 }

@@ -263,6 +263,21 @@ pub enum EndReason {
 }
 
 impl EndReason {
+    /// Every reason, in declaration order.
+    pub const ALL: [EndReason; 11] = [
+        EndReason::Complete,
+        EndReason::ControllerLost,
+        EndReason::MonitorLost,
+        EndReason::Diverged,
+        EndReason::Stopped,
+        EndReason::ControllerFault,
+        EndReason::NoCommand,
+        EndReason::SecondPlant,
+        EndReason::SecondController,
+        EndReason::SecondMonitor,
+        EndReason::ForgedSample,
+    ];
+
     pub fn describe(self) -> &'static str {
         match self {
             EndReason::Complete => "complete",

@@ -5,7 +5,8 @@
 
 use hil_common::hist::LatencyHist;
 use hil_common::metrics::{
-    MessageCounts, Outcome, RunClock, Summary, TickRecord, TimingSummary, Tracking, WINDOW_TICKS, WatchdogTrip,
+    MessageCounts, Outcome, RunClock, Summary, TickRecord, TimingSummary, Tracking, TrackingSummary, WINDOW_TICKS,
+    WatchdogTrip,
 };
 use hil_common::scenario::{Law, Scenario};
 use hil_common::wire::LiveMetrics;
@@ -316,14 +317,21 @@ impl Collector {
         self.end = Some((reason, counters));
     }
 
-    /// What made the result worse than the loop alone makes it, said plainly.
-    fn degraded(&self, c: &PlantCounters, ticks_run: u32) -> Vec<String> {
+    /// What made the result worse than the loop alone makes it, said plainly, from the
+    /// summary's own figures (`t`, the watchdog's `trips`) and the plant's counters.
+    fn degraded(
+        &self,
+        t: &TrackingSummary,
+        trips: u64,
+        c: &PlantCounters,
+        ticks_run: u32,
+        complete: bool,
+    ) -> Vec<String> {
         let mut why = Vec::new();
-        let trips = c.watchdog_trips.max(self.trips_seen);
-        if trips > 0 || self.tracking.safe_ticks() > 0 {
+        if trips > 0 || t.safe_ticks > 0 {
             why.push(format!(
                 "the watchdog tripped {trips} times and the arm was safe for {} ticks (no torque applied there)",
-                self.tracking.safe_ticks()
+                t.safe_ticks
             ));
         }
         let late = c.link.commands_late;
@@ -333,11 +341,13 @@ impl Collector {
                 100.0 * late as f64 / f64::from(ticks_run.max(1))
             ));
         }
-        if self.status_gaps > 0 {
+        // lost on the way, or (a trial the plant completed) missing at its end
+        let expected = if complete { u64::from(self.ticks) + 1 } else { t.samples_true + self.status_gaps };
+        let missing = expected.saturating_sub(t.samples_true);
+        if missing > 0 {
             why.push(format!(
-                "{} statuses never reached the monitor: the tracking figures are over the {} ticks recorded",
-                self.status_gaps,
-                self.tracking.finish(self.ticks).samples_true
+                "{missing} statuses never reached the monitor: the tracking figures are over the {} ticks recorded",
+                t.samples_true
             ));
         }
         if self.clock == RunClock::Realtime
@@ -359,15 +369,17 @@ impl Collector {
         let ticks_run = self.last_status_tick.unwrap_or(0);
         let (sent, received) = (c.samples_sent, c.commands_received);
         let l = c.link;
-        let degraded = self.degraded(&c, ticks_run);
+        let tracking = self.tracking.finish(self.ticks);
+        let trips = c.watchdog_trips.max(self.trips_seen);
+        let degraded = self.degraded(&tracking, trips, &c, ticks_run, reason == EndReason::Complete);
         Summary {
             controller: self.controller,
             clock: self.clock,
             duration_s: self.duration_s,
             ticks: if reason == EndReason::Complete { self.ticks } else { ticks_run },
             seed: self.seed,
-            tracking: self.tracking.finish(self.ticks),
-            watchdog_trips: c.watchdog_trips.max(self.trips_seen),
+            tracking,
+            watchdog_trips: trips,
             link: l,
             outcome: outcome.unwrap_or(match reason {
                 EndReason::NoCommand => Outcome::NoCommand { safe_ticks: self.tracking.safe_ticks(), ticks: ticks_run },

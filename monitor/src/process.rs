@@ -210,25 +210,11 @@ impl Ending<'_> {
     }
 }
 
-/// Why a cut trial ended, for the summary and for the user.
-trait CutText {
-    fn outcome(self) -> Outcome;
-    fn explain(self) -> &'static str;
-}
-
-impl CutText for Cut {
-    fn outcome(self) -> Outcome {
-        match self {
-            Cut::PlantLost => Outcome::PlantLost,
-            Cut::Stopped => Outcome::STOPPED,
-        }
-    }
-
-    fn explain(self) -> &'static str {
-        match self {
-            Cut::PlantLost => "the plant vanished before the end of the trial; partial summary written",
-            Cut::Stopped => "stopped before the plant ended the trial; partial summary written",
-        }
+/// What the monitor tells the user of a trial its view of was cut.
+fn explain(cut: Cut) -> &'static str {
+    match cut {
+        Cut::PlantLost => "the plant vanished before the end of the trial; partial summary written",
+        Cut::Stopped => "stopped before the plant ended the trial; partial summary written",
     }
 }
 
@@ -272,7 +258,7 @@ pub fn main_with(args: &MonitorArgs) -> std::process::ExitCode {
         Ok::<_, anyhow::Error>(match run(args)? {
             None => std::process::ExitCode::SUCCESS,
             Some(cut) => {
-                report!("monitor: {}", cut.explain());
+                report!("monitor: {}", explain(cut));
                 std::process::ExitCode::from(EXIT_ABORTED)
             }
         })

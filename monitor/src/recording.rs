@@ -244,7 +244,7 @@ impl Recorder {
 fn interim_footer(bytes: &[u8]) -> bool {
     let Some(at) = bytes.len().checked_sub(8 + crate::sealed::FOOTER_BYTES) else { return false };
     let footer = &bytes[at..at + crate::sealed::FOOTER_BYTES];
-    footer[0] == 0x02 && footer[9..17] == [0; 8]
+    footer[0] == crate::sealed::OP_FOOTER && footer[9..17] == [0; 8]
 }
 
 /// What a recording holds.

@@ -13,11 +13,9 @@ use std::io::{Seek, SeekFrom, Write};
 use std::os::unix::fs::FileExt;
 use std::sync::{Arc, Mutex};
 
-/// MCAP's magic, at both ends of a file (spec: "Magic").
-const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 /// Opcodes of the records of the interim end (spec: "Data End", "Footer").
 const OP_DATA_END: u8 = 0x0F;
-const OP_FOOTER: u8 = 0x02;
+pub const OP_FOOTER: u8 = 0x02;
 
 /// A footer's `summary_start` is the byte offset 9 after the footer's own start (its
 /// opcode and length go first); 0 says "no summary section".
@@ -46,7 +44,7 @@ fn interim_end() -> Vec<u8> {
     v.extend_from_slice(&0u64.to_le_bytes()); // summary_start
     v.extend_from_slice(&0u64.to_le_bytes()); // summary_offset_start
     v.extend_from_slice(&0u32.to_le_bytes()); // summary_crc
-    v.extend_from_slice(MAGIC);
+    v.extend_from_slice(mcap::MAGIC);
     v
 }
 

@@ -145,9 +145,7 @@ fn start_hub(hub: &Hub, dir: &std::path::Path) -> anyhow::Result<RunningHub> {
                 .stdout(std::process::Stdio::null())
                 .stderr(std::process::Stdio::null())
                 .spawn()?;
-            let ep = endpoint_from(&mut child, || {
-                std::fs::read_to_string(&endpoint_file).ok().and_then(|t| t.lines().next().map(str::to_owned))
-            });
+            let ep = endpoint_from(&mut child, || crate::launch::ports::endpoint_in(&endpoint_file));
             (child, ep)
         }
         Hub::Zenohd(z) => {
@@ -191,19 +189,9 @@ fn start_hub(hub: &Hub, dir: &std::path::Path) -> anyhow::Result<RunningHub> {
 }
 
 /// Waits (bounded) for a router we started to say where it listens.
-fn endpoint_from(child: &mut std::process::Child, mut said: impl FnMut() -> Option<String>) -> anyhow::Result<String> {
-    let start = Instant::now();
-    loop {
-        if let Some(ep) = said() {
-            return Ok(ep);
-        }
-        anyhow::ensure!(child.try_wait()?.is_none(), "the router exited before it listened");
-        anyhow::ensure!(
-            start.elapsed() < crate::launch::ports::LISTEN_TIMEOUT,
-            "the router did not say where it listens"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
+fn endpoint_from(child: &mut std::process::Child, said: impl FnMut() -> Option<String>) -> anyhow::Result<String> {
+    crate::launch::ports::await_said("the router", child, said)?
+        .map_err(|st| anyhow::anyhow!("the router exited ({st}) before it listened"))
 }
 
 #[derive(Debug, Clone, Serialize)]

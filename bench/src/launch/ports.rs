@@ -11,32 +11,44 @@ use std::time::{Duration, Instant};
 /// How long a process we started gets to start listening.
 pub const LISTEN_TIMEOUT: Duration = Duration::from_secs(20);
 
+/// The first endpoint a process wrote to its endpoint file, once it has.
+pub fn endpoint_in(file: &Path) -> Option<String> {
+    std::fs::read_to_string(file).ok().and_then(|t| t.lines().next().map(str::to_owned))
+}
+
+/// Waits (bounded by [`LISTEN_TIMEOUT`]) until `said` gives where `child` listens; a
+/// child that exits first, or says nothing in time, is an error naming `what`.
+pub fn await_said(
+    what: &str,
+    child: &mut std::process::Child,
+    mut said: impl FnMut() -> Option<String>,
+) -> anyhow::Result<Result<String, std::process::ExitStatus>> {
+    let start = Instant::now();
+    loop {
+        if let Some(ep) = said() {
+            return Ok(Ok(ep));
+        }
+        if let Some(st) = child.try_wait()? {
+            return Ok(Err(st));
+        }
+        anyhow::ensure!(start.elapsed() < LISTEN_TIMEOUT, "{what} did not listen within {LISTEN_TIMEOUT:?}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
 /// Waits (bounded) for `role` to write where it listens to `file`; its first endpoint.
 /// A role that exits first, or says nothing in time, is an error naming it and its log.
 pub fn await_endpoint(role: &mut Role, file: &Path) -> anyhow::Result<String> {
-    let start = Instant::now();
-    loop {
-        if let Some(ep) = std::fs::read_to_string(file).ok().and_then(|t| t.lines().next().map(str::to_owned)) {
+    let what = format!("the {} (log {})", role.name, role.log.display());
+    match await_said(&what, &mut role.child, || endpoint_in(file))? {
+        Ok(ep) => {
             let _ = std::fs::remove_file(file);
-            return Ok(ep);
+            Ok(ep)
         }
-        if let Some(st) = role.child.try_wait()? {
+        Err(st) => {
             role.status = Some(st);
             let (words, _) = role.last_words();
-            anyhow::bail!(
-                "the {} {} before it listened (log {}): {}",
-                role.name,
-                super::roles::describe(&st),
-                role.log.display(),
-                words.join(" | ")
-            );
+            anyhow::bail!("{what} {} before it listened: {}", super::roles::describe(&st), words.join(" | "))
         }
-        anyhow::ensure!(
-            start.elapsed() < LISTEN_TIMEOUT,
-            "the {} did not listen within {LISTEN_TIMEOUT:?} (log {})",
-            role.name,
-            role.log.display()
-        );
-        std::thread::sleep(Duration::from_millis(5));
     }
 }

@@ -29,8 +29,6 @@ pub struct Role {
     pub log: PathBuf,
     heard: Arc<Mutex<Heard>>,
     tee: Option<std::thread::JoinHandle<()>>,
-    /// Says when the stderr copy has ended.
-    tee_done: std::sync::mpsc::Receiver<()>,
     /// The role leads a process group of its own (a user's command): signals go to it.
     group: bool,
     /// The CPUs it was confined to (empty: wherever the scheduler puts it).
@@ -101,14 +99,12 @@ fn start(
     let heard = Arc::new(Mutex::new(Heard::default()));
     let stderr = child.stderr.take();
     let h = heard.clone();
-    let (done_tx, done) = std::sync::mpsc::channel();
     let tee = stderr.map(|stderr| {
         std::thread::spawn(move || {
             copy_log(stderr, &mut file, &h);
-            let _ = done_tx.send(());
         })
     });
-    Ok(Role { name, child, status: None, log: log.to_owned(), heard, tee, tee_done: done, group, cpus })
+    Ok(Role { name, child, status: None, log: log.to_owned(), heard, tee, group, cpus })
 }
 
 /// Most bytes of a role's stderr the launcher writes to its log; past it the log says
@@ -183,9 +179,11 @@ impl Role {
     pub fn last_words(&mut self) -> (Vec<String>, Option<String>) {
         // the copy ends when the role's stderr closes; a process it left behind may hold
         // it open (`sleep 1000 &` in a command): then what was heard by now is all
-        if self.tee_done.recv_timeout(TEE_WAIT).is_ok()
-            && let Some(t) = self.tee.take()
-        {
+        let waited = std::time::Instant::now();
+        while self.tee.as_ref().is_some_and(|t| !t.is_finished()) && waited.elapsed() < TEE_WAIT {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        if let Some(t) = self.tee.take_if(|t| t.is_finished()) {
             let _ = t.join();
         }
         let heard = self.heard.lock().unwrap_or_else(std::sync::PoisonError::into_inner);

@@ -283,6 +283,21 @@ impl Drop for Router {
     }
 }
 
+/// The processes of this machine whose command line holds every one of `needles` (from
+/// /proc; zombies have an empty command line).
+pub fn processes_with(needles: &[&str]) -> Vec<(i32, String)> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else { continue };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else { continue };
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        if needles.iter().all(|n| cmd.contains(n)) {
+            found.push((pid, cmd));
+        }
+    }
+    found
+}
+
 /// SIGKILL a process this test started (directly or through the launcher).
 pub fn sigkill(pid: i32) {
     // SAFETY: kill(2) on a pid the test read from the launcher's own report.

@@ -45,7 +45,7 @@ fn make_venv() -> Result<PathBuf, String> {
         return Ok(interpreter);
     }
     let _ = std::fs::remove_dir_all(&dir);
-    say(&format!("making the tests' Python environment in {} (once; about 20 s)", dir.display()));
+    say(&format!("making the tests' Python environment in {} (once; about 15 s)", dir.display()));
     let venv = Command::new("python3").args(["-m", "venv"]).arg(&dir).output().map_err(|e| {
         format!("cannot run python3 ({e}): the tests need Python 3.9 or later with its venv module (Debian: apt install python3 python3-venv)")
     })?;
