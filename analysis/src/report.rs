@@ -252,6 +252,38 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
     }
 }
 
+/// The expected cost of `law` under measured command delays `d` (a run's recorded
+/// timing, `hilbench analyze --timing`): the jump-linear model of [`random_delay_cost`]
+/// fed those delays instead of the link models', at the worst of the trial's frozen
+/// points (J None there: not mean-square stable).
+pub fn measured_delay_cost(s: &Scenario, law: Law, d: &TickDelays) -> crate::cost::JumpCost {
+    let h = policy(s).h_s;
+    let cap = (s.timing.watchdog_ticks.max(1) as usize).min(MAX_AGE_TICKS);
+    let noise = noise(s);
+    let costs = frozen_points(s).into_iter().map(|p| {
+        let lp = arm_loop(&linearise(s, law, &p), s.controller.velocity, h);
+        random_delay_cost(&lp, s.controller.velocity, d, cap, &noise)
+    });
+    costs
+        .reduce(|a, b| match (a.j, b.j) {
+            (None, _) => a,
+            (_, None) => b,
+            (Some(x), Some(y)) => {
+                if y > x {
+                    b
+                } else {
+                    a
+                }
+            }
+        })
+        .unwrap_or(crate::cost::JumpCost { j: None, p_older: 0.0 })
+}
+
+/// The ages a run's commands can have in the jump-linear model: its watchdog, capped.
+pub fn age_cap(s: &Scenario) -> usize {
+    (s.timing.watchdog_ticks.max(1) as usize).min(MAX_AGE_TICKS)
+}
+
 /// The frozen points of a scenario's trial.
 pub fn frozen_points(s: &Scenario) -> Vec<Frozen> {
     along_trajectory(s.initial.q_rad, s.duration_s, FROZEN_POINTS)

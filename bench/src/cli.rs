@@ -28,8 +28,9 @@ pub enum Cmd {
     /// Run a whole trial in this process (deterministic, virtual time).
     Sim(SimArgs),
     /// Predict: the delay and jitter margins and the expected cost of each law for a
-    /// scenario, from the linearised sampled loop.
-    Analyze(SimArgs),
+    /// scenario, from the linearised sampled loop (--timing RUN_DIR: under a run's
+    /// recorded timing).
+    Analyze(AnalyzeArgs),
     /// Run a trial as three processes (plant, controller, monitor) over Zenoh.
     Run(RunArgs),
     /// The plant role alone.
@@ -42,6 +43,9 @@ pub enum Cmd {
     Router(RouterArgs),
     /// Re-derive a run's summary from its recording (run.mcap).
     Replay(ReplayArgs),
+    /// Rerun a recorded run in lockstep under its own recorded timing: reproduce it bit
+    /// for bit, or ask what another controller would have done (--controller).
+    Rerun(crate::rerun::command::RerunArgs),
     /// Section 4 of the paper: figures 5-8 and report.md.
     Paper(crate::experiments::paper::PaperArgs),
     /// A grid of lockstep runs over delay, jitter, loss, controllers and seeds.
@@ -177,7 +181,28 @@ fn sim(args: &SimArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
-fn analyze(args: &SimArgs) -> anyhow::Result<ExitCode> {
+#[derive(Debug, clap::Args)]
+pub struct AnalyzeArgs {
+    #[command(flatten)]
+    pub sim: SimArgs,
+    /// Analyse a run's recorded timing instead of the scenario's link models: each law's
+    /// expected cost under the run's measured command delays, beside its rerun's L2.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with = "scenario")]
+    pub timing: Option<PathBuf>,
+}
+
+fn analyze(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
+    let args = &a.sim;
+    if let Some(dir) = &a.timing {
+        let rec = crate::rerun::Recorded::read(dir)?;
+        let t = crate::rerun::timing::analyze_timing(&rec, &dir.display().to_string());
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&t)?);
+        } else {
+            print!("{}", t.to_text());
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let s = args.scenario.resolve()?;
     let a = hil_analysis::analyze(&s);
     if args.json {
@@ -359,6 +384,7 @@ pub fn main() -> ExitCode {
         Some(Cmd::Router(a)) => router(a),
         Some(Cmd::Sweep(a)) => sweep(a),
         Some(Cmd::Replay(a)) => replay(a),
+        Some(Cmd::Rerun(a)) => crate::rerun::command::rerun_command(a),
         Some(Cmd::Paper(a)) => crate::experiments::paper::paper(a).map(|p| {
             report!("hilbench paper: {}", p.display());
             ExitCode::SUCCESS

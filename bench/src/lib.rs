@@ -15,5 +15,6 @@ pub mod bridge;
 pub mod cli;
 pub mod experiments;
 pub mod launch;
+pub mod rerun;
 pub mod scenario_args;
 pub mod trial;

@@ -50,7 +50,7 @@ impl Port for InProcess {
         hil_common::lifecycle::stop_requested().then_some(EndReason::Stopped)
     }
 
-    fn status(&mut self, board: &Board, _rtt_ns: u64) -> anyhow::Result<()> {
+    fn status(&mut self, board: &mut Board, _rtt_ns: u64) -> anyhow::Result<()> {
         self.col.on_status(&board.status(0, 0, 0));
         Ok(())
     }

@@ -52,9 +52,9 @@ fn tracks_like_lockstep(law: &str) {
         live["rtt_us"], live["tick_jitter_us"]
     );
     assert_eq!(live["outcome"], "complete", "{live}");
-    // Nothing is lost on loopback; once in many runs a single status went missing at the
-    // monitor (not explained yet, see the closing note of the session that wrote this).
-    assert!(live["messages"]["lost"].as_u64().unwrap() <= 1, "{}", live);
+    assert_eq!(live["messages"]["lost"], 0, "nothing is lost on loopback: {live}");
+    // busy machine or not, the run reruns exactly under its recorded timing
+    assert_reruns_exactly(&r.dir, &live);
     assert!(live["tick_jitter_us"]["p50"].as_f64().unwrap() < 100.0, "{}", live["tick_jitter_us"]);
     let busy = canary as f64 > 1e-3 * ticks as f64;
     assert_eq!(busy, r.stderr.contains("warning: this machine woke"), "the warning goes with the canary: {}", r.stderr);
@@ -71,6 +71,18 @@ fn tracks_like_lockstep(law: &str) {
     assert!((l2_rt - l2_ls).abs() < 0.05 * l2_ls, "{l2_rt} vs {l2_ls}");
     // a quiet machine can still stall a thread once or twice: allow 1 % of ticks
     assert!(misses <= 40, "{misses} deadline misses: {}", live["tick_jitter_us"]);
+}
+
+/// `hilbench rerun DIR --json`: the run reproduced bit for bit, its summary's figures
+/// identical to the live one's.
+fn assert_reruns_exactly(dir: &std::path::Path, live: &serde_json::Value) {
+    let out = std::process::Command::new(HILBENCH).args(["rerun", "--json"]).arg(dir).output().unwrap();
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
+    assert_eq!(out.status.code(), Some(0), "{j}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(j["reproduced"], true, "{j}");
+    for k in TRACKING_KEYS {
+        assert_eq!(j["summary"][k], live[k], "{k}");
+    }
 }
 
 /// SIGKILL the controller mid-run: the plant is safe within W ticks of the last command
@@ -100,6 +112,7 @@ fn killed_controller_puts_the_arm_in_the_safe_state() {
     assert!(effect_tick > cmd_tick, "{trip}");
     assert_eq!(trip_tick - effect_tick, w, "{trip}");
     assert!(summary["ticks"].as_u64().unwrap() < 4000 && summary["samples_true"].as_u64().unwrap() > 500);
+    assert_reruns_exactly(&dir, &summary);
 }
 
 /// 1 ms +- 0.2 ms injected on each link: the measured round trip is the injected one
@@ -122,6 +135,7 @@ fn injected_delay_adds_to_the_transport() {
     assert!((inj50 - 2000.0).abs() < 60.0, "{inj}");
     // transport: more than nothing, less than a tick
     assert!(rtt50 - inj50 > 10.0 && rtt50 - inj50 < 2500.0, "{rtt} vs {inj}");
+    assert_reruns_exactly(&r.dir, &live);
 }
 
 /// SIGKILL the monitor mid-run: the loop goes on, and run.mcap reads back up to its

@@ -428,7 +428,8 @@ fn a_full_disk_is_named_not_a_panic() {
 #[test]
 fn a_flood_pushes_out_no_genuine_message() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let trial = ["--clock", "lockstep", "--duration", "20"];
+    // long enough (a few seconds of wall time) for the flood to start while it runs
+    let trial = ["--clock", "lockstep", "--duration", "120"];
     let clean = sim(&trial[2..]);
     let run = start("flooded", &trial);
     let eps: Vec<String> = run.endpoints().values().filter_map(|v| v.as_str().map(str::to_owned)).collect();

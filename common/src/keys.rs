@@ -69,6 +69,12 @@ impl BenchKeys {
         self.key("status")
     }
 
+    /// [`crate::wire::BoardInput`], plant -> monitor: what the board was given (the
+    /// run's timing, for `hilbench rerun`).
+    pub fn input(&self) -> String {
+        self.key("input")
+    }
+
     /// [`crate::wire::ControllerTrace`], controller -> monitor, one per sample used.
     pub fn trace(&self) -> String {
         self.key("trace")

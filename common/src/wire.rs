@@ -46,7 +46,7 @@ pub struct Sample {
 }
 
 /// Command k: the torques computed from sample k (controller -> plant).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema, MaxSize)]
 pub struct Command {
     pub seq: u32,
     /// The tick of the sample this command answers.
@@ -133,6 +133,62 @@ pub enum RunEvent {
     Done { last_tick: u32, complete: bool, reason: EndReason, counters: PlantCounters },
 }
 
+/// Most copies of one command the links deliver (the command and a duplicate).
+pub const MAX_COPIES: usize = 2;
+
+/// What the plant's board was given besides time: the run's timing, one message per
+/// input, in the order the board took them (plant -> monitor, `hil/<id>/input`;
+/// recorded on `/plant/input`, docs/protocol.md "A recording's contract"). With the
+/// scenario, these inputs determine every tick of the plant: `hilbench rerun` re-derives
+/// a run from them. `n` counts the inputs from 0, so that a gap shows; `board_tick` is
+/// the board's tick when it took the input (after the status of that tick, before it
+/// integrates from it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema, MaxSize)]
+pub enum BoardInput {
+    /// A command the plant received: the board got a copy at each of the first `copies`
+    /// arrival times (simulated ns since t_0; the injected compute and command-link delay
+    /// included); `copies` 0: the command link lost it. `non_finite`: its torque was not
+    /// finite (recorded as 0 where it was not; the board never applied it).
+    Command { n: u32, board_tick: u32, command: Command, copies: u8, arrival_ns: [u64; MAX_COPIES], non_finite: bool },
+    /// The plant put the arm in the safe state (the controller's liveliness was lost, or a
+    /// stop ended the trial).
+    ForcedSafe { n: u32, board_tick: u32 },
+    /// The plant's last input: `n` inputs came before it; the trial ended at `board_tick`.
+    End { n: u32, board_tick: u32 },
+}
+
+impl BoardInput {
+    /// The index of this input.
+    pub fn n(&self) -> u32 {
+        match *self {
+            BoardInput::Command { n, .. } | BoardInput::ForcedSafe { n, .. } | BoardInput::End { n, .. } => n,
+        }
+    }
+
+    pub fn board_tick(&self) -> u32 {
+        match *self {
+            BoardInput::Command { board_tick, .. }
+            | BoardInput::ForcedSafe { board_tick, .. }
+            | BoardInput::End { board_tick, .. } => board_tick,
+        }
+    }
+}
+
+impl Validate for BoardInput {
+    fn validate(&self) -> Result<(), WireError> {
+        match self {
+            BoardInput::Command { command, copies, .. } => {
+                finite(&command.tau_nm, "input torque")?;
+                if usize::from(*copies) > MAX_COPIES {
+                    return Err(WireError::OutOfRange("input copies"));
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
 /// Requests to the plant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub enum Control {
@@ -166,6 +222,9 @@ impl Message for RunEvent {
 }
 impl Message for Control {
     const TAG: u8 = 6;
+}
+impl Message for BoardInput {
+    const TAG: u8 = 8;
 }
 // tag 7: LiveMetrics, below. The tags of every message type are in this one file, and
 // `tags_are_distinct` holds them to it.
@@ -541,6 +600,7 @@ mod tests {
             decode::<RunEvent>(bytes).is_ok(),
             decode::<Control>(bytes).is_ok(),
             decode::<LiveMetrics>(bytes).is_ok(),
+            decode::<BoardInput>(bytes).is_ok(),
         ]
         .iter()
         .any(|ok| *ok)
@@ -556,6 +616,7 @@ mod tests {
             RunEvent::TAG,
             Control::TAG,
             LiveMetrics::TAG,
+            BoardInput::TAG,
         ];
         let set: std::collections::HashSet<u8> = tags.into_iter().collect();
         assert_eq!(set.len(), tags.len(), "{tags:?}");
@@ -600,6 +661,7 @@ mod tests {
             check_decoder::<RunEvent>(&sealed);
             check_decoder::<Control>(&sealed);
             check_decoder::<LiveMetrics>(&sealed);
+            check_decoder::<BoardInput>(&sealed);
         }
 
         #[test]

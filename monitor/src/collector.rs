@@ -10,7 +10,7 @@ use hil_common::metrics::{
 };
 use hil_common::scenario::{Law, Scenario};
 use hil_common::wire::LiveMetrics;
-use hil_common::wire::{ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent, flags};
+use hil_common::wire::{BoardInput, ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent, flags};
 
 /// One message of a run's streams, as the monitor handles (and records) it.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,6 +18,8 @@ pub enum Record {
     Status(PlantStatus),
     Trace(ControllerTrace),
     Event(RunEvent),
+    /// What the plant's board was given (the run's timing, for `hilbench rerun`).
+    Input(BoardInput),
     /// A payload on one of the bench's keys that did not decode.
     Rejected,
 }
@@ -75,6 +77,8 @@ pub struct Collector {
     /// Ticks whose trace was handled (one bit each): a trace is handled once, whatever
     /// order its copies come in.
     traced: Vec<u64>,
+    /// The plant's last input ([`BoardInput::End`]) has arrived.
+    inputs_ended: bool,
 }
 
 impl Collector {
@@ -119,6 +123,7 @@ impl Collector {
             end: None,
             pending: std::collections::BTreeMap::new(),
             traced: Vec::new(),
+            inputs_ended: false,
         }
     }
 
@@ -135,6 +140,8 @@ impl Collector {
             }
             Record::Trace(tr) => self.on_trace(tr),
             Record::Rejected => self.rejected_payloads += 1,
+            Record::Input(BoardInput::End { .. }) => self.inputs_ended = true,
+            Record::Input(_) => {}
             Record::Event(RunEvent::Started { .. }) if self.saw_started => self.replayed += 1,
             Record::Event(RunEvent::Started { .. }) => {
                 self.saw_started = true;
@@ -157,7 +164,10 @@ impl Collector {
     /// Everything of the trial has arrived: the plant's end, its last status, and the
     /// trace of the last tick.
     pub fn complete(&self, last_tick: u32) -> bool {
-        self.last_status_tick == Some(last_tick) && self.pending.is_empty() && self.last_trace_tick >= Some(last_tick)
+        self.last_status_tick == Some(last_tick)
+            && self.pending.is_empty()
+            && self.last_trace_tick >= Some(last_tick)
+            && self.inputs_ended
     }
 
     /// Statuses come in tick order from the plant: one older than the next expected is

@@ -104,6 +104,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
         subscribe(&session, keys.status(), forward(&tx, Record::Status))?,
         subscribe(&session, keys.trace(), forward(&tx, Record::Trace))?,
         subscribe(&session, keys.event(), forward(&tx, Record::Event))?,
+        subscribe(&session, keys.input(), forward(&tx, Record::Input))?,
     ];
     let mut recorder = Recorder::create(&args.out.join(MCAP_FILE), &s)?;
     if let Some(addr) = &args.foxglove {

@@ -26,6 +26,8 @@ pub mod topic {
     pub const STATUS: &str = "/plant/status";
     pub const TRACE: &str = "/controller/trace";
     pub const EVENT: &str = "/plant/event";
+    /// The plant board's inputs: the run's timing ([`hil_common::wire::BoardInput`]).
+    pub const INPUT: &str = "/plant/input";
     pub const OUTCOME: &str = "/monitor/outcome";
     /// Derived by the monitor from each status: the true velocity error and the limits.
     pub const TRACKING: &str = "/monitor/tracking";
@@ -78,12 +80,13 @@ fn schema<T: schemars::JsonSchema>() -> String {
 /// Every channel: topic, schema name, JSON Schema generated from the type recorded on it.
 pub fn channels() -> Vec<(&'static str, &'static str, String)> {
     use hil_common::wire::LiveMetrics;
-    use hil_common::wire::{ControllerTrace, PlantStatus, RunEvent};
+    use hil_common::wire::{BoardInput, ControllerTrace, PlantStatus, RunEvent};
     vec![
         (topic::SCENARIO, "hilbench.Scenario", schema::<ScenarioMsg>()),
         (topic::STATUS, "hilbench.PlantStatus", schema::<PlantStatus>()),
         (topic::TRACE, "hilbench.ControllerTrace", schema::<ControllerTrace>()),
         (topic::EVENT, "hilbench.RunEvent", schema::<RunEvent>()),
+        (topic::INPUT, "hilbench.BoardInput", schema::<BoardInput>()),
         (topic::OUTCOME, "hilbench.Outcome", schema::<OutcomeMsg>()),
         (topic::TRACKING, "hilbench.Tracking", schema::<TrackingMsg>()),
         (topic::METRICS, "hilbench.LiveMetrics", schema::<LiveMetrics>()),
@@ -219,6 +222,7 @@ impl Recorder {
                 };
                 self.put(topic::EVENT, t, receive_ns, m)
             }
+            Record::Input(m) => self.put(topic::INPUT, self.sim_ns(m.board_tick()), receive_ns, m),
             Record::Rejected => Ok(()),
         }
     }
@@ -281,9 +285,11 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
             }
         };
         let data = &m.data;
-        match m.channel.topic.as_str() {
+        let topic = m.channel.topic.as_str();
+        let json = |e: serde_json::Error| bad(format!("a message on {topic} does not parse: {e}"));
+        match topic {
             topic::SCENARIO => {
-                let v: serde_json::Value = serde_json::from_slice(data)?;
+                let v: serde_json::Value = serde_json::from_slice(data).map_err(json)?;
                 let toml = v["toml"].as_str().unwrap_or_default();
                 let s = Scenario::from_toml_str(toml, &path.display().to_string())?;
                 // a recording's scenario is input like any other: no trial of it is re-derived
@@ -291,11 +297,14 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
                 scenario = Some(s);
             }
             // the monitor's receive time is the publish time (the log time is simulated)
-            topic::STATUS => records.push((m.publish_time, Record::Status(serde_json::from_slice(data)?))),
-            topic::TRACE => records.push((m.publish_time, Record::Trace(serde_json::from_slice(data)?))),
-            topic::EVENT => records.push((m.publish_time, Record::Event(serde_json::from_slice(data)?))),
+            topic::STATUS => {
+                records.push((m.publish_time, Record::Status(serde_json::from_slice(data).map_err(json)?)))
+            }
+            topic::TRACE => records.push((m.publish_time, Record::Trace(serde_json::from_slice(data).map_err(json)?))),
+            topic::EVENT => records.push((m.publish_time, Record::Event(serde_json::from_slice(data).map_err(json)?))),
+            topic::INPUT => records.push((m.publish_time, Record::Input(serde_json::from_slice(data).map_err(json)?))),
             topic::OUTCOME => {
-                let v: serde_json::Value = serde_json::from_slice(data)?;
+                let v: serde_json::Value = serde_json::from_slice(data).map_err(json)?;
                 let text = v["outcome"].as_str().unwrap_or_default();
                 outcome = Some(Outcome::parse(text).ok_or_else(|| bad(format!("not an outcome: {text:?}")))?);
             }
@@ -305,6 +314,7 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
     // a file without its footer ends in a truncated record or stops short of the summary;
     // one a killed monitor left ends in the interim footer, which has no summary
     truncated |= !bytes.ends_with(mcap::MAGIC) || interim_footer(&bytes);
-    let scenario = scenario.ok_or_else(|| anyhow::anyhow!("{}: no scenario record", path.display()))?;
+    let scenario = scenario
+        .ok_or_else(|| bad("no scenario record: not a recording of a hilbench run, or cut before it".into()))?;
     Ok(Replayed { scenario, records, outcome, truncated })
 }

@@ -17,7 +17,7 @@ use crate::friction::Coulomb;
 use hil_common::arm::ArmModel;
 use hil_common::scenario::{Actuation, Rearm, Scenario, VelocitySource};
 use hil_common::time::{Nanos, TickGrid};
-use hil_common::wire::{Command, ExactState, PlantStatus, Sample, Validate, flags};
+use hil_common::wire::{BoardInput, Command, ExactState, MAX_COPIES, PlantStatus, Sample, Validate, flags};
 use nalgebra::Vector2;
 use std::collections::VecDeque;
 
@@ -108,6 +108,10 @@ pub struct Board {
     /// Tick of the first non-finite or out-of-range command: the safe state is final.
     fault_tick: Option<u32>,
     flags: u8,
+    /// The inputs taken since the last [`Board::take_inputs`], when recording; and how
+    /// many were taken in all.
+    inputs: Option<Vec<BoardInput>>,
+    inputs_taken: u32,
     pub trips: u64,
     pub stale: u64,
     pub rejected: u64,
@@ -129,6 +133,8 @@ impl Board {
             diverged: false,
             fault_tick: None,
             flags: 0,
+            inputs: None,
+            inputs_taken: 0,
             trips: 0,
             stale: 0,
             rejected: 0,
@@ -196,12 +202,74 @@ impl Board {
         TickGrid::ceil_to(arrival_ns, step)
     }
 
+    /// Keeps every input from now on ([`BoardInput`]), for [`Board::take_inputs`]: the
+    /// run's timing, which the plant process publishes for the recording.
+    pub fn record_inputs(&mut self) {
+        self.inputs.get_or_insert_with(Vec::new);
+    }
+
+    /// The inputs kept since the last call (none unless recording).
+    pub fn take_inputs(&mut self) -> Vec<BoardInput> {
+        self.inputs.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    /// Closes the record of inputs: the last one, [`BoardInput::End`], with the
+    /// number taken before it.
+    pub fn end_inputs(&mut self) {
+        let (n, board_tick) = (self.inputs_taken, self.tick);
+        self.keep(BoardInput::End { n, board_tick });
+    }
+
+    fn keep(&mut self, input: BoardInput) {
+        if let Some(v) = &mut self.inputs {
+            v.push(input);
+            self.inputs_taken += 1;
+        }
+    }
+
+    /// A command received from the controller, delivered at each of `arrivals_ns` (none:
+    /// the command link lost it; at most [`MAX_COPIES`]); kept as an input.
+    pub fn receive(&mut self, cmd: Command, arrivals_ns: &[Nanos]) {
+        if self.inputs.is_some() {
+            let mut arrival_ns = [0; MAX_COPIES];
+            for (a, t) in arrival_ns.iter_mut().zip(arrivals_ns) {
+                *a = *t;
+            }
+            let non_finite = cmd.tau_nm.iter().any(|t| !t.is_finite());
+            let command = Command { tau_nm: cmd.tau_nm.map(|t| if t.is_finite() { t } else { 0.0 }), ..cmd };
+            let copies = arrivals_ns.len().min(MAX_COPIES) as u8;
+            let n = self.inputs_taken;
+            self.keep(BoardInput::Command { n, board_tick: self.tick, command, copies, arrival_ns, non_finite });
+        }
+        for a in arrivals_ns {
+            self.deliver(cmd, *a);
+        }
+    }
+
+    /// Takes an input of a recording again ([`BoardInput`]); `tau_nm` replaces the
+    /// command's torque when given (another law's answer to the same sample).
+    pub fn replay(&mut self, input: &BoardInput, tau_nm: Option<[f64; 2]>) {
+        match *input {
+            BoardInput::Command { command, copies, arrival_ns, non_finite, .. } => {
+                let tau_nm = match tau_nm {
+                    Some(t) => t,
+                    None if non_finite => [f64::NAN; 2],
+                    None => command.tau_nm,
+                };
+                let copies = usize::from(copies).min(MAX_COPIES);
+                self.receive(Command { tau_nm, ..command }, &arrival_ns[..copies]);
+            }
+            BoardInput::ForcedSafe { .. } => self.force_safe(),
+            BoardInput::End { .. } => {}
+        }
+    }
+
     /// Hands the board a command that arrived at `arrival_ns` (simulated time).
     pub fn deliver(&mut self, cmd: Command, arrival_ns: Nanos) -> Delivery {
         if cmd.validate().is_err() {
             self.rejected += 1;
             self.fault_tick.get_or_insert(cmd.tick);
-            self.force_safe();
+            self.go_safe();
             return Delivery::Fault;
         }
         if cmd.tick > self.tick {
@@ -272,8 +340,16 @@ impl Board {
         c.watchdog_trips = self.trips;
     }
 
-    /// Puts the arm in the safe state now (e.g. the controller's liveliness vanished).
+    /// Puts the arm in the safe state now (e.g. the controller's liveliness vanished);
+    /// kept as an input.
     pub fn force_safe(&mut self) {
+        let (n, board_tick) = (self.inputs_taken, self.tick);
+        self.keep(BoardInput::ForcedSafe { n, board_tick });
+        self.go_safe();
+    }
+
+    /// The safe state, by the board's own decision (a faulty command, a divergence).
+    fn go_safe(&mut self) {
         if !self.safe {
             self.safe = true;
             self.trips += 1;
@@ -284,7 +360,7 @@ impl Board {
     /// The state stopped being finite: hold the last finite position, at rest, safe.
     fn diverge(&mut self) {
         self.diverged = true;
-        self.force_safe();
+        self.go_safe();
         self.x.dq_rad_s = Vector2::zeros();
     }
 

@@ -96,6 +96,7 @@ impl PlantArgs {
 struct Io {
     sample: zenoh::pubsub::Publisher<'static>,
     status: zenoh::pubsub::Publisher<'static>,
+    input: zenoh::pubsub::Publisher<'static>,
     event: zenoh::pubsub::Publisher<'static>,
     commands: mpsc::Receiver<(Command, Instant)>,
     rejected: Arc<AtomicU64>,
@@ -143,7 +144,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     )?;
     // a plant that joined as we did: the network knows of it by now
     io.presence.refuse_duplicate(&session, &keys, Role::Plant, Some(&alive.instance))?;
-    for publisher in [&io.sample, &io.status, &io.event] {
+    for publisher in [&io.sample, &io.status, &io.input, &io.event] {
         wait_matched(publisher, PEER_TIMEOUT)?;
     }
     if args.wait_start {
@@ -160,6 +161,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     put(&io.event, encode(&RunEvent::Started { ticks: s.ticks() }))?;
     drop(starting);
     let mut board = Board::new(BoardConfig::from_scenario(&s));
+    board.record_inputs();
     let mut c = PlantCounters::default();
     let mut reason = match s.clock {
         ClockMode::Lockstep => lockstep(&s, &mut board, &mut net, &io, &mut c)?,
@@ -175,6 +177,8 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     c.commands_rejected += io.rejected.load(Ordering::Relaxed);
     c.sample_bytes = io.sample_bytes.load(Ordering::Relaxed);
     c.command_bytes = io.command_bytes.load(Ordering::Relaxed);
+    board.end_inputs();
+    io.publish_inputs(&mut board)?;
     let done = RunEvent::Done { last_tick: board.tick(), complete: reason == EndReason::Complete, reason, counters: c };
     put(&io.event, encode(&done))?;
     // the monitor leaves once it has everything; do not cut its streams short
@@ -214,6 +218,7 @@ impl Io {
         Ok(Io {
             sample: loop_publisher(session, keys.sample())?,
             status: stream_publisher(session, keys.status())?,
+            input: stream_publisher(session, keys.input())?,
             event: stream_publisher(session, keys.event())?,
             commands,
             rejected,
@@ -234,7 +239,17 @@ impl Io {
         Ok(())
     }
 
-    fn publish_status(&self, board: &Board, t: TickTiming) -> anyhow::Result<()> {
+    /// The board's inputs since the last call: the run's timing, for the recording.
+    fn publish_inputs(&self, board: &mut Board) -> anyhow::Result<()> {
+        for input in board.take_inputs() {
+            put(&self.input, encode(&input))?;
+        }
+        Ok(())
+    }
+
+    /// The tick's status, behind the inputs the board took before it.
+    fn publish_status(&self, board: &mut Board, t: TickTiming) -> anyhow::Result<()> {
+        self.publish_inputs(board)?;
         let status = board.status(clamp32(t.lateness_ns), clamp32(t.rtt_ns), clamp32(t.injected_ns));
         put(&self.status, encode(&status))?;
         Ok(())
@@ -298,7 +313,7 @@ impl crate::schedule::Port for ZenohPort<'_> {
         self.io.interruption()
     }
 
-    fn status(&mut self, board: &Board, rtt_ns: u64) -> anyhow::Result<()> {
+    fn status(&mut self, board: &mut Board, rtt_ns: u64) -> anyhow::Result<()> {
         self.io.publish_status(board, TickTiming { rtt_ns, ..TickTiming::default() })
     }
 }
@@ -331,11 +346,12 @@ fn take_commands(
         let real_ns = arrived.saturating_duration_since(t0).as_nanos() as Nanos;
         let injected = net.injected_command_ns(cmd.tick);
         LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, injected.len());
-        for inj in injected {
-            timing.rtt_ns = (real_ns + inj).saturating_sub(grid.t_ns(cmd.tick));
+        let arrivals: Vec<Nanos> = injected.iter().map(|inj| real_ns + inj).collect();
+        if let (Some(arrival), Some(inj)) = (arrivals.last(), injected.last()) {
+            timing.rtt_ns = arrival.saturating_sub(grid.t_ns(cmd.tick));
             timing.injected_ns = up_ns(cmd.tick) + inj;
-            board.deliver(cmd, real_ns + inj);
         }
+        board.receive(cmd, &arrivals);
     }
     timing
 }

@@ -36,7 +36,7 @@ pub trait Port {
     fn interruption(&self) -> Option<EndReason>;
     /// The status of the board at its current tick; `rtt_ns` the round trip of the
     /// answer received since the previous status (0: none).
-    fn status(&mut self, board: &Board, rtt_ns: u64) -> anyhow::Result<()>;
+    fn status(&mut self, board: &mut Board, rtt_ns: u64) -> anyhow::Result<()>;
 }
 
 /// A fresh sample handed to the controller whose answer has not come back yet.
@@ -122,9 +122,7 @@ impl InFlight {
             c.commands_received += 1;
             self.rtt_ns = at.saturating_duration_since(o.handed).as_nanos() as u64;
             if deliver {
-                for a in o.arrivals {
-                    board.deliver(cmd, a);
-                }
+                board.receive(cmd, &o.arrivals);
             }
         }
         Ok(None)
@@ -152,6 +150,8 @@ pub fn lockstep(
     let min_delay_ns = net.sensor_min_delay_ns();
     for k in 0..=n {
         if let Some(r) = port.interruption() {
+            // every tick up to the last has its status (the recording's contract)
+            port.status(board, f.rtt_ns)?;
             board.force_safe();
             return Ok(r);
         }

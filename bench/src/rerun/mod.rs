@@ -1,0 +1,453 @@
+//! `hilbench rerun`: a recorded run again, in one process and in lockstep, under the
+//! timing its recording holds (docs/rerun.md).
+//!
+//! Inputs: a recording's scenario, its plant statuses, controller traces and the plant
+//! board's inputs ([`BoardInput`]: for every command received, the board tick at which
+//! it was taken and the instants its copies arrived; the safe states the plant forced).
+//! State: a board and a controller of the scenario. Outputs: the rerun's statuses,
+//! traces and summary, and where they first differ from the recording's.
+//!
+//! The board is a function of the scenario and its inputs, and the bench's controllers
+//! are functions of the samples they answered (in tick order, each newer than the
+//! last): so the rerun latches each sample from its own board, has the controller
+//! answer the samples the run's controller answered, and gives each answer the recorded
+//! arrival of the command it stands for. Unchanged, that reproduces the run bit for bit;
+//! with another law (or gains, or model error) it is what that law would have done
+//! under the run's timing.
+
+use anyhow::Context;
+use hil_common::exit::BadInput;
+use hil_common::metrics::{Outcome, RunClock, Summary};
+use hil_common::scenario::{Law, Scenario};
+use hil_common::wire::{BoardInput, ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent};
+use hil_controller::AnyController;
+use hil_monitor::collector::{Collector, Record};
+use hil_plant::{Board, BoardConfig};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+pub mod command;
+pub mod timing;
+
+/// A run as its recording holds it.
+#[derive(Debug, Clone)]
+pub struct Recorded {
+    pub path: PathBuf,
+    pub scenario: Scenario,
+    /// By tick: the first copy of each.
+    pub statuses: BTreeMap<u32, PlantStatus>,
+    pub traces: BTreeMap<u32, ControllerTrace>,
+    /// In the order the board took them (by `n`), whole from 0.
+    pub inputs: Vec<BoardInput>,
+    /// The plant's end event: last tick, reason, counters.
+    pub end: Option<(u32, EndReason, PlantCounters)>,
+    /// The outcome the monitor decided (a vanished plant), if it did.
+    pub outcome: Option<Outcome>,
+    /// The last tick whose status the recorded inputs determine, and whether that is
+    /// the run's end (false: a prefix, and why the rest is missing).
+    pub horizon: u32,
+    pub partial: Option<String>,
+}
+
+fn bad(path: &Path, why: impl std::fmt::Display) -> anyhow::Error {
+    BadInput(format!("{}: {why}", path.display())).into()
+}
+
+impl Recorded {
+    /// Reads a run folder (or its run.mcap) and checks that its timing is whole, or
+    /// finds the prefix of the run it determines.
+    pub fn read(dir: &Path) -> anyhow::Result<Recorded> {
+        let path = if dir.is_dir() { dir.join(hil_monitor::recording::MCAP_FILE) } else { dir.to_owned() };
+        if !path.exists() {
+            return Err(bad(dir, "no recording here (a run folder holds run.mcap)"));
+        }
+        let r = hil_monitor::recording::read(&path)?;
+        let mut statuses = BTreeMap::new();
+        let mut traces = BTreeMap::new();
+        let mut by_n: BTreeMap<u32, BoardInput> = BTreeMap::new();
+        let mut end = None;
+        for (_, record) in &r.records {
+            match record {
+                Record::Status(st) => {
+                    statuses.entry(st.tick).or_insert(*st);
+                }
+                Record::Trace(tr) => {
+                    traces.entry(tr.tick).or_insert(*tr);
+                }
+                Record::Input(i) => {
+                    by_n.entry(i.n()).or_insert(*i);
+                }
+                Record::Event(RunEvent::Done { last_tick, reason, counters, .. }) => {
+                    end.get_or_insert((*last_tick, *reason, *counters));
+                }
+                _ => {}
+            }
+        }
+        if by_n.is_empty() {
+            let why = if statuses.is_empty() {
+                "the recording holds no tick of a trial (the plant never started)".to_owned()
+            } else {
+                format!(
+                    "the recording has {} statuses but no board inputs (/plant/input): it was made by a bench that \
+                     did not record its timing, so it cannot be rerun",
+                    statuses.len()
+                )
+            };
+            return Err(bad(&path, why));
+        }
+        // the inputs whole from n = 0: up to the first gap
+        let mut inputs = Vec::with_capacity(by_n.len());
+        for (n, i) in &by_n {
+            if *n as usize != inputs.len() {
+                break;
+            }
+            inputs.push(*i);
+        }
+        let ended = inputs.iter().find_map(|i| match i {
+            BoardInput::End { board_tick, .. } => Some(*board_tick),
+            _ => None,
+        });
+        let last_status = statuses.keys().next_back().copied().unwrap_or(0);
+        let (horizon, partial) = match ended {
+            Some(t) => (t, None),
+            None => {
+                let gap = (inputs.len() < by_n.len()).then(|| inputs.len());
+                // status k left after every input the board took before tick k; a gap
+                // in the inputs leaves whole only the ticks before the input missing
+                let (limit, why) = match gap {
+                    Some(n) => {
+                        let before = inputs.last().map_or(0, BoardInput::board_tick);
+                        (before, format!("board input {n} is missing"))
+                    }
+                    None => (last_status, "the inputs stop before their end record (the run was cut)".to_owned()),
+                };
+                let limit = limit.min(last_status);
+                (limit, Some(format!("{why}: the timing is whole up to tick {limit} only")))
+            }
+        };
+        // a status missing where the inputs are whole is a gap the rerun names; none at all
+        // up to the horizon means nothing to compare against
+        if statuses.range(..=horizon).next().is_none() {
+            return Err(bad(&path, "no status of the ticks the recorded timing covers"));
+        }
+        Ok(Recorded {
+            path,
+            scenario: r.scenario,
+            statuses,
+            traces,
+            inputs,
+            end,
+            outcome: r.outcome.or_else(|| r.truncated.then_some(Outcome::RecordingCutShort)),
+            horizon,
+            partial,
+        })
+    }
+
+    /// The samples the run's controller answered (ticks), in order: those of the
+    /// commands the plant received, and of the traces (a command lost on the way).
+    fn answered(&self) -> std::collections::BTreeSet<u32> {
+        let commands = self.inputs.iter().filter_map(|i| match i {
+            BoardInput::Command { command, board_tick, .. } if command.tick <= *board_tick => Some(command.tick),
+            _ => None,
+        });
+        commands.chain(self.traces.keys().copied().filter(|t| *t <= self.horizon)).collect()
+    }
+
+    /// The clock the run ran on.
+    pub fn clock(&self) -> RunClock {
+        self.scenario.clock.into()
+    }
+}
+
+/// Where the commands of a rerun come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Commands {
+    /// Computed anew by the scenario's law from the rerun's own samples.
+    Recomputed,
+    /// As recorded (a controller that is not the bench's: its commands replayed).
+    Recorded,
+}
+
+/// The first place a rerun differs from its recording.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Difference {
+    pub tick: u32,
+    pub what: String,
+    pub recorded: String,
+    pub rerun: String,
+}
+
+impl std::fmt::Display for Difference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "tick {}: {} recorded {} , rerun {}", self.tick, self.what, self.recorded, self.rerun)
+    }
+}
+
+/// A rerun's result.
+#[derive(Debug, Clone)]
+pub struct Rerun {
+    pub commands: Commands,
+    pub summary: Summary,
+    /// The rerun's streams, in the order a monitor would have handled them.
+    pub records: Vec<Record>,
+    pub collector: Collector,
+    /// Ticks rerun (0..=last).
+    pub last_tick: u32,
+    /// The first difference from the recording (statuses, commands, traces), if any.
+    pub first_difference: Option<Difference>,
+    /// Statuses the recording lacks among the ticks rerun.
+    pub missing_statuses: u64,
+    /// The board's own counts, for the counters of a counterfactual.
+    board_rejected: u64,
+}
+
+fn bits(x: &[f64]) -> Vec<u64> {
+    x.iter().map(|v| v.to_bits()).collect()
+}
+
+/// The first field in which two statuses differ (bit for bit), if any.
+fn status_difference(rec: &PlantStatus, new: &PlantStatus) -> Option<Difference> {
+    let d = |what: &str, a: String, b: String| Difference { tick: rec.tick, what: what.into(), recorded: a, rerun: b };
+    let pairs: [(&str, &[f64], &[f64]); 3] = [
+        ("q_rad", &rec.q_rad, &new.q_rad),
+        ("dq_rad_s", &rec.dq_rad_s, &new.dq_rad_s),
+        ("tau_applied_nm", &rec.tau_applied_nm, &new.tau_applied_nm),
+    ];
+    for (what, a, b) in pairs {
+        if bits(a) != bits(b) {
+            return Some(d(what, format!("{a:?}"), format!("{b:?}")));
+        }
+    }
+    let ints = [
+        ("flags", u64::from(rec.flags), u64::from(new.flags)),
+        ("command_tick", u64::from(rec.command_tick), u64::from(new.command_tick)),
+        ("last_effect_tick", u64::from(rec.last_effect_tick), u64::from(new.last_effect_tick)),
+    ];
+    ints.into_iter().find(|(_, a, b)| a != b).map(|(what, a, b)| d(what, a.to_string(), b.to_string()))
+}
+
+/// Reruns `rec` with the controller of `s` (the recorded scenario, or one whose
+/// controller section differs), its commands from `commands`.
+pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_rejected: Option<u64>) -> Rerun {
+    let mut board = Board::new(BoardConfig::from_scenario(s));
+    board.record_inputs();
+    let mut ctl = AnyController::from_scenario(s);
+    let mut col = Collector::on_clock(s, rec.clock());
+    let mut records = vec![Record::Event(RunEvent::Started { ticks: s.ticks() })];
+    let answered = rec.answered();
+    let recorded_tau: BTreeMap<u32, [f64; 2]> = rec
+        .inputs
+        .iter()
+        .filter_map(|i| match i {
+            BoardInput::Command { command, .. } => Some((command.tick, command.tau_nm)),
+            _ => None,
+        })
+        .collect();
+    let mut tau_of: BTreeMap<u32, [f64; 2]> = BTreeMap::new();
+    let mut first: Option<Difference> = None;
+    fn note(d: Difference, first: &mut Option<Difference>) {
+        first.get_or_insert(d);
+    }
+    let mut missing = 0;
+    let mut next_input = 0;
+    let mut board_end: Option<EndReason> = None;
+    let mut j = 0;
+    loop {
+        // the controller's answer to sample j, when the run's controller answered it
+        if commands == Commands::Recomputed && answered.contains(&j) {
+            if let Ok(out) = ctl.step(&board.latch()) {
+                tau_of.insert(j, out.command.tau_nm);
+                if let Some(mut tr) = out.trace {
+                    if let Some(r) = rec.traces.get(&j) {
+                        // the controller's own measurements of the run
+                        (tr.compute_ns, tr.rejected) = (r.compute_ns, r.rejected);
+                    }
+                    records.push(Record::Trace(tr));
+                }
+                if let Some(t) = recorded_tau.get(&j) {
+                    if bits(t) != bits(&out.command.tau_nm) && (s.controller == rec.scenario.controller) {
+                        let d = Difference {
+                            tick: j,
+                            what: "command tau_nm".into(),
+                            recorded: format!("{t:?}"),
+                            rerun: format!("{:?}", out.command.tau_nm),
+                        };
+                        note(d, &mut first);
+                    }
+                }
+            }
+        } else if commands == Commands::Recorded {
+            if let Some(tr) = rec.traces.get(&j) {
+                records.push(Record::Trace(*tr));
+            }
+        }
+        let recorded = rec.statuses.get(&j);
+        let (lateness, rtt, injected) = recorded.map_or((0, 0, 0), |r| (r.lateness_ns, r.rtt_ns, r.injected_ns));
+        let status = board.status(lateness, rtt, injected);
+        match recorded {
+            Some(r) => {
+                if let Some(d) = status_difference(r, &status) {
+                    note(d, &mut first);
+                }
+            }
+            None => missing += 1,
+        }
+        records.push(Record::Status(status));
+        if board_end.is_some() {
+            break;
+        }
+        while let Some(input) = rec.inputs.get(next_input).filter(|i| i.board_tick() == j) {
+            let tau = match input {
+                BoardInput::Command { command, .. } if commands == Commands::Recomputed => {
+                    tau_of.get(&command.tick).copied()
+                }
+                _ => None,
+            };
+            board.replay(input, tau);
+            next_input += 1;
+        }
+        records.extend(board.take_inputs().into_iter().map(Record::Input));
+        if j >= rec.horizon {
+            break;
+        }
+        if board.fault_tick().is_some() {
+            board_end = Some(EndReason::ControllerFault);
+            board.advance();
+        } else if board.advance().diverged {
+            board_end = Some(EndReason::Diverged);
+        }
+        j += 1;
+    }
+    let n = s.ticks();
+    let mut reason = match (board_end, &rec.end) {
+        (Some(r), _) => r,
+        (None, _) if j == n => EndReason::Complete,
+        // the recording ends the run here, for a reason of the run's (a stop, a peer
+        // lost), or for one of its board's that this rerun did not meet: it has no timing
+        // beyond
+        (None, Some((_, r, _))) if !matches!(r, EndReason::Diverged | EndReason::ControllerFault) => *r,
+        (None, _) => EndReason::Stopped,
+    };
+    if reason == EndReason::Complete && !board.applied_any() && n > 0 {
+        reason = EndReason::NoCommand;
+    }
+    let mut counters = rec.end.map(|(_, _, c)| c).unwrap_or_default();
+    let recorded_rejected = counters.commands_rejected;
+    board.settle_counters(&mut counters);
+    // the plant process's own rejections (payloads that did not decode) are the run's
+    let board_rejected = board.rejected;
+    counters.commands_rejected =
+        recorded_rejected - base_board_rejected.unwrap_or(board_rejected).min(recorded_rejected) + board_rejected;
+    if let Some((_, r, _)) = &rec.end {
+        if *r != reason && first.is_none() && s.controller == rec.scenario.controller {
+            first = Some(Difference {
+                tick: j,
+                what: "end of the trial".into(),
+                recorded: r.describe().into(),
+                rerun: reason.describe().into(),
+            });
+        }
+    }
+    board.end_inputs();
+    records.extend(board.take_inputs().into_iter().map(Record::Input));
+    records.push(Record::Event(RunEvent::Done {
+        last_tick: j,
+        complete: reason == EndReason::Complete,
+        reason,
+        counters,
+    }));
+    for r in &records {
+        col.handle(r, 0);
+    }
+    col.flush();
+    let outcome = if s.controller == rec.scenario.controller { rec.outcome.clone() } else { None };
+    let summary = col.summary(outcome);
+    Rerun {
+        commands,
+        summary,
+        records,
+        collector: col,
+        last_tick: j,
+        first_difference: first,
+        missing_statuses: missing,
+        board_rejected,
+    }
+}
+
+/// Reproduces a recorded run: its commands recomputed by the scenario's law; if the
+/// run's very first command is not that law's, the controller was not the bench's, and
+/// its recorded commands are replayed instead.
+pub fn reproduce(rec: &Recorded) -> Rerun {
+    let r = rerun(rec, &rec.scenario, Commands::Recomputed, None);
+    let first_answer = rec.answered().into_iter().next();
+    match &r.first_difference {
+        Some(d) if d.what == "command tau_nm" && Some(d.tick) == first_answer => {
+            rerun(rec, &rec.scenario, Commands::Recorded, None)
+        }
+        _ => r,
+    }
+}
+
+/// What `law` (and the rest of `s`'s controller section) would have done under the
+/// run's timing.
+pub fn counterfactual(rec: &Recorded, base: &Rerun, s: &Scenario) -> Rerun {
+    rerun(rec, s, Commands::Recomputed, Some(base.board_rejected))
+}
+
+/// The summaries' fields that must be equal for a reproduction: all but the monitor's
+/// own observations (its wall time, the payloads it dropped).
+pub fn summary_difference(recorded: &serde_json::Value, rerun: &serde_json::Value) -> Option<Difference> {
+    let (Some(a), Some(b)) = (recorded.as_object(), rerun.as_object()) else {
+        return Some(Difference { tick: 0, what: "summary".into(), recorded: "?".into(), rerun: "?".into() });
+    };
+    const MONITOR_OWN: [&str; 1] = ["wall_s"];
+    for (k, va) in a {
+        if MONITOR_OWN.contains(&k.as_str()) {
+            continue;
+        }
+        let mut vb = b.get(k).cloned().unwrap_or(serde_json::Value::Null);
+        let mut va = va.clone();
+        if k == "messages" {
+            for v in [&mut va, &mut vb] {
+                if let Some(o) = v.as_object_mut() {
+                    o.remove("rejected");
+                }
+            }
+        }
+        if va != vb {
+            return Some(Difference {
+                tick: 0,
+                what: format!("summary {k}"),
+                recorded: va.to_string(),
+                rerun: vb.to_string(),
+            });
+        }
+    }
+    None
+}
+
+/// The recorded summary of a run folder: its summary.json, else re-derived from the
+/// recording (a monitor killed before writing it).
+pub fn recorded_summary(rec: &Recorded, dir: &Path) -> anyhow::Result<serde_json::Value> {
+    let file = if dir.is_dir() { dir.join(hil_monitor::process::SUMMARY_FILE) } else { PathBuf::new() };
+    if file.is_file() {
+        let text = std::fs::read_to_string(&file).with_context(|| format!("reading {}", file.display()))?;
+        return serde_json::from_str(&text).map_err(|e| bad(&file, format!("not a summary: {e}")));
+    }
+    let (summary, _) = hil_monitor::process::replay(&rec.path)?;
+    Ok(serde_json::to_value(summary)?)
+}
+
+/// The scenario of a counterfactual: the recorded one with the controller section of
+/// `with` (law, gains, model error, velocity, arithmetic).
+pub fn with_controller(rec: &Scenario, law: Option<Law>, from: Option<&Scenario>) -> Scenario {
+    let mut s = rec.clone();
+    if let Some(f) = from {
+        s.controller = f.controller.clone();
+    }
+    if let Some(l) = law {
+        s.controller.law = l;
+    }
+    s
+}
