@@ -12,7 +12,7 @@
 
 use hil_common::hist::LatencyHist;
 use hil_common::session::RoleArgs;
-use hil_common::wire::{Command, ControllerTrace, Sample, decode, encode};
+use hil_common::wire::{Command, ControllerTrace, Sample, decode, decode_unvalidated, encode};
 use hil_controller::{Step, StepError, StepOutput};
 use std::io::{Read, Write};
 use std::sync::{Arc, Mutex};
@@ -218,7 +218,9 @@ impl Step for BoardStep {
                 (true, _) => deadline.min(Instant::now() + Duration::from_millis(2)),
             };
             let Some(frame) = self.link.recv(until) else { break };
-            if let Ok(c) = decode::<Command>(&frame) {
+            // a sound frame goes on even if its torque is not finite: the plant never
+            // applies it, and ends the trial "controller fault" (the board is faulty)
+            if let Ok(c) = decode_unvalidated::<Command>(&frame) {
                 match c.tick.cmp(&sample.tick) {
                     std::cmp::Ordering::Equal => command = Some(c),
                     _ => r.late += 1,
@@ -254,9 +256,16 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<BridgeReport> {
         sends_traces: None,
         report: report.clone(),
     };
-    hil_controller::serve(step, &args.role)?;
+    // the board's waits block: off Zenoh's receive thread, so that the plant's end is
+    // heard at once and nothing is forwarded after it
+    let served = hil_controller::serve_blocking(step, &args.role);
     let (mut r, hist) = report.lock().map(|g| g.clone()).unwrap_or_default();
     r.bridge_us = hist.percentiles_us();
+    if let Err(e) = served {
+        // what the board did reaches the log whatever ended the bridge
+        hil_common::report!("hilbench bridge: {}", serde_json::to_string(&r).unwrap_or_default());
+        return Err(e);
+    }
     Ok(r)
 }
 

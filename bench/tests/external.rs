@@ -69,6 +69,10 @@ fn python_pd_plus_in_real_time_completes() {
     // machine under the interpreter (20 ms, seen once) trips the watchdog and gives 0.36
     assert!(s["l2_true_rad_s"].as_f64().unwrap() < 1.0, "it tracks: {s}");
     println!("python pd+ real time: rtt {} L2 {}", s["rtt_us"], s["l2_true_rad_s"]);
+    // a controller of one's own: its run reruns exactly too (its commands recomputed if
+    // they are the bench's law's bit for bit, else replayed as recorded)
+    let j = assert_reruns_exactly(&r.dir, &s);
+    println!("python pd+ rerun: commands {}", j["commands"]);
 }
 
 /// A Rust law of one's own (controller/examples/pi_law.rs, built by `cargo test` with the
@@ -153,6 +157,15 @@ fn the_plants_protections_hold_against_faulty_external_controllers() {
     let r = run("ext-silent", &[&rt[..], &[&faulty("silent")]].concat(), TIMEOUT);
     let s = r.expect_summary();
     assert!(s["outcome"].as_str().unwrap().starts_with("aborted: no command received"), "{s}");
+    // silent in lockstep: the plant's own decision after its 10-s wait, with its end
+    // event (the monitor does not read it as a plant lost)
+    let ls = ["--controller", "pd-plus", "--clock", "lockstep", "--duration", "1", "--controller-cmd"];
+    let r = run("ext-silent-ls", &[&ls[..], &[&faulty("silent")]].concat(), TIMEOUT);
+    let s = r.expect_summary();
+    assert_eq!(s["outcome"], "aborted: the controller stopped answering (lockstep waits 10 s for each answer)", "{s}");
+    assert_eq!(r.status.and_then(|s| s.code()), Some(3), "{}", r.stderr);
+    let plant_log = std::fs::read_to_string(r.dir.join("plant.log")).unwrap();
+    assert!(plant_log.contains("no command for samples [0]"), "{plant_log}");
     // every answer 8 ms late (more than three ticks): each counted late and applied by
     // the actuation rule, the round trip shows the lag (the watchdog trips only where a
     // gap between fresh commands exceeds W ticks, which the lag may or may not make)
@@ -254,4 +267,85 @@ fn a_board_without_traces_keeps_up_and_its_measured_l2_is_null() {
     let p50 = s["rtt_us"]["p50"].as_f64().unwrap();
     assert!(p50 < 20_000.0, "round trip p50 {p50} us");
     assert!(s["link"]["commands_late"].as_u64().unwrap() < 120, "{}", s["link"]);
+}
+
+/// Starts bench/tests/python/board.py over UDP with `env`, for `scenario`; returns it, its
+/// port and its stdout (after the port line).
+fn udp_board(
+    scenario: &std::path::Path,
+    env: &[(&str, &str)],
+) -> (std::process::Child, String, std::io::BufReader<std::process::ChildStdout>) {
+    use std::io::BufRead;
+    let mut board = Command::new(support::python());
+    board.arg(repo().join("bench/tests/python/board.py")).args(["udp", "0"]).arg(scenario);
+    for (k, v) in env {
+        board.env(k, v);
+    }
+    let mut board = board.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let mut out = std::io::BufReader::new(board.stdout.take().unwrap());
+    let mut port = String::new();
+    out.read_line(&mut port).unwrap();
+    (board, port.trim().to_owned(), out)
+}
+
+fn bridge_cmd(port: &str) -> String {
+    format!(
+        "hilbench bridge --bench-id $HILBENCH_BENCH_ID --scenario $HILBENCH_SCENARIO --connect $HILBENCH_CONNECT --udp 127.0.0.1:{port}"
+    )
+}
+
+/// A board that never answers: the trial ends "no command received", and the bridge
+/// forwards nothing after the plant's end (its waits for the board no longer hold up
+/// the end event), stops by itself, and its report reaches the log.
+#[test]
+fn the_bridge_stops_at_the_plants_end_whatever_the_board_does() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = run_dir("bridge-silent-board");
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, "duration_s = 2.0\nclock = \"realtime\"\n").unwrap();
+    let (mut board, port, out) = udp_board(&scenario, &[("HILBENCH_BOARD_SILENT", "1")]);
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in out.lines().map_while(Result::ok) {
+            let _ = tx.send((std::time::Instant::now(), line));
+        }
+    });
+    let bridge = bridge_cmd(&port);
+    let r = run("bridge-silent", &["--duration", "2", "--clock", "realtime", "--controller-cmd", &bridge], TIMEOUT);
+    let ended = std::time::Instant::now();
+    std::thread::sleep(Duration::from_millis(1500));
+    let _ = board.kill();
+    let _ = board.wait();
+    let s = r.expect_summary();
+    assert!(s["outcome"].as_str().unwrap().starts_with("aborted: no command received"), "{s}");
+    let got: Vec<(std::time::Instant, String)> = rx.try_iter().collect();
+    assert!(!got.is_empty(), "the board got samples");
+    let after = got.iter().filter(|(t, _)| *t > ended).count();
+    assert_eq!(after, 0, "samples forwarded after the launcher ended: {after}");
+    let log = std::fs::read_to_string(r.dir.join("controller.log")).unwrap();
+    assert!(!r.stderr.contains("killed"), "the bridge stopped by itself: {}", r.stderr);
+    let report = log.lines().find_map(|l| l.strip_prefix("hilbench bridge: ")).unwrap_or_else(|| panic!("{log}"));
+    let report: serde_json::Value = serde_json::from_str(report).unwrap();
+    assert_eq!(report["answered"], 0, "{report}");
+    assert!(report["unanswered"].as_u64().unwrap() >= 1, "{report}");
+}
+
+/// A board that sends a NaN torque: the documented "non-finite torque" end, not a
+/// silent drop at the bridge.
+#[test]
+fn a_nan_from_a_board_ends_the_trial_as_a_controller_fault() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = run_dir("bridge-nan-board");
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, "duration_s = 2.0\nclock = \"lockstep\"\n").unwrap();
+    let (mut board, port, _out) = udp_board(&scenario, &[("HILBENCH_BOARD_NAN_AT", "100")]);
+    let bridge = bridge_cmd(&port);
+    let r = run("bridge-nan", &["--duration", "2", "--clock", "lockstep", "--controller-cmd", &bridge], TIMEOUT);
+    let _ = board.kill();
+    let _ = board.wait();
+    let s = r.expect_summary();
+    assert_eq!(s["outcome"], "aborted: the controller sent a non-finite or out-of-range torque", "{s}");
+    assert_eq!(r.status.and_then(|st| st.code()), Some(3));
+    assert!(s["ticks"].as_u64().unwrap() <= 102, "{s}");
 }

@@ -137,6 +137,57 @@ fn a_controller_command_that_leaves_a_process_behind_does_not_hang_the_launcher(
     assert!(left.is_empty(), "left running: {left:?}");
 }
 
+/// A controller command that exits at once with status 0 (`true`): the launcher says
+/// so and ends the run well before the plant's 30-s wait for a controller runs out.
+#[test]
+fn a_controller_command_that_exits_at_once_is_named() {
+    let start = Instant::now();
+    let r = run(
+        "exits-at-once",
+        &["--clock", "lockstep", "--duration", "1", "--controller-cmd", "true"],
+        Duration::from_secs(90),
+    );
+    assert!(start.elapsed() < Duration::from_secs(25), "took {:?}: {}", start.elapsed(), r.stderr);
+    assert_eq!(r.status.and_then(|s| s.code()).map(|c| c != 0), Some(true), "{}", r.stderr);
+    assert!(r.stderr.contains("the controller command exited (status 0)"), "{}", r.stderr);
+}
+
+/// SIGKILL of the launcher (no handler runs): a background child of the controller
+/// command does not outlive it, nor do the roles.
+#[test]
+fn nothing_outlives_a_launcher_killed_by_sigkill() {
+    let marker = "876.5432";
+    let cmd = format!(
+        "sleep {marker} & exec hilbench controller --bench-id $HILBENCH_BENCH_ID --scenario $HILBENCH_SCENARIO --connect $HILBENCH_CONNECT"
+    );
+    let started = start("killed-launcher", &["--clock", "realtime", "--duration", "20", "--controller-cmd", &cmd]);
+    let pids: Vec<i32> = started.pids.values().copied().collect();
+    std::thread::sleep(Duration::from_millis(1500));
+    let sleeping = || -> Vec<(i32, String)> {
+        let me = format!("sleep {marker}");
+        processes_with(&[&me]).into_iter().filter(|(_, c)| c.trim() == me).collect()
+    };
+    assert_eq!(sleeping().len(), 1, "the background child runs");
+    let Started { mut child, .. } = started;
+    let _ = child.kill(); // SIGKILL
+    let _ = child.wait();
+    // the roles stop on SIGTERM; the guardian SIGKILLs what is left after 10 s
+    let deadline = Instant::now() + Duration::from_secs(15);
+    let alive = |pid: i32| std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "));
+    let mut left = sleeping();
+    while Instant::now() < deadline && (!left.is_empty() || pids.iter().any(|p| alive(*p))) {
+        std::thread::sleep(Duration::from_millis(100));
+        left = sleeping();
+    }
+    for (pid, _) in &left {
+        // SAFETY: kill(2) on what this test's command started, to leave nothing behind
+        unsafe { libc::kill(*pid, libc::SIGKILL) };
+    }
+    assert!(left.is_empty(), "left running after the launcher's SIGKILL: {left:?}");
+    let roles: Vec<&i32> = pids.iter().filter(|p| alive(**p)).collect();
+    assert!(roles.is_empty(), "roles left running: {roles:?}");
+}
+
 /// A `--foxglove` address that is not one is bad input, found before anything starts.
 #[test]
 fn a_bad_foxglove_address_is_refused_before_the_run() {

@@ -180,7 +180,9 @@ fn roles_in_three_namespaces_through_a_router() {
     let rtt = &rt["rtt_us"];
     println!("real time across the namespaces: rtt {rtt}, tick jitter {}", rt["tick_jitter_us"]);
     assert!(rtt["p50"].as_f64().unwrap() > 0.0 && rtt["count"].as_u64().unwrap() > 3000, "{rtt}");
-    assert!(rt["messages"]["lost"].as_u64().unwrap() <= 1, "{}", rt["messages"]);
+    assert_eq!(rt["messages"]["lost"], 0, "{}", rt["messages"]);
+    // the run across hosts reruns exactly under the timing its plant recorded
+    assert_reruns_exactly(&dir.join("ns-realtime-run"), &rt);
 }
 
 /// The same coordination on loopback, without root: three roles started by hand, the

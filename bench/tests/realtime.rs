@@ -73,18 +73,6 @@ fn tracks_like_lockstep(law: &str) {
     assert!(misses <= 40, "{misses} deadline misses: {}", live["tick_jitter_us"]);
 }
 
-/// `hilbench rerun DIR --json`: the run reproduced bit for bit, its summary's figures
-/// identical to the live one's.
-fn assert_reruns_exactly(dir: &std::path::Path, live: &serde_json::Value) {
-    let out = std::process::Command::new(HILBENCH).args(["rerun", "--json"]).arg(dir).output().unwrap();
-    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
-    assert_eq!(out.status.code(), Some(0), "{j}\n{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(j["reproduced"], true, "{j}");
-    for k in TRACKING_KEYS {
-        assert_eq!(j["summary"][k], live[k], "{k}");
-    }
-}
-
 /// SIGKILL the controller mid-run: the plant is safe within W ticks of the last command
 /// that took effect, the launcher names the dead process and exits non-zero, and the
 /// summary up to the crash is written.

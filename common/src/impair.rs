@@ -191,9 +191,20 @@ impl LinkSpec {
         let mut i = 0;
         let next_is_value = |i: usize, f: &dyn Fn(&str) -> bool| words.get(i).is_some_and(|w| f(w));
         let is_duration = |w: &str| w.starts_with(|c: char| c.is_ascii_digit() || c == '.') && !w.ends_with('%');
+        let mut seen: Vec<&str> = Vec::new();
         while i < words.len() {
             let w = words[i];
             i += 1;
+            // each keyword once: a second one would silently replace the first
+            if matches!(w, "delay" | "distribution" | "loss" | "duplicate" | "reorder") {
+                if seen.contains(&w) {
+                    return Err(err(
+                        w,
+                        "given twice (each of delay, distribution, loss, duplicate, reorder at most once)",
+                    ));
+                }
+                seen.push(w);
+            }
             match w {
                 "delay" => {
                     let d = words.get(i).ok_or_else(|| err(w, "needs a duration"))?;
@@ -416,6 +427,15 @@ mod tests {
         let mut v = x.to_vec();
         v.sort_by(f64::total_cmp);
         v[((v.len() - 1) as f64 * q) as usize]
+    }
+
+    #[test]
+    fn a_repeated_word_is_refused() {
+        for spec in ["delay 1ms delay 2ms", "loss 1% loss 2%", "delay 1ms reorder 5% reorder 1%"] {
+            let e = LinkSpec::parse(spec).unwrap_err();
+            assert!(e.why.contains("given twice"), "{spec}: {e}");
+        }
+        assert!(LinkSpec::parse("delay 1ms 1ms distribution uniform loss 2%").is_ok());
     }
 
     #[test]

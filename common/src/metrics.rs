@@ -259,7 +259,13 @@ fn null_is_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Er
 /// The run summary: printed by `sim`, written as `summary.json` by the monitor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
+    /// The scenario's law: the bench's controller ran it, unless `controller_command` says
+    /// another controller stood in.
     pub controller: Law,
+    /// The controller that was not the bench's own: the `--controller-cmd` command, or
+    /// "external" (`--external-controller`); absent for the bench's own controller.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller_command: Option<String>,
     pub clock: RunClock,
     pub duration_s: f64,
     pub ticks: u32,
@@ -289,7 +295,10 @@ impl Summary {
              max |error|       {:.4}, {:.4} rad/s  ({:.2} %, {:.2} % of max |qd'|)\n\
              saturated ticks   {}, {}\nwatchdog trips    {} ({} safe ticks)\n\
              links             samples lost {}, duplicated {}, stale {}; commands lost {}, duplicated {}, stale {}, late {}\n",
-            self.controller.name(),
+            match &self.controller_command {
+                Some(c) => format!("{c} (not the bench's; the scenario's law: {})", self.controller.name()),
+                None => self.controller.name().to_owned(),
+            },
             self.clock,
             self.outcome,
             self.duration_s,

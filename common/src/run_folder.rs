@@ -36,8 +36,10 @@ pub enum FolderError {
     NotEmpty { path: PathBuf, files: String },
     #[error("run folder {0}: exists and is not a folder")]
     NotAFolder(PathBuf),
-    #[error("run folder {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    /// (`cause`, not a `source`: the message carries it, and a chain printed with `{:#}`
+    /// would say it twice)
+    #[error("run folder {path}: {cause}")]
+    Io { path: PathBuf, cause: std::io::Error },
 }
 
 impl FolderError {
@@ -55,7 +57,7 @@ pub struct RunFolder {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> FolderError + '_ {
-    move |source| FolderError::Io { path: path.to_owned(), source }
+    move |cause| FolderError::Io { path: path.to_owned(), cause }
 }
 
 impl RunFolder {
@@ -98,7 +100,7 @@ impl RunFolder {
         if unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
             let err = std::io::Error::last_os_error();
             if err.raw_os_error() != Some(libc::EWOULDBLOCK) {
-                return Err(FolderError::Io { path: lock_path, source: err });
+                return Err(FolderError::Io { path: lock_path, cause: err });
             }
             let mut holder = String::new();
             let _ = lock.read_to_string(&mut holder);
@@ -123,7 +125,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FolderError> {
     let written = File::create(&tmp).and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()));
     if let Err(e) = written {
         let _ = std::fs::remove_file(&tmp);
-        return Err(FolderError::Io { path: path.to_owned(), source: e });
+        return Err(FolderError::Io { path: path.to_owned(), cause: e });
     }
     std::fs::rename(&tmp, path).map_err(io(path))
 }

@@ -378,8 +378,10 @@ pub enum ScenarioError {
     Invalid { field: String, message: String },
     #[error("scenario file {path}: {message}")]
     Parse { path: String, message: String },
-    #[error("scenario file {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    /// (`cause`, not a `source`: the message carries it, and a chain printed with `{:#}`
+    /// would say it twice)
+    #[error("scenario file {path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
     /// A command-line value outside the scenario (e.g. `--bench-id`).
     #[error("--{flag}: {message}")]
     Flag { flag: String, message: String },
@@ -418,14 +420,36 @@ fn finite_in(field: &str, x: f64, lo: f64, hi: f64, what: &str) -> Result<(), Sc
     }
 }
 
+/// Joints of the arm: the length of every array of a scenario.
+pub const JOINTS: usize = 2;
+
+/// The first array of `v` (a key path below `prefix`) whose length is not [`JOINTS`].
+fn arrays_of_wrong_length(v: &toml::Value, prefix: &str) -> Option<(String, usize)> {
+    match v {
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
+            let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+            arrays_of_wrong_length(v, &key)
+        }),
+        toml::Value::Array(a) if a.len() != JOINTS => Some((prefix.to_owned(), a.len())),
+        _ => None,
+    }
+}
+
 impl Scenario {
     pub fn from_toml_str(text: &str, path: &str) -> Result<Scenario, ScenarioError> {
-        toml::from_str(text).map_err(|e| ScenarioError::Parse { path: path.into(), message: e.to_string() })
+        let parse = |message: String| ScenarioError::Parse { path: path.into(), message };
+        let doc: toml::Value = toml::from_str(text).map_err(|e: toml::de::Error| parse(e.to_string()))?;
+        // every array of a scenario is one value per joint: a third element would be
+        // dropped without a word by the fixed-size fields
+        if let Some((key, n)) = arrays_of_wrong_length(&doc, "") {
+            return Err(parse(format!("`{key}`: expected {JOINTS} values (one per joint), got {n}")));
+        }
+        toml::from_str(text).map_err(|e| parse(e.to_string()))
     }
 
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { path: p.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|cause| ScenarioError::Io { path: p.clone(), cause })?;
         Self::from_toml_str(&text, &p)
     }
 
@@ -612,6 +636,18 @@ mod tests {
         assert_eq!(s.ticks(), 4000);
         assert_eq!(s.controller.gains().kv, [63.25, 15.0]);
         assert_eq!(Law::InverseDynamics.paper_gains().ki, [1000.0, 5000.0]);
+    }
+
+    #[test]
+    fn an_array_of_another_length_is_refused_naming_its_key() {
+        for (text, key) in [
+            ("[sensor]\nencoder_counts = [1, 2, 3]\n", "sensor.encoder_counts"),
+            ("[friction]\ncoulomb_nm = [1.0]\n", "friction.coulomb_nm"),
+        ] {
+            let e = Scenario::from_toml_str(text, "s.toml").unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains("expected 2 values"), "{e}");
+        }
+        assert!(Scenario::from_toml_str("[sensor]\nencoder_counts = [1, 2]\n", "s.toml").is_ok());
     }
 
     #[test]

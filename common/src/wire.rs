@@ -319,11 +319,14 @@ pub enum EndReason {
     /// Lockstep: the controller answered a sample the plant never sent, and not the
     /// plant's (a forged sample on the bench's keys made it skip them as stale).
     ForgedSample,
+    /// Lockstep: the controller's token is there, but it did not answer a sample within
+    /// the plant's wait (a hung controller, or a board that sends nothing that decodes).
+    NoAnswer,
 }
 
 impl EndReason {
     /// Every reason, in declaration order.
-    pub const ALL: [EndReason; 11] = [
+    pub const ALL: [EndReason; 12] = [
         EndReason::Complete,
         EndReason::ControllerLost,
         EndReason::MonitorLost,
@@ -335,6 +338,7 @@ impl EndReason {
         EndReason::SecondController,
         EndReason::SecondMonitor,
         EndReason::ForgedSample,
+        EndReason::NoAnswer,
     ];
 
     pub fn describe(self) -> &'static str {
@@ -349,6 +353,7 @@ impl EndReason {
             EndReason::SecondPlant => "aborted: a second plant joined the bench",
             EndReason::SecondController => "aborted: a second controller joined the bench",
             EndReason::SecondMonitor => "aborted: a second monitor joined the bench",
+            EndReason::NoAnswer => "aborted: the controller stopped answering (lockstep waits 10 s for each answer)",
             EndReason::ForgedSample => {
                 "aborted: the controller answered a sample the plant never sent (a forged sample on the bench's keys; \
                  the secure profile keeps forgers out)"

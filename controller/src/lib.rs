@@ -17,4 +17,4 @@ pub mod process;
 pub use api::{Law, LawStep, LawTick, Step};
 pub use control::{AnyController, ControllerConfig, StepError, StepOutput};
 #[cfg(feature = "zenoh")]
-pub use process::{role_from_env, serve, serve_law};
+pub use process::{role_from_env, serve, serve_blocking, serve_law};

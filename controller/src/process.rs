@@ -105,7 +105,28 @@ impl Answerer {
 
 /// Serves `ctl` as the controller of the bench `role` names, until the plant ends the
 /// trial: each sample is handled in Zenoh's receive callback.
-pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
+pub fn serve<S: Step>(ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
+    serve_with(ctl, role, Handling::InCallback)
+}
+
+/// Serves a `ctl` that may block for long on each sample (a board behind `hilbench
+/// bridge`): samples are handled in a thread of their own, in order, so that Zenoh's
+/// receive thread stays free and the plant's end event is heard at once (then the
+/// samples still queued are dropped, none is sent after the end).
+pub fn serve_blocking<S: Step>(ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
+    serve_with(ctl, role, Handling::Worker)
+}
+
+/// Where the samples are handled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Handling {
+    /// In Zenoh's receive callback: no thread hand-over on the loop's path.
+    InCallback,
+    /// In a worker thread fed by the callback.
+    Worker,
+}
+
+fn serve_with<S: Step>(mut ctl: S, role: &RoleArgs, handling: Handling) -> anyhow::Result<()> {
     let (s, keys) = role.load()?;
     let args = ControllerArgs { role: role.clone() };
     let session = args.role.net.open()?;
@@ -126,7 +147,25 @@ pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
         last_tick: s.ticks(),
         nan_from: fault_nan_tick()?,
     };
-    let _sample_sub = subscribe(&session, keys.sample(), move |bytes| answer.answer(&mut ctl, bytes))?;
+    let _sample_sub = match handling {
+        Handling::InCallback => subscribe(&session, keys.sample(), move |bytes| answer.answer(&mut ctl, bytes))?,
+        Handling::Worker => {
+            let (tx, rx) = std::sync::mpsc::channel::<Vec<u8>>();
+            let serving = answer.serving.clone();
+            std::thread::Builder::new().name("answer".into()).spawn(move || {
+                // ends when the subscriber (the sender) is dropped
+                while let Ok(bytes) = rx.recv() {
+                    if serving.load(Ordering::Relaxed) {
+                        answer.answer(&mut ctl, &bytes);
+                    }
+                }
+            })?;
+            subscribe(&session, keys.sample(), move |bytes| {
+                let _ = tx.send(bytes.to_vec());
+            })?
+        }
+    };
+    let stop_serving = serving.clone();
     let (done, started) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicBool::new(false)));
     let (d, st) = (done.clone(), started.clone());
     let _event_sub = subscribe(&session, keys.event(), move |bytes| match decode::<RunEvent>(bytes) {
@@ -144,6 +183,8 @@ pub fn serve<S: Step>(mut ctl: S, role: &RoleArgs) -> anyhow::Result<()> {
             anyhow::bail!("publishing failed: {e}");
         }
         if done.load(Ordering::Relaxed) {
+            // nothing more goes to the plant (or a board) after the end
+            stop_serving.store(false, Ordering::Relaxed);
             return Ok(());
         }
         match follower.check(started.load(Ordering::Relaxed))? {

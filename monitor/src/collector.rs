@@ -79,6 +79,8 @@ pub struct Collector {
     traced: Vec<u64>,
     /// The plant's last input ([`BoardInput::End`]) has arrived.
     inputs_ended: bool,
+    /// What the controller was when it was not the bench's own ([`Summary`]).
+    pub controller_command: Option<String>,
 }
 
 impl Collector {
@@ -124,6 +126,7 @@ impl Collector {
             pending: std::collections::BTreeMap::new(),
             traced: Vec::new(),
             inputs_ended: false,
+            controller_command: None,
         }
     }
 
@@ -384,6 +387,7 @@ impl Collector {
         let degraded = self.degraded(&tracking, trips, &c, ticks_run, reason == EndReason::Complete);
         Summary {
             controller: self.controller,
+            controller_command: self.controller_command.clone(),
             clock: self.clock,
             duration_s: self.duration_s,
             ticks: if reason == EndReason::Complete { self.ticks } else { ticks_run },

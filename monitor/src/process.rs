@@ -46,6 +46,11 @@ pub struct MonitorArgs {
     /// The launcher owns the run folder (it holds the folder's lock for this run).
     #[arg(long, hide = true)]
     pub folder_owned_by_launcher: bool,
+    /// The controller is not the bench's own: this says what it was (the launcher's
+    /// `--controller-cmd` command, or "external"); into the summary's
+    /// `controller_command`.
+    #[arg(long, value_name = "TEXT")]
+    pub controller_command: Option<String>,
 }
 
 impl MonitorArgs {
@@ -65,6 +70,9 @@ impl MonitorArgs {
         }
         if let Some(addr) = &self.foxglove {
             a.extend(["--foxglove".into(), addr.clone()]);
+        }
+        if let Some(c) = &self.controller_command {
+            a.extend(["--controller-command".into(), c.clone()]);
         }
         a
     }
@@ -118,6 +126,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
     let t0 = follower.plant_seen();
     let ns = |t: Instant| t.saturating_duration_since(t0).as_nanos() as u64;
     let mut col = Collector::new(&s);
+    col.controller_command.clone_from(&args.controller_command);
     let mut ended: Option<(Instant, u32)> = None;
     let mut cut: Option<Cut> = None;
     loop {

@@ -397,7 +397,9 @@ impl Board {
                     next.dq_rad_s[i] = 0.0;
                 }
             }
-            if !next.is_finite() {
+            // a state past the encoders' 32-bit range is one no sample can tell: the
+            // run has left what the bench emulates (the end reads "diverged")
+            if !next.is_finite() || !self.cfg.encoder.holds([next.q_rad[0], next.q_rad[1]]) {
                 self.diverge();
                 break;
             }
@@ -485,6 +487,19 @@ mod tests {
         b.deliver(cmd(b.tick(), 20.0), now);
         let r = b.advance();
         assert!(!r.safe && b.status(0, 0, 0).tau_applied_nm[0] == 20.0);
+    }
+
+    /// An arm driven past the encoders' 32-bit range is diverged, not "complete" with a
+    /// stuck counter and a zero measured velocity.
+    #[test]
+    fn leaving_the_encoders_range_is_a_divergence() {
+        let mut cfg = BoardConfig::from_scenario(&Scenario::default());
+        cfg.initial = ArmState { q_rad: Vector2::new(13_170.0, 0.0), dq_rad_s: Vector2::new(100.0, 0.0) };
+        cfg.coulomb = Coulomb { fc_nm: [0.0; 2], fs_nm: [0.0; 2], vs_rad_s: cfg.coulomb.vs_rad_s };
+        let mut b = Board::new(cfg);
+        let diverged = (0..400).map(|_| b.advance().diverged).any(|d| d);
+        assert!(diverged && b.is_safe());
+        assert!(b.state().q_rad[0] < 13_177.0, "held at its last state inside the range");
     }
 
     const W: u32 = hil_common::scenario::DEFAULT_WATCHDOG_TICKS;

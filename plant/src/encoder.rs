@@ -9,6 +9,19 @@ pub struct Encoder {
 }
 
 impl Encoder {
+    /// Whether a 32-bit counter holds the counts of angle q (2^31 counts: about +-13 177
+    /// rad with the paper's 1 024 000 counts per revolution); past it a counter would saturate or
+    /// wrap, and the controller would read a wrong angle and a zero velocity.
+    pub fn holds(&self, q_rad: [f64; 2]) -> bool {
+        match self.counts_per_rev {
+            None => true,
+            Some(n) => (0..2).all(|i| {
+                let c = (q_rad[i] * n[i] as f64 / TAU).floor();
+                c >= f64::from(i32::MIN) && c <= f64::from(i32::MAX)
+            }),
+        }
+    }
+
     /// The counter value for angle q (floor: a counter counts whole edges).
     pub fn read(&self, q_rad: [f64; 2]) -> [i32; 2] {
         match self.counts_per_rev {
@@ -24,6 +37,14 @@ impl Encoder {
 mod tests {
     use super::*;
     use hil_common::wire::counts_to_rad;
+
+    #[test]
+    fn a_32_bit_counter_holds_about_13177_rad() {
+        let e = Encoder { counts_per_rev: Some([1_024_000, 655_360]) };
+        assert!(e.holds([13_176.0, 0.0]) && e.holds([-13_176.0, 0.0]));
+        assert!(!e.holds([13_178.0, 0.0]) && !e.holds([0.0, -1e5]));
+        assert!(Encoder { counts_per_rev: None }.holds([1e9, 1e9]));
+    }
 
     #[test]
     fn quantization_error_is_below_one_count() {

@@ -302,10 +302,12 @@ impl crate::schedule::Port for ZenohPort<'_> {
         if answered_unsent && waited > FORGED_SAMPLE_WAIT {
             return Ok(Some(EndReason::ForgedSample));
         }
-        anyhow::ensure!(
-            waited <= LOCKSTEP_REPLY_TIMEOUT,
-            "no command for samples {missing:?} within {LOCKSTEP_REPLY_TIMEOUT:?}"
-        );
+        if waited > LOCKSTEP_REPLY_TIMEOUT {
+            // the plant's own decision, not a failure of the plant: it ends the trial
+            // with its end event, and says which samples went unanswered
+            report!("plant: no command for samples {missing:?} within {LOCKSTEP_REPLY_TIMEOUT:?}");
+            return Ok(Some(EndReason::NoAnswer));
+        }
         Ok(None)
     }
 

@@ -16,6 +16,7 @@
 
 pub mod affinity;
 pub mod coordinate;
+pub mod guard;
 pub mod ports;
 pub mod roles;
 pub mod secure;
@@ -41,6 +42,11 @@ use std::time::{Duration, Instant};
 pub const WIND_DOWN: Duration = Duration::from_secs(5);
 /// After a stop request (signal), how long the roles get to end the trial cleanly.
 pub const STOP_WIND_DOWN: Duration = Duration::from_secs(10);
+/// A controller command that exited with status 0 while the plant still runs this long
+/// after was no controller of the trial (`true`, a script that started something and
+/// left): the launcher says so and ends the run, instead of waiting for the plant's
+/// 30-s wait for a controller to run out.
+pub const COMMAND_EXIT_GRACE: Duration = Duration::from_secs(10);
 /// Start-up allowance on top of the plant's wait for the other roles and the trial.
 pub const STARTUP_ALLOWANCE: Duration = Duration::from_secs(60);
 /// Lockstep: wall time allowed per tick on top of 3 T (a lockstep tick over processes
@@ -308,6 +314,11 @@ fn role_args(l: &Launch, top: &Topology, i: usize, scenario_path: &std::path::Pa
             overwrite: false,
             foxglove: l.foxglove.clone(),
             folder_owned_by_launcher: true,
+            controller_command: match &l.controller {
+                ControllerSource::Bench => None,
+                ControllerSource::Command(c) => Some(c.clone()),
+                ControllerSource::External => Some("external".into()),
+            },
         }
         .to_args(),
         _ => ControllerArgs { role }.role.to_args(),
@@ -320,6 +331,12 @@ fn role_args(l: &Launch, top: &Topology, i: usize, scenario_path: &std::path::Pa
 fn start(l: &Launch, top: &mut Topology, scenario_path: &std::path::Path) -> anyhow::Result<(Started, usize)> {
     let exe = std::env::current_exe().context("locating hilbench")?;
     let mut started = Started::default();
+    match guard::Guard::start() {
+        Ok(g) => started.guard = Some(g),
+        Err(e) => {
+            report!("hilbench: no guardian process ({e}): a launcher killed by SIGKILL may leave processes behind")
+        }
+    }
     if let Some(sec) = &top.secure {
         let net = NetworkArgs {
             zenoh_config: Some(sec.router_config.clone()),
@@ -328,7 +345,7 @@ fn start(l: &Launch, top: &mut Topology, scenario_path: &std::path::Path) -> any
             ..Default::default()
         };
         let log = l.out.join("router.log");
-        started.roles.push(spawn(&exe, "router", &net.to_args(), &l.env, &log, 0, Default::default())?);
+        started.push(spawn(&exe, "router", &net.to_args(), &l.env, &log, 0, Default::default())?);
         top.router_ep = await_endpoint(started.roles.last_mut().expect("just pushed"), &endpoint_file(l, "router"))?;
     }
     let first_role = started.roles.len();
@@ -359,7 +376,7 @@ fn start(l: &Launch, top: &mut Topology, scenario_path: &std::path::Path) -> any
                 spawn(&exe, name, &args, &l.env, &log, nice, cpus[i])?
             }
         };
-        started.roles.push(role);
+        started.push(role);
         let reports = !matches!((&l.controller, i == CONTROLLER), (ControllerSource::Command(_), true));
         if reports && l.zenoh_config.is_none() && top.secure.is_none() {
             top.endpoints[i] =
@@ -382,6 +399,7 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
     let mut failed = Vec::new();
     let mut wind_down_from: Option<Instant> = None;
     let mut stopped_by = None;
+    let mut command_exit: Option<Instant> = None;
     let mut fail = |r: &mut Role, what: String| {
         let (last_words, log_error) = r.last_words();
         failed.push(Failure { role: r.name.to_owned(), what, log: r.log.clone(), last_words, log_error });
@@ -407,6 +425,22 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
         }
         if roles.iter().all(|r| r.status.is_some()) {
             break;
+        }
+        if let Some(c) = roles.iter().position(|r| r.name == "controller")
+            && matches!(l.controller, ControllerSource::Command(_))
+            && roles[c].status.is_some_and(|st| st.success())
+            && roles[0].status.is_none()
+            && wind_down_from.is_none()
+        {
+            let since = *command_exit.get_or_insert_with(Instant::now);
+            if since.elapsed() > COMMAND_EXIT_GRACE {
+                let why = format!(
+                    "the controller command exited (status 0) while the trial had not ended ({} s later the plant still                      ran): a controller must stay until the plant's end event",
+                    COMMAND_EXIT_GRACE.as_secs()
+                );
+                fail(&mut roles[c], why);
+                wind_down_from = Some(Instant::now());
+            }
         }
         if roles[0].status.is_some() {
             wind_down_from.get_or_insert_with(Instant::now);

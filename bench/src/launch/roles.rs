@@ -192,6 +192,12 @@ impl Role {
 
     /// Kills the role (if it runs) and reaps it; a user's command's whole process group
     /// too, whatever its shell left behind.
+    /// What the guardian must kill of this role: its process group, or its process.
+    pub fn target(&self) -> libc::pid_t {
+        let pid = self.child.id() as libc::pid_t;
+        if self.group { -pid } else { pid }
+    }
+
     pub fn kill(&mut self) -> Option<ExitStatus> {
         if self.group {
             // SAFETY: kill(2) on the process group this role led; ESRCH if it is empty.
@@ -209,6 +215,18 @@ impl Role {
 #[derive(Default)]
 pub struct Started {
     pub roles: Vec<Role>,
+    /// Kills what is left of the roles if the launcher dies ([`super::guard`]).
+    pub guard: Option<super::guard::Guard>,
+}
+
+impl Started {
+    /// A role started: the guardian watches it from now on.
+    pub fn push(&mut self, role: Role) {
+        if let Some(g) = &self.guard {
+            g.watch(role.target());
+        }
+        self.roles.push(role);
+    }
 }
 
 impl Drop for Started {

@@ -107,9 +107,10 @@ struct LawResult {
 }
 
 pub fn rerun_command(args: &RerunArgs) -> anyhow::Result<ExitCode> {
-    let rec = Recorded::read(&args.run)?;
+    let mut rec = Recorded::read(&args.run)?;
     let scenarios = args.scenarios(&rec.scenario)?;
     let recorded = recorded_summary(&rec, &args.run)?;
+    rec.controller_command = recorded.get("controller_command").and_then(|c| c.as_str()).map(str::to_owned);
     let base = reproduce(&rec);
     let base_json = serde_json::to_value(&base.summary)?;
     let mut first = base.first_difference.clone();
@@ -173,7 +174,7 @@ fn text(rec: &Recorded, report: &Report, reruns: &[(Scenario, Rerun)], base: &Re
         rec.horizon + 1
     );
     if base.commands == Commands::Recorded {
-        t += "the run's commands are not the bench's own law's (its first command differs): replayed as recorded\n";
+        t += "the run's controller was not the bench's own: its recorded commands replayed\n";
     }
     match (&rec.partial, &report.first_difference, base.missing_statuses) {
         (Some(why), None, 0) => {

@@ -47,6 +47,9 @@ pub struct Recorded {
     /// the run's end (false: a prefix, and why the rest is missing).
     pub horizon: u32,
     pub partial: Option<String>,
+    /// The run's controller when it was not the bench's (its summary's
+    /// `controller_command`).
+    pub controller_command: Option<String>,
 }
 
 fn bad(path: &Path, why: impl std::fmt::Display) -> anyhow::Error {
@@ -140,6 +143,7 @@ impl Recorded {
             outcome: r.outcome.or_else(|| r.truncated.then_some(Outcome::RecordingCutShort)),
             horizon,
             partial,
+            controller_command: None,
         })
     }
 
@@ -234,6 +238,7 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
     board.record_inputs();
     let mut ctl = AnyController::from_scenario(s);
     let mut col = Collector::on_clock(s, rec.clock());
+    col.controller_command.clone_from(&rec.controller_command);
     let mut records = vec![Record::Event(RunEvent::Started { ticks: s.ticks() })];
     let answered = rec.answered();
     let recorded_tau: BTreeMap<u32, [f64; 2]> = rec
@@ -375,10 +380,13 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
     }
 }
 
-/// Reproduces a recorded run: its commands recomputed by the scenario's law; if the
-/// run's very first command is not that law's, the controller was not the bench's, and
-/// its recorded commands are replayed instead.
+/// Reproduces a recorded run: its commands recomputed by the scenario's law; if the run's
+/// summary says its controller was not the bench's, or its very first command is not
+/// that law's, its recorded commands are replayed instead.
 pub fn reproduce(rec: &Recorded) -> Rerun {
+    if rec.controller_command.is_some() {
+        return rerun(rec, &rec.scenario, Commands::Recorded, None);
+    }
     let r = rerun(rec, &rec.scenario, Commands::Recomputed, None);
     let first_answer = rec.answered().into_iter().next();
     match &r.first_difference {

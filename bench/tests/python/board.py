@@ -6,7 +6,9 @@ answering the frames `hilbench bridge` sends it.
                                   COBS-framed frames (each ended by a 0 byte)
 
 For each sample frame it sends back the command frame, then the trace frame (none
-with HILBENCH_BOARD_NO_TRACE=1: the trace is optional)."""
+with HILBENCH_BOARD_NO_TRACE=1: the trace is optional). Faulty boards:
+HILBENCH_BOARD_SILENT=1 answers nothing and prints the tick of each sample it gets
+(one line each, after the port); HILBENCH_BOARD_NAN_AT=K sends NaN torques from tick K."""
 
 import os
 import pty
@@ -29,10 +31,16 @@ def board_for(scenario_path):
     bench = hc.Bench.from_env()
     law, state, seq = pd_plus.make_law(bench), {}, [0]
 
+    nan_at = int(os.environ.get("HILBENCH_BOARD_NAN_AT", "-1"))
+
     def answer(frame):
         s = hc.decode_sample(frame)
+        if os.environ.get("HILBENCH_BOARD_SILENT") == "1":
+            print(s.tick, flush=True)
+            return []
         a = law(s, state)
-        cmd = hc.encode_command(seq[0], s.tick, a.tau_nm)
+        tau = [float("nan")] * 2 if 0 <= nan_at <= s.tick else a.tau_nm
+        cmd = hc.encode_command(seq[0], s.tick, tau)
         seq[0] += 1
         if os.environ.get("HILBENCH_BOARD_NO_TRACE") == "1":
             return [cmd]

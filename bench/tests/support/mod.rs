@@ -311,3 +311,16 @@ pub fn say_not_checked(test: &str, why: &str) {
     use std::io::Write;
     let _ = writeln!(std::io::stderr(), "NOT CHECKED in {test}: {why}");
 }
+
+/// `hilbench rerun DIR --json`: the run reproduced bit for bit under its recorded timing,
+/// its summary's tracking figures identical to the live one's. Returns the rerun's report.
+pub fn assert_reruns_exactly(dir: &std::path::Path, live: &Value) -> Value {
+    let out = Command::new(HILBENCH).args(["rerun", "--json"]).arg(dir).output().expect("hilbench rerun runs");
+    let j: Value = serde_json::from_slice(&out.stdout).unwrap_or_default();
+    assert_eq!(out.status.code(), Some(0), "{j}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(j["reproduced"], true, "{j}");
+    for k in TRACKING_KEYS {
+        assert_eq!(j["summary"][k], live[k], "{k}");
+    }
+    j
+}
