@@ -188,6 +188,20 @@ fn nothing_outlives_a_launcher_killed_by_sigkill() {
     assert!(roles.is_empty(), "roles left running: {roles:?}");
 }
 
+/// A Zenoh config file that is not JSON5: the error says where (file, line, column),
+/// what was expected and the line, not a bare position.
+#[test]
+fn a_malformed_zenoh_config_is_refused_saying_where() {
+    let dir = run_dir("bad-json5");
+    let cfg = dir.join("bad.json5");
+    std::fs::write(&cfg, "{\n  mode: \"peer\",\n  connect: { endpoints: [ \"tcp/127.0.0.1:1\" },\n}\n").unwrap();
+    let out = Command::new(HILBENCH).args(["router", "--zenoh-config"]).arg(&cfg).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("bad.json5:3:"), "{err}");
+    assert!(err.contains("expected") && err.contains("connect: {"), "{err}");
+}
+
 /// A `--foxglove` address that is not one is bad input, found before anything starts.
 #[test]
 fn a_bad_foxglove_address_is_refused_before_the_run() {

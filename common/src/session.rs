@@ -132,6 +132,21 @@ fn zerr(e: impl std::fmt::Display) -> SessionError {
     SessionError::Zenoh(e.to_string())
 }
 
+/// What is wrong with a Zenoh config file: where it is malformed JSON5 (line, column,
+/// what was expected, the line itself), else Zenoh's own first line.
+fn config_error(path: &std::path::Path, e: &impl std::fmt::Display) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    match json5::from_str::<serde_json::Value>(&text) {
+        Err(json5::Error::Message { msg, location: Some(at) }) => {
+            // pest's message: a position, the line, a caret, then "= expected ..."
+            let expected = msg.lines().find_map(|l| l.trim().strip_prefix("= ")).unwrap_or("malformed JSON5");
+            let line = text.lines().nth(at.line.saturating_sub(1)).unwrap_or_default().trim();
+            format!("{}:{}:{}: {expected} (in `{line}`)", path.display(), at.line, at.column)
+        }
+        _ => format!("{}: {}", path.display(), first_line(e)),
+    }
+}
+
 /// Zenoh's config errors carry a debug dump after their first line.
 fn first_line(e: &impl std::fmt::Display) -> String {
     e.to_string().lines().next().unwrap_or_default().to_owned()
@@ -171,8 +186,7 @@ impl NetworkArgs {
 
     pub fn config(&self) -> Result<zenoh::Config, SessionError> {
         let mut c = match &self.zenoh_config {
-            Some(p) => zenoh::Config::from_file(p)
-                .map_err(|e| SessionError::Config(format!("{}: {}", p.display(), first_line(&e))))?,
+            Some(p) => zenoh::Config::from_file(p).map_err(|e| SessionError::Config(config_error(p, &e)))?,
             None => {
                 let mut c = zenoh::Config::default();
                 let set = |c: &mut zenoh::Config, k: &str, v: &str| {
