@@ -167,3 +167,33 @@ fn killed_monitor_leaves_a_readable_recording() {
     let statuses: u64 = String::from_utf8_lossy(&py.stdout).trim().parse().unwrap();
     assert_eq!(statuses, n, "the standard reader reads the statuses replay reads");
 }
+
+/// `perf --rates`: a rung of the ladder measures the TCP floor, raw Zenoh and the bench's
+/// loop at that rate, draws the figure, and bad rates are refused.
+#[test]
+fn the_rate_ladder_measures_each_rate() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = run_dir("ladder");
+    let out = std::process::Command::new(HILBENCH)
+        .args(["perf", "--rates", "1000", "--rate-seconds", "1", "--json", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rungs: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let r = &rungs[0];
+    assert_eq!(r["rate_hz"], 1000);
+    assert_eq!(r["ticks"], 1000, "{r}");
+    for k in ["tcp_floor_us", "raw_zenoh_us", "bench_us"] {
+        let t = &r[k];
+        let (p50, p99, p999) = (t["p50"].as_f64().unwrap(), t["p99"].as_f64().unwrap(), t["p999"].as_f64().unwrap());
+        assert!(p50 > 0.0 && p50 <= p99 && p99 <= p999, "{k}: {t}");
+    }
+    let next = r["bench_next_tick"].as_f64().unwrap();
+    assert!(next > 0.3 && next <= 1.0, "{r}");
+    assert!(dir.join("ladder.png").exists() && dir.join("ladder.svg").exists());
+    for bad in ["0", "3000", "400,x", "20000"] {
+        let out = std::process::Command::new(HILBENCH).args(["perf", "--rates", bad]).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "--rates {bad}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+}

@@ -54,6 +54,11 @@ impl LatencyHist {
         }
     }
 
+    /// The value at quantile `q` (0..=1) in us; 0 when empty.
+    pub fn quantile_us(&self, q: f64) -> f64 {
+        if self.0.is_empty() { 0.0 } else { self.0.value_at_quantile(q) as f64 / 1e3 }
+    }
+
     /// (bucket upper edge in us, count) pairs on a linear grid, for plotting.
     pub fn buckets_us(&self, width_us: f64) -> Vec<(f64, u64)> {
         let step = ((width_us * 1e3) as u64).max(1);

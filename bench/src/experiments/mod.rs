@@ -4,7 +4,9 @@
 //! - [`sweep`]: a grid over delay, jitter, loss, controllers and seeds.
 //! - [`soak`]: a long real-time run with each role's memory sampled.
 //! - [`perf`]: the loop against raw Zenoh ping-pong.
+//! - [`ladder`]: `perf --rates`, the loop at several rates.
 
+pub mod ladder;
 pub mod paper;
 pub mod perf;
 pub mod soak;

@@ -47,6 +47,16 @@ pub struct PerfArgs {
     /// of a run has the same placement.
     #[arg(long, value_name = "SPEC", default_value = "auto", value_parser = Affinity::parse)]
     pub affinity: Affinity,
+    /// The rate ladder instead of the variants: at each rate (Hz) the TCP floor, raw
+    /// Zenoh and the bench's real-time loop (default law, `tick_ns` = 1/rate), a table,
+    /// `--json` and a figure (ladder.png/svg in --out). Without a list:
+    /// 400,1000,2000,4000.
+    #[arg(long, value_name = "HZ,..", num_args = 0..=1, default_missing_value = super::ladder::DEFAULT_RATES,
+          value_parser = super::ladder::parse_rates)]
+    pub rates: Option<super::ladder::Rates>,
+    /// With --rates: seconds of round trips, and of the trial, at each rate.
+    #[arg(long, value_name = "S", default_value_t = 3.0)]
+    pub rate_seconds: f64,
 }
 
 #[derive(Debug, clap::Args)]
@@ -109,7 +119,7 @@ pub fn variants() -> Vec<Variant> {
 }
 
 /// A running router of a variant, killed on drop, and the client config that joins it.
-struct RunningHub {
+pub struct RunningHub {
     child: std::process::Child,
     client_config: PathBuf,
 }
@@ -255,7 +265,7 @@ fn tcp_pong(addr: &str) -> anyhow::Result<()> {
 
 /// ROUND_TRIPS round trips of `one` back to back, then ROUND_TRIPS at 400 Hz on
 /// absolute deadlines: (total back-to-back time s, its percentiles, the paced ones).
-fn round_trips(mut one: impl FnMut() -> anyhow::Result<u64>) -> anyhow::Result<(f64, Percentiles, Percentiles)> {
+fn round_trips(one: OneRoundTrip) -> anyhow::Result<(f64, Percentiles, Percentiles)> {
     let mut b2b = LatencyHist::new();
     let start = Instant::now();
     for _ in 0..ROUND_TRIPS {
@@ -273,6 +283,18 @@ fn round_trips(mut one: impl FnMut() -> anyhow::Result<u64>) -> anyhow::Result<(
 
 /// Measures the TCP floor ([`TcpFloor`]).
 pub fn tcp_floor() -> anyhow::Result<TcpFloor> {
+    with_tcp_pong(|one| {
+        let (total, b2b, paced) = round_trips(one)?;
+        Ok(TcpFloor { back_to_back_s: total, back_to_back_us: b2b, at_400hz_us: paced })
+    })
+}
+
+/// One raw round trip (ns), as `measure` gets it.
+pub type OneRoundTrip<'a> = &'a mut dyn FnMut() -> anyhow::Result<u64>;
+
+/// Raw TCP ping-pong with a `hilbench pong --tcp` child over loopback (Nagle off), warmed
+/// up: `measure` gets one round trip per call.
+pub fn with_tcp_pong<R>(measure: impl FnOnce(OneRoundTrip) -> anyhow::Result<R>) -> anyhow::Result<R> {
     use std::io::{Read, Write};
     let listener = std::net::TcpListener::bind("127.0.0.1:0")?;
     let addr = listener.local_addr()?.to_string();
@@ -296,8 +318,7 @@ pub fn tcp_floor() -> anyhow::Result<TcpFloor> {
         for _ in 0..WARMUP {
             one()?;
         }
-        let (total, b2b, paced) = round_trips(one)?;
-        Ok(TcpFloor { back_to_back_s: total, back_to_back_us: b2b, at_400hz_us: paced })
+        measure(&mut one)
     })();
     let _ = child.kill();
     let _ = child.wait();
@@ -343,6 +364,18 @@ fn raw_ping_pong(
     hub: Option<&RunningHub>,
     unix: bool,
 ) -> anyhow::Result<(f64, Percentiles, Percentiles)> {
+    with_raw_pong(v, id, hub, unix, round_trips)
+}
+
+/// Raw Zenoh ping-pong between this process and a `hilbench pong` child (variant `v`,
+/// keys under `hil/<id>/perf/`), warmed up: `measure` gets one round trip per call.
+pub fn with_raw_pong<R>(
+    v: &Variant,
+    id: &str,
+    hub: Option<&RunningHub>,
+    unix: bool,
+    measure: impl FnOnce(OneRoundTrip) -> anyhow::Result<R>,
+) -> anyhow::Result<R> {
     // the ping side listens (on a port the system gives, or a fresh socket), the pong
     // process connects to where it got
     let ep_ping = ping_endpoint(unix);
@@ -376,7 +409,7 @@ fn raw_ping_pong(
         })?;
         wait_matched(&ping, Duration::from_secs(20))?;
         let payload = vec![0u8; PING_BYTES];
-        let one = || -> anyhow::Result<u64> {
+        let mut one = || -> anyhow::Result<u64> {
             let t = Instant::now();
             put(&ping, payload.clone())?;
             let back = rx.recv_timeout(Duration::from_secs(5)).context("no pong within 5 s")?;
@@ -389,7 +422,7 @@ fn raw_ping_pong(
                 warm += 1;
             }
         }
-        round_trips(one)
+        measure(&mut one)
     })();
     let _ = child.kill();
     let _ = child.wait();
@@ -527,6 +560,23 @@ pub fn perf(args: &PerfArgs) -> anyhow::Result<()> {
     // runtime threads of this process inherit the plant's CPUs
     if !sets[0].is_empty() {
         sets[0].pin_this_thread().context("--affinity: confining the ping side to the plant's CPUs")?;
+    }
+    if let Some(rates) = &args.rates {
+        anyhow::ensure!(
+            args.rate_seconds.is_finite() && (0.5..=600.0).contains(&args.rate_seconds),
+            hil_common::exit::BadInput(format!("--rate-seconds {}: 0.5 to 600", args.rate_seconds))
+        );
+        std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+        let rungs = super::ladder::ladder(&rates.0, args.rate_seconds, Affinity::Explicit(sets), &out)?;
+        let [png, svg] = ["ladder.png", "ladder.svg"].map(|f| out.join(f));
+        super::ladder::ladder_figure(&rungs, &png, &svg).with_context(|| format!("drawing {}", png.display()))?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&rungs)?);
+        } else {
+            print!("{}", super::ladder::render(&rungs));
+            println!("\nfigure: {}", png.display());
+        }
+        return Ok(());
     }
     eprintln!("perf: the TCP floor, {ROUND_TRIPS} round trips back to back and at 400 Hz");
     let tcp_floor = tcp_floor()?;

@@ -1,0 +1,270 @@
+//! `hilbench perf --rates`: the real-time loop at several rates against raw Zenoh and
+//! the TCP floor, each measured at that rate in the same run and placement.
+//!
+//! Per rate: the TCP floor and raw Zenoh ping-pong paced on absolute deadlines of period
+//! h (the loop's payload sizes), then a real-time trial of the default law at
+//! `timing.tick_ns = h`. Each gives p50/p99/p99.9 of the round trip; the ping-pongs the
+//! share under h, the bench the share of ticks at which the command of the previous
+//! sample acted (it came back in time), its deadline misses, its canary's late wake-ups
+//! and its watchdog trips (read from the run's recording and summary).
+
+use super::perf::{OneRoundTrip, PING_BYTES, PONG_BYTES, Variant, with_raw_pong, with_tcp_pong};
+use crate::launch::affinity::Affinity;
+use crate::launch::{Launch, PriorityArgs, launch};
+use anyhow::Context;
+use hil_common::hist::LatencyHist;
+use hil_common::scenario::{ClockMode, Scenario};
+use hil_common::session::ZenohProfile;
+use hil_common::time::sleep_until;
+use hil_monitor::collector::Record;
+use serde::Serialize;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// The ladder: the paper's 400 Hz, then the rates of today's arms' joint loops.
+pub const DEFAULT_RATES: &str = "400,1000,2000,4000";
+/// Highest rate the ladder takes: a period under 100 us is below what the plant's board
+/// integrates (substeps) on this kind of machine.
+pub const MAX_RATE_HZ: u32 = 10_000;
+
+/// The rates of `--rates` (Hz).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Rates(pub Vec<u32>);
+
+/// Parses `--rates`: comma-separated rates in Hz, each in 1..=MAX_RATE_HZ and a whole
+/// number of nanoseconds per period.
+pub fn parse_rates(s: &str) -> Result<Rates, String> {
+    let rates: Result<Vec<u32>, String> = s
+        .split(',')
+        .map(str::trim)
+        .map(|w| match w.parse::<u32>() {
+            Ok(r) if (1..=MAX_RATE_HZ).contains(&r) && 1_000_000_000 % r == 0 => Ok(r),
+            Ok(r) if (1..=MAX_RATE_HZ).contains(&r) => Err(format!("{r} Hz is not a whole number of ns per tick")),
+            _ => Err(format!("`{w}`: a rate in Hz, 1 to {MAX_RATE_HZ}")),
+        })
+        .collect();
+    let rates = rates?;
+    if rates.is_empty() {
+        return Err("no rate".into());
+    }
+    Ok(Rates(rates))
+}
+
+/// A round-trip distribution (us).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Tail {
+    pub p50: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+    pub count: u64,
+}
+
+fn tail(h: &LatencyHist) -> Tail {
+    let p = h.percentiles_us();
+    Tail { p50: p.p50, p99: p.p99, p999: h.quantile_us(0.999), max: p.max, count: p.count }
+}
+
+/// One rung of the ladder.
+#[derive(Debug, Clone, Serialize)]
+pub struct Rung {
+    pub rate_hz: u32,
+    pub period_us: f64,
+    pub tcp_floor_us: Tail,
+    pub raw_zenoh_us: Tail,
+    pub bench_us: Tail,
+    /// Shares of the ping-pongs' round trips under h.
+    pub tcp_under_h: f64,
+    pub raw_under_h: f64,
+    /// Share of the bench's intervals (from tick 2) driven by the command of the sample
+    /// before: each such command acted at its next tick (the loop closed in one tick).
+    pub bench_next_tick: f64,
+    pub ticks: u32,
+    pub deadline_misses: u64,
+    pub canary_late_wakeups: u64,
+    pub watchdog_trips: u64,
+    /// The bench's round trip over raw Zenoh's at this rate, p50 and p99.
+    pub bench_over_raw: [f64; 2],
+    pub bench_over_tcp: [f64; 2],
+}
+
+/// `count` round trips of `one` on absolute deadlines `period` apart.
+fn paced(one: OneRoundTrip, count: usize, period: Duration) -> anyhow::Result<(LatencyHist, u64)> {
+    let mut h = LatencyHist::new();
+    let mut under = 0;
+    let t0 = Instant::now() + Duration::from_millis(10);
+    for k in 0..count {
+        sleep_until(t0 + period * k as u32);
+        let ns = one()?;
+        under += u64::from(ns < period.as_nanos() as u64);
+        h.record_ns(ns);
+    }
+    Ok((h, under))
+}
+
+/// The bench's real-time loop at `rate_hz` for `seconds`: its round trips from the
+/// recording's statuses, the share of ticks closed in one tick, and its summary.
+fn bench_at(rate_hz: u32, seconds: f64, affinity: Affinity, out: &Path, id: &str) -> anyhow::Result<Rung> {
+    let mut s = Scenario { clock: ClockMode::Realtime, duration_s: seconds, ..Scenario::default() };
+    s.timing.tick_ns = 1_000_000_000 / u64::from(rate_hz);
+    s.validate().with_context(|| format!("a trial at {rate_hz} Hz"))?;
+    let dir = out.join(id);
+    let l = Launch {
+        figures: false,
+        overwrite: true,
+        priority: PriorityArgs { affinity, ..PriorityArgs::default() },
+        ..Launch::new(s, id, dir.clone())
+    };
+    let r = launch(&l, |_| {})?;
+    let summary = r.summary.with_context(|| format!("{id}: no summary ({:?})", r.failed))?;
+    let timing = summary.timing.clone().context("a real-time summary has timing")?;
+    let rec = hil_monitor::recording::read(&dir.join(hil_monitor::recording::MCAP_FILE))?;
+    let mut rtt = LatencyHist::new();
+    let (mut closed, mut ticks) = (0u64, 0u64);
+    for (_, record) in &rec.records {
+        if let Record::Status(st) = record {
+            if st.rtt_ns > 0 {
+                rtt.record_ns(u64::from(st.rtt_ns));
+            }
+            // the status of tick k describes [t_k-1, t_k]: on time, the command in force
+            // there answers sample k-2 and took effect at t_k-1, its next tick
+            if st.tick > 1 {
+                ticks += 1;
+                closed += u64::from(st.command_tick == st.tick - 2);
+            }
+        }
+    }
+    Ok(Rung {
+        rate_hz,
+        period_us: 1e6 / f64::from(rate_hz),
+        tcp_floor_us: Tail::default(),
+        raw_zenoh_us: Tail::default(),
+        bench_us: tail(&rtt),
+        tcp_under_h: 0.0,
+        raw_under_h: 0.0,
+        bench_next_tick: closed as f64 / ticks.max(1) as f64,
+        ticks: summary.ticks,
+        deadline_misses: timing.deadline_misses,
+        canary_late_wakeups: timing.platform_late_wakeups,
+        watchdog_trips: summary.watchdog_trips,
+        bench_over_raw: [0.0; 2],
+        bench_over_tcp: [0.0; 2],
+    })
+}
+
+/// Measures every rung.
+pub fn ladder(rates: &[u32], seconds: f64, affinity: Affinity, out: &Path) -> anyhow::Result<Vec<Rung>> {
+    let standard = Variant { name: "standard", profile: ZenohProfile::Standard, env: vec![], hub: None };
+    let mut rungs = Vec::new();
+    for &rate in rates {
+        let period = Duration::from_nanos(1_000_000_000 / u64::from(rate));
+        let count = ((seconds * f64::from(rate)) as usize).max(100);
+        eprintln!("perf --rates [{rate} Hz]: the TCP floor, raw Zenoh, then the bench, {count} round trips each");
+        let (floor, floor_under) = with_tcp_pong(|one| paced(one, count, period))?;
+        let id = format!("perf-rate-{rate}-{}", std::process::id());
+        let (raw, raw_under) = with_raw_pong(&standard, &id, None, false, |one| paced(one, count, period))?;
+        let mut r = bench_at(rate, seconds, affinity, out, &format!("{id}-rt"))?;
+        r.tcp_floor_us = tail(&floor);
+        r.raw_zenoh_us = tail(&raw);
+        r.tcp_under_h = floor_under as f64 / count as f64;
+        r.raw_under_h = raw_under as f64 / count as f64;
+        r.bench_over_raw = [r.bench_us.p50 / r.raw_zenoh_us.p50, r.bench_us.p99 / r.raw_zenoh_us.p99];
+        r.bench_over_tcp = [r.bench_us.p50 / r.tcp_floor_us.p50, r.bench_us.p99 / r.tcp_floor_us.p99];
+        rungs.push(r);
+    }
+    Ok(rungs)
+}
+
+/// The ladder as a table.
+pub fn render(rungs: &[Rung]) -> String {
+    let mut s = format!(
+        "Round trips at each rate ({PING_BYTES} B out, {PONG_BYTES} B back), p50/p99/p99.9 (us); the same run and placement\n\n\
+         | rate | h (us) | TCP floor | raw Zenoh | bench loop | bench / raw p50, p99 | bench / TCP p50, p99 | raw under h | bench: next tick | misses | canary late | trips |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n"
+    );
+    let t = |x: &Tail| format!("{:.0}/{:.0}/{:.0}", x.p50, x.p99, x.p999);
+    for r in rungs {
+        s += &format!(
+            "| {} Hz | {:.0} | {} | {} | {} | {:.2}, {:.2} | {:.1}, {:.1} | {:.2} % | {:.2} % | {} | {} | {} |\n",
+            r.rate_hz,
+            r.period_us,
+            t(&r.tcp_floor_us),
+            t(&r.raw_zenoh_us),
+            t(&r.bench_us),
+            r.bench_over_raw[0],
+            r.bench_over_raw[1],
+            r.bench_over_tcp[0],
+            r.bench_over_tcp[1],
+            100.0 * r.raw_under_h,
+            100.0 * r.bench_next_tick,
+            r.deadline_misses,
+            r.canary_late_wakeups,
+            r.watchdog_trips,
+        );
+    }
+    s
+}
+
+const LADDER_SIZE: (u32, u32) = (1000, 620);
+
+use plotters::prelude::*;
+
+fn draw_ladder<DB: DrawingBackend>(root: &DrawingArea<DB, plotters::coord::Shift>, rungs: &[Rung]) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    use hil_monitor::plot::{FAMILY, PALETTE};
+    root.fill(&WHITE)?;
+    let x_min = rungs.iter().map(|r| f64::from(r.rate_hz)).fold(f64::INFINITY, f64::min) * 0.8;
+    let x_max = rungs.iter().map(|r| f64::from(r.rate_hz)).fold(0.0, f64::max) * 1.25;
+    let y_max = rungs.iter().flat_map(|r| [r.bench_us.p99, r.raw_zenoh_us.p99, r.period_us]).fold(1.0, f64::max) * 1.5;
+    let y_min = rungs.iter().map(|r| r.tcp_floor_us.p50).fold(f64::INFINITY, f64::min).max(1.0) * 0.6;
+    let mut chart = ChartBuilder::on(root)
+        .caption("Round trip against the loop's rate: TCP floor, raw Zenoh, the bench", (FAMILY, 18))
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d((x_min..x_max).log_scale(), (y_min..y_max).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("rate (Hz)")
+        .y_desc("round trip (us)")
+        .label_style((FAMILY, 13))
+        .axis_desc_style((FAMILY, 14))
+        .draw()?;
+    let series: [(&str, fn(&Rung) -> &Tail); 3] =
+        [("TCP floor", |r| &r.tcp_floor_us), ("raw Zenoh", |r| &r.raw_zenoh_us), ("bench loop", |r| &r.bench_us)];
+    for (i, (name, of)) in series.iter().enumerate() {
+        let color = PALETTE[i];
+        let p50: Vec<(f64, f64)> = rungs.iter().map(|r| (f64::from(r.rate_hz), of(r).p50.max(y_min))).collect();
+        let p99: Vec<(f64, f64)> = rungs.iter().map(|r| (f64::from(r.rate_hz), of(r).p99.max(y_min))).collect();
+        chart
+            .draw_series(LineSeries::new(p50.clone(), color.stroke_width(2)))?
+            .label(format!("{name} p50"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+        chart.draw_series(p50.iter().map(|p| Circle::new(*p, 4, color.filled())))?;
+        chart
+            .draw_series(DashedLineSeries::new(p99, 6, 4, color.stroke_width(1)))?
+            .label(format!("{name} p99"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(1)));
+    }
+    let h: Vec<(f64, f64)> = rungs.iter().map(|r| (f64::from(r.rate_hz), r.period_us)).collect();
+    chart
+        .draw_series(LineSeries::new(h, BLACK.mix(0.5)))?
+        .label("the period h")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.mix(0.5)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font((FAMILY, 13))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// Draws the ladder (p50 solid, p99 dashed, the period h in grey) into a PNG and an SVG.
+pub fn ladder_figure(rungs: &[Rung], png: &Path, svg: &Path) -> anyhow::Result<()> {
+    hil_monitor::png_and_svg!(draw_ladder, LADDER_SIZE, png, svg, rungs)
+}
