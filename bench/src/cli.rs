@@ -389,9 +389,12 @@ pub fn main() -> ExitCode {
             report!("hilbench paper: {}", p.display());
             ExitCode::SUCCESS
         }),
-        Some(Cmd::Perf(a)) => {
-            check_affinity(a.affinity).and_then(|()| crate::experiments::perf::perf(a)).map(|()| ExitCode::SUCCESS)
-        }
+        Some(Cmd::Perf(a)) => check_affinity(a.affinity)
+            .and_then(|()| match &a.rates {
+                Some(rates) => crate::experiments::ladder::run(a, &rates.0),
+                None => crate::experiments::perf::perf(a),
+            })
+            .map(|()| ExitCode::SUCCESS),
         Some(Cmd::Coordinate(a)) => crate::launch::coordinate::coordinate(a).and_then(|s| {
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&s)?);

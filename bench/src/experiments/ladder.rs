@@ -8,7 +8,9 @@
 //! sample acted (it came back in time), its deadline misses, its canary's late wake-ups
 //! and its watchdog trips (read from the run's recording and summary).
 
-use super::perf::{OneRoundTrip, PING_BYTES, PONG_BYTES, Variant, with_raw_pong, with_tcp_pong};
+use super::perf::{
+    OneRoundTrip, PING_BYTES, PONG_BYTES, PerfArgs, Variant, pin_ping_side, with_raw_pong, with_tcp_pong,
+};
 use crate::launch::affinity::Affinity;
 use crate::launch::{Launch, PriorityArgs, launch};
 use anyhow::Context;
@@ -20,35 +22,6 @@ use hil_monitor::collector::Record;
 use serde::Serialize;
 use std::path::Path;
 use std::time::{Duration, Instant};
-
-/// The ladder: the paper's 400 Hz, then the rates of today's arms' joint loops.
-pub const DEFAULT_RATES: &str = "400,1000,2000,4000";
-/// Highest rate the ladder takes: a period under 100 us is below what the plant's board
-/// integrates (substeps) on this kind of machine.
-pub const MAX_RATE_HZ: u32 = 10_000;
-
-/// The rates of `--rates` (Hz).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Rates(pub Vec<u32>);
-
-/// Parses `--rates`: comma-separated rates in Hz, each in 1..=MAX_RATE_HZ and a whole
-/// number of nanoseconds per period.
-pub fn parse_rates(s: &str) -> Result<Rates, String> {
-    let rates: Result<Vec<u32>, String> = s
-        .split(',')
-        .map(str::trim)
-        .map(|w| match w.parse::<u32>() {
-            Ok(r) if (1..=MAX_RATE_HZ).contains(&r) && 1_000_000_000 % r == 0 => Ok(r),
-            Ok(r) if (1..=MAX_RATE_HZ).contains(&r) => Err(format!("{r} Hz is not a whole number of ns per tick")),
-            _ => Err(format!("`{w}`: a rate in Hz, 1 to {MAX_RATE_HZ}")),
-        })
-        .collect();
-    let rates = rates?;
-    if rates.is_empty() {
-        return Err("no rate".into());
-    }
-    Ok(Rates(rates))
-}
 
 /// A round-trip distribution (us).
 #[derive(Debug, Clone, Copy, Default, Serialize)]
@@ -173,6 +146,30 @@ pub fn ladder(rates: &[u32], seconds: f64, affinity: Affinity, out: &Path) -> an
         rungs.push(r);
     }
     Ok(rungs)
+}
+
+/// `hilbench perf --rates`: the ladder, its table (or JSON) and its figure.
+pub fn run(args: &PerfArgs, rates: &[u32]) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.rate_seconds.is_finite() && (0.5..=600.0).contains(&args.rate_seconds),
+        hil_common::exit::BadInput(format!("--rate-seconds {}: 0.5 to 600", args.rate_seconds))
+    );
+    let sets = pin_ping_side(args)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| std::path::PathBuf::from("runs").join(format!("perf-{}", std::process::id())));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let rungs = ladder(rates, args.rate_seconds, Affinity::Explicit(sets), &out)?;
+    let [png, svg] = ["ladder.png", "ladder.svg"].map(|f| out.join(f));
+    ladder_figure(&rungs, &png, &svg).with_context(|| format!("drawing {}", png.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rungs)?);
+    } else {
+        print!("{}", render(&rungs));
+        println!("\nfigure: {}", png.display());
+    }
+    Ok(())
 }
 
 /// The ladder as a table.

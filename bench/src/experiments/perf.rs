@@ -51,9 +51,9 @@ pub struct PerfArgs {
     /// Zenoh and the bench's real-time loop (default law, `tick_ns` = 1/rate), a table,
     /// `--json` and a figure (ladder.png/svg in --out). Without a list:
     /// 400,1000,2000,4000.
-    #[arg(long, value_name = "HZ,..", num_args = 0..=1, default_missing_value = super::ladder::DEFAULT_RATES,
-          value_parser = super::ladder::parse_rates)]
-    pub rates: Option<super::ladder::Rates>,
+    #[arg(long, value_name = "HZ,..", num_args = 0..=1, default_missing_value = DEFAULT_RATES,
+          value_parser = parse_rates)]
+    pub rates: Option<Rates>,
     /// With --rates: seconds of round trips, and of the trial, at each rate.
     #[arg(long, value_name = "S", default_value_t = 3.0)]
     pub rate_seconds: f64,
@@ -548,6 +548,47 @@ pub fn render(report: &PerfReport) -> String {
     s
 }
 
+/// The CPUs of each role by `--affinity`; this thread (the ping side) confined to the
+/// plant's, before any thread or child exists: the floor's pong, the raw pong and Zenoh's
+/// runtime threads of this process inherit them.
+pub fn pin_ping_side(args: &PerfArgs) -> anyhow::Result<[CpuSet; 3]> {
+    let sets = args.affinity.sets(CpuSet::allowed());
+    if !sets[0].is_empty() {
+        sets[0].pin_this_thread().context("--affinity: confining the ping side to the plant's CPUs")?;
+    }
+    Ok(sets)
+}
+
+/// The rates of `--rates` (Hz).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Rates(pub Vec<u32>);
+
+/// The ladder: the paper's 400 Hz, then the rates of today's arms' joint loops.
+pub const DEFAULT_RATES: &str = "400,1000,2000,4000";
+/// Highest rate the ladder takes: a period under 100 us is below what the plant's board
+/// integrates (substeps) on this kind of machine.
+pub const MAX_RATE_HZ: u32 = 10_000;
+
+/// Parses `--rates`: comma-separated rates in Hz, each in 1..=MAX_RATE_HZ and a whole
+/// number of nanoseconds per period.
+pub fn parse_rates(s: &str) -> Result<Rates, String> {
+    let rates: Result<Vec<u32>, String> = s
+        .split(',')
+        .map(str::trim)
+        .map(|w| match w.parse::<u32>() {
+            Ok(r) if (1..=MAX_RATE_HZ).contains(&r) && 1_000_000_000 % r == 0 => Ok(r),
+            Ok(r) if (1..=MAX_RATE_HZ).contains(&r) => Err(format!("{r} Hz is not a whole number of ns per tick")),
+            _ => Err(format!("`{w}`: a rate in Hz, 1 to {MAX_RATE_HZ}")),
+        })
+        .collect();
+    let rates = rates?;
+    if rates.is_empty() {
+        return Err("no rate".into());
+    }
+    Ok(Rates(rates))
+}
+
+/// `hilbench perf`: the variants (without `--rates`).
 pub fn perf(args: &PerfArgs) -> anyhow::Result<()> {
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("perf-{}", std::process::id())));
     let chosen: Vec<Variant> = variants()
@@ -555,29 +596,7 @@ pub fn perf(args: &PerfArgs) -> anyhow::Result<()> {
         .filter(|v| args.variants.is_empty() || args.variants.iter().any(|n| n == v.name))
         .collect();
     anyhow::ensure!(!chosen.is_empty(), "--variants: none of {:?} is known", args.variants);
-    let sets = args.affinity.sets(CpuSet::allowed());
-    // before any thread or child exists: the floor's pong, the raw pong and Zenoh's
-    // runtime threads of this process inherit the plant's CPUs
-    if !sets[0].is_empty() {
-        sets[0].pin_this_thread().context("--affinity: confining the ping side to the plant's CPUs")?;
-    }
-    if let Some(rates) = &args.rates {
-        anyhow::ensure!(
-            args.rate_seconds.is_finite() && (0.5..=600.0).contains(&args.rate_seconds),
-            hil_common::exit::BadInput(format!("--rate-seconds {}: 0.5 to 600", args.rate_seconds))
-        );
-        std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-        let rungs = super::ladder::ladder(&rates.0, args.rate_seconds, Affinity::Explicit(sets), &out)?;
-        let [png, svg] = ["ladder.png", "ladder.svg"].map(|f| out.join(f));
-        super::ladder::ladder_figure(&rungs, &png, &svg).with_context(|| format!("drawing {}", png.display()))?;
-        if args.json {
-            println!("{}", serde_json::to_string_pretty(&rungs)?);
-        } else {
-            print!("{}", super::ladder::render(&rungs));
-            println!("\nfigure: {}", png.display());
-        }
-        return Ok(());
-    }
+    let sets = pin_ping_side(args)?;
     eprintln!("perf: the TCP floor, {ROUND_TRIPS} round trips back to back and at 400 Hz");
     let tcp_floor = tcp_floor()?;
     eprintln!("perf: raw Zenoh ping-pong over unix sockets");
