@@ -152,6 +152,31 @@ fn a_controller_command_that_exits_at_once_is_named() {
     assert!(r.stderr.contains("the controller command exited (status 0)"), "{}", r.stderr);
 }
 
+/// A plant that never gets its controller gives up (its log says what it waited for),
+/// and the monitor's summary says the trial never started, not "plant lost".
+#[test]
+fn a_plant_that_never_gets_its_controller_is_not_a_plant_lost() {
+    let id = "no-controller";
+    let dir = run_dir(id);
+    let scenario = dir.join("s.toml");
+    std::fs::write(&scenario, "clock = \"lockstep\"\nduration_s = 1.0\n").unwrap();
+    let (mut plant, plant_ep) = spawn_role("plant", id, &scenario, &[], &["--presence-timeout-s", "2"]);
+    let out = dir.join("run");
+    let (mut monitor, _) = spawn_role("monitor", id, &scenario, &[plant_ep], &["--out", out.to_str().unwrap()]);
+    let p = wait_bounded(&mut plant, Duration::from_secs(30));
+    let m = wait_bounded(&mut monitor, Duration::from_secs(30));
+    let _ = (plant.kill(), monitor.kill());
+    assert_eq!(p.and_then(|s| s.code()), Some(1));
+    let mut err = String::new();
+    use std::io::Read;
+    let _ = plant.stderr.take().unwrap().read_to_string(&mut err);
+    assert!(err.contains("waiting for the controller"), "{err}");
+    assert_eq!(m.and_then(|s| s.code()), Some(3));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["outcome"], "aborted: the plant left before starting the trial");
+}
+
 /// SIGKILL of the launcher (no handler runs): a background child of the controller
 /// command does not outlive it, nor do the roles.
 #[test]

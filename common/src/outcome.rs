@@ -21,6 +21,9 @@ pub enum Outcome {
     },
     /// The plant's token vanished before its end event (and did not come back).
     PlantLost,
+    /// The plant left before it started the trial (it did not get its roles: its log
+    /// says which it waited for).
+    NotStarted,
     /// A recording that ends before its summary section (a killed monitor).
     RecordingCutShort,
     /// The trial could not go on, for this reason (an in-process trial's error).
@@ -30,6 +33,7 @@ pub enum Outcome {
 const PREFIX: &str = "aborted: ";
 const PLANT_LOST: &str = "aborted: plant lost";
 const CUT_SHORT: &str = "aborted: recording cut short";
+const NOT_STARTED: &str = "aborted: the plant left before starting the trial";
 
 impl Outcome {
     pub const COMPLETE: Outcome = Outcome::Ended(EndReason::Complete);
@@ -53,6 +57,7 @@ impl Outcome {
         match text {
             PLANT_LOST => return Some(Outcome::PlantLost),
             CUT_SHORT => return Some(Outcome::RecordingCutShort),
+            NOT_STARTED => return Some(Outcome::NotStarted),
             _ => {}
         }
         if let Some(rest) = text.strip_prefix(EndReason::NoCommand.describe()) {
@@ -73,6 +78,7 @@ impl fmt::Display for Outcome {
             }
             Outcome::PlantLost => f.write_str(PLANT_LOST),
             Outcome::RecordingCutShort => f.write_str(CUT_SHORT),
+            Outcome::NotStarted => f.write_str(NOT_STARTED),
             Outcome::Failed(why) => write!(f, "{PREFIX}{why}"),
         }
     }
@@ -139,6 +145,7 @@ mod tests {
             Outcome::Ended(EndReason::NoCommand),
             Outcome::NoCommand { safe_ticks: 3996, ticks: 4000 },
             Outcome::PlantLost,
+            Outcome::NotStarted,
             Outcome::RecordingCutShort,
             Outcome::Failed("the controller did not answer samples [3]".into()),
         ];

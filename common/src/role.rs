@@ -60,6 +60,8 @@ pub fn join<T>(
 pub enum Cut {
     /// The plant's token vanished (and did not come back within the reconnect window).
     PlantLost,
+    /// The plant's token vanished before the trial started.
+    PlantLeftBeforeStart,
     /// A stop request (signal) and no end event within [`STOP_GRACE`].
     Stopped,
 }
@@ -69,6 +71,7 @@ impl Cut {
     pub fn outcome(self) -> crate::outcome::Outcome {
         match self {
             Cut::PlantLost => crate::outcome::Outcome::PlantLost,
+            Cut::PlantLeftBeforeStart => crate::outcome::Outcome::NotStarted,
             Cut::Stopped => crate::outcome::Outcome::STOPPED,
         }
     }
@@ -119,7 +122,7 @@ impl Follower {
     /// what was waited for.
     pub fn check(&mut self, started: bool) -> Result<Option<Cut>, SessionError> {
         if self.presence.lost_for(Role::Plant).is_some_and(|d| d >= self.reconnect) {
-            return Ok(Some(Cut::PlantLost));
+            return Ok(Some(if started { Cut::PlantLost } else { Cut::PlantLeftBeforeStart }));
         }
         // a stop by signal: go on a little, the plant ends the trial
         if stop_requested() && self.stop_at.get_or_insert_with(Instant::now).elapsed() > STOP_GRACE {

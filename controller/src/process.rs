@@ -189,7 +189,7 @@ fn serve_with<S: Step>(mut ctl: S, role: &RoleArgs, handling: Handling) -> anyho
         }
         match follower.check(started.load(Ordering::Relaxed))? {
             Some(Cut::Stopped) => return Err(SessionError::Interrupted.into()),
-            Some(Cut::PlantLost) => {
+            Some(Cut::PlantLost | Cut::PlantLeftBeforeStart) => {
                 anyhow::bail!("the plant of bench {} is gone (its liveliness token vanished)", keys.id)
             }
             None => {}

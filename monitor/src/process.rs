@@ -224,6 +224,7 @@ impl Ending<'_> {
 fn explain(cut: Cut) -> &'static str {
     match cut {
         Cut::PlantLost => "the plant vanished before the end of the trial; partial summary written",
+        Cut::PlantLeftBeforeStart => "the plant left before starting the trial (its log says what it waited for)",
         Cut::Stopped => "stopped before the plant ended the trial; partial summary written",
     }
 }
