@@ -25,24 +25,42 @@ fn lost(v: &Value, base_l2: f64, factor: f64) -> bool {
     saturated(v) || l2(v) >= factor * base_l2
 }
 
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
 const LAWS: [&str; 3] = ["inverse-dynamics", "pd-compensation", "pd-plus"];
 
 /// With `next-tick` actuation the predicted whole-tick margin of each law is the
 /// measured onset: tracking holds with that many ticks of delay and is lost (saturation
-/// or L2 >= 5x that of no delay) one tick later.
+/// or L2 >= 5x that of no delay) one tick later; at the paper's h and at h = 1 ms (a
+/// 1-kHz loop: the margins in ticks are others, the rule the same).
 #[test]
 fn the_whole_tick_margin_is_the_measured_onset() {
-    for law in LAWS {
-        let a = analyze(&["--controller", law]);
-        assert_eq!(a["law"], law);
-        let m = a["delay_margin_ticks"].as_u64().expect("a whole-tick margin");
-        assert!(a["delay_margin_ms"].is_number() && a["worst_q2_rad"].is_number() && a["jitter_margin_ms"].is_number());
-        let base = l2(&sim(&["--controller", law]));
-        let at = sim(&["--controller", law, "--delay-ticks", &m.to_string()]);
-        let past = sim(&["--controller", law, "--delay-ticks", &(m + 1).to_string()]);
-        assert!(!lost(&at, base, 5.0), "{law}: {m} ticks predicted stable, L2 {} (base {base})", l2(&at));
-        assert!(lost(&past, base, 5.0), "{law}: {} ticks predicted unstable, L2 {} (base {base})", m + 1, l2(&past));
-        println!("{law}: margin {m} ticks; L2 {base:.4} -> {:.4} -> {:.4}", l2(&at), l2(&past));
+    let dir = run_dir("margins-1khz");
+    let khz = dir.join("h1ms.toml");
+    std::fs::write(&khz, "[timing]\ntick_ns = 1000000\n").unwrap();
+    for scenario in [None, Some(khz.to_str().unwrap())] {
+        let with = |args: &[&str]| -> Vec<String> {
+            let file = scenario.map(|f| ["--scenario", f]).into_iter().flatten();
+            args.iter().copied().chain(file).map(str::to_owned).collect()
+        };
+        for law in LAWS {
+            let a = analyze(&strs(&with(&["--controller", law])));
+            assert_eq!(a["law"], law);
+            let m = a["delay_margin_ticks"].as_u64().expect("a whole-tick margin");
+            assert!(
+                a["delay_margin_ms"].is_number() && a["worst_q2_rad"].is_number() && a["jitter_margin_ms"].is_number()
+            );
+            let base = l2(&sim(&strs(&with(&["--controller", law]))));
+            let (ms, ps) = (m.to_string(), (m + 1).to_string());
+            let at = sim(&strs(&with(&["--controller", law, "--delay-ticks", &ms])));
+            let past = sim(&strs(&with(&["--controller", law, "--delay-ticks", &ps])));
+            let h = scenario.map_or("2.5 ms", |_| "1 ms");
+            assert!(!lost(&at, base, 5.0), "{law}, h {h}: {m} ticks predicted stable, L2 {} (base {base})", l2(&at));
+            assert!(lost(&past, base, 5.0), "{law}, h {h}: {} ticks predicted unstable, L2 {}", m + 1, l2(&past));
+            println!("{law}, h {h}: margin {m} ticks; L2 {base:.4} -> {:.4} -> {:.4}", l2(&at), l2(&past));
+        }
     }
 }
 
