@@ -194,8 +194,7 @@ pub struct AnalyzeArgs {
 fn analyze(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
     let args = &a.sim;
     if let Some(dir) = &a.timing {
-        let rec = crate::rerun::Recorded::read(dir)?;
-        let t = crate::rerun::timing::analyze_timing(&rec, &dir.display().to_string());
+        let t = crate::rerun::timing::analyze_timing(dir)?;
         if args.json {
             println!("{}", serde_json::to_string_pretty(&t)?);
         } else {

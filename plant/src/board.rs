@@ -108,7 +108,7 @@ pub struct Board {
     /// Tick of the first non-finite or out-of-range command: the safe state is final.
     fault_tick: Option<u32>,
     flags: u8,
-    /// The inputs taken since the last [`Board::take_inputs`], when recording; and how
+    /// The inputs taken since the last [`Board::drain_inputs`], when recording; and how
     /// many were taken in all.
     inputs: Option<Vec<BoardInput>>,
     inputs_taken: u32,
@@ -202,15 +202,16 @@ impl Board {
         TickGrid::ceil_to(arrival_ns, step)
     }
 
-    /// Keeps every input from now on ([`BoardInput`]), for [`Board::take_inputs`]: the
+    /// Keeps every input from now on ([`BoardInput`]), for [`Board::drain_inputs`]: the
     /// run's timing, which the plant process publishes for the recording.
     pub fn record_inputs(&mut self) {
         self.inputs.get_or_insert_with(Vec::new);
     }
 
-    /// The inputs kept since the last call (none unless recording).
-    pub fn take_inputs(&mut self) -> Vec<BoardInput> {
-        self.inputs.as_mut().map(std::mem::take).unwrap_or_default()
+    /// The inputs kept since the last call (none unless recording); the buffer keeps
+    /// its capacity, so that the real-time loop does not allocate a tick.
+    pub fn drain_inputs(&mut self) -> impl Iterator<Item = BoardInput> + '_ {
+        self.inputs.iter_mut().flat_map(|v| v.drain(..))
     }
 
     /// Closes the record of inputs: the last one, [`BoardInput::End`], with the

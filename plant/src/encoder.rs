@@ -8,6 +8,11 @@ pub struct Encoder {
     pub counts_per_rev: Option<[i64; 2]>,
 }
 
+/// The whole edges a counter of `counts_per_rev` has counted at angle q (floor).
+fn edges(q_rad: f64, counts_per_rev: i64) -> f64 {
+    (q_rad * counts_per_rev as f64 / TAU).floor()
+}
+
 impl Encoder {
     /// Whether a 32-bit counter holds the counts of angle q (2^31 counts: about +-13 177
     /// rad with the paper's 1 024 000 counts per revolution); past it a counter would saturate or
@@ -15,10 +20,7 @@ impl Encoder {
     pub fn holds(&self, q_rad: [f64; 2]) -> bool {
         match self.counts_per_rev {
             None => true,
-            Some(n) => (0..2).all(|i| {
-                let c = (q_rad[i] * n[i] as f64 / TAU).floor();
-                c >= f64::from(i32::MIN) && c <= f64::from(i32::MAX)
-            }),
+            Some(n) => (0..2).all(|i| (f64::from(i32::MIN)..=f64::from(i32::MAX)).contains(&edges(q_rad[i], n[i]))),
         }
     }
 
@@ -26,9 +28,7 @@ impl Encoder {
     pub fn read(&self, q_rad: [f64; 2]) -> [i32; 2] {
         match self.counts_per_rev {
             None => [0, 0],
-            Some(n) => {
-                [0, 1].map(|i| (q_rad[i] * n[i] as f64 / TAU).floor().clamp(i32::MIN as f64, i32::MAX as f64) as i32)
-            }
+            Some(n) => [0, 1].map(|i| edges(q_rad[i], n[i]).clamp(i32::MIN as f64, i32::MAX as f64) as i32),
         }
     }
 }

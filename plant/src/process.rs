@@ -241,7 +241,7 @@ impl Io {
 
     /// The board's inputs since the last call: the run's timing, for the recording.
     fn publish_inputs(&self, board: &mut Board) -> anyhow::Result<()> {
-        for input in board.take_inputs() {
+        for input in board.drain_inputs() {
             put(&self.input, encode(&input))?;
         }
         Ok(())

@@ -75,9 +75,19 @@ fn paced(one: OneRoundTrip, count: usize, period: Duration) -> anyhow::Result<(L
     Ok((h, under))
 }
 
+/// What the bench's loop did at one rate.
+struct BenchLoop {
+    us: Tail,
+    next_tick: f64,
+    ticks: u32,
+    deadline_misses: u64,
+    canary_late_wakeups: u64,
+    watchdog_trips: u64,
+}
+
 /// The bench's real-time loop at `rate_hz` for `seconds`: its round trips from the
 /// recording's statuses, the share of ticks closed in one tick, and its summary.
-fn bench_at(rate_hz: u32, seconds: f64, affinity: Affinity, out: &Path, id: &str) -> anyhow::Result<Rung> {
+fn bench_at(rate_hz: u32, seconds: f64, affinity: Affinity, out: &Path, id: &str) -> anyhow::Result<BenchLoop> {
     let mut s = Scenario { clock: ClockMode::Realtime, duration_s: seconds, ..Scenario::default() };
     s.timing.tick_ns = 1_000_000_000 / u64::from(rate_hz);
     s.validate().with_context(|| format!("a trial at {rate_hz} Hz"))?;
@@ -107,21 +117,13 @@ fn bench_at(rate_hz: u32, seconds: f64, affinity: Affinity, out: &Path, id: &str
             }
         }
     }
-    Ok(Rung {
-        rate_hz,
-        period_us: 1e6 / f64::from(rate_hz),
-        tcp_floor_us: Tail::default(),
-        raw_zenoh_us: Tail::default(),
-        bench_us: tail(&rtt),
-        tcp_under_h: 0.0,
-        raw_under_h: 0.0,
-        bench_next_tick: closed as f64 / ticks.max(1) as f64,
+    Ok(BenchLoop {
+        us: tail(&rtt),
+        next_tick: closed as f64 / ticks.max(1) as f64,
         ticks: summary.ticks,
         deadline_misses: timing.deadline_misses,
         canary_late_wakeups: timing.platform_late_wakeups,
         watchdog_trips: summary.watchdog_trips,
-        bench_over_raw: [0.0; 2],
-        bench_over_tcp: [0.0; 2],
     })
 }
 
@@ -136,14 +138,24 @@ pub fn ladder(rates: &[u32], seconds: f64, affinity: Affinity, out: &Path) -> an
         let (floor, floor_under) = with_tcp_pong(|one| paced(one, count, period))?;
         let id = format!("perf-rate-{rate}-{}", std::process::id());
         let (raw, raw_under) = with_raw_pong(&standard, &id, None, false, |one| paced(one, count, period))?;
-        let mut r = bench_at(rate, seconds, affinity, out, &format!("{id}-rt"))?;
-        r.tcp_floor_us = tail(&floor);
-        r.raw_zenoh_us = tail(&raw);
-        r.tcp_under_h = floor_under as f64 / count as f64;
-        r.raw_under_h = raw_under as f64 / count as f64;
-        r.bench_over_raw = [r.bench_us.p50 / r.raw_zenoh_us.p50, r.bench_us.p99 / r.raw_zenoh_us.p99];
-        r.bench_over_tcp = [r.bench_us.p50 / r.tcp_floor_us.p50, r.bench_us.p99 / r.tcp_floor_us.p99];
-        rungs.push(r);
+        let b = bench_at(rate, seconds, affinity, out, &format!("{id}-rt"))?;
+        let (tcp_floor_us, raw_zenoh_us) = (tail(&floor), tail(&raw));
+        rungs.push(Rung {
+            rate_hz: rate,
+            period_us: 1e6 / f64::from(rate),
+            bench_over_raw: [b.us.p50 / raw_zenoh_us.p50, b.us.p99 / raw_zenoh_us.p99],
+            bench_over_tcp: [b.us.p50 / tcp_floor_us.p50, b.us.p99 / tcp_floor_us.p99],
+            tcp_floor_us,
+            raw_zenoh_us,
+            bench_us: b.us,
+            tcp_under_h: floor_under as f64 / count as f64,
+            raw_under_h: raw_under as f64 / count as f64,
+            bench_next_tick: b.next_tick,
+            ticks: b.ticks,
+            deadline_misses: b.deadline_misses,
+            canary_late_wakeups: b.canary_late_wakeups,
+            watchdog_trips: b.watchdog_trips,
+        });
     }
     Ok(rungs)
 }

@@ -4,14 +4,15 @@
 //! user's command and whatever that started in the background); when the pipe closes,
 //! because the launcher ended or was killed (even by SIGKILL, which no handler sees),
 //! the guardian sends each SIGTERM (a role stops cleanly, a process group's background
-//! processes go too), and SIGKILL to what is left 10 s later. The roles' own parent-death signal reaches
-//! only the processes the launcher started itself, not their children.
+//! processes go too), and SIGKILL to what is left 10 s later. The roles' own
+//! parent-death signal reaches only the processes the launcher started itself, not
+//! their children.
 
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 
 /// After the launcher's death, how long (in 50-ms steps) the roles get to stop on SIGTERM
-/// before SIGKILL: the launcher's own stop wind-down, 10 s.
-const GRACE_TICKS: u32 = 200;
+/// before SIGKILL: the launcher's own stop wind-down.
+const GRACE_TICKS: u32 = (super::STOP_WIND_DOWN.as_millis() / 50) as u32;
 /// The launcher ended normally: kill nothing.
 const STAND_DOWN: libc::pid_t = 0;
 /// Most processes one guardian watches (a run has at most four: router and roles).

@@ -1,6 +1,6 @@
 //! `hilbench rerun RUN_DIR`: the command line, what it prints and its exit code.
 
-use super::{Commands, Recorded, Rerun, counterfactual, recorded_summary, reproduce, summary_difference};
+use super::{Commands, Recorded, Reproduction, Rerun, counterfactual, reproduce_run};
 use hil_common::exit::{BadInput, EXIT_ABORTED};
 use hil_common::report;
 use hil_common::run_folder::{RunFolder, write_atomic};
@@ -107,20 +107,9 @@ struct LawResult {
 }
 
 pub fn rerun_command(args: &RerunArgs) -> anyhow::Result<ExitCode> {
-    let mut rec = Recorded::read(&args.run)?;
+    let Reproduction { rec, recorded_summary: recorded, base, first_difference: first, reproduced } =
+        reproduce_run(&args.run)?;
     let scenarios = args.scenarios(&rec.scenario)?;
-    let recorded = recorded_summary(&rec, &args.run)?;
-    rec.controller_command = recorded.get("controller_command").and_then(|c| c.as_str()).map(str::to_owned);
-    let base = reproduce(&rec);
-    let base_json = serde_json::to_value(&base.summary)?;
-    let mut first = base.first_difference.clone();
-    if first.is_none() && base.missing_statuses == 0 && rec.partial.is_none() {
-        first = summary_difference(&recorded, &base_json).map(|mut d| {
-            d.tick = base.last_tick;
-            d
-        });
-    }
-    let reproduced = first.is_none() && base.missing_statuses == 0 && rec.partial.is_none();
     let changed = scenarios.len() > 1 || scenarios[0].controller != rec.scenario.controller;
     let reruns: Vec<(Scenario, Rerun)> = if changed {
         scenarios.into_iter().map(|s| (s.clone(), counterfactual(&rec, &base, &s))).collect()
@@ -134,7 +123,7 @@ pub fn rerun_command(args: &RerunArgs) -> anyhow::Result<ExitCode> {
         commands: base.commands,
         ticks: base.last_tick + 1,
         partial: rec.partial.as_deref(),
-        first_difference: first.clone(),
+        first_difference: first,
         missing_statuses: base.missing_statuses,
         recorded_summary: &recorded,
         summary: (reruns.len() == 1).then(|| serde_json::to_value(&reruns[0].1.summary)).transpose()?,

@@ -39,13 +39,13 @@ pub struct Recorded {
     pub traces: BTreeMap<u32, ControllerTrace>,
     /// In the order the board took them (by `n`), whole from 0.
     pub inputs: Vec<BoardInput>,
-    /// The plant's end event: last tick, reason, counters.
-    pub end: Option<(u32, EndReason, PlantCounters)>,
+    /// The plant's end event: its reason and counters.
+    pub end: Option<(EndReason, PlantCounters)>,
     /// The outcome the monitor decided (a vanished plant), if it did.
     pub outcome: Option<Outcome>,
-    /// The last tick whose status the recorded inputs determine, and whether that is
-    /// the run's end (false: a prefix, and why the rest is missing).
+    /// The last tick whose status the recorded inputs determine.
     pub horizon: u32,
+    /// Why the horizon is not the run's end, when it is not (a prefix is rerun).
     pub partial: Option<String>,
     /// The run's controller when it was not the bench's (its summary's
     /// `controller_command`).
@@ -80,8 +80,8 @@ impl Recorded {
                 Record::Input(i) => {
                     by_n.entry(i.n()).or_insert(*i);
                 }
-                Record::Event(RunEvent::Done { last_tick, reason, counters, .. }) => {
-                    end.get_or_insert((*last_tick, *reason, *counters));
+                Record::Event(RunEvent::Done { reason, counters, .. }) => {
+                    end.get_or_insert((*reason, *counters));
                 }
                 _ => {}
             }
@@ -173,6 +173,9 @@ pub enum Commands {
     Recorded,
 }
 
+/// What a [`Difference`] names when a recomputed command is not the recorded one.
+const COMMAND_DIFFERS: &str = "command tau_nm";
+
 /// The first place a rerun differs from its recording.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Difference {
@@ -251,9 +254,8 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
         .collect();
     let mut tau_of: BTreeMap<u32, [f64; 2]> = BTreeMap::new();
     let mut first: Option<Difference> = None;
-    fn note(d: Difference, first: &mut Option<Difference>) {
-        first.get_or_insert(d);
-    }
+    // another controller is a counterfactual: its commands and end are its own
+    let same_controller = s.controller == rec.scenario.controller;
     let mut missing = 0;
     let mut next_input = 0;
     let mut board_end: Option<EndReason> = None;
@@ -271,14 +273,13 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
                     records.push(Record::Trace(tr));
                 }
                 if let Some(t) = recorded_tau.get(&j) {
-                    if bits(t) != bits(&out.command.tau_nm) && (s.controller == rec.scenario.controller) {
-                        let d = Difference {
+                    if same_controller && bits(t) != bits(&out.command.tau_nm) {
+                        first.get_or_insert(Difference {
                             tick: j,
-                            what: "command tau_nm".into(),
+                            what: COMMAND_DIFFERS.into(),
                             recorded: format!("{t:?}"),
                             rerun: format!("{:?}", out.command.tau_nm),
-                        };
-                        note(d, &mut first);
+                        });
                     }
                 }
             }
@@ -293,7 +294,7 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
         match recorded {
             Some(r) => {
                 if let Some(d) = status_difference(r, &status) {
-                    note(d, &mut first);
+                    first.get_or_insert(d);
                 }
             }
             None => missing += 1,
@@ -312,7 +313,7 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
             board.replay(input, tau);
             next_input += 1;
         }
-        records.extend(board.take_inputs().into_iter().map(Record::Input));
+        records.extend(board.drain_inputs().map(Record::Input));
         if j >= rec.horizon {
             break;
         }
@@ -331,21 +332,21 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
         // the recording ends the run here, for a reason of the run's (a stop, a peer
         // lost), or for one of its board's that this rerun did not meet: it has no timing
         // beyond
-        (None, Some((_, r, _))) if !matches!(r, EndReason::Diverged | EndReason::ControllerFault) => *r,
+        (None, Some((r, _))) if !matches!(r, EndReason::Diverged | EndReason::ControllerFault) => *r,
         (None, _) => EndReason::Stopped,
     };
     if reason == EndReason::Complete && !board.applied_any() && n > 0 {
         reason = EndReason::NoCommand;
     }
-    let mut counters = rec.end.map(|(_, _, c)| c).unwrap_or_default();
+    let mut counters = rec.end.map(|(_, c)| c).unwrap_or_default();
     let recorded_rejected = counters.commands_rejected;
     board.settle_counters(&mut counters);
     // the plant process's own rejections (payloads that did not decode) are the run's
     let board_rejected = board.rejected;
     counters.commands_rejected =
         recorded_rejected - base_board_rejected.unwrap_or(board_rejected).min(recorded_rejected) + board_rejected;
-    if let Some((_, r, _)) = &rec.end {
-        if *r != reason && first.is_none() && s.controller == rec.scenario.controller {
+    if let Some((r, _)) = &rec.end {
+        if *r != reason && first.is_none() && same_controller {
             first = Some(Difference {
                 tick: j,
                 what: "end of the trial".into(),
@@ -355,7 +356,7 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
         }
     }
     board.end_inputs();
-    records.extend(board.take_inputs().into_iter().map(Record::Input));
+    records.extend(board.drain_inputs().map(Record::Input));
     records.push(Record::Event(RunEvent::Done {
         last_tick: j,
         complete: reason == EndReason::Complete,
@@ -366,7 +367,7 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
         col.handle(r, 0);
     }
     col.flush();
-    let outcome = if s.controller == rec.scenario.controller { rec.outcome.clone() } else { None };
+    let outcome = if same_controller { rec.outcome.clone() } else { None };
     let summary = col.summary(outcome);
     Rerun {
         commands,
@@ -390,11 +391,41 @@ pub fn reproduce(rec: &Recorded) -> Rerun {
     let r = rerun(rec, &rec.scenario, Commands::Recomputed, None);
     let first_answer = rec.answered().into_iter().next();
     match &r.first_difference {
-        Some(d) if d.what == "command tau_nm" && Some(d.tick) == first_answer => {
+        Some(d) if d.what == COMMAND_DIFFERS && Some(d.tick) == first_answer => {
             rerun(rec, &rec.scenario, Commands::Recorded, None)
         }
         _ => r,
     }
+}
+
+/// A run folder reproduced, and the verdict.
+pub struct Reproduction {
+    pub rec: Recorded,
+    /// The run's summary.json (or, without one, the replay of its recording).
+    pub recorded_summary: serde_json::Value,
+    pub base: Rerun,
+    /// The first difference: of a status, a command or the end, or else of the summary.
+    pub first_difference: Option<Difference>,
+    /// Every tick and the summary reproduced, over the whole run (no prefix, no status
+    /// missing from the recording).
+    pub reproduced: bool,
+}
+
+/// Reads the run at `dir` (a folder, or its run.mcap) and reproduces it.
+pub fn reproduce_run(dir: &Path) -> anyhow::Result<Reproduction> {
+    let mut rec = Recorded::read(dir)?;
+    let recorded_summary = recorded_summary(&rec, dir)?;
+    rec.controller_command = recorded_summary.get("controller_command").and_then(|c| c.as_str()).map(str::to_owned);
+    let base = reproduce(&rec);
+    let whole = base.missing_statuses == 0 && rec.partial.is_none();
+    let mut first_difference = base.first_difference.clone();
+    if first_difference.is_none() && whole {
+        let rerun = serde_json::to_value(&base.summary)?;
+        first_difference =
+            summary_difference(&recorded_summary, &rerun).map(|d| Difference { tick: base.last_tick, ..d });
+    }
+    let reproduced = first_difference.is_none() && whole;
+    Ok(Reproduction { rec, recorded_summary, base, first_difference, reproduced })
 }
 
 /// What `law` (and the rest of `s`'s controller section) would have done under the
@@ -405,7 +436,7 @@ pub fn counterfactual(rec: &Recorded, base: &Rerun, s: &Scenario) -> Rerun {
 
 /// The summaries' fields that must be equal for a reproduction: all but the monitor's
 /// own observations (its wall time, the payloads it dropped).
-pub fn summary_difference(recorded: &serde_json::Value, rerun: &serde_json::Value) -> Option<Difference> {
+fn summary_difference(recorded: &serde_json::Value, rerun: &serde_json::Value) -> Option<Difference> {
     let (Some(a), Some(b)) = (recorded.as_object(), rerun.as_object()) else {
         return Some(Difference { tick: 0, what: "summary".into(), recorded: "?".into(), rerun: "?".into() });
     };
@@ -437,7 +468,7 @@ pub fn summary_difference(recorded: &serde_json::Value, rerun: &serde_json::Valu
 
 /// The recorded summary of a run folder: its summary.json, else re-derived from the
 /// recording (a monitor killed before writing it).
-pub fn recorded_summary(rec: &Recorded, dir: &Path) -> anyhow::Result<serde_json::Value> {
+fn recorded_summary(rec: &Recorded, dir: &Path) -> anyhow::Result<serde_json::Value> {
     let file = if dir.is_dir() { dir.join(hil_monitor::process::SUMMARY_FILE) } else { PathBuf::new() };
     if file.is_file() {
         let text = std::fs::read_to_string(&file).with_context(|| format!("reading {}", file.display()))?;

@@ -4,7 +4,7 @@
 //! jump-linear model takes from the link models otherwise; beside each law's predicted
 //! cost, its measured L2 under that same timing (its rerun).
 
-use super::{Recorded, counterfactual, reproduce, with_controller};
+use super::{Recorded, Reproduction, counterfactual, reproduce_run, with_controller};
 use hil_analysis::cost::TickDelays;
 use hil_common::scenario::Law;
 use hil_common::wire::BoardInput;
@@ -60,11 +60,13 @@ pub struct TimingAnalysis {
     pub laws: Vec<LawTiming>,
 }
 
-pub fn analyze_timing(rec: &Recorded, run: &str) -> TimingAnalysis {
+/// The timing of the run at `dir`, each law's predicted cost under it and its rerun.
+pub fn analyze_timing(dir: &std::path::Path) -> anyhow::Result<TimingAnalysis> {
+    let Reproduction { rec, base, reproduced, .. } = reproduce_run(dir)?;
+    let rec = &rec;
     let s = &rec.scenario;
     let cap = hil_analysis::report::age_cap(s);
     let d = recorded_delays(rec, cap + 4);
-    let base = reproduce(rec);
     let laws = Law::ALL
         .iter()
         .map(|law| {
@@ -81,15 +83,15 @@ pub fn analyze_timing(rec: &Recorded, run: &str) -> TimingAnalysis {
             }
         })
         .collect();
-    TimingAnalysis {
-        run: run.into(),
+    Ok(TimingAnalysis {
+        run: dir.display().to_string(),
         law_of_the_run: s.controller.law.name().into(),
         p_never: (1.0 - d.p.iter().sum::<f64>()).max(0.0),
         delay_ticks_p: d.p,
         measured_l2_true_rad_s: base.summary.tracking.l2_true_rad_s,
-        reproduced: base.first_difference.is_none() && base.missing_statuses == 0 && rec.partial.is_none(),
+        reproduced,
         laws,
-    }
+    })
 }
 
 impl TimingAnalysis {
