@@ -89,9 +89,9 @@ fn jacobian(x: Vector2<f64>, f: impl Fn(Vector2<f64>) -> Vector2<f64>) -> Matrix
 /// The loop of `law` (with its gains from the scenario when the scenario's law is
 /// `law`, else the paper's) at `p`.
 pub fn linearise(s: &Scenario, law: Law, p: &Frozen) -> VelocityLoop {
-    let arm = ArmModel::<f64>::new(&s.arm);
-    let model = ArmModel::<f64>::new(&s.arm.scaled_by(&s.controller.model_error));
-    let gains = if law == s.controller.law { s.controller.gains() } else { law.paper_gains() };
+    let arm = ArmModel::<f64>::new(&s.arm.params);
+    let model = ArmModel::<f64>::new(&s.arm.params.scaled_by(&s.controller.model_error));
+    let gains = if law == s.controller.law { s.gains() } else { law.paper_gains() };
     let params = LawParams::<f64>::new(law, &gains);
     let input =
         |dq: Vector2<f64>, z: Vector2<f64>| LawInput { q: p.q_rad, dq, qd_dot: p.dq_rad_s, qd_ddot: p.ddq_rad_s2, z };
@@ -129,10 +129,10 @@ mod tests {
         let s = Scenario::default();
         let lp = linearise(&s, Law::PdPlus, &at_rest(0.7));
         let g = Law::PdPlus.paper_gains();
-        let m = ArmModel::<f64>::new(&s.arm).inertia(&Vector2::new(0.0, 0.7));
-        let b = Matrix2::from_diagonal(&Vector2::new(s.arm.b1_nms, s.arm.b2_nms));
+        let m = ArmModel::<f64>::new(&s.arm.params).inertia(&Vector2::new(0.0, 0.7));
+        let b = Matrix2::from_diagonal(&Vector2::new(s.arm.params.b1_nms, s.arm.params.b2_nms));
         assert!((lp.a_v + m.try_inverse().unwrap() * b).amax() < 1e-7, "{}", lp.a_v);
-        assert!((lp.k_dq + Matrix2::from_diagonal(&Vector2::from(g.kv))).amax() < 1e-6);
-        assert!((lp.k_z - Matrix2::from_diagonal(&Vector2::from(g.ki))).amax() < 1e-6);
+        assert!((lp.k_dq + Matrix2::from_diagonal(&Vector2::new(g.kv[0], g.kv[1]))).amax() < 1e-6);
+        assert!((lp.k_z - Matrix2::from_diagonal(&Vector2::new(g.ki[0], g.ki[1]))).amax() < 1e-6);
     }
 }

@@ -286,7 +286,7 @@ pub fn age_cap(s: &Scenario) -> usize {
 
 /// The frozen points of a scenario's trial.
 pub fn frozen_points(s: &Scenario) -> Vec<Frozen> {
-    along_trajectory(s.initial.q_rad, s.duration_s, FROZEN_POINTS)
+    along_trajectory([s.initial.q_rad[0], s.initial.q_rad[1]], s.duration_s, FROZEN_POINTS)
 }
 
 /// The predictions for every law of the scenario (its own first).
@@ -388,7 +388,8 @@ mod tests {
     #[test]
     fn the_dc_motor_reduction_gives_the_pi_loop_polynomial() {
         let arm = ArmParams { l1_m: 0.0, lc1_m: 0.0, lc2_m: 0.0, m2_kg: 0.0, ..ArmParams::PAPER };
-        let s = Scenario { arm, ..Scenario::default() };
+        let mut s = Scenario::default();
+        s.arm.params = arm;
         let jm = ArmModel::<f64>::new(&arm).inertia(&Vector2::zeros())[(0, 0)];
         let f = arm.b1_nms;
         let h = s.timing.grid().period_s();

@@ -10,6 +10,7 @@
 //! forgeries only the secure profile keeps out (the wire checksum is not a signature).
 
 use hil_common::impair::mix;
+use hil_common::joints::Joints;
 use hil_common::keys::BenchKeys;
 use hil_common::session::NetworkArgs;
 use hil_common::wire::{
@@ -154,17 +155,21 @@ fn forge(keys: &BenchKeys, key: &str, bytes: &[u8], n: u64, rng: &mut Rng, put: 
     if key == keys.sample()
         && let Ok(s) = decode::<Sample>(bytes)
     {
-        let tau = [FORGED_TORQUE_NM * rng.signed_unit(), FORGED_TORQUE_NM * rng.signed_unit()];
+        // forged with the bench's joint count (the sample's): frames a receiver decodes
+        let n = s.joints();
+        let splat = |x: f64| Joints::splat(n, x).unwrap_or_default();
+        let tau = Joints::try_from_fn(n, |_| FORGED_TORQUE_NM * rng.signed_unit()).unwrap_or_default();
         send(keys.command(), encode(&Command { seq: s.seq, tick: s.tick, tau_nm: tau }));
-        send(keys.command(), encode(&Command { seq: s.seq, tick: s.tick, tau_nm: [f64::NAN; 2] }));
-        let counts = [rng.next() as i32, rng.next() as i32];
+        send(keys.command(), encode(&Command { seq: s.seq, tick: s.tick, tau_nm: splat(f64::NAN) }));
+        let counts = Joints::try_from_fn(n, |_| rng.next() as i32).unwrap_or_default();
         send(keys.sample(), encode(&Sample { seq: s.seq + 1, tick: s.tick + 1, counts, exact: None }));
         let status = PlantStatus {
             tick: s.tick + 1,
-            q_rad: [0.0; 2],
-            dq_rad_s: [FORGED_TORQUE_NM; 2],
-            tau_applied_nm: [0.0; 2],
+            q_rad: splat(0.0),
+            dq_rad_s: splat(FORGED_TORQUE_NM),
+            tau_applied_nm: splat(0.0),
             flags: 0,
+            saturated: 0,
             lateness_ns: 0,
             rtt_ns: 0,
             injected_ns: 0,
@@ -174,11 +179,11 @@ fn forge(keys: &BenchKeys, key: &str, bytes: &[u8], n: u64, rng: &mut Rng, put: 
         send(keys.status(), encode(&status));
         let trace = ControllerTrace {
             tick: s.tick + 1,
-            dq_measured_rad_s: [0.0; 2],
-            qd_dot_rad_s: [0.0; 2],
-            error_rad_s: [FORGED_TORQUE_NM; 2],
-            z_rad: [0.0; 2],
-            tau_nm: [0.0; 2],
+            dq_measured_rad_s: splat(0.0),
+            qd_dot_rad_s: splat(0.0),
+            error_rad_s: splat(FORGED_TORQUE_NM),
+            z_rad: splat(0.0),
+            tau_nm: splat(0.0),
             compute_ns: 0,
             rejected: 0,
         };

@@ -2,19 +2,25 @@
 //! which overrides the defaults.
 
 use clap::Args;
+use hil_common::joints::Joints;
 use hil_common::scenario::{Actuation, Arith, Law, Scenario, ScenarioError, VelocitySource};
 use std::path::PathBuf;
 use std::str::FromStr;
 
-/// Parses "A,B" into a pair.
-fn pair<T: FromStr>(s: &str) -> Result<[T; 2], String> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    match parts.as_slice() {
-        [a, b] => match (a.parse(), b.parse()) {
-            (Ok(a), Ok(b)) => Ok([a, b]),
-            _ => Err(format!("expected two numbers A,B, got `{s}`")),
-        },
-        _ => Err(format!("expected two numbers A,B, got `{s}`")),
+/// Parses "A,B,..." into one value per joint (the scenario checks the count).
+fn per_joint<T: FromStr + Copy + Default>(s: &str) -> Result<Joints<T>, String> {
+    let parts: Result<Vec<T>, _> = s.split(',').map(str::trim).map(str::parse).collect();
+    match parts {
+        Ok(v) if !v.is_empty() => Joints::from_slice(&v).map_err(|e| e.to_string()),
+        _ => Err(format!("expected one number per joint, A,B,..., got `{s}`")),
+    }
+}
+
+/// Parses "BASE,TIP".
+fn chain(s: &str) -> Result<(String, String), String> {
+    match s.split(',').map(str::trim).collect::<Vec<_>>().as_slice() {
+        [b, t] if !b.is_empty() && !t.is_empty() => Ok((b.to_string(), t.to_string())),
+        _ => Err(format!("expected two link names BASE,TIP, got `{s}`")),
     }
 }
 
@@ -23,6 +29,14 @@ pub struct ScenarioArgs {
     /// Scenario file (TOML); flags override it.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// The arm: `paper` (the paper's two-link arm) or a URDF file; its per-joint
+    /// defaults (limits, friction, gains, motion) replace the scenario's.
+    #[arg(long, value_name = "FILE.urdf|paper")]
+    pub arm: Option<String>,
+    /// The serial chain of a URDF arm, from link BASE to link TIP (default: the root to
+    /// the end of the longest chain of revolute joints).
+    #[arg(long, value_name = "BASE,TIP", value_parser = chain, requires = "arm")]
+    pub chain: Option<(String, String)>,
     /// Velocity controller (section 3).
     #[arg(long, value_enum)]
     pub controller: Option<Law>,
@@ -32,16 +46,16 @@ pub struct ScenarioArgs {
     /// Velocity the controller uses.
     #[arg(long, value_enum)]
     pub velocity: Option<VelocitySource>,
-    /// Encoder counts per revolution per joint; 0,0 = no quantization.
-    #[arg(long, value_name = "N1,N2", value_parser = pair::<i64>, allow_hyphen_values = true)]
-    pub encoder_counts: Option<[i64; 2]>,
-    /// Coulomb friction per joint (N m); 0,0 turns it off.
-    #[arg(long, value_name = "F1,F2", value_parser = pair::<f64>, allow_hyphen_values = true)]
-    pub coulomb: Option<[f64; 2]>,
+    /// Encoder counts per revolution per joint; all 0 = no quantization.
+    #[arg(long, value_name = "N1,N2,..", value_parser = per_joint::<i64>, allow_hyphen_values = true)]
+    pub encoder_counts: Option<Joints<i64>>,
+    /// Coulomb friction per joint (N m); all 0 turns it off.
+    #[arg(long, value_name = "F1,F2,..", value_parser = per_joint::<f64>, allow_hyphen_values = true)]
+    pub coulomb: Option<Joints<f64>>,
     /// Static (breakaway) friction per joint (N m), at least the Coulomb level: stiction
     /// with a Stribeck curve down to the Coulomb level.
-    #[arg(long, value_name = "F1,F2", value_parser = pair::<f64>, allow_hyphen_values = true)]
-    pub static_friction: Option<[f64; 2]>,
+    #[arg(long, value_name = "F1,F2,..", value_parser = per_joint::<f64>, allow_hyphen_values = true)]
+    pub static_friction: Option<Joints<f64>>,
     /// Controller compute time c (us), in virtual time.
     #[arg(long, value_name = "U", allow_negative_numbers = true)]
     pub compute_time_us: Option<f64>,
@@ -78,6 +92,9 @@ impl ScenarioArgs {
             Some(p) => Scenario::from_file(p)?,
             None => Scenario::default(),
         };
+        if let Some(arm) = &self.arm {
+            s = s.with_arm(arm, self.chain.clone())?;
+        }
         if let Some(v) = self.controller {
             s.controller.law = v;
         }

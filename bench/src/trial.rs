@@ -60,16 +60,19 @@ impl Port for InProcess {
 /// record per tick up to [`hil_monitor::collector::MAX_RECORDS`], evenly thinned past
 /// it) when given.
 pub fn run_traced(s: &Scenario, trace: Option<&mut Vec<TickRecord>>) -> Summary {
-    let mut board = Board::new(BoardConfig::from_scenario(s));
+    // the scenario read its arm when it was loaded; a file gone since fails the trial
+    let (board_cfg, ctl) = match (BoardConfig::from_scenario(s), AnyController::from_scenario(s)) {
+        (Ok(b), Ok(c)) => (b, c),
+        (Err(e), _) | (_, Err(e)) => {
+            return Collector::on_clock(s, RunClock::InProcess).summary(Some(Outcome::Failed(e.to_string())));
+        }
+    };
+    let mut board = Board::new(board_cfg);
     // the scenario was validated, links included: an ideal link is the only fallback
     let mut net = Impairments::from_scenario(s).unwrap_or_else(|_| {
         Impairments::from_scenario(&Scenario { link: Default::default(), ..s.clone() }).expect("ideal links")
     });
-    let mut port = InProcess {
-        ctl: AnyController::from_scenario(s),
-        answers: VecDeque::new(),
-        col: Collector::on_clock(s, RunClock::InProcess),
-    };
+    let mut port = InProcess { ctl, answers: VecDeque::new(), col: Collector::on_clock(s, RunClock::InProcess) };
     let mut c = PlantCounters::default();
     let ran =
         hil_plant::schedule::lockstep(s.ticks(), s.timing.lockstep_pipeline, &mut board, &mut net, &mut port, &mut c);

@@ -14,8 +14,8 @@ fn runs_vary_only_in_start_phase_and_friction_within_bounds() {
             let lsb = std::f64::consts::TAU / base.sensor.encoder_counts[i] as f64;
             assert!((0.0..lsb).contains(&s.initial.q_rad[i]));
         }
-        assert_eq!(s.controller.gains(), Law::PdPlus.paper_gains());
-        assert_eq!((s.timing.clone(), s.arm), (base.timing.clone(), base.arm));
+        assert_eq!(s.gains(), Law::PdPlus.paper_gains());
+        assert_eq!((s.timing.clone(), s.arm.clone()), (base.timing.clone(), base.arm.clone()));
     }
     assert_ne!(run_scenario(Law::PdPlus, 0).friction.coulomb_nm, run_scenario(Law::PdPlus, 1).friction.coulomb_nm);
 }

@@ -17,12 +17,12 @@ fn each_law_drives_an_initial_velocity_error_to_zero() {
         let mut s = Scenario::default();
         s.controller.law = law;
         s.controller.velocity = VelocitySource::Exact;
-        s.sensor.encoder_counts = [0, 0];
-        s.friction.coulomb_nm = [0.0, 0.0];
+        s.sensor.encoder_counts = [0, 0].into();
+        s.friction.coulomb_nm = [0.0, 0.0].into();
         s.timing.tick_ns = 100_000;
         s.timing.substeps = 4;
         s.duration_s = 4.0;
-        s.initial.dq_rad_s = [1.0, -1.5];
+        s.initial.dq_rad_s = [1.0, -1.5].into();
         let tr = trace(&s);
         let norm = |r: &TickRecord| r.error_true_rad_s[0].hypot(r.error_true_rad_s[1]);
         let e0 = norm(&tr[0]);
@@ -88,7 +88,7 @@ fn f32_and_f64_differ_but_stay_close() {
 fn coulomb_friction_disturbs_tracking() {
     let s = Scenario::default();
     let mut no_friction = s.clone();
-    no_friction.friction.coulomb_nm = [0.0, 0.0];
+    no_friction.friction.coulomb_nm = [0.0, 0.0].into();
     assert!(run(&no_friction).tracking.l2_measured_rad_s < run(&s).tracking.l2_measured_rad_s);
 }
 

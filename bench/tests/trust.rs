@@ -522,7 +522,7 @@ fn a_forged_future_sample_ends_a_lockstep_trial_at_once_saying_why() {
     std::thread::sleep(Duration::from_millis(800));
     let eps: Vec<String> = run.endpoints().values().filter_map(|v| v.as_str().map(str::to_owned)).collect();
     let session = join(&eps);
-    let forged = hil_common::wire::Sample { seq: 0, tick: 31_000, counts: [0, 0], exact: None };
+    let forged = hil_common::wire::Sample { seq: 0, tick: 31_000, counts: [0, 0].into(), exact: None };
     session.put("hil/forged-sample/sample", hil_common::wire::encode(&forged)).wait().unwrap();
     let put_at = Instant::now();
     let out = run.finish(TIMEOUT);

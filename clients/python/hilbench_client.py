@@ -29,9 +29,12 @@ from typing import Callable, Optional
 
 import zenoh
 
-# Message tags, mixed into each frame's CRC (docs/protocol.md, "Frames").
+# The wire protocol's version and the message tags, mixed into each frame's CRC
+# (docs/protocol.md, "Frames"). Protocol 2: every joint array carries its length.
+PROTOCOL = 2
 TAG_SAMPLE, TAG_COMMAND, TAG_STATUS, TAG_TRACE, TAG_EVENT, TAG_CONTROL = 1, 2, 3, 4, 5, 6
 MAX_PAYLOAD_BYTES = 512
+MAX_JOINTS = 8
 RUN_EVENT_STARTED, RUN_EVENT_DONE = 0, 1
 
 
@@ -84,8 +87,26 @@ def get_f64(buf: bytes, pos: int) -> tuple[float, int]:
 
 
 def seal(tag: int, body: bytes) -> bytes:
-    """A frame: the postcard body, then CRC-32 (IEEE) over the tag byte and the body."""
-    return bytes(body) + struct.pack("<I", zlib.crc32(bytes([tag]) + bytes(body)))
+    """A frame: the postcard body, then CRC-32 (IEEE) over the protocol byte, the tag
+    byte and the body."""
+    return bytes(body) + struct.pack("<I", zlib.crc32(bytes([PROTOCOL, tag]) + bytes(body)))
+
+
+def put_f64s(out: bytearray, xs) -> None:
+    """A joint array: its length (a varint), then the f64 values."""
+    put_varint(out, len(xs))
+    out += struct.pack(f"<{len(xs)}d", *xs)
+
+
+def get_f64s(buf: bytes, pos: int) -> tuple[tuple[float, ...], int]:
+    n, pos = get_varint(buf, pos)
+    if n > MAX_JOINTS:
+        raise FrameError(f"{n} joints: at most {MAX_JOINTS}")
+    xs = []
+    for _ in range(n):
+        x, pos = get_f64(buf, pos)
+        xs.append(x)
+    return tuple(xs), pos
 
 
 def open_frame(tag: int, frame: bytes) -> bytes:
@@ -95,7 +116,9 @@ def open_frame(tag: int, frame: bytes) -> bytes:
     if len(frame) < 4:
         raise FrameError("shorter than a frame")
     body, crc = frame[:-4], frame[-4:]
-    if struct.pack("<I", zlib.crc32(bytes([tag]) + body)) != crc:
+    if struct.pack("<I", zlib.crc32(bytes([PROTOCOL, tag]) + body)) != crc:
+        if struct.pack("<I", zlib.crc32(bytes([tag]) + body)) == crc:
+            raise FrameError(f"a frame of protocol 1: this client speaks protocol {PROTOCOL}")
         raise FrameError("checksum mismatch")
     return body
 
@@ -106,76 +129,82 @@ def open_frame(tag: int, frame: bytes) -> bytes:
 class Sample:
     seq: int
     tick: int
-    counts: tuple[int, int]
-    # (q1, q2, dq1, dq2) when the scenario sends the exact state, else None
-    exact: Optional[tuple[float, float, float, float]] = None
+    # one encoder count per joint (n joints: 2 on the paper's arm)
+    counts: tuple[int, ...]
+    # (q_1..q_n, dq_1..dq_n) when the scenario sends the exact state, else None
+    exact: Optional[tuple[float, ...]] = None
 
 
 def decode_sample(frame: bytes) -> Sample:
     body = open_frame(TAG_SAMPLE, frame)
     seq, p = get_varint(body, 0)
     tick, p = get_varint(body, p)
-    c1, p = get_varint(body, p)
-    c2, p = get_varint(body, p)
+    n, p = get_varint(body, p)
+    if not 1 <= n <= MAX_JOINTS:
+        raise FrameError(f"{n} joints")
+    counts = []
+    for _ in range(n):
+        c, p = get_varint(body, p)
+        counts.append(unzigzag(c))
     if p >= len(body):
         raise FrameError("no Option tag")
     exact = None
     if body[p] == 1:
-        p += 1
-        xs = []
-        for _ in range(4):
-            x, p = get_f64(body, p)
-            xs.append(x)
-        exact = tuple(xs)
+        q, p = get_f64s(body, p + 1)
+        dq, p = get_f64s(body, p)
+        if len(q) != n or len(dq) != n:
+            raise FrameError("exact state of another joint count")
+        exact = q + dq
     elif body[p] == 0:
         p += 1
     else:
         raise FrameError("bad Option tag")
     if p != len(body):
         raise FrameError(f"{len(body) - p} trailing bytes")
-    return Sample(seq, tick, (unzigzag(c1), unzigzag(c2)), exact)
+    return Sample(seq, tick, tuple(counts), exact)
 
 
 def encode_sample(s: Sample) -> bytes:
     out = bytearray()
-    for v in (s.seq, s.tick, zigzag(s.counts[0]), zigzag(s.counts[1])):
+    for v in (s.seq, s.tick, len(s.counts), *(zigzag(c) for c in s.counts)):
         put_varint(out, v)
     if s.exact is None:
         out.append(0)
     else:
         out.append(1)
-        out += struct.pack("<4d", *s.exact)
+        n = len(s.counts)
+        put_f64s(out, s.exact[:n])
+        put_f64s(out, s.exact[n:])
     return seal(TAG_SAMPLE, out)
 
 
-def encode_command(seq: int, tick: int, tau_nm: tuple[float, float]) -> bytes:
+def encode_command(seq: int, tick: int, tau_nm: tuple[float, ...]) -> bytes:
     out = bytearray()
     put_varint(out, seq)
     put_varint(out, tick)
-    out += struct.pack("<2d", *tau_nm)
+    put_f64s(out, tau_nm)
     return seal(TAG_COMMAND, out)
 
 
-def decode_command(frame: bytes) -> tuple[int, int, tuple[float, float]]:
+def decode_command(frame: bytes) -> tuple[int, int, tuple[float, ...]]:
     body = open_frame(TAG_COMMAND, frame)
     seq, p = get_varint(body, 0)
     tick, p = get_varint(body, p)
-    t1, p = get_f64(body, p)
-    t2, p = get_f64(body, p)
+    tau, p = get_f64s(body, p)
     if p != len(body):
         raise FrameError("trailing bytes")
-    return seq, tick, (t1, t2)
+    return seq, tick, tau
 
 
 @dataclass
 class Trace:
     """What the controller did with sample ``tick`` (for the monitor)."""
     tick: int
-    dq_measured_rad_s: tuple[float, float]
-    qd_dot_rad_s: tuple[float, float]
-    error_rad_s: tuple[float, float]
-    z_rad: tuple[float, float]
-    tau_nm: tuple[float, float]
+    dq_measured_rad_s: tuple[float, ...]
+    qd_dot_rad_s: tuple[float, ...]
+    error_rad_s: tuple[float, ...]
+    z_rad: tuple[float, ...]
+    tau_nm: tuple[float, ...]
     compute_ns: int = 0
     rejected: int = 0
 
@@ -183,8 +212,8 @@ class Trace:
 def encode_trace(t: Trace) -> bytes:
     out = bytearray()
     put_varint(out, t.tick)
-    for pair in (t.dq_measured_rad_s, t.qd_dot_rad_s, t.error_rad_s, t.z_rad, t.tau_nm):
-        out += struct.pack("<2d", *pair)
+    for xs in (t.dq_measured_rad_s, t.qd_dot_rad_s, t.error_rad_s, t.z_rad, t.tau_nm):
+        put_f64s(out, xs)
     put_varint(out, min(t.compute_ns, 2**32 - 1))
     put_varint(out, t.rejected)
     return seal(TAG_TRACE, out)
@@ -199,12 +228,13 @@ def event_kind(frame: bytes) -> int:
 
 @dataclass
 class Answer:
-    """A law's answer to one sample: the torques, and what it saw (for the trace)."""
-    tau_nm: tuple[float, float]
-    dq_measured_rad_s: tuple[float, float] = (0.0, 0.0)
-    qd_dot_rad_s: tuple[float, float] = (0.0, 0.0)
-    error_rad_s: tuple[float, float] = (0.0, 0.0)
-    z_rad: tuple[float, float] = (0.0, 0.0)
+    """A law's answer to one sample: the torques (one per joint), and what it saw (for
+    the trace; left out, zeros)."""
+    tau_nm: tuple[float, ...]
+    dq_measured_rad_s: Optional[tuple[float, ...]] = None
+    qd_dot_rad_s: Optional[tuple[float, ...]] = None
+    error_rad_s: Optional[tuple[float, ...]] = None
+    z_rad: Optional[tuple[float, ...]] = None
 
 
 # --- the bench -------------------------------------------------------------------------
@@ -214,7 +244,7 @@ class Bench:
     bench_id: str
     connect: list[str]
     scenario: dict
-    counts_per_rev: tuple[int, int]
+    counts_per_rev: tuple[int, ...]
     tick_s: float
     ticks: int
 
@@ -234,7 +264,7 @@ class Bench:
             bench_id=os.environ["HILBENCH_BENCH_ID"],
             connect=[e for e in os.environ["HILBENCH_CONNECT"].split(",") if e],
             scenario=scenario,
-            counts_per_rev=(int(counts[0]), int(counts[1])),
+            counts_per_rev=tuple(int(c) for c in counts),
             tick_s=tick_s,
             ticks=round(duration_s * 1e9 / tick_ns),
         )
@@ -242,13 +272,21 @@ class Bench:
     def key(self, leaf: str) -> str:
         return f"hil/{self.bench_id}/{leaf}"
 
-    def position_rad(self, s: Sample) -> tuple[float, float]:
+    @property
+    def joints(self) -> int:
+        """The arm's joints n (one encoder resolution per joint in the scenario)."""
+        return len(self.counts_per_rev)
+
+    def position_rad(self, s: Sample) -> tuple[float, ...]:
         """The joint angles of a sample: encoder counts, or the exact state."""
-        if self.counts_per_rev != (0, 0):
-            return tuple(s.counts[i] * math.tau / self.counts_per_rev[i] for i in range(2))
+        n = self.joints
+        if len(s.counts) != n:
+            raise FrameError(f"a sample of {len(s.counts)} joints on a bench of {n}")
+        if any(self.counts_per_rev):
+            return tuple(s.counts[i] * math.tau / self.counts_per_rev[i] for i in range(n))
         if s.exact is None:
             raise FrameError("the scenario has no encoder but the sample has no exact state")
-        return s.exact[0], s.exact[1]
+        return s.exact[:n]
 
     def t_s(self, tick: int) -> float:
         """t_k in seconds, as the bench computes it (integer nanoseconds, then seconds)."""
@@ -312,8 +350,9 @@ def serve(law: Callable[[Sample, dict], Answer], bench: Optional[Bench] = None, 
             seq[0] = (seq[0] + 1) % 2**32
             counters["answered"] += 1
             elapsed = time.perf_counter_ns() - start
-            trace.put(encode_trace(Trace(s.tick, a.dq_measured_rad_s, a.qd_dot_rad_s, a.error_rad_s, a.z_rad,
-                                         a.tau_nm, elapsed, counters["rejected"])))
+            zeros = (0.0,) * len(a.tau_nm)
+            seen = [x if x is not None else zeros for x in (a.dq_measured_rad_s, a.qd_dot_rad_s, a.error_rad_s, a.z_rad)]
+            trace.put(encode_trace(Trace(s.tick, *seen, a.tau_nm, elapsed, counters["rejected"])))
 
     def on_event(sample: zenoh.Sample) -> None:
         try:

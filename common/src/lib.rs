@@ -10,6 +10,7 @@
 //!   [`outcome`]: how a run ended and its clock, as types.
 //! - [`wire`], [`keys`], [`session`]: postcard messages, key expressions, Zenoh set-up.
 //! - [`hist`]: latency histograms; [`impair`]: the link impairment model.
+//! - [`joints`]: one value per joint (1 to 8 joints), the vector of the wire and the loop.
 //! - [`role`]: the runtime of every role process (its `main`, joining a bench,
 //!   following the plant's trial).
 //! - [`lifecycle`]: signals, roles that end with their launcher; [`exit`]: exit codes.
@@ -20,6 +21,7 @@ pub mod canary;
 pub mod exit;
 pub mod hist;
 pub mod impair;
+pub mod joints;
 pub mod keys;
 pub mod lifecycle;
 pub mod metrics;

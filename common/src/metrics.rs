@@ -5,10 +5,11 @@
 //! the monitor process, so that both give bit-identical figures from the same samples.
 
 use crate::hist::Percentiles;
+use crate::joints::Joints;
 pub use crate::outcome::{Outcome, RunClock};
 use crate::scenario::Law;
 use crate::time::{NS_PER_S, TickGrid};
-use crate::trajectory::desired_velocity;
+use crate::trajectory::Motion;
 use crate::wire::LinkCounts;
 use serde::{Deserialize, Serialize};
 
@@ -25,31 +26,36 @@ fn to_fixed(x: f64) -> i128 {
 #[derive(Debug, Clone)]
 pub struct Tracking {
     grid: TickGrid,
+    motion: Motion,
     sum_sq_true: f64,
     /// Sum of the squared measured errors in fixed point ([`FIXED_ONE`]): integer sums
     /// do not depend on the order of their terms, and traces may come in any order.
     sum_sq_measured_fixed: i128,
-    max_abs_true: [f64; 2],
-    max_abs_measured: [f64; 2],
-    max_qd: [f64; 2],
+    max_abs_true: Joints<f64>,
+    max_abs_measured: Joints<f64>,
+    max_qd: Joints<f64>,
     samples_true: u64,
     samples_measured: u64,
-    saturated_ticks: [u64; 2],
+    saturated_ticks: Joints<u64>,
     safe_ticks: u64,
 }
 
 impl Tracking {
-    pub fn new(grid: TickGrid) -> Self {
+    /// The tracking of `motion` on `grid`.
+    pub fn new(grid: TickGrid, motion: Motion) -> Self {
+        let n = motion.joints();
+        let zeros = Joints::splat(n, 0.0).unwrap_or_default();
         Tracking {
             grid,
+            motion,
             sum_sq_true: 0.0,
             sum_sq_measured_fixed: 0,
-            max_abs_true: [0.0; 2],
-            max_abs_measured: [0.0; 2],
-            max_qd: [0.0; 2],
+            max_abs_true: zeros,
+            max_abs_measured: zeros,
+            max_qd: zeros,
             samples_true: 0,
             samples_measured: 0,
-            saturated_ticks: [0; 2],
+            saturated_ticks: zeros.map(|_| 0),
             safe_ticks: 0,
         }
     }
@@ -59,12 +65,17 @@ impl Tracking {
         self.grid.t_ns(tick) as f64 / NS_PER_S
     }
 
+    /// The desired velocity qd'(t_k).
+    pub fn desired(&self, tick: u32) -> Joints<f64> {
+        self.motion.velocity(self.t_s(tick))
+    }
+
     /// The plant's true velocity at the sampling instant t_k.
-    pub fn record_true(&mut self, tick: u32, dq_true_rad_s: [f64; 2]) {
-        let qd = desired_velocity(self.t_s(tick));
-        let e = [qd[0] - dq_true_rad_s[0], qd[1] - dq_true_rad_s[1]];
-        self.sum_sq_true += e[0] * e[0] + e[1] * e[1];
-        for i in 0..2 {
+    pub fn record_true(&mut self, tick: u32, dq_true_rad_s: &[f64]) {
+        let qd = self.desired(tick);
+        let e = qd.zip_map(&Joints::from_slice(dq_true_rad_s).unwrap_or_default(), |d, v| d - v);
+        self.sum_sq_true += sum_sq(&e);
+        for i in 0..e.len() {
             self.max_abs_true[i] = self.max_abs_true[i].max(e[i].abs());
             self.max_qd[i] = self.max_qd[i].max(qd[i].abs());
         }
@@ -72,19 +83,19 @@ impl Tracking {
     }
 
     /// The velocity error the controller saw at tick k (its estimate, its arithmetic).
-    pub fn record_measured(&mut self, error_rad_s: [f64; 2]) {
-        let sq = error_rad_s[0] * error_rad_s[0] + error_rad_s[1] * error_rad_s[1];
+    pub fn record_measured(&mut self, error_rad_s: &[f64]) {
+        let sq = sum_sq(error_rad_s);
         self.sum_sq_measured_fixed = self.sum_sq_measured_fixed.saturating_add(to_fixed(sq));
-        for i in 0..2 {
+        for i in 0..error_rad_s.len().min(self.max_abs_measured.len()) {
             self.max_abs_measured[i] = self.max_abs_measured[i].max(error_rad_s[i].abs());
         }
         self.samples_measured += 1;
     }
 
     /// One integration interval [t_k, t_k+1]: which joints saturated, whether it was safe.
-    pub fn record_interval(&mut self, saturated: [bool; 2], safe: bool) {
-        for i in 0..2 {
-            self.saturated_ticks[i] += u64::from(saturated[i]);
+    pub fn record_interval(&mut self, saturated: &[bool], safe: bool) {
+        for (n, s) in self.saturated_ticks.iter_mut().zip(saturated) {
+            *n += u64::from(*s);
         }
         self.safe_ticks += u64::from(safe);
     }
@@ -120,7 +131,7 @@ impl Tracking {
             l2_measured_rad_s: self.l2(self.sum_sq_measured_fixed as f64 / FIXED_ONE, ticks, self.samples_measured),
             max_abs_error_true_rad_s: self.max_abs_true,
             max_abs_error_measured_rad_s: self.max_abs_measured,
-            max_error_pct: [pct(0), pct(1)],
+            max_error_pct: Joints::from_fn_like(&self.max_qd, pct),
             max_qd_dot_rad_s: self.max_qd,
             saturated_ticks: self.saturated_ticks,
             safe_ticks: self.safe_ticks,
@@ -141,16 +152,16 @@ pub struct TrackingSummary {
     /// sent none: not measured, not a perfect score.
     #[serde(deserialize_with = "null_is_nan_f64")]
     pub l2_measured_rad_s: f64,
-    pub max_abs_error_true_rad_s: [f64; 2],
-    pub max_abs_error_measured_rad_s: [f64; 2],
+    pub max_abs_error_true_rad_s: Joints<f64>,
+    pub max_abs_error_measured_rad_s: Joints<f64>,
     /// Max true error as % of max |qd'_i| over the trial (section 4's form); NaN
     /// (JSON null) for a trial without a status.
     #[serde(deserialize_with = "null_is_nan")]
-    pub max_error_pct: [f64; 2],
+    pub max_error_pct: Joints<f64>,
     /// max |qd'_i| over the sampling instants of the trial.
-    pub max_qd_dot_rad_s: [f64; 2],
+    pub max_qd_dot_rad_s: Joints<f64>,
     /// Ticks in which joint i's torque was clipped at its limit.
-    pub saturated_ticks: [u64; 2],
+    pub saturated_ticks: Joints<u64>,
     /// Ticks spent in the watchdog's safe state.
     pub safe_ticks: u64,
     pub samples_true: u64,
@@ -163,10 +174,10 @@ pub struct TickRecord {
     pub tick: u32,
     pub t_s: f64,
     /// True velocity error qd' - q' at t_k.
-    pub error_true_rad_s: [f64; 2],
+    pub error_true_rad_s: Joints<f64>,
     /// The error the controller computed from the newest sample it used by t_k.
-    pub error_measured_rad_s: [f64; 2],
-    pub tau_applied_nm: [f64; 2],
+    pub error_measured_rad_s: Joints<f64>,
+    pub tau_applied_nm: Joints<f64>,
 }
 
 /// Message counters of a process run.
@@ -251,9 +262,22 @@ fn null_is_nan_f64<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Err
 }
 
 /// JSON has no NaN: serde_json writes it as null; read null back as NaN.
-fn null_is_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
-    let v: [Option<f64>; 2] = Deserialize::deserialize(d)?;
+fn null_is_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Joints<f64>, D::Error> {
+    let v: Joints<Option<f64>> = Deserialize::deserialize(d)?;
     Ok(v.map(|x| x.unwrap_or(f64::NAN)))
+}
+
+/// One value per joint, joint 1 first, separated by commas.
+fn joined<T: Copy>(xs: &[T], f: impl Fn(T) -> String) -> String {
+    xs.iter().map(|x| f(*x)).collect::<Vec<_>>().join(", ")
+}
+
+/// The sum of squares, joint 1 first (for two joints, e1^2 + e2^2 exactly as before).
+fn sum_sq(e: &[f64]) -> f64 {
+    match e {
+        [a, b] => a * a + b * b,
+        _ => e.iter().map(|x| x * x).sum(),
+    }
 }
 
 /// The run summary: printed by `sim`, written as `summary.json` by the monitor.
@@ -292,8 +316,8 @@ impl Summary {
         let mut s = format!(
             "controller        {}\nclock             {}\noutcome           {}\nduration          {} s ({} ticks), seed {}\n\
              L2_T true         {}\nL2_T measured     {}\n\
-             max |error|       {:.4}, {:.4} rad/s  ({:.2} %, {:.2} % of max |qd'|)\n\
-             saturated ticks   {}, {}\nwatchdog trips    {} ({} safe ticks)\n\
+             max |error|       {} rad/s  ({} of max |qd'|)\n\
+             saturated ticks   {}\nwatchdog trips    {} ({} safe ticks)\n\
              links             samples lost {}, duplicated {}, stale {}; commands lost {}, duplicated {}, stale {}, late {}\n",
             match &self.controller_command {
                 Some(c) => format!("{c} (not the bench's; the scenario's law: {})", self.controller.name()),
@@ -306,12 +330,9 @@ impl Summary {
             self.seed,
             rad_s_or_not_measured(t.l2_true_rad_s),
             rad_s_or_not_measured(t.l2_measured_rad_s),
-            t.max_abs_error_true_rad_s[0],
-            t.max_abs_error_true_rad_s[1],
-            t.max_error_pct[0],
-            t.max_error_pct[1],
-            t.saturated_ticks[0],
-            t.saturated_ticks[1],
+            joined(&t.max_abs_error_true_rad_s, |x| format!("{x:.4}")),
+            joined(&t.max_error_pct, |x| format!("{x:.2} %")),
+            joined(&t.saturated_ticks, |n| n.to_string()),
             self.watchdog_trips,
             t.safe_ticks,
             self.link.samples_lost,
@@ -371,23 +392,24 @@ fn rad_s_or_not_measured(x: f64) -> String {
 mod tests {
     use super::*;
     use crate::time::PAPER_TICK_NS;
+    use crate::trajectory::desired_velocity;
 
     /// Missing instants are not zero error: the recorded ones' mean square stands in;
     /// with none recorded, L2 is not measured.
     #[test]
     fn lost_samples_do_not_improve_l2_and_none_is_not_measured() {
         let n = 400u32;
-        let mut all = Tracking::new(GRID);
-        let mut half = Tracking::new(GRID);
+        let mut all = Tracking::new(GRID, crate::trajectory::Motion::Eq21);
+        let mut half = Tracking::new(GRID, crate::trajectory::Motion::Eq21);
         for k in 0..=n {
-            all.record_measured([3.0, 4.0]);
+            all.record_measured(&[3.0, 4.0]);
             if k % 2 == 0 {
-                half.record_measured([3.0, 4.0]);
+                half.record_measured(&[3.0, 4.0]);
             }
         }
         let (a, h) = (all.finish(n).l2_measured_rad_s, half.finish(n).l2_measured_rad_s);
         assert!((a - h).abs() < 1e-12, "all {a}, half {h}");
-        let none = Tracking::new(GRID).finish(n);
+        let none = Tracking::new(GRID, crate::trajectory::Motion::Eq21).finish(n);
         assert!(none.l2_measured_rad_s.is_nan() && none.l2_true_rad_s.is_nan());
         let json = serde_json::to_value(&none).unwrap();
         assert!(json["l2_measured_rad_s"].is_null(), "{json}");
@@ -401,10 +423,10 @@ mod tests {
     #[test]
     fn l2_of_a_constant_error_is_that_error_with_the_extra_sample() {
         // sum over k = 0..=N of c^2 h / (N h) = c^2 (N+1)/N
-        let mut m = Tracking::new(GRID);
+        let mut m = Tracking::new(GRID, crate::trajectory::Motion::Eq21);
         let n = 400u32;
         for _ in 0..=n {
-            m.record_measured([3.0, 4.0]);
+            m.record_measured(&[3.0, 4.0]);
         }
         let l2 = m.finish(n).l2_measured_rad_s;
         assert!((l2 - 5.0 * ((f64::from(n) + 1.0) / f64::from(n)).sqrt()).abs() < 1e-12);
@@ -412,10 +434,10 @@ mod tests {
 
     #[test]
     fn perfect_tracking_has_zero_true_error() {
-        let mut m = Tracking::new(GRID);
+        let mut m = Tracking::new(GRID, crate::trajectory::Motion::Eq21);
         for k in 0..=100 {
             let qd = desired_velocity(m.t_s(k));
-            m.record_true(k, [qd[0], qd[1]]);
+            m.record_true(k, &[qd[0], qd[1]]);
         }
         let s = m.finish(100);
         assert_eq!(s.l2_true_rad_s, 0.0);

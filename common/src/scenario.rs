@@ -4,9 +4,13 @@
 //! allowed range of any bad value, before any process starts.
 
 use crate::arm::ArmParams;
+use crate::joints::Joints;
 use crate::time::{Nanos, PAPER_TICK_NS, TickGrid};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+mod arm_section;
+pub use arm_section::{ArmSection, MotionKind, MotionSection, URDF_ENCODER_COUNTS, gain_rule_bandwidth_rad_s};
 
 /// The three velocity controllers of section 3.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
@@ -35,8 +39,8 @@ impl Law {
     /// eqs. (25)-(26) for PD with compensation and PD+ (section 4.4 reuses them).
     pub fn paper_gains(self) -> Gains {
         match self {
-            Law::InverseDynamics => Gains { kv: [63.25, 141.42], ki: [1000.0, 5000.0] },
-            Law::PdCompensation | Law::PdPlus => Gains { kv: [63.25, 15.0], ki: [1000.0, 1000.0] },
+            Law::InverseDynamics => Gains { kv: [63.25, 141.42].into(), ki: [1000.0, 5000.0].into() },
+            Law::PdCompensation | Law::PdPlus => Gains { kv: [63.25, 15.0].into(), ki: [1000.0, 1000.0].into() },
         }
     }
 }
@@ -52,8 +56,8 @@ impl std::fmt::Display for Law {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Gains {
-    pub kv: [f64; 2],
-    pub ki: [f64; 2],
+    pub kv: Joints<f64>,
+    pub ki: Joints<f64>,
 }
 
 /// How the controller gets joint velocity.
@@ -108,10 +112,11 @@ pub enum ClockMode {
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerSection {
     pub law: Law,
-    /// Kv diagonal; default: the paper's for the chosen law.
-    pub kv: Option<[f64; 2]>,
-    /// Ki diagonal; default: the paper's for the chosen law.
-    pub ki: Option<[f64; 2]>,
+    /// Kv diagonal; default: the paper's for the chosen law (a URDF arm: the rule of
+    /// [`Scenario::gains`]).
+    pub kv: Option<Joints<f64>>,
+    /// Ki diagonal; default as Kv.
+    pub ki: Option<Joints<f64>>,
     pub velocity: VelocitySource,
     pub arith: Arith,
     /// Relative error of the controller's model per arm parameter (0.1 = 10 % high);
@@ -149,26 +154,19 @@ impl Default for ControllerSection {
     }
 }
 
-impl ControllerSection {
-    /// The gains in force: scenario values where given, else the paper's.
-    pub fn gains(&self) -> Gains {
-        let paper = self.law.paper_gains();
-        Gains { kv: self.kv.unwrap_or(paper.kv), ki: self.ki.unwrap_or(paper.ki) }
-    }
-}
-
 /// Unmodelled friction of the plant (a disturbance to every controller).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FrictionSection {
     /// Coulomb friction level per joint (N m); 0 turns it off. Default (7.17, 1.734),
     /// identified for this arm in the literature (Reyes and Kelly 2001).
-    pub coulomb_nm: [f64; 2],
+    /// A URDF arm: each joint's `<dynamics friction>`.
+    pub coulomb_nm: Joints<f64>,
     /// Static (breakaway) friction per joint (N m), at least the Coulomb level: a joint
     /// at rest moves once the torque on it exceeds this, and the friction of a sliding
     /// joint falls from it to the Coulomb level along a Stribeck curve,
     /// fc + (fs - fc) exp(-(v / vs)^2). None: no stiction (fs = fc).
-    pub static_nm: Option<[f64; 2]>,
+    pub static_nm: Option<Joints<f64>>,
     /// Stribeck velocity vs (rad/s) of that curve.
     pub stribeck_rad_s: f64,
 }
@@ -180,7 +178,7 @@ pub const DEFAULT_STRIBECK_RAD_S: f64 = 0.05;
 
 impl Default for FrictionSection {
     fn default() -> Self {
-        FrictionSection { coulomb_nm: DEFAULT_COULOMB_NM, static_nm: None, stribeck_rad_s: DEFAULT_STRIBECK_RAD_S }
+        FrictionSection { coulomb_nm: Joints::default(), static_nm: None, stribeck_rad_s: DEFAULT_STRIBECK_RAD_S }
     }
 }
 
@@ -196,13 +194,21 @@ pub const DEFAULT_ENCODER_COUNTS: [i64; 2] = [1_024_000, 655_360];
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensorSection {
-    /// Counts per revolution per joint; [0, 0] turns quantization off.
-    pub encoder_counts: [i64; 2],
+    /// Counts per revolution per joint; all 0 turns quantization off. Default: the
+    /// paper's arm's ([`DEFAULT_ENCODER_COUNTS`]); a URDF arm's, [`URDF_ENCODER_COUNTS`].
+    pub encoder_counts: Joints<i64>,
 }
 
 impl Default for SensorSection {
     fn default() -> Self {
-        SensorSection { encoder_counts: DEFAULT_ENCODER_COUNTS }
+        SensorSection { encoder_counts: Joints::default() }
+    }
+}
+
+impl SensorSection {
+    /// Counts per revolution, or None when quantization is off (all zero).
+    pub fn quantized(&self) -> Option<Joints<i64>> {
+        self.encoder_counts.iter().any(|n| *n != 0).then_some(self.encoder_counts)
     }
 }
 
@@ -212,15 +218,15 @@ pub const PAPER_TORQUE_LIMIT_NM: [f64; 2] = [200.0, 15.0];
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ActuatorSection {
-    /// Torque saturation per joint (N m).
-    pub torque_limit_nm: [f64; 2],
+    /// Torque saturation per joint (N m). A URDF arm: each joint's `<limit effort>`.
+    pub torque_limit_nm: Joints<f64>,
     /// DAC resolution in bits over +-limit; 0 = no DAC quantization.
     pub dac_bits: u32,
 }
 
 impl Default for ActuatorSection {
     fn default() -> Self {
-        ActuatorSection { torque_limit_nm: PAPER_TORQUE_LIMIT_NM, dac_bits: 0 }
+        ActuatorSection { torque_limit_nm: Joints::default(), dac_bits: 0 }
     }
 }
 
@@ -302,8 +308,8 @@ impl TimingSection {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct InitialSection {
-    pub q_rad: [f64; 2],
-    pub dq_rad_s: [f64; 2],
+    pub q_rad: Joints<f64>,
+    pub dq_rad_s: Joints<f64>,
 }
 
 /// One link's impairment in netem's words (see [`crate::impair::LinkSpec::parse`]).
@@ -336,15 +342,17 @@ pub struct LinksSection {
 pub const PAPER_DURATION_S: f64 = 10.0;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(default = "Scenario::unresolved", deny_unknown_fields)]
 pub struct Scenario {
     /// Trial duration T (s).
     pub duration_s: f64,
     pub seed: u64,
     pub clock: ClockMode,
     pub controller: ControllerSection,
-    /// The plant's true arm parameters.
-    pub arm: ArmParams,
+    /// The arm: the paper's (its parameters, Table 1) or a URDF file's.
+    pub arm: ArmSection,
+    /// The desired motion: eq. (21) for the paper's arm, sinusoids for a URDF arm.
+    pub motion: MotionSection,
     pub friction: FrictionSection,
     pub sensor: SensorSection,
     pub actuator: ActuatorSection,
@@ -354,13 +362,24 @@ pub struct Scenario {
 }
 
 impl Default for Scenario {
+    /// The paper's scenario, every per-joint value filled in.
     fn default() -> Self {
+        let mut s = Scenario::unresolved();
+        s.resolve(None).unwrap_or_else(|e| unreachable!("the paper's scenario resolves: {e}"));
+        s
+    }
+}
+
+impl Scenario {
+    /// The defaults before the arm fills in its per-joint values (empty arrays).
+    pub fn unresolved() -> Self {
         Scenario {
             duration_s: PAPER_DURATION_S,
             seed: 0,
             clock: ClockMode::Realtime,
             controller: ControllerSection::default(),
-            arm: ArmParams::PAPER,
+            arm: ArmSection::default(),
+            motion: MotionSection::default(),
             friction: FrictionSection::default(),
             sensor: SensorSection::default(),
             actuator: ActuatorSection::default(),
@@ -420,31 +439,58 @@ fn finite_in(field: &str, x: f64, lo: f64, hi: f64, what: &str) -> Result<(), Sc
     }
 }
 
-/// Joints of the arm: the length of every array of a scenario.
-pub const JOINTS: usize = 2;
-
-/// The first array of `v` (a key path below `prefix`) whose length is not [`JOINTS`].
-fn arrays_of_wrong_length(v: &toml::Value, prefix: &str) -> Option<(String, usize)> {
-    match v {
-        toml::Value::Table(t) => t.iter().find_map(|(k, v)| {
-            let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-            arrays_of_wrong_length(v, &key)
-        }),
-        toml::Value::Array(a) if a.len() != JOINTS => Some((prefix.to_owned(), a.len())),
-        _ => None,
-    }
-}
-
 impl Scenario {
+    /// A scenario from its TOML text; `path` names the file (and the folder a relative
+    /// `arm.urdf` is found in). Every per-joint array is then filled in from the arm, or
+    /// checked to have one value per joint.
     pub fn from_toml_str(text: &str, path: &str) -> Result<Scenario, ScenarioError> {
         let parse = |message: String| ScenarioError::Parse { path: path.into(), message };
-        let doc: toml::Value = toml::from_str(text).map_err(|e: toml::de::Error| parse(e.to_string()))?;
-        // every array of a scenario is one value per joint: a third element would be
-        // dropped without a word by the fixed-size fields
-        if let Some((key, n)) = arrays_of_wrong_length(&doc, "") {
-            return Err(parse(format!("`{key}`: expected {JOINTS} values (one per joint), got {n}")));
+        let mut s: Scenario = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        s.resolve(Path::new(path).parent())?;
+        Ok(s)
+    }
+
+    /// The scenario with `arm` as its arm (`--arm`): `paper`, or a URDF file (a path
+    /// relative to the working directory), every per-joint value the new arm's default.
+    pub fn with_arm(&self, arm: &str, chain: Option<(String, String)>) -> Result<Scenario, ScenarioError> {
+        let mut s = self.clone();
+        s.arm = ArmSection::default();
+        if arm != "paper" {
+            s.arm.urdf = Some(PathBuf::from(arm));
+            s.arm.chain = chain;
+            s.arm.params.g_m_s2 = crate::robot::STANDARD_GRAVITY_M_S2;
         }
-        toml::from_str(text).map_err(|e| parse(e.to_string()))
+        s.motion = MotionSection::default();
+        s.friction.coulomb_nm = Joints::default();
+        s.friction.static_nm = None;
+        s.sensor.encoder_counts = Joints::default();
+        s.actuator.torque_limit_nm = Joints::default();
+        s.initial = InitialSection::default();
+        (s.controller.kv, s.controller.ki) = (None, None);
+        s.resolve(Some(Path::new(".")))?;
+        Ok(s)
+    }
+
+    /// The number of joints n of the arm.
+    pub fn joints(&self) -> usize {
+        self.arm.joints()
+    }
+
+    /// The gains in force: the scenario's where given; else the paper's for the paper's
+    /// arm, and for a URDF arm the stated rule ([`arm_section::default_gains`]).
+    pub fn gains(&self) -> Gains {
+        let c = &self.controller;
+        let default = if self.arm.urdf.is_none() {
+            c.law.paper_gains()
+        } else {
+            arm_section::default_gains(c.law, self.timing.tick_ns, &self.arm.least_inertia_kgm2())
+        };
+        Gains { kv: c.kv.unwrap_or(default.kv), ki: c.ki.unwrap_or(default.ki) }
+    }
+
+    /// The desired motion of the trial.
+    pub fn desired(&self) -> crate::trajectory::Motion {
+        self.motion.motion()
     }
 
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
@@ -464,6 +510,7 @@ impl Scenario {
 
     /// Checks every value; the error names the field and the allowed range.
     pub fn validate(&self) -> Result<(), ScenarioError> {
+        self.validate_joints()?;
         self.validate_timing()?;
         self.validate_model()?;
         self.validate_devices()
@@ -534,7 +581,7 @@ impl Scenario {
 
     /// The controller's gains, the arm and the controller's model of it.
     fn validate_model(&self) -> Result<(), ScenarioError> {
-        let gains = self.controller.gains();
+        let gains = self.gains();
         for (name, g) in [("controller.kv", gains.kv), ("controller.ki", gains.ki)] {
             for (i, x) in g.iter().enumerate() {
                 if !(x.is_finite() && *x > 0.0) {
@@ -545,23 +592,31 @@ impl Scenario {
                 }
             }
         }
-        for (name, x) in self.arm.fields() {
+        let p = &self.arm.params;
+        for (name, x) in p.fields() {
             finite_in(&format!("arm.{name}"), x, 0.0, 1e6, "finite and in [0, 1e6]")?;
         }
-        for (name, x) in ["m1_kg", "m2_kg", "i1_kgm2", "i2_kgm2"].iter().zip([
-            self.arm.m1_kg,
-            self.arm.m2_kg,
-            self.arm.i1_kgm2,
-            self.arm.i2_kgm2,
-        ]) {
+        for (name, x) in ["m1_kg", "m2_kg", "i1_kgm2", "i2_kgm2"].iter().zip([p.m1_kg, p.m2_kg, p.i1_kgm2, p.i2_kgm2]) {
             if x <= 0.0 {
                 return Err(ScenarioError::invalid(format!("arm.{name}"), format!("must be > 0, got {x}")));
             }
         }
         for (name, x) in self.controller.model_error.fields() {
             finite_in(&format!("controller.model_error.{name}"), x, -0.99, 10.0, "a relative error in [-0.99, 10]")?;
+            if x != 0.0 && self.arm.urdf.is_some() {
+                return Err(ScenarioError::invalid(
+                    format!("controller.model_error.{name}"),
+                    "is an error in a parameter of the paper's arm; a URDF arm's controller has the URDF's model",
+                ));
+            }
         }
-        Ok(())
+        if self.arm.urdf.is_some() && self.controller.arith == Arith::F32 {
+            return Err(ScenarioError::invalid(
+                "controller.arith",
+                "f32 is for the paper's arm (its closed-form model); a URDF arm's controller computes in f64",
+            ));
+        }
+        self.motion.validate(&self.arm)
     }
 
     /// Friction, sensors, actuators, the initial state and the links.
@@ -577,12 +632,12 @@ impl Scenario {
         }
         finite_in("friction.stribeck_rad_s", self.friction.stribeck_rad_s, 1e-6, 1e3, "in [1e-6, 1e3] rad/s")?;
         let counts = self.sensor.encoder_counts;
-        if counts != [0, 0] {
+        if self.sensor.quantized().is_some() {
             for (i, n) in counts.iter().enumerate() {
                 if !(1..=MAX_ENCODER_COUNTS).contains(n) {
                     return Err(ScenarioError::invalid(
                         format!("sensor.encoder_counts[{i}]"),
-                        format!("must be in 1..=2000000 counts/rev (or 0,0 for no quantization), got {n}"),
+                        format!("must be in 1..=2000000 counts/rev (or all 0 for no quantization), got {n}"),
                     ));
                 }
             }
@@ -590,7 +645,7 @@ impl Scenario {
         for (i, x) in self.actuator.torque_limit_nm.iter().enumerate() {
             finite_in(&format!("actuator.torque_limit_nm[{i}]"), *x, f64::MIN_POSITIVE, 1e6, "in (0, 1e6] N m")?;
         }
-        for (name, xs) in [("initial.q_rad", self.initial.q_rad), ("initial.dq_rad_s", self.initial.dq_rad_s)] {
+        for (name, xs) in [("initial.q_rad", &self.initial.q_rad), ("initial.dq_rad_s", &self.initial.dq_rad_s)] {
             for (i, x) in xs.iter().enumerate() {
                 finite_in(&format!("{name}[{i}]"), *x, -1e3, 1e3, "finite and in [-1000, 1000]")?;
             }
@@ -634,7 +689,7 @@ mod tests {
         let s = Scenario::default();
         s.validate().unwrap();
         assert_eq!(s.ticks(), 4000);
-        assert_eq!(s.controller.gains().kv, [63.25, 15.0]);
+        assert_eq!(s.gains().kv, [63.25, 15.0]);
         assert_eq!(Law::InverseDynamics.paper_gains().ki, [1000.0, 5000.0]);
     }
 
@@ -643,9 +698,11 @@ mod tests {
         for (text, key) in [
             ("[sensor]\nencoder_counts = [1, 2, 3]\n", "sensor.encoder_counts"),
             ("[friction]\ncoulomb_nm = [1.0]\n", "friction.coulomb_nm"),
+            ("[controller]\nkv = [1.0, 2.0, 3.0]\n", "controller.kv"),
+            ("[initial]\nq_rad = [0.1]\n", "initial.q_rad"),
         ] {
             let e = Scenario::from_toml_str(text, "s.toml").unwrap_err().to_string();
-            assert!(e.contains(key) && e.contains("expected 2 values"), "{e}");
+            assert!(e.contains(key) && e.contains("2 values (one per joint of the paper's arm)"), "{e}");
         }
         assert!(Scenario::from_toml_str("[sensor]\nencoder_counts = [1, 2]\n", "s.toml").is_ok());
     }
@@ -670,9 +727,9 @@ mod tests {
         let cases: Vec<(&str, Box<dyn Fn(&mut Scenario)>)> = vec![
             ("duration_s", Box::new(|s| s.duration_s = -1.0)),
             ("timing.substeps", Box::new(|s| s.timing.substeps = 7)),
-            ("controller.kv[1]", Box::new(|s| s.controller.kv = Some([1.0, -2.0]))),
-            ("sensor.encoder_counts[0]", Box::new(|s| s.sensor.encoder_counts = [0, 100])),
-            ("friction.coulomb_nm[0]", Box::new(|s| s.friction.coulomb_nm = [f64::NAN, 0.0])),
+            ("controller.kv[1]", Box::new(|s| s.controller.kv = Some([1.0, -2.0].into()))),
+            ("sensor.encoder_counts[0]", Box::new(|s| s.sensor.encoder_counts = [0, 100].into())),
+            ("friction.coulomb_nm[0]", Box::new(|s| s.friction.coulomb_nm = [f64::NAN, 0.0].into())),
             ("actuator.dac_bits", Box::new(|s| s.actuator.dac_bits = 1)),
         ];
         for (field, mutate) in cases {

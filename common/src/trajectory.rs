@@ -2,6 +2,7 @@
 //!
 //! Each joint is qd'_i(t) = a t^2 E + b t^2 E sin(w t) + c (1 - E) cos(w t), E = exp(-alpha t^3).
 
+use crate::joints::Joints;
 use nalgebra::{RealField, Vector2};
 
 /// One joint of eq. (21).
@@ -79,6 +80,71 @@ pub fn max_abs_velocity(t_end_s: f64, step_s: f64) -> [(f64, f64); 2] {
         }
     }
     best
+}
+
+/// One joint's desired velocity as a sinusoid, qd'_i(t) = A sin(2 pi f t + phi), for an
+/// arm other than the paper's (eq. 21 is the paper's two joints).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Sine {
+    pub amplitude_rad_s: f64,
+    pub frequency_hz: f64,
+    pub phase_rad: f64,
+}
+
+impl Sine {
+    fn w_rad_s(&self) -> f64 {
+        std::f64::consts::TAU * self.frequency_hz
+    }
+
+    pub fn velocity(&self, t_s: f64) -> f64 {
+        self.amplitude_rad_s * (self.w_rad_s() * t_s + self.phase_rad).sin()
+    }
+
+    pub fn acceleration(&self, t_s: f64) -> f64 {
+        self.amplitude_rad_s * self.w_rad_s() * (self.w_rad_s() * t_s + self.phase_rad).cos()
+    }
+}
+
+/// The desired motion of a trial: eq. (21) (the paper's two joints) or one [`Sine`] per
+/// joint. Eq. (21) goes through [`desired_velocity`], so the paper's runs are unchanged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Motion {
+    Eq21,
+    Sines(Joints<Sine>),
+}
+
+impl Motion {
+    /// The joints it moves.
+    pub fn joints(&self) -> usize {
+        match self {
+            Motion::Eq21 => 2,
+            Motion::Sines(s) => s.len(),
+        }
+    }
+
+    /// qd'(t) (rad/s).
+    pub fn velocity(&self, t_s: f64) -> Joints<f64> {
+        match self {
+            Motion::Eq21 => desired_velocity(t_s).into(),
+            Motion::Sines(s) => s.map(|j| j.velocity(t_s)),
+        }
+    }
+
+    /// qd''(t) (rad/s^2).
+    pub fn acceleration(&self, t_s: f64) -> Joints<f64> {
+        match self {
+            Motion::Eq21 => desired_acceleration(t_s).into(),
+            Motion::Sines(s) => s.map(|j| j.acceleration(t_s)),
+        }
+    }
+
+    /// The largest |qd'_i| the motion can reach, per joint (eq. 21: over a 10-s trial).
+    pub fn peak_velocity_rad_s(&self) -> Joints<f64> {
+        match self {
+            Motion::Eq21 => max_abs_velocity(crate::scenario::PAPER_DURATION_S, 1e-3).map(|(v, _)| v).into(),
+            Motion::Sines(s) => s.map(|j| j.amplitude_rad_s.abs()),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -12,8 +12,14 @@
 //! keys can forge a well-formed frame. The secure profile (Zenoh user/password
 //! authentication and access control) is what keeps such publishers out.
 
+use crate::joints::Joints;
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
+
+/// The wire protocol's version, mixed into every frame's checksum. 2: joint arrays
+/// carry their length (n joints). A frame of protocol 1 (two joints, fixed arrays) is
+/// recognised and refused as such ([`WireError::OldProtocol`]), never read as another.
+pub const PROTOCOL: u8 = 2;
 
 /// Largest torque a command may carry (N m); the plant then saturates it at the
 /// motor's limit. Anything larger or non-finite is a malformed command.
@@ -32,8 +38,8 @@ pub trait Message: Serialize + DeserializeOwned + Validate {
 /// Exact joint state, sent only when the scenario asks (no quantization, or exact velocity).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
 pub struct ExactState {
-    pub q_rad: [f64; 2],
-    pub dq_rad_s: [f64; 2],
+    pub q_rad: Joints<f64>,
+    pub dq_rad_s: Joints<f64>,
 }
 
 /// Sensor sample k: the encoder counts latched at t_k (plant -> controller).
@@ -41,7 +47,7 @@ pub struct ExactState {
 pub struct Sample {
     pub seq: u32,
     pub tick: u32,
-    pub counts: [i32; 2],
+    pub counts: Joints<i32>,
     pub exact: Option<ExactState>,
 }
 
@@ -51,7 +57,7 @@ pub struct Command {
     pub seq: u32,
     /// The tick of the sample this command answers.
     pub tick: u32,
-    pub tau_nm: [f64; 2],
+    pub tau_nm: Joints<f64>,
 }
 
 /// Status flags of [`PlantStatus`].
@@ -60,8 +66,9 @@ pub mod flags {
     pub const LATE: u8 = 1;
     /// A command was discarded as older than the newest applied.
     pub const STALE: u8 = 2;
-    pub const SATURATED_1: u8 = 4;
-    pub const SATURATED_2: u8 = 8;
+    /// Some joint's command exceeded its torque limit ([`super::PlantStatus::saturated`]
+    /// says which).
+    pub const SATURATED: u8 = 4;
     /// The watchdog holds the arm in the safe state (zero torque).
     pub const SAFE: u8 = 16;
     /// The watchdog tripped at this tick.
@@ -72,12 +79,14 @@ pub mod flags {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema, MaxSize)]
 pub struct PlantStatus {
     pub tick: u32,
-    pub q_rad: [f64; 2],
-    pub dq_rad_s: [f64; 2],
+    pub q_rad: Joints<f64>,
+    pub dq_rad_s: Joints<f64>,
     /// Torque in force at the end of the interval, after saturation (N m).
-    pub tau_applied_nm: [f64; 2],
+    pub tau_applied_nm: Joints<f64>,
     /// [`flags`] of the interval that ended at t_k.
     pub flags: u8,
+    /// The joints whose command exceeded their limit in the interval (bit i: joint i+1).
+    pub saturated: u8,
     /// Lateness of this tick against its absolute deadline (ns; 0 in lockstep).
     pub lateness_ns: u32,
     /// Sample latched to its command available, for the command received in the
@@ -95,13 +104,13 @@ pub struct PlantStatus {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, schemars::JsonSchema, MaxSize)]
 pub struct ControllerTrace {
     pub tick: u32,
-    pub dq_measured_rad_s: [f64; 2],
-    pub qd_dot_rad_s: [f64; 2],
+    pub dq_measured_rad_s: Joints<f64>,
+    pub qd_dot_rad_s: Joints<f64>,
     /// Velocity error as the controller computed it, in its arithmetic.
-    pub error_rad_s: [f64; 2],
+    pub error_rad_s: Joints<f64>,
     /// Integral state z (eqs. 14, 16, 19).
-    pub z_rad: [f64; 2],
-    pub tau_nm: [f64; 2],
+    pub z_rad: Joints<f64>,
+    pub tau_nm: Joints<f64>,
     pub compute_ns: u32,
     /// Samples the controller rejected so far (malformed or stale).
     pub rejected: u32,
@@ -273,7 +282,7 @@ pub struct LiveMetrics {
     pub l2_true_rad_s: f64,
     /// RMS of the true velocity error over the last second of ticks (400 at h = 2.5 ms).
     pub l2_window_rad_s: f64,
-    pub max_abs_error_true_rad_s: [f64; 2],
+    pub max_abs_error_true_rad_s: Joints<f64>,
     /// Ticks more than h/2 late so far (real time).
     pub deadline_misses: u64,
     pub rtt_us: crate::hist::Percentiles,
@@ -281,7 +290,7 @@ pub struct LiveMetrics {
     /// The watchdog holds the arm in the safe state now.
     pub safe: bool,
     pub watchdog_trips: u64,
-    pub saturated_ticks: [u64; 2],
+    pub saturated_ticks: Joints<u64>,
     /// Statuses that never arrived.
     pub status_gaps: u64,
     pub rejected: u64,
@@ -290,9 +299,9 @@ pub struct LiveMetrics {
 impl Validate for LiveMetrics {
     fn validate(&self) -> Result<(), WireError> {
         let (r, j) = (self.rtt_us, self.tick_jitter_us);
-        let [e1, e2] = self.max_abs_error_true_rad_s;
-        let xs = [self.l2_true_rad_s, self.l2_window_rad_s, e1, e2, r.p50, r.p99, r.max, j.p50, j.p99, j.max];
-        if xs.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(WireError::OutOfRange("live metrics value")) }
+        let xs = [self.l2_true_rad_s, self.l2_window_rad_s, r.p50, r.p99, r.max, j.p50, j.p99, j.max];
+        finite(&xs, "live metrics value")?;
+        finite(&self.max_abs_error_true_rad_s, "live metrics value")
     }
 }
 
@@ -388,6 +397,12 @@ pub enum WireError {
     Truncated(usize),
     #[error("checksum mismatch (corrupt, truncated or of another message type)")]
     Checksum,
+    #[error(
+        "a frame of wire protocol 1 (two joints, without their count): this bench speaks protocol {PROTOCOL} (docs/protocol.md)"
+    )]
+    OldProtocol,
+    #[error("{0} of different joint counts in one message")]
+    JointCounts(&'static str),
 }
 
 /// Range checks a decoded message must pass before it reaches the loop.
@@ -399,18 +414,37 @@ fn finite(xs: &[f64], what: &'static str) -> Result<(), WireError> {
     if xs.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(WireError::OutOfRange(what)) }
 }
 
+/// Every array of a message is one value per joint of one arm: 1 to MAX_JOINTS, and
+/// all of the same length.
+fn same_joints(lens: &[usize], what: &'static str) -> Result<(), WireError> {
+    match lens.split_first() {
+        Some((0, _)) => Err(WireError::OutOfRange(what)),
+        Some((&n, rest)) if rest.iter().all(|&m| m == n) => Ok(()),
+        _ => Err(WireError::JointCounts(what)),
+    }
+}
+
+impl Sample {
+    /// The joints this sample is of.
+    pub fn joints(&self) -> usize {
+        self.counts.len()
+    }
+}
+
 impl Validate for Sample {
     fn validate(&self) -> Result<(), WireError> {
         if let Some(e) = &self.exact {
+            same_joints(&[self.counts.len(), e.q_rad.len(), e.dq_rad_s.len()], "sample arrays")?;
             finite(&e.q_rad, "sample q")?;
             finite(&e.dq_rad_s, "sample dq")?;
         }
-        Ok(())
+        same_joints(&[self.counts.len()], "sample counts")
     }
 }
 
 impl Validate for Command {
     fn validate(&self) -> Result<(), WireError> {
+        same_joints(&[self.tau_nm.len()], "command torques")?;
         finite(&self.tau_nm, "command torque")?;
         if self.tau_nm.iter().any(|t| t.abs() > MAX_COMMAND_NM) {
             return Err(WireError::OutOfRange("command torque magnitude"));
@@ -421,6 +455,7 @@ impl Validate for Command {
 
 impl Validate for PlantStatus {
     fn validate(&self) -> Result<(), WireError> {
+        same_joints(&[self.q_rad.len(), self.dq_rad_s.len(), self.tau_applied_nm.len()], "status arrays")?;
         finite(&self.q_rad, "status q")?;
         finite(&self.dq_rad_s, "status dq")?;
         finite(&self.tau_applied_nm, "status torque")
@@ -429,7 +464,9 @@ impl Validate for PlantStatus {
 
 impl Validate for ControllerTrace {
     fn validate(&self) -> Result<(), WireError> {
-        for xs in [self.dq_measured_rad_s, self.qd_dot_rad_s, self.error_rad_s, self.z_rad, self.tau_nm] {
+        let all = [self.dq_measured_rad_s, self.qd_dot_rad_s, self.error_rad_s, self.z_rad, self.tau_nm];
+        same_joints(&all.map(|xs| xs.len()), "trace arrays")?;
+        for xs in all {
             finite(&xs, "trace value")?;
         }
         Ok(())
@@ -441,7 +478,16 @@ pub fn counts_to_rad(counts: i32, counts_per_rev: i64) -> f64 {
     f64::from(counts) * std::f64::consts::TAU / counts_per_rev as f64
 }
 
+/// CRC-32 over the protocol version, the message's tag and the body.
 fn checksum(tag: u8, body: &[u8]) -> u32 {
+    let mut h = crc32fast::Hasher::new();
+    h.update(&[PROTOCOL, tag]);
+    h.update(body);
+    h.finalize()
+}
+
+/// Protocol 1's checksum: the tag and the body, no version.
+fn checksum_v1(tag: u8, body: &[u8]) -> u32 {
     let mut h = crc32fast::Hasher::new();
     h.update(&[tag]);
     h.update(body);
@@ -469,6 +515,9 @@ pub fn decode_unvalidated<T: Message>(bytes: &[u8]) -> Result<T, WireError> {
     };
     let (body, crc) = bytes.split_at(split);
     if crc != checksum(T::TAG, body).to_le_bytes() {
+        if crc == checksum_v1(T::TAG, body).to_le_bytes() {
+            return Err(WireError::OldProtocol);
+        }
         return Err(WireError::Checksum);
     }
     let (msg, rest): (T, &[u8]) = postcard::take_from_bytes(body).map_err(|e| WireError::Decode(e.to_string()))?;
@@ -516,11 +565,11 @@ mod tests {
 
     fn sample() -> Sample {
         // counts of q = 1 rad on the default encoders, a 10-s trial's last tick
-        Sample { seq: 4000, tick: 4000, counts: [162_975, -104_308], exact: None }
+        Sample { seq: 4000, tick: 4000, counts: [162_975, -104_308].into(), exact: None }
     }
 
     fn command() -> Command {
-        Command { seq: 4000, tick: 4000, tau_nm: [-123.456789, 14.9] }
+        Command { seq: 4000, tick: 4000, tau_nm: [-123.456789, 14.9].into() }
     }
 
     #[test]
@@ -531,7 +580,38 @@ mod tests {
             Sample::POSTCARD_MAX_SIZE,
             Command::POSTCARD_MAX_SIZE
         );
-        assert!(s <= 24 && c <= 24, "sample {s} B, command {c} B");
+        // protocol 2 adds one length byte to each: 16 and 25 bytes for the paper's arm
+        assert!(s <= 16 && c <= 25, "sample {s} B, command {c} B");
+    }
+
+    /// A frame of protocol 1 (two joints, no lengths, the checksum without the version)
+    /// is refused as such; a frame of another joint count decodes, for the receiver to
+    /// refuse against its arm; an empty or inconsistent one does not.
+    #[test]
+    fn old_frames_are_refused_by_name_and_joint_counts_checked() {
+        let v1_body = postcard::to_stdvec(&(7u32, 7u32, [12.5f64, -0.75f64])).unwrap();
+        let mut v1 = v1_body.clone();
+        v1.extend_from_slice(&checksum_v1(Command::TAG, &v1_body).to_le_bytes());
+        assert_eq!(decode::<Command>(&v1), Err(WireError::OldProtocol));
+        assert!(WireError::OldProtocol.to_string().contains("protocol 1"));
+        let seven = Command { seq: 1, tick: 1, tau_nm: [1.0; 7].into() };
+        assert_eq!(decode::<Command>(&encode(&seven)).unwrap().tau_nm.len(), 7);
+        let none = Command { seq: 1, tick: 1, tau_nm: crate::joints::Joints::default() };
+        assert!(decode::<Command>(&encode(&none)).is_err());
+        let mixed = PlantStatus {
+            tick: 1,
+            q_rad: [0.0; 7].into(),
+            dq_rad_s: [0.0; 2].into(),
+            tau_applied_nm: [0.0; 7].into(),
+            flags: 0,
+            saturated: 0,
+            lateness_ns: 0,
+            rtt_ns: 0,
+            injected_ns: 0,
+            command_tick: 0,
+            last_effect_tick: 0,
+        };
+        assert_eq!(decode::<PlantStatus>(&encode(&mixed)), Err(WireError::JointCounts("status arrays")));
     }
 
     #[test]
@@ -543,7 +623,7 @@ mod tests {
     #[test]
     fn non_finite_and_huge_torques_are_rejected() {
         for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY, 2.0 * MAX_COMMAND_NM] {
-            let c = Command { tau_nm: [1.0, bad], ..command() };
+            let c = Command { tau_nm: [1.0, bad].into(), ..command() };
             assert!(matches!(decode::<Command>(&encode(&c)), Err(WireError::OutOfRange(_))));
             // the frame itself is sound: the plant can tell which tick was faulty
             assert_eq!(decode_unvalidated::<Command>(&encode(&c)).map(|c| c.tick), Ok(4000));
@@ -635,8 +715,8 @@ mod tests {
     #[test]
     fn the_documented_frames_are_the_real_ones() {
         let doc = include_str!("../../docs/protocol.md");
-        let sample = Sample { seq: 7, tick: 7, counts: [1234, -567], exact: None };
-        let command = Command { seq: 7, tick: 7, tau_nm: [12.5, -0.75] };
+        let sample = Sample { seq: 7, tick: 7, counts: [1234, -567].into(), exact: None };
+        let command = Command { seq: 7, tick: 7, tau_nm: [12.5, -0.75].into() };
         for frame in [
             hex(&encode(&sample)),
             hex(&encode(&command)),
@@ -646,7 +726,7 @@ mod tests {
         ] {
             assert!(doc.contains(&frame), "docs/protocol.md lacks the frame {frame}");
         }
-        assert_eq!(hex(&encode(&sample)), "07 07 a4 13 ed 08 00 1d d9 c2 df");
+        assert_eq!(hex(&encode(&sample)), "07 07 02 a4 13 ed 08 00 48 32 46 dc");
     }
 
     proptest! {
@@ -672,7 +752,7 @@ mod tests {
         #[test]
         fn corrupted_frames_never_decode(seq in any::<u32>(), tick in any::<u32>(), tau in any::<[f64; 2]>(),
                                          flips in proptest::collection::vec((any::<usize>(), 0u8..8), 1..4)) {
-            let mut bytes = encode(&Command { seq, tick, tau_nm: tau });
+            let mut bytes = encode(&Command { seq, tick, tau_nm: tau.into() });
             let n = bytes.len();
             let mut flipped = std::collections::HashSet::new();
             for (i, bit) in flips {

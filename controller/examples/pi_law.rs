@@ -3,6 +3,7 @@
 //!
 //!   cargo build --release --example pi_law
 //!   hilbench run --clock lockstep --controller-cmd target/release/examples/pi_law
+use hil_common::joints::Joints;
 use hil_controller::{Law, LawTick, role_from_env, serve_law};
 
 struct PiWithGravity {
@@ -11,13 +12,13 @@ struct PiWithGravity {
 }
 
 impl Law for PiWithGravity {
-    fn torque(&mut self, x: &LawTick) -> [f64; 2] {
+    fn torque(&mut self, x: &LawTick) -> Joints<f64> {
         // g(q) of the paper's arm, section 4 (Table 1: (m1 lc1 + m2 l1) g, m2 lc2 g)
         let (th4, th5) = ((23.90 * 0.091 + 3.88 * 0.45) * 9.8, 3.88 * 0.048 * 9.8);
         let s12 = (x.q_rad[0] + x.q_rad[1]).sin();
         let g = [th4 * x.q_rad[0].sin() + th5 * s12, th5 * s12];
         let e = [0, 1].map(|i| x.qd_dot_rad_s[i] - x.dq_rad_s[i]);
-        [0, 1].map(|i| self.kv[i] * e[i] + self.ki[i] * x.z_rad[i] + g[i])
+        [0, 1].map(|i| self.kv[i] * e[i] + self.ki[i] * x.z_rad[i] + g[i]).into()
     }
 }
 

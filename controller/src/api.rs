@@ -2,19 +2,19 @@
 //! the controller sees at tick k) and [`crate::process::serve_law`] puts it in the
 //! loop of a bench, with the bench's timing semantics (docs/timing.md): fresh samples
 //! in tick order, stale ones skipped, the velocity by backward difference of the
-//! encoder angles, the integral state by forward Euler (the torque at tick k uses the
+//! encoder angles (or the exact one when the scenario asks), the integral state by forward Euler (the torque at tick k uses the
 //! errors up to tick k-1).
 //!
 //! Lower level, [`Step`] is what the serve loop calls: sample in, command and trace
 //! out. The bench's own controller ([`crate::AnyController`]) is a [`Step`].
 
 use crate::control::{StepError, StepOutput, check_fresh, position_rad};
-use crate::estimator::BackwardDifference;
+use crate::estimator::JointsDifference;
+use hil_common::joints::Joints;
 use hil_common::scenario::Scenario;
 use hil_common::time::{NS_PER_S, TickGrid};
-use hil_common::trajectory::{desired_acceleration, desired_velocity};
+use hil_common::trajectory::Motion;
 use hil_common::wire::{Command, ControllerTrace, Sample};
-use nalgebra::Vector2;
 
 /// One step of a controller: sample k in, command k (and its trace) out.
 pub trait Step: Send + Sync + 'static {
@@ -27,7 +27,8 @@ impl Step for crate::AnyController {
     }
 }
 
-/// What a [`Law`] sees at tick k.
+/// What a [`Law`] sees at tick k, one value per joint of the bench's arm (joint 1
+/// first; two for the paper's arm).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LawTick {
     pub tick: u32,
@@ -36,73 +37,92 @@ pub struct LawTick {
     /// Time since the previous sample used (s): h, or a multiple of it after a loss.
     pub dt_s: f64,
     /// Joint angles from the encoders (rad).
-    pub q_rad: [f64; 2],
+    pub q_rad: Joints<f64>,
     /// Backward difference of the angles over the previous sample used (rad/s).
-    pub dq_rad_s: [f64; 2],
-    /// Desired velocity qd'(t_k), eq. (21).
-    pub qd_dot_rad_s: [f64; 2],
+    pub dq_rad_s: Joints<f64>,
+    /// Desired velocity qd'(t_k) (eq. 21 on the paper's arm).
+    pub qd_dot_rad_s: Joints<f64>,
     /// Desired acceleration qd''(t_k).
-    pub qd_ddot_rad_s2: [f64; 2],
+    pub qd_ddot_rad_s2: Joints<f64>,
     /// Integral of the velocity error up to tick k-1 (forward Euler, eqs. 14, 16, 19).
-    pub z_rad: [f64; 2],
+    pub z_rad: Joints<f64>,
 }
 
-/// A user's velocity control law: the torque for tick k.
+/// A user's velocity control law: the torque for tick k, one value per joint (a
+/// torque of another length is refused by the plant, and the arm goes to its safe
+/// state).
 pub trait Law: Send + Sync + 'static {
-    fn torque(&mut self, x: &LawTick) -> [f64; 2];
+    fn torque(&mut self, x: &LawTick) -> Joints<f64>;
 }
 
 /// A [`Law`] with the bench's estimator, integral state and timing around it.
+#[derive(Clone)]
 pub struct LawStep<L: Law> {
     law: L,
-    counts_per_rev: Option<[i64; 2]>,
+    joints: usize,
+    counts_per_rev: Option<Joints<i64>>,
     grid: TickGrid,
-    estimator: BackwardDifference<f64>,
-    z: [f64; 2],
+    motion: Motion,
+    estimator: JointsDifference,
+    /// The scenario asks for the exact velocity (`controller.velocity = "exact"`).
+    exact_velocity: bool,
+    z: Joints<f64>,
     /// (tick, error) of the newest sample used.
-    last: Option<(u32, [f64; 2])>,
+    last: Option<(u32, Joints<f64>)>,
     seq: u32,
 }
 
 impl<L: Law> LawStep<L> {
     pub fn new(law: L, s: &Scenario) -> Self {
-        let counts = s.sensor.encoder_counts;
+        let joints = s.joints();
         LawStep {
             law,
-            counts_per_rev: (counts != [0, 0]).then_some(counts),
+            joints,
+            counts_per_rev: s.sensor.quantized(),
             grid: s.timing.grid(),
-            estimator: BackwardDifference::new(),
-            z: [0.0; 2],
+            motion: s.desired(),
+            estimator: JointsDifference::new(),
+            exact_velocity: s.controller.velocity == hil_common::scenario::VelocitySource::Exact,
+            z: Joints::splat(joints, 0.0).unwrap_or_default(),
             last: None,
             seq: 0,
         }
+    }
+
+    pub fn law(&self) -> &L {
+        &self.law
     }
 }
 
 impl<L: Law> Step for LawStep<L> {
     fn step(&mut self, s: &Sample) -> Result<StepOutput, StepError> {
         check_fresh(self.last.map(|(t, _)| t), s.tick)?;
-        let q = position_rad(self.counts_per_rev, s)?;
+        let q = position_rad(self.counts_per_rev, self.joints, s)?;
         let h_s = self.grid.period_s();
-        let dq = self.estimator.update(s.tick, Vector2::from(q), h_s);
+        let dq_est = self.estimator.update(s.tick, q, h_s);
+        let dq = match (self.exact_velocity, &s.exact) {
+            (false, _) => dq_est,
+            (true, Some(e)) => e.dq_rad_s,
+            (true, None) => return Err(StepError::MissingExact(s.tick)),
+        };
         let dt_s = self.last.map_or(h_s, |(j, _)| h_s * f64::from(s.tick - j));
         if let Some((_, e_j)) = self.last {
-            self.z = [0, 1].map(|i| self.z[i] + e_j[i] * dt_s);
+            self.z = self.z.zip_map(&e_j, |z, e| z + e * dt_s);
         }
         let t_s = self.grid.t_ns(s.tick) as f64 / NS_PER_S;
-        let (qd, qdd) = (desired_velocity(t_s), desired_acceleration(t_s));
+        let (qd, qdd) = (self.motion.velocity(t_s), self.motion.acceleration(t_s));
         let x = LawTick {
             tick: s.tick,
             t_s,
             dt_s,
             q_rad: q,
-            dq_rad_s: [dq[0], dq[1]],
-            qd_dot_rad_s: [qd[0], qd[1]],
-            qd_ddot_rad_s2: [qdd[0], qdd[1]],
+            dq_rad_s: dq,
+            qd_dot_rad_s: qd,
+            qd_ddot_rad_s2: qdd,
             z_rad: self.z,
         };
         let tau_nm = self.law.torque(&x);
-        let e = [qd[0] - dq[0], qd[1] - dq[1]];
+        let e = qd.zip_map(&dq, |a, b| a - b);
         self.last = Some((s.tick, e));
         let command = Command { seq: self.seq, tick: s.tick, tau_nm };
         self.seq = self.seq.wrapping_add(1);

@@ -7,12 +7,16 @@
 //! up to tick k-1, z_k = z_j + (k - j) h e_j over the previous sample j. A sample older
 //! than (or as old as) the newest one used is stale: the controller keeps what it had.
 
+use crate::api::{LawStep, LawTick};
+use crate::arm_laws::{ArmGains, ArmLawInput, arm_torque};
 use crate::estimator::BackwardDifference;
 use crate::laws::{LawInput, LawParams, torque};
 use hil_common::arm::{ArmModel, ArmParams};
+use hil_common::joints::Joints;
+use hil_common::robot::SerialArm;
 use hil_common::scenario::{Arith, Gains, Law, Scenario, VelocitySource};
 use hil_common::time::{NS_PER_S, TickGrid};
-use hil_common::trajectory::{desired_acceleration, desired_velocity};
+use hil_common::trajectory::{Motion, desired_acceleration, desired_velocity};
 use hil_common::wire::{Command, ControllerTrace, Sample, counts_to_rad};
 use nalgebra::{RealField, Vector2};
 
@@ -24,24 +28,29 @@ pub struct ControllerConfig {
     pub velocity: VelocitySource,
     pub arith: Arith,
     /// None: positions come exact in the sample (no quantization).
-    pub encoder_counts: Option<[i64; 2]>,
-    /// The controller's model of the arm (the plant's, scaled by the model error).
+    pub encoder_counts: Option<Joints<i64>>,
+    /// The controller's model of the paper's arm (the plant's, scaled by the model error).
     pub model: ArmParams,
+    /// A URDF arm's model (the plant's); None: the paper's arm.
+    pub urdf_arm: Option<SerialArm>,
     pub grid: TickGrid,
+    pub motion: Motion,
 }
 
 impl ControllerConfig {
-    pub fn from_scenario(s: &Scenario) -> Self {
-        let counts = s.sensor.encoder_counts;
-        ControllerConfig {
+    /// The controller of scenario `s` (a URDF arm's file is read: it can fail).
+    pub fn from_scenario(s: &Scenario) -> Result<Self, hil_common::scenario::ScenarioError> {
+        Ok(ControllerConfig {
             law: s.controller.law,
-            gains: s.controller.gains(),
+            gains: s.gains(),
             velocity: s.controller.velocity,
             arith: s.controller.arith,
-            encoder_counts: (counts != [0, 0]).then_some(counts),
-            model: s.arm.scaled_by(&s.controller.model_error),
+            encoder_counts: s.sensor.quantized(),
+            model: s.arm.params.scaled_by(&s.controller.model_error),
+            urdf_arm: s.arm.serial_arm()?,
             grid: s.timing.grid(),
-        }
+            motion: s.desired(),
+        })
     }
 }
 
@@ -54,6 +63,8 @@ pub enum StepError {
     MissingExact(u32),
     #[error("no answer to the sample of tick {0}")]
     Unanswered(u32),
+    #[error("sample of tick {tick} carries {got} joints; the bench's arm has {expected}")]
+    Joints { tick: u32, got: usize, expected: usize },
 }
 
 /// A sample is fresh if it is newer than the newest one used (`newest`); else stale.
@@ -66,9 +77,14 @@ pub fn check_fresh(newest: Option<u32>, tick: u32) -> Result<(), StepError> {
 
 /// The joint angles of a sample: its encoder counts (`counts_per_rev`), or its exact
 /// state where the scenario has no encoder.
-pub fn position_rad(counts_per_rev: Option<[i64; 2]>, s: &Sample) -> Result<[f64; 2], StepError> {
+/// state where the scenario has no encoder; a sample of another number of joints than
+/// `joints` is refused.
+pub fn position_rad(counts_per_rev: Option<Joints<i64>>, joints: usize, s: &Sample) -> Result<Joints<f64>, StepError> {
+    if s.joints() != joints {
+        return Err(StepError::Joints { tick: s.tick, got: s.joints(), expected: joints });
+    }
     match (counts_per_rev, &s.exact) {
-        (Some(n), _) => Ok([counts_to_rad(s.counts[0], n[0]), counts_to_rad(s.counts[1], n[1])]),
+        (Some(n), _) => Ok(s.counts.zip_map(&n, counts_to_rad)),
         (None, Some(e)) => Ok(e.q_rad),
         (None, None) => Err(StepError::MissingExact(s.tick)),
     }
@@ -95,8 +111,8 @@ pub struct Controller<T: RealField + Copy> {
     seq: u32,
 }
 
-fn to_f64<T: RealField + Copy>(v: &Vector2<T>) -> [f64; 2] {
-    [0, 1].map(|i| nalgebra::try_convert::<T, f64>(v[i]).unwrap_or(f64::NAN))
+fn to_f64<T: RealField + Copy>(v: &Vector2<T>) -> Joints<f64> {
+    [0, 1].map(|i| nalgebra::try_convert::<T, f64>(v[i]).unwrap_or(f64::NAN)).into()
 }
 
 impl<T: RealField + Copy> Controller<T> {
@@ -117,20 +133,29 @@ impl<T: RealField + Copy> Controller<T> {
         check_fresh(self.last.map(|(t, _)| t), s.tick)?;
         let c = |x: f64| -> T { nalgebra::convert(x) };
         let h_s: T = c(self.cfg.grid.period_s());
-        let q: Vector2<T> = Vector2::from(position_rad(self.cfg.encoder_counts, s)?).map(c);
+        let q_rad = position_rad(self.cfg.encoder_counts, 2, s)?;
+        let q: Vector2<T> = Vector2::new(c(q_rad[0]), c(q_rad[1]));
         let dq_est = self.estimator.update(s.tick, q, h_s);
         let dq = match (self.cfg.velocity, &s.exact) {
             (VelocitySource::BackwardDifference, _) => dq_est,
-            (VelocitySource::Exact, Some(e)) => Vector2::from(e.dq_rad_s).map(c),
+            (VelocitySource::Exact, Some(e)) => Vector2::new(c(e.dq_rad_s[0]), c(e.dq_rad_s[1])),
             (VelocitySource::Exact, None) => return Err(StepError::MissingExact(s.tick)),
         };
         // forward Euler: z_k = z_j + (k - j) h e_j
         if let Some((j, e_j)) = self.last {
             self.z += e_j * (h_s * c(f64::from(s.tick - j)));
         }
-        let t: T = c(self.cfg.grid.t_ns(s.tick) as f64 / NS_PER_S);
-        let qd_dot = desired_velocity(t);
-        let x = LawInput { q, dq, qd_dot, qd_ddot: desired_acceleration(t), z: self.z };
+        let t_s = self.cfg.grid.t_ns(s.tick) as f64 / NS_PER_S;
+        let t: T = c(t_s);
+        // eq. (21) in the controller's arithmetic; another motion in f64
+        let (qd_dot, qd_ddot) = match self.cfg.motion {
+            Motion::Eq21 => (desired_velocity(t), desired_acceleration(t)),
+            m => {
+                let (v, a) = (m.velocity(t_s), m.acceleration(t_s));
+                (Vector2::new(c(v[0]), c(v[1])), Vector2::new(c(a[0]), c(a[1])))
+            }
+        };
+        let x = LawInput { q, dq, qd_dot, qd_ddot, z: self.z };
         let tau = torque(&self.law, &self.model, &x);
         let e = qd_dot - dq;
         self.last = Some((s.tick, e));
@@ -151,14 +176,53 @@ impl<T: RealField + Copy> Controller<T> {
     }
 }
 
-/// A controller in the scenario's arithmetic.
+/// The three laws on a URDF arm's model, in f64 ([`arm_torque`]), as a [`crate::Law`].
 #[derive(Debug, Clone)]
+pub struct UrdfLaw {
+    pub law: Law,
+    pub gains: ArmGains,
+    pub arm: SerialArm,
+}
+
+impl crate::api::Law for UrdfLaw {
+    fn torque(&mut self, x: &LawTick) -> Joints<f64> {
+        let input = ArmLawInput {
+            q_rad: &x.q_rad,
+            dq_rad_s: &x.dq_rad_s,
+            qd_dot_rad_s: &x.qd_dot_rad_s,
+            qd_ddot_rad_s2: &x.qd_ddot_rad_s2,
+            z_rad: &x.z_rad,
+        };
+        // the lengths are the arm's (the step checks the sample's): a failure here is
+        // a torque the plant refuses (NaN), never a wrong one
+        match arm_torque(self.law, &self.gains, &self.arm, &input) {
+            Ok(tau) => Joints::from_slice(&tau).unwrap_or_else(|_| x.q_rad.map(|_| f64::NAN)),
+            Err(_) => x.q_rad.map(|_| f64::NAN),
+        }
+    }
+}
+
+/// A controller in the scenario's arithmetic, for the scenario's arm.
+#[derive(Clone)]
 pub enum AnyController {
     F64(Controller<f64>),
     F32(Controller<f32>),
+    /// A URDF arm's: the n-joint laws with the bench's estimator and integral state.
+    Urdf(Box<LawStep<UrdfLaw>>),
+}
+
+impl std::fmt::Debug for AnyController {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            AnyController::F64(c) => c.fmt(f),
+            AnyController::F32(c) => c.fmt(f),
+            AnyController::Urdf(c) => c.law().fmt(f),
+        }
+    }
 }
 
 impl AnyController {
+    /// The controller of the paper's arm (`cfg.urdf_arm` None) in its arithmetic.
     pub fn new(cfg: ControllerConfig) -> Self {
         match cfg.arith {
             Arith::F64 => AnyController::F64(Controller::new(cfg)),
@@ -166,14 +230,23 @@ impl AnyController {
         }
     }
 
-    pub fn from_scenario(s: &Scenario) -> Self {
-        Self::new(ControllerConfig::from_scenario(s))
+    /// The controller of scenario `s`, for its arm.
+    pub fn from_scenario(s: &Scenario) -> Result<Self, hil_common::scenario::ScenarioError> {
+        let cfg = ControllerConfig::from_scenario(s)?;
+        Ok(match cfg.urdf_arm {
+            None => Self::new(cfg),
+            Some(arm) => {
+                let gains = ArmGains { kv: cfg.gains.kv.to_vec(), ki: cfg.gains.ki.to_vec() };
+                AnyController::Urdf(Box::new(LawStep::new(UrdfLaw { law: cfg.law, gains, arm }, s)))
+            }
+        })
     }
 
     pub fn step(&mut self, s: &Sample) -> Result<StepOutput, StepError> {
         match self {
             AnyController::F64(c) => c.step(s),
             AnyController::F32(c) => c.step(s),
+            AnyController::Urdf(c) => crate::api::Step::step(c.as_mut(), s),
         }
     }
 }
@@ -183,12 +256,16 @@ mod tests {
     use super::*;
 
     fn sample(tick: u32, counts: [i32; 2]) -> Sample {
-        Sample { seq: tick, tick, counts, exact: None }
+        Sample { seq: tick, tick, counts: counts.into(), exact: None }
+    }
+
+    fn controller(s: &Scenario) -> AnyController {
+        AnyController::from_scenario(s).unwrap()
     }
 
     #[test]
     fn integral_uses_errors_up_to_the_previous_tick() {
-        let mut c = AnyController::from_scenario(&Scenario::default());
+        let mut c = controller(&Scenario::default());
         let out0 = c.step(&sample(0, [0, 0])).unwrap();
         assert_eq!(out0.trace.unwrap().z_rad, [0.0, 0.0]);
         let out1 = c.step(&sample(1, [0, 0])).unwrap();
@@ -203,7 +280,7 @@ mod tests {
 
     #[test]
     fn stale_samples_leave_the_state_alone() {
-        let mut c = AnyController::from_scenario(&Scenario::default());
+        let mut c = controller(&Scenario::default());
         c.step(&sample(3, [10, 10])).unwrap();
         assert_eq!(c.step(&sample(3, [99, 99])), Err(StepError::Stale { tick: 3, newest: 3 }));
         assert!(matches!(c.step(&sample(1, [0, 0])), Err(StepError::Stale { .. })));
@@ -216,7 +293,7 @@ mod tests {
     fn exact_velocity_needs_the_exact_state() {
         let mut s = Scenario::default();
         s.controller.velocity = VelocitySource::Exact;
-        let mut c = AnyController::from_scenario(&s);
+        let mut c = controller(&s);
         assert_eq!(c.step(&sample(0, [0, 0])), Err(StepError::MissingExact(0)));
     }
 }

@@ -1,5 +1,6 @@
 //! Joint velocity from encoder positions.
 
+use hil_common::joints::Joints;
 use nalgebra::{RealField, Vector2};
 
 /// Backward difference q'_k = (q_k - q_j) / ((k - j) h) over the last sample j taken
@@ -20,6 +21,28 @@ impl<T: RealField + Copy> BackwardDifference<T> {
         let dq = match self.last {
             Some((j, qj)) if tick > j => (q - qj) / (h_s * nalgebra::convert::<f64, T>(f64::from(tick - j))),
             _ => Vector2::zeros(),
+        };
+        self.last = Some((tick, q));
+        dq
+    }
+}
+
+/// [`BackwardDifference`] for n joints in f64 (the same arithmetic, joint by joint).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct JointsDifference {
+    last: Option<(u32, Joints<f64>)>,
+}
+
+impl JointsDifference {
+    pub fn new() -> Self {
+        JointsDifference { last: None }
+    }
+
+    /// The velocity at tick `tick` given its position; `h_s` the sampling period.
+    pub fn update(&mut self, tick: u32, q: Joints<f64>, h_s: f64) -> Joints<f64> {
+        let dq = match self.last {
+            Some((j, qj)) if tick > j => q.zip_map(&qj, |a, b| (a - b) / (h_s * f64::from(tick - j))),
+            _ => q.map(|_| 0.0),
         };
         self.last = Some((tick, q));
         dq

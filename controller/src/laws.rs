@@ -19,8 +19,8 @@ pub struct LawParams<T: RealField + Copy> {
 
 impl<T: RealField + Copy> LawParams<T> {
     pub fn new(law: Law, g: &Gains) -> Self {
-        let v = |a: [f64; 2]| Vector2::new(nalgebra::convert::<f64, T>(a[0]), nalgebra::convert::<f64, T>(a[1]));
-        let (kv, ki) = (v(g.kv), v(g.ki));
+        let v = |a: &[f64]| Vector2::new(nalgebra::convert::<f64, T>(a[0]), nalgebra::convert::<f64, T>(a[1]));
+        let (kv, ki) = (v(&g.kv), v(&g.ki));
         LawParams {
             law,
             kv: Matrix2::from_diagonal(&kv),

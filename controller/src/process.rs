@@ -30,7 +30,7 @@ pub struct ControllerArgs {
 /// Runs the bench's controller role until the plant ends the trial.
 pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
     let (s, _) = args.role.load()?;
-    serve(AnyController::from_scenario(&s), &args.role)
+    serve(AnyController::from_scenario(&s)?, &args.role)
 }
 
 /// Puts a user's [`Law`] in the loop of the bench `role` names (its bench id, scenario
@@ -111,13 +111,13 @@ impl Answerer {
         let mut out = match sample.map(|sample| ctl.step(&sample)) {
             Some(Ok(out)) => out,
             Some(Err(StepError::Stale { .. } | StepError::Unanswered(_))) => return,
-            Some(Err(StepError::MissingExact(_))) | None => {
+            Some(Err(StepError::MissingExact(_) | StepError::Joints { .. })) | None => {
                 self.rejected.fetch_add(1, Ordering::Relaxed);
                 return;
             }
         };
         if self.nan_from.is_some_and(|k| out.command.tick >= k) {
-            out.command.tau_nm = [f64::NAN; 2];
+            out.command.tau_nm = out.command.tau_nm.map(|_| f64::NAN);
         }
         let sent = put(&self.command, encode(&out.command)).and_then(|()| match out.trace.as_mut() {
             Some(trace) => {

@@ -4,6 +4,7 @@
 //! controller used), loop payload sizes, the plant's end-of-run event. Output: [`Summary`].
 
 use hil_common::hist::LatencyHist;
+use hil_common::joints::Joints;
 use hil_common::metrics::{
     MessageCounts, Outcome, RunClock, Summary, TickRecord, TimingSummary, Tracking, TrackingSummary, WINDOW_TICKS,
     WatchdogTrip,
@@ -65,7 +66,9 @@ pub struct Collector {
     /// of any length holds a bounded series.
     pub records: Vec<TickRecord>,
     record_stride: u32,
-    last_measured: [f64; 2],
+    last_measured: Joints<f64>,
+    /// The arm's joints: a status or trace of another count is a rejected payload.
+    joints: usize,
     /// Squared true errors of the last [`WINDOW_TICKS`] ticks (windowed L2).
     window: std::collections::VecDeque<f64>,
     late_ticks: u64,
@@ -101,7 +104,7 @@ impl Collector {
             duration_s: s.duration_s,
             ticks: s.ticks(),
             seed: s.seed,
-            tracking: Tracking::new(s.timing.grid()),
+            tracking: Tracking::new(s.timing.grid(), s.desired()),
             rtt: LatencyHist::new(),
             injected: LatencyHist::new(),
             jitter: LatencyHist::new(),
@@ -117,7 +120,8 @@ impl Collector {
             replayed: 0,
             records: Vec::new(),
             record_stride: 1,
-            last_measured: [f64::NAN; 2],
+            last_measured: Joints::splat(s.joints(), f64::NAN).unwrap_or_default(),
+            joints: s.joints(),
             window: std::collections::VecDeque::new(),
             late_ticks: 0,
             deadline_slack_ns: s.timing.tick_ns / 2,
@@ -134,9 +138,10 @@ impl Collector {
     pub fn handle(&mut self, r: &Record, at_ns: u64) -> Option<u32> {
         self.last_ns = at_ns;
         let beyond = |tick: u32| tick > self.ticks;
+        let n = self.joints;
         match r {
-            Record::Status(st) if beyond(st.tick) => self.rejected_payloads += 1,
-            Record::Trace(tr) if beyond(tr.tick) => self.rejected_payloads += 1,
+            Record::Status(st) if beyond(st.tick) || st.q_rad.len() != n => self.rejected_payloads += 1,
+            Record::Trace(tr) if beyond(tr.tick) || tr.error_rad_s.len() != n => self.rejected_payloads += 1,
             Record::Status(st) => {
                 self.started_ns.get_or_insert(at_ns);
                 self.on_status(st);
@@ -216,13 +221,13 @@ impl Collector {
         self.next_status = st.tick + 1;
         self.last_status_tick = Some(st.tick);
         if st.tick > 0 {
-            let sat = [st.flags & flags::SATURATED_1 != 0, st.flags & flags::SATURATED_2 != 0];
-            self.tracking.record_interval(sat, st.flags & flags::SAFE != 0);
+            let sat = Joints::from_fn_like(&st.q_rad, |i| st.saturated & (1 << i) != 0);
+            self.tracking.record_interval(&sat, st.flags & flags::SAFE != 0);
         }
-        self.tracking.record_true(st.tick, st.dq_rad_s);
+        self.tracking.record_true(st.tick, &st.dq_rad_s);
         let t_s = self.tracking.t_s(st.tick);
-        let qd = hil_common::trajectory::desired_velocity(t_s);
-        let e = [qd[0] - st.dq_rad_s[0], qd[1] - st.dq_rad_s[1]];
+        let qd = self.tracking.desired(st.tick);
+        let e = qd.zip_map(&st.dq_rad_s, |d, v| d - v);
         if st.tick % self.record_stride == 0 {
             self.records.push(TickRecord {
                 tick: st.tick,
@@ -237,7 +242,7 @@ impl Collector {
                 self.records.retain(|r| r.tick % stride == 0);
             }
         }
-        self.window.push_back(e[0] * e[0] + e[1] * e[1]);
+        self.window.push_back(e.iter().map(|x| x * x).sum());
         if self.window.len() > WINDOW_TICKS {
             self.window.pop_front();
         }
@@ -317,7 +322,7 @@ impl Collector {
         }
         self.traced[word] |= 1 << bit;
         let newest = self.last_trace_tick.is_none_or(|t| tr.tick > t);
-        self.tracking.record_measured(tr.error_rad_s);
+        self.tracking.record_measured(&tr.error_rad_s);
         self.compute.record_ns(u64::from(tr.compute_ns));
         self.ctl_rejected = self.ctl_rejected.max(tr.rejected);
         if newest {
@@ -434,10 +439,11 @@ mod tests {
     fn status(tick: u32, dq: [f64; 2], lateness_ns: u32) -> PlantStatus {
         PlantStatus {
             tick,
-            q_rad: [0.0; 2],
-            dq_rad_s: dq,
-            tau_applied_nm: [0.0; 2],
+            q_rad: [0.0; 2].into(),
+            dq_rad_s: dq.into(),
+            tau_applied_nm: [0.0; 2].into(),
             flags: 0,
+            saturated: 0,
             lateness_ns,
             rtt_ns: 200_000,
             injected_ns: 0,

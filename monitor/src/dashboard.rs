@@ -7,9 +7,9 @@
 
 use crate::collector::{Collector, Record};
 use hil_common::hist::LatencyHist;
+use hil_common::joints::Joints;
 use hil_common::scenario::Scenario;
-use hil_common::trajectory::desired_velocity;
-use hil_common::wire::{RunEvent, flags};
+use hil_common::wire::RunEvent;
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Direction, Layout, Rect};
 use ratatui::style::{Color, Style};
@@ -22,6 +22,20 @@ use std::collections::VecDeque;
 pub const WINDOW_S: f64 = 2.0;
 /// Characters of a full-scale torque bar.
 const TORQUE_BAR: usize = 12;
+/// A joint's colour in the charts.
+fn joint_color(j: usize) -> Color {
+    [
+        Color::Cyan,
+        Color::Magenta,
+        Color::Yellow,
+        Color::Green,
+        Color::Blue,
+        Color::LightRed,
+        Color::White,
+        Color::LightCyan,
+    ][j % 8]
+}
+
 /// Bars of each timing histogram.
 const HIST_BARS: usize = 8;
 
@@ -29,13 +43,14 @@ pub struct Dashboard {
     bench_id: String,
     clock: &'static str,
     duration_s: f64,
-    limits_nm: [f64; 2],
+    limits_nm: Joints<f64>,
     pub col: Collector,
-    error: [VecDeque<(f64, f64)>; 2],
-    desired: [VecDeque<(f64, f64)>; 2],
-    measured: [VecDeque<(f64, f64)>; 2],
-    tau_nm: [f64; 2],
-    saturated: [bool; 2],
+    motion: hil_common::trajectory::Motion,
+    error: Vec<VecDeque<(f64, f64)>>,
+    desired: Vec<VecDeque<(f64, f64)>>,
+    measured: Vec<VecDeque<(f64, f64)>>,
+    tau_nm: Joints<f64>,
+    saturated: Joints<bool>,
     now_s: f64,
     outcome: Option<String>,
 }
@@ -58,11 +73,12 @@ impl Dashboard {
             duration_s: s.duration_s,
             limits_nm: s.actuator.torque_limit_nm,
             col: Collector::new(s),
-            error: Default::default(),
-            desired: Default::default(),
-            measured: Default::default(),
-            tau_nm: [0.0; 2],
-            saturated: [false; 2],
+            motion: s.desired(),
+            error: vec![VecDeque::new(); s.joints()],
+            desired: vec![VecDeque::new(); s.joints()],
+            measured: vec![VecDeque::new(); s.joints()],
+            tau_nm: s.actuator.torque_limit_nm.map(|_| 0.0),
+            saturated: s.actuator.torque_limit_nm.map(|_| false),
             now_s: 0.0,
             outcome: None,
         }
@@ -71,20 +87,20 @@ impl Dashboard {
     pub fn on_record(&mut self, r: &Record, at_ns: u64) {
         self.col.handle(r, at_ns);
         match r {
-            Record::Status(st) => {
+            Record::Status(st) if st.q_rad.len() == self.error.len() => {
                 let t = st.tick as f64 * self.col.t_s_of(1);
                 self.now_s = t;
-                let qd = desired_velocity(t);
-                for j in 0..2 {
+                let qd = self.motion.velocity(t);
+                for j in 0..self.error.len() {
                     push(&mut self.error[j], (t, qd[j] - st.dq_rad_s[j]), t);
                     push(&mut self.desired[j], (t, qd[j]), t);
                 }
                 self.tau_nm = st.tau_applied_nm;
-                self.saturated = [st.flags & flags::SATURATED_1 != 0, st.flags & flags::SATURATED_2 != 0];
+                self.saturated = Joints::from_fn_like(&st.q_rad, |j| st.saturated & (1 << j) != 0);
             }
-            Record::Trace(tr) => {
+            Record::Trace(tr) if tr.dq_measured_rad_s.len() == self.measured.len() => {
                 let t = tr.tick as f64 * self.col.t_s_of(1);
-                for j in 0..2 {
+                for j in 0..self.measured.len() {
                     push(&mut self.measured[j], (t, tr.dq_measured_rad_s[j]), self.now_s);
                 }
             }
@@ -104,7 +120,7 @@ impl Dashboard {
             .constraints([
                 Constraint::Length(1),
                 Constraint::Min(7),
-                Constraint::Length(4),
+                Constraint::Length(2 + self.torque_lines() as u16),
                 Constraint::Length(7),
                 Constraint::Length(1),
             ])
@@ -130,23 +146,18 @@ impl Dashboard {
             .direction(Direction::Horizontal)
             .constraints([Constraint::Percentage(50), Constraint::Percentage(50)])
             .split(rows[1]);
-        self.chart(
-            f,
-            top[0],
-            "velocity error (rad/s)",
-            &[("joint 1", &self.error[0], Color::Cyan), ("joint 2", &self.error[1], Color::Magenta)],
-        );
-        self.chart(
-            f,
-            top[1],
-            "desired / measured (rad/s)",
-            &[
-                ("qd'1", &self.desired[0], Color::Gray),
-                ("q'1", &self.measured[0], Color::Cyan),
-                ("qd'2", &self.desired[1], Color::DarkGray),
-                ("q'2", &self.measured[1], Color::Magenta),
-            ],
-        );
+        let names: Vec<(String, String, String)> =
+            (1..=self.error.len()).map(|j| (format!("joint {j}"), format!("qd'{j}"), format!("q'{j}"))).collect();
+        let errors: Vec<(&str, &VecDeque<(f64, f64)>, Color)> =
+            (0..self.error.len()).map(|j| (names[j].0.as_str(), &self.error[j], joint_color(j))).collect();
+        self.chart(f, top[0], "velocity error (rad/s)", &errors);
+        let velocities: Vec<(&str, &VecDeque<(f64, f64)>, Color)> = (0..self.error.len())
+            .flat_map(|j| {
+                let dim = if j % 2 == 0 { Color::Gray } else { Color::DarkGray };
+                [(names[j].1.as_str(), &self.desired[j], dim), (names[j].2.as_str(), &self.measured[j], joint_color(j))]
+            })
+            .collect();
+        self.chart(f, top[1], "desired / measured (rad/s)", &velocities);
         self.torques_and_counters(f, rows[2], &live);
         let bottom = Layout::default()
             .direction(Direction::Horizontal)
@@ -168,6 +179,9 @@ impl Dashboard {
             .direction(Direction::Horizontal)
             .constraints([Constraint::Percentage(50), Constraint::Percentage(50)])
             .split(area);
+        if self.tau_nm.len() > 2 {
+            return self.compact_torques_and_counters(f, mid, live);
+        }
         let torque: Vec<Line> = (0..2)
             .map(|j| {
                 let frac = (self.tau_nm[j].abs() / self.limits_nm[j]).min(1.0);
@@ -188,14 +202,48 @@ impl Dashboard {
             })
             .collect();
         f.render_widget(Paragraph::new(torque).block(Block::bordered().title("torque (saturated ticks)")), mid[0]);
+        self.counters(f, mid[1], live);
+    }
+
+    /// Lines of the torque panel: one per joint up to two, then two joints a line.
+    fn torque_lines(&self) -> usize {
+        if self.tau_nm.len() <= 2 { 2 } else { self.tau_nm.len().div_ceil(2) }
+    }
+
+    /// The torques of an arm of more than two joints, two a line, in % of the limit.
+    fn compact_torques_and_counters(
+        &self,
+        f: &mut Frame,
+        mid: std::rc::Rc<[Rect]>,
+        live: &hil_common::wire::LiveMetrics,
+    ) {
+        let lines: Vec<Line> = (0..self.tau_nm.len())
+            .collect::<Vec<_>>()
+            .chunks(2)
+            .map(|js| {
+                let text: Vec<String> = js
+                    .iter()
+                    .map(|&j| {
+                        let pct = 100.0 * self.tau_nm[j].abs() / self.limits_nm[j];
+                        let mark = if self.saturated[j] { " SAT" } else { "" };
+                        format!("tau{} {:>6.1} Nm {:>3.0}%{mark:<4}", j + 1, self.tau_nm[j], pct)
+                    })
+                    .collect();
+                let any_sat = js.iter().any(|&j| self.saturated[j]);
+                Line::styled(text.join("  "), Style::default().fg(if any_sat { Color::Red } else { Color::White }))
+            })
+            .collect();
+        f.render_widget(Paragraph::new(lines).block(Block::bordered().title("torque, % of limit")), mid[0]);
+        self.counters(f, mid[1], live);
+    }
+
+    fn counters(&self, f: &mut Frame, area: Rect, live: &hil_common::wire::LiveMetrics) {
+        let sat: Vec<String> = live.saturated_ticks.iter().map(|n| n.to_string()).collect();
         let counters = vec![
-            Line::from(format!(
-                "saturated {} / {} ticks, trips {}",
-                live.saturated_ticks[0], live.saturated_ticks[1], live.watchdog_trips
-            )),
+            Line::from(format!("saturated {} ticks, trips {}", sat.join(" / "), live.watchdog_trips)),
             Line::from(format!("gaps {} rejected {} misses {}", live.status_gaps, live.rejected, live.deadline_misses)),
         ];
-        f.render_widget(Paragraph::new(counters).block(Block::bordered().title("links and faults")), mid[1]);
+        f.render_widget(Paragraph::new(counters).block(Block::bordered().title("links and faults")), area);
     }
 
     fn chart(&self, f: &mut Frame, area: Rect, title: &str, series: &[(&str, &VecDeque<(f64, f64)>, Color)]) {
@@ -246,6 +294,7 @@ impl Dashboard {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hil_common::trajectory::desired_velocity;
     use hil_common::wire::{ControllerTrace, PlantStatus};
     use ratatui::Terminal;
     use ratatui::backend::TestBackend;
@@ -264,13 +313,14 @@ mod tests {
         for k in 0..=800u32 {
             let t = f64::from(k) * 0.0025;
             let qd = desired_velocity(t);
-            let sat = if k == 800 { flags::SATURATED_2 } else { 0 };
+            let sat = if k == 800 { hil_common::wire::flags::SATURATED } else { 0 };
             let st = PlantStatus {
                 tick: k,
-                q_rad: [0.0; 2],
-                dq_rad_s: [qd[0] - 0.05, qd[1]],
-                tau_applied_nm: [42.5, -15.0],
+                q_rad: [0.0; 2].into(),
+                dq_rad_s: [qd[0] - 0.05, qd[1]].into(),
+                tau_applied_nm: [42.5, -15.0].into(),
                 flags: sat,
+                saturated: if k == 800 { 0b10 } else { 0 },
                 lateness_ns: 5_000,
                 rtt_ns: 250_000,
                 injected_ns: 0,
@@ -280,11 +330,11 @@ mod tests {
             d.on_record(&Record::Status(st), u64::from(k) * 2_500_000);
             let tr = ControllerTrace {
                 tick: k,
-                dq_measured_rad_s: [qd[0], qd[1]],
-                qd_dot_rad_s: [qd[0], qd[1]],
-                error_rad_s: [0.0; 2],
-                z_rad: [0.0; 2],
-                tau_nm: [42.5, -15.0],
+                dq_measured_rad_s: [qd[0], qd[1]].into(),
+                qd_dot_rad_s: [qd[0], qd[1]].into(),
+                error_rad_s: [0.0; 2].into(),
+                z_rad: [0.0; 2].into(),
+                tau_nm: [42.5, -15.0].into(),
                 compute_ns: 10_000,
                 rejected: 3,
             };

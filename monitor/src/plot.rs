@@ -84,8 +84,15 @@ impl L2Stats {
     }
 }
 
-/// Size of the per-run figures (px).
-const RUN_FIGURE_SIZE: (u32, u32) = (1100, 700);
+/// Size of the per-run figures (px): 700 px high for two joints, 300 px more a joint.
+fn run_figure_size(joints: usize) -> (u32, u32) {
+    (1100, 100 + 300 * joints.max(2) as u32)
+}
+
+/// The joints of a run's records (2 when there are none).
+fn joints_of(tr: &[TickRecord]) -> usize {
+    tr.first().map_or(2, |r| r.error_true_rad_s.len()).max(1)
+}
 
 fn draw_errors<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, tr: &[TickRecord], title: &str) -> anyhow::Result<()>
 where
@@ -95,7 +102,7 @@ where
     let (head, body) = root.split_vertically(40);
     head.draw_text(title, &(FAMILY, 20).into_font().color(&BLACK), (20, 10))?;
     let t_max = tr.last().map(|r| r.t_s).unwrap_or(1.0).max(1e-3);
-    for (j, area) in body.split_evenly((2, 1)).iter().enumerate() {
+    for (j, area) in body.split_evenly((joints_of(tr), 1)).iter().enumerate() {
         let ys: Vec<f64> = tr
             .iter()
             .flat_map(|r| [r.error_true_rad_s[j], r.error_measured_rad_s[j]])
@@ -136,7 +143,7 @@ where
 
 /// Per-joint velocity error over time (the paper's figures 5-7).
 pub fn error_figure(tr: &[TickRecord], title: &str, png: &Path, svg: &Path) -> anyhow::Result<()> {
-    crate::png_and_svg!(draw_errors, RUN_FIGURE_SIZE, png, svg, tr, title)
+    crate::png_and_svg!(draw_errors, run_figure_size(joints_of(tr)), png, svg, tr, title)
 }
 
 fn draw_bars<DB: DrawingBackend>(

@@ -6,6 +6,7 @@
 use crate::collector::Record;
 use crate::sealed::Sealed;
 use anyhow::Context;
+use hil_common::joints::Joints;
 use hil_common::metrics::Outcome;
 use hil_common::scenario::Scenario;
 use serde::Serialize;
@@ -60,11 +61,11 @@ pub struct OutcomeMsg {
 pub struct TrackingMsg {
     pub tick: u32,
     pub t_s: f64,
-    pub qd_dot_rad_s: [f64; 2],
-    pub dq_rad_s: [f64; 2],
-    pub error_true_rad_s: [f64; 2],
-    pub tau_applied_nm: [f64; 2],
-    pub tau_limit_nm: [f64; 2],
+    pub qd_dot_rad_s: Joints<f64>,
+    pub dq_rad_s: Joints<f64>,
+    pub error_true_rad_s: Joints<f64>,
+    pub tau_applied_nm: Joints<f64>,
+    pub tau_limit_nm: Joints<f64>,
 }
 
 /// The JSON Schema of `T`, stated as an object at its top (every message of the
@@ -124,7 +125,8 @@ pub struct Recorder {
     seq: u32,
     path: std::path::PathBuf,
     grid: hil_common::time::TickGrid,
-    tau_limit_nm: [f64; 2],
+    tau_limit_nm: Joints<f64>,
+    motion: hil_common::trajectory::Motion,
     last_sim_ns: u64,
     live: Option<crate::foxglove::FoxgloveServer>,
 }
@@ -153,6 +155,7 @@ impl Recorder {
             path: path.to_owned(),
             grid: s.timing.grid(),
             tau_limit_nm: s.actuator.torque_limit_nm,
+            motion: s.desired(),
             last_sim_ns: 0,
             live: None,
         };
@@ -202,13 +205,13 @@ impl Recorder {
                 self.last_sim_ns = self.last_sim_ns.max(t);
                 self.put(topic::STATUS, t, receive_ns, m)?;
                 let t_s = t as f64 / hil_common::time::NS_PER_S;
-                let qd = hil_common::trajectory::desired_velocity(t_s);
+                let qd = self.motion.velocity(t_s);
                 let tracking = TrackingMsg {
                     tick: m.tick,
                     t_s,
-                    qd_dot_rad_s: [qd[0], qd[1]],
+                    qd_dot_rad_s: qd,
                     dq_rad_s: m.dq_rad_s,
-                    error_true_rad_s: [qd[0] - m.dq_rad_s[0], qd[1] - m.dq_rad_s[1]],
+                    error_true_rad_s: qd.zip_map(&m.dq_rad_s, |d, v| d - v),
                     tau_applied_nm: m.tau_applied_nm,
                     tau_limit_nm: self.tau_limit_nm,
                 };

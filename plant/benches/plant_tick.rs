@@ -7,11 +7,11 @@ use hil_plant::{Board, BoardConfig};
 
 fn tick(c: &mut Criterion) {
     let s = Scenario::default();
-    let mut board = Board::new(BoardConfig::from_scenario(&s));
+    let mut board = Board::new(BoardConfig::from_scenario(&s).expect("the paper's board"));
     c.bench_function("plant/tick (10 RK4 substeps)", |b| {
         b.iter(|| {
             let k = board.tick();
-            board.deliver(Command { seq: k, tick: k, tau_nm: [30.0, 2.0] }, board.grid().t_ns(board.tick()));
+            board.deliver(Command { seq: k, tick: k, tau_nm: [30.0, 2.0].into() }, board.grid().t_ns(board.tick()));
             board.advance();
             board.latch()
         })

@@ -1,21 +1,21 @@
 //! The motors' torque path: saturation at the motor's capability, optional DAC steps.
 
-use nalgebra::Vector2;
+use hil_common::joints::Joints;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Actuator {
-    /// 200 N m and 15 N m by default (section 4).
-    pub limit_nm: [f64; 2],
+    /// 200 N m and 15 N m by default (section 4); a URDF arm's `<limit effort>`.
+    pub limit_nm: Joints<f64>,
     /// 0: ideal DAC; else the DAC resolves +-limit in 2^bits steps.
     pub dac_bits: u32,
 }
 
 impl Actuator {
     /// Torque the motors produce for a command, and which joints saturated.
-    pub fn apply(&self, tau_cmd_nm: &[f64; 2]) -> (Vector2<f64>, [bool; 2]) {
-        let mut out = Vector2::zeros();
-        let mut sat = [false; 2];
-        for i in 0..2 {
+    pub fn apply(&self, tau_cmd_nm: &Joints<f64>) -> (Joints<f64>, Joints<bool>) {
+        let mut out = tau_cmd_nm.map(|_| 0.0);
+        let mut sat = tau_cmd_nm.map(|_| false);
+        for i in 0..tau_cmd_nm.len().min(self.limit_nm.len()) {
             let lim = self.limit_nm[i];
             sat[i] = tau_cmd_nm[i].abs() > lim;
             let mut t = tau_cmd_nm[i].clamp(-lim, lim);
@@ -35,15 +35,16 @@ mod tests {
 
     #[test]
     fn saturates_at_the_paper_limits() {
-        let a = Actuator { limit_nm: [200.0, 15.0], dac_bits: 0 };
-        let (t, s) = a.apply(&[-250.0, 10.0]);
-        assert_eq!((t[0], t[1], s), (-200.0, 10.0, [true, false]));
+        let a = Actuator { limit_nm: [200.0, 15.0].into(), dac_bits: 0 };
+        let (t, s) = a.apply(&[-250.0, 10.0].into());
+        assert_eq!((t[0], t[1]), (-200.0, 10.0));
+        assert_eq!(s, [true, false]);
     }
 
     #[test]
     fn dac_quantizes_to_its_steps() {
-        let a = Actuator { limit_nm: [200.0, 16.0], dac_bits: 4 };
-        let (t, _) = a.apply(&[12.0, 1.1]);
+        let a = Actuator { limit_nm: [200.0, 16.0].into(), dac_bits: 4 };
+        let (t, _) = a.apply(&[12.0, 1.1].into());
         assert_eq!((t[0], t[1]), (0.0, 2.0)); // steps of 25 and 2 N m
     }
 }

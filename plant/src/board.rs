@@ -14,12 +14,33 @@ use crate::actuator::Actuator;
 use crate::dynamics::{ArmState, rk4_step_from};
 use crate::encoder::Encoder;
 use crate::friction::Coulomb;
+pub use crate::urdf_body::JointState;
+use crate::urdf_body::UrdfBody;
 use hil_common::arm::ArmModel;
-use hil_common::scenario::{Actuation, Rearm, Scenario, VelocitySource};
+use hil_common::joints::{Joints, mask};
+use hil_common::scenario::{Actuation, Rearm, Scenario, ScenarioError, VelocitySource};
 use hil_common::time::{Nanos, TickGrid};
 use hil_common::wire::{BoardInput, Command, ExactState, MAX_COPIES, PlantStatus, Sample, Validate, flags};
 use nalgebra::Vector2;
 use std::collections::VecDeque;
+use std::sync::Arc;
+
+/// The arm's body: the paper's closed form of section 4 (the code path of the paper's
+/// runs), or a URDF arm's n-joint dynamics.
+#[derive(Debug, Clone)]
+pub enum Body {
+    Paper(ArmModel<f64>),
+    Urdf(Arc<UrdfBody>),
+}
+
+impl Body {
+    pub fn joints(&self) -> usize {
+        match self {
+            Body::Paper(_) => 2,
+            Body::Urdf(b) => b.arm.dof(),
+        }
+    }
+}
 
 /// Everything the board needs from the scenario.
 #[derive(Debug, Clone)]
@@ -33,30 +54,34 @@ pub struct BoardConfig {
     pub coulomb: Coulomb,
     /// Put the exact state into each sample (no quantization, or exact velocity asked).
     pub exact_in_sample: bool,
-    pub model: ArmModel<f64>,
-    pub initial: ArmState,
+    pub body: Body,
+    pub initial: JointState,
 }
 
 impl BoardConfig {
-    pub fn from_scenario(s: &Scenario) -> Self {
-        let counts = s.sensor.encoder_counts;
-        let quantized = counts != [0, 0];
-        BoardConfig {
+    /// The board of scenario `s` (a URDF arm's file is read: it can fail).
+    pub fn from_scenario(s: &Scenario) -> Result<Self, ScenarioError> {
+        let quantized = s.sensor.quantized();
+        let body = match s.arm.serial_arm()? {
+            None => Body::Paper(ArmModel::new(&s.arm.params)),
+            Some(arm) => Body::Urdf(Arc::new(UrdfBody::new(arm))),
+        };
+        Ok(BoardConfig {
             grid: s.timing.grid(),
             actuation: s.timing.actuation,
             watchdog_ticks: s.timing.watchdog_ticks,
             rearm: s.timing.rearm,
             actuator: Actuator { limit_nm: s.actuator.torque_limit_nm, dac_bits: s.actuator.dac_bits },
-            encoder: Encoder { counts_per_rev: quantized.then_some(counts) },
+            encoder: Encoder { counts_per_rev: quantized },
             coulomb: Coulomb {
                 fc_nm: s.friction.coulomb_nm,
                 fs_nm: s.friction.static_nm.unwrap_or(s.friction.coulomb_nm),
                 vs_rad_s: s.friction.stribeck_rad_s,
             },
-            exact_in_sample: !quantized || s.controller.velocity == VelocitySource::Exact,
-            model: ArmModel::new(&s.arm),
-            initial: ArmState { q_rad: s.initial.q_rad.into(), dq_rad_s: s.initial.dq_rad_s.into() },
-        }
+            exact_in_sample: quantized.is_none() || s.controller.velocity == VelocitySource::Exact,
+            body,
+            initial: JointState { q_rad: s.initial.q_rad, dq_rad_s: s.initial.dq_rad_s },
+        })
     }
 }
 
@@ -77,7 +102,7 @@ pub enum Delivery {
 /// What happened over one integration interval [t_k, t_k+1].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IntervalReport {
-    pub saturated: [bool; 2],
+    pub saturated: Joints<bool>,
     pub safe: bool,
     pub tripped: bool,
     /// The arm's state stopped being finite: the board holds its last state, safe.
@@ -95,11 +120,13 @@ struct Pending {
 pub struct Board {
     cfg: BoardConfig,
     tick: u32,
-    x: ArmState,
+    x: JointState,
     /// The command in force (zero-order hold), before saturation.
-    tau_cmd_nm: [f64; 2],
+    tau_cmd_nm: Joints<f64>,
     /// The torque the motors produced over the last substep.
-    tau_applied_nm: Vector2<f64>,
+    tau_applied_nm: Joints<f64>,
+    /// The joints saturated in the last interval.
+    saturated: Joints<bool>,
     newest_applied: Option<u32>,
     last_effect_tick: u32,
     pending: VecDeque<Pending>,
@@ -120,12 +147,14 @@ pub struct Board {
 
 impl Board {
     pub fn new(cfg: BoardConfig) -> Self {
+        let zeros = cfg.initial.q_rad.map(|_| 0.0);
         Board {
             x: cfg.initial,
             cfg,
             tick: 0,
-            tau_cmd_nm: [0.0; 2],
-            tau_applied_nm: Vector2::zeros(),
+            tau_cmd_nm: zeros,
+            tau_applied_nm: zeros,
+            saturated: zeros.map(|_| false),
             newest_applied: None,
             last_effect_tick: 0,
             pending: VecDeque::new(),
@@ -150,8 +179,13 @@ impl Board {
         self.cfg.grid
     }
 
-    pub fn state(&self) -> &ArmState {
+    pub fn state(&self) -> &JointState {
         &self.x
+    }
+
+    /// The number of joints n of the arm.
+    pub fn joints(&self) -> usize {
+        self.x.q_rad.len()
     }
 
     pub fn is_safe(&self) -> bool {
@@ -165,15 +199,11 @@ impl Board {
 
     /// Sample k: the encoder counts of q(t_k), as the counter board latches them.
     pub fn latch(&self) -> Sample {
-        let q = [self.x.q_rad[0], self.x.q_rad[1]];
         Sample {
             seq: self.tick,
             tick: self.tick,
-            counts: self.cfg.encoder.read(q),
-            exact: self
-                .cfg
-                .exact_in_sample
-                .then_some(ExactState { q_rad: q, dq_rad_s: [self.x.dq_rad_s[0], self.x.dq_rad_s[1]] }),
+            counts: self.cfg.encoder.read(&self.x.q_rad),
+            exact: self.cfg.exact_in_sample.then_some(ExactState { q_rad: self.x.q_rad, dq_rad_s: self.x.dq_rad_s }),
         }
     }
 
@@ -181,10 +211,11 @@ impl Board {
     pub fn status(&self, lateness_ns: u32, rtt_ns: u32, injected_ns: u32) -> PlantStatus {
         PlantStatus {
             tick: self.tick,
-            q_rad: [self.x.q_rad[0], self.x.q_rad[1]],
-            dq_rad_s: [self.x.dq_rad_s[0], self.x.dq_rad_s[1]],
-            tau_applied_nm: [self.tau_applied_nm[0], self.tau_applied_nm[1]],
+            q_rad: self.x.q_rad,
+            dq_rad_s: self.x.dq_rad_s,
+            tau_applied_nm: self.tau_applied_nm,
             flags: self.flags | if self.safe { flags::SAFE } else { 0 },
+            saturated: mask(self.saturated.iter().copied()),
             lateness_ns,
             rtt_ns,
             injected_ns,
@@ -249,12 +280,12 @@ impl Board {
 
     /// Takes an input of a recording again ([`BoardInput`]); `tau_nm` replaces the
     /// command's torque when given (another law's answer to the same sample).
-    pub fn replay(&mut self, input: &BoardInput, tau_nm: Option<[f64; 2]>) {
+    pub fn replay(&mut self, input: &BoardInput, tau_nm: Option<Joints<f64>>) {
         match *input {
             BoardInput::Command { command, copies, arrival_ns, non_finite, .. } => {
                 let tau_nm = match tau_nm {
                     Some(t) => t,
-                    None if non_finite => [f64::NAN; 2],
+                    None if non_finite => command.tau_nm.map(|_| f64::NAN),
                     None => command.tau_nm,
                 };
                 let copies = usize::from(copies).min(MAX_COPIES);
@@ -267,7 +298,8 @@ impl Board {
 
     /// Hands the board a command that arrived at `arrival_ns` (simulated time).
     pub fn deliver(&mut self, cmd: Command, arrival_ns: Nanos) -> Delivery {
-        if cmd.validate().is_err() {
+        // a torque that is not finite, out of range or not one per joint: a faulty controller
+        if cmd.validate().is_err() || cmd.tau_nm.len() != self.joints() {
             self.rejected += 1;
             self.fault_tick.get_or_insert(cmd.tick);
             self.go_safe();
@@ -362,7 +394,26 @@ impl Board {
     fn diverge(&mut self) {
         self.diverged = true;
         self.go_safe();
-        self.x.dq_rad_s = Vector2::zeros();
+        self.x.dq_rad_s = self.x.dq_rad_s.map(|_| 0.0);
+    }
+
+    /// One substep of the paper's arm: section 4's closed form, as it always was.
+    fn paper_substep(&self, model: &ArmModel<f64>, tau: &Joints<f64>, dt_s: f64) -> Option<JointState> {
+        let x = ArmState {
+            q_rad: Vector2::new(self.x.q_rad[0], self.x.q_rad[1]),
+            dq_rad_s: Vector2::new(self.x.dq_rad_s[0], self.x.dq_rad_s[1]),
+        };
+        let tau = Vector2::new(tau[0], tau[1]);
+        let (m_inv, free) = model.inverse_inertia_and_rhs(&x.q_rad, &x.dq_rad_s, &tau)?;
+        let fr = self.cfg.coulomb.solve_with(&m_inv, &free, &x.dq_rad_s, dt_s);
+        let a1 = m_inv * (free - fr.f_nm);
+        let mut next = rk4_step_from(model, &x, &(tau - fr.f_nm), dt_s, a1);
+        for i in 0..2 {
+            if fr.stuck[i] {
+                next.dq_rad_s[i] = 0.0;
+            }
+        }
+        Some(JointState { q_rad: next.q_rad.into(), dq_rad_s: next.dq_rad_s.into() })
     }
 
     /// Integrates [t_k, t_k+1] with S RK4 substeps; the torque changes only on substep
@@ -373,45 +424,40 @@ impl Board {
         let t0 = grid.t_ns(self.tick);
         let dt_ns = grid.substep_ns();
         let dt_s = dt_ns as f64 / hil_common::time::NS_PER_S;
-        let mut saturated = [false; 2];
+        let mut saturated = self.tau_cmd_nm.map(|_| false);
         let mut tripped = false;
         for s in 0..u64::from(grid.substeps) {
             self.apply_due(t0 + s * dt_ns);
             if s == 0 {
                 tripped = self.watchdog();
             }
-            let (tau, sat) =
-                if self.safe { (Vector2::zeros(), [false; 2]) } else { self.cfg.actuator.apply(&self.tau_cmd_nm) };
-            saturated[0] |= sat[0];
-            saturated[1] |= sat[1];
+            let (tau, sat) = if self.safe {
+                (self.tau_cmd_nm.map(|_| 0.0), saturated.map(|_| false))
+            } else {
+                self.cfg.actuator.apply(&self.tau_cmd_nm)
+            };
+            saturated = saturated.zip_map(&sat, |a, b| a | b);
             self.tau_applied_nm = tau;
-            let Some((m_inv, free)) = self.cfg.model.inverse_inertia_and_rhs(&self.x.q_rad, &self.x.dq_rad_s, &tau)
-            else {
+            let next = match &self.cfg.body {
+                Body::Paper(model) => self.paper_substep(model, &tau, dt_s),
+                Body::Urdf(body) => body.substep(&self.x, &tau, &self.cfg.coulomb, dt_s),
+            };
+            let Some(next) = next else {
                 self.diverge();
                 break;
             };
-            let fr = self.cfg.coulomb.solve_with(&m_inv, &free, &self.x.dq_rad_s, dt_s);
-            let a1 = m_inv * (free - fr.f_nm);
-            let mut next = rk4_step_from(&self.cfg.model, &self.x, &(tau - fr.f_nm), dt_s, a1);
-            for i in 0..2 {
-                if fr.stuck[i] {
-                    next.dq_rad_s[i] = 0.0;
-                }
-            }
             // a state past the encoders' 32-bit range is one no sample can tell: the
             // run has left what the bench emulates (the end reads "diverged")
-            if !next.is_finite() || !self.cfg.encoder.holds([next.q_rad[0], next.q_rad[1]]) {
+            if !next.is_finite() || !self.cfg.encoder.holds(&next.q_rad) {
                 self.diverge();
                 break;
             }
             self.x = next;
         }
-        if saturated[0] {
-            self.flags |= flags::SATURATED_1;
+        if saturated.iter().any(|s| *s) {
+            self.flags |= flags::SATURATED;
         }
-        if saturated[1] {
-            self.flags |= flags::SATURATED_2;
-        }
+        self.saturated = saturated;
         self.tick = self.tick + 1;
         IntervalReport { saturated, safe: self.safe, tripped, diverged: self.diverged }
     }
@@ -424,11 +470,11 @@ mod tests {
     fn board(actuation: Actuation) -> Board {
         let mut s = Scenario::default();
         s.timing.actuation = actuation;
-        Board::new(BoardConfig::from_scenario(&s))
+        Board::new(BoardConfig::from_scenario(&s).unwrap())
     }
 
     fn cmd(tick: u32, tau: f64) -> Command {
-        Command { seq: tick, tick, tau_nm: [tau, 0.0] }
+        Command { seq: tick, tick, tau_nm: [tau, 0.0].into() }
     }
 
     #[test]
@@ -459,7 +505,7 @@ mod tests {
         b.deliver(cmd(0, 10.0), 0);
         b.advance();
         for bad in [f64::NAN, f64::INFINITY, 2.0 * hil_common::wire::MAX_COMMAND_NM] {
-            let c = Command { tau_nm: [bad, 0.0], ..cmd(1, 0.0) };
+            let c = Command { tau_nm: [bad, 0.0].into(), ..cmd(1, 0.0) };
             assert_eq!(b.deliver(c, 2_500_000), Delivery::Fault);
         }
         assert_eq!((b.is_safe(), b.fault_tick(), b.trips), (true, Some(1), 1));
@@ -494,9 +540,9 @@ mod tests {
     /// stuck counter and a zero measured velocity.
     #[test]
     fn leaving_the_encoders_range_is_a_divergence() {
-        let mut cfg = BoardConfig::from_scenario(&Scenario::default());
-        cfg.initial = ArmState { q_rad: Vector2::new(13_170.0, 0.0), dq_rad_s: Vector2::new(100.0, 0.0) };
-        cfg.coulomb = Coulomb { fc_nm: [0.0; 2], fs_nm: [0.0; 2], vs_rad_s: cfg.coulomb.vs_rad_s };
+        let mut cfg = BoardConfig::from_scenario(&Scenario::default()).unwrap();
+        cfg.initial = JointState { q_rad: [13_170.0, 0.0].into(), dq_rad_s: [100.0, 0.0].into() };
+        cfg.coulomb = Coulomb { fc_nm: [0.0; 2].into(), fs_nm: [0.0; 2].into(), vs_rad_s: cfg.coulomb.vs_rad_s };
         let mut b = Board::new(cfg);
         let diverged = (0..400).map(|_| b.advance().diverged).any(|d| d);
         assert!(diverged && b.is_safe());

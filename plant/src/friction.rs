@@ -8,7 +8,8 @@
 //! cheap and non-stiff as the smooth dynamics (no tanh with a tiny velocity scale).
 
 use hil_common::arm::ArmModel;
-use nalgebra::{Matrix2, Vector2};
+use hil_common::joints::Joints;
+use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
 
 /// Projected Gauss-Seidel sweeps over the two joints; the 2x2 problem converges in a few.
 const PGS_SWEEPS: usize = 8;
@@ -18,9 +19,9 @@ const PGS_SWEEPS: usize = 8;
 /// fc + (fs - fc) exp(-(v / vs)^2) (the Stribeck curve).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Coulomb {
-    pub fc_nm: [f64; 2],
+    pub fc_nm: Joints<f64>,
     /// Static level; equal to `fc_nm` for plain Coulomb friction.
-    pub fs_nm: [f64; 2],
+    pub fs_nm: Joints<f64>,
     pub vs_rad_s: f64,
 }
 
@@ -34,7 +35,7 @@ pub struct FrictionSolution {
 impl Coulomb {
     /// Plain Coulomb friction (no stiction).
     pub fn plain(fc_nm: [f64; 2]) -> Coulomb {
-        Coulomb { fc_nm, fs_nm: fc_nm, vs_rad_s: 1.0 }
+        Coulomb { fc_nm: fc_nm.into(), fs_nm: fc_nm.into(), vs_rad_s: 1.0 }
     }
 
     /// The most friction joint i can give at velocity `v`: fs at rest, the Stribeck
@@ -51,7 +52,7 @@ impl Coulomb {
     }
 
     pub fn is_off(&self) -> bool {
-        self.fc_nm == [0.0, 0.0]
+        self.fc_nm.iter().all(|f| *f == 0.0)
     }
 
     /// Friction over the next substep of `dt_s` from state (q, q') under torque `tau`.
@@ -105,6 +106,45 @@ impl Coulomb {
     }
 }
 
+/// The friction of one substep of an n-joint arm and which joints stick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrictionSolutionN {
+    pub f_nm: DVector<f64>,
+    pub stuck: Joints<bool>,
+}
+
+impl Coulomb {
+    /// [`Self::solve_with`] for n joints: the same projected Gauss-Seidel, each joint
+    /// against the friction of all the others (for two joints the same sweeps).
+    pub fn solve_n(&self, m_inv: &DMatrix<f64>, free: &DVector<f64>, dq: &[f64], dt_s: f64) -> FrictionSolutionN {
+        let n = dq.len();
+        let mut f = DVector::zeros(n);
+        let mut stuck = Joints::splat(n, false).unwrap_or_default();
+        if self.is_off() {
+            return FrictionSolutionN { f_nm: f, stuck };
+        }
+        let v_free = DVector::from_column_slice(dq) + m_inv * free * dt_s;
+        let w = m_inv * dt_s;
+        for _ in 0..PGS_SWEEPS * n.max(2) / 2 {
+            let before = f.clone();
+            for i in 0..n {
+                if self.fc_nm[i] == 0.0 {
+                    continue;
+                }
+                let others: f64 = (0..n).filter(|j| *j != i).map(|j| w[(i, j)] * f[j]).sum();
+                let stop = (v_free[i] - others) / w[(i, i)];
+                let bound = self.bound(i, dq[i]);
+                stuck[i] = stop.abs() <= bound;
+                f[i] = stop.clamp(-bound, bound);
+            }
+            if f == before {
+                break;
+            }
+        }
+        FrictionSolutionN { f_nm: f, stuck }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -150,7 +190,7 @@ mod tests {
     #[test]
     fn stiction_holds_above_the_coulomb_level_until_breakaway() {
         let m = ArmModel::new(&ArmParams::PAPER);
-        let c = Coulomb { fc_nm: [7.17, 1.734], fs_nm: [10.0, 2.5], vs_rad_s: 0.05 };
+        let c = Coulomb { fc_nm: [7.17, 1.734].into(), fs_nm: [10.0, 2.5].into(), vs_rad_s: 0.05 };
         // 9 N m: above Coulomb, below static: the arm stays
         let mut x = ArmState::REST;
         for _ in 0..4000 {

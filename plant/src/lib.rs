@@ -19,5 +19,6 @@ pub mod network;
 #[cfg(feature = "zenoh")]
 pub mod process;
 pub mod schedule;
+pub mod urdf_body;
 
 pub use board::{Board, BoardConfig, Delivery, IntervalReport};

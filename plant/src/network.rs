@@ -142,7 +142,7 @@ mod tests {
     use super::*;
 
     fn sample(tick: u32) -> Sample {
-        Sample { seq: tick, tick, counts: [0, 0], exact: None }
+        Sample { seq: tick, tick, counts: [0, 0].into(), exact: None }
     }
 
     #[test]

@@ -164,7 +164,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     }
     put(&io.event, encode(&RunEvent::Started { ticks: s.ticks() }))?;
     drop(starting);
-    let mut board = Board::new(BoardConfig::from_scenario(&s));
+    let mut board = Board::new(BoardConfig::from_scenario(&s)?);
     board.record_inputs();
     let mut c = PlantCounters::default();
     let mut reason = match s.clock {
@@ -209,8 +209,13 @@ impl Io {
                 let _ = tx.send((c, Instant::now()));
                 cb.fetch_max(bytes.len() as u64, Ordering::Relaxed);
             }
-            Err(_) => {
+            Err(e) => {
+                // counted; a controller of the old protocol is said once, by name
                 rej.fetch_add(1, Ordering::Relaxed);
+                if e == hil_common::wire::WireError::OldProtocol {
+                    static SAID: std::sync::Once = std::sync::Once::new();
+                    SAID.call_once(|| eprintln!("plant: refused a command: {e}"));
+                }
             }
         })?;
         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));

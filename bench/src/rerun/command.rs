@@ -112,7 +112,7 @@ pub fn rerun_command(args: &RerunArgs) -> anyhow::Result<ExitCode> {
     let scenarios = args.scenarios(&rec.scenario)?;
     let changed = scenarios.len() > 1 || scenarios[0].controller != rec.scenario.controller;
     let reruns: Vec<(Scenario, Rerun)> = if changed {
-        scenarios.into_iter().map(|s| (s.clone(), counterfactual(&rec, &base, &s))).collect()
+        scenarios.into_iter().map(|s| counterfactual(&rec, &base, &s).map(|r| (s, r))).collect::<anyhow::Result<_>>()?
     } else {
         vec![(rec.scenario.clone(), base.clone())]
     };

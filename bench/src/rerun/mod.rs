@@ -17,6 +17,7 @@
 
 use anyhow::Context;
 use hil_common::exit::BadInput;
+use hil_common::joints::Joints;
 use hil_common::metrics::{Outcome, RunClock, Summary};
 use hil_common::scenario::{Law, Scenario};
 use hil_common::wire::{BoardInput, ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent};
@@ -236,15 +237,20 @@ fn status_difference(rec: &PlantStatus, new: &PlantStatus) -> Option<Difference>
 
 /// Reruns `rec` with the controller of `s` (the recorded scenario, or one whose
 /// controller section differs), its commands from `commands`.
-pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_rejected: Option<u64>) -> Rerun {
-    let mut board = Board::new(BoardConfig::from_scenario(s));
+pub fn rerun(
+    rec: &Recorded,
+    s: &Scenario,
+    commands: Commands,
+    base_board_rejected: Option<u64>,
+) -> anyhow::Result<Rerun> {
+    let mut board = Board::new(BoardConfig::from_scenario(s)?);
     board.record_inputs();
-    let mut ctl = AnyController::from_scenario(s);
+    let mut ctl = AnyController::from_scenario(s)?;
     let mut col = Collector::on_clock(s, rec.clock());
     col.controller_command.clone_from(&rec.controller_command);
     let mut records = vec![Record::Event(RunEvent::Started { ticks: s.ticks() })];
     let answered = rec.answered();
-    let recorded_tau: BTreeMap<u32, [f64; 2]> = rec
+    let recorded_tau: BTreeMap<u32, Joints<f64>> = rec
         .inputs
         .iter()
         .filter_map(|i| match i {
@@ -252,7 +258,7 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
             _ => None,
         })
         .collect();
-    let mut tau_of: BTreeMap<u32, [f64; 2]> = BTreeMap::new();
+    let mut tau_of: BTreeMap<u32, Joints<f64>> = BTreeMap::new();
     let mut first: Option<Difference> = None;
     // another controller is a counterfactual: its commands and end are its own
     let same_controller = s.controller == rec.scenario.controller;
@@ -369,7 +375,7 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
     col.flush();
     let outcome = if same_controller { rec.outcome.clone() } else { None };
     let summary = col.summary(outcome);
-    Rerun {
+    Ok(Rerun {
         commands,
         summary,
         records,
@@ -378,23 +384,23 @@ pub fn rerun(rec: &Recorded, s: &Scenario, commands: Commands, base_board_reject
         first_difference: first,
         missing_statuses: missing,
         board_rejected,
-    }
+    })
 }
 
 /// Reproduces a recorded run: its commands recomputed by the scenario's law; if the run's
 /// summary says its controller was not the bench's, or its very first command is not
 /// that law's, its recorded commands are replayed instead.
-pub fn reproduce(rec: &Recorded) -> Rerun {
+pub fn reproduce(rec: &Recorded) -> anyhow::Result<Rerun> {
     if rec.controller_command.is_some() {
         return rerun(rec, &rec.scenario, Commands::Recorded, None);
     }
-    let r = rerun(rec, &rec.scenario, Commands::Recomputed, None);
+    let r = rerun(rec, &rec.scenario, Commands::Recomputed, None)?;
     let first_answer = rec.answered().into_iter().next();
     match &r.first_difference {
         Some(d) if d.what == COMMAND_DIFFERS && Some(d.tick) == first_answer => {
             rerun(rec, &rec.scenario, Commands::Recorded, None)
         }
-        _ => r,
+        _ => Ok(r),
     }
 }
 
@@ -416,7 +422,7 @@ pub fn reproduce_run(dir: &Path) -> anyhow::Result<Reproduction> {
     let mut rec = Recorded::read(dir)?;
     let recorded_summary = recorded_summary(&rec, dir)?;
     rec.controller_command = recorded_summary.get("controller_command").and_then(|c| c.as_str()).map(str::to_owned);
-    let base = reproduce(&rec);
+    let base = reproduce(&rec)?;
     let whole = base.missing_statuses == 0 && rec.partial.is_none();
     let mut first_difference = base.first_difference.clone();
     if first_difference.is_none() && whole {
@@ -430,7 +436,7 @@ pub fn reproduce_run(dir: &Path) -> anyhow::Result<Reproduction> {
 
 /// What `law` (and the rest of `s`'s controller section) would have done under the
 /// run's timing.
-pub fn counterfactual(rec: &Recorded, base: &Rerun, s: &Scenario) -> Rerun {
+pub fn counterfactual(rec: &Recorded, base: &Rerun, s: &Scenario) -> anyhow::Result<Rerun> {
     rerun(rec, s, Commands::Recomputed, Some(base.board_rejected))
 }
 

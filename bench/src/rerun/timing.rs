@@ -65,6 +65,7 @@ pub fn analyze_timing(dir: &std::path::Path) -> anyhow::Result<TimingAnalysis> {
     let Reproduction { rec, base, reproduced, .. } = reproduce_run(dir)?;
     let rec = &rec;
     let s = &rec.scenario;
+    crate::cli::paper_arm_only(s)?;
     let cap = hil_analysis::report::age_cap(s);
     let d = recorded_delays(rec, cap + 4);
     let laws = Law::ALL
@@ -72,17 +73,17 @@ pub fn analyze_timing(dir: &std::path::Path) -> anyhow::Result<TimingAnalysis> {
         .map(|law| {
             let sl = with_controller(s, Some(*law), None);
             let jc = hil_analysis::report::measured_delay_cost(&sl, *law, &d);
-            let r = if *law == s.controller.law { base.clone() } else { counterfactual(rec, &base, &sl) };
-            LawTiming {
+            let r = if *law == s.controller.law { base.clone() } else { counterfactual(rec, &base, &sl)? };
+            Ok(LawTiming {
                 law: law.name().into(),
                 expected_rms_rad_s: jc.j.map(f64::sqrt),
                 mean_square_stable: jc.j.is_some(),
                 p_age_over_1: jc.p_older,
                 rerun_l2_true_rad_s: r.summary.tracking.l2_true_rad_s,
                 rerun_outcome: r.summary.outcome.to_string(),
-            }
+            })
         })
-        .collect();
+        .collect::<anyhow::Result<_>>()?;
     Ok(TimingAnalysis {
         run: dir.display().to_string(),
         law_of_the_run: s.controller.law.name().into(),

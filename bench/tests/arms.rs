@@ -1,0 +1,145 @@
+//! Your arm on the bench: a 7-joint Panda from its URDF through the three laws, in
+//! process, in lockstep over Zenoh and in real time at 1 kHz; a 6-joint UR5; the
+//! paper's arm selected by name unchanged; wrong per-joint values refused.
+
+mod support;
+use std::process::Command;
+use std::time::Duration;
+use support::*;
+
+const TIMEOUT: Duration = Duration::from_secs(120);
+
+/// The real-time trial runs alone: the others of this file would load the machine.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn alone() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn example(file: &str) -> String {
+    format!("{}/../examples/arms/{file}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn f64s(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().unwrap_or_else(|| panic!("not an array: {v}")).iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
+/// The tracking of one trial of the Panda with `law`: complete, 7 joints in every
+/// per-joint figure, no saturation. Inverse dynamics (the example's law): joints 1-6
+/// within 10 % of each joint's peak velocity. Joint 7, the flange, moves 0.01 kg m^2
+/// against 0.25 N m of Coulomb friction (Gaz et al.) that none of the paper's laws
+/// models: it peaks near 20 % at each reversal, held to 30 %. The PD laws, whose default
+/// Kv the Panda's coupling scales down (docs/arms.md), are held to a stable loop.
+fn assert_tracks(s: &serde_json::Value, law: &str, what: &str) {
+    assert_eq!(s["outcome"], "complete", "{what}: {s}");
+    let max_err = f64s(&s["max_abs_error_true_rad_s"]);
+    let pct = f64s(&s["max_error_pct"]);
+    assert_eq!((max_err.len(), pct.len()), (7, 7), "{what}: one figure per joint: {s}");
+    assert!(f64s(&s["saturated_ticks"]).iter().all(|n| *n == 0.0), "{what}: {s}");
+    let l2 = s["l2_true_rad_s"].as_f64().unwrap();
+    if law == "inverse-dynamics" {
+        assert!(pct[..6].iter().all(|p| *p < 10.0) && pct[6] < 30.0, "{what}: max error {pct:?} % of each peak");
+        assert!(l2 > 0.0 && l2 < 0.05, "{what}: L2 {l2}");
+    } else {
+        assert!(pct.iter().all(|p| *p < 80.0), "{what}: max error {pct:?} % of each peak");
+        assert!(l2 > 0.0 && l2 < 0.2, "{what}: L2 {l2}");
+    }
+}
+
+/// The Panda of examples/arms/panda.toml (1 kHz, 2 s) with each law: in process, and in
+/// lockstep over Zenoh with the same figures bit for bit.
+#[test]
+fn a_panda_tracks_with_each_law_in_process_and_in_lockstep() {
+    let _alone = alone();
+    let panda = example("panda.toml");
+    for law in ["inverse-dynamics", "pd-compensation", "pd-plus"] {
+        let args = ["--scenario", panda.as_str(), "--controller", law];
+        let offline = sim(&args);
+        assert_tracks(&offline, law, &format!("sim {law}"));
+        assert_eq!(offline["ticks"], 2000, "1 kHz for 2 s");
+        let mut run_args = args.to_vec();
+        run_args.extend(["--clock", "lockstep"]);
+        let name = format!("arm-panda-ls-{law}");
+        let r = run(&name, &run_args, TIMEOUT);
+        assert!(r.status.is_some_and(|s| s.success()), "{name}: {}", r.stderr);
+        let live = r.expect_summary();
+        assert_eq!(live["messages"]["rejected"], 0, "{live}");
+        assert_same_tracking(&live, &offline, &name);
+        println!("panda {law}: L2 {} rad/s, max error {} %", live["l2_true_rad_s"], live["max_error_pct"]);
+    }
+}
+
+/// The Panda in real time at 1 kHz: a stable loop, every tick recorded, the run reruns
+/// exactly; on a machine that is not busy, at least 99 % of the commands act at their
+/// next tick and L2 is within 10 % of its lockstep twin's (commands a tick late).
+#[test]
+fn a_panda_runs_in_real_time_at_1_khz() {
+    let _alone = alone();
+    let panda = example("panda.toml");
+    let r = run("arm-panda-rt", &["--scenario", &panda, "--clock", "realtime"], TIMEOUT);
+    assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
+    let live = r.expect_summary();
+    // the tracking thresholds of a trial in time are lockstep's; here, a stable loop
+    assert_tracks(&live, "pd-plus", "real time");
+    assert_eq!(live["samples_true"], 2001, "every status of the 2001 ticks: {live}");
+    assert_reruns_exactly(&r.dir, &live);
+    let ticks = live["ticks"].as_f64().unwrap();
+    let late = live["link"]["commands_late"].as_f64().unwrap();
+    let canary = live["platform_late_wakeups"].as_f64().unwrap();
+    let twin = sim(&["--scenario", &panda, "--compute-time-us", "1"]);
+    let (l2_rt, l2_twin) = (live["l2_true_rad_s"].as_f64().unwrap(), twin["l2_true_rad_s"].as_f64().unwrap());
+    println!("panda at 1 kHz: L2 {l2_rt} (twin {l2_twin}), {late} late commands of {ticks}, canary {canary}");
+    if canary > 1e-3 * ticks {
+        say_not_checked(
+            "the Panda at 1 kHz",
+            &format!(
+                "{late} late commands, L2 {l2_rt:.4} against the twin's {l2_twin:.4}: the machine was busy (canary {canary})"
+            ),
+        );
+        return;
+    }
+    assert!(late <= 0.01 * ticks, "{late} of {ticks} commands late");
+    assert!((l2_rt - l2_twin).abs() < 0.1 * l2_twin, "L2 {l2_rt} against the twin's {l2_twin}");
+}
+
+/// A 6-joint UR5 from the command line (`--arm`), and the paper's arm by name: the
+/// latter is today's default bit for bit.
+#[test]
+fn any_arm_by_flag_and_the_paper_arm_by_name() {
+    let _alone = alone();
+    let ur5 = sim(&["--arm", &example("ur5.urdf"), "--duration", "1"]);
+    assert_eq!(ur5["outcome"], "complete", "{ur5}");
+    assert_eq!(f64s(&ur5["max_abs_error_true_rad_s"]).len(), 6);
+    assert_same_tracking(&sim(&["--arm", "paper"]), &sim(&[]), "--arm paper");
+}
+
+fn refused(args: &[&str]) -> String {
+    let out = Command::new(HILBENCH).arg("sim").args(args).output().expect("hilbench runs");
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stdout));
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Per-joint values of the wrong count, a motion beyond a joint's velocity limit, the
+/// paper's motion or parameters on a URDF arm: exit 2, naming the field.
+#[test]
+fn wrong_per_joint_values_are_refused_naming_the_field() {
+    let _alone = alone();
+    let panda = example("panda.urdf");
+    let e = refused(&["--arm", &panda, "--coulomb", "1,2"]);
+    assert!(e.contains("friction.coulomb_nm") && e.contains("expected 7 values"), "{e}");
+    let dir = run_dir("arm-bad-scenarios");
+    for (text, field) in [
+        ("[motion]\namplitude_rad_s = [9, 0, 0, 0, 0, 0, 0]\n", "motion.amplitude_rad_s[0]"),
+        ("[motion]\nkind = \"eq21\"\n", "motion.kind"),
+        ("[controller]\nkv = [1.0, 2.0]\n", "controller.kv"),
+    ] {
+        let file = dir.join("s.toml");
+        std::fs::write(&file, format!("[arm]\nurdf = \"{panda}\"\n{text}")).unwrap();
+        let e = refused(&["--scenario", file.to_str().unwrap()]);
+        assert!(e.contains(field), "{field}: {e}");
+    }
+    let file = dir.join("p.toml");
+    std::fs::write(&file, format!("[arm]\nurdf = \"{panda}\"\nm1_kg = 3.0\n")).unwrap();
+    let e = refused(&["--scenario", file.to_str().unwrap()]);
+    assert!(e.contains("arm.m1_kg") && e.contains("paper's arm"), "{e}");
+}
