@@ -16,6 +16,10 @@ fn alone() -> std::sync::MutexGuard<'static, ()> {
     ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+fn repo() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
 fn example(file: &str) -> String {
     format!("{}/../examples/arms/{file}", env!("CARGO_MANIFEST_DIR"))
 }
@@ -65,6 +69,19 @@ fn a_panda_tracks_with_each_law_in_process_and_in_lockstep() {
         let live = r.expect_summary();
         assert_eq!(live["messages"]["rejected"], 0, "{live}");
         assert_same_tracking(&live, &offline, &name);
+        if law == "inverse-dynamics" {
+            // the run folder's Foxglove layout plots all seven joints, and every path of it
+            // addresses the recording's schemas
+            let layout = r.dir.join("foxglove-layout.json");
+            let text = std::fs::read_to_string(&layout).expect("the monitor wrote the layout");
+            assert!(text.contains("error_true_rad_s[6]") && !text.contains("error_true_rad_s[7]"), "{text}");
+            let out = Command::new(python())
+                .arg(repo().join("bench/tests/python/foxglove_check.py"))
+                .args(["check", r.dir.join("run.mcap").to_str().unwrap(), layout.to_str().unwrap()])
+                .output()
+                .expect("the tests' Python runs");
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        }
         println!("panda {law}: L2 {} rad/s, max error {} %", live["l2_true_rad_s"], live["max_error_pct"]);
     }
 }

@@ -153,6 +153,14 @@ fn the_plants_protections_hold_against_faulty_external_controllers() {
     assert!(s["outcome"].as_str().unwrap().starts_with("aborted: no command received"), "{s}");
     assert_eq!(r.status.and_then(|s| s.code()), Some(3), "{}", r.stderr);
     assert!(s["messages"]["rejected"].as_u64().unwrap() > 700, "{s}");
+    // a controller of wire protocol 1 (two joints, no count): every command refused, the
+    // plant says why (its log), none applied
+    let r = run("ext-v1", &[&rt[..], &[&faulty("v1")]].concat(), TIMEOUT);
+    let s = r.expect_summary();
+    assert!(s["outcome"].as_str().unwrap().starts_with("aborted: no command received"), "{s}");
+    assert!(s["messages"]["rejected"].as_u64().unwrap() > 700, "{s}");
+    let plant_log = std::fs::read_to_string(r.dir.join("plant.log")).unwrap();
+    assert!(plant_log.contains("a frame of wire protocol 1"), "{plant_log}");
     // nothing at all
     let r = run("ext-silent", &[&rt[..], &[&faulty("silent")]].concat(), TIMEOUT);
     let s = r.expect_summary();

@@ -4,12 +4,14 @@
 //!   (the same [`hil_common::metrics::Tracking`] as the in-process trial).
 //! - [`process`]: the monitor process: subscribe, collect, write `summary.json`.
 //! - [`recording`]: run.mcap, its channels and their JSON Schemas (from the types).
-//! - [`foxglove`]: the same channels live over the Foxglove WebSocket protocol.
+//! - [`foxglove`]: the same channels live over the Foxglove WebSocket protocol;
+//!   [`layout`]: the run's Foxglove layout, for its arm's joints.
 //! - [`plot`]: the run's figures; [`dashboard`]: the terminal dashboard's model.
 
 pub mod collector;
 pub mod dashboard;
 pub mod foxglove;
+pub mod layout;
 pub mod plot;
 pub mod process;
 pub mod recording;

@@ -115,6 +115,9 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
         subscribe(&session, keys.input(), forward(&tx, Record::Input))?,
     ];
     let mut recorder = Recorder::create(&args.out.join(MCAP_FILE), &s)?;
+    // the Foxglove layout of this arm beside the recording, for live and recorded viewing
+    let layout = serde_json::to_vec_pretty(&crate::layout::layout_for(s.joints()))?;
+    write_atomic(&args.out.join(crate::layout::LAYOUT_FILE), &layout)?;
     if let Some(addr) = &args.foxglove {
         recorder.serve_live(serve_foxglove(addr)?);
     }

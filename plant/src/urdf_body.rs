@@ -36,10 +36,9 @@ impl UrdfBody {
 
     /// M(q)^-1 (None if not positive definite) and tau - C q' - B q' - g.
     fn inverse_inertia_and_rhs(&self, q: &[f64], dq: &[f64], tau: &[f64]) -> Option<(DMatrix<f64>, DVector<f64>)> {
-        let bias = self.arm.bias(q, dq).ok()?;
+        let (m, bias) = self.arm.mass_and_bias(q, dq).ok()?;
         let rhs = DVector::from_iterator(q.len(), (0..q.len()).map(|i| tau[i] - bias[i] - self.damping_nms[i] * dq[i]));
-        let m_inv = self.arm.mass_matrix(q).cholesky()?.inverse();
-        Some((m_inv, rhs))
+        Some((m.cholesky()?.inverse(), rhs))
     }
 
     /// q'' of eq. (7) for torque `tau` (NaN where M(q) is singular: the board diverges).

@@ -51,22 +51,29 @@ impl SerialArm {
         Ok(self.rnea(q_rad, dq_rad_s, ddq_rad_s2))
     }
 
+    /// X_i(q_i) of every joint.
+    fn xforms(&self, q: &[f64]) -> Vec<Xform> {
+        (0..self.dof()).map(|i| self.joint_xform(i, q[i])).collect()
+    }
+
     fn rnea(&self, q: &[f64], dq: &[f64], ddq: &[f64]) -> Vec<f64> {
+        self.rnea_with(&self.xforms(q), dq, ddq)
+    }
+
+    /// RNEA given the joints' transforms.
+    fn rnea_with(&self, xs: &[Xform], dq: &[f64], ddq: &[f64]) -> Vec<f64> {
         let n = self.dof();
-        let mut xs = Vec::with_capacity(n);
         let mut fs: Vec<Force> = Vec::with_capacity(n);
         // gravity as the base accelerating upwards (Featherstone section 5.3)
         let mut v = Motion::zero();
         let mut a = Motion { w: nalgebra::Vector3::zeros(), v: -self.gravity_m_s2 };
-        for i in 0..n {
-            let x = self.joint_xform(i, q[i]);
+        for (i, x) in xs.iter().enumerate() {
             let j = &self.joints[i];
             let vj = Motion::rotation(&j.axis, dq[i]);
             v = x.motion_to_child(&v).add(&vj);
             a = x.motion_to_child(&a).add(&Motion::rotation(&j.axis, ddq[i])).add(&v.cross_motion(&vj));
             let iv = j.body.times(&v);
             fs.push(j.body.times(&a).add(&v.cross_force(&iv)));
-            xs.push(x);
         }
         let mut tau = vec![0.0; n];
         for i in (0..n).rev() {
@@ -114,16 +121,21 @@ impl SerialArm {
         self.check("q", q_rad)?;
         self.check("q'", dq_rad_s)?;
         let zero = vec![0.0; self.dof()];
-        let g = self.rnea(q_rad, &zero, &zero);
-        let mut p = Polarised { arm: self, q: q_rad, dq: dq_rad_s, g, h_dq: Vec::new() };
+        let xs = self.xforms(q_rad);
+        let g = self.rnea_with(&xs, &zero, &zero);
+        let mut p = Polarised { arm: self, xs, dq: dq_rad_s, g, h_dq: Vec::new() };
         p.h_dq = p.h(dq_rad_s);
         Ok(p)
     }
 
     /// M(q) (kg m^2): the composite-rigid-body algorithm. `q_rad` must have n values.
     pub fn mass_matrix(&self, q_rad: &[f64]) -> DMatrix<f64> {
+        self.crba_with(&self.xforms(q_rad))
+    }
+
+    /// CRBA given the joints' transforms.
+    fn crba_with(&self, xs: &[Xform]) -> DMatrix<f64> {
         let n = self.dof();
-        let xs: Vec<Xform> = (0..n).map(|i| self.joint_xform(i, q_rad[i])).collect();
         let mut ic: Vec<_> = self.joints.iter().map(|j| j.body).collect();
         for i in (1..n).rev() {
             let to_parent = xs[i].inertia_to_parent(&ic[i]);
@@ -149,13 +161,22 @@ impl SerialArm {
         Ok(self.mass_matrix(q_rad))
     }
 
+    /// M(q) and the bias C(q, q') q' + g(q), the joints' transforms computed once (the
+    /// plant's hot path: each RK4 stage needs both).
+    pub fn mass_and_bias(&self, q_rad: &[f64], dq_rad_s: &[f64]) -> Result<(DMatrix<f64>, Vec<f64>), RobotError> {
+        self.check("q", q_rad)?;
+        self.check("q'", dq_rad_s)?;
+        let xs = self.xforms(q_rad);
+        let zero = vec![0.0; self.dof()];
+        Ok((self.crba_with(&xs), self.rnea_with(&xs, dq_rad_s, &zero)))
+    }
+
     /// q'' = M(q)^-1 (tau - C(q, q') q' - g(q)) (rad/s^2).
     pub fn forward_dynamics(&self, q_rad: &[f64], dq_rad_s: &[f64], tau_nm: &[f64]) -> Result<Vec<f64>, RobotError> {
         self.check("tau", tau_nm)?;
-        let b = self.bias(q_rad, dq_rad_s)?;
+        let (m, b) = self.mass_and_bias(q_rad, dq_rad_s)?;
         let rhs = DVector::from_iterator(self.dof(), tau_nm.iter().zip(&b).map(|(t, b)| t - b));
-        let chol = self
-            .mass_matrix(q_rad)
+        let chol = m
             .cholesky()
             .ok_or_else(|| RobotError::State("M(q) is not positive definite at this configuration".into()))?;
         Ok(chol.solve(&rhs).iter().copied().collect())
@@ -165,7 +186,8 @@ impl SerialArm {
 /// What C(q, q') v by polarisation needs for any v: g(q) and h(q').
 struct Polarised<'a> {
     arm: &'a SerialArm,
-    q: &'a [f64],
+    /// X_i(q_i), once for every pass.
+    xs: Vec<Xform>,
     dq: &'a [f64],
     g: Vec<f64>,
     h_dq: Vec<f64>,
@@ -175,7 +197,7 @@ impl Polarised<'_> {
     /// h(x) = RNEA(q, x, 0) - g(q) = C(q, x) x.
     fn h(&self, x: &[f64]) -> Vec<f64> {
         let zero = vec![0.0; x.len()];
-        self.arm.rnea(self.q, x, &zero).iter().zip(&self.g).map(|(b, g)| b - g).collect()
+        self.arm.rnea_with(&self.xs, x, &zero).iter().zip(&self.g).map(|(b, g)| b - g).collect()
     }
 
     /// (h(q' + v) - h(q') - h(v)) / 2.
