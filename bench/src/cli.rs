@@ -366,13 +366,14 @@ fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode
     let start = std::time::Instant::now();
     let rows = crate::experiments::sweep::sweep(args)?;
     let ms = |x: Option<f64>| x.map_or("beyond the grid".to_owned(), |v| format!("{v:.1} ms"));
+    let predicted = rows.iter().any(|r| r.predicted_rho.is_finite());
     for o in crate::experiments::sweep::onsets(&rows) {
         let (law, jitter_us, loss) = &o.curve;
         report!(
-            "hilbench sweep: {law}, jitter {:.1} ms, loss {:.1} %: predicted unstable from {}, measured unstable from {} (stopped tracking from {})",
+            "hilbench sweep: {law}, jitter {:.1} ms, loss {:.1} %: {}, measured unstable from {} (stopped tracking from {})",
             jitter_us / 1e3,
             loss * 100.0,
-            ms(o.predicted_ms),
+            if predicted { format!("predicted unstable from {}", ms(o.predicted_ms)) } else { "no prediction".into() },
             ms(o.unstable_ms),
             ms(o.stopped_ms)
         );

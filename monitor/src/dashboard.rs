@@ -226,21 +226,22 @@ impl Dashboard {
                     .map(|&j| {
                         let pct = 100.0 * self.tau_nm[j].abs() / self.limits_nm[j];
                         let mark = if self.saturated[j] { " SAT" } else { "" };
-                        format!("tau{} {:>6.1} Nm {:>3.0}%{mark:<4}", j + 1, self.tau_nm[j], pct)
+                        format!("{}:{:>7.1} {:>3.0}%{mark:<4}", j + 1, self.tau_nm[j], pct)
                     })
                     .collect();
                 let any_sat = js.iter().any(|&j| self.saturated[j]);
                 Line::styled(text.join("  "), Style::default().fg(if any_sat { Color::Red } else { Color::White }))
             })
             .collect();
-        f.render_widget(Paragraph::new(lines).block(Block::bordered().title("torque, % of limit")), mid[0]);
+        f.render_widget(Paragraph::new(lines).block(Block::bordered().title("joint: torque N m, % of limit")), mid[0]);
         self.counters(f, mid[1], live);
     }
 
     fn counters(&self, f: &mut Frame, area: Rect, live: &hil_common::wire::LiveMetrics) {
         let sat: Vec<String> = live.saturated_ticks.iter().map(|n| n.to_string()).collect();
+        let sat = if sat.len() <= 2 { sat.join(" / ") } else { sat.join(",") };
         let counters = vec![
-            Line::from(format!("saturated {} ticks, trips {}", sat.join(" / "), live.watchdog_trips)),
+            Line::from(format!("saturated {sat} ticks, trips {}", live.watchdog_trips)),
             Line::from(format!("gaps {} rejected {} misses {}", live.status_gaps, live.rejected, live.deadline_misses)),
         ];
         f.render_widget(Paragraph::new(counters).block(Block::bordered().title("links and faults")), area);
@@ -304,6 +305,37 @@ mod tests {
         t.draw(|f| d.render(f)).unwrap();
         let buf = t.backend().buffer().clone();
         (0..24).map(|y| (0..80).map(|x| buf[(x, y)].symbol().to_owned()).collect::<String>() + "\n").collect()
+    }
+
+    /// A 7-joint arm's dashboard: a torque line per two joints, still 80x24.
+    #[test]
+    fn renders_a_seven_joint_arm_in_80x24() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms/panda.toml");
+        let s = Scenario::from_file(&path).unwrap();
+        let mut d = Dashboard::new(&s, "bench-panda");
+        for k in 0..=500u32 {
+            let qd = s.desired().velocity(f64::from(k) * 1e-3);
+            let st = PlantStatus {
+                tick: k,
+                q_rad: qd.map(|_| 0.0),
+                dq_rad_s: qd.map(|v| v - 0.01),
+                tau_applied_nm: qd.map(|_| 12.0),
+                flags: if k == 500 { hil_common::wire::flags::SATURATED } else { 0 },
+                saturated: if k == 500 { 0b100_0000 } else { 0 },
+                lateness_ns: 5_000,
+                rtt_ns: 250_000,
+                injected_ns: 0,
+                command_tick: k.saturating_sub(1),
+                last_effect_tick: k,
+            };
+            d.on_record(&Record::Status(st), u64::from(k) * 1_000_000);
+        }
+        let text = screen(&d);
+        println!("{text}");
+        assert!(text.contains("1:   12.0  14%"), "{text}");
+        assert!(text.contains("3:   12.0  14%") && text.contains("7:   12.0 100% SAT"), "{text}");
+        assert!(text.contains("saturated 0,0,0,0,0,0,1 ticks"), "{text}");
+        assert!(text.lines().count() == 24 && text.lines().all(|l| l.chars().count() == 80));
     }
 
     #[test]

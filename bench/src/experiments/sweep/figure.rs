@@ -99,7 +99,7 @@ where
             .label(format!("predicted RMS x {k:.2} (scaled to the measured L2 at {:.1} ms)", f.delay_ms))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(1)));
     }
-    if let Some(s) = stats.iter().find(|s| !s.predicted_stable) {
+    if let Some(s) = stats.iter().find(|s| s.predicted && !s.predicted_stable) {
         chart
             .draw_series(DashedLineSeries::new([(s.delay_ms, 0.0), (s.delay_ms, y_max)], 3, 3, color.stroke_width(2)))?
             .label(format!("predicted unstable from {:.1} ms", s.delay_ms))

@@ -135,6 +135,12 @@ pub struct Row {
     /// The jitter's shape (last: the columns before it keep their places).
     #[serde(default = "uniform")]
     pub distribution: String,
+    /// The worst joint's max error (% of its peak) and the saturated ticks of all joints
+    /// (an arm of more than two joints: the columns `_1`, `_2` are its first two).
+    #[serde(default = "nan")]
+    pub max_error_pct_worst: f64,
+    #[serde(default)]
+    pub saturated_ticks_all: u64,
 }
 
 fn uniform() -> String {
@@ -159,7 +165,12 @@ impl Row {
 
     /// The controller stopped tracking: watchdog, saturation or a cut-short run.
     pub fn lost_tracking(&self) -> bool {
-        self.watchdog_trips > 0 || self.saturated_ticks_1 + self.saturated_ticks_2 > 0 || !self.outcome.is_complete()
+        self.watchdog_trips > 0 || self.saturated_ticks() > 0 || !self.outcome.is_complete()
+    }
+
+    /// Saturated ticks over every joint (rows of older sweeps: the two columns).
+    pub fn saturated_ticks(&self) -> u64 {
+        self.saturated_ticks_all.max(self.saturated_ticks_1 + self.saturated_ticks_2)
     }
 
     fn new(p: &Point, s: &Summary, pred: &Prediction) -> Row {
@@ -185,6 +196,8 @@ impl Row {
             predicted_stable: pred.stable,
             predicted_rho: pred.rho,
             predicted_rms_rad_s: pred.rms_rad_s,
+            max_error_pct_worst: t.max_error_pct.iter().copied().fold(f64::NAN, f64::max),
+            saturated_ticks_all: t.saturated_ticks.iter().sum(),
         }
     }
 }
@@ -438,7 +451,16 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     let errors: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));
     // each law's linearised loops, built once for every point
-    let predictors: Vec<(Law, Predictor)> = if args.no_predictions {
+    // the linearised loop is the paper's two-link arm's: a URDF arm's sweep has none
+    let urdf_arm = base.arm.urdf.is_some();
+    if urdf_arm && !args.no_predictions {
+        eprintln!(
+            "hilbench sweep: no predictions for {} (the linearised loop is the paper's arm's): \
+             the predicted columns are NaN",
+            base.arm.describe()
+        );
+    }
+    let predictors: Vec<(Law, Predictor)> = if args.no_predictions || urdf_arm {
         Vec::new()
     } else {
         grid.laws.iter().map(|&l| (l, Predictor::new(&base, l))).collect()
@@ -521,11 +543,11 @@ pub fn onsets(rows: &[Row]) -> Vec<Onset> {
                         && r.jitter_us == k.1
                         && r.loss == k.2
                         && r.delay_us / 1e3 == d
-                        && r.saturated_ticks_1 + r.saturated_ticks_2 > 0
+                        && r.saturated_ticks() > 0
                 })
             };
             Onset {
-                predicted_ms: stats.iter().find(|s| !s.predicted_stable).map(|s| s.delay_ms),
+                predicted_ms: stats.iter().find(|s| s.predicted && !s.predicted_stable).map(|s| s.delay_ms),
                 unstable_ms: stats.iter().find(|s| saturated(s.delay_ms) || s.mean >= 3.0 * base).map(|s| s.delay_ms),
                 stopped_ms: stats.iter().find(|s| s.lost_tracking).map(|s| s.delay_ms),
                 curve: k,
@@ -579,7 +601,9 @@ pub struct Stat {
     pub min: f64,
     pub max: f64,
     pub lost_tracking: bool,
-    /// Predicted: stable at this delay, and the expected RMS error (mean over seeds).
+    /// Predicted at all (not with `--no-predictions`, nor for a URDF arm); stable at this
+    /// delay, and the expected RMS error (mean over seeds).
+    pub predicted: bool,
     pub predicted_stable: bool,
     pub predicted_rms: f64,
 }
@@ -611,6 +635,7 @@ pub fn curves(rows: &[Row]) -> Vec<((String, f64, f64), Vec<Stat>)> {
                         min: l2.iter().copied().fold(f64::INFINITY, f64::min),
                         max: l2.iter().copied().fold(f64::NEG_INFINITY, f64::max),
                         lost_tracking: at.iter().any(|r| r.lost_tracking()),
+                        predicted: at.iter().all(|r| r.predicted_rho.is_finite()),
                         predicted_stable: at.iter().all(|r| r.predicted_stable),
                         predicted_rms: at.iter().map(|r| r.predicted_rms_rad_s).sum::<f64>() / at.len() as f64,
                     }
@@ -661,6 +686,8 @@ mod tests {
             predicted_stable: trips == 0,
             predicted_rho: 0.9,
             predicted_rms_rad_s: l2 / 2.0,
+            max_error_pct_worst: 0.0,
+            saturated_ticks_all: 0,
         };
         let rows = vec![row(0.0, 0, 1.0, 0), row(0.0, 1, 3.0, 0), row(1000.0, 0, 5.0, 2)];
         let c = curves(&rows);
@@ -671,11 +698,19 @@ mod tests {
             min: 1.0,
             max: 3.0,
             lost_tracking: false,
+            predicted: true,
             predicted_stable: true,
             predicted_rms: 1.0,
         };
         assert_eq!(c[0].1[0], want);
         assert!(c[0].1[1].lost_tracking && !c[0].1[1].predicted_stable);
+        // a row of more than two joints saturated past its first two loses tracking too
+        let seventh = Row { saturated_ticks_all: 3, ..row(0.0, 2, 1.0, 0) };
+        assert!(seventh.lost_tracking() && !row(0.0, 2, 1.0, 0).lost_tracking());
+        // a sweep without predictions predicts no onset
+        let unpredicted: Vec<Row> =
+            rows.iter().map(|r| Row { predicted_rho: f64::NAN, predicted_stable: false, ..r.clone() }).collect();
+        assert!(onsets(&unpredicted).iter().all(|o| o.predicted_ms.is_none()));
         // predicted = measured / 2 on every row: the ranks agree exactly
         let (rho, n) = rank_correlation(&rows).unwrap();
         assert!((rho - 1.0).abs() < 1e-12 && n == 3, "{rho}");
