@@ -119,6 +119,31 @@ fn a_panda_runs_in_real_time_at_1_khz() {
     assert!((l2_rt - l2_twin).abs() < 0.1 * l2_twin, "L2 {l2_rt} against the twin's {l2_twin}");
 }
 
+/// An independent controller of the Panda, written from the docs with Pinocchio's RNEA
+/// (bench/tests/python/pinocchio_id.py), through the Python client's n-joint frames: in
+/// lockstep it tracks as the bench's own inverse dynamics does (the same law, gains and
+/// motion; another RNEA's rounding: L2 agreed to 1e-11 relative when written, the bound
+/// is 1e-6).
+#[test]
+fn a_pinocchio_controller_of_the_panda_tracks_as_the_bench_does() {
+    let _alone = alone();
+    let panda = example("panda.toml");
+    let cmd = format!("{} {}", python().display(), repo().join("bench/tests/python/pinocchio_id.py").display());
+    let args = ["--scenario", panda.as_str(), "--controller", "inverse-dynamics"];
+    let r = run("arm-panda-pin", &[&args[..], &["--clock", "lockstep", "--controller-cmd", &cmd]].concat(), TIMEOUT);
+    assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
+    let live = r.expect_summary();
+    let bench = sim(&args);
+    assert_eq!(live["messages"]["rejected"], 0, "{live}");
+    assert_eq!(live["samples_measured"], 2001, "a 7-joint trace for every sample: {live}");
+    assert_tracks(&live, "inverse-dynamics", "the Pinocchio controller");
+    for k in ["l2_true_rad_s", "l2_measured_rad_s"] {
+        let (a, b) = (live[k].as_f64().unwrap(), bench[k].as_f64().unwrap());
+        println!("{k}: Pinocchio controller {a}, the bench's {b}");
+        assert!((a - b).abs() <= 1e-6 * b, "{k}: {a} against the bench's {b}");
+    }
+}
+
 /// A 6-joint UR5 from the command line (`--arm`), and the paper's arm by name: the
 /// latter is today's default bit for bit.
 #[test]
