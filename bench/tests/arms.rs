@@ -144,6 +144,29 @@ fn a_pinocchio_controller_of_the_panda_tracks_as_the_bench_does() {
     }
 }
 
+/// The recording keeps the arm's URDF: a run reruns exactly after its URDF file is gone
+/// (or changed), from the text it was run with.
+#[test]
+fn a_run_reruns_exactly_after_its_urdf_is_gone() {
+    let _alone = alone();
+    let dir = run_dir("arm-urdf-kept-files");
+    let urdf = dir.join("my-arm.urdf");
+    std::fs::copy(example("ur5.urdf"), &urdf).unwrap();
+    let scenario = dir.join("my-arm.toml");
+    std::fs::write(
+        &scenario,
+        "duration_s = 1.0\n[arm]\nurdf = \"my-arm.urdf\"\n[timing]\ntick_ns = 1000000\nsubsteps = 2\n",
+    )
+    .unwrap();
+    let r = run("arm-urdf-kept", &["--scenario", scenario.to_str().unwrap(), "--clock", "lockstep"], TIMEOUT);
+    assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
+    let live = r.expect_summary();
+    std::fs::write(&urdf, "<robot name=\"changed\"/>").unwrap();
+    assert_reruns_exactly(&r.dir, &live);
+    std::fs::remove_file(&urdf).unwrap();
+    assert_reruns_exactly(&r.dir, &live);
+}
+
 /// A 6-joint UR5 from the command line (`--arm`), and the paper's arm by name: the
 /// latter is today's default bit for bit.
 #[test]

@@ -41,6 +41,10 @@ pub mod topic {
 pub struct ScenarioMsg {
     pub toml: String,
     pub entries: Vec<ScenarioEntry>,
+    /// A URDF arm's file as the run read it: the recording reruns with it wherever it is
+    /// read, whatever became of the file since.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub urdf: Option<String>,
 }
 
 #[derive(Serialize, schemars::JsonSchema)]
@@ -165,7 +169,11 @@ impl Recorder {
             r.channels.insert(t, ch);
         }
         let toml = s.to_toml();
-        r.put(topic::SCENARIO, 0, 0, &ScenarioMsg { entries: entries(&toml), toml })?;
+        let urdf = match &s.arm.urdf {
+            Some(p) => Some(std::fs::read_to_string(p).with_context(|| format!("reading the arm's {}", p.display()))?),
+            None => None,
+        };
+        r.put(topic::SCENARIO, 0, 0, &ScenarioMsg { entries: entries(&toml), toml, urdf })?;
         // the header, schemas and channels on disk from the start
         r.w.flush()?;
         r.sink.seal()?;
@@ -254,6 +262,21 @@ fn interim_footer(bytes: &[u8]) -> bool {
     footer[0] == crate::sealed::OP_FOOTER && footer[9..17] == [0; 8]
 }
 
+/// The scenario `toml` with its `arm.urdf` pointing at the recorded URDF text, kept in
+/// the temporary folder under the name of its CRC-32 (one file per distinct arm).
+fn with_recorded_urdf(toml: &str, urdf: &str) -> anyhow::Result<String> {
+    let mut doc: toml::Table = toml::from_str(toml)?;
+    let file = std::env::temp_dir().join(format!("hilbench-arm-{:08x}.urdf", crc32fast::hash(urdf.as_bytes())));
+    if std::fs::read_to_string(&file).ok().as_deref() != Some(urdf) {
+        hil_common::run_folder::write_atomic(&file, urdf.as_bytes())?;
+    }
+    let arm = doc.entry("arm").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    if let Some(t) = arm.as_table_mut() {
+        t.insert("urdf".into(), toml::Value::String(file.display().to_string()));
+    }
+    Ok(toml::to_string(&doc)?)
+}
+
 /// What a recording holds.
 pub struct Replayed {
     pub scenario: Scenario,
@@ -293,8 +316,11 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
         match topic {
             topic::SCENARIO => {
                 let v: serde_json::Value = serde_json::from_slice(data).map_err(json)?;
-                let toml = v["toml"].as_str().unwrap_or_default();
-                let s = Scenario::from_toml_str(toml, &path.display().to_string())?;
+                let mut toml = v["toml"].as_str().unwrap_or_default().to_owned();
+                if let Some(urdf) = v["urdf"].as_str() {
+                    toml = with_recorded_urdf(&toml, urdf).map_err(|e| bad(format!("its arm's URDF: {e}")))?;
+                }
+                let s = Scenario::from_toml_str(&toml, &path.display().to_string())?;
                 // a recording's scenario is input like any other: no trial of it is re-derived
                 s.validate().map_err(|e| bad(format!("its scenario: {e}")))?;
                 scenario = Some(s);
