@@ -5,12 +5,9 @@
 //! M(q), the bias C(q, q') q' + g(q), C(q, q') and g(q), as text or JSON.
 
 use hil_common::exit::BadInput;
-use hil_common::robot::{PAPER_URDF, SerialArm, urdf::Urdf};
+use hil_common::robot::{PAPER_ARM, PAPER_URDF_PATH, SerialArm};
 use serde::Serialize;
 use std::path::PathBuf;
-
-/// The name `--arm` takes for the paper's arm.
-pub const PAPER_ARM: &str = "paper";
 
 #[derive(Debug, clap::Args)]
 pub struct DynamicsArgs {
@@ -18,8 +15,8 @@ pub struct DynamicsArgs {
     #[arg(long, value_name = "FILE.urdf|paper")]
     pub arm: String,
     /// The serial chain's base and tip links (default: the URDF's root, and the end of its longest chain of revolute joints)
-    #[arg(long, value_name = "BASE,TIP")]
-    pub chain: Option<String>,
+    #[arg(long, value_name = "BASE,TIP", value_parser = crate::scenario_args::chain)]
+    pub chain: Option<(String, String)>,
     /// Joint positions (rad), one per joint of the chain; default all 0
     #[arg(long, value_name = "Q1,Q2,..", allow_hyphen_values = true)]
     pub q: Option<String>,
@@ -67,20 +64,12 @@ pub struct DynamicsReport {
 
 /// The arm `arm` names (a URDF file or [`PAPER_ARM`]) with its chain, and the gravity
 /// it takes by default.
-pub fn load_arm(arm: &str, chain: Option<&str>) -> anyhow::Result<(SerialArm, PathBuf, f64)> {
-    let (base, tip) = match chain {
-        Some(c) => match c.split_once(',') {
-            Some((b, t)) if !b.trim().is_empty() && !t.trim().is_empty() => (Some(b.trim()), Some(t.trim())),
-            _ => return Err(BadInput(format!("--chain {c}: BASE,TIP expected (two link names)")).into()),
-        },
-        None => (None, None),
-    };
+pub fn load_arm(arm: &str, chain: Option<&(String, String)>) -> anyhow::Result<(SerialArm, PathBuf, f64)> {
+    let (base, tip) = (chain.map(|c| c.0.as_str()), chain.map(|c| c.1.as_str()));
     let bad = |e: hil_common::robot::RobotError| anyhow::Error::from(BadInput(e.to_string()));
     if arm == PAPER_ARM {
-        let file = PathBuf::from("assets/arms/paper-two-link.urdf");
-        let u = Urdf::parse(PAPER_URDF, &file).map_err(bad)?;
         let g = hil_common::arm::ArmParams::PAPER.g_m_s2;
-        return Ok((SerialArm::from_urdf(&u, &file, base, tip).map_err(bad)?, file, g));
+        return Ok((SerialArm::paper(base, tip).map_err(bad)?, PathBuf::from(PAPER_URDF_PATH), g));
     }
     let file = PathBuf::from(arm);
     if !file.exists() {
@@ -109,7 +98,7 @@ fn rows(m: &hil_common::robot::DMatrix<f64>) -> Vec<Vec<f64>> {
 
 /// `hilbench dynamics`.
 pub fn dynamics(args: &DynamicsArgs) -> anyhow::Result<DynamicsReport> {
-    let (mut arm, file, g) = load_arm(&args.arm, args.chain.as_deref())?;
+    let (mut arm, file, g) = load_arm(&args.arm, args.chain.as_ref())?;
     let g = args.gravity_m_s2.unwrap_or(g);
     anyhow::ensure!(g.is_finite(), BadInput(format!("--gravity-m-s2 {g}: not finite")));
     arm.set_gravity(g);

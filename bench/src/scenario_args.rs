@@ -17,7 +17,7 @@ fn per_joint<T: FromStr + Copy + Default>(s: &str) -> Result<Joints<T>, String> 
 }
 
 /// Parses "BASE,TIP".
-fn chain(s: &str) -> Result<(String, String), String> {
+pub(crate) fn chain(s: &str) -> Result<(String, String), String> {
     match s.split(',').map(str::trim).collect::<Vec<_>>().as_slice() {
         [b, t] if !b.is_empty() && !t.is_empty() => Ok((b.to_string(), t.to_string())),
         _ => Err(format!("expected two link names BASE,TIP, got `{s}`")),

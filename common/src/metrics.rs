@@ -272,12 +272,10 @@ fn joined<T: Copy>(xs: &[T], f: impl Fn(T) -> String) -> String {
     xs.iter().map(|x| f(*x)).collect::<Vec<_>>().join(", ")
 }
 
-/// The sum of squares, joint 1 first (for two joints, e1^2 + e2^2 exactly as before).
-fn sum_sq(e: &[f64]) -> f64 {
-    match e {
-        [a, b] => a * a + b * b,
-        _ => e.iter().map(|x| x * x).sum(),
-    }
+/// The sum of squares, joint 1 first (for two joints e1^2 + e2^2: the sum starts from
+/// -0.0, and -0.0 + x = x, so the paper's figures keep their bits).
+pub fn sum_sq(e: &[f64]) -> f64 {
+    e.iter().map(|x| x * x).sum()
 }
 
 /// The run summary: printed by `sim`, written as `summary.json` by the monitor.

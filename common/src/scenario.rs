@@ -455,7 +455,7 @@ impl Scenario {
     pub fn with_arm(&self, arm: &str, chain: Option<(String, String)>) -> Result<Scenario, ScenarioError> {
         let mut s = self.clone();
         s.arm = ArmSection::default();
-        if arm != "paper" {
+        if arm != crate::robot::PAPER_ARM {
             s.arm.urdf = Some(PathBuf::from(arm));
             s.arm.chain = chain;
             s.arm.params.g_m_s2 = crate::robot::STANDARD_GRAVITY_M_S2;
@@ -483,7 +483,7 @@ impl Scenario {
         let default = if self.arm.urdf.is_none() {
             c.law.paper_gains()
         } else {
-            arm_section::default_gains(c.law, self.timing.tick_ns, &self.arm.least_inertia_kgm2())
+            arm_section::default_gains(c.law, self.timing.tick_ns, &self.arm.pd_inertia_kgm2())
         };
         Gains { kv: c.kv.unwrap_or(default.kv), ki: c.ki.unwrap_or(default.ki) }
     }

@@ -80,16 +80,11 @@ mod tests {
     use super::*;
     use crate::laws::{LawInput, LawParams, torque};
     use hil_common::arm::{ArmModel, ArmParams};
-    use hil_common::robot::urdf::Urdf;
     use nalgebra::Vector2;
     use std::path::Path;
 
     fn paper_arm() -> SerialArm {
-        let file = Path::new("paper-two-link.urdf");
-        let u = Urdf::parse(hil_common::robot::PAPER_URDF, file).unwrap();
-        let mut arm = SerialArm::from_urdf(&u, file, None, None).unwrap();
-        arm.set_gravity(ArmParams::PAPER.g_m_s2);
-        arm
+        SerialArm::paper(None, None).unwrap()
     }
 
     /// On the paper's arm from its URDF, each n-joint law is the two-link law of

@@ -242,7 +242,7 @@ impl Collector {
                 self.records.retain(|r| r.tick % stride == 0);
             }
         }
-        self.window.push_back(e.iter().map(|x| x * x).sum());
+        self.window.push_back(hil_common::metrics::sum_sq(&e));
         if self.window.len() > WINDOW_TICKS {
             self.window.pop_front();
         }

@@ -50,6 +50,15 @@ impl SerialArm {
         SerialArm::from_urdf(&Urdf::read(path)?, path, base, tip)
     }
 
+    /// The paper's arm from its URDF ([`super::PAPER_URDF`], Table 1), from `base` to `tip`,
+    /// with the paper's gravity 9.8 m/s^2.
+    pub fn paper(base: Option<&str>, tip: Option<&str>) -> Result<SerialArm, RobotError> {
+        let file = Path::new(super::PAPER_URDF_PATH);
+        let mut arm = SerialArm::from_urdf(&Urdf::parse(super::PAPER_URDF, file)?, file, base, tip)?;
+        arm.set_gravity(crate::arm::ArmParams::PAPER.g_m_s2);
+        Ok(arm)
+    }
+
     /// The arm of a parsed URDF; `file` names it in errors.
     pub fn from_urdf(u: &Urdf, file: &Path, base: Option<&str>, tip: Option<&str>) -> Result<SerialArm, RobotError> {
         let err = |element: String, what: String| RobotError::Urdf { file: file.to_path_buf(), element, what };

@@ -210,19 +210,13 @@ impl Polarised<'_> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::urdf::Urdf;
     use super::*;
     use crate::arm::{ArmModel, ArmParams};
     use nalgebra::Vector2;
     use std::path::Path;
 
-    use super::super::PAPER_URDF;
-
     fn paper() -> SerialArm {
-        let u = Urdf::parse(PAPER_URDF, Path::new("paper-two-link.urdf")).unwrap();
-        let mut arm = SerialArm::from_urdf(&u, Path::new("paper-two-link.urdf"), None, None).unwrap();
-        arm.set_gravity(ArmParams::PAPER.g_m_s2);
-        arm
+        SerialArm::paper(None, None).unwrap()
     }
 
     /// The paper's arm through its URDF has the closed form's M, C q' and g (section 4).

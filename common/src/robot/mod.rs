@@ -27,6 +27,10 @@ use std::path::PathBuf;
 
 /// The paper's arm as a URDF (Table 1), built into the binaries: `--arm paper`.
 pub const PAPER_URDF: &str = include_str!("../../../assets/arms/paper-two-link.urdf");
+/// Where [`PAPER_URDF`] is in the repository (it names the arm in errors).
+pub const PAPER_URDF_PATH: &str = "assets/arms/paper-two-link.urdf";
+/// The name `--arm` takes for the paper's arm.
+pub const PAPER_ARM: &str = "paper";
 
 /// Standard gravity (m/s^2): a URDF arm's gravity unless the scenario sets it (and
 /// Pinocchio's default, so that its figures and the bench's compare).

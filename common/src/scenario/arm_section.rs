@@ -29,7 +29,7 @@ pub struct UrdfFacts {
     /// The PD laws' default Kv per unit of bandwidth (kg m^2): each joint's least M_ii(q)
     /// along the desired motion, times the arm's coupling factor (see
     /// [`default_gains`]); filled in once the motion is known.
-    pub least_inertia_kgm2: Joints<f64>,
+    pub pd_inertia_kgm2: Joints<f64>,
     /// `<limit effort>` (N m), `<limit velocity>` (rad/s), `<dynamics friction>` (N m).
     pub effort_nm: Joints<f64>,
     pub velocity_rad_s: Joints<f64>,
@@ -138,8 +138,8 @@ impl ArmSection {
         }
     }
 
-    pub(super) fn least_inertia_kgm2(&self) -> Joints<f64> {
-        self.facts.as_ref().map(|f| f.least_inertia_kgm2).unwrap_or_default()
+    pub(super) fn pd_inertia_kgm2(&self) -> Joints<f64> {
+        self.facts.as_ref().map(|f| f.pd_inertia_kgm2).unwrap_or_default()
     }
 
     /// The URDF arm, read from its file, with the scenario's gravity.
@@ -154,8 +154,8 @@ impl ArmSection {
 
     /// Reads the URDF (a relative path against `dir`) and keeps what the scenario's
     /// defaults need.
-    fn read(&mut self, dir: Option<&Path>) -> Result<(), ScenarioError> {
-        let Some(path) = &self.urdf else { return Ok(()) };
+    fn read(&mut self, dir: Option<&Path>) -> Result<Option<SerialArm>, ScenarioError> {
+        let Some(path) = &self.urdf else { return Ok(None) };
         if path.is_relative()
             && let Some(dir) = dir
         {
@@ -163,22 +163,20 @@ impl ArmSection {
             self.urdf = Some(std::path::absolute(&joined).unwrap_or(joined));
         }
         finite_in("arm.g_m_s2", self.params.g_m_s2, 0.0, 1e3, "finite and in [0, 1000] m/s^2")?;
-        let Some(arm) = self.serial_arm()? else { return Ok(()) };
+        let Some(arm) = self.serial_arm()? else { return Ok(None) };
         let n = arm.dof();
         let too_many = |e: crate::joints::TooManyJoints| ScenarioError::invalid("arm.urdf", e.to_string());
         let per_joint = |f: &dyn Fn(&crate::robot::ArmJoint) -> f64| {
             Joints::try_from_fn(n, |i| f(&arm.joints[i])).map_err(too_many)
         };
-        let limits = |i: usize| arm.joints[i].limits;
         self.facts = Some(UrdfFacts {
             joint_names: arm.joint_names(),
-            least_inertia_kgm2: Joints::default(),
-            effort_nm: Joints::try_from_fn(n, |i| limits(i).map_or(f64::NAN, |l| l.effort_nm)).map_err(too_many)?,
-            velocity_rad_s: Joints::try_from_fn(n, |i| limits(i).map_or(f64::NAN, |l| l.velocity_rad_s))
-                .map_err(too_many)?,
+            pd_inertia_kgm2: Joints::default(),
+            effort_nm: per_joint(&|j| j.limits.map_or(f64::NAN, |l| l.effort_nm))?,
+            velocity_rad_s: per_joint(&|j| j.limits.map_or(f64::NAN, |l| l.velocity_rad_s))?,
             friction_nm: per_joint(&|j| j.friction_nm)?,
         });
-        Ok(())
+        Ok(Some(arm))
     }
 }
 
@@ -235,7 +233,7 @@ impl MotionSection {
     }
 }
 
-/// Configurations sampled along the desired motion for [`least_inertia_along`].
+/// Configurations sampled along the desired motion for [`pd_inertia_along`].
 const INERTIA_SAMPLES: usize = 400;
 
 /// d_i = min over the desired motion of M_ii(q), times s = min over the motion of the
@@ -243,7 +241,7 @@ const INERTIA_SAMPLES: usize = 400;
 /// M(q)^-1 diag(s d) is at most 1, whatever the coupling of the joints. q(t) = q0 + the
 /// integral of the sinusoids, sampled over one period of the slowest joint (at most
 /// 100 s).
-fn least_inertia_along(arm: &SerialArm, q0: &Joints<f64>, motion: &Motion) -> Joints<f64> {
+fn pd_inertia_along(arm: &SerialArm, q0: &Joints<f64>, motion: &Motion) -> Joints<f64> {
     let Motion::Sines(sines) = motion else {
         return Joints::default();
     };
@@ -295,14 +293,12 @@ pub fn gain_rule_bandwidth_rad_s(tick_ns: u64) -> f64 {
 /// along the desired motion and s <= 1 the arm's coupling factor, so that no mode of
 /// M(q)^-1 Kv is faster than w anywhere on the motion (as inverse dynamics, whose
 /// M(q) Kv makes every mode exactly w).
-pub(super) fn default_gains(law: Law, tick_ns: u64, least_inertia_kgm2: &Joints<f64>) -> Gains {
+pub(super) fn default_gains(law: Law, tick_ns: u64, pd_inertia_kgm2: &Joints<f64>) -> Gains {
     let w = gain_rule_bandwidth_rad_s(tick_ns);
     match law {
-        Law::InverseDynamics => {
-            Gains { kv: least_inertia_kgm2.map(|_| 2.0 * w), ki: least_inertia_kgm2.map(|_| w * w) }
-        }
+        Law::InverseDynamics => Gains { kv: pd_inertia_kgm2.map(|_| 2.0 * w), ki: pd_inertia_kgm2.map(|_| w * w) },
         Law::PdCompensation | Law::PdPlus => {
-            let kv = least_inertia_kgm2.map(|m| w * m);
+            let kv = pd_inertia_kgm2.map(|m| w * m);
             Gains { kv, ki: kv.map(|k| k * w / 2.0) }
         }
     }
@@ -342,43 +338,24 @@ impl Scenario {
     /// the scenario leaves out with the arm's, and checks that every per-joint array has
     /// one value per joint.
     pub fn resolve(&mut self, dir: Option<&Path>) -> Result<(), ScenarioError> {
-        self.arm.read(dir)?;
+        let arm = self.arm.read(dir)?;
         let n = self.arm.joints();
         let facts = self.arm.facts.clone();
-        let of_arm = self.arm.describe();
-        let check = |field: &str, len: usize| {
-            if len == n {
-                Ok(())
-            } else {
-                Err(ScenarioError::invalid(
-                    field,
-                    format!("expected {n} values (one per joint of {of_arm}), got {len}"),
-                ))
-            }
-        };
-        let fill = |field: &str, xs: &mut Joints<f64>, default: Joints<f64>| {
+        let fill = |xs: &mut Joints<f64>, default: Joints<f64>| {
             if xs.is_empty() {
                 *xs = default;
             }
-            check(field, xs.len())
         };
         let zeros = Joints::splat(n, 0.0).unwrap_or_default();
         match &facts {
             None => {
-                fill("friction.coulomb_nm", &mut self.friction.coulomb_nm, super::DEFAULT_COULOMB_NM.into())?;
-                fill(
-                    "actuator.torque_limit_nm",
-                    &mut self.actuator.torque_limit_nm,
-                    super::PAPER_TORQUE_LIMIT_NM.into(),
-                )?;
+                fill(&mut self.friction.coulomb_nm, super::DEFAULT_COULOMB_NM.into());
+                fill(&mut self.actuator.torque_limit_nm, super::PAPER_TORQUE_LIMIT_NM.into());
             }
             Some(f) => {
-                fill("friction.coulomb_nm", &mut self.friction.coulomb_nm, f.friction_nm)?;
-                fill("actuator.torque_limit_nm", &mut self.actuator.torque_limit_nm, f.effort_nm)?;
+                fill(&mut self.friction.coulomb_nm, f.friction_nm);
+                fill(&mut self.actuator.torque_limit_nm, f.effort_nm);
             }
-        }
-        if let Some(fs) = &self.friction.static_nm {
-            check("friction.static_nm", fs.len())?;
         }
         if self.sensor.encoder_counts.is_empty() {
             self.sensor.encoder_counts = match facts {
@@ -386,21 +363,15 @@ impl Scenario {
                 Some(_) => Joints::splat(n, URDF_ENCODER_COUNTS).unwrap_or_default(),
             };
         }
-        check("sensor.encoder_counts", self.sensor.encoder_counts.len())?;
-        fill("initial.q_rad", &mut self.initial.q_rad, zeros)?;
-        fill("initial.dq_rad_s", &mut self.initial.dq_rad_s, zeros)?;
-        for (field, g) in [("controller.kv", &self.controller.kv), ("controller.ki", &self.controller.ki)] {
-            if let Some(g) = g {
-                check(field, g.len())?;
-            }
-        }
+        fill(&mut self.initial.q_rad, zeros);
+        fill(&mut self.initial.dq_rad_s, zeros);
         let m = &mut self.motion;
         let kind = *m.kind.get_or_insert(if facts.is_none() { MotionKind::Eq21 } else { MotionKind::Sines });
         match kind {
             MotionKind::Eq21 if n != 2 => {
                 return Err(ScenarioError::invalid(
                     "motion.kind",
-                    format!("eq21 is the paper's motion of two joints; {of_arm} has {n}: use \"sines\""),
+                    format!("eq21 is the paper's motion of two joints; {} has {n}: use \"sines\"", self.arm.describe()),
                 ));
             }
             MotionKind::Eq21 => {
@@ -416,16 +387,17 @@ impl Scenario {
                     Some(f) => f.velocity_rad_s.map(|v| URDF_MOTION_SHARE_OF_LIMIT * v),
                     None => Joints::splat(n, 1.0).unwrap_or_default(),
                 };
-                fill("motion.amplitude_rad_s", &mut m.amplitude_rad_s, amplitude)?;
-                let f0 = Joints::splat(n, URDF_MOTION_FREQUENCY_HZ).unwrap_or_default();
-                fill("motion.frequency_hz", &mut m.frequency_hz, f0)?;
-                fill("motion.phase_rad", &mut m.phase_rad, zeros)?;
+                fill(&mut m.amplitude_rad_s, amplitude);
+                fill(&mut m.frequency_hz, Joints::splat(n, URDF_MOTION_FREQUENCY_HZ).unwrap_or_default());
+                fill(&mut m.phase_rad, zeros);
             }
         }
-        if let Some(arm) = self.arm.serial_arm()? {
-            let least = least_inertia_along(&arm, &self.initial.q_rad, &self.motion.motion());
+        // every array one value per joint, before the motion is walked
+        self.validate_joints()?;
+        if let Some(arm) = arm {
+            let inertia = pd_inertia_along(&arm, &self.initial.q_rad, &self.motion.motion());
             if let Some(f) = &mut self.arm.facts {
-                f.least_inertia_kgm2 = least;
+                f.pd_inertia_kgm2 = inertia;
             }
         }
         Ok(())
