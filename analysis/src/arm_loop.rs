@@ -1,4 +1,4 @@
-//! The bench's controller around the linearised arm, as a [`Loop`].
+//! The bench's controller around the linearised arm, as a [`Loop`], for n joints.
 //!
 //! Backward difference (the bench's default): the plant state is x = [dv, iota] with
 //! iota = int dv dt since the last sample (reset at each sample), so that the velocity
@@ -13,48 +13,47 @@
 use crate::linear::VelocityLoop;
 use crate::sampled::Loop;
 use hil_common::scenario::VelocitySource;
-use nalgebra::{DMatrix, Matrix2};
-
-fn dm(m: &Matrix2<f64>) -> DMatrix<f64> {
-    DMatrix::from_iterator(2, 2, m.iter().copied())
-}
+use nalgebra::{DMatrix, DVector};
 
 /// The sampled loop of `v` with the controller's velocity source and period h.
 pub fn arm_loop(v: &VelocityLoop, velocity: VelocitySource, h_s: f64) -> Loop {
-    let i2 = DMatrix::<f64>::identity(2, 2);
+    let n = v.joints();
+    let eye = DMatrix::<f64>::identity(n, n);
     match velocity {
         VelocitySource::BackwardDifference => {
-            let mut a = DMatrix::zeros(4, 4);
-            a.view_mut((0, 0), (2, 2)).copy_from(&dm(&v.a_v));
-            a.view_mut((2, 0), (2, 2)).copy_from(&i2);
-            let mut b = DMatrix::zeros(4, 2);
-            b.view_mut((0, 0), (2, 2)).copy_from(&dm(&v.b_v));
-            let reset = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, 1.0, 0.0, 0.0]));
-            let mut bc = DMatrix::zeros(2, 4);
-            bc.view_mut((0, 2), (2, 2)).copy_from(&(-&i2));
-            let mut dc = DMatrix::zeros(2, 4);
-            dc.view_mut((0, 2), (2, 2)).copy_from(&(dm(&v.k_dq) / h_s));
-            Loop { a, b, reset, ac: i2.clone(), bc, cc: dm(&v.k_z), dc, h_s, hold_h: Default::default() }
+            let mut a = DMatrix::zeros(2 * n, 2 * n);
+            a.view_mut((0, 0), (n, n)).copy_from(&v.a_v);
+            a.view_mut((n, 0), (n, n)).copy_from(&eye);
+            let mut b = DMatrix::zeros(2 * n, n);
+            b.view_mut((0, 0), (n, n)).copy_from(&v.b_v);
+            let reset = DMatrix::from_diagonal(&DVector::from_fn(2 * n, |i, _| f64::from(u8::from(i < n))));
+            let mut bc = DMatrix::zeros(n, 2 * n);
+            bc.view_mut((0, n), (n, n)).copy_from(&(-&eye));
+            let mut dc = DMatrix::zeros(n, 2 * n);
+            dc.view_mut((0, n), (n, n)).copy_from(&(&v.k_dq / h_s));
+            Loop { a, b, reset, ac: eye.clone(), bc, cc: v.k_z.clone(), dc, h_s, hold_h: Default::default() }
         }
         VelocitySource::Exact => Loop {
-            a: dm(&v.a_v),
-            b: dm(&v.b_v),
-            reset: i2.clone(),
-            ac: i2.clone(),
-            bc: -&i2 * h_s,
-            cc: dm(&v.k_z),
-            dc: dm(&v.k_dq),
+            a: v.a_v.clone(),
+            b: v.b_v.clone(),
+            reset: eye.clone(),
+            ac: eye.clone(),
+            bc: -&eye * h_s,
+            cc: v.k_z.clone(),
+            dc: v.k_dq.clone(),
             h_s,
             hold_h: Default::default(),
         },
     }
 }
 
-/// The rows of x that hold the velocity deviation dv.
-pub const VELOCITY_ROWS: std::ops::Range<usize> = 0..2;
+/// The rows of x that hold the velocity deviation dv, for n joints.
+pub fn velocity_rows(n: usize) -> std::ops::Range<usize> {
+    0..n
+}
 
 /// The rows of the controller's input y = x that carry the measured position (iota
-/// with backward difference; none with exact velocity).
-pub fn position_rows(velocity: VelocitySource) -> Option<std::ops::Range<usize>> {
-    (velocity == VelocitySource::BackwardDifference).then_some(2..4)
+/// with backward difference; none with exact velocity), for n joints.
+pub fn position_rows(velocity: VelocitySource, n: usize) -> Option<std::ops::Range<usize>> {
+    (velocity == VelocitySource::BackwardDifference).then_some(n..2 * n)
 }

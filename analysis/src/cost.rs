@@ -16,9 +16,10 @@
 //! It is mean-square stable when they converge; J = sum_a tr(C Q_a C^T), C the velocity
 //! rows. Whole ticks: exact for `next-tick`, conservative by up to h for `on-arrival`.
 
-use crate::arm_loop::{VELOCITY_ROWS, position_rows};
+use crate::arm_loop::{position_rows, velocity_rows};
 use crate::expm::zoh;
 use crate::sampled::{ClosedLoop, Delay, Loop};
+use hil_common::joints::Joints;
 use hil_common::scenario::VelocitySource;
 use nalgebra::{DMatrix, DVector};
 
@@ -26,9 +27,9 @@ use nalgebra::{DMatrix, DVector};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Noise {
     /// Position measurement noise (rad^2), q^2/12 per joint.
-    pub position_var: [f64; 2],
+    pub position_var: Joints<f64>,
     /// Torque disturbance held over a tick (N^2 m^2).
-    pub torque_var: [f64; 2],
+    pub torque_var: Joints<f64>,
 }
 
 /// The distribution of a command's delay in whole ticks: p[j] = P(delay = j ticks), for
@@ -54,11 +55,11 @@ struct NoisyLoop {
 /// The closed loop `cl` of `lp` with the noise inputs appended.
 fn noisy(lp: &Loop, cl: &ClosedLoop, velocity: VelocitySource) -> NoisyLoop {
     let (nx, nc, nu, dim) = (cl.nx, cl.nc, cl.nu, cl.dim());
-    let np = 2;
+    let np = nu;
     let (_, gamma_h) = lp.hold();
     // an additive error eta on the positions the controller reads
     let mut p = DMatrix::zeros(nx, np);
-    if let Some(rows) = position_rows(velocity) {
+    if let Some(rows) = position_rows(velocity, np) {
         p.view_mut((rows.start, 0), (np, np)).copy_from(&DMatrix::identity(np, np));
     }
     let du = &lp.dc * &p; // u_k += du eta
@@ -81,16 +82,15 @@ fn noisy(lp: &Loop, cl: &ClosedLoop, velocity: VelocitySource) -> NoisyLoop {
 }
 
 fn noise_cov(n: &Noise) -> DMatrix<f64> {
-    DMatrix::from_diagonal(&DVector::from_vec(vec![
-        n.position_var[0],
-        n.position_var[1],
-        n.torque_var[0],
-        n.torque_var[1],
-    ]))
+    DMatrix::from_diagonal(&DVector::from_iterator(
+        n.position_var.len() + n.torque_var.len(),
+        n.position_var.iter().chain(n.torque_var.iter()).copied(),
+    ))
 }
 
-fn velocity_cost(q: &DMatrix<f64>) -> f64 {
-    VELOCITY_ROWS.map(|i| q[(i, i)]).sum()
+/// The velocity rows' share of the second moments `q` of a loop of `n` joints.
+fn velocity_cost(q: &DMatrix<f64>, n: usize) -> f64 {
+    velocity_rows(n).map(|i| q[(i, i)]).sum()
 }
 
 /// J (rad^2/s^2) of the loop at the constant delay `d_s`; None if it is not stable.
@@ -111,7 +111,7 @@ pub fn constant_delay_cost(lp: &Loop, velocity: VelocitySource, d_s: f64, noise:
         }
         a = &a * &a;
     }
-    Some(velocity_cost(&p))
+    Some(velocity_cost(&p, lp.b.ncols()))
 }
 
 /// The age chain: P[a][b] from age a to age b (0..=cap).
@@ -192,7 +192,7 @@ pub fn random_delay_cost(lp: &Loop, velocity: VelocitySource, d: &TickDelays, ca
             next[b].gemm(1.0, &tmp, &ft[b], pi[b]);
         }
         std::mem::swap(&mut q, &mut next);
-        let j: f64 = q.iter().map(velocity_cost).sum();
+        let j: f64 = q.iter().map(|x| velocity_cost(x, lp.b.ncols())).sum();
         if !j.is_finite() || j > DIVERGED {
             return JumpCost { j: None, p_older };
         }

@@ -27,31 +27,32 @@ const WIDTHS: usize = 32;
 /// Scalings of the position rows of the plant state (1e-3 .. 1e3).
 const SCALINGS: [f64; 13] = [1e-3, 3e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1e3];
 
-/// Largest singular value of a complex or real matrix with at most 2 rows or columns,
-/// from the 2x2 Gram matrix.
+/// Largest singular value of a complex or real matrix with 2 rows or columns, from the
+/// 2x2 Gram matrix.
 fn sigma_max_gram(g: &Matrix2<f64>, off: f64) -> f64 {
     let (a, d) = (g[(0, 0)], g[(1, 1)]);
     ((a + d) / 2.0 + (((a - d) / 2.0).powi(2) + off * off).sqrt()).max(0.0).sqrt()
 }
 
-/// |M| for a complex 2 x m (or 1 x m) matrix.
+/// |M| for a complex n x m matrix (n joints: closed forms for one and two).
 fn sigma_complex(m: &DMatrix<Complex<f64>>) -> f64 {
     let r = m.nrows();
     let dot = |i: usize, j: usize| -> Complex<f64> { (0..m.ncols()).map(|c| m[(i, c)] * m[(j, c)].conj()).sum() };
-    if r == 1 {
-        return dot(0, 0).re.sqrt();
+    match r {
+        1 => dot(0, 0).re.sqrt(),
+        2 => sigma_max_gram(&Matrix2::new(dot(0, 0).re, 0.0, 0.0, dot(1, 1).re), dot(0, 1).norm()),
+        _ => m.singular_values().max(),
     }
-    let g = Matrix2::new(dot(0, 0).re, 0.0, 0.0, dot(1, 1).re);
-    sigma_max_gram(&g, dot(0, 1).norm())
 }
 
-/// |M| for a real m x 2 (or m x 1) matrix.
+/// |M| for a real m x n matrix (n joints: closed forms for one and two).
 fn sigma_real(m: &DMatrix<f64>) -> f64 {
     let g = m.transpose() * m;
-    if g.nrows() == 1 {
-        return g[(0, 0)].sqrt();
+    match g.nrows() {
+        1 => g[(0, 0)].sqrt(),
+        2 => sigma_max_gram(&Matrix2::new(g[(0, 0)], 0.0, 0.0, g[(1, 1)]), g[(0, 1)]),
+        _ => g.symmetric_eigenvalues().max().max(0.0).sqrt(),
     }
-    sigma_max_gram(&Matrix2::new(g[(0, 0)], 0.0, 0.0, g[(1, 1)]), g[(0, 1)])
 }
 
 /// The closed loop's pieces of G(z) = Cy (zI - F)^-1 Bw, in complex arithmetic.

@@ -3,11 +3,11 @@
 //! row of sweep.csv).
 
 use crate::arm_loop::arm_loop;
-use crate::linear::linearise;
+use crate::linear::Linear;
 use crate::margins::rho;
 use crate::report::{expected_cost, frozen_points, has_random_delays, noise, nominal_delay_s, policy};
 use crate::sampled::Loop;
-use hil_common::scenario::{Law, Scenario};
+use hil_common::scenario::{Law, Scenario, ScenarioError};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -37,15 +37,15 @@ pub struct Prediction {
 }
 
 impl Predictor {
-    /// `base` gives the arm, gains, model error, velocity source, period and motion.
-    pub fn new(base: &Scenario, law: Law) -> Predictor {
+    /// `base` gives the arm, gains, model error, velocity source, period and motion (a
+    /// URDF arm's file is read: it can fail).
+    pub fn new(base: &Scenario, law: Law) -> Result<Predictor, ScenarioError> {
         let h = base.timing.grid().period_s();
-        let loops: Vec<Loop> = frozen_points(base)
-            .iter()
-            .map(|p| arm_loop(&linearise(base, law, p), base.controller.velocity, h))
-            .collect();
+        let linear = Linear::of(base)?;
+        let loops: Vec<Loop> =
+            frozen_points(base).iter().map(|p| arm_loop(&linear.at(law, p), base.controller.velocity, h)).collect();
         let worst = (0..loops.len()).max_by(|&a, &b| rho(&loops[a], h).total_cmp(&rho(&loops[b], h))).unwrap_or(0);
-        Predictor { loops, worst, made: Mutex::new(HashMap::new()), seed: base.seed }
+        Ok(Predictor { loops, worst, made: Mutex::new(HashMap::new()), seed: base.seed })
     }
 
     /// The prediction for scenario `s` (the base's law and arm, its own delays and noise;

@@ -11,10 +11,11 @@
 use crate::arm_loop::arm_loop;
 use crate::cost::{Noise, TickDelays, constant_delay_cost, random_delay_cost};
 use crate::jitter::jitter_margin_at;
-use crate::linear::{Frozen, along_trajectory, linearise};
+use crate::linear::{Frozen, Linear, along_trajectory};
 use crate::margins::{Policy, boundary_s, first_unstable_ticks, rho};
 use crate::sampled::Loop;
-use hil_common::scenario::{Actuation, Law, Scenario};
+use hil_common::joints::Joints;
+use hil_common::scenario::{Actuation, Law, Scenario, ScenarioError};
 use hil_plant::network::Impairments;
 use serde::Serialize;
 
@@ -41,16 +42,18 @@ pub struct LawAnalysis {
     pub boundary_ms: Option<f64>,
     /// The first unstable total delay in whole ticks (`next-tick`).
     pub unstable_ticks: Option<u32>,
-    /// Where the margin is smallest: q2 and the time on the motion.
+    /// Where the margin is smallest: q2 (joint 2's angle; joint 1's on a one-joint
+    /// arm), the whole configuration q and the time on the motion.
     pub worst_q2_rad: f64,
+    pub worst_q_rad: Vec<f64>,
     pub worst_t_s: f64,
     /// rho at the scenario's delay, worst point.
     pub rho_nominal: f64,
     /// The velocity loop's rates at the worst point (1/s): the eigenvalues of
-    /// -(A_v + B_v K_dq), dv' = -R dv + ... (real parts, smaller first). A loop of rate k
-    /// with a delay d loses its phase margin near d = pi / (2 k): the faster joint sets
-    /// the margin.
-    pub loop_rates_per_s: [f64; 2],
+    /// -(A_v + B_v K_dq), dv' = -R dv + ... (real parts, smaller first, one per joint).
+    /// A loop of rate k with a delay d loses its phase margin near d = pi / (2 k): the
+    /// fastest sets the margin.
+    pub loop_rates_per_s: Vec<f64>,
     /// The jitter margin at the scenario's delay (ms): extra time-varying delay in
     /// [0, J] that the small-gain bound proves harmless (at most h - f).
     pub jitter_margin_ms: f64,
@@ -101,10 +104,12 @@ pub const CAVEATS: [&str; 4] = [
 /// The noise of the scenario ([`crate::cost`]).
 pub fn noise(s: &Scenario) -> Noise {
     let q = |counts: i64| if counts > 0 { std::f64::consts::TAU / counts as f64 } else { 0.0 };
-    let c = s.sensor.encoder_counts;
+    let c = &s.sensor.encoder_counts;
+    let n = s.joints();
+    let per_joint = |f: &dyn Fn(usize) -> f64| Joints::try_from_fn(n, f).unwrap_or_default();
     Noise {
-        position_var: [q(c[0]).powi(2) / 12.0, q(c[1]).powi(2) / 12.0],
-        torque_var: [s.friction.coulomb_nm[0].powi(2), s.friction.coulomb_nm[1].powi(2)],
+        position_var: per_joint(&|i| q(c.get(i).copied().unwrap_or(0)).powi(2) / 12.0),
+        torque_var: per_joint(&|i| s.friction.coulomb_nm.get(i).map_or(0.0, |f| f.powi(2))),
     }
 }
 
@@ -176,11 +181,11 @@ pub fn expected_cost(s: &Scenario, lp: &Loop, eff_s: f64) -> (Option<f64>, Optio
     }
 }
 
-fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
+fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> LawAnalysis {
     let pol = policy(s);
     let h = pol.h_s;
     let d0 = nominal_delay_s(s);
-    let lins: Vec<_> = points.iter().map(|p| linearise(s, law, p)).collect();
+    let lins: Vec<_> = points.iter().map(|p| linear.at(law, p)).collect();
     let loops: Vec<Loop> = lins.iter().map(|lin| arm_loop(lin, s.controller.velocity, h)).collect();
     let max_ticks = (MAX_DELAY_S / h).round() as usize;
     // whole ticks at every point; the fractional boundary searched from each point's
@@ -203,11 +208,7 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
     let boundary = b.is_finite().then_some(b);
     let lp = &loops[wi];
     let lin = &lins[wi];
-    let r = -(lin.a_v + lin.b_v * lin.k_dq);
-    let (half_tr, det) = (r.trace() / 2.0, r.determinant());
-    let disc = half_tr * half_tr - det;
-    let loop_rates_per_s =
-        if disc >= 0.0 { [half_tr - disc.sqrt(), half_tr + disc.sqrt()] } else { [half_tr, half_tr] };
+    let loop_rates_per_s = lin.rates_per_s();
     let d0_ticks = (d0 / h - 1e-9).ceil().max(0.0) as usize;
     let eff = pol.effective_s(d0);
     let delay_margin_ticks = match unstable_ticks {
@@ -225,7 +226,7 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
     };
     let rho_curve: Vec<(f64, f64)> =
         (0..=80).map(|i| MAX_DELAY_S * i as f64 / 80.0).map(|d| (d * 1e3, rho(lp, d))).collect();
-    let unscaled = crate::arm_loop::VELOCITY_ROWS.end;
+    let unscaled = crate::arm_loop::velocity_rows(lin.joints()).end;
     let half = h / 2.0;
     let last = boundary.map_or(MAX_DELAY_S, |b| b.min(MAX_DELAY_S));
     let jitter_curve: Vec<(f64, f64)> = (0..)
@@ -240,7 +241,8 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
         delay_margin_ticks,
         boundary_ms: boundary.map(|x| x * 1e3),
         unstable_ticks: unstable_ticks.map(|n| n as u32),
-        worst_q2_rad: points[wi].q_rad[1],
+        worst_q2_rad: points[wi].q_rad.get(1).or(points[wi].q_rad.first()).copied().unwrap_or(0.0),
+        worst_q_rad: points[wi].q_rad.to_vec(),
         worst_t_s: points[wi].t_s,
         rho_nominal: rho(lp, eff),
         loop_rates_per_s,
@@ -256,15 +258,16 @@ fn analyze_law(s: &Scenario, law: Law, points: &[Frozen]) -> LawAnalysis {
 /// timing, `hilbench analyze --timing`): the jump-linear model of [`random_delay_cost`]
 /// fed those delays instead of the link models', at the worst of the trial's frozen
 /// points (J None there: not mean-square stable).
-pub fn measured_delay_cost(s: &Scenario, law: Law, d: &TickDelays) -> crate::cost::JumpCost {
+pub fn measured_delay_cost(s: &Scenario, law: Law, d: &TickDelays) -> Result<crate::cost::JumpCost, ScenarioError> {
     let h = policy(s).h_s;
+    let linear = Linear::of(s)?;
     let cap = (s.timing.watchdog_ticks.max(1) as usize).min(MAX_AGE_TICKS);
     let noise = noise(s);
     let costs = frozen_points(s).into_iter().map(|p| {
-        let lp = arm_loop(&linearise(s, law, &p), s.controller.velocity, h);
+        let lp = arm_loop(&linear.at(law, &p), s.controller.velocity, h);
         random_delay_cost(&lp, s.controller.velocity, d, cap, &noise)
     });
-    costs
+    Ok(costs
         .reduce(|a, b| match (a.j, b.j) {
             (None, _) => a,
             (_, None) => b,
@@ -276,7 +279,7 @@ pub fn measured_delay_cost(s: &Scenario, law: Law, d: &TickDelays) -> crate::cos
                 }
             }
         })
-        .unwrap_or(crate::cost::JumpCost { j: None, p_older: 0.0 })
+        .unwrap_or(crate::cost::JumpCost { j: None, p_older: 0.0 }))
 }
 
 /// The ages a run's commands can have in the jump-linear model: its watchdog, capped.
@@ -286,19 +289,21 @@ pub fn age_cap(s: &Scenario) -> usize {
 
 /// The frozen points of a scenario's trial.
 pub fn frozen_points(s: &Scenario) -> Vec<Frozen> {
-    along_trajectory([s.initial.q_rad[0], s.initial.q_rad[1]], s.duration_s, FROZEN_POINTS)
+    along_trajectory(&s.desired(), &s.initial.q_rad, s.duration_s, FROZEN_POINTS)
 }
 
-/// The predictions for every law of the scenario (its own first).
-pub fn analyze(s: &Scenario) -> Analysis {
+/// The predictions for every law of the scenario (its own first); a URDF arm's file is
+/// read (it can fail).
+pub fn analyze(s: &Scenario) -> Result<Analysis, ScenarioError> {
+    let linear = Linear::of(s)?;
     let points = frozen_points(s);
     let mut laws = vec![s.controller.law];
     laws.extend(Law::ALL.iter().copied().filter(|l| *l != s.controller.law));
-    let per: Vec<LawAnalysis> = laws.iter().map(|l| analyze_law(s, *l, &points)).collect();
+    let per: Vec<LawAnalysis> = laws.iter().map(|l| analyze_law(s, &linear, *l, &points)).collect();
     let pol = policy(s);
     let d0 = nominal_delay_s(s);
     let own = &per[0];
-    Analysis {
+    Ok(Analysis {
         h_ms: pol.h_s * 1e3,
         actuation: match s.timing.actuation {
             Actuation::NextTick => "next-tick".into(),
@@ -314,7 +319,7 @@ pub fn analyze(s: &Scenario) -> Analysis {
         jitter_margin_ms: own.jitter_margin_ms,
         caveats: CAVEATS.to_vec(),
         laws: per,
-    }
+    })
 }
 
 impl Analysis {
@@ -351,7 +356,11 @@ impl Analysis {
                 opt(l.boundary_ms, " ms"),
                 l.unstable_ticks.map_or("-".to_owned(), |n| format!("{n} ticks")),
                 l.worst_q2_rad,
-                format!("{:.0}, {:.0}", l.loop_rates_per_s[0], l.loop_rates_per_s[1]),
+                format!(
+                    "{:.0}, {:.0}",
+                    l.loop_rates_per_s.first().unwrap_or(&f64::NAN),
+                    l.loop_rates_per_s.last().unwrap_or(&f64::NAN)
+                ),
                 l.rho_nominal,
                 l.jitter_margin_ms,
                 opt(l.expected_rms_rad_s, ""),
@@ -359,7 +368,8 @@ impl Analysis {
         }
         t += "\nmargin: extra constant delay that keeps the loop stable under this actuation; ticks: the same in\n\
               whole ticks with next-tick; boundary: first unstable total delay with the hold split at any instant;\n\
-              rates: the velocity loop's eigen-rates at the worst configuration (the faster sets the margin);\n\
+              rates: the velocity loop's slowest and fastest eigen-rates at the worst configuration (the fastest\n\
+              sets the margin);\n\
               jitter: extra time-varying delay proven harmless (small gain); RMS: the linear loop's velocity error\n\
               under encoder and Coulomb noise. Where this can be wrong:\n";
         for c in &self.caveats {
@@ -372,7 +382,7 @@ impl Analysis {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::linear::{at_rest, linearise};
+    use crate::linear::{Linear, at_rest};
     use crate::margins::rho;
     use hil_common::arm::{ArmModel, ArmParams};
     use hil_common::scenario::VelocitySource;
@@ -401,11 +411,11 @@ mod tests {
                 Law::PdCompensation => (jm * lam + kv, f * lam + ki),
                 Law::PdPlus => (kv, ki),
             };
-            let lin = linearise(&s, law, &at_rest(0.3));
+            let lin = Linear::of(&s).unwrap().at(law, &at_rest(0.3));
             assert!((lin.k_dq[(0, 0)] + kv_pi).abs() < 1e-6 * kv_pi.abs(), "{law:?}: {}", lin.k_dq);
             assert!((lin.k_z[(0, 0)] - ki_pi).abs() < 1e-6 * ki_pi.abs(), "{law:?}: {}", lin.k_z);
             // the motor alone (joint 2 another motor, uncoupled)
-            let d = |a: f64, b: f64| nalgebra::Matrix2::new(a, 0.0, 0.0, b);
+            let d = |a: f64, b: f64| nalgebra::DMatrix::from_row_slice(2, 2, &[a, 0.0, 0.0, b]);
             let motor = crate::linear::VelocityLoop {
                 a_v: d(-f / jm, -1.0),
                 b_v: d(1.0 / jm, 1.0),
@@ -431,12 +441,13 @@ mod tests {
     #[test]
     fn no_delay_is_stable_at_every_q2() {
         let s = Scenario::default();
+        let linear = Linear::of(&s).unwrap();
         let h = s.timing.grid().period_s();
         for law in Law::ALL {
             for i in 0..=72 {
                 let q2 = -std::f64::consts::PI + std::f64::consts::TAU * f64::from(i) / 72.0;
                 for velocity in [VelocitySource::BackwardDifference, VelocitySource::Exact] {
-                    let lp = crate::arm_loop::arm_loop(&linearise(&s, law, &at_rest(q2)), velocity, h);
+                    let lp = crate::arm_loop::arm_loop(&linear.at(law, &at_rest(q2)), velocity, h);
                     let r = rho(&lp, 0.0);
                     assert!(r < 1.0, "{law:?} at q2 = {q2}: rho {r}");
                 }
@@ -446,7 +457,7 @@ mod tests {
 
     #[test]
     fn the_paper_scenario_has_whole_tick_margins_and_a_table() {
-        let a = analyze(&Scenario::default());
+        let a = analyze(&Scenario::default()).unwrap();
         assert_eq!(a.laws.len(), 3);
         assert!(a.laws.iter().all(|l| l.delay_margin_ticks.is_some() && l.boundary_ms.is_some()));
         let text = a.to_text();
@@ -458,7 +469,7 @@ mod tests {
 mod cost_tests {
     use super::*;
     use crate::cost::{TickDelays, constant_delay_cost, random_delay_cost};
-    use crate::linear::linearise;
+    use crate::linear::Linear;
     use hil_common::scenario::VelocitySource;
 
     /// A "random" delay that is always one tick is the constant delay of one tick: the
@@ -468,7 +479,7 @@ mod cost_tests {
         let s = Scenario::default();
         let h = s.timing.grid().period_s();
         let p = frozen_points(&s)[5];
-        let lp = arm_loop(&linearise(&s, Law::PdPlus, &p), VelocitySource::BackwardDifference, h);
+        let lp = arm_loop(&Linear::of(&s).unwrap().at(Law::PdPlus, &p), VelocitySource::BackwardDifference, h);
         let n = noise(&s);
         let constant = constant_delay_cost(&lp, VelocitySource::BackwardDifference, h, &n).unwrap();
         let jump = random_delay_cost(&lp, VelocitySource::BackwardDifference, &TickDelays { p: vec![0.0, 1.0] }, 4, &n);

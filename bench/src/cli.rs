@@ -204,21 +204,6 @@ pub struct AnalyzeArgs {
     pub timing: Option<PathBuf>,
 }
 
-/// `analyze` linearises the paper's two-link loop: a URDF arm is refused, by name.
-pub(crate) fn paper_arm_only(s: &hil_common::scenario::Scenario) -> Result<(), hil_common::scenario::ScenarioError> {
-    match &s.arm.urdf {
-        None => Ok(()),
-        Some(_) => Err(hil_common::scenario::ScenarioError::Invalid {
-            field: "arm.urdf".into(),
-            message: format!(
-                "hilbench analyze linearises the paper's two-link arm; the loop of {} is not analysed yet \
-                 (sim, run, rerun and sweep take it)",
-                s.arm.describe()
-            ),
-        }),
-    }
-}
-
 fn analyze(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
     let args = &a.sim;
     if let Some(dir) = &a.timing {
@@ -231,8 +216,7 @@ fn analyze(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let s = args.scenario.resolve()?;
-    paper_arm_only(&s)?;
-    let a = hil_analysis::analyze(&s);
+    let a = hil_analysis::analyze(&s)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&a)?);
     } else {

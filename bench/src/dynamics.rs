@@ -108,7 +108,7 @@ pub fn dynamics(args: &DynamicsArgs) -> anyhow::Result<DynamicsReport> {
     let m = arm.inertia(&q)?;
     let c = arm.coriolis_matrix(&q, &dq)?;
     let tau = args.tau.as_deref().map(|t| joint_vector("--tau", Some(t), n)).transpose()?;
-    let forward_dynamics = tau.as_ref().map(|t| arm.forward_dynamics(&q, &dq, t)).transpose()?;
+    let forward_dynamics = tau.as_ref().map(|t| arm.forward_dynamics(&q, &dq, t).map(|a| a.to_vec())).transpose()?;
     Ok(DynamicsReport {
         tau_nm: tau,
         forward_dynamics,
@@ -121,8 +121,8 @@ pub fn dynamics(args: &DynamicsArgs) -> anyhow::Result<DynamicsReport> {
         gravity_m_s2: g,
         mass_matrix: rows(&m),
         coriolis_matrix: rows(&c),
-        bias: arm.bias(&q, &dq)?,
-        gravity: arm.gravity(&q)?,
+        bias: arm.bias(&q, &dq)?.to_vec(),
+        gravity: arm.gravity(&q)?.to_vec(),
         q_rad: q,
         dq_rad_s: dq,
     })

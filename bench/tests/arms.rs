@@ -86,9 +86,10 @@ fn a_panda_tracks_with_each_law_in_process_and_in_lockstep() {
     }
 }
 
-/// The Panda in real time at 1 kHz: a stable loop, every tick recorded, the run reruns
-/// exactly; on a machine that is not busy, at least 99 % of the commands act at their
-/// next tick and L2 is within 10 % of its lockstep twin's (commands a tick late).
+/// The Panda in real time at 1 kHz: complete, every tick recorded, the run reruns
+/// exactly; on a machine that is not busy, a stable loop that tracks, at least 99 % of
+/// the commands act at their next tick and L2 is within 10 % of its lockstep twin's
+/// (commands a tick late).
 #[test]
 fn a_panda_runs_in_real_time_at_1_khz() {
     let _alone = alone();
@@ -96,8 +97,7 @@ fn a_panda_runs_in_real_time_at_1_khz() {
     let r = run("arm-panda-rt", &["--scenario", &panda, "--clock", "realtime"], TIMEOUT);
     assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
     let live = r.expect_summary();
-    // the tracking thresholds of a trial in time are lockstep's; here, a stable loop
-    assert_tracks(&live, "pd-plus", "real time");
+    assert_eq!(live["outcome"], "complete", "{live}");
     assert_eq!(live["samples_true"], 2001, "every status of the 2001 ticks: {live}");
     assert_reruns_exactly(&r.dir, &live);
     let ticks = live["ticks"].as_f64().unwrap();
@@ -115,6 +115,9 @@ fn a_panda_runs_in_real_time_at_1_khz() {
         );
         return;
     }
+    // the tracking thresholds of a trial in time are lockstep's; here, a stable loop (a
+    // busy machine's stall trips the watchdog, and the arm's safe state is not tracking)
+    assert_tracks(&live, "pd-plus", "real time");
     assert!(late <= 0.01 * ticks, "{late} of {ticks} commands late");
     assert!((l2_rt - l2_twin).abs() < 0.1 * l2_twin, "L2 {l2_rt} against the twin's {l2_twin}");
 }
@@ -207,4 +210,35 @@ fn wrong_per_joint_values_are_refused_naming_the_field() {
     std::fs::write(&file, format!("[arm]\nurdf = \"{panda}\"\nm1_kg = 3.0\n")).unwrap();
     let e = refused(&["--scenario", file.to_str().unwrap()]);
     assert!(e.contains("arm.m1_kg") && e.contains("paper's arm"), "{e}");
+}
+
+/// `hilbench analyze` on the Panda: the linearised 7-joint loop of each law, one rate per
+/// joint and the worst configuration of all seven; the example's own law is stable with
+/// a whole-tick margin, and that margin holds when measured: `sim` with that many ticks
+/// of delay keeps tracking (complete, no saturation, L2 under 5x that of no delay).
+#[test]
+fn analyze_predicts_the_panda_margin_that_sim_measures() {
+    let _alone = alone();
+    let panda = example("panda.toml");
+    let out = Command::new(HILBENCH).args(["analyze", "--json", "--scenario", &panda]).output().unwrap();
+    assert!(out.status.success(), "analyze: {}", String::from_utf8_lossy(&out.stderr));
+    let a: serde_json::Value = serde_json::from_slice(&out.stdout).expect("analyze prints JSON");
+    let laws = a["laws"].as_array().expect("laws");
+    assert_eq!(laws.len(), 3, "{a}");
+    assert_eq!(a["law"], "inverse-dynamics");
+    for l in laws {
+        let rates = f64s(&l["loop_rates_per_s"]);
+        assert_eq!(rates.len(), 7, "one rate per joint: {l}");
+        assert!(rates.iter().all(|r| r.is_finite()), "{l}");
+        assert_eq!(f64s(&l["worst_q_rad"]).len(), 7, "{l}");
+    }
+    let rates = f64s(&laws[0]["loop_rates_per_s"]);
+    assert!(rates.iter().all(|r| *r > 0.0), "the own law's velocity loop is stable: {rates:?}");
+    let m = a["delay_margin_ticks"].as_u64().expect("a whole-tick margin for the own law");
+    let base = sim(&["--scenario", &panda]);
+    let at = sim(&["--scenario", &panda, "--delay-ticks", &m.to_string()]);
+    assert_eq!(at["outcome"], "complete", "{at}");
+    assert!(f64s(&at["saturated_ticks"]).iter().all(|n| *n == 0.0), "{m} ticks predicted stable: {at}");
+    let (l2_base, l2_at) = (base["l2_true_rad_s"].as_f64().unwrap(), at["l2_true_rad_s"].as_f64().unwrap());
+    assert!(l2_at < 5.0 * l2_base, "{m} ticks predicted stable: L2 {l2_at} against {l2_base} without delay");
 }

@@ -178,6 +178,134 @@ pub fn mask(bits: impl IntoIterator<Item = bool>) -> u8 {
     bits.into_iter().take(MAX_JOINTS).enumerate().fold(0, |m, (i, b)| m | (u8::from(b) << i))
 }
 
+/// A square matrix of one row and one column per joint (n x n, n <= [`MAX_JOINTS`]) on
+/// the stack: M(q), its inverse, its Cholesky factor on the loop's hot path. The
+/// default is the 0 x 0 matrix.
+#[derive(Clone, Copy, PartialEq, Default)]
+pub struct JointMatrix {
+    n: u8,
+    a: [[f64; MAX_JOINTS]; MAX_JOINTS],
+}
+
+impl JointMatrix {
+    /// The n x n zero matrix.
+    pub fn zeros(n: usize) -> Result<JointMatrix, TooManyJoints> {
+        if n > MAX_JOINTS {
+            return Err(TooManyJoints(n));
+        }
+        Ok(JointMatrix { n: n as u8, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] })
+    }
+
+    /// Rows (= columns).
+    pub fn n(&self) -> usize {
+        usize::from(self.n)
+    }
+
+    /// M v.
+    #[inline]
+    pub fn times(&self, v: &[f64]) -> Joints<f64> {
+        let n = self.n();
+        Joints::try_from_fn(n, |i| (0..n).map(|j| self.a[i][j] * v[j]).sum()).unwrap_or_default()
+    }
+
+    pub fn to_dmatrix(&self) -> nalgebra::DMatrix<f64> {
+        nalgebra::DMatrix::from_fn(self.n(), self.n(), |i, j| self.a[i][j])
+    }
+
+    /// The Cholesky factor L of a symmetric positive-definite matrix (M = L L^T; the
+    /// lower triangle is read), None if it is not positive definite.
+    pub fn cholesky(&self) -> Option<Cholesky> {
+        let n = self.n();
+        let mut l = JointMatrix { n: self.n, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] };
+        for j in 0..n {
+            let mut d = self.a[j][j];
+            for k in 0..j {
+                d -= l.a[j][k] * l.a[j][k];
+            }
+            if !(d > 0.0) {
+                return None;
+            }
+            let ljj = d.sqrt();
+            l.a[j][j] = ljj;
+            for i in j + 1..n {
+                let mut s = self.a[i][j];
+                for k in 0..j {
+                    s -= l.a[i][k] * l.a[j][k];
+                }
+                l.a[i][j] = s / ljj;
+            }
+        }
+        Some(Cholesky { l })
+    }
+}
+
+impl std::ops::Index<(usize, usize)> for JointMatrix {
+    type Output = f64;
+    #[inline]
+    fn index(&self, (i, j): (usize, usize)) -> &f64 {
+        assert!(i < self.n() && j < self.n(), "({i}, {j}) outside a {0} x {0} matrix", self.n);
+        &self.a[i][j]
+    }
+}
+
+impl std::ops::IndexMut<(usize, usize)> for JointMatrix {
+    #[inline]
+    fn index_mut(&mut self, (i, j): (usize, usize)) -> &mut f64 {
+        assert!(i < self.n() && j < self.n(), "({i}, {j}) outside a {0} x {0} matrix", self.n);
+        &mut self.a[i][j]
+    }
+}
+
+impl std::fmt::Debug for JointMatrix {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_list().entries(self.a.iter().take(self.n()).map(|r| &r[..self.n()])).finish()
+    }
+}
+
+/// The Cholesky factor of a [`JointMatrix`] M = L L^T.
+#[derive(Debug, Clone, Copy)]
+pub struct Cholesky {
+    l: JointMatrix,
+}
+
+impl Cholesky {
+    /// x with M x = b (forward then back substitution).
+    pub fn solve(&self, b: &[f64]) -> Joints<f64> {
+        let (n, l) = (self.l.n(), &self.l.a);
+        let mut x = Joints::from_slice(&b[..n]).unwrap_or_default();
+        for i in 0..n {
+            let mut s = x[i];
+            for k in 0..i {
+                s -= l[i][k] * x[k];
+            }
+            x[i] = s / l[i][i];
+        }
+        for i in (0..n).rev() {
+            let mut s = x[i];
+            for k in i + 1..n {
+                s -= l[k][i] * x[k];
+            }
+            x[i] = s / l[i][i];
+        }
+        x
+    }
+
+    /// M^-1, column by column.
+    pub fn inverse(&self) -> JointMatrix {
+        let n = self.l.n();
+        let mut inv = JointMatrix { n: self.l.n, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] };
+        for j in 0..n {
+            let mut e = Joints::splat(n, 0.0).unwrap_or_default();
+            e[j] = 1.0;
+            let col = self.solve(&e);
+            for i in 0..n {
+                inv.a[i][j] = col[i];
+            }
+        }
+        inv
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -209,5 +337,28 @@ mod tests {
         assert_eq!(a, Joints::from([1.0, 2.0, 3.0]));
         assert_ne!(a, Joints::from([1.0, 2.0]));
         assert_eq!(mask([true, false, true]), 0b101);
+    }
+    #[test]
+    fn the_cholesky_factor_solves_and_inverts_like_nalgebra() {
+        let n = 7;
+        let mut m = JointMatrix::zeros(n).unwrap();
+        for i in 0..n {
+            for j in 0..n {
+                m[(i, j)] = 1.0 / (1.0 + i as f64 + j as f64) + if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        let b: Vec<f64> = (0..n).map(|k| (k as f64).sin() - 0.3).collect();
+        let chol = m.cholesky().unwrap();
+        let x = chol.solve(&b);
+        let want = m.to_dmatrix().cholesky().unwrap().solve(&nalgebra::DVector::from_vec(b.clone()));
+        for k in 0..n {
+            assert!((x[k] - want[k]).abs() < 1e-13, "{x:?} {want}");
+        }
+        let inv = chol.inverse().to_dmatrix() * m.to_dmatrix();
+        assert!((inv - nalgebra::DMatrix::identity(n, n)).amax() < 1e-13);
+        assert_eq!(m.times(&x).iter().zip(&b).filter(|(a, b)| (*a - *b).abs() > 1e-13).count(), 0);
+        m[(3, 3)] = -1.0;
+        assert!(m.cholesky().is_none());
+        assert!(JointMatrix::zeros(MAX_JOINTS + 1).is_err());
     }
 }

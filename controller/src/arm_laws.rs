@@ -9,6 +9,7 @@
 //! RNEA(q, 0, a), C(q, q') v by [`SerialArm::coriolis_times`] (the Christoffel C of
 //! eq. 8), so that on the paper's arm each law is the two-link law (tested).
 
+use hil_common::joints::Joints;
 use hil_common::robot::{RobotError, SerialArm};
 use hil_common::scenario::Law;
 
@@ -16,8 +17,8 @@ use hil_common::scenario::Law;
 /// PD laws) and Ki.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmGains {
-    pub kv: Vec<f64>,
-    pub ki: Vec<f64>,
+    pub kv: Joints<f64>,
+    pub ki: Joints<f64>,
 }
 
 /// What a law sees at tick k, one value per joint.
@@ -33,44 +34,45 @@ pub struct ArmLawInput<'a> {
     pub z_rad: &'a [f64],
 }
 
-fn ew(a: &[f64], b: &[f64], f: impl Fn(f64, f64) -> f64) -> Vec<f64> {
-    a.iter().zip(b).map(|(x, y)| f(*x, *y)).collect()
+/// f(i) for each of the n joints.
+fn each(n: usize, f: impl FnMut(usize) -> f64) -> Joints<f64> {
+    Joints::try_from_fn(n, f).unwrap_or_default()
 }
 
 /// The torque of `law` for input `x` on the controller's model `arm`.
-pub fn arm_torque(law: Law, gains: &ArmGains, arm: &SerialArm, x: &ArmLawInput) -> Result<Vec<f64>, RobotError> {
+pub fn arm_torque(law: Law, gains: &ArmGains, arm: &SerialArm, x: &ArmLawInput) -> Result<Joints<f64>, RobotError> {
     let n = arm.dof();
     for (what, v) in [("Kv", &gains.kv), ("Ki", &gains.ki)] {
         if v.len() != n {
             return Err(RobotError::State(format!("{what}: {} gains for an arm of {n} joints", v.len())));
         }
     }
-    let b: Vec<f64> = arm.joints.iter().map(|j| j.damping_nms).collect();
-    let e = ew(x.qd_dot_rad_s, x.dq_rad_s, |a, b| a - b);
-    let kv_e = ew(&gains.kv, &e, |k, e| k * e);
-    let ki_z = ew(&gains.ki, x.z_rad, |k, z| k * z);
-    let zero = vec![0.0; n];
+    let b = each(n, |i| arm.joints[i].damping_nms);
+    let e = each(n, |i| x.qd_dot_rad_s[i] - x.dq_rad_s[i]);
+    let kv_e = each(n, |i| gains.kv[i] * e[i]);
+    let ki_z = each(n, |i| gains.ki[i] * x.z_rad[i]);
+    let zero = each(n, |_| 0.0);
     Ok(match law {
         // eq. (13): tau = M(q)[qd'' + Kv e + Ki z] + C'(q, q') q' + g(q)
         Law::InverseDynamics => {
-            let a: Vec<f64> = (0..n).map(|i| x.qd_ddot_rad_s2[i] + kv_e[i] + ki_z[i]).collect();
+            let a = each(n, |i| x.qd_ddot_rad_s2[i] + kv_e[i] + ki_z[i]);
             let tau = arm.inverse_dynamics(x.q_rad, x.dq_rad_s, &a)?;
-            (0..n).map(|i| tau[i] + b[i] * x.dq_rad_s[i]).collect()
+            each(n, |i| tau[i] + b[i] * x.dq_rad_s[i])
         }
         // eq. (15): tau = M(q)[qd'' + L e] + C'(q, q')[qd' + L z] + g(q) + Kv e + Ki z, L = Kv^-1 Ki
         Law::PdCompensation => {
-            let lambda = ew(&gains.ki, &gains.kv, |ki, kv| ki / kv);
-            let a: Vec<f64> = (0..n).map(|i| x.qd_ddot_rad_s2[i] + lambda[i] * e[i]).collect();
-            let w: Vec<f64> = (0..n).map(|i| x.qd_dot_rad_s[i] + lambda[i] * x.z_rad[i]).collect();
+            let lambda = each(n, |i| gains.ki[i] / gains.kv[i]);
+            let a = each(n, |i| x.qd_ddot_rad_s2[i] + lambda[i] * e[i]);
+            let w = each(n, |i| x.qd_dot_rad_s[i] + lambda[i] * x.z_rad[i]);
             let mg = arm.inverse_dynamics(x.q_rad, &zero, &a)?;
             let cw = arm.coriolis_times(x.q_rad, x.dq_rad_s, &w)?;
-            (0..n).map(|i| mg[i] + cw[i] + b[i] * w[i] + kv_e[i] + ki_z[i]).collect()
+            each(n, |i| mg[i] + cw[i] + b[i] * w[i] + kv_e[i] + ki_z[i])
         }
         // eq. (18): tau = M(q) qd'' + C'(q, q') qd' + g(q) + Kv e + Ki z
         Law::PdPlus => {
             let mg = arm.inverse_dynamics(x.q_rad, &zero, x.qd_ddot_rad_s2)?;
             let cw = arm.coriolis_times(x.q_rad, x.dq_rad_s, x.qd_dot_rad_s)?;
-            (0..n).map(|i| mg[i] + cw[i] + b[i] * x.qd_dot_rad_s[i] + kv_e[i] + ki_z[i]).collect()
+            each(n, |i| mg[i] + cw[i] + b[i] * x.qd_dot_rad_s[i] + kv_e[i] + ki_z[i])
         }
     })
 }
@@ -99,7 +101,7 @@ mod tests {
         ];
         for law in Law::ALL {
             let g = law.paper_gains();
-            let gains = ArmGains { kv: g.kv.to_vec(), ki: g.ki.to_vec() };
+            let gains = ArmGains { kv: g.kv, ki: g.ki };
             for (q, dq, qd, qdd, z) in states {
                 let x = ArmLawInput { q_rad: &q, dq_rad_s: &dq, qd_dot_rad_s: &qd, qd_ddot_rad_s2: &qdd, z_rad: &z };
                 let tau = arm_torque(law, &gains, &arm, &x).unwrap();
@@ -131,14 +133,14 @@ mod tests {
         let qdd: Vec<f64> = (0..7).map(|k| (k as f64).cos()).collect();
         let z = vec![0.0; 7];
         let x = ArmLawInput { q_rad: &q, dq_rad_s: &qd, qd_dot_rad_s: &qd, qd_ddot_rad_s2: &qdd, z_rad: &z };
-        let gains = ArmGains { kv: vec![20.0; 7], ki: vec![100.0; 7] };
-        let taus: Vec<Vec<f64>> = Law::ALL.iter().map(|l| arm_torque(*l, &gains, &arm, &x).unwrap()).collect();
+        let gains = ArmGains { kv: Joints::splat(7, 20.0).unwrap(), ki: Joints::splat(7, 100.0).unwrap() };
+        let taus: Vec<Joints<f64>> = Law::ALL.iter().map(|l| arm_torque(*l, &gains, &arm, &x).unwrap()).collect();
         for t in &taus[1..] {
             for k in 0..7 {
                 assert!((t[k] - taus[0][k]).abs() < 1e-10 * (1.0 + taus[0][k].abs()), "{taus:?}");
             }
         }
-        let short = ArmGains { kv: vec![1.0; 6], ki: vec![1.0; 7] };
+        let short = ArmGains { kv: Joints::splat(6, 1.0).unwrap(), ki: Joints::splat(7, 1.0).unwrap() };
         assert!(arm_torque(Law::PdPlus, &short, &arm, &x).unwrap_err().to_string().contains("6 gains for an arm of 7"));
     }
 }

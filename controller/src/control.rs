@@ -196,7 +196,7 @@ impl crate::api::Law for UrdfLaw {
         // the lengths are the arm's (the step checks the sample's): a failure here is
         // a torque the plant refuses (NaN), never a wrong one
         match arm_torque(self.law, &self.gains, &self.arm, &input) {
-            Ok(tau) => Joints::from_slice(&tau).unwrap_or_else(|_| x.q_rad.map(|_| f64::NAN)),
+            Ok(tau) => tau,
             Err(_) => x.q_rad.map(|_| f64::NAN),
         }
     }
@@ -236,7 +236,7 @@ impl AnyController {
         Ok(match cfg.urdf_arm {
             None => Self::new(cfg),
             Some(arm) => {
-                let gains = ArmGains { kv: cfg.gains.kv.to_vec(), ki: cfg.gains.ki.to_vec() };
+                let gains = ArmGains { kv: cfg.gains.kv, ki: cfg.gains.ki };
                 AnyController::Urdf(Box::new(LawStep::new(UrdfLaw { law: cfg.law, gains, arm }, s)))
             }
         })

@@ -8,8 +8,8 @@
 //! cheap and non-stiff as the smooth dynamics (no tanh with a tiny velocity scale).
 
 use hil_common::arm::ArmModel;
-use hil_common::joints::Joints;
-use nalgebra::{DMatrix, DVector, Matrix2, Vector2};
+use hil_common::joints::{JointMatrix, Joints};
+use nalgebra::{Matrix2, Vector2};
 
 /// Projected Gauss-Seidel sweeps over the two joints; the 2x2 problem converges in a few.
 const PGS_SWEEPS: usize = 8;
@@ -109,30 +109,31 @@ impl Coulomb {
 /// The friction of one substep of an n-joint arm and which joints stick.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrictionSolutionN {
-    pub f_nm: DVector<f64>,
+    pub f_nm: Joints<f64>,
     pub stuck: Joints<bool>,
 }
 
 impl Coulomb {
     /// [`Self::solve_with`] for n joints: the same projected Gauss-Seidel, each joint
     /// against the friction of all the others (for two joints the same sweeps).
-    pub fn solve_n(&self, m_inv: &DMatrix<f64>, free: &DVector<f64>, dq: &[f64], dt_s: f64) -> FrictionSolutionN {
+    pub fn solve_n(&self, m_inv: &JointMatrix, free: &[f64], dq: &[f64], dt_s: f64) -> FrictionSolutionN {
         let n = dq.len();
-        let mut f = DVector::zeros(n);
+        let mut f = Joints::splat(n, 0.0).unwrap_or_default();
         let mut stuck = Joints::splat(n, false).unwrap_or_default();
         if self.is_off() {
             return FrictionSolutionN { f_nm: f, stuck };
         }
-        let v_free = DVector::from_column_slice(dq) + m_inv * free * dt_s;
-        let w = m_inv * dt_s;
+        let acc = m_inv.times(free);
+        let v_free = Joints::from_fn_like(&f, |i| dq[i] + acc[i] * dt_s);
+        let w = |i: usize, j: usize| m_inv[(i, j)] * dt_s;
         for _ in 0..PGS_SWEEPS * n.max(2) / 2 {
-            let before = f.clone();
+            let before = f;
             for i in 0..n {
                 if self.fc_nm[i] == 0.0 {
                     continue;
                 }
-                let others: f64 = (0..n).filter(|j| *j != i).map(|j| w[(i, j)] * f[j]).sum();
-                let stop = (v_free[i] - others) / w[(i, i)];
+                let others: f64 = (0..n).filter(|j| *j != i).map(|j| w(i, j) * f[j]).sum();
+                let stop = (v_free[i] - others) / w(i, i);
                 let bound = self.bound(i, dq[i]);
                 stuck[i] = stop.abs() <= bound;
                 f[i] = stop.clamp(-bound, bound);

@@ -6,7 +6,6 @@
 use crate::friction::Coulomb;
 use hil_common::joints::Joints;
 use hil_common::robot::SerialArm;
-use nalgebra::{DMatrix, DVector};
 
 /// Joint positions and velocities of an n-joint arm.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,73 +24,69 @@ impl JointState {
 #[derive(Debug, Clone)]
 pub struct UrdfBody {
     pub arm: SerialArm,
-    damping_nms: Vec<f64>,
+    damping_nms: Joints<f64>,
+}
+
+/// a + b s, joint by joint.
+fn axpy(a: &Joints<f64>, b: &Joints<f64>, s: f64) -> Joints<f64> {
+    a.zip_map(b, |a, b| a + b * s)
 }
 
 impl UrdfBody {
+    /// The body of `arm` (at most [`hil_common::joints::MAX_JOINTS`] joints, as every
+    /// [`SerialArm`] from a URDF).
     pub fn new(arm: SerialArm) -> Self {
-        let damping_nms = arm.joints.iter().map(|j| j.damping_nms).collect();
+        let damping_nms = Joints::try_from_fn(arm.dof(), |i| arm.joints[i].damping_nms).unwrap_or_default();
         UrdfBody { arm, damping_nms }
     }
 
-    /// M(q)^-1 (None if not positive definite) and tau - C q' - B q' - g.
-    fn inverse_inertia_and_rhs(&self, q: &[f64], dq: &[f64], tau: &[f64]) -> Option<(DMatrix<f64>, DVector<f64>)> {
-        let (m, bias) = self.arm.mass_and_bias(q, dq).ok()?;
-        let rhs = DVector::from_iterator(q.len(), (0..q.len()).map(|i| tau[i] - bias[i] - self.damping_nms[i] * dq[i]));
-        Some((m.cholesky()?.inverse(), rhs))
+    /// tau - B q' (the motors' torque less viscous friction).
+    fn undamped(&self, dq: &Joints<f64>, tau: &Joints<f64>) -> Joints<f64> {
+        Joints::from_fn_like(dq, |i| tau[i] - self.damping_nms[i] * dq[i])
     }
 
     /// q'' of eq. (7) for torque `tau` (NaN where M(q) is singular: the board diverges).
-    fn accel(&self, q: &[f64], dq: &[f64], tau: &[f64]) -> DVector<f64> {
-        let eff: Vec<f64> = (0..q.len()).map(|i| tau[i] - self.damping_nms[i] * dq[i]).collect();
-        match self.arm.forward_dynamics(q, dq, &eff) {
-            Ok(a) => DVector::from_vec(a),
-            Err(_) => DVector::from_element(q.len(), f64::NAN),
+    fn accel(&self, q: &Joints<f64>, dq: &Joints<f64>, tau: &Joints<f64>) -> Joints<f64> {
+        match self.arm.forward_dynamics(q, dq, &self.undamped(dq, tau)) {
+            Ok(a) => a,
+            Err(_) => dq.map(|_| f64::NAN),
         }
     }
 
     /// One substep of `dt_s` under the motors' torque `tau_nm` with Coulomb friction:
     /// the next state (None: M(q) singular).
     pub fn substep(&self, x: &JointState, tau_nm: &Joints<f64>, coulomb: &Coulomb, dt_s: f64) -> Option<JointState> {
-        let n = x.q_rad.len();
-        let (q, v) = (DVector::from_column_slice(&x.q_rad), DVector::from_column_slice(&x.dq_rad_s));
+        let (q, v) = (&x.q_rad, &x.dq_rad_s);
         let (tau, stuck, a1) = if coulomb.is_off() {
-            let tau = DVector::from_column_slice(tau_nm);
-            let a1 = self.accel(&x.q_rad, &x.dq_rad_s, tau.as_slice());
-            (tau, Joints::splat(n, false).unwrap_or_default(), a1)
+            (*tau_nm, v.map(|_| false), self.accel(q, v, tau_nm))
         } else {
-            let (m_inv, free) = self.inverse_inertia_and_rhs(&x.q_rad, &x.dq_rad_s, tau_nm)?;
-            let fr = coulomb.solve_n(&m_inv, &free, &x.dq_rad_s, dt_s);
-            let a1 = &m_inv * (free - &fr.f_nm);
-            (DVector::from_column_slice(tau_nm) - fr.f_nm, fr.stuck, a1)
+            // M(q)^-1 and tau - C q' - B q' - g for the friction's solve, then q''
+            let (m, bias) = self.arm.mass_and_bias(q, v).ok()?;
+            let free = self.undamped(v, tau_nm).zip_map(&bias, |t, b| t - b);
+            let m_inv = m.cholesky()?.inverse();
+            let fr = coulomb.solve_n(&m_inv, &free, v, dt_s);
+            let a1 = m_inv.times(&free.zip_map(&fr.f_nm, |a, f| a - f));
+            (tau_nm.zip_map(&fr.f_nm, |t, f| t - f), fr.stuck, a1)
         };
-        let t = tau.as_slice();
         let half = dt_s / 2.0;
-        let (q2, v2) = (&q + &v * half, &v + &a1 * half);
-        let a2 = self.accel(q2.as_slice(), v2.as_slice(), t);
-        let (q3, v3) = (&q + &v2 * half, &v + &a2 * half);
-        let a3 = self.accel(q3.as_slice(), v3.as_slice(), t);
-        let (q4, v4) = (&q + &v3 * dt_s, &v + &a3 * dt_s);
-        let a4 = self.accel(q4.as_slice(), v4.as_slice(), t);
-        let q_next = &q + (&v + &v2 * 2.0 + &v3 * 2.0 + &v4) * (dt_s / 6.0);
-        let v_next = &v + (&a1 + &a2 * 2.0 + &a3 * 2.0 + &a4) * (dt_s / 6.0);
-        let mut next = JointState {
-            q_rad: Joints::from_slice(q_next.as_slice()).ok()?,
-            dq_rad_s: Joints::from_slice(v_next.as_slice()).ok()?,
-        };
-        for i in 0..n {
-            if stuck[i] {
-                next.dq_rad_s[i] = 0.0;
-            }
-        }
-        Some(next)
+        let (q2, v2) = (axpy(q, v, half), axpy(v, &a1, half));
+        let a2 = self.accel(&q2, &v2, &tau);
+        let (q3, v3) = (axpy(q, &v2, half), axpy(v, &a2, half));
+        let a3 = self.accel(&q3, &v3, &tau);
+        let (q4, v4) = (axpy(q, &v3, dt_s), axpy(v, &a3, dt_s));
+        let a4 = self.accel(&q4, &v4, &tau);
+        let sixth = dt_s / 6.0;
+        let q_next = Joints::from_fn_like(q, |i| q[i] + (v[i] + v2[i] * 2.0 + v3[i] * 2.0 + v4[i]) * sixth);
+        let dq_next = Joints::from_fn_like(v, |i| {
+            if stuck[i] { 0.0 } else { v[i] + (a1[i] + a2[i] * 2.0 + a3[i] * 2.0 + a4[i]) * sixth }
+        });
+        Some(JointState { q_rad: q_next, dq_rad_s: dq_next })
     }
 
     /// Kinetic energy 1/2 q'^T M(q) q' (for conservation checks without gravity).
     pub fn kinetic_energy(&self, x: &JointState) -> f64 {
-        let m = self.arm.mass_matrix(&x.q_rad);
-        let v = DVector::from_column_slice(&x.dq_rad_s);
-        0.5 * (v.transpose() * m * &v)[0]
+        let mv = self.arm.mass_matrix(&x.q_rad).times(&x.dq_rad_s);
+        0.5 * mv.iter().zip(x.dq_rad_s.iter()).map(|(a, b)| a * b).sum::<f64>()
     }
 }
 
@@ -104,7 +99,7 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms/panda.urdf");
         let mut arm = SerialArm::from_urdf_file(&path, None, None).unwrap();
         arm.set_gravity(0.0);
-        UrdfBody { damping_nms: vec![0.0; arm.dof()], arm }
+        UrdfBody { damping_nms: Joints::splat(arm.dof(), 0.0).unwrap(), arm }
     }
 
     /// Without gravity, damping, friction or torque, kinetic energy is conserved.

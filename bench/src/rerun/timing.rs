@@ -65,14 +65,13 @@ pub fn analyze_timing(dir: &std::path::Path) -> anyhow::Result<TimingAnalysis> {
     let Reproduction { rec, base, reproduced, .. } = reproduce_run(dir)?;
     let rec = &rec;
     let s = &rec.scenario;
-    crate::cli::paper_arm_only(s)?;
     let cap = hil_analysis::report::age_cap(s);
     let d = recorded_delays(rec, cap + 4);
     let laws = Law::ALL
         .iter()
         .map(|law| {
             let sl = with_controller(s, Some(*law), None);
-            let jc = hil_analysis::report::measured_delay_cost(&sl, *law, &d);
+            let jc = hil_analysis::report::measured_delay_cost(&sl, *law, &d)?;
             let r = if *law == s.controller.law { base.clone() } else { counterfactual(rec, &base, &sl)? };
             Ok(LawTiming {
                 law: law.name().into(),

@@ -18,10 +18,11 @@ use std::path::Path;
 pub struct ArmJoint {
     pub name: String,
     /// This joint's frame at zero position, in the frame of the previous joint's body
-    /// (the base link's for the first joint): the fixed joints between folded in.
+    /// (the base link's for the first joint): the fixed joints between folded in. The
+    /// frame is turned so that the joint's axis is its z axis (the URDF's `<axis>` is
+    /// wherever the file puts it): every joint turns about z, as in Featherstone's
+    /// revolute joint, and the dynamics needs no general rotation per joint.
     pub x_tree: Xform,
-    /// Unit axis in the joint's frame.
-    pub axis: Vector3<f64>,
     /// The body moved by this joint (its child link and what is fixed to it), in the
     /// joint's frame.
     pub body: Inertia,
@@ -104,6 +105,16 @@ impl SerialArm {
             }
             return Err(err(String::new(), format!("no revolute joint between \"{base}\" and \"{tip}\"")));
         }
+        if moving.len() > crate::joints::MAX_JOINTS {
+            return Err(err(
+                String::new(),
+                format!(
+                    "{} revolute joints from \"{base}\" to \"{tip}\": the bench carries at most {} (name a shorter chain with --chain BASE,TIP)",
+                    moving.len(),
+                    crate::joints::MAX_JOINTS
+                ),
+            ));
+        }
         let mut joints = Vec::new();
         let mut locked = Vec::new();
         let mut x_tree = Xform::identity();
@@ -115,16 +126,19 @@ impl SerialArm {
             // the next revolute joint of the chain bounds this body
             let next = moving.iter().find(|&&m| m > i).map(|&m| path[m].name.as_str());
             let body = body_of(u, &j.child, &Xform::identity(), next, &mut locked);
+            // the joint's frame turned so that its axis is z: x_urdf = turn x_new
+            let turn = Xform { rot: z_to(&j.axis), r: Vector3::zeros() };
+            let back = Xform { rot: turn.rot.transpose(), r: Vector3::zeros() };
             joints.push(ArmJoint {
                 name: j.name.clone(),
-                x_tree,
-                axis: j.axis,
-                body,
+                x_tree: x_tree.then(&turn),
+                body: back.inertia_to_parent(&body),
                 limits: j.limits,
                 damping_nms: j.damping_nms,
                 friction_nm: j.friction_nm,
             });
-            x_tree = Xform::identity();
+            // the next joint's frame is placed relative to this one's turned frame
+            x_tree = back;
         }
         let arm = SerialArm {
             name: u.name.clone(),
@@ -161,6 +175,19 @@ impl SerialArm {
     pub fn joint_names(&self) -> Vec<String> {
         self.joints.iter().map(|j| j.name.clone()).collect()
     }
+}
+
+/// A rotation taking z to the unit vector `axis` (its columns: a unit vector across the
+/// axis, the third one, and the axis): the identity for z itself.
+fn z_to(axis: &Vector3<f64>) -> nalgebra::Matrix3<f64> {
+    if *axis == Vector3::z() {
+        return nalgebra::Matrix3::identity();
+    }
+    // across the axis: from the coordinate axis least along it
+    let k = (0..3).min_by(|&a, &b| axis[a].abs().total_cmp(&axis[b].abs())).unwrap_or(0);
+    let x = Vector3::ith(k, 1.0).cross(axis).normalize();
+    let y = axis.cross(&x);
+    nalgebra::Matrix3::from_columns(&[x, y, *axis])
 }
 
 /// The inertia of `link` and of everything fixed to it, in the frame `at` places `link`

@@ -18,17 +18,29 @@
 
 use super::RobotError;
 use super::chain::SerialArm;
-use super::spatial::{Force, Motion, Xform, axis_angle};
-use nalgebra::{DMatrix, DVector};
+use super::spatial::{Force, Motion, Xform};
+use crate::joints::{JointMatrix, Joints, MAX_JOINTS};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+/// The joints' transforms X_i(q_i), on the stack.
+type Xforms = Joints<Xform>;
 
 impl SerialArm {
-    /// X_i(q_i): the transform from body i-1 (the base for i = 0) to body i.
+    /// X_i(q_i): the transform from body i-1 (the base for i = 0) to body i, the joint's
+    /// tree transform then Rz(q_i) (each joint turns about its frame's z).
     fn joint_xform(&self, i: usize, q_rad: f64) -> Xform {
-        let j = &self.joints[i];
-        Xform { rot: j.x_tree.rot * axis_angle(&j.axis, q_rad), r: j.x_tree.r }
+        let t = &self.joints[i].x_tree;
+        let (s, c) = q_rad.sin_cos();
+        // rot Rz(q): the first two columns turn, the third is the axis
+        let (c0, c1) = (t.rot.column(0), t.rot.column(1));
+        let rot = Matrix3::from_columns(&[c0 * c + c1 * s, c1 * c - c0 * s, t.rot.column(2).into_owned()]);
+        Xform { rot, r: t.r }
     }
 
     fn check(&self, what: &str, v: &[f64]) -> Result<(), RobotError> {
+        if self.dof() > MAX_JOINTS {
+            return Err(RobotError::State(format!("{} joints: the bench carries at most {MAX_JOINTS}", self.dof())));
+        }
         if v.len() != self.dof() {
             return Err(RobotError::State(format!("{what}: {} values for an arm of {} joints", v.len(), self.dof())));
         }
@@ -38,46 +50,51 @@ impl SerialArm {
         Ok(())
     }
 
+    /// n zeros.
+    fn zeros(&self) -> Joints<f64> {
+        Joints::splat(self.dof(), 0.0).unwrap_or_default()
+    }
+
     /// tau = M(q) q'' + C(q, q') q' + g(q) (N m): the recursive Newton-Euler algorithm.
     pub fn inverse_dynamics(
         &self,
         q_rad: &[f64],
         dq_rad_s: &[f64],
         ddq_rad_s2: &[f64],
-    ) -> Result<Vec<f64>, RobotError> {
+    ) -> Result<Joints<f64>, RobotError> {
         self.check("q", q_rad)?;
         self.check("q'", dq_rad_s)?;
         self.check("q''", ddq_rad_s2)?;
-        Ok(self.rnea(q_rad, dq_rad_s, ddq_rad_s2))
+        Ok(self.rnea_with(&self.xforms(q_rad), dq_rad_s, ddq_rad_s2))
     }
 
-    /// X_i(q_i) of every joint.
-    fn xforms(&self, q: &[f64]) -> Vec<Xform> {
-        (0..self.dof()).map(|i| self.joint_xform(i, q[i])).collect()
-    }
-
-    fn rnea(&self, q: &[f64], dq: &[f64], ddq: &[f64]) -> Vec<f64> {
-        self.rnea_with(&self.xforms(q), dq, ddq)
+    /// X_i(q_i) of every joint (`q` of n <= [`MAX_JOINTS`] values: checked by the callers).
+    fn xforms(&self, q: &[f64]) -> Xforms {
+        Joints::try_from_fn(self.dof(), |i| self.joint_xform(i, q[i])).unwrap_or_default()
     }
 
     /// RNEA given the joints' transforms.
-    fn rnea_with(&self, xs: &[Xform], dq: &[f64], ddq: &[f64]) -> Vec<f64> {
+    fn rnea_with(&self, xs: &Xforms, dq: &[f64], ddq: &[f64]) -> Joints<f64> {
         let n = self.dof();
-        let mut fs: Vec<Force> = Vec::with_capacity(n);
+        let mut fs: Joints<Force> = Joints::splat(n, Force::zero()).unwrap_or_default();
         // gravity as the base accelerating upwards (Featherstone section 5.3)
         let mut v = Motion::zero();
         let mut a = Motion { w: nalgebra::Vector3::zeros(), v: -self.gravity_m_s2 };
         for (i, x) in xs.iter().enumerate() {
-            let j = &self.joints[i];
-            let vj = Motion::rotation(&j.axis, dq[i]);
-            v = x.motion_to_child(&v).add(&vj);
-            a = x.motion_to_child(&a).add(&Motion::rotation(&j.axis, ddq[i])).add(&v.cross_motion(&vj));
-            let iv = j.body.times(&v);
-            fs.push(j.body.times(&a).add(&v.cross_force(&iv)));
+            let body = &self.joints[i].body;
+            v = x.motion_to_child(&v);
+            v.w.z += dq[i];
+            // a = X a + S q'' + v x S q' (S = z): v x (z q') = (w x z, v x z) q'
+            let qd = dq[i];
+            a = x.motion_to_child(&a);
+            a.w += Vector3::new(v.w.y * qd, -v.w.x * qd, ddq[i]);
+            a.v += Vector3::new(v.v.y * qd, -v.v.x * qd, 0.0);
+            let iv = body.times(&v);
+            fs[i] = body.times(&a).add(&v.cross_force(&iv));
         }
-        let mut tau = vec![0.0; n];
+        let mut tau = self.zeros();
         for i in (0..n).rev() {
-            tau[i] = self.joints[i].axis.dot(&fs[i].n);
+            tau[i] = fs[i].n.z;
             if i > 0 {
                 let to_parent = xs[i].force_to_parent(&fs[i]);
                 fs[i - 1] = fs[i - 1].add(&to_parent);
@@ -87,19 +104,19 @@ impl SerialArm {
     }
 
     /// C(q, q') q' + g(q) (N m).
-    pub fn bias(&self, q_rad: &[f64], dq_rad_s: &[f64]) -> Result<Vec<f64>, RobotError> {
-        self.inverse_dynamics(q_rad, dq_rad_s, &vec![0.0; self.dof()])
+    pub fn bias(&self, q_rad: &[f64], dq_rad_s: &[f64]) -> Result<Joints<f64>, RobotError> {
+        self.inverse_dynamics(q_rad, dq_rad_s, &self.zeros())
     }
 
     /// g(q) (N m).
-    pub fn gravity(&self, q_rad: &[f64]) -> Result<Vec<f64>, RobotError> {
-        let zero = vec![0.0; self.dof()];
+    pub fn gravity(&self, q_rad: &[f64]) -> Result<Joints<f64>, RobotError> {
+        let zero = self.zeros();
         self.inverse_dynamics(q_rad, &zero, &zero)
     }
 
     /// C(q, q') v (N m), C of the Christoffel symbols: (h(q' + v) - h(q') - h(v)) / 2 with
     /// h(x) = RNEA(q, x, 0) - g(q) = C(q, x) x.
-    pub fn coriolis_times(&self, q_rad: &[f64], dq_rad_s: &[f64], v: &[f64]) -> Result<Vec<f64>, RobotError> {
+    pub fn coriolis_times(&self, q_rad: &[f64], dq_rad_s: &[f64], v: &[f64]) -> Result<Joints<f64>, RobotError> {
         self.check("v", v)?;
         Ok(self.polarised(q_rad, dq_rad_s)?.times(v))
     }
@@ -110,8 +127,9 @@ impl SerialArm {
         let n = self.dof();
         let mut c = DMatrix::zeros(n, n);
         for j in 0..n {
-            let e: Vec<f64> = (0..n).map(|k| f64::from(u8::from(k == j))).collect();
-            c.set_column(j, &DVector::from_vec(p.times(&e)));
+            let mut e = self.zeros();
+            e[j] = 1.0;
+            c.set_column(j, &DVector::from_column_slice(&p.times(&e)));
         }
         Ok(c)
     }
@@ -120,34 +138,34 @@ impl SerialArm {
     fn polarised<'a>(&'a self, q_rad: &'a [f64], dq_rad_s: &'a [f64]) -> Result<Polarised<'a>, RobotError> {
         self.check("q", q_rad)?;
         self.check("q'", dq_rad_s)?;
-        let zero = vec![0.0; self.dof()];
+        let zero = self.zeros();
         let xs = self.xforms(q_rad);
         let g = self.rnea_with(&xs, &zero, &zero);
-        let mut p = Polarised { arm: self, xs, dq: dq_rad_s, g, h_dq: Vec::new() };
+        let mut p = Polarised { arm: self, xs, dq: dq_rad_s, g, h_dq: zero };
         p.h_dq = p.h(dq_rad_s);
         Ok(p)
     }
 
     /// M(q) (kg m^2): the composite-rigid-body algorithm. `q_rad` must have n values.
-    pub fn mass_matrix(&self, q_rad: &[f64]) -> DMatrix<f64> {
+    pub fn mass_matrix(&self, q_rad: &[f64]) -> JointMatrix {
         self.crba_with(&self.xforms(q_rad))
     }
 
     /// CRBA given the joints' transforms.
-    fn crba_with(&self, xs: &[Xform]) -> DMatrix<f64> {
+    fn crba_with(&self, xs: &Xforms) -> JointMatrix {
         let n = self.dof();
-        let mut ic: Vec<_> = self.joints.iter().map(|j| j.body).collect();
+        let mut ic: Joints<_> = Joints::try_from_fn(n, |i| self.joints[i].body).unwrap_or_default();
         for i in (1..n).rev() {
             let to_parent = xs[i].inertia_to_parent(&ic[i]);
             ic[i - 1] = ic[i - 1].add(&to_parent);
         }
-        let mut m = DMatrix::zeros(n, n);
+        let mut m = JointMatrix::zeros(n).unwrap_or_default();
         for i in 0..n {
-            let mut f = ic[i].times(&Motion::rotation(&self.joints[i].axis, 1.0));
-            m[(i, i)] = self.joints[i].axis.dot(&f.n);
+            let mut f = ic[i].times(&Motion { w: Vector3::z(), v: Vector3::zeros() });
+            m[(i, i)] = f.n.z;
             for j in (0..i).rev() {
                 f = xs[j + 1].force_to_parent(&f);
-                let mij = self.joints[j].axis.dot(&f.n);
+                let mij = f.n.z;
                 m[(i, j)] = mij;
                 m[(j, i)] = mij;
             }
@@ -158,28 +176,27 @@ impl SerialArm {
     /// M(q) (kg m^2), the configuration checked.
     pub fn inertia(&self, q_rad: &[f64]) -> Result<DMatrix<f64>, RobotError> {
         self.check("q", q_rad)?;
-        Ok(self.mass_matrix(q_rad))
+        Ok(self.mass_matrix(q_rad).to_dmatrix())
     }
 
     /// M(q) and the bias C(q, q') q' + g(q), the joints' transforms computed once (the
     /// plant's hot path: each RK4 stage needs both).
-    pub fn mass_and_bias(&self, q_rad: &[f64], dq_rad_s: &[f64]) -> Result<(DMatrix<f64>, Vec<f64>), RobotError> {
+    pub fn mass_and_bias(&self, q_rad: &[f64], dq_rad_s: &[f64]) -> Result<(JointMatrix, Joints<f64>), RobotError> {
         self.check("q", q_rad)?;
         self.check("q'", dq_rad_s)?;
         let xs = self.xforms(q_rad);
-        let zero = vec![0.0; self.dof()];
-        Ok((self.crba_with(&xs), self.rnea_with(&xs, dq_rad_s, &zero)))
+        Ok((self.crba_with(&xs), self.rnea_with(&xs, dq_rad_s, &self.zeros())))
     }
 
     /// q'' = M(q)^-1 (tau - C(q, q') q' - g(q)) (rad/s^2).
-    pub fn forward_dynamics(&self, q_rad: &[f64], dq_rad_s: &[f64], tau_nm: &[f64]) -> Result<Vec<f64>, RobotError> {
+    pub fn forward_dynamics(&self, q_rad: &[f64], dq_rad_s: &[f64], tau_nm: &[f64]) -> Result<Joints<f64>, RobotError> {
         self.check("tau", tau_nm)?;
         let (m, b) = self.mass_and_bias(q_rad, dq_rad_s)?;
-        let rhs = DVector::from_iterator(self.dof(), tau_nm.iter().zip(&b).map(|(t, b)| t - b));
+        let rhs = Joints::try_from_fn(self.dof(), |i| tau_nm[i] - b[i]).unwrap_or_default();
         let chol = m
             .cholesky()
             .ok_or_else(|| RobotError::State("M(q) is not positive definite at this configuration".into()))?;
-        Ok(chol.solve(&rhs).iter().copied().collect())
+        Ok(chol.solve(&rhs))
     }
 }
 
@@ -187,24 +204,23 @@ impl SerialArm {
 struct Polarised<'a> {
     arm: &'a SerialArm,
     /// X_i(q_i), once for every pass.
-    xs: Vec<Xform>,
+    xs: Xforms,
     dq: &'a [f64],
-    g: Vec<f64>,
-    h_dq: Vec<f64>,
+    g: Joints<f64>,
+    h_dq: Joints<f64>,
 }
 
 impl Polarised<'_> {
     /// h(x) = RNEA(q, x, 0) - g(q) = C(q, x) x.
-    fn h(&self, x: &[f64]) -> Vec<f64> {
-        let zero = vec![0.0; x.len()];
-        self.arm.rnea_with(&self.xs, x, &zero).iter().zip(&self.g).map(|(b, g)| b - g).collect()
+    fn h(&self, x: &[f64]) -> Joints<f64> {
+        self.arm.rnea_with(&self.xs, x, &self.arm.zeros()).zip_map(&self.g, |b, g| b - g)
     }
 
     /// (h(q' + v) - h(q') - h(v)) / 2.
-    fn times(&self, v: &[f64]) -> Vec<f64> {
-        let sum: Vec<f64> = self.dq.iter().zip(v).map(|(a, b)| a + b).collect();
+    fn times(&self, v: &[f64]) -> Joints<f64> {
+        let sum = Joints::try_from_fn(v.len(), |i| self.dq[i] + v[i]).unwrap_or_default();
         let (hs, hv) = (self.h(&sum), self.h(v));
-        (0..v.len()).map(|i| 0.5 * (hs[i] - self.h_dq[i] - hv[i])).collect()
+        Joints::from_fn_like(&hs, |i| 0.5 * (hs[i] - self.h_dq[i] - hv[i]))
     }
 }
 
@@ -277,10 +293,11 @@ mod tests {
         let x: Vec<f64> = (0..7).map(|k| (k as f64 * 1.7).sin()).collect();
         let eps = 1e-6;
         let shifted = |s: f64| -> Vec<f64> { q.iter().zip(&dq).map(|(q, d)| q + s * d).collect() };
-        let m_dot = (panda.mass_matrix(&shifted(eps)) - panda.mass_matrix(&shifted(-eps))) / (2.0 * eps);
+        let m_dot = (panda.mass_matrix(&shifted(eps)).to_dmatrix() - panda.mass_matrix(&shifted(-eps)).to_dmatrix())
+            / (2.0 * eps);
         let cx = panda.coriolis_times(&q, &dq, &x).unwrap();
         let xv = DVector::from_vec(x.clone());
-        let power = (xv.transpose() * &m_dot * &xv)[0] - 2.0 * xv.dot(&DVector::from_vec(cx));
+        let power = (xv.transpose() * &m_dot * &xv)[0] - 2.0 * xv.dot(&DVector::from_column_slice(&cx));
         assert!(power.abs() < 1e-7, "x^T (M' - 2C) x = {power}");
         // and with v = q' it is the velocity term of the bias
         let b = panda.bias(&q, &dq).unwrap();

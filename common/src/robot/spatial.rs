@@ -67,6 +67,12 @@ pub struct Xform {
     pub r: Vector3<f64>,
 }
 
+impl Default for Xform {
+    fn default() -> Xform {
+        Xform::identity()
+    }
+}
+
 impl Xform {
     pub fn identity() -> Xform {
         Xform { rot: Matrix3::identity(), r: Vector3::zeros() }
@@ -79,8 +85,7 @@ impl Xform {
 
     /// A motion vector in parent coordinates, in child coordinates (X m).
     pub fn motion_to_child(&self, m: &Motion) -> Motion {
-        let e = self.rot.transpose();
-        Motion { w: e * m.w, v: e * (m.v - self.r.cross(&m.w)) }
+        Motion { w: self.rot.tr_mul(&m.w), v: self.rot.tr_mul(&(m.v - self.r.cross(&m.w))) }
     }
 
     /// A force vector in child coordinates, in parent coordinates (X^T f).
@@ -112,6 +117,12 @@ pub struct Inertia {
     pub m: f64,
     pub h: Vector3<f64>,
     pub i_o: Matrix3<f64>,
+}
+
+impl Default for Inertia {
+    fn default() -> Inertia {
+        Inertia::zero()
+    }
 }
 
 impl Inertia {
@@ -157,8 +168,20 @@ pub fn rpy(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
 /// The rotation by `angle` (rad) about the unit `axis` (Rodrigues).
 pub fn axis_angle(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     let (s, c) = angle.sin_cos();
-    let k = axis.cross_matrix();
-    Matrix3::identity() + k * s + k * k * (1.0 - c)
+    // c 1 + s [a]x + (1 - c) a a^T
+    let (x, y, z) = (axis.x, axis.y, axis.z);
+    let t = 1.0 - c;
+    Matrix3::new(
+        c + t * x * x,
+        t * x * y - s * z,
+        t * x * z + s * y,
+        t * x * y + s * z,
+        c + t * y * y,
+        t * y * z - s * x,
+        t * x * z - s * y,
+        t * y * z + s * x,
+        c + t * z * z,
+    )
 }
 
 #[cfg(test)]
@@ -205,5 +228,16 @@ mod tests {
         let a = fp.n.dot(&m.w) + fp.f.dot(&m.v);
         let b = f.n.dot(&mc.w) + f.f.dot(&mc.v);
         assert!((a - b).abs() < 1e-14, "{a} {b}");
+    }
+    #[test]
+    fn axis_angle_is_rodrigues_formula() {
+        let a = Vector3::new(0.3, -0.5, 0.8).normalize();
+        let k = a.cross_matrix();
+        for angle in [0.0f64, 0.4, -2.1, 3.0] {
+            let want = Matrix3::identity() + k * angle.sin() + k * k * (1.0 - angle.cos());
+            let r = axis_angle(&a, angle);
+            assert!((r - want).amax() < 1e-15, "{r} {want}");
+            assert!((r * a - a).amax() < 1e-15 && (r.transpose() * r - Matrix3::identity()).amax() < 1e-15);
+        }
     }
 }

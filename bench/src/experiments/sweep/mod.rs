@@ -14,7 +14,7 @@ use anyhow::Context;
 use hil_analysis::predict::{Prediction, Predictor};
 use hil_common::impair::{parse_duration_ns, parse_probability};
 use hil_common::metrics::Summary;
-use hil_common::scenario::{ClockMode, Law, Scenario};
+use hil_common::scenario::{ClockMode, Law, Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -451,19 +451,10 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     let errors: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));
     // each law's linearised loops, built once for every point
-    // the linearised loop is the paper's two-link arm's: a URDF arm's sweep has none
-    let urdf_arm = base.arm.urdf.is_some();
-    if urdf_arm && !args.no_predictions {
-        eprintln!(
-            "hilbench sweep: no predictions for {} (the linearised loop is the paper's arm's): \
-             the predicted columns are NaN",
-            base.arm.describe()
-        );
-    }
-    let predictors: Vec<(Law, Predictor)> = if args.no_predictions || urdf_arm {
+    let predictors: Vec<(Law, Predictor)> = if args.no_predictions {
         Vec::new()
     } else {
-        grid.laws.iter().map(|&l| (l, Predictor::new(&base, l))).collect()
+        grid.laws.iter().map(|&l| Ok((l, Predictor::new(&base, l)?))).collect::<Result<_, ScenarioError>>()?
     };
     let allowed = CpuSet::allowed();
     std::thread::scope(|scope| {
