@@ -176,6 +176,22 @@ mod tests {
         assert!(soft > hard && hard > 0.0, "{soft} {hard}");
     }
 
+    /// The closed forms of one and two joints are the largest singular value that the
+    /// n-joint path takes from the SVD (complex) or the Gram matrix's eigenvalues (real).
+    #[test]
+    fn the_closed_forms_are_the_largest_singular_value() {
+        let c =
+            DMatrix::from_fn(2, 5, |i, j| Complex::new((i * 5 + j) as f64 * 0.37 - 1.0, (j as f64 - i as f64).sin()));
+        let svd = c.singular_values().max();
+        assert!((sigma_complex(&c) - svd).abs() < 1e-12 * svd, "{} {svd}", sigma_complex(&c));
+        let r = DMatrix::from_fn(6, 2, |i, j| ((i + 3 * j) as f64 * 0.71).cos());
+        let svd = r.singular_values().max();
+        assert!((sigma_real(&r) - svd).abs() < 1e-12 * svd, "{} {svd}", sigma_real(&r));
+        let r3 = DMatrix::from_fn(6, 3, |i, j| ((i + 3 * j) as f64 * 0.71).cos());
+        let svd = r3.singular_values().max();
+        assert!((sigma_real(&r3) - svd).abs() < 1e-12 * svd, "{} {svd}", sigma_real(&r3));
+    }
+
     #[test]
     fn the_bound_is_sufficient_on_the_scalar_loop() {
         // a = 0.9 at d = 0 tolerates J by the bound; a delay of J held for ever (the worst

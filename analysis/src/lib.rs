@@ -21,4 +21,4 @@ pub mod predict;
 pub mod report;
 pub mod sampled;
 
-pub use report::{Analysis, analyze};
+pub use report::{Analysis, analyze, analyze_with_progress};

@@ -95,7 +95,7 @@ pub struct Analysis {
 }
 
 pub const CAVEATS: [&str; 4] = [
-    "frozen-time eigenvalues are not a proof for a time-varying loop: the motion's configuration and velocity change as fast as the loop settles (joint 1 oscillates at 15 rad/s)",
+    "frozen-time eigenvalues are not a proof for a time-varying loop: the motion's configuration and velocity change as fast as the loop settles (eq. 21's joint 1 oscillates at 15 rad/s)",
     "the linear loop has no torque saturation, Coulomb friction (a disturbance here) or quantisation: tracking can be lost by saturation before the predicted margin, and a poorly damped stable loop already tracks badly",
     "the plant acts at substep boundaries; on-arrival delays are rounded up to them",
     "random delays are taken per command, independent, in whole ticks (exact for next-tick, conservative by up to h for on-arrival); the jitter margin is a sufficient bound",
@@ -295,11 +295,27 @@ pub fn frozen_points(s: &Scenario) -> Vec<Frozen> {
 /// The predictions for every law of the scenario (its own first); a URDF arm's file is
 /// read (it can fail).
 pub fn analyze(s: &Scenario) -> Result<Analysis, ScenarioError> {
+    analyze_with_progress(s, |_, _, _| {})
+}
+
+/// [`analyze`], calling `progress(law, k, of)` as the k-th law of `of` begins (a 7-joint
+/// arm takes seconds: a caller shows it).
+pub fn analyze_with_progress(
+    s: &Scenario,
+    mut progress: impl FnMut(Law, usize, usize),
+) -> Result<Analysis, ScenarioError> {
     let linear = Linear::of(s)?;
     let points = frozen_points(s);
     let mut laws = vec![s.controller.law];
     laws.extend(Law::ALL.iter().copied().filter(|l| *l != s.controller.law));
-    let per: Vec<LawAnalysis> = laws.iter().map(|l| analyze_law(s, &linear, *l, &points)).collect();
+    let per: Vec<LawAnalysis> = laws
+        .iter()
+        .enumerate()
+        .map(|(k, l)| {
+            progress(*l, k + 1, laws.len());
+            analyze_law(s, &linear, *l, &points)
+        })
+        .collect();
     let pol = policy(s);
     let d0 = nominal_delay_s(s);
     let own = &per[0];

@@ -216,7 +216,17 @@ fn analyze(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let s = args.scenario.resolve()?;
-    let a = hil_analysis::analyze(&s)?;
+    // a URDF arm's loop has n joints' rows: seconds, not a blink; say what runs
+    let joints = s.joints();
+    let a = hil_analysis::analyze_with_progress(&s, |law, k, of| {
+        if joints > 2 {
+            eprintln!(
+                "analyze: law {k} of {of} ({}), the {joints}-joint loop at {} points",
+                law.name(),
+                hil_analysis::report::FROZEN_POINTS
+            );
+        }
+    })?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&a)?);
     } else {
