@@ -34,18 +34,17 @@ impl<T: Copy + Default> Joints<T> {
     }
 
     /// `f(i)` for joint i = 0..n.
+    #[inline]
     pub fn try_from_fn(n: usize, mut f: impl FnMut(usize) -> T) -> Result<Self, TooManyJoints> {
         if n > MAX_JOINTS {
             return Err(TooManyJoints(n));
         }
-        let mut v = [T::default(); MAX_JOINTS];
-        for (i, x) in v.iter_mut().enumerate().take(n) {
-            *x = f(i);
-        }
-        Ok(Joints { n: n as u8, v })
+        // built in place (no copy of the whole array on the hot path)
+        Ok(Joints { n: n as u8, v: std::array::from_fn(|i| if i < n { f(i) } else { T::default() }) })
     }
 
     /// The same length as `like`, `f(i)` for each joint (cannot exceed the capacity).
+    #[inline]
     pub fn from_fn_like<U>(like: &Joints<U>, f: impl FnMut(usize) -> T) -> Self {
         Self::try_from_fn(like.len(), f).unwrap_or_else(|_| unreachable!("a Joints is never longer than MAX_JOINTS"))
     }
@@ -272,34 +271,42 @@ impl Cholesky {
     /// x with M x = b (forward then back substitution).
     pub fn solve(&self, b: &[f64]) -> Joints<f64> {
         let (n, l) = (self.l.n(), &self.l.a);
-        let mut x = Joints::from_slice(&b[..n]).unwrap_or_default();
+        let mut x = [0.0; MAX_JOINTS];
+        x[..n].copy_from_slice(&b[..n]);
         for i in 0..n {
-            let mut s = x[i];
-            for k in 0..i {
-                s -= l[i][k] * x[k];
-            }
-            x[i] = s / l[i][i];
+            let s: f64 = l[i][..i].iter().zip(&x[..i]).map(|(a, b)| a * b).sum();
+            x[i] = (x[i] - s) / l[i][i];
         }
         for i in (0..n).rev() {
-            let mut s = x[i];
-            for k in i + 1..n {
-                s -= l[k][i] * x[k];
-            }
-            x[i] = s / l[i][i];
+            let s: f64 = (i + 1..n).map(|k| l[k][i] * x[k]).sum();
+            x[i] = (x[i] - s) / l[i][i];
         }
-        x
+        Joints::from_slice(&x[..n]).unwrap_or_default()
     }
 
-    /// M^-1, column by column.
+    /// M^-1 = L^-T L^-1: the rows of X = L^-1 by forward substitution, then
+    /// (M^-1)_ij = sum_k X_ki X_kj, whole rows at a time (exactly symmetric).
     pub fn inverse(&self) -> JointMatrix {
-        let n = self.l.n();
+        let (n, l) = (self.l.n(), &self.l.a);
+        let mut x = [[0.0; MAX_JOINTS]; MAX_JOINTS];
+        for i in 0..n {
+            let mut row = [0.0; MAX_JOINTS];
+            row[i] = 1.0;
+            for k in 0..i {
+                let lik = l[i][k];
+                for (r, xk) in row.iter_mut().zip(&x[k]) {
+                    *r -= lik * xk;
+                }
+            }
+            let d = l[i][i];
+            x[i] = row.map(|r| r / d);
+        }
         let mut inv = JointMatrix { n: self.l.n, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] };
-        for j in 0..n {
-            let mut e = Joints::splat(n, 0.0).unwrap_or_default();
-            e[j] = 1.0;
-            let col = self.solve(&e);
-            for i in 0..n {
-                inv.a[i][j] = col[i];
+        for xk in &x[..n] {
+            for (row, xki) in inv.a.iter_mut().zip(xk) {
+                for (m, xkj) in row.iter_mut().zip(xk) {
+                    *m += xki * xkj;
+                }
             }
         }
         inv
