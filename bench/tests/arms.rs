@@ -213,11 +213,12 @@ fn wrong_per_joint_values_are_refused_naming_the_field() {
 }
 
 /// `hilbench analyze` on the Panda: the linearised 7-joint loop of each law, one rate per
-/// joint and the worst configuration of all seven; the example's own law is stable with
-/// a whole-tick margin, and that margin holds when measured: `sim` with that many ticks
-/// of delay keeps tracking (complete, no saturation, L2 under 5x that of no delay).
+/// joint and the worst configuration of all seven; the example's own law's velocity loop
+/// is stable, and each law's predicted whole-tick margin m is the measured onset: `sim`
+/// with m ticks of delay keeps tracking (no saturation, L2 under 5x that of no delay) and
+/// with m + 1 loses it (a motor saturates or L2 reaches 5x).
 #[test]
-fn analyze_predicts_the_panda_margin_that_sim_measures() {
+fn analyze_predicts_the_panda_margins_that_sim_measures() {
     let _alone = alone();
     let panda = example("panda.toml");
     let out = Command::new(HILBENCH).args(["analyze", "--json", "--scenario", &panda]).output().unwrap();
@@ -226,19 +227,30 @@ fn analyze_predicts_the_panda_margin_that_sim_measures() {
     let laws = a["laws"].as_array().expect("laws");
     assert_eq!(laws.len(), 3, "{a}");
     assert_eq!(a["law"], "inverse-dynamics");
+    let rates = f64s(&laws[0]["loop_rates_per_s"]);
+    assert!(rates.iter().all(|r| *r > 0.0), "the own law's velocity loop is stable: {rates:?}");
+    let saturated = |v: &serde_json::Value| f64s(&v["saturated_ticks"]).iter().any(|n| *n > 0.0);
+    let l2 = |v: &serde_json::Value| v["l2_true_rad_s"].as_f64().unwrap();
     for l in laws {
+        let law = l["law"].as_str().unwrap();
         let rates = f64s(&l["loop_rates_per_s"]);
         assert_eq!(rates.len(), 7, "one rate per joint: {l}");
         assert!(rates.iter().all(|r| r.is_finite()), "{l}");
         assert_eq!(f64s(&l["worst_q_rad"]).len(), 7, "{l}");
+        let m = l["delay_margin_ticks"].as_u64().unwrap_or_else(|| panic!("{law}: a whole-tick margin: {l}"));
+        let with = |ticks: u64| sim(&["--scenario", &panda, "--controller", law, "--delay-ticks", &ticks.to_string()]);
+        let (base, at, past) = (l2(&with(0)), with(m), with(m + 1));
+        assert_eq!(at["outcome"], "complete", "{law}: {at}");
+        assert!(
+            !saturated(&at) && l2(&at) < 5.0 * base,
+            "{law}: {m} ticks predicted stable: L2 {} (base {base})",
+            l2(&at)
+        );
+        assert!(
+            saturated(&past) || l2(&past) >= 5.0 * base,
+            "{law}: {} ticks predicted unstable: L2 {} (base {base})",
+            m + 1,
+            l2(&past)
+        );
     }
-    let rates = f64s(&laws[0]["loop_rates_per_s"]);
-    assert!(rates.iter().all(|r| *r > 0.0), "the own law's velocity loop is stable: {rates:?}");
-    let m = a["delay_margin_ticks"].as_u64().expect("a whole-tick margin for the own law");
-    let base = sim(&["--scenario", &panda]);
-    let at = sim(&["--scenario", &panda, "--delay-ticks", &m.to_string()]);
-    assert_eq!(at["outcome"], "complete", "{at}");
-    assert!(f64s(&at["saturated_ticks"]).iter().all(|n| *n == 0.0), "{m} ticks predicted stable: {at}");
-    let (l2_base, l2_at) = (base["l2_true_rad_s"].as_f64().unwrap(), at["l2_true_rad_s"].as_f64().unwrap());
-    assert!(l2_at < 5.0 * l2_base, "{m} ticks predicted stable: L2 {l2_at} against {l2_base} without delay");
 }
