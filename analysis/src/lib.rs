@@ -8,6 +8,7 @@
 //! - [`margins`]: spectral radius against delay, the delay margins.
 //! - [`jitter`]: the jitter margin by a small-gain bound on the sampled loop.
 //! - [`cost`]: the stationary cost of the loop under noise and random delays.
+//! - [`par`]: the independent computations (frozen points, delays) on every core, in order.
 //! - [`report`]: [`analyze`] of a scenario, as a table or JSON.
 //! - [`predict`]: one law's loops built once, many scenarios' predictions on them.
 
@@ -17,6 +18,7 @@ pub mod expm;
 pub mod jitter;
 pub mod linear;
 pub mod margins;
+pub mod par;
 pub mod predict;
 pub mod report;
 pub mod sampled;

@@ -193,13 +193,15 @@ fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> La
     // finds the same boundaries, at four times the cost)
     let mut unstable_ticks: Option<usize> = None;
     let mut worst = (f64::INFINITY, 0usize);
-    for (i, lp) in loops.iter().enumerate() {
+    let per_point = crate::par::par_map(&loops, |lp| {
         let n = first_unstable_ticks(lp, 0, max_ticks + 1);
+        let from = n.map_or(MAX_DELAY_S, |n| (n.saturating_sub(1) as f64 * h).min(MAX_DELAY_S));
+        (n, boundary_s(lp, from, MAX_DELAY_S).unwrap_or(f64::INFINITY))
+    });
+    for (i, (n, b)) in per_point.into_iter().enumerate() {
         if let Some(n) = n {
             unstable_ticks = Some(unstable_ticks.map_or(n, |m| m.min(n)));
         }
-        let from = n.map_or(MAX_DELAY_S, |n| (n.saturating_sub(1) as f64 * h).min(MAX_DELAY_S));
-        let b = boundary_s(lp, from, MAX_DELAY_S).unwrap_or(f64::INFINITY);
         if b < worst.0 {
             worst = (b, i);
         }
@@ -224,16 +226,14 @@ fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> La
         }),
         Actuation::OnArrival => pol.margin_s(d0, boundary, MAX_DELAY_S).map(|x| x * 1e3),
     };
-    let rho_curve: Vec<(f64, f64)> =
-        (0..=80).map(|i| MAX_DELAY_S * i as f64 / 80.0).map(|d| (d * 1e3, rho(lp, d))).collect();
+    let delays: Vec<f64> = (0..=80).map(|i| MAX_DELAY_S * i as f64 / 80.0).collect();
+    let rho_curve: Vec<(f64, f64)> = crate::par::par_map(&delays, |d| (d * 1e3, rho(lp, *d)));
     let unscaled = crate::arm_loop::velocity_rows(lin.joints()).end;
     let half = h / 2.0;
     let last = boundary.map_or(MAX_DELAY_S, |b| b.min(MAX_DELAY_S));
-    let jitter_curve: Vec<(f64, f64)> = (0..)
-        .map(|k| k as f64 * half)
-        .take_while(|d| *d < last - 1e-12)
-        .map(|d| (d * 1e3, jitter_margin_at(lp, d, unscaled) * 1e3))
-        .collect();
+    let constant: Vec<f64> = (0..).map(|k| k as f64 * half).take_while(|d| *d < last - 1e-12).collect();
+    let jitter_curve: Vec<(f64, f64)> =
+        crate::par::par_map(&constant, |d| (d * 1e3, jitter_margin_at(lp, *d, unscaled) * 1e3));
     let (expected, p_age) = expected_cost(s, lp, eff);
     LawAnalysis {
         law: law.name().to_owned(),
@@ -263,11 +263,14 @@ pub fn measured_delay_cost(s: &Scenario, law: Law, d: &TickDelays) -> Result<cra
     let linear = Linear::of(s)?;
     let cap = (s.timing.watchdog_ticks.max(1) as usize).min(MAX_AGE_TICKS);
     let noise = noise(s);
-    let costs = frozen_points(s).into_iter().map(|p| {
-        let lp = arm_loop(&linear.at(law, &p), s.controller.velocity, h);
+    let cost_at = |p: &Frozen| {
+        let lp = arm_loop(&linear.at(law, p), s.controller.velocity, h);
         random_delay_cost(&lp, s.controller.velocity, d, cap, &noise)
-    });
+    };
+    // the points on every core (a 7-joint arm's jump-linear loop takes seconds a law)
+    let costs = crate::par::par_map(&frozen_points(s), cost_at);
     Ok(costs
+        .into_iter()
         .reduce(|a, b| match (a.j, b.j) {
             (None, _) => a,
             (_, None) => b,

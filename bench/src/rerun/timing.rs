@@ -69,7 +69,17 @@ pub fn analyze_timing(dir: &std::path::Path) -> anyhow::Result<TimingAnalysis> {
     let d = recorded_delays(rec, cap + 4);
     let laws = Law::ALL
         .iter()
-        .map(|law| {
+        .enumerate()
+        .map(|(k, law)| {
+            if s.joints() > 2 {
+                eprintln!(
+                    "analyze --timing: law {} of {} ({}), the {}-joint loop",
+                    k + 1,
+                    Law::ALL.len(),
+                    law.name(),
+                    s.joints()
+                );
+            }
             let sl = with_controller(s, Some(*law), None);
             let jc = hil_analysis::report::measured_delay_cost(&sl, *law, &d)?;
             let r = if *law == s.controller.law { base.clone() } else { counterfactual(rec, &base, &sl)? };
