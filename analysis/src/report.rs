@@ -173,7 +173,7 @@ pub fn tick_delays(s: &Scenario, max_ticks: usize) -> TickDelays {
 pub fn expected_cost(s: &Scenario, lp: &Loop, eff_s: f64) -> (Option<f64>, Option<f64>) {
     let noise = noise(s);
     if has_random_delays(s) {
-        let cap = (s.timing.watchdog_ticks.max(1) as usize).min(MAX_AGE_TICKS);
+        let cap = age_cap(s);
         let jc = random_delay_cost(lp, s.controller.velocity, &tick_delays(s, cap + 4), cap, &noise);
         (jc.j, Some(jc.p_older))
     } else {
@@ -261,7 +261,7 @@ fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> La
 pub fn measured_delay_cost(s: &Scenario, law: Law, d: &TickDelays) -> Result<crate::cost::JumpCost, ScenarioError> {
     let h = policy(s).h_s;
     let linear = Linear::of(s)?;
-    let cap = (s.timing.watchdog_ticks.max(1) as usize).min(MAX_AGE_TICKS);
+    let cap = age_cap(s);
     let noise = noise(s);
     let cost_at = |p: &Frozen| {
         let lp = arm_loop(&linear.at(law, p), s.controller.velocity, h);
