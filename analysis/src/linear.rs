@@ -87,7 +87,7 @@ impl VelocityLoop {
     }
 
     /// The velocity loop's rates (1/s): the real parts of the eigenvalues of
-    /// R = -(A_v + B_v K_dq), dv' = -R dv + ..., smaller first.
+    /// R = -(A_v + B_v K_dq), dv' = -R dv + ..., smaller first (NaN if they could not be computed).
     pub fn rates_per_s(&self) -> Vec<f64> {
         let r = -(&self.a_v + &self.b_v * &self.k_dq);
         if r.nrows() == 2 {
@@ -96,7 +96,8 @@ impl VelocityLoop {
             let disc = half_tr * half_tr - det;
             return if disc >= 0.0 { vec![half_tr - disc.sqrt(), half_tr + disc.sqrt()] } else { vec![half_tr; 2] };
         }
-        let mut re: Vec<f64> = r.complex_eigenvalues().iter().map(|z| z.re).collect();
+        let Some(eig) = crate::sampled::eigenvalues(&r) else { return vec![f64::NAN; r.nrows()] };
+        let mut re: Vec<f64> = eig.iter().map(|z| z.re).collect();
         re.sort_by(f64::total_cmp);
         re
     }

@@ -12,7 +12,7 @@
 //! closed-loop state is X_k = [x_k, xc_k, u_{k-1}, ..., u_{k-n-1}].
 
 use crate::expm::zoh;
-use nalgebra::DMatrix;
+use nalgebra::{Complex, DMatrix};
 
 /// A continuous plant, its reset at each sample, and a discrete controller.
 #[derive(Debug, Clone)]
@@ -128,13 +128,100 @@ impl Loop {
 /// Spectral radius of `m`: the largest eigenvalue modulus (NaN if the eigenvalues could
 /// not be computed, e.g. for a matrix with non-finite entries).
 pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
+    eigenvalues(m).map_or(f64::NAN, |e| e.iter().map(|z| z.norm()).fold(0.0, f64::max))
+}
+
+/// The eigenvalues of `m`, each block of it apart (None: not finite, or the iteration
+/// did not converge). Always bounded: nalgebra's own `complex_eigenvalues` iterates
+/// without a limit, and ran forever on a UR5's velocity loop (identical joints).
+pub fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
     if !m.iter().all(|x| x.is_finite()) {
-        return f64::NAN;
+        return None;
     }
-    match nalgebra::linalg::Schur::try_new(m.clone(), f64::EPSILON, 10_000) {
-        Some(schur) => schur.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max),
-        None => f64::NAN,
+    // the eigenvalues of a block-diagonal matrix (up to a permutation) are its blocks':
+    // loops that do not couple (an arm's joints under inverse dynamics at rest) are
+    // solved one by one, which also spares the QR iteration the exactly repeated
+    // eigenvalues of identical blocks, on which it stalls
+    let mut all = Vec::with_capacity(m.nrows());
+    for idx in decoupled_blocks(m) {
+        if idx.len() == m.nrows() {
+            all.extend(block_eigenvalues(m)?);
+        } else {
+            all.extend(block_eigenvalues(&m.select_rows(&idx).select_columns(&idx))?);
+        }
     }
+    Some(all)
+}
+
+/// The index sets of `m`'s irreducible diagonal blocks: i and j together when m_ij or
+/// m_ji is not zero (union-find over the entries).
+fn decoupled_blocks(m: &DMatrix<f64>) -> Vec<Vec<usize>> {
+    let n = m.nrows();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    for j in 0..n {
+        for i in 0..n {
+            if i != j && m[(i, j)] != 0.0 {
+                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                if a != b {
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+    }
+    let mut blocks: Vec<Vec<usize>> = Vec::new();
+    let mut block_of = vec![usize::MAX; n];
+    for i in 0..n {
+        let r = root(&mut parent, i);
+        if block_of[r] == usize::MAX {
+            block_of[r] = blocks.len();
+            blocks.push(Vec::new());
+        }
+        blocks[block_of[r]].push(i);
+    }
+    blocks
+}
+
+/// The eigenvalues of one block: Schur's (Francis QR) with a budget of iterations per
+/// row; if that does not converge, on B - c I (c its mean eigenvalue), then on a matrix
+/// similar to that, Q^T (B - c I) Q (Q a fixed pseudo-random rotation, which breaks the
+/// exact structure the iteration stalls on).
+fn block_eigenvalues(b: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
+    let n = b.nrows();
+    if n == 1 {
+        return Some(vec![Complex::new(b[(0, 0)], 0.0)]);
+    }
+    let budget = 40 * n + 100;
+    let schur = |m: DMatrix<f64>| {
+        nalgebra::linalg::Schur::try_new(m, f64::EPSILON, budget)
+            .map(|s| s.complex_eigenvalues().iter().copied().collect())
+    };
+    if let Some(e) = schur(b.clone()) {
+        return Some(e);
+    }
+    // near a multiple c I of the identity (identical joints' rates), the iteration's
+    // deflation test is relative to c: eig(B) = c + eig(B - c I)
+    let c = b.trace() / n as f64;
+    let shifted = b - DMatrix::identity(n, n) * c;
+    let unshift = |e: Vec<Complex<f64>>| e.into_iter().map(|z| z + c).collect::<Vec<_>>();
+    if let Some(e) = schur(shifted.clone()) {
+        return Some(unshift(e));
+    }
+    let mut seed = 0x9E37_79B9_7F4A_7C15_u64;
+    let random = DMatrix::from_fn(n, n, |_, _| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    });
+    let q = random.qr().q();
+    schur(q.transpose() * shifted * &q).map(unshift)
 }
 
 #[cfg(test)]
@@ -199,5 +286,38 @@ mod tests {
         let disc: f64 = b * b - 4.0 * c;
         let want = if disc < 0.0 { c.sqrt() } else { ((-b).abs() + disc.sqrt()) / 2.0 };
         assert!((rho - want).abs() < 1e-12, "{rho} vs {want}");
+    }
+
+    /// The loop x_k+1 = x_k - a x_{k-2} with a = 0.3 (the scalar test above) as a 3x3
+    /// companion block; its radius is the largest root of z^3 - z^2 + 0.3.
+    fn companion() -> (DMatrix<f64>, f64) {
+        let c = DMatrix::from_row_slice(3, 3, &[1.0, 0.0, -0.3, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        let roots = nalgebra::linalg::Schur::new(c.clone()).complex_eigenvalues();
+        (c, roots.iter().map(|z| z.norm()).fold(0.0, f64::max))
+    }
+
+    #[test]
+    fn identical_decoupled_loops_have_the_radius_of_one() {
+        // six identical joints, interleaved as an arm's state is (q1..q6, then ...)
+        let (c, want) = companion();
+        let (n, k) = (6, 3);
+        let m = DMatrix::from_fn(n * k, n * k, |i, j| if i % n == j % n { c[(i / n, j / n)] } else { 0.0 });
+        assert_eq!(decoupled_blocks(&m).len(), n);
+        let rho = spectral_radius(&m);
+        assert!((rho - want).abs() < 1e-12, "{rho} vs {want}");
+        // a coupling entry joins two blocks, and the radius still comes out
+        let mut coupled = m.clone();
+        coupled[(0, 1)] = 1e-3;
+        assert_eq!(decoupled_blocks(&coupled).len(), n - 1);
+        let direct = nalgebra::linalg::Schur::new(coupled.clone()).complex_eigenvalues();
+        let direct = direct.iter().map(|z| z.norm()).fold(0.0, f64::max);
+        assert!((spectral_radius(&coupled) - direct).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_radius_that_cannot_be_computed_is_nan_not_zero() {
+        let (mut c, _) = companion();
+        c[(1, 1)] = f64::INFINITY;
+        assert!(spectral_radius(&c).is_nan());
     }
 }

@@ -47,6 +47,10 @@ pub struct BridgeReport {
     pub malformed: u64,
     /// Samples the board did not answer within the timeout.
     pub unanswered: u64,
+    /// Commands of a board that sends traces whose trace did not come in time (in real
+    /// time 2 ms after the command, in lockstep within the answer timeout): those ticks
+    /// are missing from the summary's measured L2 (`samples_measured` says how many).
+    pub traces_missing: u64,
     /// The bridge's own time per sample, the board's excluded (us).
     pub bridge_us: hil_common::hist::Percentiles,
 }
@@ -191,6 +195,10 @@ struct BoardStep {
     /// a command, a board that does gets a little time for its trace; one that does not
     /// (traces are optional) is not waited for.
     sends_traces: Option<bool>,
+    /// How long a command's trace may follow it: in lockstep the whole answer timeout
+    /// (time stands still, and a trace that missed its tick would change the measured
+    /// L2), in real time 2 ms (the loop must keep up).
+    trace_grace: Duration,
     report: Arc<Mutex<(BridgeReport, LatencyHist)>>,
 }
 
@@ -215,7 +223,7 @@ impl Step for BoardStep {
             let until = match (command.is_some(), self.sends_traces) {
                 (false, _) => deadline,
                 (true, Some(false)) => break,
-                (true, _) => deadline.min(Instant::now() + Duration::from_millis(2)),
+                (true, _) => deadline.min(Instant::now() + self.trace_grace),
             };
             let Some(frame) = self.link.recv(until) else { break };
             // a sound frame goes on even if its torque is not finite: the plant never
@@ -240,6 +248,9 @@ impl Step for BoardStep {
             r.unanswered += 1;
             return Err(StepError::Unanswered(sample.tick));
         };
+        if trace.is_none() && self.sends_traces == Some(true) {
+            r.traces_missing += 1;
+        }
         r.answered += 1;
         hist.record_ns((sent - start).as_nanos() as u64 + answered.elapsed().as_nanos() as u64);
         Ok(StepOutput { command, trace })
@@ -249,11 +260,18 @@ impl Step for BoardStep {
 /// Runs the bridge until the plant ends the trial; returns its report.
 pub fn bridge(args: &BridgeArgs) -> anyhow::Result<BridgeReport> {
     let report = Arc::new(Mutex::new((BridgeReport::default(), LatencyHist::new())));
+    let (scenario, _) = args.role.load()?;
+    let timeout = Duration::from_millis(args.answer_timeout_ms);
+    let trace_grace = match scenario.clock {
+        hil_common::scenario::ClockMode::Lockstep => timeout,
+        _ => Duration::from_millis(2),
+    };
     let step = BoardStep {
         link: Link::open(args)?,
-        timeout: Duration::from_millis(args.answer_timeout_ms),
+        timeout,
         newest: None,
         sends_traces: None,
+        trace_grace,
         report: report.clone(),
     };
     // the board's waits block: off Zenoh's receive thread, so that the plant's end is

@@ -71,6 +71,11 @@ pub enum Cmd {
 impl Cmd {
     /// A role process (or a router, a bridge, perf's echo): its output goes to whoever
     /// started it.
+    /// A command that computes without polling the stop flag: a signal ends it at once.
+    fn ends_at_stop(&self) -> bool {
+        matches!(self, Cmd::Analyze(_) | Cmd::Replay(_) | Cmd::Rerun(_) | Cmd::Dynamics(_))
+    }
+
     fn is_role(&self) -> bool {
         matches!(
             self,
@@ -396,6 +401,9 @@ pub fn main() -> ExitCode {
     };
     if let Err(e) = hil_common::lifecycle::install_stop_handlers() {
         report!("hilbench: cannot handle signals: {e}");
+    }
+    if cli.cmd.as_ref().is_some_and(Cmd::ends_at_stop) {
+        hil_common::lifecycle::exit_on_stop();
     }
     if !cli.cmd.as_ref().is_some_and(Cmd::is_role) {
         // a command whose output goes to a reader that stops (`hilbench sim | head`) ends

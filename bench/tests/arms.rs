@@ -122,6 +122,55 @@ fn a_panda_runs_in_real_time_at_1_khz() {
     assert!((l2_rt - l2_twin).abs() < 0.1 * l2_twin, "L2 {l2_rt} against the twin's {l2_twin}");
 }
 
+/// `hilbench analyze` on the UR5 (six joints; under inverse dynamics at rest six
+/// identical decoupled loops, whose eigenvalues once stalled the iteration: NaN, then an
+/// analysis that never ended): every law's figures are finite, in seconds, and each
+/// predicted whole-tick margin m is the measured onset: `sim` with m ticks of delay
+/// keeps every motor out of saturation, and with m + 1 a motor saturates. Where the
+/// predicted boundary lies within 2 % of a tick below (m + 1) h, the loop at m + 1 ticks
+/// is barely unstable (rho - 1 near 2e-4 a tick: e^2 over the trial), which the arm's
+/// friction can hold: then the onset must come by m + 2.
+#[test]
+fn analyze_predicts_the_ur5_margins_that_sim_measures() {
+    let _alone = alone();
+    let ur5 = example("ur5.toml");
+    let mut child = Command::new(HILBENCH)
+        .args(["analyze", "--json", "--scenario", &ur5])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = child.stdout.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        std::io::Read::read_to_end(&mut stdout, &mut v).map(|_| v)
+    });
+    let st = wait_bounded(&mut child, Duration::from_secs(120)).expect("analyze of the UR5 ends");
+    assert!(st.success(), "analyze failed");
+    let a: serde_json::Value = serde_json::from_slice(&reader.join().unwrap().unwrap()).expect("analyze prints JSON");
+    let laws = a["laws"].as_array().expect("laws");
+    assert_eq!(laws.len(), 3, "{a}");
+    let h_ms = a["h_ms"].as_f64().unwrap();
+    let saturated = |v: &serde_json::Value| f64s(&v["saturated_ticks"]).iter().any(|n| *n > 0.0);
+    for l in laws {
+        let law = l["law"].as_str().unwrap();
+        let rates = f64s(&l["loop_rates_per_s"]);
+        assert_eq!(rates.len(), 6, "one rate per joint: {l}");
+        assert!(rates.iter().all(|r| r.is_finite() && *r > 0.0), "{law}: {rates:?}");
+        assert!(l["rho_nominal"].as_f64().is_some_and(|r| r < 1.0), "{law}: {l}");
+        let m = l["delay_margin_ticks"].as_u64().unwrap_or_else(|| panic!("{law}: a whole-tick margin: {l}"));
+        let boundary = l["boundary_ms"].as_f64().unwrap_or_else(|| panic!("{law}: a boundary: {l}"));
+        let with = |ticks: u64| sim(&["--scenario", &ur5, "--controller", law, "--delay-ticks", &ticks.to_string()]);
+        let at = with(m);
+        assert_eq!(at["outcome"], "complete", "{law}: {at}");
+        assert!(!saturated(&at), "{law}: {m} ticks predicted stable: {at}");
+        let marginal = (m + 1) as f64 * h_ms - boundary < 0.02 * h_ms;
+        let lost = saturated(&with(m + 1)) || (marginal && saturated(&with(m + 2)));
+        assert!(lost, "{law}: {} ticks predicted unstable (boundary {boundary} ms), no motor saturated", m + 1);
+        println!("ur5 {law}: margin {m} ticks, boundary {boundary:.3} ms{}", if marginal { " (marginal)" } else { "" });
+    }
+}
+
 /// An independent controller of the Panda, written from the docs with Pinocchio's RNEA
 /// (bench/tests/python/pinocchio_id.py), through the Python client's n-joint frames: in
 /// lockstep it tracks as the bench's own inverse dynamics does (the same law, gains and

@@ -231,6 +231,9 @@ fn boards_over_udp_and_serial_run_pd_plus_through_the_bridge() {
         assert_eq!(report["forwarded"], 801, "{report}");
         assert_eq!(report["answered"], 801, "{report}");
         assert_eq!(report["malformed"], 0, "{report}");
+        // in lockstep every trace is waited for, however slow the board: all measured
+        assert_eq!(report["traces_missing"], 0, "{report}");
+        assert_eq!(live["samples_measured"], 801, "{live}");
         assert!(report["bridge_us"]["p50"].as_f64().unwrap() > 0.0, "{report}");
         println!("bridge over {link}: {report}");
     }
@@ -274,7 +277,19 @@ fn a_board_without_traces_keeps_up_and_its_measured_l2_is_null() {
     // waiting 2 ms for a trace after every command put the loop seconds behind
     let p50 = s["rtt_us"]["p50"].as_f64().unwrap();
     assert!(p50 < 20_000.0, "round trip p50 {p50} us");
-    assert!(s["link"]["commands_late"].as_u64().unwrap() < 120, "{}", s["link"]);
+    // that regression made nearly every command late; a busy shared machine makes some
+    // late (351 of 1201 seen under CI's load): the 10 % bound holds on a quiet one
+    let (late, ticks) = (s["link"]["commands_late"].as_f64().unwrap(), s["ticks"].as_f64().unwrap());
+    assert!(late < 0.5 * ticks, "{late} of {ticks} commands late: {}", s["link"]);
+    let canary = s["platform_late_wakeups"].as_f64().unwrap();
+    if canary > 1e-3 * ticks {
+        say_not_checked(
+            "a board without traces keeps up",
+            &format!("{late} of {ticks} commands late: the machine was busy (canary {canary})"),
+        );
+    } else {
+        assert!(late < 0.1 * ticks, "{late} of {ticks} commands late on a quiet machine: {}", s["link"]);
+    }
 }
 
 /// Starts bench/tests/python/board.py over UDP with `env`, for `scenario`; returns it, its

@@ -1,5 +1,5 @@
 //! Hostile cases of the second round (issue "honest under every fault, part two") that
-//! the bench now handles: signals to `router` and `sim`, `--tui` without a terminal, a
+//! the bench now handles: signals to `router`, `sim` and `analyze`, `--tui` without a terminal, a
 //! trial too long for its tick count, a controller command that names `hilbench` by
 //! its bare name.
 
@@ -50,6 +50,33 @@ fn sim_stops_on_sigterm_and_says_so() {
     let ran = s["samples_true"].as_u64().unwrap();
     assert!(ran > 0 && ran < 34_560_001, "{ran} ticks");
     assert_eq!(s["ticks"].as_u64(), Some(ran - 1), "{s}");
+}
+
+/// SIGTERM and SIGINT end `hilbench analyze` at once (its linear algebra polls no flag):
+/// 128 + the signal, a line saying there is no result, no half-written table.
+#[test]
+fn analyze_stops_on_a_signal() {
+    let panda = format!("{}/../examples/arms/panda.toml", env!("CARGO_MANIFEST_DIR"));
+    for (sig, code) in [(libc::SIGTERM, 143), (libc::SIGINT, 130)] {
+        let mut a = Command::new(HILBENCH)
+            .args(["analyze", "--json", "--scenario", &panda])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        signal(&a, sig);
+        let Some(st) = wait_bounded(&mut a, Duration::from_secs(5)) else {
+            let _ = a.kill();
+            let _ = a.wait();
+            panic!("analyze went on after signal {sig}");
+        };
+        let out = a.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(st.code(), Some(code), "signal {sig}: {err}");
+        assert!(err.contains("stopped by signal") && err.contains("no result"), "{err}");
+        assert!(out.stdout.is_empty(), "no half a result on stdout: {}", String::from_utf8_lossy(&out.stdout));
+    }
 }
 
 /// `run --tui` with stdout not a terminal is refused before anything starts.

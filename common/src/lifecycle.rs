@@ -58,6 +58,21 @@ pub fn stop_signal() -> Option<i32> {
     }
 }
 
+/// For a command that computes without polling [`stop_requested`] (`analyze`,
+/// `replay`, `rerun`, `dynamics`: they write nothing but their output): a watcher thread
+/// that ends the process on a stop request, saying so, with 128 + the signal (a
+/// half-done analysis is no result, and a stop must not wait minutes for one).
+pub fn exit_on_stop() {
+    let _ = std::thread::Builder::new().name("stop-watcher".into()).spawn(|| {
+        while !stop_requested() {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let sig = stop_signal().unwrap_or(libc::SIGTERM);
+        crate::report!("hilbench: stopped by signal {sig}: no result");
+        std::process::exit(i32::from(crate::exit::exit_code_for_signal(sig)));
+    });
+}
+
 /// The child started by `cmd` gets SIGTERM when this thread's process dies, even by
 /// SIGKILL (Linux's parent-death signal): a role never outlives its launcher. Call from
 /// the thread that will wait for the child (the signal follows the forking thread).
