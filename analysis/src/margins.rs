@@ -45,9 +45,24 @@ pub fn boundary_s(lp: &Loop, from_s: f64, max_s: f64) -> Option<f64> {
     None
 }
 
-/// The first whole-tick delay n in from..=max at which the loop is not stable.
-pub fn first_unstable_ticks(lp: &Loop, from: usize, max: usize) -> Option<usize> {
-    (from..=max).find(|&n| unstable(spectral_radius(&lp.close(Delay { ticks: n, frac_s: 0.0 }).f)))
+/// The whole-tick delay at which the loop's eigenvalues could not be computed: its
+/// stability there is unknown (not "unstable").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnknownAt(pub usize);
+
+/// The first whole-tick delay n in from..=max at which the loop is not stable (None:
+/// stable over the whole range; Err: rho could not be computed at n before that).
+pub fn first_unstable_ticks(lp: &Loop, from: usize, max: usize) -> Result<Option<usize>, UnknownAt> {
+    for n in from..=max {
+        let r = spectral_radius(&lp.close(Delay { ticks: n, frac_s: 0.0 }).f);
+        if r.is_nan() {
+            return Err(UnknownAt(n));
+        }
+        if unstable(r) {
+            return Ok(Some(n));
+        }
+    }
+    Ok(None)
 }
 
 /// How the board turns a command's delay into the time it takes effect.
@@ -99,14 +114,14 @@ mod tests {
         for d in 0..6usize {
             let bound = 2.0 * (std::f64::consts::PI / (2.0 * (2.0 * d as f64 + 1.0))).sin();
             for (a, stable) in [(bound * 0.999, true), (bound * 1.001, false)] {
-                let got = first_unstable_ticks(&scalar(a), d, d).is_none();
+                let got = first_unstable_ticks(&scalar(a), d, d) == Ok(None);
                 assert_eq!(got, stable, "d = {d}, a = {a} (bound {bound})");
             }
             // and by bisection on a: the boundary within 1e-9
             let (mut lo, mut hi) = (1e-6, 2.0);
             while hi - lo > 1e-10 {
                 let m = 0.5 * (lo + hi);
-                if first_unstable_ticks(&scalar(m), d, d).is_none() { lo = m } else { hi = m }
+                if first_unstable_ticks(&scalar(m), d, d) == Ok(None) { lo = m } else { hi = m }
             }
             assert!((lo - bound).abs() < 1e-8, "d = {d}: {lo} vs {bound}");
         }
@@ -132,5 +147,11 @@ mod tests {
         let lp = scalar(0.9);
         let b = boundary_s(&lp, 0.0, 6.0).expect("a delay destabilises");
         assert!(rho(&lp, b - 1e-3) < 1.0 && rho(&lp, b + 1e-3) >= 1.0, "{b}");
+    }
+
+    #[test]
+    fn a_loop_whose_radius_cannot_be_computed_is_unknown_not_unstable() {
+        assert_eq!(first_unstable_ticks(&scalar(f64::NAN), 0, 3), Err(UnknownAt(0)));
+        assert_eq!(first_unstable_ticks(&scalar(0.5), 0, 0), Ok(None));
     }
 }

@@ -12,7 +12,7 @@ use crate::arm_loop::arm_loop;
 use crate::cost::{Noise, TickDelays, constant_delay_cost, random_delay_cost};
 use crate::jitter::jitter_margin_at;
 use crate::linear::{Frozen, Linear, along_trajectory};
-use crate::margins::{Policy, boundary_s, first_unstable_ticks, rho};
+use crate::margins::{Policy, UnknownAt, boundary_s, first_unstable_ticks, rho};
 use crate::sampled::Loop;
 use hil_common::joints::Joints;
 use hil_common::scenario::{Actuation, Law, Scenario, ScenarioError};
@@ -65,6 +65,10 @@ pub struct LawAnalysis {
     /// than one tick.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub p_age_over_1: Option<f64>,
+    /// Why the margins are unknown (null fields then mean "not computed", not
+    /// "unstable"); absent when they were computed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub unknown: Option<String>,
     /// (total delay ms, rho) at the worst point, 0 to 10 ms.
     pub rho_curve: Vec<(f64, f64)>,
     /// (constant delay ms, jitter margin ms) at the worst point, every h/2 from 0 to the
@@ -195,9 +199,22 @@ fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> La
     let mut worst = (f64::INFINITY, 0usize);
     let per_point = crate::par::par_map(&loops, |lp| {
         let n = first_unstable_ticks(lp, 0, max_ticks + 1);
-        let from = n.map_or(MAX_DELAY_S, |n| (n.saturating_sub(1) as f64 * h).min(MAX_DELAY_S));
+        let from = match n {
+            Ok(Some(n)) => (n.saturating_sub(1) as f64 * h).min(MAX_DELAY_S),
+            _ => MAX_DELAY_S,
+        };
         (n, boundary_s(lp, from, MAX_DELAY_S).unwrap_or(f64::INFINITY))
     });
+    // a point whose eigenvalues could not be computed leaves the law's margins unknown:
+    // none is reported rather than a number that may be wrong
+    let unknown = per_point.iter().enumerate().find_map(|(i, (n, _))| match n {
+        Err(UnknownAt(k)) => Some(format!(
+            "the eigenvalues of the loop at t = {:.3} s with {k} ticks of delay could not be computed",
+            points[i].t_s
+        )),
+        Ok(_) => None,
+    });
+    let per_point: Vec<(Option<usize>, f64)> = per_point.into_iter().map(|(n, b)| (n.unwrap_or(None), b)).collect();
     for (i, (n, b)) in per_point.into_iter().enumerate() {
         if let Some(n) = n {
             unstable_ticks = Some(unstable_ticks.map_or(n, |m| m.min(n)));
@@ -235,12 +252,13 @@ fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> La
     let jitter_curve: Vec<(f64, f64)> =
         crate::par::par_map(&constant, |d| (d * 1e3, jitter_margin_at(lp, *d, unscaled) * 1e3));
     let (expected, p_age) = expected_cost(s, lp, eff);
+    let known = unknown.is_none();
     LawAnalysis {
         law: law.name().to_owned(),
-        delay_margin_ms,
-        delay_margin_ticks,
-        boundary_ms: boundary.map(|x| x * 1e3),
-        unstable_ticks: unstable_ticks.map(|n| n as u32),
+        delay_margin_ms: delay_margin_ms.filter(|_| known),
+        delay_margin_ticks: delay_margin_ticks.filter(|_| known),
+        boundary_ms: boundary.map(|x| x * 1e3).filter(|_| known),
+        unstable_ticks: unstable_ticks.map(|n| n as u32).filter(|_| known),
         worst_q2_rad: points[wi].q_rad.get(1).or(points[wi].q_rad.first()).copied().unwrap_or(0.0),
         worst_q_rad: points[wi].q_rad.to_vec(),
         worst_t_s: points[wi].t_s,
@@ -249,6 +267,7 @@ fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> La
         jitter_margin_ms: jitter_margin_at(lp, eff, unscaled) * 1e3,
         expected_rms_rad_s: expected.map(f64::sqrt),
         p_age_over_1: p_age,
+        unknown,
         rho_curve,
         jitter_curve,
     }
@@ -367,6 +386,10 @@ impl Analysis {
             "RMS rad/s"
         );
         for l in &self.laws {
+            if let Some(why) = &l.unknown {
+                t += &format!("{:<18} unknown: {why}\n", l.law);
+                continue;
+            }
             t += &format!(
                 "{:<18} {:>9} {:>6} {:>11} {:>9} {:>8.3} {:>15} {:>7.4} {:>9.3} {:>9}\n",
                 l.law,
