@@ -358,7 +358,11 @@ fn soak(args: &crate::experiments::soak::SoakArgs) -> anyhow::Result<ExitCode> {
     } else {
         print!("{}", report.to_text());
     }
-    Ok(if report.outcome.is_complete() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_ABORTED) })
+    Ok(match report.stopped_by_signal {
+        Some(sig) => ExitCode::from(exit_code_for_signal(sig)),
+        None if report.outcome.is_complete() => ExitCode::SUCCESS,
+        None => ExitCode::from(EXIT_ABORTED),
+    })
 }
 
 fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode> {

@@ -1,5 +1,5 @@
 //! Hostile cases of the second round (issue "honest under every fault, part two") that
-//! the bench now handles: signals to `router`, `sim` and `analyze`, `--tui` without a terminal, a
+//! the bench now handles: signals to `router`, `sim`, `analyze` and `soak`, `--tui` without a terminal, a
 //! trial too long for its tick count, a controller command that names `hilbench` by
 //! its bare name.
 
@@ -77,6 +77,32 @@ fn analyze_stops_on_a_signal() {
         assert!(err.contains("stopped by signal") && err.contains("no result"), "{err}");
         assert!(out.stdout.is_empty(), "no half a result on stdout: {}", String::from_utf8_lossy(&out.stdout));
     }
+}
+
+/// SIGTERM to `hilbench soak` stops its run cleanly: exit 143 (as `run`), and the report
+/// says how long it ran of what was asked, not the minutes asked as if it had run them.
+#[test]
+fn soak_stopped_by_a_signal_says_how_long_it_ran() {
+    let dir = run_dir("soak-signal");
+    let mut soak = Command::new(HILBENCH)
+        .args(["soak", "--minutes", "1", "--json", "--out"])
+        .arg(&dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    signal(&soak, libc::SIGTERM);
+    let st = wait_bounded(&mut soak, Duration::from_secs(30)).expect("soak stops");
+    let out = soak.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(st.code(), Some(143), "{err}");
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {err}"));
+    assert_eq!(r["outcome"], "aborted: stopped", "{r}");
+    assert_eq!(r["stopped_by_signal"], libc::SIGTERM, "{r}");
+    let ran = r["ran_minutes"].as_f64().unwrap();
+    assert!(ran > 0.0 && ran < 0.5, "ran {ran} of 1 min: {r}");
+    assert_eq!(r["minutes"], 1.0);
 }
 
 /// `run --tui` with stdout not a terminal is refused before anything starts.

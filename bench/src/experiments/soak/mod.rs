@@ -92,7 +92,12 @@ pub struct Counters {
 
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SoakReport {
+    /// The length asked for (minutes).
     pub minutes: f64,
+    /// The length it ran (minutes): shorter when a signal stopped it.
+    pub ran_minutes: f64,
+    /// The signal that stopped the soak early, if one did.
+    pub stopped_by_signal: Option<i32>,
     pub ticks: u32,
     pub outcome: hil_common::metrics::Outcome,
     pub deadline_misses: u64,
@@ -284,6 +289,8 @@ pub fn soak(args: &SoakArgs) -> anyhow::Result<SoakReport> {
     let stolen = |w: &&Window| w.steal_s >= STOLEN_WINDOW_S;
     Ok(SoakReport {
         minutes: args.minutes,
+        ran_minutes: f64::from(summary.ticks) * l.scenario.timing.tick_ns as f64 / 60e9,
+        stopped_by_signal: result.stopped_by,
         ticks: summary.ticks,
         outcome: summary.outcome.clone(),
         deadline_misses: summary.timing.as_ref().map(|t| t.deadline_misses).unwrap_or(0),
@@ -355,7 +362,8 @@ fn write_csv<T: serde::Serialize>(samples: &[T], path: &std::path::Path) -> anyh
 impl SoakReport {
     pub fn to_text(&self) -> String {
         let mut t = format!(
-            "soak              {:.1} min, {} ticks, {}\ndeadline misses   {} ({} in the {} of {} windows where the host stole >= {} s; {:.1} s stolen in all)\nmisses/window     {} (quartiles of windows by the plant's preemptions: up to N preemptions, misses per window)\ncanary            {} late wake-ups of a thread that only sleeps to the same deadlines; {} of the plant's misses in windows where it was late too\nplant's canary    {} late wake-ups (the same, in the plant process): misses / canary {}\nwatchdog trips    {}\nL2_T true         {:.6} rad/s\n",
+            "soak              {:.1} of {:.1} min, {} ticks, {}\ndeadline misses   {} ({} in the {} of {} windows where the host stole >= {} s; {:.1} s stolen in all)\nmisses/window     {} (quartiles of windows by the plant's preemptions: up to N preemptions, misses per window)\ncanary            {} late wake-ups of a thread that only sleeps to the same deadlines; {} of the plant's misses in windows where it was late too\nplant's canary    {} late wake-ups (the same, in the plant process): misses / canary {}\nwatchdog trips    {}\nL2_T true         {:.6} rad/s\n",
+            self.ran_minutes,
             self.minutes,
             self.ticks,
             self.outcome,
