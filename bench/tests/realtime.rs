@@ -16,7 +16,8 @@ fn start_run(name: &str, extra: &[&str]) -> Started {
 /// A real-time 10-s trial without injected delay tracks like the lockstep run of the
 /// same timing: a real round trip always lands after t_k, so with `next-tick` every
 /// command acts one tick later, and the lockstep twin has c in (0, h]. On a quiet
-/// machine (the plant's canary late on at most 0.1 % of ticks) L2 is within 5 % of the
+/// machine (the plant's canary late on at most 0.1 % of ticks, and no tick of the plant
+/// woken later than the watchdog's window) L2 is within 5 % of the
 /// twin's and the plant misses few deadlines; on a busy one each stall delays commands
 /// and can trip the watchdog, so those two checks say visibly that they were left out
 /// and the run's warning names the machine (tested here too).
@@ -58,12 +59,18 @@ fn tracks_like_lockstep(law: &str) {
     assert!(live["tick_jitter_us"]["p50"].as_f64().unwrap() < 100.0, "{}", live["tick_jitter_us"]);
     let busy = canary as f64 > 1e-3 * ticks as f64;
     assert_eq!(busy, r.stderr.contains("warning: this machine woke"), "the warning goes with the canary: {}", r.stderr);
-    if busy {
+    // the plant's own tick woke later than the watchdog's window (4 ticks, 10 ms): its
+    // work is microseconds a tick, so only the machine stalls it that long, and one such
+    // stall trips the watchdog (seen once with the canary just under its bound: a 21 ms
+    // stall, L2 20 % above the twin's)
+    let stalled = live["tick_jitter_us"]["max"].as_f64().unwrap() > 10_000.0;
+    if busy || stalled {
         say_not_checked(
             &format!("the real-time trial of {law}"),
             &format!(
                 "L2 {l2_rt:.4} against the lockstep twin's {l2_ls:.4} and {misses} deadline misses: the machine \
-                 was busy (the canary woke late {canary} times in {ticks} ticks)"
+                 was busy (the canary woke late {canary} times in {ticks} ticks; the plant's tick up to {} us late)",
+                live["tick_jitter_us"]["max"]
             ),
         );
         return;
