@@ -8,7 +8,7 @@
 //! cheap and non-stiff as the smooth dynamics (no tanh with a tiny velocity scale).
 
 use hil_common::arm::ArmModel;
-use hil_common::joints::{JointMatrix, Joints};
+use hil_common::joints::{JointMatrix, Joints, MAX_JOINTS};
 use nalgebra::{Matrix2, Vector2};
 
 /// Projected Gauss-Seidel sweeps over the two joints; the 2x2 problem converges in a few.
@@ -125,16 +125,25 @@ impl Coulomb {
         }
         let acc = m_inv.times(free);
         let v_free = Joints::from_fn_like(&f, |i| dq[i] + acc[i] * dt_s);
-        let w = |i: usize, j: usize| m_inv[(i, j)] * dt_s;
+        // W = M^-1 dt and the bounds once, not in every sweep (the same values, the same
+        // sums: the result is bit for bit the same)
+        let mut w = [[0.0; MAX_JOINTS]; MAX_JOINTS];
+        for (i, row) in w.iter_mut().enumerate().take(n) {
+            for (j, x) in row.iter_mut().enumerate().take(n) {
+                *x = m_inv[(i, j)] * dt_s;
+            }
+        }
+        let bounds = Joints::from_fn_like(&f, |i| self.bound(i, dq[i]));
         for _ in 0..PGS_SWEEPS * n.max(2) / 2 {
             let before = f;
             for i in 0..n {
                 if self.fc_nm[i] == 0.0 {
                     continue;
                 }
-                let others: f64 = (0..n).filter(|j| *j != i).map(|j| w(i, j) * f[j]).sum();
-                let stop = (v_free[i] - others) / w(i, i);
-                let bound = self.bound(i, dq[i]);
+                let row = &w[i];
+                let others: f64 = (0..n).filter(|j| *j != i).map(|j| row[j] * f[j]).sum();
+                let stop = (v_free[i] - others) / row[i];
+                let bound = bounds[i];
                 stuck[i] = stop.abs() <= bound;
                 f[i] = stop.clamp(-bound, bound);
             }
