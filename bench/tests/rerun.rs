@@ -161,6 +161,37 @@ fn a_cut_recording_reruns_its_prefix_and_says_so() {
     assert!(text.contains("reproduced exactly up to tick") && !text.contains("reproduced exactly:"), "{text}");
 }
 
+/// A trace that never reached the recording (the controller killed between its command
+/// and its trace: seen once in CI) is not measured in the reproduction either: with the
+/// trace of tick 200 taken out of a recording, the rerun still reproduces it exactly, its
+/// measured L2 over the 400 traces left (it counted a recomputed 401st).
+#[test]
+fn a_trace_missing_from_the_recording_is_missing_from_its_rerun() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let r = run("rerun-no-trace", &["--clock", "lockstep", "--duration", "1"], Duration::from_secs(60));
+    let live = r.expect_summary();
+    assert_eq!(live["samples_measured"], 401, "{live}");
+    let cut = r.dir.join("one-trace-less.mcap");
+    let code = "import json, sys\nfrom mcap.reader import make_reader\nfrom mcap.writer import Writer\n\
+                src, dst = sys.argv[1], sys.argv[2]\n\
+                with open(src, 'rb') as f, open(dst, 'wb') as o:\n\
+                \x20   w = Writer(o); w.start(profile='hilbench'); ids = {}; sch = {}\n\
+                \x20   for s, c, m in make_reader(f).iter_messages():\n\
+                \x20       if c.topic == '/controller/trace' and json.loads(m.data)['tick'] == 200: continue\n\
+                \x20       if s.id not in sch: sch[s.id] = w.register_schema(s.name, s.encoding, s.data)\n\
+                \x20       if c.id not in ids: ids[c.id] = w.register_channel(c.topic, c.message_encoding, sch[s.id])\n\
+                \x20       w.add_message(ids[c.id], m.log_time, m.data, m.publish_time)\n\
+                \x20   w.finish()";
+    let out = Command::new(python()).args(["-c", code]).arg(r.dir.join("run.mcap")).arg(&cut).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (code, j, err) = rerun(&[cut.to_str().unwrap(), "--json"]);
+    assert_eq!(code, Some(0), "{j}\n{err}");
+    assert_eq!(j["reproduced"], true, "{j}");
+    let s = &j["laws"][0]["summary"];
+    assert_eq!(s["samples_measured"], 400, "{j}");
+    assert_ne!(s["l2_measured_rad_s"], live["l2_measured_rad_s"], "the L2 of 400 traces, not of 401");
+}
+
 #[test]
 fn bad_recordings_are_refused_naming_what_is_missing() {
     let dir = run_dir("rerun-bad");

@@ -272,11 +272,18 @@ pub fn rerun(
             if let Ok(out) = ctl.step(&board.latch()) {
                 tau_of.insert(j, out.command.tau_nm);
                 if let Some(mut tr) = out.trace {
-                    if let Some(r) = rec.traces.get(&j) {
-                        // the controller's own measurements of the run
-                        (tr.compute_ns, tr.rejected) = (r.compute_ns, r.rejected);
+                    match rec.traces.get(&j) {
+                        Some(r) => {
+                            // the controller's own measurements of the run
+                            (tr.compute_ns, tr.rejected) = (r.compute_ns, r.rejected);
+                            records.push(Record::Trace(tr));
+                        }
+                        // a trace the run did not record (its controller killed between
+                        // the command and the trace, a trace lost on the way) is not
+                        // measured in a reproduction either; another law's are its own
+                        None if same_controller => {}
+                        None => records.push(Record::Trace(tr)),
                     }
-                    records.push(Record::Trace(tr));
                 }
                 if let Some(t) = recorded_tau.get(&j) {
                     if same_controller && bits(t) != bits(&out.command.tau_nm) {
