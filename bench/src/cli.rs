@@ -69,13 +69,13 @@ pub enum Cmd {
 }
 
 impl Cmd {
-    /// A role process (or a router, a bridge, perf's echo): its output goes to whoever
-    /// started it.
     /// A command that computes without polling the stop flag: a signal ends it at once.
     fn ends_at_stop(&self) -> bool {
         matches!(self, Cmd::Analyze(_) | Cmd::Replay(_) | Cmd::Rerun(_) | Cmd::Dynamics(_))
     }
 
+    /// A role process (or a router, a bridge, perf's echo): its output goes to whoever
+    /// started it.
     fn is_role(&self) -> bool {
         matches!(
             self,

@@ -128,7 +128,7 @@ fn a_panda_runs_in_real_time_at_1_khz() {
 /// predicted whole-tick margin m is the measured onset: `sim` with m ticks of delay
 /// keeps every motor out of saturation, and with m + 1 a motor saturates. Where the
 /// predicted boundary lies within 2 % of a tick below (m + 1) h, the loop at m + 1 ticks
-/// is barely unstable (rho - 1 near 2e-4 a tick: e^2 over the trial), which the arm's
+/// is barely unstable (rho - 1 near 2e-4 a tick: e^0.4 over the 2-s trial), which the arm's
 /// friction can hold: then the onset must come by m + 2.
 #[test]
 fn analyze_predicts_the_ur5_margins_that_sim_measures() {

@@ -161,6 +161,26 @@ fn a_cut_recording_reruns_its_prefix_and_says_so() {
     assert!(text.contains("reproduced exactly up to tick") && !text.contains("reproduced exactly:"), "{text}");
 }
 
+/// Copies the MCAP file `src` to `dst` without the messages for which the Python
+/// expression `skip` (of the channel `c` and the message `m`) holds, with the tests' own
+/// Python and its pinned mcap package.
+fn without(src: &std::path::Path, dst: &std::path::Path, skip: &str) {
+    let code = format!(
+        "import json, sys\nfrom mcap.reader import make_reader\nfrom mcap.writer import Writer\n\
+                src, dst = sys.argv[1], sys.argv[2]\n\
+                with open(src, 'rb') as f, open(dst, 'wb') as o:\n\
+                \x20   w = Writer(o); w.start(profile='hilbench'); ids = {{}}; sch = {{}}\n\
+                \x20   for s, c, m in make_reader(f).iter_messages():\n\
+                \x20       if {skip}: continue\n\
+                \x20       if s.id not in sch: sch[s.id] = w.register_schema(s.name, s.encoding, s.data)\n\
+                \x20       if c.id not in ids: ids[c.id] = w.register_channel(c.topic, c.message_encoding, sch[s.id])\n\
+                \x20       w.add_message(ids[c.id], m.log_time, m.data, m.publish_time)\n\
+                \x20   w.finish()"
+    );
+    let out = Command::new(python()).args(["-c", &code]).arg(src).arg(dst).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
 /// A trace that never reached the recording (the controller killed between its command
 /// and its trace: seen once in CI) is not measured in the reproduction either: with the
 /// trace of tick 200 taken out of a recording, the rerun still reproduces it exactly, its
@@ -172,18 +192,7 @@ fn a_trace_missing_from_the_recording_is_missing_from_its_rerun() {
     let live = r.expect_summary();
     assert_eq!(live["samples_measured"], 401, "{live}");
     let cut = r.dir.join("one-trace-less.mcap");
-    let code = "import json, sys\nfrom mcap.reader import make_reader\nfrom mcap.writer import Writer\n\
-                src, dst = sys.argv[1], sys.argv[2]\n\
-                with open(src, 'rb') as f, open(dst, 'wb') as o:\n\
-                \x20   w = Writer(o); w.start(profile='hilbench'); ids = {}; sch = {}\n\
-                \x20   for s, c, m in make_reader(f).iter_messages():\n\
-                \x20       if c.topic == '/controller/trace' and json.loads(m.data)['tick'] == 200: continue\n\
-                \x20       if s.id not in sch: sch[s.id] = w.register_schema(s.name, s.encoding, s.data)\n\
-                \x20       if c.id not in ids: ids[c.id] = w.register_channel(c.topic, c.message_encoding, sch[s.id])\n\
-                \x20       w.add_message(ids[c.id], m.log_time, m.data, m.publish_time)\n\
-                \x20   w.finish()";
-    let out = Command::new(python()).args(["-c", code]).arg(r.dir.join("run.mcap")).arg(&cut).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    without(&r.dir.join("run.mcap"), &cut, "c.topic == '/controller/trace' and json.loads(m.data)['tick'] == 200");
     let (code, j, err) = rerun(&[cut.to_str().unwrap(), "--json"]);
     assert_eq!(code, Some(0), "{j}\n{err}");
     assert_eq!(j["reproduced"], true, "{j}");
@@ -210,18 +219,7 @@ fn bad_recordings_are_refused_naming_what_is_missing() {
     let r = run("rerun-src", &["--clock", "lockstep", "--duration", "1"], Duration::from_secs(60));
     r.expect_summary();
     let stripped = dir.join("stripped.mcap");
-    let code = "import sys\nfrom mcap.reader import make_reader\nfrom mcap.writer import Writer\n\
-                src, dst = sys.argv[1], sys.argv[2]\n\
-                with open(src, 'rb') as f, open(dst, 'wb') as o:\n\
-                \x20   w = Writer(o); w.start(profile='hilbench'); ids = {}; sch = {}\n\
-                \x20   for s, c, m in make_reader(f).iter_messages():\n\
-                \x20       if c.topic == '/plant/input': continue\n\
-                \x20       if s.id not in sch: sch[s.id] = w.register_schema(s.name, s.encoding, s.data)\n\
-                \x20       if c.id not in ids: ids[c.id] = w.register_channel(c.topic, c.message_encoding, sch[s.id])\n\
-                \x20       w.add_message(ids[c.id], m.log_time, m.data, m.publish_time)\n\
-                \x20   w.finish()";
-    let out = Command::new(python()).args(["-c", code]).arg(r.dir.join("run.mcap")).arg(&stripped).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    without(&r.dir.join("run.mcap"), &stripped, "c.topic == '/plant/input'");
     let (code, _, err) = rerun(&[stripped.to_str().unwrap()]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("no board inputs (/plant/input)"), "{err}");
