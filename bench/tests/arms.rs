@@ -106,12 +106,10 @@ fn a_panda_runs_in_real_time_at_1_khz() {
     let twin = sim(&["--scenario", &panda, "--compute-time-us", "1"]);
     let (l2_rt, l2_twin) = (live["l2_true_rad_s"].as_f64().unwrap(), twin["l2_true_rad_s"].as_f64().unwrap());
     println!("panda at 1 kHz: L2 {l2_rt} (twin {l2_twin}), {late} late commands of {ticks}, canary {canary}");
-    if canary > 1e-3 * ticks {
+    if let Some(why) = machine_was_busy(&live) {
         say_not_checked(
             "the Panda at 1 kHz",
-            &format!(
-                "{late} late commands, L2 {l2_rt:.4} against the twin's {l2_twin:.4}: the machine was busy (canary {canary})"
-            ),
+            &format!("{late} late commands, L2 {l2_rt:.4} against the twin's {l2_twin:.4}: {why}"),
         );
         return;
     }

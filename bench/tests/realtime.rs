@@ -59,19 +59,10 @@ fn tracks_like_lockstep(law: &str) {
     assert!(live["tick_jitter_us"]["p50"].as_f64().unwrap() < 100.0, "{}", live["tick_jitter_us"]);
     let busy = canary as f64 > 1e-3 * ticks as f64;
     assert_eq!(busy, r.stderr.contains("warning: this machine woke"), "the warning goes with the canary: {}", r.stderr);
-    // the plant's own tick woke later than the watchdog's window (4 ticks, 10 ms): its
-    // work is microseconds a tick, so only the machine stalls it that long, and one such
-    // stall trips the watchdog (seen once with the canary just under its bound: a 21 ms
-    // stall, L2 20 % above the twin's)
-    let stalled = live["tick_jitter_us"]["max"].as_f64().unwrap() > 10_000.0;
-    if busy || stalled {
+    if let Some(why) = machine_was_busy(&live) {
         say_not_checked(
             &format!("the real-time trial of {law}"),
-            &format!(
-                "L2 {l2_rt:.4} against the lockstep twin's {l2_ls:.4} and {misses} deadline misses: the machine \
-                 was busy (the canary woke late {canary} times in {ticks} ticks; the plant's tick up to {} us late)",
-                live["tick_jitter_us"]["max"]
-            ),
+            &format!("L2 {l2_rt:.4} against the lockstep twin's {l2_ls:.4} and {misses} deadline misses: {why}"),
         );
         return;
     }

@@ -220,7 +220,15 @@ fn a_second_run_on_the_same_bench_id_is_refused() {
     let done = first.finish(TIMEOUT);
     let s = done.expect_summary();
     assert_eq!(s["outcome"], "complete", "{s}");
-    assert!(s["l2_true_rad_s"].as_f64().unwrap() < 0.1, "the first trial tracked: {s}");
+    assert_eq!(s["samples_true"], 1601, "every tick of the first trial: {s}");
+    assert_eq!(s["messages"]["rejected"], 0, "the second plant sent nothing into the trial: {s}");
+    // a stall of a busy shared machine trips the watchdog (seen in CI: 94 ms, 3 trips,
+    // L2 12.5): tracking says something about the second plant only on a quiet machine
+    let l2 = s["l2_true_rad_s"].as_f64().unwrap();
+    match machine_was_busy(&s) {
+        Some(why) => say_not_checked("the first trial tracked", &format!("L2 {l2:.4}: {why}")),
+        None => assert!(l2 < 0.1, "the first trial tracked: {s}"),
+    }
 }
 
 /// A Zenoh session of the test on a run's network (peer, connecting to its endpoints).

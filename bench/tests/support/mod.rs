@@ -312,6 +312,21 @@ pub fn say_not_checked(test: &str, why: &str) {
     let _ = writeln!(std::io::stderr(), "NOT CHECKED in {test}: {why}");
 }
 
+/// Why a real-time trial's timing says nothing about the bench: the canary (a thread that
+/// only sleeps) woke late in more than 0.1 % of the ticks, or the plant's own tick was
+/// stalled beyond the default watchdog's window (4 ticks: 10 ms at the paper's 2.5 ms; the
+/// plant's work is microseconds a tick, so only the machine stalls it that long, and one
+/// such stall trips the watchdog). `None` on a quiet machine.
+pub fn machine_was_busy(summary: &Value) -> Option<String> {
+    let ticks = summary["ticks"].as_f64().expect("ticks counted");
+    let canary = summary["platform_late_wakeups"].as_f64().expect("canary counted");
+    let period_us = 1e6 * summary["duration_s"].as_f64().expect("duration") / ticks;
+    let stall_us = summary["tick_jitter_us"]["max"].as_f64().unwrap_or(0.0);
+    (canary > 1e-3 * ticks || stall_us > 4.0 * period_us).then(|| {
+        format!("the machine was busy (the canary woke late {canary} times in {ticks} ticks; the plant's tick up to {stall_us:.0} us late)")
+    })
+}
+
 /// `hilbench rerun DIR --json`: the run reproduced bit for bit under its recorded timing,
 /// its summary's tracking figures identical to the live one's. Returns the rerun's report.
 pub fn assert_reruns_exactly(dir: &std::path::Path, live: &Value) -> Value {
