@@ -91,36 +91,3 @@ fn two_benches_on_one_network_do_not_cross_talk() {
         assert_same_tracking(&live, &sim(&["--controller", law, "--duration", "2"]), law);
     }
 }
-
-/// Any Zenoh client reads the live metrics: a separate session subscribes to
-/// `hil/<id>/metrics` (postcard) and `hil/<id>/metrics/json` and decodes both.
-#[test]
-fn live_metrics_reach_a_separate_session() {
-    use zenoh::Wait;
-    let router = Router::start("metrics");
-    let mut cfg = zenoh::Config::from_file(&router.client_config).unwrap();
-    cfg.insert_json5("mode", "\"client\"").unwrap();
-    let session = zenoh::open(cfg).wait().unwrap();
-    let bin = session.declare_subscriber("hil/metrics-id/metrics").wait().unwrap();
-    let json = session.declare_subscriber("hil/metrics-id/metrics/json").wait().unwrap();
-    let r = run("metrics-id", &["--clock", "lockstep", "--zenoh-config", &router.config_arg()], TIMEOUT);
-    assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
-    let summary = r.expect_summary();
-    let decoded: Vec<hil_common::wire::LiveMetrics> = std::iter::from_fn(|| bin.try_recv().ok().flatten())
-        .map(|s| hil_common::wire::decode(&s.payload().to_bytes()).expect("a valid metrics frame"))
-        .collect();
-    let as_json: Vec<serde_json::Value> = std::iter::from_fn(|| json.try_recv().ok().flatten())
-        .map(|s| serde_json::from_slice(&s.payload().to_bytes()).expect("json"))
-        .collect();
-    assert!(decoded.len() >= 2, "{} metrics messages", decoded.len());
-    assert_eq!(decoded.len(), as_json.len());
-    let last = decoded.last().unwrap();
-    assert_eq!(last.tick, 4000);
-    assert_eq!(
-        serde_json::json!(last.l2_true_rad_s),
-        summary["l2_true_rad_s"],
-        "the final metrics carry the summary's L2"
-    );
-    assert_eq!(as_json.last().unwrap()["l2_true_rad_s"], summary["l2_true_rad_s"]);
-    assert!(decoded.windows(2).all(|w| w[0].tick <= w[1].tick));
-}

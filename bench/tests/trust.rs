@@ -1,7 +1,10 @@
 //! A run is what it says it is (issue: one owner per run folder and role, clean stops
 //! on signals, bad input named). Each test reproduces what a careless or hostile user
 //! did: two runs in one folder, signals to the launcher and its process group, an
-//! impostor token, a second plant, a huge sweep, a full disk.
+//! impostor token, a second plant, a huge sweep, a full disk. And what a Zenoh session of
+//! one's own on a run's network sees (the live metrics) and may ask (a stop). (The tests
+//! that open Zenoh sessions of their own live in this file: each test file that does
+//! compiles and links Zenoh's client code again.)
 
 mod support;
 use std::process::{Command, Stdio};
@@ -541,4 +544,68 @@ fn a_forged_future_sample_ends_a_lockstep_trial_at_once_saying_why() {
     );
     assert_eq!(out.status.and_then(|s| s.code()), Some(3), "{}", out.stderr);
     assert!(put_at.elapsed() < Duration::from_secs(8), "ended {:?} after the forgery", put_at.elapsed());
+}
+
+/// Any Zenoh client reads the live metrics: a separate session subscribes to
+/// `hil/<id>/metrics` (postcard) and `hil/<id>/metrics/json` and decodes both.
+#[test]
+fn live_metrics_reach_a_separate_session() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let router = Router::start("metrics");
+    let mut cfg = zenoh::Config::from_file(&router.client_config).unwrap();
+    cfg.insert_json5("mode", "\"client\"").unwrap();
+    let session = zenoh::open(cfg).wait().unwrap();
+    let bin = session.declare_subscriber("hil/metrics-id/metrics").wait().unwrap();
+    let json = session.declare_subscriber("hil/metrics-id/metrics/json").wait().unwrap();
+    let r =
+        run("metrics-id", &["--clock", "lockstep", "--zenoh-config", &router.config_arg()], Duration::from_secs(120));
+    assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
+    let summary = r.expect_summary();
+    let decoded: Vec<hil_common::wire::LiveMetrics> = std::iter::from_fn(|| bin.try_recv().ok().flatten())
+        .map(|s| hil_common::wire::decode(&s.payload().to_bytes()).expect("a valid metrics frame"))
+        .collect();
+    let as_json: Vec<serde_json::Value> = std::iter::from_fn(|| json.try_recv().ok().flatten())
+        .map(|s| serde_json::from_slice(&s.payload().to_bytes()).expect("json"))
+        .collect();
+    assert!(decoded.len() >= 2, "{} metrics messages", decoded.len());
+    assert_eq!(decoded.len(), as_json.len());
+    let last = decoded.last().unwrap();
+    assert_eq!(last.tick, 4000);
+    assert_eq!(
+        serde_json::json!(last.l2_true_rad_s),
+        summary["l2_true_rad_s"],
+        "the final metrics carry the summary's L2"
+    );
+    assert_eq!(as_json.last().unwrap()["l2_true_rad_s"], summary["l2_true_rad_s"]);
+    assert!(decoded.windows(2).all(|w| w[0].tick <= w[1].tick));
+}
+
+/// What q / Ctrl-C on the dashboard does: a Stop on `hil/<id>/control`. The trial ends
+/// at the next tick, the run exits cleanly, and the recording is complete.
+#[test]
+fn a_stop_request_ends_the_run_with_a_complete_recording() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let router = Router::start("rec-stop-net");
+    let cfg = router.config_arg();
+    let session = zenoh::open(zenoh::Config::from_file(&router.client_config).unwrap()).wait().unwrap();
+    let control = session.declare_publisher("hil/rec-stop/control").wait().unwrap();
+    let runner = std::thread::spawn(move || {
+        run("rec-stop", &["--clock", "realtime", "--duration", "20", "--zenoh-config", &cfg], Duration::from_secs(60))
+    });
+    std::thread::sleep(Duration::from_millis(2500));
+    control.put(hil_common::wire::encode(&hil_common::wire::Control::Stop)).wait().unwrap();
+    let r = runner.join().unwrap();
+    assert!(r.status.is_some_and(|s| s.success()), "a stop is a clean end: {}", r.stderr);
+    let live = r.expect_summary();
+    assert_eq!(live["outcome"], "aborted: stopped");
+    assert!(live["ticks"].as_u64().unwrap() < 8000);
+    let out = Command::new(HILBENCH)
+        .args(["replay", "--json"])
+        .arg(run_dir_path("rec-stop").join("run.mcap"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("footer"), "the recording was finished");
+    let replayed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(replayed, live);
 }

@@ -34,6 +34,18 @@ fn dynamics(c: &mut Criterion) {
         c.bench_function(&format!("dynamics/{name}/forward"), |b| {
             b.iter(|| a.forward_dynamics(black_box(&q), black_box(&dq), black_box(&tau)))
         });
+        // the PD laws' model terms (eqs. 15, 18): M a + C w + g in three RNEA passes, and
+        // as they were computed before, M a + g and C w by their own functions (five)
+        let (acc, w) = (vec![0.7; n], vec![-0.4; n]);
+        c.bench_function(&format!("dynamics/{name}/M a + C w + g, three passes"), |b| {
+            b.iter(|| a.mass_coriolis_gravity(black_box(&q), black_box(&dq), black_box(&acc), black_box(&w)))
+        });
+        c.bench_function(&format!("dynamics/{name}/M a + C w + g, five passes"), |b| {
+            b.iter(|| {
+                let mg = a.inverse_dynamics(black_box(&q), &vec![0.0; n], black_box(&acc));
+                (mg, a.coriolis_times(black_box(&q), black_box(&dq), black_box(&w)))
+            })
+        });
     }
 }
 

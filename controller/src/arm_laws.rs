@@ -5,9 +5,10 @@
 //! Inputs: the law, Kv and Ki (one value per joint), the arm's model, and what the law
 //! sees at a tick (q, q', qd', qd'', z). Output: tau (N m), one value per joint.
 //! Viscous friction is compensated as for the two-link arm ([`crate::laws`]): B, the
-//! joints' `<dynamics damping>`, is added to C. The model's terms: M(q) a + g(q) =
-//! RNEA(q, 0, a), C(q, q') v by [`SerialArm::coriolis_times`] (the Christoffel C of
-//! eq. 8), so that on the paper's arm each law is the two-link law (tested).
+//! joints' `<dynamics damping>`, is added to C. The model's terms: inverse dynamics by
+//! the RNEA, M(q) a + C(q, q') w + g(q) by [`SerialArm::mass_coriolis_gravity`] (the
+//! Christoffel C of eq. 8), so that on the paper's arm each law is the two-link law
+//! (tested).
 
 use hil_common::joints::Joints;
 use hil_common::robot::{RobotError, SerialArm};
@@ -51,7 +52,6 @@ pub fn arm_torque(law: Law, gains: &ArmGains, arm: &SerialArm, x: &ArmLawInput) 
     let e = each(n, |i| x.qd_dot_rad_s[i] - x.dq_rad_s[i]);
     let kv_e = each(n, |i| gains.kv[i] * e[i]);
     let ki_z = each(n, |i| gains.ki[i] * x.z_rad[i]);
-    let zero = each(n, |_| 0.0);
     Ok(match law {
         // eq. (13): tau = M(q)[qd'' + Kv e + Ki z] + C'(q, q') q' + g(q)
         Law::InverseDynamics => {
@@ -64,15 +64,13 @@ pub fn arm_torque(law: Law, gains: &ArmGains, arm: &SerialArm, x: &ArmLawInput) 
             let lambda = each(n, |i| gains.ki[i] / gains.kv[i]);
             let a = each(n, |i| x.qd_ddot_rad_s2[i] + lambda[i] * e[i]);
             let w = each(n, |i| x.qd_dot_rad_s[i] + lambda[i] * x.z_rad[i]);
-            let mg = arm.inverse_dynamics(x.q_rad, &zero, &a)?;
-            let cw = arm.coriolis_times(x.q_rad, x.dq_rad_s, &w)?;
-            each(n, |i| mg[i] + cw[i] + b[i] * w[i] + kv_e[i] + ki_z[i])
+            let mcg = arm.mass_coriolis_gravity(x.q_rad, x.dq_rad_s, &a, &w)?;
+            each(n, |i| mcg[i] + b[i] * w[i] + kv_e[i] + ki_z[i])
         }
         // eq. (18): tau = M(q) qd'' + C'(q, q') qd' + g(q) + Kv e + Ki z
         Law::PdPlus => {
-            let mg = arm.inverse_dynamics(x.q_rad, &zero, x.qd_ddot_rad_s2)?;
-            let cw = arm.coriolis_times(x.q_rad, x.dq_rad_s, x.qd_dot_rad_s)?;
-            each(n, |i| mg[i] + cw[i] + b[i] * x.qd_dot_rad_s[i] + kv_e[i] + ki_z[i])
+            let mcg = arm.mass_coriolis_gravity(x.q_rad, x.dq_rad_s, x.qd_ddot_rad_s2, x.qd_dot_rad_s)?;
+            each(n, |i| mcg[i] + b[i] * x.qd_dot_rad_s[i] + kv_e[i] + ki_z[i])
         }
     })
 }

@@ -12,7 +12,9 @@
 //! - [`SerialArm::coriolis_times`]: C(q, q') v for any v, C of the Christoffel symbols
 //!   (the C of the paper's eqs. 7-8, with M' - 2C skew-symmetric), by polarisation of the
 //!   velocity term h(x) = C(q, x) x = RNEA(q, x, 0) - g(q): since C(q, x) y is symmetric
-//!   in x and y for that C, C(q, q') v = (h(q' + v) - h(q') - h(v)) / 2.
+//!   in x and y for that C, C(q, q') v = (h(q' + v) - h(q') - h(v)) / 2;
+//! - [`SerialArm::mass_coriolis_gravity`]: M(q) a + C(q, q') w + g(q), the terms of the PD
+//!   laws (eqs. 15, 18), by the same polarisation in three RNEA passes.
 //!
 //! Inputs are joint vectors of length n (rad, rad/s, rad/s^2, N m).
 
@@ -65,7 +67,7 @@ impl SerialArm {
         self.check("q", q_rad)?;
         self.check("q'", dq_rad_s)?;
         self.check("q''", ddq_rad_s2)?;
-        Ok(self.rnea_with(&self.xforms(q_rad), dq_rad_s, ddq_rad_s2))
+        Ok(self.rnea_with(&self.xforms(q_rad), dq_rad_s, ddq_rad_s2, 1.0))
     }
 
     /// X_i(q_i) of every joint (`q` of n <= [`MAX_JOINTS`] values: checked by the callers).
@@ -73,13 +75,14 @@ impl SerialArm {
         Joints::try_from_fn(self.dof(), |i| self.joint_xform(i, q[i])).unwrap_or_default()
     }
 
-    /// RNEA given the joints' transforms.
-    fn rnea_with(&self, xs: &Xforms, dq: &[f64], ddq: &[f64]) -> Joints<f64> {
+    /// RNEA given the joints' transforms, under `gravity_scale` times the arm's gravity:
+    /// M(q) q'' + C(q, q') q' + gravity_scale g(q) (the scale 1 exactly the arm's).
+    fn rnea_with(&self, xs: &Xforms, dq: &[f64], ddq: &[f64], gravity_scale: f64) -> Joints<f64> {
         let n = self.dof();
         let mut fs: Joints<Force> = Joints::splat(n, Force::zero()).unwrap_or_default();
         // gravity as the base accelerating upwards (Featherstone section 5.3)
         let mut v = Motion::zero();
-        let mut a = Motion { w: nalgebra::Vector3::zeros(), v: -self.gravity_m_s2 };
+        let mut a = Motion { w: nalgebra::Vector3::zeros(), v: -self.gravity_m_s2 * gravity_scale };
         for (i, x) in xs.iter().enumerate() {
             let body = &self.joints[i].body;
             v = x.motion_to_child(&v);
@@ -114,6 +117,30 @@ impl SerialArm {
         self.inverse_dynamics(q_rad, &zero, &zero)
     }
 
+    /// M(q) a + C(q, q') w + g(q) (N m), C of the Christoffel symbols, on one set of the
+    /// joints' transforms in three RNEA passes instead of five:
+    /// (RNEA_2(q, q' + w, 2 a) - RNEA_0(q, q', 0) - RNEA_0(q, w, 0)) / 2, RNEA_s being the
+    /// RNEA under s times gravity, RNEA_s(q, x, a) = M a + h(x) + s g with h(x) = C(q, x) x,
+    /// and h(q' + w) - h(q') - h(w) = 2 C(q, q') w (the polarisation of `coriolis_times`).
+    pub fn mass_coriolis_gravity(
+        &self,
+        q_rad: &[f64],
+        dq_rad_s: &[f64],
+        a_rad_s2: &[f64],
+        w_rad_s: &[f64],
+    ) -> Result<Joints<f64>, RobotError> {
+        self.check("q", q_rad)?;
+        self.check("q'", dq_rad_s)?;
+        self.check("a", a_rad_s2)?;
+        self.check("w", w_rad_s)?;
+        let (xs, zero) = (self.xforms(q_rad), self.zeros());
+        let sum = Joints::try_from_fn(self.dof(), |i| dq_rad_s[i] + w_rad_s[i]).unwrap_or_default();
+        let two_a = Joints::try_from_fn(self.dof(), |i| 2.0 * a_rad_s2[i]).unwrap_or_default();
+        let all = self.rnea_with(&xs, &sum, &two_a, 2.0);
+        let (h_dq, h_w) = (self.rnea_with(&xs, dq_rad_s, &zero, 0.0), self.rnea_with(&xs, w_rad_s, &zero, 0.0));
+        Ok(Joints::from_fn_like(&all, |i| 0.5 * (all[i] - h_dq[i] - h_w[i])))
+    }
+
     /// C(q, q') v (N m), C of the Christoffel symbols: (h(q' + v) - h(q') - h(v)) / 2 with
     /// h(x) = RNEA(q, x, 0) - g(q) = C(q, x) x.
     pub fn coriolis_times(&self, q_rad: &[f64], dq_rad_s: &[f64], v: &[f64]) -> Result<Joints<f64>, RobotError> {
@@ -140,7 +167,7 @@ impl SerialArm {
         self.check("q'", dq_rad_s)?;
         let zero = self.zeros();
         let xs = self.xforms(q_rad);
-        let g = self.rnea_with(&xs, &zero, &zero);
+        let g = self.rnea_with(&xs, &zero, &zero, 1.0);
         let mut p = Polarised { arm: self, xs, dq: dq_rad_s, g, h_dq: zero };
         p.h_dq = p.h(dq_rad_s);
         Ok(p)
@@ -185,7 +212,7 @@ impl SerialArm {
         self.check("q", q_rad)?;
         self.check("q'", dq_rad_s)?;
         let xs = self.xforms(q_rad);
-        Ok((self.crba_with(&xs), self.rnea_with(&xs, dq_rad_s, &self.zeros())))
+        Ok((self.crba_with(&xs), self.rnea_with(&xs, dq_rad_s, &self.zeros(), 1.0)))
     }
 
     /// q'' = M(q)^-1 (tau - C(q, q') q' - g(q)) (rad/s^2).
@@ -213,7 +240,7 @@ struct Polarised<'a> {
 impl Polarised<'_> {
     /// h(x) = RNEA(q, x, 0) - g(q) = C(q, x) x.
     fn h(&self, x: &[f64]) -> Joints<f64> {
-        self.arm.rnea_with(&self.xs, x, &self.arm.zeros()).zip_map(&self.g, |b, g| b - g)
+        self.arm.rnea_with(&self.xs, x, &self.arm.zeros(), 1.0).zip_map(&self.g, |b, g| b - g)
     }
 
     /// (h(q' + v) - h(q') - h(v)) / 2.
@@ -306,6 +333,31 @@ mod tests {
         for k in 0..7 {
             assert!((cq[k] - (b[k] - g[k])).abs() < 1e-12 * (1.0 + b[k].abs()), "{cq:?}");
         }
+    }
+
+    /// M(q) a + C(q, q') w + g(q) in three passes is M a + g and C w of their own
+    /// functions, on the Panda at configurations where every term matters.
+    #[test]
+    fn mass_coriolis_gravity_is_its_three_terms() {
+        let panda = SerialArm::from_urdf_file(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms/panda.urdf"),
+            None,
+            None,
+        )
+        .unwrap();
+        for k in 0..5 {
+            let f = |s: f64| -> Vec<f64> { (0..7).map(|j| ((j * 7 + k * 3) as f64 * s).sin() * 2.0).collect() };
+            let (q, dq, a, w) = (f(0.7), f(1.3), f(2.1), f(0.4));
+            let zero = vec![0.0; 7];
+            let got = panda.mass_coriolis_gravity(&q, &dq, &a, &w).unwrap();
+            let mg = panda.inverse_dynamics(&q, &zero, &a).unwrap();
+            let cw = panda.coriolis_times(&q, &dq, &w).unwrap();
+            for j in 0..7 {
+                let want = mg[j] + cw[j];
+                assert!((got[j] - want).abs() < 1e-11 * (1.0 + mg[j].abs() + cw[j].abs()), "{got:?} {mg:?} {cw:?}");
+            }
+        }
+        assert!(panda.mass_coriolis_gravity(&[0.0; 7], &[0.0; 7], &[0.0; 7], &[f64::NAN; 7]).is_err());
     }
 
     #[test]
