@@ -195,6 +195,15 @@ impl JointMatrix {
         Ok(JointMatrix { n: n as u8, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] })
     }
 
+    /// Sets a_ij and a_ji to `x` (i, j < n: the caller's loop bounds; unchecked against n,
+    /// for the composite-rigid-body algorithm's inner loop).
+    #[inline]
+    pub fn set_symmetric(&mut self, i: usize, j: usize, x: f64) {
+        debug_assert!(i < self.n() && j < self.n());
+        self.a[i][j] = x;
+        self.a[j][i] = x;
+    }
+
     /// Rows (= columns).
     pub fn n(&self) -> usize {
         usize::from(self.n)

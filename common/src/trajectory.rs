@@ -103,6 +103,12 @@ impl Sine {
     pub fn acceleration(&self, t_s: f64) -> f64 {
         self.amplitude_rad_s * self.w_rad_s() * (self.w_rad_s() * t_s + self.phase_rad).cos()
     }
+
+    /// (qd'_i(t), qd''_i(t)) from one sine and cosine of the phase.
+    pub fn velocity_and_acceleration(&self, t_s: f64) -> (f64, f64) {
+        let (s, c) = (self.w_rad_s() * t_s + self.phase_rad).sin_cos();
+        (self.amplitude_rad_s * s, self.amplitude_rad_s * self.w_rad_s() * c)
+    }
 }
 
 /// The desired motion of a trial: eq. (21) (the paper's two joints) or one [`Sine`] per
@@ -138,6 +144,18 @@ impl Motion {
         }
     }
 
+    /// (qd'(t), qd''(t)), what a controller needs at a tick: for sinusoids one sine and
+    /// cosine a joint, not two (eq. (21) as [`Motion::velocity`] and [`Motion::acceleration`]).
+    pub fn velocity_and_acceleration(&self, t_s: f64) -> (Joints<f64>, Joints<f64>) {
+        match self {
+            Motion::Eq21 => (self.velocity(t_s), self.acceleration(t_s)),
+            Motion::Sines(s) => {
+                let both = s.map(|j| j.velocity_and_acceleration(t_s));
+                (both.map(|(v, _)| v), both.map(|(_, a)| a))
+            }
+        }
+    }
+
     /// The largest |qd'_i| the motion can reach, per joint (eq. 21: over a 10-s trial).
     pub fn peak_velocity_rad_s(&self) -> Joints<f64> {
         match self {
@@ -150,6 +168,25 @@ impl Motion {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One sine and cosine a joint give what velocity and acceleration give apart.
+    #[test]
+    fn velocity_and_acceleration_together_are_each_alone() {
+        let s = Sine { amplitude_rad_s: 0.8, frequency_hz: 0.37, phase_rad: 0.9 };
+        let m = Motion::Sines([s, Sine { phase_rad: -2.0, ..s }, Sine { frequency_hz: 1.1, ..s }].into());
+        for k in 0..500 {
+            let t = f64::from(k) * 0.0137;
+            let (v, a) = m.velocity_and_acceleration(t);
+            let (v1, a1) = (m.velocity(t), m.acceleration(t));
+            for j in 0..3 {
+                assert!((v[j] - v1[j]).abs() <= 1e-15 && (a[j] - a1[j]).abs() <= 1e-14, "{t}: {v:?} {v1:?}");
+            }
+        }
+        assert_eq!(
+            Motion::Eq21.velocity_and_acceleration(0.3),
+            (Motion::Eq21.velocity(0.3), Motion::Eq21.acceleration(0.3))
+        );
+    }
 
     #[test]
     fn analytic_derivative_matches_central_difference() {

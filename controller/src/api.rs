@@ -110,7 +110,7 @@ impl<L: Law> Step for LawStep<L> {
             self.z = self.z.zip_map(&e_j, |z, e| z + e * dt_s);
         }
         let t_s = self.grid.t_ns(s.tick) as f64 / NS_PER_S;
-        let (qd, qdd) = (self.motion.velocity(t_s), self.motion.acceleration(t_s));
+        let (qd, qdd) = self.motion.velocity_and_acceleration(t_s);
         let x = LawTick {
             tick: s.tick,
             t_s,

@@ -151,7 +151,7 @@ impl<T: RealField + Copy> Controller<T> {
         let (qd_dot, qd_ddot) = match self.cfg.motion {
             Motion::Eq21 => (desired_velocity(t), desired_acceleration(t)),
             m => {
-                let (v, a) = (m.velocity(t_s), m.acceleration(t_s));
+                let (v, a) = m.velocity_and_acceleration(t_s);
                 (Vector2::new(c(v[0]), c(v[1])), Vector2::new(c(a[0]), c(a[1])))
             }
         };

@@ -188,13 +188,13 @@ impl SerialArm {
         }
         let mut m = JointMatrix::zeros(n).unwrap_or_default();
         for i in 0..n {
-            let mut f = ic[i].times(&Motion { w: Vector3::z(), v: Vector3::zeros() });
-            m[(i, i)] = f.n.z;
+            // F = Ic S, S = (z, 0): (Ic's rotational inertia's third column, -h x z)
+            let (c, h) = (&ic[i], &ic[i].h);
+            let mut f = Force { n: c.i_o.column(2).into_owned(), f: Vector3::new(-h.y, h.x, 0.0) };
+            m.set_symmetric(i, i, f.n.z);
             for j in (0..i).rev() {
                 f = xs[j + 1].force_to_parent(&f);
-                let mij = f.n.z;
-                m[(i, j)] = mij;
-                m[(j, i)] = mij;
+                m.set_symmetric(i, j, f.n.z);
             }
         }
         m
@@ -218,9 +218,15 @@ impl SerialArm {
     /// q'' = M(q)^-1 (tau - C(q, q') q' - g(q)) (rad/s^2).
     pub fn forward_dynamics(&self, q_rad: &[f64], dq_rad_s: &[f64], tau_nm: &[f64]) -> Result<Joints<f64>, RobotError> {
         self.check("tau", tau_nm)?;
-        let (m, b) = self.mass_and_bias(q_rad, dq_rad_s)?;
+        self.check("q", q_rad)?;
+        self.check("q'", dq_rad_s)?;
+        // M and the bias on one set of transforms, as `mass_and_bias` (not through it: the
+        // 8 x 8 matrix is then built where it is factored, not moved through a Result)
+        let xs = self.xforms(q_rad);
+        let b = self.rnea_with(&xs, dq_rad_s, &self.zeros(), 1.0);
         let rhs = Joints::try_from_fn(self.dof(), |i| tau_nm[i] - b[i]).unwrap_or_default();
-        let chol = m
+        let chol = self
+            .crba_with(&xs)
             .cholesky()
             .ok_or_else(|| RobotError::State("M(q) is not positive definite at this configuration".into()))?;
         Ok(chol.solve(&rhs))
