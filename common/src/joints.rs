@@ -294,7 +294,9 @@ impl Cholesky {
     }
 
     /// M^-1 = L^-T L^-1: the rows of X = L^-1 by forward substitution, then
-    /// (M^-1)_ij = sum_k X_ki X_kj, whole rows at a time (exactly symmetric).
+    /// (M^-1)_ij = sum_k X_ki X_kj over the k >= i, j where X is not zero (X is lower
+    /// triangular), each sum in the order of k, the lower triangle mirrored (exactly
+    /// symmetric).
     pub fn inverse(&self) -> JointMatrix {
         let (n, l) = (self.l.n(), &self.l.a);
         let mut x = [[0.0; MAX_JOINTS]; MAX_JOINTS];
@@ -311,11 +313,13 @@ impl Cholesky {
             x[i] = row.map(|r| r / d);
         }
         let mut inv = JointMatrix { n: self.l.n, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] };
-        for xk in &x[..n] {
-            for (row, xki) in inv.a.iter_mut().zip(xk) {
-                for (m, xkj) in row.iter_mut().zip(xk) {
-                    *m += xki * xkj;
+        for i in 0..n {
+            for j in 0..=i {
+                let mut s = 0.0;
+                for xk in &x[i..n] {
+                    s += xk[i] * xk[j];
                 }
+                inv.set_symmetric(i, j, s);
             }
         }
         inv

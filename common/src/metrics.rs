@@ -70,8 +70,9 @@ impl Tracking {
         self.motion.velocity(self.t_s(tick))
     }
 
-    /// The plant's true velocity at the sampling instant t_k.
-    pub fn record_true(&mut self, tick: u32, dq_true_rad_s: &[f64]) {
+    /// The plant's true velocity at the sampling instant t_k; returns the error it
+    /// recorded, qd'(t_k) - q'(t_k).
+    pub fn record_true(&mut self, tick: u32, dq_true_rad_s: &[f64]) -> Joints<f64> {
         let qd = self.desired(tick);
         let e = qd.zip_map(&Joints::from_slice(dq_true_rad_s).unwrap_or_default(), |d, v| d - v);
         self.sum_sq_true += sum_sq(&e);
@@ -80,6 +81,7 @@ impl Tracking {
             self.max_qd[i] = self.max_qd[i].max(qd[i].abs());
         }
         self.samples_true += 1;
+        e
     }
 
     /// The velocity error the controller saw at tick k (its estimate, its arithmetic).
@@ -435,7 +437,7 @@ mod tests {
         let mut m = Tracking::new(GRID, crate::trajectory::Motion::Eq21);
         for k in 0..=100 {
             let qd = desired_velocity(m.t_s(k));
-            m.record_true(k, &[qd[0], qd[1]]);
+            let _ = m.record_true(k, &[qd[0], qd[1]]);
         }
         let s = m.finish(100);
         assert_eq!(s.l2_true_rad_s, 0.0);

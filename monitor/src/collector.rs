@@ -224,10 +224,8 @@ impl Collector {
             let sat = Joints::from_fn_like(&st.q_rad, |i| st.saturated & (1 << i) != 0);
             self.tracking.record_interval(&sat, st.flags & flags::SAFE != 0);
         }
-        self.tracking.record_true(st.tick, &st.dq_rad_s);
+        let e = self.tracking.record_true(st.tick, &st.dq_rad_s);
         let t_s = self.tracking.t_s(st.tick);
-        let qd = self.tracking.desired(st.tick);
-        let e = qd.zip_map(&st.dq_rad_s, |d, v| d - v);
         if st.tick % self.record_stride == 0 {
             self.records.push(TickRecord {
                 tick: st.tick,
