@@ -46,8 +46,11 @@ fn a_restarted_controller_rearms_the_arm() {
     assert!(trips >= 1, "the arm went safe: {s}");
     // about 1 s (400 ticks) of the gap, and not the rest of the trial
     assert!((100..1200).contains(&safe), "{safe} safe ticks");
+    // the first controller answered for 2 s (800 ticks) and the second from its start to
+    // the end: at least as many again, though a busy machine can take seconds to start
+    // it and open its Zenoh session (2254 of 3200 seen in CI; 2400+ on a quiet one)
     let measured = s["samples_measured"].as_u64().unwrap();
-    assert!(measured > 2400, "both controllers answered: {measured} of 3200");
+    assert!(measured > 1600, "both controllers answered: {measured} of 3200");
 }
 
 /// Plant killed at 1.5 s: the controller and the monitor see its token vanish and exit
