@@ -268,6 +268,12 @@ mod tests {
         SerialArm::paper(None, None).unwrap()
     }
 
+    /// The Panda example's URDF (seven joints).
+    fn panda() -> SerialArm {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms/panda.urdf");
+        SerialArm::from_urdf_file(&path, None, None).unwrap()
+    }
+
     /// The paper's arm through its URDF has the closed form's M, C q' and g (section 4).
     #[test]
     fn the_paper_arm_from_its_urdf_has_the_closed_form_dynamics() {
@@ -315,12 +321,7 @@ mod tests {
         for k in 0..2 {
             assert!((c[k] - c_ref[k]).abs() < 1e-12 * (1.0 + c_ref[k].abs()), "{c:?} {c_ref}");
         }
-        let panda = SerialArm::from_urdf_file(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms/panda.urdf"),
-            None,
-            None,
-        )
-        .unwrap();
+        let panda = panda();
         let q: Vec<f64> = (0..7).map(|k| 0.3 * k as f64 - 0.8).collect();
         let dq: Vec<f64> = (0..7).map(|k| 1.0 - 0.25 * k as f64).collect();
         let x: Vec<f64> = (0..7).map(|k| (k as f64 * 1.7).sin()).collect();
@@ -345,12 +346,7 @@ mod tests {
     /// functions, on the Panda at configurations where every term matters.
     #[test]
     fn mass_coriolis_gravity_is_its_three_terms() {
-        let panda = SerialArm::from_urdf_file(
-            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms/panda.urdf"),
-            None,
-            None,
-        )
-        .unwrap();
+        let panda = panda();
         for k in 0..5 {
             let f = |s: f64| -> Vec<f64> { (0..7).map(|j| ((j * 7 + k * 3) as f64 * s).sin() * 2.0).collect() };
             let (q, dq, a, w) = (f(0.7), f(1.3), f(2.1), f(0.4));
