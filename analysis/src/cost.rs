@@ -96,7 +96,7 @@ fn velocity_cost(q: &DMatrix<f64>, n: usize) -> f64 {
 /// J (rad^2/s^2) of the loop at the constant delay `d_s`; None if it is not stable.
 pub fn constant_delay_cost(lp: &Loop, velocity: VelocitySource, d_s: f64, noise: &Noise) -> Option<f64> {
     let cl = lp.close(Delay::split(d_s, lp.h_s));
-    if !(crate::sampled::spectral_radius(&cl.f) < 1.0) {
+    if crate::margins::unstable(crate::sampled::spectral_radius(&cl.f)) {
         return None;
     }
     let nl = noisy(lp, &cl, velocity);

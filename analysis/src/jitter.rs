@@ -157,7 +157,7 @@ pub fn jitter_margin_s(lp: &Loop, cl: &ClosedLoop, unscaled: usize) -> f64 {
 /// The jitter margin at the constant delay `d_s` (0 when the loop is not stable there).
 pub fn jitter_margin_at(lp: &Loop, d_s: f64, unscaled: usize) -> f64 {
     let cl = lp.close(Delay::split(d_s, lp.h_s));
-    if !(crate::sampled::spectral_radius(&cl.f) < 1.0) {
+    if crate::margins::unstable(crate::sampled::spectral_radius(&cl.f)) {
         return 0.0;
     }
     jitter_margin_s(lp, &cl, unscaled)

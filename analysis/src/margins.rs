@@ -18,8 +18,8 @@ pub fn rho(lp: &Loop, d_s: f64) -> f64 {
     spectral_radius(&lp.close(Delay::split(d_s, lp.h_s)).f)
 }
 
-fn unstable(r: f64) -> bool {
-    !(r < 1.0)
+pub(crate) fn unstable(r: f64) -> bool {
+    r.is_nan() || r >= 1.0
 }
 
 /// The first delay in [from_s, max_s] at which the loop is not stable (None: stable

@@ -189,7 +189,7 @@ fn forge(keys: &BenchKeys, key: &str, bytes: &[u8], n: u64, rng: &mut Rng, put: 
         };
         send(keys.trace(), encode(&trace));
     }
-    if n % FORGED_CONTROL_EVERY == 0 {
+    if n.is_multiple_of(FORGED_CONTROL_EVERY) {
         send(keys.control(), encode(&Control::Stop));
         let done = RunEvent::Done {
             last_tick: 1,

@@ -53,7 +53,7 @@ fn a_foxglove_client_gets_every_tick_live_as_recorded() {
     // each role listens where the system says and connects to the roles before it; the
     // monitor's Foxglove server too (port 0), and it says where
     let (plant, plant_ep) = spawn_role("plant", id, &scenario, &[], &["--wait-start"]);
-    let (controller, ctl_ep) = spawn_role("controller", id, &scenario, &[plant_ep.clone()], &[]);
+    let (controller, ctl_ep) = spawn_role("controller", id, &scenario, std::slice::from_ref(&plant_ep), &[]);
     let connect = [plant_ep.clone(), ctl_ep.clone()];
     let (mut monitor, mon_ep) =
         spawn_role("monitor", id, &scenario, &connect, &["--out", out.to_str().unwrap(), "--foxglove", "127.0.0.1:0"]);

@@ -402,7 +402,7 @@ fn a_figure_that_cannot_be_written_does_not_lose_the_summary() {
     let out = dir.join("run");
     std::fs::create_dir_all(out.join("errors.png")).unwrap();
     let (mut plant, plant_ep) = spawn_role("plant", id, &scenario, &[], &[]);
-    let (mut controller, ctl_ep) = spawn_role("controller", id, &scenario, &[plant_ep.clone()], &[]);
+    let (mut controller, ctl_ep) = spawn_role("controller", id, &scenario, std::slice::from_ref(&plant_ep), &[]);
     // the launcher's way: it owns the folder (so the folder's own checks are not in the way)
     let (mut monitor, _) = spawn_role(
         "monitor",

@@ -16,6 +16,9 @@ use zenoh::Wait;
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 const TIMEOUT: Duration = Duration::from_secs(60);
 
+/// What a Zenoh subscriber heard: (key, payload).
+type Heard = std::sync::Arc<Mutex<Vec<(String, Vec<u8>)>>>;
+
 fn hilbench(args: &[&str]) -> std::process::Output {
     Command::new(HILBENCH).args(args).output().expect("hilbench runs")
 }
@@ -281,7 +284,8 @@ fn a_controller_token_that_never_answers_is_not_a_complete_trial() {
     std::fs::write(&scenario, "duration_s = 1.0\nclock = \"realtime\"\n").unwrap();
     let (mut plant, pp) = spawn_role("plant", id, &scenario, &[], &[]);
     let out = dir.join("run");
-    let (mut monitor, mp) = spawn_role("monitor", id, &scenario, &[pp.clone()], &["--out", out.to_str().unwrap()]);
+    let (mut monitor, mp) =
+        spawn_role("monitor", id, &scenario, std::slice::from_ref(&pp), &["--out", out.to_str().unwrap()]);
     let session = join(&[pp, mp]);
     // it hears everything (so the plant's publishers match) and answers nothing
     let _sub = session.declare_subscriber(format!("hil/{id}/**")).callback(|_| {}).wait().unwrap();
@@ -319,7 +323,8 @@ fn a_plant_token_without_a_plant_does_not_hold_the_others_forever() {
     let started = Instant::now();
     let (mut controller, cp) = spawn_role("controller", id, &scenario, &[], &[]);
     let run = dir.join("run");
-    let (mut monitor, mp) = spawn_role("monitor", id, &scenario, &[cp.clone()], &["--out", run.to_str().unwrap()]);
+    let (mut monitor, mp) =
+        spawn_role("monitor", id, &scenario, std::slice::from_ref(&cp), &["--out", run.to_str().unwrap()]);
     // the test's session joins both (it listens on nothing: it connects to them)
     let link = join(&[cp, mp]);
     let _sub2 = link.declare_subscriber(format!("hil/{id}/**")).callback(|_| {}).wait().unwrap();
@@ -445,7 +450,7 @@ fn a_flood_pushes_out_no_genuine_message() {
     let run = start("flooded", &trial);
     let eps: Vec<String> = run.endpoints().values().filter_map(|v| v.as_str().map(str::to_owned)).collect();
     let session = join(&eps);
-    let heard: std::sync::Arc<Mutex<Vec<(String, Vec<u8>)>>> = Default::default();
+    let heard: Heard = Default::default();
     let h = heard.clone();
     let _sub = session
         .declare_subscriber("hil/flooded/**")

@@ -98,7 +98,7 @@ impl<T: Copy + Default, const N: usize> From<[T; N]> for Joints<T> {
 
 impl<T: Copy + Default + nalgebra::Scalar> From<nalgebra::Vector2<T>> for Joints<T> {
     fn from(x: nalgebra::Vector2<T>) -> Self {
-        Joints::from([x[0].clone(), x[1].clone()])
+        Joints::from([x[0], x[1]])
     }
 }
 
@@ -230,7 +230,7 @@ impl JointMatrix {
             for k in 0..j {
                 d -= l.a[j][k] * l.a[j][k];
             }
-            if !(d > 0.0) {
+            if d.is_nan() || d <= 0.0 {
                 return None;
             }
             let ljj = d.sqrt();

@@ -88,8 +88,8 @@ impl Tracking {
     pub fn record_measured(&mut self, error_rad_s: &[f64]) {
         let sq = sum_sq(error_rad_s);
         self.sum_sq_measured_fixed = self.sum_sq_measured_fixed.saturating_add(to_fixed(sq));
-        for i in 0..error_rad_s.len().min(self.max_abs_measured.len()) {
-            self.max_abs_measured[i] = self.max_abs_measured[i].max(error_rad_s[i].abs());
+        for (max, e) in self.max_abs_measured.iter_mut().zip(error_rad_s) {
+            *max = max.max(e.abs());
         }
         self.samples_measured += 1;
     }
@@ -388,6 +388,9 @@ fn rad_s_or_not_measured(x: f64) -> String {
     if x.is_nan() { "not measured".to_owned() } else { format!("{x:.6} rad/s") }
 }
 
+/// Ticks of the windowed L2 of the live metrics: the last second at h = 2.5 ms.
+pub const WINDOW_TICKS: usize = 400;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -445,6 +448,3 @@ mod tests {
         assert_eq!(s.max_error_pct, [0.0, 0.0]);
     }
 }
-
-/// Ticks of the windowed L2 of the live metrics: the last second at h = 2.5 ms.
-pub const WINDOW_TICKS: usize = 400;

@@ -191,18 +191,12 @@ pub const DEFAULT_COULOMB_NM: [f64; 2] = [7.17, 1.734];
 /// Treat them as a literature assumption.
 pub const DEFAULT_ENCODER_COUNTS: [i64; 2] = [1_024_000, 655_360];
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensorSection {
     /// Counts per revolution per joint; all 0 turns quantization off. Default: the
     /// paper's arm's ([`DEFAULT_ENCODER_COUNTS`]); a URDF arm's, [`URDF_ENCODER_COUNTS`].
     pub encoder_counts: Joints<i64>,
-}
-
-impl Default for SensorSection {
-    fn default() -> Self {
-        SensorSection { encoder_counts: Joints::default() }
-    }
 }
 
 impl SensorSection {
@@ -215,19 +209,13 @@ impl SensorSection {
 /// Motor capabilities: 200 N m and 15 N m (section 4).
 pub const PAPER_TORQUE_LIMIT_NM: [f64; 2] = [200.0, 15.0];
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ActuatorSection {
     /// Torque saturation per joint (N m). A URDF arm: each joint's `<limit effort>`.
     pub torque_limit_nm: Joints<f64>,
     /// DAC resolution in bits over +-limit; 0 = no DAC quantization.
     pub dac_bits: u32,
-}
-
-impl Default for ActuatorSection {
-    fn default() -> Self {
-        ActuatorSection { torque_limit_nm: Joints::default(), dac_bits: 0 }
-    }
 }
 
 /// RK4 substeps per tick (assumption: 0.25 ms steps resolve the arm's dynamics).
@@ -526,7 +514,7 @@ impl Scenario {
                 format!("must be in 10000..=1000000000 ns, got {}", t.tick_ns),
             ));
         }
-        if !SUBSTEPS_RANGE.contains(&t.substeps) || t.tick_ns % u64::from(t.substeps) != 0 {
+        if !SUBSTEPS_RANGE.contains(&t.substeps) || !t.tick_ns.is_multiple_of(u64::from(t.substeps)) {
             return Err(ScenarioError::invalid(
                 "timing.substeps",
                 format!("must be in 1..=1000 and divide timing.tick_ns = {}, got {}", t.tick_ns, t.substeps),
@@ -722,9 +710,12 @@ mod tests {
         assert!(e.contains("substepz"), "{e}");
     }
 
+    /// A field's name and a change that makes it invalid.
+    type BadValue = (&'static str, Box<dyn Fn(&mut Scenario)>);
+
     #[test]
     fn bad_values_name_their_field() {
-        let cases: Vec<(&str, Box<dyn Fn(&mut Scenario)>)> = vec![
+        let cases: Vec<BadValue> = vec![
             ("duration_s", Box::new(|s| s.duration_s = -1.0)),
             ("timing.substeps", Box::new(|s| s.timing.substeps = 7)),
             ("controller.kv[1]", Box::new(|s| s.controller.kv = Some([1.0, -2.0].into()))),

@@ -226,7 +226,7 @@ impl Collector {
         }
         let e = self.tracking.record_true(st.tick, &st.dq_rad_s);
         let t_s = self.tracking.t_s(st.tick);
-        if st.tick % self.record_stride == 0 {
+        if st.tick.is_multiple_of(self.record_stride) {
             self.records.push(TickRecord {
                 tick: st.tick,
                 t_s,

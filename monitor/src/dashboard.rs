@@ -23,6 +23,9 @@ pub const WINDOW_S: f64 = 2.0;
 /// Characters of a full-scale torque bar.
 const TORQUE_BAR: usize = 12;
 /// A joint's colour in the charts.
+/// A chart's series: its name, its points (t, value) and its colour.
+type Series<'a> = (&'a str, &'a VecDeque<(f64, f64)>, Color);
+
 fn joint_color(j: usize) -> Color {
     [
         Color::Cyan,
@@ -148,10 +151,10 @@ impl Dashboard {
             .split(rows[1]);
         let names: Vec<(String, String, String)> =
             (1..=self.error.len()).map(|j| (format!("joint {j}"), format!("qd'{j}"), format!("q'{j}"))).collect();
-        let errors: Vec<(&str, &VecDeque<(f64, f64)>, Color)> =
+        let errors: Vec<Series> =
             (0..self.error.len()).map(|j| (names[j].0.as_str(), &self.error[j], joint_color(j))).collect();
         self.chart(f, top[0], "velocity error (rad/s)", &errors);
-        let velocities: Vec<(&str, &VecDeque<(f64, f64)>, Color)> = (0..self.error.len())
+        let velocities: Vec<Series> = (0..self.error.len())
             .flat_map(|j| {
                 let dim = if j % 2 == 0 { Color::Gray } else { Color::DarkGray };
                 [(names[j].1.as_str(), &self.desired[j], dim), (names[j].2.as_str(), &self.measured[j], joint_color(j))]
@@ -247,7 +250,7 @@ impl Dashboard {
         f.render_widget(Paragraph::new(counters).block(Block::bordered().title("links and faults")), area);
     }
 
-    fn chart(&self, f: &mut Frame, area: Rect, title: &str, series: &[(&str, &VecDeque<(f64, f64)>, Color)]) {
+    fn chart(&self, f: &mut Frame, area: Rect, title: &str, series: &[Series]) {
         let data: Vec<Vec<(f64, f64)>> = series.iter().map(|(_, q, _)| q.iter().copied().collect()).collect();
         let lim = data.iter().flatten().fold(1e-3f64, |m, p| m.max(p.1.abs())) * 1.1;
         let datasets: Vec<Dataset> = series

@@ -458,7 +458,7 @@ impl Board {
             self.flags |= flags::SATURATED;
         }
         self.saturated = saturated;
-        self.tick = self.tick + 1;
+        self.tick += 1;
         IntervalReport { saturated, safe: self.safe, tripped, diverged: self.diverged }
     }
 }
@@ -544,7 +544,7 @@ mod tests {
         cfg.initial = JointState { q_rad: [13_170.0, 0.0].into(), dq_rad_s: [100.0, 0.0].into() };
         cfg.coulomb = Coulomb { fc_nm: [0.0; 2].into(), fs_nm: [0.0; 2].into(), vs_rad_s: cfg.coulomb.vs_rad_s };
         let mut b = Board::new(cfg);
-        let diverged = (0..400).map(|_| b.advance().diverged).any(|d| d);
+        let diverged = (0..400).any(|_| b.advance().diverged);
         assert!(diverged && b.is_safe());
         assert!(b.state().q_rad[0] < 13_177.0, "held at its last state inside the range");
     }

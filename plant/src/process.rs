@@ -436,10 +436,10 @@ fn realtime(
         .ok();
     // after the canary is started: a thread inherits its creator's policy, and the
     // canary must stay an ordinary thread to measure the platform
-    if fifo_priority > 0 {
-        if let Err(e) = raise_this_thread(fifo_priority) {
-            report!("plant: the tick thread stays on the ordinary scheduler: SCHED_FIFO {fifo_priority} refused ({e})");
-        }
+    if fifo_priority > 0
+        && let Err(e) = raise_this_thread(fifo_priority)
+    {
+        report!("plant: the tick thread stays on the ordinary scheduler: SCHED_FIFO {fifo_priority} refused ({e})");
     }
     let r = realtime_ticks(s, board, net, io, c, t0);
     if let Some(canary) = canary {

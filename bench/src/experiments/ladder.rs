@@ -22,6 +22,9 @@ use hil_common::session::ZenohProfile;
 use hil_common::time::{sleep_until, tighten_timer_slack};
 use hil_monitor::collector::Record;
 use serde::Serialize;
+
+/// Which of a rung's round-trip tails a series draws.
+type RungTail = fn(&Rung) -> &Tail;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -324,7 +327,7 @@ where
         .label_style((FAMILY, 13))
         .axis_desc_style((FAMILY, 14))
         .draw()?;
-    let series: [(&str, fn(&Rung) -> &Tail); 3] =
+    let series: [(&str, RungTail); 3] =
         [("TCP floor", |r| &r.tcp_floor_us), ("raw Zenoh", |r| &r.raw_zenoh_us), ("bench loop", |r| &r.bench_us)];
     for (i, (name, of)) in series.iter().enumerate() {
         let color = PALETTE[i];

@@ -115,7 +115,7 @@ impl Recorded {
         let (horizon, partial) = match ended {
             Some(t) => (t, None),
             None => {
-                let gap = (inputs.len() < by_n.len()).then(|| inputs.len());
+                let gap = (inputs.len() < by_n.len()).then_some(inputs.len());
                 // status k left after every input the board took before tick k; a gap
                 // in the inputs leaves whole only the ticks before the input missing
                 let (limit, why) = match gap {
@@ -285,21 +285,22 @@ pub fn rerun(
                         None => records.push(Record::Trace(tr)),
                     }
                 }
-                if let Some(t) = recorded_tau.get(&j) {
-                    if same_controller && bits(t) != bits(&out.command.tau_nm) {
-                        first.get_or_insert(Difference {
-                            tick: j,
-                            what: COMMAND_DIFFERS.into(),
-                            recorded: format!("{t:?}"),
-                            rerun: format!("{:?}", out.command.tau_nm),
-                        });
-                    }
+                if let Some(t) = recorded_tau.get(&j)
+                    && same_controller
+                    && bits(t) != bits(&out.command.tau_nm)
+                {
+                    first.get_or_insert(Difference {
+                        tick: j,
+                        what: COMMAND_DIFFERS.into(),
+                        recorded: format!("{t:?}"),
+                        rerun: format!("{:?}", out.command.tau_nm),
+                    });
                 }
             }
-        } else if commands == Commands::Recorded {
-            if let Some(tr) = rec.traces.get(&j) {
-                records.push(Record::Trace(*tr));
-            }
+        } else if commands == Commands::Recorded
+            && let Some(tr) = rec.traces.get(&j)
+        {
+            records.push(Record::Trace(*tr));
         }
         let recorded = rec.statuses.get(&j);
         let (lateness, rtt, injected) = recorded.map_or((0, 0, 0), |r| (r.lateness_ns, r.rtt_ns, r.injected_ns));
@@ -358,15 +359,17 @@ pub fn rerun(
     let board_rejected = board.rejected;
     counters.commands_rejected =
         recorded_rejected - base_board_rejected.unwrap_or(board_rejected).min(recorded_rejected) + board_rejected;
-    if let Some((r, _)) = &rec.end {
-        if *r != reason && first.is_none() && same_controller {
-            first = Some(Difference {
-                tick: j,
-                what: "end of the trial".into(),
-                recorded: r.describe().into(),
-                rerun: reason.describe().into(),
-            });
-        }
+    if let Some((r, _)) = &rec.end
+        && *r != reason
+        && first.is_none()
+        && same_controller
+    {
+        first = Some(Difference {
+            tick: j,
+            what: "end of the trial".into(),
+            recorded: r.describe().into(),
+            rerun: reason.describe().into(),
+        });
     }
     board.end_inputs();
     records.extend(board.drain_inputs().map(Record::Input));

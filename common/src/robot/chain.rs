@@ -151,7 +151,7 @@ impl SerialArm {
         // each joint must move some inertia about its axis, or M(q) is singular
         let m = arm.mass_matrix(&vec![0.0; arm.dof()]);
         for (k, j) in arm.joints.iter().enumerate() {
-            if !(m[(k, k)] > 0.0) {
+            if m[(k, k)].is_nan() || m[(k, k)] <= 0.0 {
                 return Err(err(
                     format!("<joint name=\"{}\">", j.name),
                     "moves no inertia about its axis (the links after it have no <inertial>, or all on the axis)"

@@ -187,7 +187,7 @@ impl Reader<'_> {
             None => Vector3::x(),
         };
         let norm = axis.norm();
-        if kind != JointKind::Fixed && !(norm > 1e-9) {
+        if kind != JointKind::Fixed && (norm.is_nan() || norm <= 1e-9) {
             return Err(self.err(&at, "axis of zero length"));
         }
         let axis = if norm > 0.0 { axis / norm } else { axis };

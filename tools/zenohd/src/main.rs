@@ -316,25 +316,5 @@ fn test_default_features() {
 #[test]
 #[cfg(not(feature = "default"))]
 fn test_no_default_features() {
-    assert_eq!(
-        zenoh::FEATURES,
-        concat!(
-            // " zenoh/auth_pubkey",
-            // " zenoh/auth_usrpwd",
-            // " zenoh/shared-memory",
-            // " zenoh/stats",
-            // " zenoh/transport_multilink",
-            // " zenoh/transport_quic",
-            // " zenoh/transport_serial",
-            // " zenoh/transport_unixpipe",
-            // " zenoh/transport_tcp",
-            // " zenoh/transport_tls",
-            // " zenoh/transport_udp",
-            // " zenoh/transport_unixsock-stream",
-            // " zenoh/transport_ws",
-            // " zenoh/transport_vsock",
-            " zenoh/unstable",
-            // " zenoh/default",
-        )
-    );
+    assert_eq!(zenoh::FEATURES, " zenoh/unstable");
 }
