@@ -10,7 +10,9 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 mod arm_section;
-pub use arm_section::{ArmSection, MotionKind, MotionSection, URDF_ENCODER_COUNTS, gain_rule_bandwidth_rad_s};
+pub use arm_section::{
+    ArmSection, MotionKind, MotionSection, URDF_ENCODER_COUNTS, URDF_START_CLEARANCE, gain_rule_bandwidth_rad_s,
+};
 
 /// The three velocity controllers of section 3.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
@@ -604,7 +606,8 @@ impl Scenario {
                 "f32 is for the paper's arm (its closed-form model); a URDF arm's controller computes in f64",
             ));
         }
-        self.motion.validate(&self.arm)
+        self.motion.validate(&self.arm)?;
+        self.validate_positions()
     }
 
     /// Friction, sensors, actuators, the initial state and the links.
@@ -671,6 +674,7 @@ impl Scenario {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::trajectory::Motion;
 
     #[test]
     fn defaults_are_the_paper_and_valid() {
@@ -708,6 +712,27 @@ mod tests {
     fn unknown_key_is_named() {
         let e = Scenario::from_toml_str("[timing]\nsubstepz = 3\n", "f.toml").unwrap_err().to_string();
         assert!(e.contains("substepz"), "{e}");
+    }
+
+    /// A URDF arm starts where its desired motion stays within every joint's limits, a
+    /// twentieth of each range clear: at 0 where that holds (UR5: +-2 pi), else as near
+    /// 0 as it holds (the Panda's joints 4, in [-3.0718, -0.0698] rad, and 6, in
+    /// [-0.0175, 3.7525]); and the example validates.
+    #[test]
+    fn a_urdf_arm_starts_within_its_joint_limits() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms");
+        let ur5 = Scenario::default().with_arm(root.join("ur5.urdf").to_str().unwrap(), None).unwrap();
+        assert!(ur5.initial.q_rad.iter().all(|q| *q == 0.0), "{:?}", ur5.initial.q_rad);
+        let panda = Scenario::default().with_arm(root.join("panda.urdf").to_str().unwrap(), None).unwrap();
+        let q = &panda.initial.q_rad;
+        assert!(q.iter().enumerate().all(|(i, q)| (i == 3 || i == 5) != (*q == 0.0)), "{q:?}");
+        let Motion::Sines(s) = panda.motion.motion() else { panic!("a URDF arm's motion is sines") };
+        let clear = |range: f64| range * URDF_START_CLEARANCE;
+        let (_, hi) = s[3].position_range(q[3], 2.0);
+        assert!((hi - (-0.0698 - clear(3.0718 - 0.0698))).abs() < 1e-12, "joint 4 up to {hi}");
+        let (lo, _) = s[5].position_range(q[5], 2.0);
+        assert!((lo - (-0.0175 + clear(3.7525 + 0.0175))).abs() < 1e-12, "joint 6 from {lo}");
+        panda.validate().unwrap();
     }
 
     /// A field's name and a change that makes it invalid.

@@ -104,6 +104,27 @@ impl Sine {
         self.amplitude_rad_s * self.w_rad_s() * (self.w_rad_s() * t_s + self.phase_rad).cos()
     }
 
+    /// The least and the greatest position over t in [0, t_end_s] (rad) of the joint
+    /// starting at `q0_rad`: q(t) = q0 + (A / w) (cos phi - cos(w t + phi)), w = 2 pi f
+    /// (q0 + A sin(phi) t when f = 0).
+    pub fn position_range(&self, q0_rad: f64, t_end_s: f64) -> (f64, f64) {
+        let (a, w, phi) = (self.amplitude_rad_s, self.w_rad_s(), self.phase_rad);
+        if w == 0.0 {
+            let end = q0_rad + a * phi.sin() * t_end_s;
+            return (q0_rad.min(end), q0_rad.max(end));
+        }
+        // cos over the phases [phi, phi + w t_end]: 1 at a multiple of 2 pi inside, -1 at
+        // an odd multiple of pi, else at an end
+        let (th0, th1) = (phi, phi + w * t_end_s);
+        let tau = std::f64::consts::TAU;
+        let reaches = |at: f64| (((th0 - at) / tau).ceil() * tau + at) <= th1;
+        let (c0, c1) = (th0.cos(), th1.cos());
+        let c_max = if reaches(0.0) { 1.0 } else { c0.max(c1) };
+        let c_min = if reaches(std::f64::consts::PI) { -1.0 } else { c0.min(c1) };
+        let (p, q) = (q0_rad + a / w * (c0 - c_max), q0_rad + a / w * (c0 - c_min));
+        (p.min(q), p.max(q))
+    }
+
     /// (qd'_i(t), qd''_i(t)) from one sine and cosine of the phase.
     pub fn velocity_and_acceleration(&self, t_s: f64) -> (f64, f64) {
         let (s, c) = (self.w_rad_s() * t_s + self.phase_rad).sin_cos();
@@ -173,6 +194,22 @@ mod tests {
     #[test]
     fn velocity_and_acceleration_together_are_each_alone() {
         let s = Sine { amplitude_rad_s: 0.8, frequency_hz: 0.37, phase_rad: 0.9 };
+        // the position's range is the integral's, sampled finely
+        for (sine, q0, t_end) in [
+            (s, 0.3, 10.0),
+            (s, -1.0, 0.4),
+            (Sine { amplitude_rad_s: -1.3, frequency_hz: 0.5, phase_rad: -2.0 }, 0.0, 1.7),
+            (Sine { amplitude_rad_s: 0.5, frequency_hz: 0.0, phase_rad: -0.4 }, 2.0, 3.0),
+        ] {
+            let (lo, hi) = sine.position_range(q0, t_end);
+            let (mut q, mut q_lo, mut q_hi, dt) = (q0, q0, q0, t_end / 200_000.0);
+            for k in 0..200_000 {
+                // the midpoint rule: exact to dt^2
+                q += sine.velocity((k as f64 + 0.5) * dt) * dt;
+                (q_lo, q_hi) = (q_lo.min(q), q_hi.max(q));
+            }
+            assert!((lo - q_lo).abs() < 1e-6 && (hi - q_hi).abs() < 1e-6, "{sine:?}: {lo} {hi} against {q_lo} {q_hi}");
+        }
         let m = Motion::Sines([s, Sine { phase_rad: -2.0, ..s }, Sine { frequency_hz: 1.1, ..s }].into());
         for k in 0..500 {
             let t = f64::from(k) * 0.0137;

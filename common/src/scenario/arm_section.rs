@@ -34,6 +34,8 @@ pub struct UrdfFacts {
     pub effort_nm: Joints<f64>,
     pub velocity_rad_s: Joints<f64>,
     pub friction_nm: Joints<f64>,
+    /// `<limit lower upper>` (rad); (-inf, inf) for a joint without `<limit>`.
+    pub position_rad: Joints<(f64, f64)>,
 }
 
 /// `[arm]`: the paper's arm (its parameters, Table 1 by default), or `urdf = "FILE"`
@@ -175,6 +177,10 @@ impl ArmSection {
             effort_nm: per_joint(&|j| j.limits.map_or(f64::NAN, |l| l.effort_nm))?,
             velocity_rad_s: per_joint(&|j| j.limits.map_or(f64::NAN, |l| l.velocity_rad_s))?,
             friction_nm: per_joint(&|j| j.friction_nm)?,
+            position_rad: Joints::try_from_fn(n, |i| {
+                arm.joints[i].limits.map_or((f64::NEG_INFINITY, f64::INFINITY), |l| (l.lower_rad, l.upper_rad))
+            })
+            .map_err(too_many)?,
         });
         Ok(Some(arm))
     }
@@ -231,6 +237,66 @@ impl MotionSection {
         }
         Ok(())
     }
+}
+
+impl Scenario {
+    /// A URDF arm's initial position and desired motion within each joint's `<limit
+    /// lower upper>` over the trial (a real arm cannot start or be asked to go beyond its
+    /// range).
+    pub(super) fn validate_positions(&self) -> Result<(), ScenarioError> {
+        let Some(f) = &self.arm.facts else { return Ok(()) };
+        let q0 = &self.initial.q_rad;
+        let sines = match self.motion.motion() {
+            Motion::Sines(s) => Some(s),
+            Motion::Eq21 => None,
+        };
+        for (i, &(lower, upper)) in f.position_rad.iter().enumerate() {
+            let (Some(&q), Some(name)) = (q0.get(i), f.joint_names.get(i)) else { continue };
+            let range = format!("joint {} ({name})'s limits [{lower}, {upper}] rad (its URDF <limit>)", i + 1);
+            if !(lower <= q && q <= upper) {
+                return Err(ScenarioError::invalid(format!("initial.q_rad[{i}]"), format!("{q} is outside {range}")));
+            }
+            let Some(s) = sines.as_ref().and_then(|s| s.get(i)) else { continue };
+            let (lo, hi) = s.position_range(q, self.duration_s);
+            if lo < lower || hi > upper {
+                return Err(ScenarioError::invalid(
+                    format!("motion.amplitude_rad_s[{i}]"),
+                    format!(
+                        "the desired motion from initial.q_rad[{i}] = {q} sweeps [{lo:.4}, {hi:.4}] rad in {} s, \
+                         outside {range}: a smaller amplitude, a higher frequency or another initial.q_rad",
+                        self.duration_s
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Share of a joint's range kept clear at each end by a URDF arm's default start.
+pub const URDF_START_CLEARANCE: f64 = 0.05;
+
+/// A URDF arm's default initial position: per joint, the position nearest the URDF's
+/// zero at which the desired motion's swing (over a whole period) stays within the
+/// joint's `<limit lower upper>` less [`URDF_START_CLEARANCE`] of the range at each end
+/// (0 for a joint without limits; the swing centred if it is wider than that). None if
+/// the motion's joints are not the arm's.
+fn centred_start(limits: &Joints<(f64, f64)>, motion: &Motion) -> Option<Joints<f64>> {
+    let Motion::Sines(sines) = motion else { return None };
+    if sines.len() != limits.len() {
+        return None;
+    }
+    Some(Joints::from_fn_like(sines, |i| {
+        let ((lower, upper), s) = (limits[i], sines[i]);
+        let period_s = if s.frequency_hz > 0.0 { 1.0 / s.frequency_hz } else { 0.0 };
+        let (lo, hi) = s.position_range(0.0, period_s);
+        if !(lower.is_finite() && upper.is_finite()) {
+            return 0.0;
+        }
+        let clear = URDF_START_CLEARANCE * (upper - lower);
+        let (from, to) = (lower + clear - lo, upper - clear - hi);
+        if from <= to { 0.0_f64.clamp(from, to) } else { (from + to) / 2.0 }
+    }))
 }
 
 /// Configurations sampled along the desired motion for [`pd_inertia_along`].
@@ -363,7 +429,6 @@ impl Scenario {
                 Some(_) => Joints::splat(n, URDF_ENCODER_COUNTS).unwrap_or_default(),
             };
         }
-        fill(&mut self.initial.q_rad, zeros);
         fill(&mut self.initial.dq_rad_s, zeros);
         let m = &mut self.motion;
         let kind = *m.kind.get_or_insert(if facts.is_none() { MotionKind::Eq21 } else { MotionKind::Sines });
@@ -392,6 +457,13 @@ impl Scenario {
                 fill(&mut m.phase_rad, zeros);
             }
         }
+        let home = match &facts {
+            Some(f) if self.motion.kind == Some(MotionKind::Sines) => {
+                centred_start(&f.position_rad, &self.motion.motion()).unwrap_or(zeros)
+            }
+            _ => zeros,
+        };
+        fill(&mut self.initial.q_rad, home);
         // every array one value per joint, before the motion is walked
         self.validate_joints()?;
         if let Some(arm) = arm {
