@@ -84,6 +84,28 @@ pub struct Collector {
     inputs_ended: bool,
     /// What the controller was when it was not the bench's own ([`Summary`]).
     pub controller_command: Option<String>,
+    /// A URDF arm's joints' position limits (URDF `<limit lower upper>`, rad) and how far
+    /// the arm went past them: the plant does not stop a joint at its limit (a real arm
+    /// would), so a trial that drove one past it says so.
+    limits: Vec<JointRange>,
+}
+
+/// One joint's position limits and the ticks its position was outside them.
+#[derive(Debug, Clone)]
+struct JointRange {
+    name: String,
+    lower_rad: f64,
+    upper_rad: f64,
+    ticks_outside: u64,
+    first_tick: u32,
+    /// The position farthest past the range (rad).
+    farthest_rad: f64,
+}
+
+impl JointRange {
+    fn overshoot(&self, q: f64) -> f64 {
+        (self.lower_rad - q).max(q - self.upper_rad)
+    }
 }
 
 impl Collector {
@@ -131,6 +153,20 @@ impl Collector {
             traced: Vec::new(),
             inputs_ended: false,
             controller_command: None,
+            limits: s
+                .arm
+                .facts
+                .iter()
+                .flat_map(|f| f.joint_names.iter().zip(f.position_rad.iter()))
+                .map(|(name, &(lower_rad, upper_rad))| JointRange {
+                    name: name.clone(),
+                    lower_rad,
+                    upper_rad,
+                    ticks_outside: 0,
+                    first_tick: 0,
+                    farthest_rad: 0.0,
+                })
+                .collect(),
         }
     }
 
@@ -223,6 +259,18 @@ impl Collector {
         if st.tick > 0 {
             let sat = Joints::from_fn_like(&st.q_rad, |i| st.saturated & (1 << i) != 0);
             self.tracking.record_interval(&sat, st.flags & flags::SAFE != 0);
+        }
+        for (r, &q) in self.limits.iter_mut().zip(st.q_rad.iter()) {
+            let past = r.overshoot(q);
+            if past > 0.0 {
+                if r.ticks_outside == 0 || past > r.overshoot(r.farthest_rad) {
+                    r.farthest_rad = q;
+                }
+                if r.ticks_outside == 0 {
+                    r.first_tick = st.tick;
+                }
+                r.ticks_outside += 1;
+            }
         }
         let e = self.tracking.record_true(st.tick, &st.dq_rad_s);
         let t_s = self.tracking.t_s(st.tick);
@@ -364,6 +412,19 @@ impl Collector {
             why.push(format!(
                 "{missing} statuses never reached the monitor: the tracking figures are over the {} ticks recorded",
                 t.samples_true
+            ));
+        }
+        for (i, r) in self.limits.iter().enumerate().filter(|(_, r)| r.ticks_outside > 0) {
+            why.push(format!(
+                "joint {} ({}) left its limits [{}, {}] rad at tick {} (to {:.4} rad) and was outside them for {} \
+                 ticks: the plant does not stop a joint at its limit, a real arm would",
+                i + 1,
+                r.name,
+                r.lower_rad,
+                r.upper_rad,
+                r.first_tick,
+                r.farthest_rad,
+                r.ticks_outside
             ));
         }
         if self.clock == RunClock::Realtime
@@ -515,5 +576,37 @@ mod tests {
         let stride = c.records[1].tick - c.records[0].tick;
         assert!(c.records.windows(2).all(|w| w[1].tick - w[0].tick == stride), "even spacing");
         assert_eq!(c.summary(None).tracking.samples_true, 80_001);
+    }
+
+    /// A URDF arm driven past a joint's position limits (the plant does not stop it
+    /// there): the summary says which joint, from which tick, how far and for how long;
+    /// within them it says nothing.
+    #[test]
+    fn a_joint_past_its_limits_degrades_the_trial() {
+        let panda = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/arms/panda.urdf");
+        let s = Scenario { duration_s: 0.25, ..Scenario::default() }.with_arm(panda, None).unwrap();
+        let q0 = s.initial.q_rad;
+        let at = |tick: u32, q: Joints<f64>| {
+            let mut st = status(tick, [0.0; 2], 0);
+            (st.q_rad, st.dq_rad_s, st.tau_applied_nm) = (q, q.map(|_| 0.0), q.map(|_| 0.0));
+            Record::Status(st)
+        };
+        let (mut inside, mut past) = (Collector::new(&s), Collector::new(&s));
+        for k in 0..=100u32 {
+            inside.handle(&at(k, q0), u64::from(k));
+            // the elbow (joint 4, up to -0.0698 rad) bent back past its limit for ticks 40-59
+            let mut q = q0;
+            if (40..60).contains(&k) {
+                q[3] = -0.0698 + 0.001 * f64::from(k - 39);
+            }
+            past.handle(&at(k, q), u64::from(k));
+        }
+        assert!(inside.summary(None).degraded.iter().all(|d| !d.contains("limits")), "{:?}", inside.summary(None));
+        let why = past.summary(None).degraded.join("; ");
+        assert!(
+            why.contains("joint 4 (panda_joint4) left its limits [-3.0718, -0.0698] rad at tick 40 (to -0.0498 rad)")
+                && why.contains("outside them for 20 ticks"),
+            "{why}"
+        );
     }
 }
