@@ -118,6 +118,22 @@ fn bad_urdfs_are_refused_naming_the_file_and_element() {
             vec![],
             vec!["<joint name=\"j2\">", "not a tree"],
         ),
+        (
+            // one root and one parent a link, and still a cycle beside the tree
+            "cycle.urdf",
+            two_links("revolute", LINK_OK).replace(
+                "</robot>",
+                r#"<link name="a"/><link name="b"/><joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint><joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint></robot>"#,
+            ),
+            vec!["--chain", "a,b"],
+            vec!["<link name=\"a\">", "cycle"],
+        ),
+        (
+            "huge-inertia.urdf",
+            two_links("revolute", &LINK_OK.replace(r#"<mass value="1"/>"#, r#"<origin xyz="1e10 0 0"/><mass value="1e300"/>"#)),
+            vec![],
+            vec!["not finite"],
+        ),
     ];
     for (name, body, extra, needles) in cases {
         let path = urdf(name, &body);
@@ -136,6 +152,10 @@ fn bad_urdfs_are_refused_naming_the_file_and_element() {
         let out = dynamics(&[&["--arm", ok.to_str().unwrap()], args.as_slice()].concat());
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
     }
+    // a file without end is read no further than a URDF could be
+    let out = dynamics(&["--arm", "/dev/zero"]);
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/dev/zero: larger than 16 MiB"));
     let out = dynamics(&["--arm", "/nonexistent/arm.urdf"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/arm.urdf"));

@@ -277,6 +277,11 @@ pub struct Cholesky {
 }
 
 impl Cholesky {
+    /// L's diagonal: L_jj^2 is what M_jj keeps once the joints before j are accounted for.
+    pub fn diagonal(&self) -> Joints<f64> {
+        Joints::try_from_fn(self.l.n(), |j| self.l.a[j][j]).unwrap_or_default()
+    }
+
     /// x with M x = b (forward then back substitution).
     pub fn solve(&self, b: &[f64]) -> Joints<f64> {
         let (n, l) = (self.l.n(), &self.l.a);

@@ -8,7 +8,7 @@
 //! are fixed to the base and do not move.
 
 use super::spatial::{Inertia, Xform};
-use super::urdf::{JointKind, Limits, Urdf};
+use super::urdf::{JointKind, Limits, Urdf, UrdfJoint};
 use super::{RobotError, STANDARD_GRAVITY_M_S2};
 use nalgebra::Vector3;
 use std::path::Path;
@@ -148,8 +148,19 @@ impl SerialArm {
             locked,
             gravity_m_s2: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2),
         };
-        // each joint must move some inertia about its axis, or M(q) is singular
-        let m = arm.mass_matrix(&vec![0.0; arm.dof()]);
+        // M(q) and g(q) finite, each joint moving some inertia about its axis, M(q)
+        // positive definite: or forward dynamics has no answer
+        let zero = vec![0.0; arm.dof()];
+        let m = arm.mass_matrix(&zero);
+        let g = arm.gravity(&zero)?;
+        let n = arm.dof();
+        let m_finite = (0..n).all(|i| (0..n).all(|j| m[(i, j)].is_finite()));
+        if !m_finite || g.iter().any(|x| !x.is_finite()) {
+            return Err(err(
+                String::new(),
+                "M(q) or g(q) is not finite at q = 0: masses or inertias too large for floating point".into(),
+            ));
+        }
         for (k, j) in arm.joints.iter().enumerate() {
             if m[(k, k)].is_nan() || m[(k, k)] <= 0.0 {
                 return Err(err(
@@ -158,6 +169,18 @@ impl SerialArm {
                         .into(),
                 ));
             }
+        }
+        // singular, or so nearly that rounding decides: a pivot L_jj^2 a 1e-10th of M_jj
+        let pivots = m.cholesky().map(|c| c.diagonal());
+        let nearly_singular = pivots.is_none_or(|l| l.iter().enumerate().any(|(j, ljj)| ljj * ljj < 1e-10 * m[(j, j)]));
+        if nearly_singular {
+            return Err(err(
+                String::new(),
+                format!(
+                    "M(q) is singular at q = 0: two joints of \"{}\" to \"{}\" move the same inertia the same way (a massless link between joints on one axis?)",
+                    arm.base, arm.tip
+                ),
+            ));
         }
         Ok(arm)
     }
@@ -190,21 +213,49 @@ fn z_to(axis: &Vector3<f64>) -> nalgebra::Matrix3<f64> {
     nalgebra::Matrix3::from_columns(&[x, y, *axis])
 }
 
-/// The inertia of `link` and of everything fixed to it, in the frame `at` places `link`
-/// in, stopping at the joint named `stop` (the chain's next revolute joint).
-fn body_of(u: &Urdf, link: &str, at: &Xform, stop: Option<&str>, locked: &mut Vec<String>) -> Inertia {
-    let own = u.link(link).and_then(|l| l.inertia).map_or(Inertia::zero(), |i| at.inertia_to_parent(&i));
-    let mut sum = own;
-    for j in u.joints_from(link) {
-        if Some(j.name.as_str()) == stop {
-            continue;
-        }
-        if j.kind != JointKind::Fixed {
-            locked.push(j.name.clone());
-        }
-        sum = sum.add(&body_of(u, &j.child, &at.then(&j.origin), stop, locked));
+/// The links below `link` (itself first) in depth-first order, file order among
+/// siblings, following the joints `follow` takes: each with the joint that leads to it.
+/// A loop, not a recursion: a URDF's depth is the file's to choose.
+fn preorder<'a>(
+    u: &'a Urdf,
+    link: &'a str,
+    follow: impl Fn(&UrdfJoint) -> bool,
+) -> Vec<(&'a str, Option<&'a UrdfJoint>)> {
+    let mut order = Vec::new();
+    let mut todo = vec![(link, None)];
+    while let Some((l, via)) = todo.pop() {
+        order.push((l, via));
+        let below: Vec<&UrdfJoint> = u.joints_from(l).filter(|j| follow(j)).collect();
+        todo.extend(below.into_iter().rev().map(|j| (j.child.as_str(), Some(j))));
     }
-    sum
+    order
+}
+
+/// The inertia of `link` and of everything fixed to it, in the frame `at` places `link`
+/// in, stopping at the joint named `stop` (the chain's next revolute joint): each link's
+/// own inertia plus its children's totals in file order, deepest first.
+fn body_of(u: &Urdf, link: &str, at: &Xform, stop: Option<&str>, locked: &mut Vec<String>) -> Inertia {
+    let order = preorder(u, link, |j| Some(j.name.as_str()) != stop);
+    // each link's frame, from its parent's
+    let mut frame: std::collections::HashMap<&str, Xform> = std::collections::HashMap::from([(link, *at)]);
+    for &(l, via) in &order {
+        if let Some(j) = via {
+            if j.kind != JointKind::Fixed {
+                locked.push(j.name.clone());
+            }
+            frame.insert(l, frame[j.parent.as_str()].then(&j.origin));
+        }
+    }
+    let mut total: std::collections::HashMap<&str, Inertia> = std::collections::HashMap::new();
+    for &(l, _) in order.iter().rev() {
+        let at = frame[l];
+        let mut sum = u.link(l).and_then(|k| k.inertia).map_or(Inertia::zero(), |i| at.inertia_to_parent(&i));
+        for j in u.joints_from(l).filter(|j| Some(j.name.as_str()) != stop) {
+            sum = sum.add(&total[j.child.as_str()]);
+        }
+        total.insert(l, sum);
+    }
+    total[link]
 }
 
 /// Why a joint of this kind cannot be on the chain (`None`: it can).
@@ -218,27 +269,85 @@ fn unsupported(kind: JointKind) -> Option<&'static str> {
 }
 
 /// The first joint below `link` (depth first, file order) that cannot be on a chain.
-fn first_unsupported_below<'a>(u: &'a Urdf, link: &'a str) -> Option<&'a super::urdf::UrdfJoint> {
-    u.joints_from(link)
-        .find_map(|j| if unsupported(j.kind).is_some() { Some(j) } else { first_unsupported_below(u, &j.child) })
+fn first_unsupported_below<'a>(u: &'a Urdf, link: &'a str) -> Option<&'a UrdfJoint> {
+    preorder(u, link, |_| true).into_iter().filter_map(|(_, via)| via).find(|j| unsupported(j.kind).is_some())
 }
 
 /// The end of the longest chain from `base` through revolute and fixed joints (most
 /// revolute joints, then most links; the first in file order on a tie).
 fn longest_chain_tip(u: &Urdf, base: &str) -> String {
-    fn walk(u: &Urdf, link: &str) -> (usize, usize, String) {
-        let mut best = (0, 0, link.to_owned());
-        for j in u.joints_from(link) {
-            if !matches!(j.kind, JointKind::Revolute | JointKind::Fixed) {
-                continue;
-            }
-            let (r, l, tip) = walk(u, &j.child);
-            let cand = (r + usize::from(j.kind == JointKind::Revolute), l + 1, tip);
-            if (cand.0, cand.1) > (best.0, best.1) {
-                best = cand;
+    let order = preorder(u, base, |j| matches!(j.kind, JointKind::Revolute | JointKind::Fixed));
+    // each link's best chain below it (revolute joints, links, tip), deepest first
+    let mut best: std::collections::HashMap<&str, (usize, usize, &str)> = std::collections::HashMap::new();
+    for &(l, _) in order.iter().rev() {
+        let mut b = (0, 0, l);
+        for j in u.joints_from(l).filter(|j| matches!(j.kind, JointKind::Revolute | JointKind::Fixed)) {
+            let (r, n, tip) = best[j.child.as_str()];
+            let cand = (r + usize::from(j.kind == JointKind::Revolute), n + 1, tip);
+            if (cand.0, cand.1) > (b.0, b.1) {
+                b = cand;
             }
         }
-        best
+        best.insert(l, b);
     }
-    walk(u, base).2
+    best[base].2.to_owned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::urdf::MAX_LINKS;
+
+    const INERTIAL: &str =
+        r#"<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>"#;
+
+    /// A revolute joint from `base` to l0, then fixed joints to l1 .. l{links-2}, the last
+    /// link carrying the inertia.
+    fn deep(links: usize) -> String {
+        let mut s = String::from(r#"<robot name="deep"><link name="base"/>"#);
+        s += r#"<joint name="j" type="revolute"><parent link="base"/><child link="l0"/><axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"#;
+        for k in 0..links - 1 {
+            let inertial = if k == links - 2 { INERTIAL } else { "" };
+            s += &format!(r#"<link name="l{k}">{inertial}</link>"#);
+            if k + 1 < links - 1 {
+                s += &format!(
+                    r#"<joint name="f{k}" type="fixed"><parent link="l{k}"/><child link="l{}"/><origin xyz="0 0 0.001"/></joint>"#,
+                    k + 1
+                );
+            }
+        }
+        s + "</robot>"
+    }
+
+    /// The deepest URDF the reader takes is walked on a test thread's 2 MiB stack (the
+    /// chain's walks recurse once a link); one link more is refused by name.
+    #[test]
+    fn the_deepest_urdf_read_fits_a_threads_stack_and_one_more_link_is_refused() {
+        let file = Path::new("deep.urdf");
+        let arm = SerialArm::from_urdf(&Urdf::parse(&deep(MAX_LINKS), file).unwrap(), file, None, None).unwrap();
+        assert_eq!((arm.dof(), arm.tip.as_str()), (1, format!("l{}", MAX_LINKS - 2).as_str()));
+        // the inertia 4.094 m above the axis x: 0.1 + 1 kg (4.094 m)^2 about it
+        let m = arm.mass_matrix(&[0.0])[(0, 0)];
+        let r = 0.001 * (MAX_LINKS - 2) as f64;
+        assert!((m - (0.1 + r * r)).abs() < 1e-9, "M = {m}");
+        let e = Urdf::parse(&deep(MAX_LINKS + 1), file).unwrap_err().to_string();
+        assert!(e.contains(&format!("{} links", MAX_LINKS + 1)) && e.contains("deep.urdf"), "{e}");
+    }
+
+    /// Joints on one axis with a massless link between: M(q) singular, refused at load
+    /// rather than in the plant's first forward dynamics.
+    #[test]
+    fn a_singular_mass_matrix_is_refused_at_load() {
+        let urdf = format!(
+            r#"<robot name="r"><link name="base"/><link name="a"/><link name="b">{INERTIAL}</link>
+            <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+            <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#
+        );
+        let file = Path::new("coaxial.urdf");
+        let e = SerialArm::from_urdf(&Urdf::parse(&urdf, file).unwrap(), file, None, None).unwrap_err().to_string();
+        assert!(e.contains("singular") && e.contains("coaxial.urdf"), "{e}");
+        // the same with the second axis across the first: a sound arm
+        let sound = urdf.replacen(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="1 0 0"/>"#, 1);
+        SerialArm::from_urdf(&Urdf::parse(&sound, file).unwrap(), file, None, None).unwrap();
+    }
 }

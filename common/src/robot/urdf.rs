@@ -11,6 +11,14 @@ use super::spatial::{Inertia, Xform, rpy};
 use nalgebra::{Matrix3, Vector3};
 use std::path::Path;
 
+/// The largest URDF file read (bytes): a robot's URDF is kilobytes to a few megabytes
+/// (meshes are separate files); this keeps `--arm /dev/zero` from filling memory.
+pub const MAX_URDF_BYTES: u64 = 16 << 20;
+
+/// The most links a URDF may have: a few hundred in the largest robots' files. The chain's
+/// walks recurse once a link, so this also bounds their depth.
+pub const MAX_LINKS: usize = 4096;
+
 /// A URDF joint's kind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum JointKind {
@@ -230,11 +238,15 @@ fn child<'a, 'i>(n: &roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::No
 impl Urdf {
     /// Reads and checks the URDF file at `path`.
     pub fn read(path: &Path) -> Result<Urdf, RobotError> {
-        let text = std::fs::read_to_string(path).map_err(|e| RobotError::Urdf {
-            file: path.to_path_buf(),
-            element: String::new(),
-            what: e.to_string(),
-        })?;
+        use std::io::Read;
+        let err = |what: String| RobotError::Urdf { file: path.to_path_buf(), element: String::new(), what };
+        let mut text = String::new();
+        std::fs::File::open(path)
+            .and_then(|f| f.take(MAX_URDF_BYTES + 1).read_to_string(&mut text))
+            .map_err(|e| err(e.to_string()))?;
+        if text.len() as u64 > MAX_URDF_BYTES {
+            return Err(err(format!("larger than {} MiB: not a URDF the bench reads", MAX_URDF_BYTES >> 20)));
+        }
         Urdf::parse(&text, path)
     }
 
@@ -261,8 +273,14 @@ impl Urdf {
     }
 
     /// One root, each link the child of at most one joint, every joint's links declared,
-    /// names unique.
+    /// names unique, every link below the root (no cycle off to the side), at most
+    /// [`MAX_LINKS`] links.
     fn check_tree(&self, r: &Reader) -> Result<(), RobotError> {
+        if self.links.len() > MAX_LINKS {
+            return Err(
+                r.err("<robot>", format!("{} links: the bench reads URDFs of at most {MAX_LINKS}", self.links.len()))
+            );
+        }
         let mut seen = std::collections::HashSet::new();
         for l in &self.links {
             if !seen.insert(l.name.as_str()) {
@@ -287,9 +305,35 @@ impl Urdf {
         }
         let roots: Vec<&str> = self.links.iter().map(|l| l.name.as_str()).filter(|l| !has_parent.contains(l)).collect();
         match roots.len() {
-            1 => Ok(()),
-            0 => Err(r.err("<robot>", "no root link: the joints form a cycle")),
-            _ => Err(r.err("<robot>", format!("{} root links ({}): not one tree", roots.len(), roots.join(", ")))),
+            1 => {}
+            0 => return Err(r.err("<robot>", "no root link: the joints form a cycle")),
+            _ => {
+                return Err(
+                    r.err("<robot>", format!("{} root links ({}): not one tree", roots.len(), roots.join(", ")))
+                );
+            }
+        }
+        // one root and one parent a link still allows a cycle beside the tree: every link
+        // must be reached from the root
+        let mut children: std::collections::HashMap<&str, Vec<&str>> = std::collections::HashMap::new();
+        for j in &self.joints {
+            children.entry(j.parent.as_str()).or_default().push(j.child.as_str());
+        }
+        let mut reached = std::collections::HashSet::from([roots[0]]);
+        let mut todo = vec![roots[0]];
+        while let Some(l) = todo.pop() {
+            for &c in children.get(l).into_iter().flatten() {
+                if reached.insert(c) {
+                    todo.push(c);
+                }
+            }
+        }
+        match self.links.iter().find(|l| !reached.contains(l.name.as_str())) {
+            None => Ok(()),
+            Some(l) => Err(r.err(
+                &format!("<link name=\"{}\">", l.name),
+                format!("not below the root link \"{}\": its joints form a cycle", roots[0]),
+            )),
         }
     }
 
