@@ -27,12 +27,16 @@ pub struct DynamicsArgs {
     #[arg(long, value_name = "T1,T2,..", allow_hyphen_values = true)]
     pub tau: Option<String>,
     /// Gravity (m/s^2) along the base's -z [default: 9.81, the paper's 9.8 for `paper`]
-    #[arg(long, value_name = "G")]
+    #[arg(long, value_name = "G", allow_hyphen_values = true)]
     pub gravity_m_s2: Option<f64>,
     /// Print JSON: {"joints", "mass_matrix", "bias", "gravity", ...}
     #[arg(long)]
     pub json: bool,
 }
+
+/// The largest gravity `--gravity-m-s2` takes (m/s^2), either way along z: a scenario's
+/// `arm.g_m_s2` bound.
+pub const MAX_GRAVITY_M_S2: f64 = 1e3;
 
 /// What `hilbench dynamics` prints.
 #[derive(Debug, Serialize)]
@@ -100,7 +104,10 @@ fn rows(m: &hil_common::robot::DMatrix<f64>) -> Vec<Vec<f64>> {
 pub fn dynamics(args: &DynamicsArgs) -> anyhow::Result<DynamicsReport> {
     let (mut arm, file, g) = load_arm(&args.arm, args.chain.as_ref())?;
     let g = args.gravity_m_s2.unwrap_or(g);
-    anyhow::ensure!(g.is_finite(), BadInput(format!("--gravity-m-s2 {g}: not finite")));
+    anyhow::ensure!(
+        g.is_finite() && g.abs() <= MAX_GRAVITY_M_S2,
+        BadInput(format!("--gravity-m-s2 {g}: finite and at most {MAX_GRAVITY_M_S2} m/s^2 either way expected"))
+    );
     arm.set_gravity(g);
     let n = arm.dof();
     let q = joint_vector("--q", args.q.as_deref(), n)?;
@@ -109,7 +116,26 @@ pub fn dynamics(args: &DynamicsArgs) -> anyhow::Result<DynamicsReport> {
     let c = arm.coriolis_matrix(&q, &dq)?;
     let tau = args.tau.as_deref().map(|t| joint_vector("--tau", Some(t), n)).transpose()?;
     let forward_dynamics = tau.as_ref().map(|t| arm.forward_dynamics(&q, &dq, t).map(|a| a.to_vec())).transpose()?;
+    let (bias, gravity) = (arm.bias(&q, &dq)?.to_vec(), arm.gravity(&q)?.to_vec());
+    // a state so large that a figure overflows f64 has no answer to print (JSON would
+    // show it as null)
+    let overflowed = [("M(q)", m.iter().all(|x| x.is_finite())), ("C(q, q')", c.iter().all(|x| x.is_finite()))]
+        .into_iter()
+        .chain([("the bias", &bias), ("g(q)", &gravity)].map(|(name, v)| (name, v.iter().all(|x| x.is_finite()))))
+        .chain(forward_dynamics.iter().map(|v| ("q''", v.iter().all(|x| x.is_finite()))))
+        .filter(|(_, finite)| !finite)
+        .map(|(name, _)| name)
+        .collect::<Vec<_>>();
+    anyhow::ensure!(
+        overflowed.is_empty(),
+        BadInput(format!(
+            "{}: not finite at this state (--q, --dq, --tau or --gravity-m-s2 too large for floating point)",
+            overflowed.join(", ")
+        ))
+    );
     Ok(DynamicsReport {
+        bias,
+        gravity,
         tau_nm: tau,
         forward_dynamics,
         arm: arm.name.clone(),
@@ -121,8 +147,6 @@ pub fn dynamics(args: &DynamicsArgs) -> anyhow::Result<DynamicsReport> {
         gravity_m_s2: g,
         mass_matrix: rows(&m),
         coriolis_matrix: rows(&c),
-        bias: arm.bias(&q, &dq)?.to_vec(),
-        gravity: arm.gravity(&q)?.to_vec(),
         q_rad: q,
         dq_rad_s: dq,
     })

@@ -148,10 +148,23 @@ fn bad_urdfs_are_refused_naming_the_file_and_element() {
     }
     // a state of the wrong length or not a number, and a missing file
     let ok = urdf("ok.urdf", &two_links("revolute", LINK_OK));
-    for args in [vec!["--q", "1,2"], vec!["--dq", "x"], vec!["--tau", "nan"]] {
+    for args in [
+        vec!["--q", "1,2"],
+        vec!["--dq", "x"],
+        vec!["--tau", "nan"],
+        vec!["--gravity-m-s2", "1e308"],
+        vec!["--tau", "1e308"],
+    ] {
         let out = dynamics(&[&["--arm", ok.to_str().unwrap()], args.as_slice()].concat());
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
     }
+    // a state whose figures overflow f64 (the paper's arm's Coriolis terms at 1e200 rad/s)
+    // is refused, not printed as JSON nulls; a finite one with gravity upwards is not
+    let out = dynamics(&["--arm", "paper", "--dq", "1e200,1e200", "--json"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the bias: not finite"));
+    let out = dynamics(&["--arm", "paper", "--dq", "1e100,1e100", "--gravity-m-s2", "-9.8", "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     // a file without end is read no further than a URDF could be
     let out = dynamics(&["--arm", "/dev/zero"]);
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
