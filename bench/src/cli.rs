@@ -16,7 +16,7 @@ use hil_common::report;
 #[command(
     name = "hilbench",
     version,
-    about = "Hardware-in-the-loop bench for joint-velocity control of a two-link arm over Zenoh"
+    about = "Hardware-in-the-loop bench for joint-velocity control of robot arms over Zenoh: the paper's two-link arm, or any serial arm from a URDF (--arm)"
 )]
 pub struct Cli {
     #[command(subcommand)]
