@@ -634,7 +634,16 @@ impl Scenario {
             }
         }
         for (i, x) in self.actuator.torque_limit_nm.iter().enumerate() {
-            finite_in(&format!("actuator.torque_limit_nm[{i}]"), *x, f64::MIN_POSITIVE, 1e6, "in (0, 1e6] N m")?;
+            // a URDF arm's limit comes from its file unless the scenario gives one: say so
+            let from_urdf = self.arm.facts.as_ref().filter(|f| f.effort_nm.get(i) == Some(x)).map(|f| {
+                format!(
+                    " (the <limit effort> of joint {} in {}; set actuator.torque_limit_nm to override it)",
+                    f.joint_names.get(i).map_or("?", String::as_str),
+                    self.arm.describe()
+                )
+            });
+            let what = format!("in (0, 1e6] N m{}", from_urdf.unwrap_or_default());
+            finite_in(&format!("actuator.torque_limit_nm[{i}]"), *x, f64::MIN_POSITIVE, 1e6, &what)?;
         }
         for (name, xs) in [("initial.q_rad", &self.initial.q_rad), ("initial.dq_rad_s", &self.initial.dq_rad_s)] {
             for (i, x) in xs.iter().enumerate() {
@@ -733,6 +742,28 @@ mod tests {
         let (lo, _) = s[5].position_range(q[5], 2.0);
         assert!((lo - (-0.0175 + clear(3.7525 + 0.0175))).abs() < 1e-12, "joint 6 from {lo}");
         panda.validate().unwrap();
+    }
+
+    /// A URDF joint of `<limit effort="0">` is refused naming the field, the joint and the
+    /// file it came from.
+    #[test]
+    fn a_urdf_effort_of_zero_is_refused_naming_the_joint_and_file() {
+        let dir = std::env::temp_dir().join(format!("hil-effort-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let urdf = dir.join("weak.urdf");
+        std::fs::write(
+            &urdf,
+            r#"<robot name="weak"><link name="base"/><link name="l1"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+            <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="0" velocity="1"/></joint></robot>"#,
+        )
+        .unwrap();
+        let e = Scenario::default().with_arm(urdf.to_str().unwrap(), None).and_then(|s| s.validate()).unwrap_err();
+        let e = e.to_string();
+        assert!(
+            e.contains("actuator.torque_limit_nm[0]") && e.contains("<limit effort> of joint j1 in weak.urdf"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     /// A field's name and a change that makes it invalid.
