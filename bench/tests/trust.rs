@@ -338,6 +338,44 @@ fn a_plant_token_without_a_plant_does_not_hold_the_others_forever() {
     assert!(started.elapsed() < Duration::from_secs(40));
 }
 
+/// Roles started apart with different scenarios (here the controller's law) do not run a
+/// trial together: the controller sees the plant's scenario digest in its token and
+/// stops (exit 2) naming both digests; the plant sees the controller's and stops too (or,
+/// if the controller left before it looked, waits out its presence timeout): no tick.
+#[test]
+fn roles_of_different_scenarios_refuse_each_other() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let id = "other-scenario";
+    let dir = run_dir(id);
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, "duration_s = 1.0\nclock = \"lockstep\"\n").unwrap();
+    let other = dir.join("other.toml");
+    std::fs::write(&other, "duration_s = 1.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n").unwrap();
+    let (mut plant, pp) = spawn_role("plant", id, &scenario, &[], &["--presence-timeout-s", "5"]);
+    let out = dir.join("run");
+    let (mut monitor, _) =
+        spawn_role("monitor", id, &scenario, std::slice::from_ref(&pp), &["--out", out.to_str().unwrap()]);
+    let (mut controller, _) = spawn_role("controller", id, &other, std::slice::from_ref(&pp), &[]);
+    let st = wait_bounded(&mut controller, TIMEOUT).expect("the controller ends");
+    let err = stderr_of(&mut controller);
+    assert_eq!(st.code(), Some(2), "{err}");
+    assert!(err.contains("the plant of bench other-scenario runs another scenario (digest"), "{err}");
+    assert!(err.contains("give every role of a bench the same scenario file"), "{err}");
+    let st = wait_bounded(&mut plant, TIMEOUT).expect("the plant ends");
+    let perr = stderr_of(&mut plant);
+    assert!(!st.success(), "{perr}");
+    assert!(perr.contains("runs another scenario") || perr.contains("timed out"), "{perr}");
+    let _ = monitor.kill();
+    let _ = monitor.wait();
+    // the same file for all three still runs (the digest is the same in every process)
+    let run = Command::new(HILBENCH)
+        .args(["run", "--scenario", scenario.to_str().unwrap(), "--bench-id", "same-scenario", "--json"])
+        .args(["--out", dir.join("same").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+}
+
 /// A sweep of 9 x 10^7 runs is refused with its count before anything is allocated.
 #[test]
 fn a_huge_sweep_is_refused_with_its_count() {

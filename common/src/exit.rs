@@ -18,7 +18,7 @@ pub struct BadInput(pub String);
 
 /// The exit code for an error: [`EXIT_BAD_INPUT`] if bad input is behind it (a
 /// [`crate::scenario::ScenarioError`], a [`BadInput`], a refused run folder, a Zenoh
-/// config that does not parse, a second instance of a role), 128 + the signal if a stop
+/// config that does not parse, a second instance of a role, a role of another scenario), 128 + the signal if a stop
 /// by signal interrupted a wait, [`EXIT_FAILURE`] otherwise.
 pub fn exit_code_of(e: &(dyn std::error::Error + 'static)) -> u8 {
     let mut cur = Some(e);
@@ -30,7 +30,11 @@ pub fn exit_code_of(e: &(dyn std::error::Error + 'static)) -> u8 {
         let bad = bad
             || matches!(
                 err.downcast_ref::<crate::session::SessionError>(),
-                Some(crate::session::SessionError::Config(_) | crate::session::SessionError::Duplicate(_))
+                Some(
+                    crate::session::SessionError::Config(_)
+                        | crate::session::SessionError::Duplicate(_)
+                        | crate::session::SessionError::Mismatch(_)
+                )
             );
         if bad {
             return EXIT_BAD_INPUT;

@@ -132,15 +132,32 @@ impl BenchKeys {
     }
 }
 
-/// A name for this process's instance of a role, unique on the bench: pid and time.
-pub fn instance_id() -> String {
+/// A name for this process's instance of a role, unique on the bench: pid and time, and
+/// the digest of the scenario it runs (`-s` and 16 hex digits, [`digest_of_instance`]).
+pub fn instance_id(scenario_digest: &str) -> String {
     let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
-    format!("p{}-{}", std::process::id(), t % 1_000_000_000_000)
+    format!("p{}-{}-s{scenario_digest}", std::process::id(), t % 1_000_000_000_000)
+}
+
+/// The scenario digest an instance name carries (`...-s` and 16 hex digits), if any: a
+/// token of another client (an SDK controller's, a bare `alive/controller`) carries none.
+pub fn digest_of_instance(instance: &str) -> Option<&str> {
+    let (_, d) = instance.rsplit_once("-s")?;
+    (d.len() == 16 && d.bytes().all(|b| b.is_ascii_hexdigit())).then_some(d)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_instance_names_its_scenario_digest() {
+        let i = instance_id("0123456789abcdef");
+        assert_eq!(digest_of_instance(&i), Some("0123456789abcdef"));
+        for other in ["", "p1-2", "p1-2-s0123", "p1-2-s0123456789abcdeg", "sdk-python"] {
+            assert_eq!(digest_of_instance(other), None, "{other}");
+        }
+    }
 
     #[test]
     fn keys_are_scoped_by_bench_id() {

@@ -35,23 +35,34 @@ where
     }
 }
 
-/// Joins the bench as `role`, for every role: refused if another `role` is there, then
-/// `ready` (what must be in place before the others may count on this process: the
+/// Who joins a bench, and whom it waits for.
+#[derive(Debug, Clone, Copy)]
+pub struct Joining<'a> {
+    pub role: Role,
+    /// The roles it waits for (bounded by `timeout`).
+    pub needs: &'a [Role],
+    pub timeout: Duration,
+    /// Its scenario's digest ([`crate::scenario::Scenario::digest`]).
+    pub scenario_digest: &'a str,
+}
+
+/// Joins the bench as `j.role`, for every role: refused if another of the role is there,
+/// then `ready` (what must be in place before the others may count on this process: the
 /// plant's `starting` token, the controller's answers), then present (its token), then
-/// waits (bounded) for the roles it `needs`.
+/// waits (bounded) for the roles it needs, and refuses them if they run another
+/// scenario than its own.
 pub fn join<T>(
     presence: &Presence,
     session: &zenoh::Session,
     keys: &BenchKeys,
-    role: Role,
-    needs: &[Role],
-    timeout: Duration,
+    j: Joining,
     ready: impl FnOnce() -> Result<T, SessionError>,
 ) -> Result<(Alive, T), SessionError> {
-    presence.refuse_duplicate(session, keys, role, None)?;
+    presence.refuse_duplicate(session, keys, j.role, None)?;
     let readied = ready()?;
-    let alive = declare_alive(session, keys, role)?;
-    presence.wait_all(needs, timeout)?;
+    let alive = declare_alive(session, keys, j.role, j.scenario_digest)?;
+    presence.wait_all(j.needs, j.timeout)?;
+    presence.refuse_other_scenario(keys, j.role, j.needs, j.scenario_digest)?;
     Ok((alive, readied))
 }
 
@@ -95,10 +106,12 @@ impl Follower {
         keys: &BenchKeys,
         role: Role,
         reconnect: Duration,
+        scenario_digest: &str,
         ready: impl FnOnce(),
     ) -> Result<Follower, SessionError> {
         let presence = Presence::watch(session, keys)?;
-        let (alive, ()) = join(&presence, session, keys, role, &[Role::Plant], PEER_TIMEOUT, || {
+        let joining = Joining { role, needs: &[Role::Plant], timeout: PEER_TIMEOUT, scenario_digest };
+        let (alive, ()) = join(&presence, session, keys, joining, || {
             ready();
             Ok(())
         })?;

@@ -361,6 +361,27 @@ impl Default for Scenario {
 }
 
 impl Scenario {
+    /// A digest of the resolved scenario (16 hex digits), which every role of a bench
+    /// must share: the whole scenario as JSON, a URDF arm's file by its text rather than
+    /// its path (the same file lies elsewhere on another host). FNV-1a 64, the same on
+    /// every build: roles on different hosts compare it (a check against mistakes, not a
+    /// signature).
+    pub fn digest(&self) -> String {
+        let mut s = self.clone();
+        let urdf = s
+            .arm
+            .urdf
+            .take()
+            .map(|path| std::fs::read(&path).unwrap_or_else(|_| path.display().to_string().into_bytes()));
+        s.arm.urdf = urdf.as_ref().map(|_| std::path::PathBuf::from("urdf"));
+        let json = serde_json::to_vec(&s).unwrap_or_default();
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in json.iter().chain(urdf.iter().flatten()) {
+            h = (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        format!("{h:016x}")
+    }
+
     /// The defaults before the arm fills in its per-joint values (empty arrays).
     pub fn unresolved() -> Self {
         Scenario {
@@ -763,6 +784,29 @@ mod tests {
             e.contains("actuator.torque_limit_nm[0]") && e.contains("<limit effort> of joint j1 in weak.urdf"),
             "{e}"
         );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// The digest the roles compare: the same for the same scenario wherever its URDF
+    /// lies, another for another value or another URDF text at the same path.
+    #[test]
+    fn the_scenario_digest_follows_the_content_not_the_path() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms");
+        let dir = std::env::temp_dir().join(format!("hil-digest-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let copy = dir.join("ur5.urdf");
+        std::fs::copy(root.join("ur5.urdf"), &copy).unwrap();
+        let here = Scenario::default().with_arm(root.join("ur5.urdf").to_str().unwrap(), None).unwrap();
+        let there = Scenario::default().with_arm(copy.to_str().unwrap(), None).unwrap();
+        assert_eq!(here.digest(), there.digest());
+        assert_eq!(here.digest().len(), 16);
+        let mut law = here.clone();
+        law.controller.law = Law::PdPlus;
+        assert_ne!(law.digest(), here.digest());
+        let text = std::fs::read_to_string(&copy).unwrap();
+        std::fs::write(&copy, text.replacen("<mass value=\"", "<mass value=\"1", 1)).unwrap();
+        assert_ne!(there.digest(), here.digest(), "the file's text, read again, is another");
+        assert_ne!(Scenario::default().digest(), here.digest());
         std::fs::remove_dir_all(&dir).ok();
     }
 

@@ -120,6 +120,9 @@ pub enum SessionError {
     Timeout(Duration, String),
     #[error("{0}")]
     Duplicate(String),
+    /// Another role of the bench runs another scenario.
+    #[error("{0}")]
+    Mismatch(String),
     #[error("stopped by a signal")]
     Interrupted,
     #[error(
@@ -448,6 +451,34 @@ impl Presence {
         v
     }
 
+    /// Refuses to go on if an instance of one of `roles` runs another scenario than
+    /// `digest` (instances that carry no digest, as an SDK controller's, are not asked).
+    pub fn refuse_other_scenario(
+        &self,
+        keys: &crate::keys::BenchKeys,
+        role: crate::keys::Role,
+        roles: &[crate::keys::Role],
+        digest: &str,
+    ) -> Result<(), SessionError> {
+        let s = lock(&self.state);
+        for r in roles {
+            let Some(set) = s.alive.get(r) else { continue };
+            let mut theirs: Vec<&str> =
+                set.iter().filter_map(|i| crate::keys::digest_of_instance(i)).filter(|d| *d != digest).collect();
+            theirs.sort_unstable();
+            if let Some(d) = theirs.first() {
+                return Err(SessionError::Mismatch(format!(
+                    "the {} of bench {} runs another scenario (digest {d}) than this {} (digest {digest}): \
+                     give every role of a bench the same scenario file (and the same URDF)",
+                    r.name(),
+                    keys.id,
+                    role.name()
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// The first role with more than one instance present (one lock: the plant asks
     /// at every tick).
     pub fn duplicate(&self) -> Option<crate::keys::Role> {
@@ -532,13 +563,15 @@ pub struct Alive {
     _token: zenoh::liveliness::LivelinessToken,
 }
 
-/// Declares this process's liveliness token (a fresh instance of `role`).
+/// Declares this process's liveliness token (a fresh instance of `role`, running the
+/// scenario of `scenario_digest`).
 pub fn declare_alive(
     session: &zenoh::Session,
     keys: &crate::keys::BenchKeys,
     role: crate::keys::Role,
+    scenario_digest: &str,
 ) -> Result<Alive, SessionError> {
-    let instance = crate::keys::instance_id();
+    let instance = crate::keys::instance_id(scenario_digest);
     let token = session.liveliness().declare_token(keys.alive(role, &instance)).wait().map_err(zerr)?;
     Ok(Alive { instance, _token: token })
 }

@@ -208,7 +208,7 @@ fn serve_with<S: Step>(mut ctl: S, role: &RoleArgs, handling: Handling) -> anyho
         Err(_) => {}
     })?;
     // answers only once this process is known to be the bench's one controller
-    let mut follower = Follower::join(&session, &keys, Role::Controller, s.timing.reconnect(), || {
+    let mut follower = Follower::join(&session, &keys, Role::Controller, s.timing.reconnect(), &s.digest(), || {
         serving.store(true, Ordering::Relaxed)
     })?;
     loop {

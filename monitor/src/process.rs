@@ -125,7 +125,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
     let metrics_json = stream_publisher(&session, keys.metrics_json())?;
     let summary_pub = stream_publisher(&session, keys.summary())?;
     let mut next_metrics = Instant::now();
-    let mut follower = Follower::join(&session, &keys, Role::Monitor, s.timing.reconnect(), || {})?;
+    let mut follower = Follower::join(&session, &keys, Role::Monitor, s.timing.reconnect(), &s.digest(), || {})?;
     let t0 = follower.plant_seen();
     let ns = |t: Instant| t.saturating_duration_since(t0).as_nanos() as u64;
     let mut col = Collector::new(&s);

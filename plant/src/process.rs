@@ -137,15 +137,14 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     let presence_timeout = Duration::from_secs(args.presence_timeout_s);
     // `starting` is held until the trial starts: the others wait for the start while
     // it is there
-    let (alive, starting) = role::join(
-        &io.presence,
-        &session,
-        &keys,
-        Role::Plant,
-        &[Role::Controller, Role::Monitor],
-        presence_timeout,
-        || declare_starting(&session, &keys),
-    )?;
+    let digest = s.digest();
+    let joining = role::Joining {
+        role: Role::Plant,
+        needs: &[Role::Controller, Role::Monitor],
+        timeout: presence_timeout,
+        scenario_digest: &digest,
+    };
+    let (alive, starting) = role::join(&io.presence, &session, &keys, joining, || declare_starting(&session, &keys))?;
     // a plant that joined as we did: the network knows of it by now
     io.presence.refuse_duplicate(&session, &keys, Role::Plant, Some(&alive.instance))?;
     for publisher in [&io.sample, &io.status, &io.input, &io.event] {
