@@ -18,8 +18,9 @@ pub struct BadInput(pub String);
 
 /// The exit code for an error: [`EXIT_BAD_INPUT`] if bad input is behind it (a
 /// [`crate::scenario::ScenarioError`], a [`BadInput`], a refused run folder, a Zenoh
-/// config that does not parse, a second instance of a role, a role of another scenario), 128 + the signal if a stop
-/// by signal interrupted a wait, [`EXIT_FAILURE`] otherwise.
+/// config that does not parse, a second instance of a role, a role of another
+/// scenario), 128 + the signal if a stop by signal interrupted a wait, [`EXIT_FAILURE`]
+/// otherwise.
 pub fn exit_code_of(e: &(dyn std::error::Error + 'static)) -> u8 {
     let mut cur = Some(e);
     while let Some(err) = cur {

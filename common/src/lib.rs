@@ -14,10 +14,12 @@
 //! - [`role`]: the runtime of every role process (its `main`, joining a bench,
 //!   following the plant's trial).
 //! - [`lifecycle`]: signals, roles that end with their launcher; [`exit`]: exit codes.
-//! - [`run_folder`]: one owner per run folder, atomic writes.
+//! - [`run_folder`]: one owner per run folder, atomic writes; [`digest`]: a stable
+//!   hash for names processes compare.
 
 pub mod arm;
 pub mod canary;
+pub mod digest;
 pub mod exit;
 pub mod hist;
 pub mod impair;

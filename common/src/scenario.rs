@@ -363,9 +363,8 @@ impl Default for Scenario {
 impl Scenario {
     /// A digest of the resolved scenario (16 hex digits), which every role of a bench
     /// must share: the whole scenario as JSON, a URDF arm's file by its text rather than
-    /// its path (the same file lies elsewhere on another host). FNV-1a 64, the same on
-    /// every build: roles on different hosts compare it (a check against mistakes, not a
-    /// signature).
+    /// its path (the same file lies elsewhere on another host). FNV-1a 64
+    /// ([`crate::digest`]): roles on different hosts compare it.
     pub fn digest(&self) -> String {
         let mut s = self.clone();
         let urdf = s
@@ -375,11 +374,7 @@ impl Scenario {
             .map(|path| std::fs::read(&path).unwrap_or_else(|_| path.display().to_string().into_bytes()));
         s.arm.urdf = urdf.as_ref().map(|_| std::path::PathBuf::from("urdf"));
         let json = serde_json::to_vec(&s).unwrap_or_default();
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in json.iter().chain(urdf.iter().flatten()) {
-            h = (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        format!("{h:016x}")
+        format!("{:016x}", crate::digest::fnv1a_64(json.iter().chain(urdf.iter().flatten())))
     }
 
     /// The defaults before the arm fills in its per-joint values (empty arrays).

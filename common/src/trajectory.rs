@@ -191,10 +191,10 @@ mod tests {
     use super::*;
 
     /// One sine and cosine a joint give what velocity and acceleration give apart.
+    /// A joint's position range over a trial is the integral's, sampled finely.
     #[test]
-    fn velocity_and_acceleration_together_are_each_alone() {
+    fn the_position_range_is_the_integrals() {
         let s = Sine { amplitude_rad_s: 0.8, frequency_hz: 0.37, phase_rad: 0.9 };
-        // the position's range is the integral's, sampled finely
         for (sine, q0, t_end) in [
             (s, 0.3, 10.0),
             (s, -1.0, 0.4),
@@ -210,6 +210,11 @@ mod tests {
             }
             assert!((lo - q_lo).abs() < 1e-6 && (hi - q_hi).abs() < 1e-6, "{sine:?}: {lo} {hi} against {q_lo} {q_hi}");
         }
+    }
+
+    #[test]
+    fn velocity_and_acceleration_together_are_each_alone() {
+        let s = Sine { amplitude_rad_s: 0.8, frequency_hz: 0.37, phase_rad: 0.9 };
         let m = Motion::Sines([s, Sine { phase_rad: -2.0, ..s }, Sine { frequency_hz: 1.1, ..s }].into());
         for k in 0..500 {
             let t = f64::from(k) * 0.0137;

@@ -22,10 +22,10 @@ use std::collections::VecDeque;
 pub const WINDOW_S: f64 = 2.0;
 /// Characters of a full-scale torque bar.
 const TORQUE_BAR: usize = 12;
-/// A joint's colour in the charts.
 /// A chart's series: its name, its points (t, value) and its colour.
 type Series<'a> = (&'a str, &'a VecDeque<(f64, f64)>, Color);
 
+/// A joint's colour in the charts.
 fn joint_color(j: usize) -> Color {
     [
         Color::Cyan,

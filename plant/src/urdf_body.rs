@@ -1,6 +1,6 @@
 //! A URDF arm's body for the board: eq. (7) for n joints,
-//! M(q) q'' + C(q, q') q' + g(q) + B q' = tau, with M by CRBA and C q' + g by RNEA ([`hil_common::robot`]), B the
-//! joints' `<dynamics damping>`; Coulomb friction solved per substep as for the paper's
+//! M(q) q'' + C(q, q') q' + g(q) + B q' = tau, with M by CRBA and C q' + g by RNEA
+//! ([`hil_common::robot`]), B the joints' `<dynamics damping>`; Coulomb friction solved per substep as for the paper's
 //! arm ([`crate::friction`]); fixed-step RK4.
 
 use crate::friction::Coulomb;

@@ -22,11 +22,11 @@ use hil_common::session::ZenohProfile;
 use hil_common::time::{sleep_until, tighten_timer_slack};
 use hil_monitor::collector::Record;
 use serde::Serialize;
+use std::path::Path;
+use std::time::{Duration, Instant};
 
 /// Which of a rung's round-trip tails a series draws.
 type RungTail = fn(&Rung) -> &Tail;
-use std::path::Path;
-use std::time::{Duration, Instant};
 
 /// A round-trip distribution (us).
 #[derive(Debug, Clone, Copy, Default, Serialize)]

@@ -30,8 +30,7 @@ pub fn python_str() -> String {
 /// The venv's folder: named by the requirements' hash, so that a change of pins makes
 /// a new one.
 fn venv_dir() -> PathBuf {
-    let digest =
-        REQUIREMENTS.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
+    let digest = hil_common::digest::fnv1a_64(REQUIREMENTS.as_bytes());
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("python-{digest:016x}"))
 }
 

@@ -150,10 +150,10 @@ impl SerialArm {
         };
         // M(q) and g(q) finite, each joint moving some inertia about its axis, M(q)
         // positive definite: or forward dynamics has no answer
-        let zero = vec![0.0; arm.dof()];
+        let n = arm.dof();
+        let zero = vec![0.0; n];
         let m = arm.mass_matrix(&zero);
         let g = arm.gravity(&zero)?;
-        let n = arm.dof();
         let m_finite = (0..n).all(|i| (0..n).all(|j| m[(i, j)].is_finite()));
         if !m_finite || g.iter().any(|x| !x.is_finite()) {
             return Err(err(
@@ -320,7 +320,8 @@ mod tests {
     }
 
     /// The deepest URDF the reader takes is walked on a test thread's 2 MiB stack (the
-    /// chain's walks recurse once a link); one link more is refused by name.
+    /// chain's walks are loops: recursions once a link overflowed it); one link more is
+    /// refused by name.
     #[test]
     fn the_deepest_urdf_read_fits_a_threads_stack_and_one_more_link_is_refused() {
         let file = Path::new("deep.urdf");

@@ -15,8 +15,7 @@ use std::path::Path;
 /// (meshes are separate files); this keeps `--arm /dev/zero` from filling memory.
 pub const MAX_URDF_BYTES: u64 = 16 << 20;
 
-/// The most links a URDF may have: a few hundred in the largest robots' files. The chain's
-/// walks recurse once a link, so this also bounds their depth.
+/// The most links a URDF may have: a few hundred in the largest robots' files.
 pub const MAX_LINKS: usize = 4096;
 
 /// A URDF joint's kind.
