@@ -366,8 +366,12 @@ fn soak(args: &crate::experiments::soak::SoakArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode> {
+    use crate::experiments::sweep::{SweepAction, merge::merge};
     let start = std::time::Instant::now();
-    let rows = crate::experiments::sweep::sweep(args)?;
+    let (rows, out) = match &args.action {
+        Some(SweepAction::Merge(m)) => (merge(m)?, m.out.clone()),
+        None => (crate::experiments::sweep::sweep(args)?, args.out.clone().unwrap_or_default()),
+    };
     let ms = |x: Option<f64>| x.map_or("beyond the grid".to_owned(), |v| format!("{v:.1} ms"));
     let predicted = rows.iter().any(|r| r.predicted_rho.is_finite());
     for o in crate::experiments::sweep::onsets(&rows) {
@@ -387,9 +391,9 @@ fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode
     report!(
         "hilbench sweep: {} rows in {} ({:.1} s); figure {}",
         rows.len(),
-        args.out.join(crate::experiments::sweep::CSV_FILE).display(),
+        out.join(crate::experiments::sweep::CSV_FILE).display(),
         start.elapsed().as_secs_f64(),
-        args.out.join("sweep.png").display()
+        out.join("sweep.png").display()
     );
     Ok(ExitCode::SUCCESS)
 }

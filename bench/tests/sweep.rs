@@ -67,3 +67,200 @@ fn engines_agree_and_a_sweep_resumes() {
     assert!(err.contains("another base scenario"), "{err}");
     assert_eq!(rows(&b), ra, "nothing was added");
 }
+
+/// The grid of the shard tests: 3 laws x 3 delays x 2 jitters x 2 seeds = 36 points.
+const SHARD_GRID: [&str; 12] = [
+    "--controllers",
+    "all",
+    "--delay",
+    "0ms..5ms:2.5ms",
+    "--jitter",
+    "0,1ms",
+    "--seeds",
+    "2",
+    "--duration",
+    "0.5",
+    "--engine",
+    "in-process",
+];
+
+/// `hilbench sweep` of SHARD_GRID with `extra` flags and `env` (the schedulers' variables
+/// cleared first, so that the test's own environment does not shard it).
+fn shard_sweep(dir: &std::path::Path, extra: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut c = Command::new(HILBENCH);
+    c.arg("sweep").args(SHARD_GRID).args(extra).arg("--out").arg(dir);
+    for v in [
+        "SLURM_ARRAY_TASK_ID",
+        "SLURM_ARRAY_TASK_COUNT",
+        "SLURM_ARRAY_TASK_MIN",
+        "SLURM_ARRAY_TASK_STEP",
+        "JOB_COMPLETION_INDEX",
+    ] {
+        c.env_remove(v);
+    }
+    c.envs(env.iter().copied()).output().expect("sweep runs")
+}
+
+fn merge(dirs: &[&std::path::Path], out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    Command::new(HILBENCH).args(["sweep", "merge"]).args(dirs).arg("--out").arg(out).args(extra).output().unwrap()
+}
+
+fn ok(o: &std::process::Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{err}");
+    err
+}
+
+fn refused(o: &std::process::Output, needle: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(needle), "wanted `{needle}` in: {err}");
+}
+
+#[test]
+fn shards_by_flag_slurm_and_kubernetes_merge_to_the_unsharded_sweep() {
+    let root = run_dir("sweep-shards");
+    let (whole, one_job) = (root.join("whole"), root.join("one-job"));
+    ok(&shard_sweep(&whole, &["--jobs", "2"], &[]));
+    ok(&shard_sweep(&one_job, &["--jobs", "1"], &[]));
+    let csv = std::fs::read(whole.join("sweep.csv")).unwrap();
+    assert_eq!(csv, std::fs::read(one_job.join("sweep.csv")).unwrap(), "rows in the grid's order for any --jobs");
+    assert!(!whole.join("sweep-shard.json").exists(), "an unsharded sweep records no shard");
+    let (a, b, c) = (root.join("a"), root.join("b"), root.join("c"));
+    let ea = ok(&shard_sweep(&a, &["--shard", "0/3"], &[]));
+    assert!(ea.contains("shard 0/3") && ea.contains("12 of the grid's 36 runs"), "{ea}");
+    let eb = ok(&shard_sweep(&b, &[], &[("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "3")]));
+    assert!(eb.contains("shard 1/3") && eb.contains("SLURM_ARRAY_TASK_ID=1"), "{eb}");
+    let ec = ok(&shard_sweep(&c, &["--shards", "3"], &[("JOB_COMPLETION_INDEX", "2")]));
+    assert!(ec.contains("shard 2/3") && ec.contains("JOB_COMPLETION_INDEX=2"), "{ec}");
+    // disjoint, and together the grid
+    let (ra, rb, rc) = (rows(&a), rows(&b), rows(&c));
+    assert_eq!((ra.len(), rb.len(), rc.len()), (12, 12, 12));
+    let mut all: Vec<Vec<String>> = ra.iter().chain(&rb).chain(&rc).cloned().collect();
+    all.sort();
+    let before = all.len();
+    all.dedup();
+    assert_eq!(all.len(), before, "a point in two shards");
+    assert_eq!(all, rows(&whole));
+    // merged: the unsharded sweep's file byte for byte (any order of the folders)
+    let out = root.join("merged");
+    let e = ok(&merge(&[&c, &a, &b], &out, &[]));
+    assert!(e.contains("3 shards") && e.contains("the whole grid"), "{e}");
+    assert_eq!(std::fs::read(out.join("sweep.csv")).unwrap(), csv, "the merged rows are the unsharded sweep's");
+    assert_eq!(&std::fs::read(out.join("sweep.png")).unwrap()[1..4], b"PNG");
+    assert_eq!(
+        std::fs::read_to_string(out.join("sweep-scenario.toml")).unwrap(),
+        std::fs::read_to_string(whole.join("sweep-scenario.toml")).unwrap()
+    );
+    // a missing shard, a shard twice, a folder twice: refused, named
+    refused(&merge(&[&a, &b], &root.join("m2"), &[]), "missing shard 2/3");
+    refused(&merge(&[&a, &b, &c, &a], &root.join("m3"), &[]), "given twice");
+    let a_copy = root.join("a-copy");
+    std::fs::create_dir_all(&a_copy).unwrap();
+    for f in ["sweep.csv", "sweep-scenario.toml", "sweep-shard.json"] {
+        std::fs::copy(a.join(f), a_copy.join(f)).unwrap();
+    }
+    refused(&merge(&[&a, &b, &a_copy], &root.join("m4"), &[]), "shard 0/3 given twice");
+    // --partial merges what is there and says so
+    let e = ok(&merge(&[&a, &b], &root.join("m5"), &["--partial"]));
+    assert!(e.contains("PARTIAL") && e.contains("2/3"), "{e}");
+    assert_eq!(rows(&root.join("m5")).len(), 24);
+    // the shard of another sweep (another duration): refused, both named
+    let other = root.join("other");
+    ok(&Command::new(HILBENCH)
+        .arg("sweep")
+        .args(&SHARD_GRID[..8])
+        .args(["--duration", "0.25", "--engine", "in-process", "--shard", "2/3", "--out"])
+        .arg(&other)
+        .output()
+        .unwrap());
+    refused(&merge(&[&a, &b, &other], &root.join("m6"), &[]), "different sweeps");
+    // a shard that lost rows is incomplete: refused, then resumed by the same command
+    let text = std::fs::read_to_string(b.join("sweep.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    std::fs::write(b.join("sweep.csv"), lines[..lines.len() - 3].join("\n") + "\n").unwrap();
+    refused(&merge(&[&a, &b, &c], &root.join("m7"), &[]), "lacks 3 of its 12 rows");
+    let e = ok(&shard_sweep(&b, &[], &[("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "3")]));
+    assert!(e.contains("3/3 runs") || e.contains("rows in"), "{e}");
+    ok(&merge(&[&a, &b, &c], &out, &[]));
+    assert_eq!(std::fs::read(out.join("sweep.csv")).unwrap(), csv, "resumed shard, same merge");
+    // a shard's folder is that shard's: another shard or no shard into it is refused
+    refused(&shard_sweep(&b, &["--shard", "0/3"], &[]), "shard 1/3");
+    refused(&shard_sweep(&b, &[], &[]), "no --shard was given");
+    refused(&shard_sweep(&whole, &["--shard", "0/3"], &[]), "not a shard");
+    // an index out of range, a count without an index: exit 2
+    refused(&shard_sweep(&root.join("x1"), &["--shard", "3/3"], &[]), "out of range");
+    refused(
+        &shard_sweep(&root.join("x2"), &[], &[("SLURM_ARRAY_TASK_ID", "3"), ("SLURM_ARRAY_TASK_COUNT", "3")]),
+        "out of range",
+    );
+    refused(&shard_sweep(&root.join("x3"), &["--shards", "3"], &[("JOB_COMPLETION_INDEX", "5")]), "out of range");
+    refused(&shard_sweep(&root.join("x4"), &[], &[("JOB_COMPLETION_INDEX", "0")]), "--shards");
+    // merging into a sweep's folder or a shard's: refused
+    refused(&merge(&[&a, &b, &c], &whole, &[]), "no merge wrote");
+    refused(&merge(&[&a, &b, &c], &a, &[]), "the folder of shard 0/3");
+}
+
+/// The shipped Slurm scripts, run as Slurm runs them (bash, with its array variables):
+/// three tasks and the merge give the unsharded sweep's rows.
+#[test]
+fn the_slurm_array_script_and_its_merge_run() {
+    let root = run_dir("sweep-slurm");
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let grid = SHARD_GRID[..10].join(" ");
+    let whole = root.join("whole");
+    ok(&shard_sweep(&whole, &[], &[]));
+    let results = root.join("results");
+    for id in 1..=3 {
+        let o = Command::new("bash")
+            .arg(repo.join("examples/cluster/sweep.sbatch"))
+            .env("HILBENCH", HILBENCH)
+            .env("RESULTS", &results)
+            .env("SWEEP_ARGS", &grid)
+            // --array=1-3
+            .envs([("SLURM_ARRAY_TASK_ID", id.to_string()), ("SLURM_ARRAY_TASK_COUNT", "3".into())])
+            .env("SLURM_ARRAY_TASK_MIN", "1")
+            .env_remove("JOB_COMPLETION_INDEX")
+            .output()
+            .unwrap();
+        ok(&o);
+    }
+    let o = Command::new("bash")
+        .arg(repo.join("examples/cluster/merge.sbatch"))
+        .env("HILBENCH", HILBENCH)
+        .env("RESULTS", &results)
+        .output()
+        .unwrap();
+    ok(&o);
+    assert_eq!(
+        std::fs::read(results.join("merged/sweep.csv")).unwrap(),
+        std::fs::read(whole.join("sweep.csv")).unwrap()
+    );
+    // the Kubernetes manifests' command lines, run by sh as their pods do (JOB_COMPLETION_INDEX
+    // set by the Job controller; /results the shared volume; three completions here)
+    let job = std::fs::read_to_string(repo.join("examples/cluster/sweep-job.yaml")).unwrap();
+    assert!(job.contains("completionMode: Indexed") && job.contains("completions: 10"));
+    assert!(job.contains("name: SHARDS\n              value: \"10\""), "--shards must be the Job's completions");
+    let line = |yaml: &str| -> String {
+        let l = yaml.lines().find(|l| l.trim_start().starts_with("- exec hilbench")).expect("the pod's command");
+        let volume = root.join("volume");
+        l.trim_start()[2..].replacen("hilbench", HILBENCH, 1).replace("/results", volume.to_str().unwrap())
+    };
+    for index in 0..3 {
+        let o = Command::new("sh")
+            .args(["-c", &line(&job)])
+            .env("SHARDS", "3")
+            .env("SWEEP_ARGS", &grid)
+            .env("JOB_COMPLETION_INDEX", index.to_string())
+            .env_remove("SLURM_ARRAY_TASK_ID")
+            .output()
+            .unwrap();
+        ok(&o);
+    }
+    let merge_job = std::fs::read_to_string(repo.join("examples/cluster/merge-job.yaml")).unwrap();
+    ok(&Command::new("sh").args(["-c", &line(&merge_job)]).output().unwrap());
+    assert_eq!(
+        std::fs::read(root.join("volume/merged/sweep.csv")).unwrap(),
+        std::fs::read(whole.join("sweep.csv")).unwrap()
+    );
+}

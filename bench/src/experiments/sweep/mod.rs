@@ -3,9 +3,14 @@
 //! Each point is a lockstep run (three processes over Zenoh, isolated by bench id) or,
 //! with `--engine in-process`, the in-process trial, which is bit-identical to it
 //! (bench/tests/lockstep.rs). Rows are appended to `sweep.csv` as runs finish, so a
-//! half-finished sweep resumes where it stopped; the curves go to `sweep.png`/`.svg`.
+//! half-finished sweep resumes where it stopped; once every run is done the rows are
+//! put in the grid's order (the same file for any `--jobs`), and the curves go to
+//! `sweep.png`/`.svg`. `--shard K/N` runs one of N parts of the grid (`shard.rs`) and
+//! `sweep merge` joins the parts (`merge.rs`).
 
 pub mod figure;
+pub mod merge;
+pub mod shard;
 
 use crate::launch::affinity::{Affinity, CpuSet};
 use crate::launch::{Launch, PriorityArgs, launch};
@@ -35,7 +40,10 @@ pub enum Engine {
 }
 
 #[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct SweepArgs {
+    #[command(subcommand)]
+    pub action: Option<SweepAction>,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     /// Controllers: `all` or a comma-separated list.
@@ -57,8 +65,8 @@ pub struct SweepArgs {
     #[arg(long, default_value_t = 3)]
     pub seeds: u64,
     /// Sweep folder: sweep.csv, sweep.png, sweep.svg, runs/.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    #[arg(long, value_name = "DIR", required = true)]
+    pub out: Option<PathBuf>,
     /// Runs at once (default: one per core).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -70,6 +78,23 @@ pub struct SweepArgs {
     /// Largest grid accepted (runs); a bigger one is refused with its count.
     #[arg(long, default_value_t = DEFAULT_MAX_RUNS)]
     pub max_runs: u64,
+    /// Run only the K-th of N disjoint parts of the grid (K counts from 0), into a sweep
+    /// folder that records it; `sweep merge` joins the parts. Without it, taken from
+    /// Slurm's SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT, or from Kubernetes'
+    /// JOB_COMPLETION_INDEX with --shards N.
+    #[arg(long, value_name = "K/N", value_parser = shard::parse_shard)]
+    pub shard: Option<shard::Shard>,
+    /// The number of shards, with a Kubernetes Indexed Job's JOB_COMPLETION_INDEX (its
+    /// completions).
+    #[arg(long, value_name = "N")]
+    pub shards: Option<u64>,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum SweepAction {
+    /// Join the shards of one sweep (`sweep --shard K/N`) into one sweep folder: the rows
+    /// the unsharded sweep gives, in its order, with its figure.
+    Merge(merge::MergeArgs),
 }
 
 /// The jitter shapes a sweep offers (netem's distribution names).
@@ -208,7 +233,7 @@ fn duration_or_zero(w: &str) -> Result<u64, String> {
 
 /// Durations of one axis of the grid (ns): a range, counted without being expanded, or
 /// a list.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Durations {
     Range { from_ns: u64, to_ns: u64, step_ns: u64 },
     List(Vec<u64>),
@@ -318,6 +343,28 @@ fn drop_torn_tail(path: &Path) -> anyhow::Result<()> {
     f.set_len(keep as u64).with_context(|| format!("cutting the torn last row of {}", path.display()))?;
     hil_common::report!("hilbench sweep: {}: dropped a torn last row ({} bytes)", path.display(), bytes.len() - keep);
     Ok(())
+}
+
+/// `rows` as the whole of sweep.csv (written aside, then renamed over it).
+fn write_rows(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
+    let mut w = csv::WriterBuilder::new().has_headers(true).from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r)?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    hil_common::run_folder::write_atomic(path, &bytes).map_err(Into::into)
+}
+
+/// The rows of the grid's points in the grid's order, then any others (a folder's rows
+/// of an earlier grid of the same base) as they were.
+fn in_grid_order(grid: &Grid, rows: Vec<Row>) -> Vec<Row> {
+    let index: std::collections::HashMap<_, usize> = grid.points().enumerate().map(|(i, p)| (p.key(), i)).collect();
+    let (mut ours, others): (Vec<(usize, Row)>, Vec<(usize, Row)>) = rows
+        .into_iter()
+        .map(|r| (index.get(&r.key()).copied().unwrap_or(usize::MAX), r))
+        .partition(|(i, _)| *i != usize::MAX);
+    ours.sort_by_key(|(i, _)| *i);
+    ours.into_iter().chain(others).map(|(_, r)| r).collect()
 }
 
 fn read_rows(path: &Path) -> anyhow::Result<Vec<Row>> {
@@ -430,15 +477,29 @@ impl Grid {
 
 /// Runs the grid (skipping rows already in sweep.csv) and draws the curves.
 pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
+    let out_dir = args.out.as_deref().ok_or_else(|| bad("--out", "the sweep's folder is required"))?;
     let base = args.scenario.resolve()?;
     let grid = Grid::of(args, &base)?;
-    let _folder = hil_common::run_folder::RunFolder::lock(&args.out)?;
-    let csv_path = args.out.join(CSV_FILE);
-    claim_base(&args.out, &base)?;
+    let shard = shard::shard_from(args.shard, args.shards, |k| std::env::var(k).ok())?;
+    let record = shard.as_ref().map(|(s, _)| shard::ShardRecord::new(&base, &grid, *s));
+    let _folder = hil_common::run_folder::RunFolder::lock(out_dir)?;
+    let csv_path = out_dir.join(CSV_FILE);
+    claim_base(out_dir, &base)?;
+    shard::claim_shard(out_dir, record.as_ref())?;
+    if let (Some((s, from)), Some(r)) = (&shard, &record) {
+        hil_common::report!(
+            "hilbench sweep: shard {s} of sweep {} ({from}): {} of the grid's {} runs",
+            r.sweep,
+            r.shard_runs,
+            r.grid_runs
+        );
+    }
     drop_torn_tail(&csv_path)?;
     let done: HashSet<_> = read_rows(&csv_path)?.iter().map(Row::key).collect();
-    let total = grid.points().filter(|p| !done.contains(&p.key())).count();
-    let todo = grid.points().filter(|p| !done.contains(&p.key()));
+    let mine = |i: usize| shard.as_ref().is_none_or(|(s, _)| s.has(i as u64));
+    let todo = || grid.points().enumerate().filter(|(i, p)| mine(*i) && !done.contains(&p.key())).map(|(_, p)| p);
+    let total = todo().count();
+    let todo = todo();
     let bar = indicatif::ProgressBar::new(total as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta} {msg}")
@@ -462,7 +523,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
             let affinity = Affinity::spread(slot, allowed);
             let (queue, writer, errors, bar, base) = (&queue, writer.clone(), errors.clone(), bar.clone(), &base);
             let predictors = &predictors;
-            let (engine, out) = (args.engine, args.out.clone());
+            let (engine, out) = (args.engine, out_dir.to_owned());
             scope.spawn(move || {
                 loop {
                     if hil_common::lifecycle::stop_requested() {
@@ -503,8 +564,10 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     }
     let errors = errors.lock().map(|e| e.clone()).unwrap_or_default();
     anyhow::ensure!(errors.is_empty(), "{} runs failed: {}", errors.len(), errors.join("; "));
-    let rows = read_rows(&csv_path)?;
-    figure::sweep_figure(&rows, &args.out.join("sweep.png"), &args.out.join("sweep.svg"))?;
+    drop(writer);
+    let rows = in_grid_order(&grid, read_rows(&csv_path)?);
+    write_rows(&csv_path, &rows)?;
+    figure::sweep_figure(&rows, &out_dir.join("sweep.png"), &out_dir.join("sweep.svg"))?;
     Ok(rows)
 }
 

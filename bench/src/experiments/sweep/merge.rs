@@ -1,0 +1,231 @@
+//! `hilbench sweep merge DIR... --out DIR`: the shards of one sweep made one sweep folder
+//! again, with the rows the unsharded sweep writes (the same rows in the same order), its
+//! figure and its printed onsets.
+
+use super::shard::{SHARD_FILE, ShardRecord, sweep_id};
+use super::{BASE_FILE, CSV_FILE, Row, read_rows, write_rows};
+use hil_common::exit::BadInput;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// The record of a merge in its folder.
+pub const MERGE_FILE: &str = "sweep-merge.json";
+
+#[derive(Debug, clap::Args)]
+pub struct MergeArgs {
+    /// The shards' folders (each written by `hilbench sweep --shard K/N`).
+    #[arg(required = true, value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// The merged sweep's folder: sweep.csv, sweep-scenario.toml, sweep.png, sweep.svg.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Merge the shards and rows that are there when some are missing (said on stderr and
+    /// in sweep-merge.json), instead of refusing.
+    #[arg(long)]
+    pub partial: bool,
+}
+
+/// What a merged folder records.
+#[derive(Debug, Clone, Serialize)]
+pub struct MergeRecord {
+    pub sweep: String,
+    pub shards: u64,
+    /// The shards merged, and their folders as given.
+    pub merged: Vec<u64>,
+    pub sources: Vec<PathBuf>,
+    /// Shards not given, and rows missing from the ones given (`--partial`).
+    pub missing_shards: Vec<u64>,
+    pub missing_rows: u64,
+    pub partial: bool,
+    pub rows: u64,
+    pub grid_runs: u64,
+}
+
+fn bad(e: String) -> anyhow::Error {
+    BadInput(e).into()
+}
+
+struct Input {
+    dir: PathBuf,
+    record: ShardRecord,
+    base_toml: String,
+}
+
+fn read_input(dir: &Path) -> anyhow::Result<Input> {
+    let d = dir.display();
+    if !dir.is_dir() {
+        return Err(bad(format!(
+            "{d}: no such folder (a shard's folder, from `hilbench sweep --shard K/N --out DIR`)"
+        )));
+    }
+    let file = dir.join(SHARD_FILE);
+    let text = std::fs::read_to_string(&file).map_err(|e| {
+        bad(if e.kind() == std::io::ErrorKind::NotFound {
+            format!("{d}: not a shard of a sweep (no {SHARD_FILE}; made by `hilbench sweep --shard K/N`)")
+        } else {
+            format!("{}: {e}", file.display())
+        })
+    })?;
+    let record: ShardRecord =
+        serde_json::from_str(&text).map_err(|e| bad(format!("{}: not a shard record: {e}", file.display())))?;
+    let base_toml = std::fs::read_to_string(dir.join(BASE_FILE))
+        .map_err(|e| bad(format!("{d}: its base scenario {BASE_FILE}: {e}")))?;
+    let grid = record.grid.grid().ok_or_else(|| bad(format!("{}: a grid this build does not know", file.display())))?;
+    if sweep_id(&base_toml, &grid) != record.sweep {
+        return Err(bad(format!(
+            "{d}: its {BASE_FILE} and grid are not those of sweep {} its {SHARD_FILE} names (edited?)",
+            record.sweep
+        )));
+    }
+    Ok(Input { dir: dir.to_owned(), record, base_toml })
+}
+
+/// Checks that the inputs are the shards of one sweep, each once, and merges their rows
+/// in the grid's order.
+pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
+    let inputs = args.dirs.iter().map(|d| read_input(d)).collect::<anyhow::Result<Vec<_>>>()?;
+    let first = &inputs[0];
+    let n = first.record.shard.count;
+    let mut by_index: HashMap<u64, &Input> = HashMap::new();
+    let mut seen: HashMap<PathBuf, &Path> = HashMap::new();
+    for i in &inputs {
+        if i.record.sweep != first.record.sweep || i.record.shard.count != n {
+            return Err(bad(format!(
+                "{} is shard {} of sweep {}, {} shard {} of sweep {}: shards of different sweeps",
+                i.dir.display(),
+                i.record.shard,
+                i.record.sweep,
+                first.dir.display(),
+                first.record.shard,
+                first.record.sweep
+            )));
+        }
+        let canonical = i.dir.canonicalize().unwrap_or_else(|_| i.dir.clone());
+        if let Some(before) = seen.insert(canonical, &i.dir) {
+            return Err(bad(format!("{} given twice ({} and {})", i.dir.display(), before.display(), i.dir.display())));
+        }
+        if let Some(before) = by_index.insert(i.record.shard.index, i) {
+            return Err(bad(format!(
+                "shard {} given twice: {} and {}",
+                i.record.shard,
+                before.dir.display(),
+                i.dir.display()
+            )));
+        }
+    }
+    let missing_shards: Vec<u64> = (0..n).filter(|k| !by_index.contains_key(k)).collect();
+    if !missing_shards.is_empty() && !args.partial {
+        let names: Vec<String> = missing_shards.iter().map(|k| format!("{k}/{n}")).collect();
+        return Err(bad(format!(
+            "missing shard{} {} of sweep {}: give {} folder{}, or --partial to merge what is there",
+            if names.len() > 1 { "s" } else { "" },
+            names.join(", "),
+            first.record.sweep,
+            if names.len() > 1 { "their" } else { "its" },
+            if names.len() > 1 { "s" } else { "" }
+        )));
+    }
+    let out_canonical = args.out.canonicalize().ok();
+    if let Some(i) = inputs.iter().find(|i| i.dir.canonicalize().ok() == out_canonical && out_canonical.is_some()) {
+        return Err(bad(format!("--out {}: that is the folder of shard {}", args.out.display(), i.record.shard)));
+    }
+    let grid = first.record.grid.grid().expect("checked by read_input");
+    // the grid's points, in order, by their row's key
+    let index: HashMap<_, u64> = grid.points().enumerate().map(|(i, p)| (p.key(), i as u64)).collect();
+    let mut slots: Vec<Option<Row>> = vec![None; index.len()];
+    let mut missing_rows = 0u64;
+    let mut keys: Vec<u64> = by_index.keys().copied().collect();
+    keys.sort_unstable();
+    for k in &keys {
+        let input = by_index[k];
+        let shard = input.record.shard;
+        let mut have = 0u64;
+        for row in read_rows(&input.dir.join(CSV_FILE))? {
+            // rows of another grid run into the same folder are not this sweep's
+            let Some(&i) = index.get(&row.key()) else { continue };
+            if !shard.has(i) {
+                return Err(bad(format!(
+                    "{}: a row of point {i} ({} at {} us), which is not shard {shard}'s (edited?)",
+                    input.dir.display(),
+                    row.controller,
+                    row.delay_us
+                )));
+            }
+            let slot = &mut slots[i as usize];
+            if slot.is_none() {
+                *slot = Some(row);
+                have += 1;
+            }
+        }
+        let lacking = input.record.shard_runs - have;
+        if lacking > 0 && !args.partial {
+            return Err(bad(format!(
+                "shard {shard} ({}) lacks {lacking} of its {} rows: run it again to resume it, or --partial",
+                input.dir.display(),
+                input.record.shard_runs
+            )));
+        }
+        missing_rows += lacking;
+    }
+    let rows: Vec<Row> = slots.into_iter().flatten().collect();
+    write_merged(args, first, &keys, &missing_shards, missing_rows, &rows, n)?;
+    if args.partial && (!missing_shards.is_empty() || missing_rows > 0) {
+        hil_common::report!(
+            "hilbench sweep merge: PARTIAL: {} of {} rows (shards missing: {}; rows missing from the shards given: {missing_rows})",
+            rows.len(),
+            first.record.grid_runs,
+            if missing_shards.is_empty() {
+                "none".to_owned()
+            } else {
+                missing_shards.iter().map(|k| format!("{k}/{n}")).collect::<Vec<_>>().join(", ")
+            }
+        );
+    } else {
+        hil_common::report!(
+            "hilbench sweep merge: {} shards of sweep {}, {} rows, the whole grid",
+            keys.len(),
+            first.record.sweep,
+            rows.len()
+        );
+    }
+    Ok(rows)
+}
+
+fn write_merged(
+    args: &MergeArgs,
+    first: &Input,
+    merged: &[u64],
+    missing_shards: &[u64],
+    missing_rows: u64,
+    rows: &[Row],
+    n: u64,
+) -> anyhow::Result<()> {
+    let out = &args.out;
+    let _folder = hil_common::run_folder::RunFolder::lock(out)?;
+    if out.join(CSV_FILE).exists() && !out.join(MERGE_FILE).exists() {
+        return Err(bad(format!(
+            "--out {}: it holds a sweep's rows that no merge wrote; merge into another folder",
+            out.display()
+        )));
+    }
+    hil_common::run_folder::write_atomic(&out.join(BASE_FILE), first.base_toml.as_bytes())?;
+    write_rows(&out.join(CSV_FILE), rows)?;
+    let record = MergeRecord {
+        sweep: first.record.sweep.clone(),
+        shards: n,
+        merged: merged.to_vec(),
+        sources: args.dirs.clone(),
+        missing_shards: missing_shards.to_vec(),
+        missing_rows,
+        partial: !missing_shards.is_empty() || missing_rows > 0,
+        rows: rows.len() as u64,
+        grid_runs: first.record.grid_runs,
+    };
+    hil_common::run_folder::write_atomic(
+        &out.join(MERGE_FILE),
+        (serde_json::to_string_pretty(&record)? + "\n").as_bytes(),
+    )?;
+    super::figure::sweep_figure(rows, &out.join("sweep.png"), &out.join("sweep.svg"))?;
+    Ok(())
+}
