@@ -264,3 +264,115 @@ fn the_slurm_array_script_and_its_merge_run() {
         std::fs::read(whole.join("sweep.csv")).unwrap()
     );
 }
+
+/// Shards whose records or rows were edited are refused by name, never merged wrong.
+#[test]
+fn a_merge_refuses_edited_shards() {
+    let root = run_dir("sweep-shards-edited");
+    let dirs: Vec<std::path::PathBuf> = (0..3).map(|k| root.join(format!("s{k}"))).collect();
+    for (k, d) in dirs.iter().enumerate() {
+        ok(&shard_sweep(d, &["--shard", &format!("{k}/3")], &[]));
+    }
+    // a copy of the three with one file of shard 0 replaced, merged
+    let edited = |name: &str, file: &str, edit: &dyn Fn(String) -> String| -> std::process::Output {
+        let copy = root.join(name);
+        for (k, d) in dirs.iter().enumerate() {
+            let to = copy.join(format!("s{k}"));
+            std::fs::create_dir_all(&to).unwrap();
+            for f in ["sweep.csv", "sweep-scenario.toml", "sweep-shard.json"] {
+                std::fs::copy(d.join(f), to.join(f)).unwrap();
+            }
+        }
+        let path = copy.join("s0").join(file);
+        std::fs::write(&path, edit(std::fs::read_to_string(&path).unwrap())).unwrap();
+        let ins: Vec<std::path::PathBuf> = (0..3).map(|k| copy.join(format!("s{k}"))).collect();
+        let refs: Vec<&std::path::Path> = ins.iter().map(|p| p.as_path()).collect();
+        merge(&refs, &copy.join("out"), &[])
+    };
+    let json = |from: &str, to: &str| {
+        let (from, to) = (from.to_owned(), to.to_owned());
+        move |t: String| {
+            assert!(t.contains(&from), "{from} in {t}");
+            t.replacen(&from, &to, 1)
+        }
+    };
+    refused(&edited("count0", "sweep-shard.json", &json("\"count\": 3", "\"count\": 0")), "edited?");
+    refused(&edited("count1", "sweep-shard.json", &json("\"count\": 3", "\"count\": 1")), "edited?");
+    refused(&edited("runs", "sweep-shard.json", &json("\"shard_runs\": 12", "\"shard_runs\": 5")), "edited?");
+    refused(
+        &edited("step0", "sweep-shard.json", &json("\"step_ns\": 2500000", "\"step_ns\": 0")),
+        "a grid no sweep makes",
+    );
+    refused(
+        &edited("seeds", "sweep-shard.json", &json("\"seeds\": 2", "\"seeds\": 18446744073709551615")),
+        "a grid no sweep makes",
+    );
+    // rows: a different second row of one point, a swapped header, a line that is no row
+    let dup = |t: String| {
+        let mut lines: Vec<String> = t.lines().map(str::to_owned).collect();
+        let mut f: Vec<String> = lines[1].split(',').map(str::to_owned).collect();
+        f[5] = "0.5".into();
+        lines.insert(1, f.join(","));
+        lines.join("\n") + "\n"
+    };
+    refused(&edited("dup", "sweep.csv", &dup), "two different rows");
+    refused(
+        &edited("header", "sweep.csv", &json("l2_true_rad_s,l2_measured_rad_s", "l2_measured_rad_s,l2_true_rad_s")),
+        "header",
+    );
+    refused(&edited("garbage", "sweep.csv", &|t: String| t + "totally,not,a,row\n"), "not a row");
+    // the same row twice is one row: the merge is whole
+    let twice = |t: String| {
+        let l: Vec<&str> = t.lines().collect();
+        format!("{t}{}\n", l[1])
+    };
+    ok(&edited("twice", "sweep.csv", &twice));
+    // a shard's folder as --out, more shards than runs
+    refused(&merge(&[&dirs[0], &dirs[1], &dirs[2]], &dirs[0], &[]), "shard");
+    let empty = root.join("empty-shard");
+    std::fs::create_dir_all(&empty).unwrap();
+    std::fs::copy(dirs[0].join("sweep-shard.json"), empty.join("sweep-shard.json")).unwrap();
+    refused(&merge(&[&dirs[0], &dirs[1], &dirs[2]], &empty, &[]), "a shard's folder");
+    refused(&shard_sweep(&root.join("too-many"), &["--shard", "0/37"], &[]), "at most one shard a run");
+}
+
+/// A sweep of a one-joint arm runs (its second joint's columns NaN and 0), and a sweep
+/// without predictions leaves `predicted_stable` empty (was `false` in every row).
+#[test]
+fn a_one_joint_sweep_runs_and_no_predictions_leave_the_columns_empty() {
+    let root = run_dir("sweep-one-joint");
+    let urdf = root.join("one.urdf");
+    std::fs::write(
+        &urdf,
+        r#"<robot name="one"><link name="base"/><joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="20" velocity="2"/></joint><link name="l1"><inertial><origin xyz="0.2 0 0"/><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link></robot>"#,
+    )
+    .unwrap();
+    let out = Command::new(HILBENCH)
+        .args(["sweep", "--arm", urdf.to_str().unwrap(), "--controllers", "all", "--delay", "0ms,2ms", "--seeds", "1"])
+        .args(["--duration", "0.5", "--engine", "in-process", "--out"])
+        .arg(root.join("s"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(root.join("s/sweep.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 6);
+    for r in &rows {
+        assert_eq!(r[col("max_error_pct_2")], "NaN", "{r:?}");
+        assert_eq!(r[col("outcome")], "complete", "{r:?}");
+    }
+    let paper = root.join("p");
+    let out = Command::new(HILBENCH)
+        .args(["sweep", "--controllers", "pd-plus", "--delay", "0ms", "--seeds", "1", "--duration", "0.5"])
+        .args(["--engine", "in-process", "--no-predictions", "--out"])
+        .arg(&paper)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(paper.join("sweep.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let i = header.iter().position(|h| *h == "predicted_stable").unwrap();
+    assert_eq!(text.lines().nth(1).unwrap().split(',').nth(i), Some(""));
+}

@@ -2,8 +2,8 @@
 //! again, with the rows the unsharded sweep writes (the same rows in the same order), its
 //! figure and its printed onsets.
 
-use super::shard::{SHARD_FILE, ShardRecord, sweep_id};
-use super::{BASE_FILE, CSV_FILE, Row, read_rows, write_rows};
+use super::shard::{SHARD_FILE, Shard, ShardRecord, shard_runs, sweep_id};
+use super::{BASE_FILE, CSV_FILE, Row, write_rows};
 use hil_common::exit::BadInput;
 use serde::Serialize;
 use std::collections::HashMap;
@@ -11,6 +11,12 @@ use std::path::{Path, PathBuf};
 
 /// The record of a merge in its folder.
 pub const MERGE_FILE: &str = "sweep-merge.json";
+
+/// The largest grid a merge rebuilds (a sweep's own `--max-runs` may be raised to it).
+pub const MAX_MERGED_RUNS: u64 = 10_000_000;
+
+/// Missing shards named in a message before the rest are counted.
+const NAMED_AT_MOST: usize = 10;
 
 #[derive(Debug, clap::Args)]
 pub struct MergeArgs {
@@ -71,7 +77,25 @@ fn read_input(dir: &Path) -> anyhow::Result<Input> {
         serde_json::from_str(&text).map_err(|e| bad(format!("{}: not a shard record: {e}", file.display())))?;
     let base_toml = std::fs::read_to_string(dir.join(BASE_FILE))
         .map_err(|e| bad(format!("{d}: its base scenario {BASE_FILE}: {e}")))?;
-    let grid = record.grid.grid().ok_or_else(|| bad(format!("{}: a grid this build does not know", file.display())))?;
+    let edited = |what: &str| bad(format!("{}: {what} (edited?)", file.display()));
+    Shard::new(record.shard.index, record.shard.count).map_err(|e| edited(&e))?;
+    let grid = record.grid.grid(MAX_MERGED_RUNS).ok_or_else(|| {
+        edited(&format!("a grid no sweep makes (a range without a step, no seeds, a loss outside [0, 1], a name this build does not know, or more than {MAX_MERGED_RUNS} runs)"))
+    })?;
+    let runs = grid.runs() as u64;
+    if record.grid_runs != runs || record.shard_runs != shard_runs(runs, record.shard) {
+        return Err(edited(&format!(
+            "it says {} runs of a grid of {} and {} of them its shard's; the grid has {runs}, shard {} of them {}",
+            record.shard_runs,
+            record.grid_runs,
+            record.shard,
+            record.shard,
+            shard_runs(runs, record.shard)
+        )));
+    }
+    if record.shard.count > runs.max(1) {
+        return Err(edited(&format!("{} shards of a grid of {runs} runs", record.shard.count)));
+    }
     if sweep_id(&base_toml, &grid) != record.sweep {
         return Err(bad(format!(
             "{d}: its {BASE_FILE} and grid are not those of sweep {} its {SHARD_FILE} names (edited?)",
@@ -90,7 +114,18 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
     let mut by_index: HashMap<u64, &Input> = HashMap::new();
     let mut seen: HashMap<PathBuf, &Path> = HashMap::new();
     for i in &inputs {
-        if i.record.sweep != first.record.sweep || i.record.shard.count != n {
+        if i.record.sweep == first.record.sweep && i.record.shard.count != n {
+            return Err(bad(format!(
+                "{} is shard {} and {} shard {} of sweep {}: the sweep split into {} and into {n} shards",
+                i.dir.display(),
+                i.record.shard,
+                first.dir.display(),
+                first.record.shard,
+                first.record.sweep,
+                i.record.shard.count
+            )));
+        }
+        if i.record.sweep != first.record.sweep {
             return Err(bad(format!(
                 "{} is shard {} of sweep {}, {} shard {} of sweep {}: shards of different sweeps",
                 i.dir.display(),
@@ -116,7 +151,10 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
     }
     let missing_shards: Vec<u64> = (0..n).filter(|k| !by_index.contains_key(k)).collect();
     if !missing_shards.is_empty() && !args.partial {
-        let names: Vec<String> = missing_shards.iter().map(|k| format!("{k}/{n}")).collect();
+        let mut names: Vec<String> = missing_shards.iter().take(NAMED_AT_MOST).map(|k| format!("{k}/{n}")).collect();
+        if missing_shards.len() > NAMED_AT_MOST {
+            names.push(format!("and {} more", missing_shards.len() - NAMED_AT_MOST));
+        }
         return Err(bad(format!(
             "missing shard{} {} of sweep {}: give {} folder{}, or --partial to merge what is there",
             if names.len() > 1 { "s" } else { "" },
@@ -130,7 +168,7 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
     if let Some(i) = inputs.iter().find(|i| i.dir.canonicalize().ok() == out_canonical && out_canonical.is_some()) {
         return Err(bad(format!("--out {}: that is the folder of shard {}", args.out.display(), i.record.shard)));
     }
-    let grid = first.record.grid.grid().expect("checked by read_input");
+    let grid = first.record.grid.grid(MAX_MERGED_RUNS).ok_or_else(|| bad("the shards' grid".into()))?;
     // the grid's points, in order, by their row's key
     let index: HashMap<_, u64> = grid.points().enumerate().map(|(i, p)| (p.key(), i as u64)).collect();
     let mut slots: Vec<Option<Row>> = vec![None; index.len()];
@@ -141,7 +179,7 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
         let input = by_index[k];
         let shard = input.record.shard;
         let mut have = 0u64;
-        for row in read_rows(&input.dir.join(CSV_FILE))? {
+        for row in shard_rows(&input.dir.join(CSV_FILE), args.partial)? {
             // rows of another grid run into the same folder are not this sweep's
             let Some(&i) = index.get(&row.key()) else { continue };
             if !shard.has(i) {
@@ -153,12 +191,25 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
                 )));
             }
             let slot = &mut slots[i as usize];
-            if slot.is_none() {
-                *slot = Some(row);
-                have += 1;
+            match slot {
+                None => {
+                    *slot = Some(row);
+                    have += 1;
+                }
+                // the same row twice is one row; two different rows of one point are not
+                Some(before) if before.to_csv() == row.to_csv() => {}
+                Some(_) => {
+                    return Err(bad(format!(
+                        "{}: two different rows of point {i} ({} at {} us, seed {}) (edited?)",
+                        input.dir.display(),
+                        row.controller,
+                        row.delay_us,
+                        row.seed
+                    )));
+                }
             }
         }
-        let lacking = input.record.shard_runs - have;
+        let lacking = input.record.shard_runs.saturating_sub(have);
         if lacking > 0 && !args.partial {
             return Err(bad(format!(
                 "shard {shard} ({}) lacks {lacking} of its {} rows: run it again to resume it, or --partial",
@@ -167,6 +218,10 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
             )));
         }
         missing_rows += lacking;
+    }
+    let filled = slots.iter().filter(|s| s.is_some()).count() as u64;
+    if !args.partial && filled != first.record.grid_runs {
+        return Err(bad(format!("the shards hold {filled} of the grid's {} rows", first.record.grid_runs)));
     }
     let rows: Vec<Row> = slots.into_iter().flatten().collect();
     write_merged(args, first, &keys, &missing_shards, missing_rows, &rows, n)?;
@@ -203,6 +258,12 @@ fn write_merged(
 ) -> anyhow::Result<()> {
     let out = &args.out;
     let _folder = hil_common::run_folder::RunFolder::lock(out)?;
+    if out.join(SHARD_FILE).exists() {
+        return Err(bad(format!(
+            "--out {}: it is a shard's folder ({SHARD_FILE}); merge into another folder",
+            out.display()
+        )));
+    }
     if out.join(CSV_FILE).exists() && !out.join(MERGE_FILE).exists() {
         return Err(bad(format!(
             "--out {}: it holds a sweep's rows that no merge wrote; merge into another folder",
@@ -228,4 +289,42 @@ fn write_merged(
     )?;
     super::figure::sweep_figure(rows, &out.join("sweep.png"), &out.join("sweep.svg"))?;
     Ok(())
+}
+
+/// A shard's rows, strictly: the header must be sweep.csv's and every line a row (a
+/// torn last line, from a killed shard, only with `partial`: the shard is short anyway).
+fn shard_rows(path: &Path, partial: bool) -> anyhow::Result<Vec<Row>> {
+    let text = match std::fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(bad(format!("{}: {e}", path.display()))),
+    };
+    if text.is_empty() {
+        return Ok(Vec::new());
+    }
+    let torn = !text.ends_with(b"\n");
+    let mut r = csv::ReaderBuilder::new().has_headers(true).from_reader(&text[..]);
+    let want = super::header();
+    let header = r.headers().map_err(|e| bad(format!("{}: {e}", path.display())))?.clone();
+    if header.iter().collect::<Vec<_>>() != want.iter().map(String::as_str).collect::<Vec<_>>() {
+        return Err(bad(format!("{}: its header is not sweep.csv's (edited?)", path.display())));
+    }
+    let records: Vec<_> = r.records().collect();
+    let last = records.len();
+    let mut rows = Vec::with_capacity(last);
+    for (k, rec) in records.into_iter().enumerate() {
+        let row = rec.ok().and_then(|rec| rec.deserialize::<Row>(Some(&header)).ok());
+        match row {
+            Some(row) => rows.push(row),
+            None if torn && partial && k + 1 == last => {}
+            None => {
+                return Err(bad(format!(
+                    "{}: line {} is not a row of a sweep (edited or cut?)",
+                    path.display(),
+                    k + 2
+                )));
+            }
+        }
+    }
+    Ok(rows)
 }

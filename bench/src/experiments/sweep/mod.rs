@@ -151,8 +151,9 @@ pub struct Row {
     /// The linearised sampled loop's prediction for this point (`hilbench analyze`):
     /// stable (mean-square, with random delays), the largest spectral radius over the
     /// motion at the constant delay, and the expected RMS velocity error (NaN: unstable).
+    /// Empty without a prediction (`--no-predictions`, or a URDF arm's sweep).
     #[serde(default)]
-    pub predicted_stable: bool,
+    pub predicted_stable: Option<bool>,
     #[serde(default = "nan")]
     pub predicted_rho: f64,
     #[serde(default = "nan")]
@@ -198,7 +199,9 @@ impl Row {
         self.saturated_ticks_all.max(self.saturated_ticks_1 + self.saturated_ticks_2)
     }
 
-    fn new(p: &Point, s: &Summary, pred: &Prediction) -> Row {
+    fn new(p: &Point, s: &Summary, pred: Option<&Prediction>) -> Row {
+        let none = Prediction { stable: false, rho: f64::NAN, rms_rad_s: f64::NAN };
+        let (stable, pred) = (pred.map(|p| p.stable), pred.unwrap_or(&none));
         let t = &s.tracking;
         Row {
             controller: p.law.name().into(),
@@ -209,16 +212,17 @@ impl Row {
             seed: p.seed,
             l2_true_rad_s: t.l2_true_rad_s,
             l2_measured_rad_s: t.l2_measured_rad_s,
-            max_error_pct_1: t.max_error_pct[0],
-            max_error_pct_2: t.max_error_pct[1],
-            saturated_ticks_1: t.saturated_ticks[0],
-            saturated_ticks_2: t.saturated_ticks[1],
+            // an arm of one joint has no second: NaN and 0 there
+            max_error_pct_1: t.max_error_pct.first().copied().unwrap_or(f64::NAN),
+            max_error_pct_2: t.max_error_pct.get(1).copied().unwrap_or(f64::NAN),
+            saturated_ticks_1: t.saturated_ticks.first().copied().unwrap_or(0),
+            saturated_ticks_2: t.saturated_ticks.get(1).copied().unwrap_or(0),
             watchdog_trips: s.watchdog_trips,
             safe_ticks: t.safe_ticks,
             samples_lost: s.link.samples_lost,
             commands_late: s.link.commands_late,
             outcome: s.outcome.clone(),
-            predicted_stable: pred.stable,
+            predicted_stable: stable,
             predicted_rho: pred.rho,
             predicted_rms_rad_s: pred.rms_rad_s,
             max_error_pct_worst: t.max_error_pct.iter().copied().fold(f64::NAN, f64::max),
@@ -343,6 +347,48 @@ fn drop_torn_tail(path: &Path) -> anyhow::Result<()> {
     f.set_len(keep as u64).with_context(|| format!("cutting the torn last row of {}", path.display()))?;
     hil_common::report!("hilbench sweep: {}: dropped a torn last row ({} bytes)", path.display(), bytes.len() - keep);
     Ok(())
+}
+
+/// sweep.csv's column names, in order.
+fn header() -> Vec<String> {
+    let mut w = csv::WriterBuilder::new().has_headers(true).from_writer(Vec::new());
+    let probe = Row {
+        controller: String::new(),
+        delay_us: 0.0,
+        jitter_us: 0.0,
+        loss: 0.0,
+        seed: 0,
+        l2_true_rad_s: 0.0,
+        l2_measured_rad_s: 0.0,
+        max_error_pct_1: 0.0,
+        max_error_pct_2: 0.0,
+        saturated_ticks_1: 0,
+        saturated_ticks_2: 0,
+        watchdog_trips: 0,
+        safe_ticks: 0,
+        samples_lost: 0,
+        commands_late: 0,
+        outcome: hil_common::metrics::Outcome::COMPLETE,
+        predicted_stable: None,
+        predicted_rho: 0.0,
+        predicted_rms_rad_s: 0.0,
+        distribution: String::new(),
+        max_error_pct_worst: 0.0,
+        saturated_ticks_all: 0,
+    };
+    let _ = w.serialize(probe);
+    let bytes = w.into_inner().unwrap_or_default();
+    let text = String::from_utf8_lossy(&bytes);
+    text.lines().next().unwrap_or_default().split(',').map(str::to_owned).collect()
+}
+
+impl Row {
+    /// The row as sweep.csv writes it (no header).
+    fn to_csv(&self) -> Vec<u8> {
+        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        let _ = w.serialize(self);
+        w.into_inner().unwrap_or_default()
+    }
 }
 
 /// `rows` as the whole of sweep.csv (written aside, then renamed over it).
@@ -481,6 +527,9 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let base = args.scenario.resolve()?;
     let grid = Grid::of(args, &base)?;
     let shard = shard::shard_from(args.shard, args.shards, |k| std::env::var(k).ok())?;
+    if let Some((s, _)) = &shard {
+        shard::check_fits(*s, grid.runs())?;
+    }
     let record = shard.as_ref().map(|(s, _)| shard::ShardRecord::new(&base, &grid, *s));
     let _folder = hil_common::run_folder::RunFolder::lock(out_dir)?;
     let csv_path = out_dir.join(CSV_FILE);
@@ -538,10 +587,9 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
                             let pred = predictors
                                 .iter()
                                 .find(|(l, _)| *l == p.law)
-                                .map(|(_, pr)| pr.at(&scenario_of(base, &p)))
-                                .unwrap_or(Prediction { stable: false, rho: f64::NAN, rms_rad_s: f64::NAN });
+                                .map(|(_, pr)| pr.at(&scenario_of(base, &p)));
                             if let Ok(mut w) = writer.lock() {
-                                let _ = w.serialize(Row::new(&p, &s, &pred));
+                                let _ = w.serialize(Row::new(&p, &s, pred.as_ref()));
                                 let _ = w.flush();
                             }
                         }
@@ -690,7 +738,7 @@ pub fn curves(rows: &[Row]) -> Vec<((String, f64, f64), Vec<Stat>)> {
                         max: l2.iter().copied().fold(f64::NEG_INFINITY, f64::max),
                         lost_tracking: at.iter().any(|r| r.lost_tracking()),
                         predicted: at.iter().all(|r| r.predicted_rho.is_finite()),
-                        predicted_stable: at.iter().all(|r| r.predicted_stable),
+                        predicted_stable: at.iter().all(|r| r.predicted_stable == Some(true)),
                         predicted_rms: at.iter().map(|r| r.predicted_rms_rad_s).sum::<f64>() / at.len() as f64,
                     }
                 })
@@ -737,7 +785,7 @@ mod tests {
             samples_lost: 0,
             commands_late: 0,
             outcome: hil_common::metrics::Outcome::COMPLETE,
-            predicted_stable: trips == 0,
+            predicted_stable: Some(trips == 0),
             predicted_rho: 0.9,
             predicted_rms_rad_s: l2 / 2.0,
             max_error_pct_worst: 0.0,
@@ -763,7 +811,7 @@ mod tests {
         assert!(seventh.lost_tracking() && !row(0.0, 2, 1.0, 0).lost_tracking());
         // a sweep without predictions predicts no onset
         let unpredicted: Vec<Row> =
-            rows.iter().map(|r| Row { predicted_rho: f64::NAN, predicted_stable: false, ..r.clone() }).collect();
+            rows.iter().map(|r| Row { predicted_rho: f64::NAN, predicted_stable: None, ..r.clone() }).collect();
         assert!(onsets(&unpredicted).iter().all(|o| o.predicted_ms.is_none()));
         // predicted = measured / 2 on every row: the ranks agree exactly
         let (rho, n) = rank_correlation(&rows).unwrap();

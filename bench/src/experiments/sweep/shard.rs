@@ -34,13 +34,14 @@ impl Shard {
         i % self.count == self.index
     }
 
-    fn new(index: u64, count: u64, from: &str) -> Result<Shard, String> {
+    /// Shard `index` of `count`, or why not (a message to follow the name of its source).
+    pub fn new(index: u64, count: u64) -> Result<Shard, String> {
         if count == 0 {
-            return Err(format!("{from}: the number of shards must be at least 1, got 0"));
+            return Err("the number of shards must be at least 1, got 0".into());
         }
         if index >= count {
             return Err(format!(
-                "{from}: shard index {index} is out of range for {count} shards (indexes count from 0: 0..={})",
+                "shard index {index} is out of range for {count} shards (indexes count from 0: 0..={})",
                 count - 1
             ));
         }
@@ -57,9 +58,18 @@ impl std::fmt::Display for Shard {
 /// `K/N`, K in 0..N.
 pub fn parse_shard(s: &str) -> Result<Shard, String> {
     let (k, n) = s.split_once('/').ok_or_else(|| format!("`{s}`: expected K/N, e.g. 0/4 (K counts from 0)"))?;
-    let num =
-        |w: &str, what: &str| w.trim().parse::<u64>().map_err(|_| format!("`{s}`: {what} `{w}` is not a whole number"));
-    Shard::new(num(k, "K")?, num(n, "N")?, &format!("`{s}`"))
+    let num = |w: &str, what: &str| whole(w).map_err(|e| format!("`{s}`: {what} {e}"));
+    Shard::new(num(k, "K")?, num(n, "N")?).map_err(|e| format!("`{s}`: {e}"))
+}
+
+/// A whole number of u64, or why not.
+fn whole(w: &str) -> Result<u64, String> {
+    let t = w.trim();
+    match t.parse::<u64>() {
+        Ok(x) => Ok(x),
+        Err(_) if !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit()) => Err(format!("`{t}` is too large")),
+        Err(_) => Err(format!("`{w}` is not a whole number")),
+    }
 }
 
 /// The shard to run, and where it came from (for the progress line): `--shard` wins;
@@ -82,7 +92,7 @@ pub fn shard_from(
         match env(name) {
             None => Ok(None),
             Some(v) if v.trim().is_empty() => Ok(None),
-            Some(v) => v.trim().parse::<u64>().map(Some).map_err(|_| bad(name, format!("`{v}` is not a whole number"))),
+            Some(v) => whole(&v).map(Some).map_err(|e| bad(name, e)),
         }
     };
     if let Some(i) = var("JOB_COMPLETION_INDEX")? {
@@ -92,14 +102,20 @@ pub fn shard_from(
                 format!("is {i} (a Kubernetes Indexed Job): give --shards N, the Job's completions, or --shard K/N"),
             )
         })?;
-        let s = Shard::new(i, n, "JOB_COMPLETION_INDEX with --shards").map_err(|e| bad("--shards", e))?;
+        let s = Shard::new(i, n).map_err(|e| bad(&format!("JOB_COMPLETION_INDEX={i} with --shards {n}"), e))?;
         return Ok(Some((s, format!("JOB_COMPLETION_INDEX={i}, --shards {n}"))));
     }
     if let Some(id) = var("SLURM_ARRAY_TASK_ID")? {
         let count = var("SLURM_ARRAY_TASK_COUNT")?
             .ok_or_else(|| bad("SLURM_ARRAY_TASK_ID", format!("is {id} but SLURM_ARRAY_TASK_COUNT is not set")))?;
+        if count == 0 {
+            return Err(bad("SLURM_ARRAY_TASK_COUNT", "is 0: an array has at least one task"));
+        }
         let min = var("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
-        let step = var("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
+        let step = var("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1);
+        if step == 0 {
+            return Err(bad("SLURM_ARRAY_TASK_STEP", "is 0"));
+        }
         if id < min || (id - min) % step != 0 {
             return Err(bad(
                 "SLURM_ARRAY_TASK_ID",
@@ -109,11 +125,16 @@ pub fn shard_from(
         if let Some(n) = shards.filter(|n| *n != count) {
             return Err(bad("--shards", format!("{n} disagrees with SLURM_ARRAY_TASK_COUNT={count}")));
         }
-        let s =
-            Shard::new((id - min) / step, count, "SLURM_ARRAY_TASK_ID").map_err(|e| bad("SLURM_ARRAY_TASK_ID", e))?;
+        let s = Shard::new((id - min) / step, count).map_err(|e| {
+            bad(&format!("SLURM_ARRAY_TASK_ID={id} (SLURM_ARRAY_TASK_MIN {min}, SLURM_ARRAY_TASK_STEP {step}, SLURM_ARRAY_TASK_COUNT {count})"), e)
+        })?;
         return Ok(Some((s, format!("SLURM_ARRAY_TASK_ID={id}, SLURM_ARRAY_TASK_COUNT={count}"))));
     }
+    if var("SLURM_ARRAY_TASK_COUNT")?.is_some() {
+        return Err(bad("SLURM_ARRAY_TASK_COUNT", "is set but SLURM_ARRAY_TASK_ID is not (or is empty)"));
+    }
     match shards {
+        Some(0) => Err(bad("--shards", "must be at least 1, got 0")),
         Some(n) => Err(bad(
             "--shards",
             format!("{n} shards but no index: give --shard K/{n}, or run it where JOB_COMPLETION_INDEX is set"),
@@ -147,15 +168,29 @@ impl GridSpec {
         }
     }
 
-    /// The grid again (None: a name this build does not know).
-    pub fn grid(&self) -> Option<Grid> {
+    /// The grid again, checked as `sweep` checks its flags: durations in order with a step,
+    /// at least one seed, at most `max_runs` runs (None: a name this build does not know,
+    /// or a grid no sweep makes).
+    pub fn grid(&self, max_runs: u64) -> Option<Grid> {
+        let sound = |d: &Durations| match d {
+            Durations::Range { from_ns, to_ns, step_ns } => *step_ns > 0 && from_ns <= to_ns,
+            Durations::List(v) => !v.is_empty(),
+        };
+        if !(sound(&self.delays) && sound(&self.jitters))
+            || self.losses.is_empty()
+            || self.losses.iter().any(|l| !(0.0..=1.0).contains(l))
+            || self.seeds == 0
+            || self.controllers.is_empty()
+        {
+            return None;
+        }
         let laws = self
             .controllers
             .iter()
             .map(|c| Law::ALL.into_iter().find(|l| l.name() == c))
             .collect::<Option<Vec<_>>>()?;
         let distribution = super::DISTRIBUTIONS.into_iter().find(|d| *d == self.distribution)?;
-        Some(Grid {
+        let g = Grid {
             laws,
             distribution,
             delays: self.delays.clone(),
@@ -163,7 +198,8 @@ impl GridSpec {
             losses: self.losses.clone(),
             seeds: self.seeds,
             first_seed: self.first_seed,
-        })
+        };
+        (g.runs() <= u128::from(max_runs) && self.first_seed.checked_add(self.seeds).is_some()).then_some(g)
     }
 }
 
@@ -199,10 +235,27 @@ impl ShardRecord {
             sweep: sweep_id(&base.to_toml(), grid),
             shard,
             grid_runs,
-            shard_runs: (0..grid_runs).filter(|i| shard.has(*i)).count() as u64,
+            shard_runs: shard_runs(grid_runs, shard),
             grid: GridSpec::of(grid),
         }
     }
+}
+
+/// The points of a grid of `runs` that are `shard`'s.
+pub fn shard_runs(runs: u64, shard: Shard) -> u64 {
+    runs / shard.count + u64::from(runs % shard.count > shard.index)
+}
+
+/// A shard of N > 1 parts of a grid of fewer runs than N is refused: every shard past the
+/// grid's runs would be empty (and a merge would wait for each).
+pub fn check_fits(shard: Shard, runs: u128) -> anyhow::Result<()> {
+    if u128::from(shard.count) > runs.max(1) {
+        return Err(bad(
+            "--shard",
+            format!("{} shards of a grid of {runs} runs: at most one shard a run", shard.count),
+        ));
+    }
+    Ok(())
 }
 
 /// The folder holds this shard's rows, or none yet (then it records the shard); a folder
