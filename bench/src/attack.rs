@@ -39,7 +39,7 @@ pub struct AttackArgs {
     #[arg(long)]
     pub forge: bool,
     /// Give up after this many seconds (the attack also ends with the bench's end event).
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, default_value_t = 60.0, value_parser = hil_common::time::parse_seconds)]
     pub seconds: f64,
     /// Seed of the random bytes, bit positions and forged values.
     #[arg(long, default_value_t = 1)]

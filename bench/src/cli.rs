@@ -186,16 +186,20 @@ pub struct SimArgs {
 
 fn sim(args: &SimArgs) -> anyhow::Result<ExitCode> {
     let s = args.scenario.resolve()?;
+    if let Some(note) = s.arm.facts.as_ref().and_then(|f| f.note()) {
+        report!("hilbench sim: {}: {note}", s.arm.describe());
+    }
     let summary = crate::trial::run(&s);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print!("{}", summary.to_text());
     }
-    // a signal ended the trial at the next tick ("aborted: stopped"): 128 + the signal
+    // a signal ended the trial at the next tick ("aborted: stopped"): 128 + the signal;
+    // else the one rule of `run` for its outcome (3: cut short)
     Ok(match hil_common::lifecycle::stop_signal() {
         Some(sig) => ExitCode::from(exit_code_for_signal(sig)),
-        None => ExitCode::SUCCESS,
+        None => trial_code(&summary),
     })
 }
 
@@ -257,6 +261,9 @@ fn trial_code(summary: &hil_common::metrics::Summary) -> ExitCode {
 
 fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut s = args.scenario.resolve()?;
+    if let Some(note) = s.arm.facts.as_ref().and_then(|f| f.note()) {
+        report!("hilbench run: {}: {note}", s.arm.describe());
+    }
     if let Some(c) = args.clock {
         s.clock = c;
     }

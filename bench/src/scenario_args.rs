@@ -88,6 +88,8 @@ pub struct ScenarioArgs {
 impl ScenarioArgs {
     /// Defaults, then the file, then the flags; validated.
     pub fn resolve(&self) -> Result<Scenario, ScenarioError> {
+        // reading the scenario and its arm may block (a FIFO): a signal still stops it
+        let _stoppable = hil_common::lifecycle::exit_on_stop_while();
         let mut s = match &self.scenario {
             Some(p) => Scenario::from_file(p)?,
             None => Scenario::default(),

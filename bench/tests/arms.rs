@@ -220,6 +220,24 @@ fn a_run_reruns_exactly_after_its_urdf_is_gone() {
     assert_reruns_exactly(&r.dir, &live);
     std::fs::remove_file(&urdf).unwrap();
     assert_reruns_exactly(&r.dir, &live);
+    // another controller from a scenario file: its per-joint gains are checked against the
+    // run's arm (six joints), not against the arm that file alone would give (the paper's)
+    let rerun_with = |kv: &str| {
+        let f = dir.join(format!("gains-{}.toml", kv.len()));
+        std::fs::write(&f, format!("[controller]\nlaw = \"pd-plus\"\nkv = [{kv}]\nki = [{kv}]\n")).unwrap();
+        Command::new(HILBENCH)
+            .arg("rerun")
+            .arg(&r.dir)
+            .args(["--scenario", f.to_str().unwrap(), "--json"])
+            .output()
+            .unwrap()
+    };
+    let six = rerun_with("20, 20, 20, 5, 5, 5");
+    assert!(six.status.code().is_some_and(|c| c != 2), "{}", String::from_utf8_lossy(&six.stderr));
+    let two = rerun_with("20, 20");
+    let err = String::from_utf8_lossy(&two.stderr);
+    assert_eq!(two.status.code(), Some(2), "{err}");
+    assert!(err.contains("controller.kv") && err.contains("expected 6"), "{err}");
 }
 
 /// A 6-joint UR5 from the command line (`--arm`), and the paper's arm by name: the
@@ -316,4 +334,171 @@ fn analyze_predicts_the_panda_margins_that_sim_measures() {
         );
         println!("panda {law}: margin {m} ticks, onset at {onset}");
     }
+}
+
+/// `hilbench sim` of a URDF written into its own folder, with `toml` as the scenario's
+/// other sections: (exit code, summary JSON or Null, stderr).
+fn sim_urdf(name: &str, urdf: &str, toml: &str, extra: &[&str]) -> (Option<i32>, serde_json::Value, String) {
+    let dir = run_dir(name);
+    let path = dir.join("arm.urdf");
+    std::fs::write(&path, urdf).unwrap();
+    let scenario = dir.join("s.toml");
+    std::fs::write(&scenario, format!("[arm]\nurdf = {:?}\n{toml}", path.to_str().unwrap())).unwrap();
+    sim_scenario(&scenario, extra)
+}
+
+fn sim_scenario(scenario: &std::path::Path, extra: &[&str]) -> (Option<i32>, serde_json::Value, String) {
+    let duration: &[&str] = if extra.contains(&"--duration") { &[] } else { &["--duration", "2"] };
+    let out = Command::new(HILBENCH)
+        .args(["sim", "--json", "--scenario"])
+        .arg(scenario)
+        .args(duration)
+        .args(extra)
+        .output()
+        .unwrap();
+    let j = serde_json::from_slice(&out.stdout).unwrap_or(serde_json::Value::Null);
+    (out.status.code(), j, String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// One link on a revolute joint about y (gravity acts on it), `joint` its joint's
+/// attributes and children.
+fn one_link(mass_kg: f64, joint: &str) -> String {
+    let i = mass_kg * 0.01;
+    format!(
+        r#"<robot name="r"><link name="base"/><joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/>{joint}</joint><link name="l1"><inertial><origin xyz="0.3 0 0"/><mass value="{mass_kg}"/><inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/></inertial></link></robot>"#
+    )
+}
+
+/// Real arms as their makers ship them: continuous joints run; a stiff damper on a light
+/// link neither diverges nor makes the result depend on the step; a default trial that
+/// would test nothing (no motion, or torque past the limits) is refused before it starts,
+/// naming the joint, the quantity and the key to set.
+#[test]
+fn real_arms_default_trials_test_something_or_are_refused() {
+    // continuous joints: the last has no <limit>, so its torque limit must be given
+    let dir = run_dir("arms-continuous");
+    let wrist = support::continuous_arm(&dir);
+    let scenario = dir.join("s.toml");
+    std::fs::write(&scenario, format!("[arm]\nurdf = {:?}\n", wrist.to_str().unwrap())).unwrap();
+    let (code, _, err) = sim_scenario(&scenario, &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("actuator.torque_limit_nm[2]"), "{err}");
+    std::fs::write(
+        &scenario,
+        format!("[arm]\nurdf = {:?}\n[actuator]\ntorque_limit_nm = [30, 30, 10]\n", wrist.to_str().unwrap()),
+    )
+    .unwrap();
+    for law in ["inverse-dynamics", "pd-compensation", "pd-plus"] {
+        let (code, s, err) = sim_scenario(&scenario, &["--controller", law]);
+        assert_eq!(code, Some(0), "{law}: {err}");
+        assert_eq!(s["outcome"], "complete", "{law}: {s}");
+        assert_eq!(s["degraded"], serde_json::json!([]), "{law}: a continuous joint has no position limits");
+        assert!(f64s(&s["max_qd_dot_rad_s"])[2] > 0.0, "{law}: the limitless joint moves");
+    }
+    // 1000 N m s/rad on a 10-g link: rate ~10^7 /s; complete at any substeps, the same L2
+    let stiff = one_link(0.01, r#"<limit lower="-1" upper="1" effort="5000" velocity="2"/><dynamics damping="1000"/>"#);
+    let mut l2 = Vec::new();
+    for substeps in [10, 40] {
+        let (code, s, err) = sim_urdf(
+            &format!("arms-stiff-{substeps}"),
+            &stiff,
+            &format!("[timing]\nsubsteps = {substeps}\n"),
+            &["--controller", "pd-plus"],
+        );
+        assert_eq!(code, Some(0), "{err}");
+        assert_eq!(s["outcome"], "complete", "{substeps} substeps: {s}");
+        l2.push(s["l2_true_rad_s"].as_f64().unwrap());
+    }
+    assert!((l2[0] - l2[1]).abs() <= 0.02 * l2[1], "L2 depends on the step: {l2:?}");
+    // no motion: lower = upper, or velocity 0
+    for (name, limit, why) in [
+        ("arms-no-range", r#"<limit lower="0" upper="0" effort="5" velocity="1"/>"#, "one position"),
+        ("arms-no-velocity", r#"<limit lower="-1" upper="1" effort="5" velocity="0"/>"#, "velocity> is 0"),
+    ] {
+        let (code, _, err) = sim_urdf(name, &one_link(1.0, limit), "", &[]);
+        assert_eq!(code, Some(2), "{name}: {err}");
+        assert!(err.contains("motion.amplitude_rad_s") && err.contains(why) && err.contains("j1"), "{name}: {err}");
+    }
+    // gravity alone past the limit: 5 kg at 0.3 m held horizontal needs 14.7 N m of a 10
+    let (code, _, err) = sim_urdf(
+        "arms-heavy",
+        &one_link(5.0, r#"<limit lower="-0.5" upper="0.5" effort="10" velocity="1"/>"#),
+        "",
+        &[],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("initial.q_rad") && err.contains("j1") && err.contains("14.7") && err.contains("10 N m"),
+        "{err}"
+    );
+    // friction alone past the limit (Talos' gripper: friction = effort)
+    let (code, _, err) = sim_urdf(
+        "arms-friction",
+        &one_link(0.1, r#"<limit lower="-1" upper="1" effort="1" velocity="1"/><dynamics friction="1"/>"#),
+        "",
+        &[],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("friction.coulomb_nm"), "{err}");
+    // a velocity limit far beyond its range (1000 rad/s in +-1.57): the default motion fits
+    // the range; an amplitude given too large is named, not a start nobody gave
+    let fast = one_link(0.2, r#"<limit lower="-1.57" upper="1.57" effort="20" velocity="1000"/>"#);
+    let (code, s, err) = sim_urdf("arms-fast", &fast, "", &[]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(s["outcome"], "complete", "{s}");
+    let (code, _, err) = sim_urdf("arms-fast-given", &fast, "[motion]\namplitude_rad_s = [100]\n", &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("motion.amplitude_rad_s") && !err.contains("initial.q_rad[0]`"), "{err}");
+}
+
+/// An arm read from a pipe (`--arm /dev/stdin`, as after xacro) is read once: `sim` and a
+/// lockstep `run` (whose roles read the run folder's copy) complete, with the results of
+/// the same file given by path.
+#[test]
+fn an_arm_from_a_pipe_is_read_once() {
+    let urdf = repo().join("examples/arms/ur5.urdf");
+    let piped =
+        |args: &[&str]| Command::new(HILBENCH).args(args).stdin(std::fs::File::open(&urdf).unwrap()).output().unwrap();
+    let by_pipe = piped(&["sim", "--arm", "/dev/stdin", "--duration", "1", "--json"]);
+    assert!(by_pipe.status.success(), "{}", String::from_utf8_lossy(&by_pipe.stderr));
+    let by_path = Command::new(HILBENCH)
+        .args(["sim", "--arm", urdf.to_str().unwrap(), "--duration", "1", "--json"])
+        .output()
+        .unwrap();
+    let l2 = |o: &std::process::Output| {
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["l2_true_rad_s"].clone()
+    };
+    assert_eq!(l2(&by_pipe), l2(&by_path));
+    let _g = alone();
+    let dir = run_dir("arms-pipe-run");
+    let out = piped(&[
+        "run",
+        "--arm",
+        "/dev/stdin",
+        "--clock",
+        "lockstep",
+        "--duration",
+        "1",
+        "--json",
+        "--bench-id",
+        "arms-pipe",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(l2(&out), l2(&by_path), "lockstep over the pipe's copy equals sim");
+    assert!(dir.join("arm.urdf").exists());
+}
+
+/// `sim` and `run` give one exit code per outcome: a trial cut short exits 3 from `sim`
+/// too. Here a continuous joint spun at 1000 rad/s passes its encoder's 32-bit count
+/// (1073 turns at 2 000 000 counts a turn): "aborted: plant state diverged", the arm's
+/// doing, not the integration's.
+#[test]
+fn sim_exits_3_for_a_trial_cut_short() {
+    let spin = r#"<robot name="spin"><link name="base"/><joint name="j1" type="continuous"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/><limit effort="1000" velocity="1000"/></joint><link name="l1"><inertial><origin xyz="0.1 0 0"/><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link></robot>"#;
+    let toml = "[motion]\namplitude_rad_s = [1000]\nfrequency_hz = [0]\nphase_rad = [1.5707963267948966]\n[sensor]\nencoder_counts = [2000000]\n";
+    let (code, s, err) = sim_urdf("arms-spin", spin, toml, &["--duration", "12"]);
+    assert_eq!(s["outcome"], "aborted: plant state diverged", "{s}\n{err}");
+    assert_eq!(code, Some(3), "{err}");
 }

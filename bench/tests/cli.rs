@@ -142,3 +142,26 @@ fn a_reader_that_is_gone_ends_the_command_quietly() {
         assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{args:?}: {:?} {err}", out.status);
     }
 }
+
+/// Every duration flag refuses what no duration is (NaN, infinities, negatives, 1e30 s):
+/// exit 2 naming the flag, never a panic converting it (issue: `coordinate --wait-s nan`).
+#[test]
+fn duration_flags_refuse_what_no_duration_is() {
+    for (cmd, flag) in [
+        (&["coordinate", "--bench-id", "dur"][..], "--wait-s"),
+        (&["coordinate", "--bench-id", "dur"][..], "--trial-s"),
+        (&["soak"][..], "--minutes"),
+        (&["soak"][..], "--every-s"),
+        (&["attack", "--bench-id", "dur"][..], "--seconds"),
+    ] {
+        for bad in ["nan", "inf", "-inf", "1e30", "-1", "0", "x"] {
+            let mut args: Vec<String> = cmd.iter().map(|a| a.to_string()).collect();
+            args.push(format!("{flag}={bad}"));
+            let args: Vec<&str> = args.iter().map(String::as_str).collect();
+            let out = hilbench(&args);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+            assert!(err.contains(flag) && !err.contains("panicked"), "{args:?}: {err}");
+        }
+    }
+}

@@ -27,6 +27,9 @@ fn the_shipped_arms_agree_with_pinocchio() {
     for a in ARMS {
         cmd.arg(repo(a));
     }
+    // and an arm of continuous joints (one without a <limit>), as Kinova's and PR2's wrists
+    let wrist = support::continuous_arm(&run_dir("dynamics-continuous"));
+    cmd.arg(&wrist);
     let out = cmd.output().expect("python runs");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: Value = serde_json::from_slice(&out.stdout).expect("the check prints JSON");
@@ -39,6 +42,11 @@ fn the_shipped_arms_agree_with_pinocchio() {
             println!("{a}: {k} worst relative error {e:.2e} over {} states", r["states"]);
             assert!(e <= 1e-9, "{a}: {k} differs from Pinocchio's by {e:e}");
         }
+    }
+    let r = &report[wrist.to_str().unwrap()];
+    assert_eq!(r["joints"].as_array().map(Vec::len), Some(3), "{r}");
+    for (k, e) in r["worst_relative_error"].as_object().expect("errors") {
+        assert!(e.as_f64().unwrap() <= 1e-9, "continuous joints: {k} differs from Pinocchio's by {e}");
     }
 }
 
@@ -86,8 +94,15 @@ fn bad_urdfs_are_refused_naming_the_file_and_element() {
     let cases: Vec<(&str, String, Vec<&str>, Vec<&str>)> = vec![
         ("not-xml.urdf", "<robot><link name=".into(), vec![], vec!["not XML"]),
         ("not-robot.urdf", "<model/>".into(), vec![], vec!["<robot>"]),
+        ("empty-robot.urdf", "<robot name=\"r\"/>".into(), vec![], vec!["<robot>", "no links"]),
+        (
+            "featherweight.urdf",
+            two_links("revolute", &LINK_OK.replace(r#"mass value="1""#, r#"mass value="1e-30""#).replace("0.1", "1e-31")),
+            vec![],
+            vec!["<joint name=\"j1\">", "numerically massless"],
+        ),
         ("prismatic.urdf", two_links("prismatic", LINK_OK), vec![], vec!["<joint name=\"j1\">", "prismatic"]),
-        ("continuous.urdf", two_links("continuous", LINK_OK), vec![], vec!["<joint name=\"j1\">", "continuous"]),
+        ("planar.urdf", two_links("planar", LINK_OK), vec![], vec!["<joint name=\"j1\">", "only revolute, continuous"]),
         ("no-inertia.urdf", two_links("revolute", ""), vec![], vec!["<joint name=\"j1\">", "moves no inertia"]),
         (
             "nan-mass.urdf",

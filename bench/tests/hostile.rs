@@ -27,6 +27,52 @@ fn the_router_stops_on_a_signal() {
     }
 }
 
+/// `sim --arm FIFO` with no writer blocks in open, as `cat` would; SIGTERM and SIGINT
+/// still stop it at once, exit 128 + the signal (was: it ignored them).
+#[test]
+fn a_signal_stops_sim_waiting_on_a_fifo_arm() {
+    let dir = run_dir("hostile-fifo-arm");
+    let fifo = dir.join("arm.urdf");
+    if !Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success()) {
+        eprintln!("NOT CHECKED: a FIFO as the arm (mkfifo is not on this machine)");
+        return;
+    }
+    for (sig, code) in [(libc::SIGTERM, 143), (libc::SIGINT, 130)] {
+        let mut sim = Command::new(HILBENCH)
+            .args(["sim", "--arm", fifo.to_str().unwrap(), "--duration", "1"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(500));
+        signal(&sim, sig);
+        let st = wait_bounded(&mut sim, Duration::from_secs(5)).expect("sim stops on the signal");
+        assert_eq!(st.code(), Some(code));
+    }
+}
+
+/// `coordinate` waiting for roles that never come stops at SIGINT or SIGTERM, 128 + the
+/// signal (was: it waited out --wait-s).
+#[test]
+fn a_signal_stops_coordinate_waiting_for_roles() {
+    for (sig, code) in [(libc::SIGINT, 130), (libc::SIGTERM, 143)] {
+        let mut c = Command::new(HILBENCH)
+            .args(["coordinate", "--bench-id", &format!("hostile-coord-{sig}"), "--listen", "tcp/127.0.0.1:0"])
+            .args(["--wait-s", "120"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(1500));
+        let sent = Instant::now();
+        signal(&c, sig);
+        let st = wait_bounded(&mut c, Duration::from_secs(10)).expect("coordinate stops on the signal");
+        assert!(sent.elapsed() < Duration::from_secs(5));
+        let out = c.wait_with_output().unwrap();
+        assert_eq!(st.code(), Some(code), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+}
+
 /// SIGTERM to `hilbench sim` ends the trial at the next tick: "aborted: stopped", with
 /// the ticks it ran, exit 143; not a "complete" trial.
 #[test]

@@ -140,6 +140,25 @@ fn a_lockstep_run_reruns_exactly() {
     let r = run("rerun-ls", &["--clock", "lockstep", "--duration", "2", "--delay-ticks", "2"], Duration::from_secs(60));
     assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
     reproduces("lockstep", &r);
+    // the run's own folder as --out, even with --overwrite: refused, the run untouched
+    let before = std::fs::read_dir(&r.dir).unwrap().count();
+    let (code, _, err) = rerun(&[r.dir.to_str().unwrap(), "--out", r.dir.to_str().unwrap(), "--overwrite"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("the run being rerun"), "{err}");
+    assert_eq!(std::fs::read_dir(&r.dir).unwrap().count(), before);
+    assert!(r.dir.join("run.mcap").exists() && r.dir.join("scenario.toml").exists());
+    // its recording without its last bytes (index and footer) and without summary.json
+    // (the monitor killed): never "reproduced", exit 3
+    let cut = run_dir("rerun-ls-cut");
+    let mcap = std::fs::read(r.dir.join("run.mcap")).unwrap();
+    std::fs::write(cut.join("run.mcap"), &mcap[..mcap.len() - 64]).unwrap();
+    let (code, j, err) = rerun(&[cut.to_str().unwrap(), "--json"]);
+    assert_eq!(code, Some(3), "{j}\n{err}");
+    assert_eq!(j["reproduced"], false, "{j}");
+    assert!(j["partial"].as_str().is_some_and(|p| p.contains("cut short")), "{j}");
+    let out = Command::new(HILBENCH).arg("rerun").arg(&cut).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(!text.contains("reproduced exactly:"), "{text}");
 }
 
 /// A run whose plant was killed: its timing is whole up to the last status; the rerun
@@ -214,6 +233,29 @@ fn bad_recordings_are_refused_naming_what_is_missing() {
     let (code, _, err) = rerun(&[foreign.to_str().unwrap()]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("not an MCAP file"), "{err}");
+    // /dev/zero (no end) and a FIFO (no writer): refused at once, not read forever
+    for endless in ["/dev/zero"] {
+        let (code, _, err) = rerun(&[endless]);
+        assert_eq!(code, Some(2), "{err}");
+        assert!(err.contains("not a regular file"), "{err}");
+    }
+    let fifo = dir.join("fifo.mcap");
+    let made = Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success());
+    if made {
+        let (code, _, err) = rerun(&[fifo.to_str().unwrap()]);
+        assert_eq!(code, Some(2), "{err}");
+        assert!(err.contains("not a regular file"), "{err}");
+    } else {
+        eprintln!("NOT CHECKED: a FIFO as the recording (mkfifo is not on this machine)");
+    }
+    // a huge sparse file: refused by its size, not read
+    let huge = dir.join("huge.mcap");
+    let f = std::fs::File::create(&huge).unwrap();
+    f.set_len(5 << 30).unwrap();
+    let (code, _, err) = rerun(&[huge.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("larger than"), "{err}");
+    let _ = std::fs::remove_file(&huge);
     // a recording without the board's inputs (as older benches wrote them): the
     // documented example run folders of docs/ predate it
     let r = run("rerun-src", &["--clock", "lockstep", "--duration", "1"], Duration::from_secs(60));
@@ -229,4 +271,21 @@ fn bad_recordings_are_refused_naming_what_is_missing() {
     std::fs::write(&cut, &bytes[..bytes.len().min(600)]).unwrap();
     let (code, _, err) = rerun(&[cut.to_str().unwrap()]);
     assert_eq!(code, Some(2), "{err}");
+}
+
+/// A run in which no command ever reached the plant (every sample lost) has no timing to
+/// analyse: `analyze --timing` says so, exit 2 (was: every law "MS-stable NO", exit 0).
+#[test]
+fn analyze_timing_of_a_run_without_commands_has_nothing_to_analyse() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let r = run(
+        "rerun-no-cmd",
+        &["--clock", "lockstep", "--duration", "0.5", "--sensor-link", "loss 100%"],
+        Duration::from_secs(60),
+    );
+    assert!(r.dir.join("run.mcap").exists(), "{}", r.stderr);
+    let out = Command::new(HILBENCH).args(["analyze", "--timing"]).arg(&r.dir).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("nothing to analyse"), "{err}");
 }

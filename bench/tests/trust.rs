@@ -363,8 +363,9 @@ fn roles_of_different_scenarios_refuse_each_other() {
     assert!(err.contains("give every role of a bench the same scenario file"), "{err}");
     let st = wait_bounded(&mut plant, TIMEOUT).expect("the plant ends");
     let perr = stderr_of(&mut plant);
-    assert!(!st.success(), "{perr}");
-    assert!(perr.contains("runs another scenario") || perr.contains("timed out"), "{perr}");
+    // the plant names the other digest too, exit 2, not its presence timeout (exit 1)
+    assert_eq!(st.code(), Some(2), "{perr}");
+    assert!(perr.contains("runs another scenario"), "{perr}");
     let _ = monitor.kill();
     let _ = monitor.wait();
     // the same file for all three still runs (the digest is the same in every process)

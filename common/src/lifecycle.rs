@@ -73,6 +73,35 @@ pub fn exit_on_stop() {
     });
 }
 
+/// While it lives, a stop request ends the process as [`exit_on_stop`] does: for the
+/// reads that block without polling [`stop_requested`] (a scenario's arm from a FIFO
+/// nobody writes to waits in `open`, as `cat` would), so that a signal still stops them.
+/// Dropped, the process goes back to polling the flag itself.
+pub struct ExitOnStop(std::sync::Arc<AtomicBool>);
+
+impl Drop for ExitOnStop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+}
+
+/// [`ExitOnStop`] from now until it is dropped.
+pub fn exit_on_stop_while() -> ExitOnStop {
+    let done = std::sync::Arc::new(AtomicBool::new(false));
+    let watching = done.clone();
+    let _ = std::thread::Builder::new().name("stop-watcher-while".into()).spawn(move || {
+        while !watching.load(Ordering::SeqCst) {
+            if stop_requested() {
+                let sig = stop_signal().unwrap_or(libc::SIGTERM);
+                crate::report!("hilbench: stopped by signal {sig} while reading the scenario: nothing started");
+                std::process::exit(i32::from(crate::exit::exit_code_for_signal(sig)));
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+    });
+    ExitOnStop(done)
+}
+
 /// The child started by `cmd` gets SIGTERM when this thread's process dies, even by
 /// SIGKILL (Linux's parent-death signal): a role never outlives its launcher. Call from
 /// the thread that will wait for the child (the signal follows the forking thread).

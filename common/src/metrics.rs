@@ -192,6 +192,30 @@ pub struct MessageCounts {
     pub rejected: u64,
 }
 
+/// The emulator's own integration error, by step doubling: on every
+/// [`IntegrationCheck::EVERY`]-th tick the board integrates the tick again in twice its
+/// substeps (the same torques) and compares (a URDF arm's in-process trial; absent for
+/// the paper's arm, whose closed form is checked once in BENCHMARKS.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct IntegrationCheck {
+    /// "rk4", or "imex-ars222" (the damping implicit, docs/arms.md).
+    pub method: String,
+    pub substeps: u32,
+    pub ticks_checked: u64,
+    /// The largest |q'(S) - q'(2S)| and |q(S) - q(2S)| over the joints and checked ticks:
+    /// about the error of one tick at S substeps (RK4: 16/15 of it; ARS(2,2,2): 4/3).
+    pub max_velocity_error_rad_s: f64,
+    pub max_position_error_rad: f64,
+}
+
+impl IntegrationCheck {
+    /// Ticks between two checked ticks.
+    pub const EVERY: u32 = 50;
+    /// A trial whose velocity error estimate passes this share of the motion's peak
+    /// velocity is degraded (its result would depend on the step).
+    pub const DEGRADED_SHARE: f64 = 1e-2;
+}
+
 /// Timing figures of a process run (absent from the in-process trial).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TimingSummary {
@@ -307,6 +331,9 @@ pub struct Summary {
     pub degraded: Vec<String>,
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub timing: Option<TimingSummary>,
+    /// The emulator's integration error estimate (a URDF arm's in-process trial).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub integration: Option<IntegrationCheck>,
 }
 
 impl Summary {

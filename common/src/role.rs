@@ -61,8 +61,9 @@ pub fn join<T>(
     presence.refuse_duplicate(session, keys, j.role, None)?;
     let readied = ready()?;
     let alive = declare_alive(session, keys, j.role, j.scenario_digest)?;
-    presence.wait_all(j.needs, j.timeout)?;
-    presence.refuse_other_scenario(keys, j.role, j.needs, j.scenario_digest)?;
+    let agree = || presence.refuse_other_scenario(keys, j.role, j.needs, j.scenario_digest);
+    presence.wait_all_checked(j.needs, j.timeout, agree)?;
+    agree()?;
     Ok((alive, readied))
 }
 

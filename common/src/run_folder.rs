@@ -10,10 +10,11 @@ use std::path::{Path, PathBuf};
 pub const LOCK_FILE: &str = ".hilbench.lock";
 
 /// What a run leaves in its folder: a folder holding any of these holds a run.
-pub const RUN_FILES: [&str; 13] = [
+pub const RUN_FILES: [&str; 14] = [
     "summary.json",
     "run.mcap",
     "scenario.toml",
+    "arm.urdf",
     "endpoints.json",
     "errors.png",
     "errors.svg",

@@ -367,14 +367,26 @@ impl Scenario {
     /// ([`crate::digest`]): roles on different hosts compare it.
     pub fn digest(&self) -> String {
         let mut s = self.clone();
-        let urdf = s
-            .arm
-            .urdf
-            .take()
-            .map(|path| std::fs::read(&path).unwrap_or_else(|_| path.display().to_string().into_bytes()));
+        let text = self.arm.urdf_text().ok().flatten();
+        let urdf = s.arm.urdf.take().map(|path| match &text {
+            Some(t) => t.as_bytes().to_vec(),
+            None => path.display().to_string().into_bytes(),
+        });
         s.arm.urdf = urdf.as_ref().map(|_| std::path::PathBuf::from("urdf"));
         let json = serde_json::to_vec(&s).unwrap_or_default();
         format!("{:016x}", crate::digest::fnv1a_64(json.iter().chain(urdf.iter().flatten())))
+    }
+
+    /// The `[controller]` section of scenario TOML `text` alone (the default section if it
+    /// has none), the rest of the file unread: for a section laid over another scenario.
+    pub fn controller_from_toml(text: &str) -> Result<ControllerSection, ScenarioError> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| ScenarioError::invalid("scenario", e.to_string()))?;
+        match table.get("controller") {
+            None => Ok(ControllerSection::default()),
+            Some(c) => {
+                c.clone().try_into().map_err(|e: toml::de::Error| ScenarioError::invalid("controller", e.to_string()))
+            }
+        }
     }
 
     /// The defaults before the arm fills in its per-joint values (empty arrays).
@@ -658,7 +670,18 @@ impl Scenario {
                     self.arm.describe()
                 )
             });
-            let what = format!("in (0, 1e6] N m{}", from_urdf.unwrap_or_default());
+            // a joint without <limit> (continuous joints may have none) gives no effort at all
+            let no_limit =
+                self.arm.facts.as_ref().filter(|f| x.is_nan() && f.effort_nm.get(i).is_some_and(|e| e.is_nan())).map(
+                    |f| {
+                        format!(
+                            " (joint {} in {} has no <limit effort>: give actuator.torque_limit_nm, one per joint)",
+                            f.joint_names.get(i).map_or("?", String::as_str),
+                            self.arm.describe()
+                        )
+                    },
+                );
+            let what = format!("in (0, 1e6] N m{}", from_urdf.or(no_limit).unwrap_or_default());
             finite_in(&format!("actuator.torque_limit_nm[{i}]"), *x, f64::MIN_POSITIVE, 1e6, &what)?;
         }
         for (name, xs) in [("initial.q_rad", &self.initial.q_rad), ("initial.dq_rad_s", &self.initial.dq_rad_s)] {
@@ -800,7 +823,10 @@ mod tests {
         assert_ne!(law.digest(), here.digest());
         let text = std::fs::read_to_string(&copy).unwrap();
         std::fs::write(&copy, text.replacen("<mass value=\"", "<mass value=\"1", 1)).unwrap();
-        assert_ne!(there.digest(), here.digest(), "the file's text, read again, is another");
+        // a scenario holds the text it read (the arm it runs); read again, the file is another
+        assert_eq!(there.digest(), here.digest(), "the text read with the scenario, not the file now");
+        let again = Scenario::default().with_arm(copy.to_str().unwrap(), None).unwrap();
+        assert_ne!(again.digest(), here.digest(), "the file's text, read again, is another");
         assert_ne!(Scenario::default().digest(), here.digest());
         std::fs::remove_dir_all(&dir).ok();
     }

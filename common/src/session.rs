@@ -370,6 +370,9 @@ pub struct Presence {
 #[derive(Default)]
 struct PresenceState {
     alive: std::collections::HashMap<crate::keys::Role, std::collections::HashSet<String>>,
+    /// Every instance ever present (a role of another scenario may leave before this
+    /// one looks: its digest is still known).
+    seen: std::collections::HashMap<crate::keys::Role, std::collections::HashSet<String>>,
     /// Roles that were present and are gone, with the time their last token vanished.
     lost: std::collections::HashMap<crate::keys::Role, Instant>,
     /// A plant holds its `starting` token (it waits for a start request).
@@ -409,6 +412,7 @@ impl Presence {
                 let mut s = lock(&st);
                 match sample.kind() {
                     zenoh::sample::SampleKind::Put => {
+                        s.seen.entry(role).or_default().insert(instance.clone());
                         s.alive.entry(role).or_default().insert(instance);
                         s.lost.remove(&role);
                     }
@@ -451,8 +455,9 @@ impl Presence {
         v
     }
 
-    /// Refuses to go on if an instance of one of `roles` runs another scenario than
-    /// `digest` (instances that carry no digest, as an SDK controller's, are not asked).
+    /// Refuses to go on if an instance of one of `roles` runs (or ran: one that refused
+    /// this one and left) another scenario than `digest` (instances that carry no digest,
+    /// as an SDK controller's, are not asked).
     pub fn refuse_other_scenario(
         &self,
         keys: &crate::keys::BenchKeys,
@@ -462,7 +467,7 @@ impl Presence {
     ) -> Result<(), SessionError> {
         let s = lock(&self.state);
         for r in roles {
-            let Some(set) = s.alive.get(r) else { continue };
+            let Some(set) = s.seen.get(r) else { continue };
             let mut theirs: Vec<&str> =
                 set.iter().filter_map(|i| crate::keys::digest_of_instance(i)).filter(|d| *d != digest).collect();
             theirs.sort_unstable();
@@ -504,8 +509,20 @@ impl Presence {
 
     /// Waits until every role in `roles` is present (a stop request ends the wait).
     pub fn wait_all(&self, roles: &[crate::keys::Role], timeout: Duration) -> Result<(), SessionError> {
+        self.wait_all_checked(roles, timeout, || Ok(()))
+    }
+
+    /// [`Presence::wait_all`], asking `check` at each look (a peer that already told us
+    /// it cannot join ends the wait at once, not at its timeout).
+    pub fn wait_all_checked(
+        &self,
+        roles: &[crate::keys::Role],
+        timeout: Duration,
+        check: impl Fn() -> Result<(), SessionError>,
+    ) -> Result<(), SessionError> {
         let start = Instant::now();
         while !roles.iter().all(|r| self.is_alive(*r)) {
+            check()?;
             if crate::lifecycle::stop_requested() {
                 return Err(SessionError::Interrupted);
             }

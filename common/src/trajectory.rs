@@ -125,6 +125,17 @@ impl Sine {
         (p.min(q), p.max(q))
     }
 
+    /// q(t) = q0 + (A / w) (cos phi - cos(w t + phi)), w = 2 pi f (q0 + A sin(phi) t when
+    /// f = 0): the position of the joint that starts at `q0_rad` and follows the motion.
+    pub fn position(&self, q0_rad: f64, t_s: f64) -> f64 {
+        let w = self.w_rad_s();
+        if w > 0.0 {
+            q0_rad + self.amplitude_rad_s / w * (self.phase_rad.cos() - (w * t_s + self.phase_rad).cos())
+        } else {
+            q0_rad + self.amplitude_rad_s * self.phase_rad.sin() * t_s
+        }
+    }
+
     /// (qd'_i(t), qd''_i(t)) from one sine and cosine of the phase.
     pub fn velocity_and_acceleration(&self, t_s: f64) -> (f64, f64) {
         let (s, c) = (self.w_rad_s() * t_s + self.phase_rad).sin_cos();

@@ -331,11 +331,16 @@ pub enum EndReason {
     /// Lockstep: the controller's token is there, but it did not answer a sample within
     /// the plant's wait (a hung controller, or a board that sends nothing that decodes).
     NoAnswer,
+    /// The emulator's integration failed, not the arm: a substep's state was not finite
+    /// (or past the encoders' range) while the same interval in smaller steps was.
+    IntegrationFailed,
+    /// The controller sent a command of another joint count than the arm's.
+    ControllerJointCount,
 }
 
 impl EndReason {
     /// Every reason, in declaration order.
-    pub const ALL: [EndReason; 12] = [
+    pub const ALL: [EndReason; 14] = [
         EndReason::Complete,
         EndReason::ControllerLost,
         EndReason::MonitorLost,
@@ -348,6 +353,8 @@ impl EndReason {
         EndReason::SecondMonitor,
         EndReason::ForgedSample,
         EndReason::NoAnswer,
+        EndReason::IntegrationFailed,
+        EndReason::ControllerJointCount,
     ];
 
     pub fn describe(self) -> &'static str {
@@ -363,6 +370,13 @@ impl EndReason {
             EndReason::SecondController => "aborted: a second controller joined the bench",
             EndReason::SecondMonitor => "aborted: a second monitor joined the bench",
             EndReason::NoAnswer => "aborted: the controller stopped answering (lockstep waits 10 s for each answer)",
+            EndReason::ControllerJointCount => {
+                "aborted: the controller sent a command for another number of joints than the arm has"
+            }
+            EndReason::IntegrationFailed => {
+                "aborted: the emulator's integration failed (the arm's state was not finite after a substep that \
+                 smaller steps integrate): raise timing.substeps"
+            }
             EndReason::ForgedSample => {
                 "aborted: the controller answered a sample the plant never sent (a forged sample on the bench's keys; \
                  the secure profile keeps forgers out)"

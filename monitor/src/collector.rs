@@ -464,6 +464,7 @@ impl Collector {
                 _ => Outcome::Ended(reason),
             }),
             degraded,
+            integration: None,
             timing: (self.clock != RunClock::InProcess).then(|| TimingSummary {
                 rtt_us: self.rtt.percentiles_us(),
                 injected_us: self.injected.percentiles_us(),

@@ -185,7 +185,8 @@ impl Dashboard {
         if self.tau_nm.len() > 2 {
             return self.compact_torques_and_counters(f, mid, live);
         }
-        let torque: Vec<Line> = (0..2)
+        // one line a joint: one or two of them
+        let torque: Vec<Line> = (0..self.tau_nm.len())
             .map(|j| {
                 let frac = (self.tau_nm[j].abs() / self.limits_nm[j]).min(1.0);
                 let bar = "#".repeat((frac * TORQUE_BAR as f64).round() as usize);
@@ -310,6 +311,51 @@ mod tests {
         (0..24).map(|y| (0..80).map(|x| buf[(x, y)].symbol().to_owned()).collect::<String>() + "\n").collect()
     }
 
+    /// Status `k` of a run whose round trip is 250 us; `saturated` the joint mask.
+    fn status(
+        k: u32,
+        q_rad: Joints<f64>,
+        dq_rad_s: Joints<f64>,
+        tau_applied_nm: Joints<f64>,
+        saturated: u8,
+    ) -> PlantStatus {
+        PlantStatus {
+            tick: k,
+            q_rad,
+            dq_rad_s,
+            tau_applied_nm,
+            flags: if saturated != 0 { hil_common::wire::flags::SATURATED } else { 0 },
+            saturated,
+            lateness_ns: 5_000,
+            rtt_ns: 250_000,
+            injected_ns: 0,
+            command_tick: k.saturating_sub(1),
+            last_effect_tick: k,
+        }
+    }
+
+    /// A one-joint arm's dashboard renders (its torque panel indexed a second joint).
+    #[test]
+    fn renders_a_one_joint_arm() {
+        let dir = std::env::temp_dir().join(format!("hil-dash-one-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let urdf = dir.join("one.urdf");
+        std::fs::write(
+            &urdf,
+            r#"<robot name="one"><link name="base"/><joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="20" velocity="2"/></joint><link name="l1"><inertial><origin xyz="0.2 0 0"/><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link></robot>"#,
+        )
+        .unwrap();
+        let s = Scenario::from_toml_str(&format!("[arm]\nurdf = {:?}\n", urdf.to_str().unwrap()), "one.toml").unwrap();
+        let mut d = Dashboard::new(&s, "bench-one");
+        for k in 0..=100u32 {
+            let st = status(k, [0.0].into(), [0.1].into(), [3.0].into(), 0);
+            d.on_record(&Record::Status(st), u64::from(k) * 1_000_000);
+        }
+        let text = screen(&d);
+        assert!(text.contains("tau1") && !text.contains("tau2"), "{text}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     /// A 7-joint arm's dashboard: a torque line per two joints, still 80x24.
     #[test]
     fn renders_a_seven_joint_arm_in_80x24() {
@@ -318,19 +364,13 @@ mod tests {
         let mut d = Dashboard::new(&s, "bench-panda");
         for k in 0..=500u32 {
             let qd = s.desired().velocity(f64::from(k) * 1e-3);
-            let st = PlantStatus {
-                tick: k,
-                q_rad: qd.map(|_| 0.0),
-                dq_rad_s: qd.map(|v| v - 0.01),
-                tau_applied_nm: qd.map(|_| 12.0),
-                flags: if k == 500 { hil_common::wire::flags::SATURATED } else { 0 },
-                saturated: if k == 500 { 0b100_0000 } else { 0 },
-                lateness_ns: 5_000,
-                rtt_ns: 250_000,
-                injected_ns: 0,
-                command_tick: k.saturating_sub(1),
-                last_effect_tick: k,
-            };
+            let st = status(
+                k,
+                qd.map(|_| 0.0),
+                qd.map(|v| v - 0.01),
+                qd.map(|_| 12.0),
+                if k == 500 { 0b100_0000 } else { 0 },
+            );
             d.on_record(&Record::Status(st), u64::from(k) * 1_000_000);
         }
         let text = screen(&d);

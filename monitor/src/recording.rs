@@ -169,10 +169,7 @@ impl Recorder {
             r.channels.insert(t, ch);
         }
         let toml = s.to_toml();
-        let urdf = match &s.arm.urdf {
-            Some(p) => Some(std::fs::read_to_string(p).with_context(|| format!("reading the arm's {}", p.display()))?),
-            None => None,
-        };
+        let urdf = s.arm.urdf_text().context("reading the arm's URDF")?.map(|t| t.to_string());
         r.put(topic::SCENARIO, 0, 0, &ScenarioMsg { entries: entries(&toml), toml, urdf })?;
         // the header, schemas and channels on disk from the start
         r.w.flush()?;
@@ -288,10 +285,35 @@ pub struct Replayed {
 }
 
 /// Reads a recording back, up to its last complete chunk.
+/// The largest recording `read` takes (bytes): 4 GiB, hours of a 4-kHz run.
+pub const MAX_RECORDING_BYTES: u64 = 4 << 30;
+
 pub fn read(path: &Path) -> anyhow::Result<Replayed> {
     let bad = |why: String| hil_common::exit::BadInput(format!("{}: {why}", path.display()));
     if path.is_dir() {
         return Err(bad("is a folder, not a recording (give RUN/run.mcap)".into()).into());
+    }
+    // read whole, so: a regular file (a FIFO would block, /dev/zero never end) of a
+    // bounded size, its magic checked before the rest is read
+    let meta = std::fs::metadata(path).map_err(|e| bad(e.to_string()))?;
+    if !meta.is_file() {
+        return Err(bad("not a regular file (a recording is read whole: give the run's run.mcap)".into()).into());
+    }
+    if meta.len() > MAX_RECORDING_BYTES {
+        return Err(bad(format!(
+            "{} bytes, larger than the {} GiB a recording is read into memory up to",
+            meta.len(),
+            MAX_RECORDING_BYTES >> 30
+        ))
+        .into());
+    }
+    {
+        use std::io::Read;
+        let mut head = [0u8; 8];
+        let n = std::fs::File::open(path).and_then(|mut f| f.read(&mut head)).map_err(|e| bad(e.to_string()))?;
+        if !head[..n].starts_with(mcap::MAGIC) {
+            return Err(bad(format!("not an MCAP file ({} bytes, no MCAP magic at its start)", meta.len())).into());
+        }
     }
     let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
     if !bytes.starts_with(mcap::MAGIC) {

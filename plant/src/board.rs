@@ -18,9 +18,10 @@ pub use crate::urdf_body::JointState;
 use crate::urdf_body::UrdfBody;
 use hil_common::arm::ArmModel;
 use hil_common::joints::{Joints, mask};
+use hil_common::metrics::IntegrationCheck;
 use hil_common::scenario::{Actuation, Rearm, Scenario, ScenarioError, VelocitySource};
 use hil_common::time::{Nanos, TickGrid};
-use hil_common::wire::{BoardInput, Command, ExactState, MAX_COPIES, PlantStatus, Sample, Validate, flags};
+use hil_common::wire::{BoardInput, Command, EndReason, ExactState, MAX_COPIES, PlantStatus, Sample, Validate, flags};
 use nalgebra::Vector2;
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -107,7 +108,25 @@ pub struct IntervalReport {
     pub tripped: bool,
     /// The arm's state stopped being finite: the board holds its last state, safe.
     pub diverged: bool,
+    /// ... and the emulator's integration is what failed: the same substep taken in
+    /// [`RETRY_SPLIT`] smaller steps stays finite (the arm did not diverge, the step did).
+    pub integration_failed: bool,
 }
+
+impl IntervalReport {
+    /// The trial ends here, and why (None: it goes on).
+    pub fn end(&self) -> Option<EndReason> {
+        match (self.diverged, self.integration_failed) {
+            (true, true) => Some(EndReason::IntegrationFailed),
+            (true, false) => Some(EndReason::Diverged),
+            _ => None,
+        }
+    }
+}
+
+/// A diverged substep is taken again in this many steps to tell the emulator's failure
+/// from the arm's.
+pub const RETRY_SPLIT: u32 = 64;
 
 #[derive(Debug, Clone, Copy)]
 struct Pending {
@@ -132,6 +151,11 @@ pub struct Board {
     pending: VecDeque<Pending>,
     safe: bool,
     diverged: bool,
+    integration_failed: bool,
+    /// The step-doubling check of the emulator's integration (a URDF arm's).
+    check: Option<IntegrationCheck>,
+    /// The joint count of the first faulty command, when it was not the arm's.
+    fault_joints: Option<usize>,
     /// Tick of the first non-finite or out-of-range command: the safe state is final.
     fault_tick: Option<u32>,
     flags: u8,
@@ -148,6 +172,7 @@ pub struct Board {
 impl Board {
     pub fn new(cfg: BoardConfig) -> Self {
         let zeros = cfg.initial.q_rad.map(|_| 0.0);
+        let check = None;
         Board {
             x: cfg.initial,
             cfg,
@@ -160,6 +185,9 @@ impl Board {
             pending: VecDeque::new(),
             safe: false,
             diverged: false,
+            integration_failed: false,
+            check,
+            fault_joints: None,
             fault_tick: None,
             flags: 0,
             inputs: None,
@@ -195,6 +223,20 @@ impl Board {
     /// The tick of the first faulty (non-finite or out-of-range) command, if any.
     pub fn fault_tick(&self) -> Option<u32> {
         self.fault_tick
+    }
+
+    /// How a faulty controller ends the trial (None: none was): a command of another
+    /// joint count than the arm's is named for that, not as a non-finite torque.
+    pub fn fault_end(&self) -> Option<EndReason> {
+        self.fault_tick.map(|_| match self.fault_joints {
+            Some(_) => EndReason::ControllerJointCount,
+            None => EndReason::ControllerFault,
+        })
+    }
+
+    /// The joint count of the first faulty command, when that was its fault.
+    pub fn fault_joints(&self) -> Option<usize> {
+        self.fault_joints
     }
 
     /// Sample k: the encoder counts of q(t_k), as the counter board latches them.
@@ -301,7 +343,10 @@ impl Board {
         // a torque that is not finite, out of range or not one per joint: a faulty controller
         if cmd.validate().is_err() || cmd.tau_nm.len() != self.joints() {
             self.rejected += 1;
-            self.fault_tick.get_or_insert(cmd.tick);
+            if self.fault_tick.is_none() {
+                self.fault_tick = Some(cmd.tick);
+                self.fault_joints = (cmd.tau_nm.len() != self.joints()).then_some(cmd.tau_nm.len());
+            }
             self.go_safe();
             return Delivery::Fault;
         }
@@ -398,10 +443,10 @@ impl Board {
     }
 
     /// One substep of the paper's arm: section 4's closed form, as it always was.
-    fn paper_substep(&self, model: &ArmModel<f64>, tau: &Joints<f64>, dt_s: f64) -> Option<JointState> {
+    fn paper_substep(&self, model: &ArmModel<f64>, x: &JointState, tau: &Joints<f64>, dt_s: f64) -> Option<JointState> {
         let x = ArmState {
-            q_rad: Vector2::new(self.x.q_rad[0], self.x.q_rad[1]),
-            dq_rad_s: Vector2::new(self.x.dq_rad_s[0], self.x.dq_rad_s[1]),
+            q_rad: Vector2::new(x.q_rad[0], x.q_rad[1]),
+            dq_rad_s: Vector2::new(x.dq_rad_s[0], x.dq_rad_s[1]),
         };
         let tau = Vector2::new(tau[0], tau[1]);
         let (m_inv, free) = model.inverse_inertia_and_rhs(&x.q_rad, &x.dq_rad_s, &tau)?;
@@ -416,6 +461,64 @@ impl Board {
         Some(JointState { q_rad: next.q_rad.into(), dq_rad_s: next.dq_rad_s.into() })
     }
 
+    /// One substep of `dt_s` from `x` under `tau` (None: M(q) singular).
+    fn substep(&self, x: &JointState, tau: &Joints<f64>, dt_s: f64) -> Option<JointState> {
+        match &self.cfg.body {
+            Body::Paper(model) => self.paper_substep(model, x, tau, dt_s),
+            Body::Urdf(body) => body.substep(x, tau, &self.cfg.coulomb, dt_s),
+        }
+    }
+
+    /// The tick from `x0` again in twice the substeps under the same torques, against the
+    /// state the board reached: the step-doubling estimate of its integration error.
+    fn double_check(&mut self, x0: &JointState, taus: &[Joints<f64>], dt_s: f64) {
+        let Body::Urdf(body) = &self.cfg.body else { return };
+        // the same method at half the step (not whichever the half step would choose)
+        let implicit = body.is_stiff_at(dt_s);
+        let mut x = Some(*x0);
+        for tau in taus {
+            for _ in 0..2 {
+                x = x.and_then(|x| body.substep_as(implicit, &x, tau, &self.cfg.coulomb, dt_s / 2.0));
+            }
+        }
+        let Some(check) = &mut self.check else { return };
+        let Some(fine) = x.filter(|x| x.is_finite()) else {
+            check.max_velocity_error_rad_s = f64::INFINITY;
+            check.ticks_checked += 1;
+            return;
+        };
+        let most =
+            |a: &Joints<f64>, b: &Joints<f64>| a.iter().zip(b.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        check.max_velocity_error_rad_s = check.max_velocity_error_rad_s.max(most(&fine.dq_rad_s, &self.x.dq_rad_s));
+        check.max_position_error_rad = check.max_position_error_rad.max(most(&fine.q_rad, &self.x.q_rad));
+        check.ticks_checked += 1;
+    }
+
+    /// Checks the emulator's integration from now on by step doubling (a URDF arm's; the
+    /// paper's closed form is not checked): every [`IntegrationCheck::EVERY`]-th tick
+    /// integrated again at twice the substeps. The in-process trial asks for it; the
+    /// real-time plant does not (three ticks' work on one tick in fifty).
+    pub fn check_integration(&mut self) {
+        if let Body::Urdf(b) = &self.cfg.body {
+            let dt_s = self.cfg.grid.substep_ns() as f64 / hil_common::time::NS_PER_S;
+            self.check = Some(IntegrationCheck {
+                method: if b.is_stiff_at(dt_s) { "imex-ars222".into() } else { "rk4".into() },
+                substeps: self.cfg.grid.substeps,
+                ..IntegrationCheck::default()
+            });
+        }
+    }
+
+    /// The step-doubling check of the trial so far (None: not asked for, or the paper's arm).
+    pub fn integration_check(&self) -> Option<IntegrationCheck> {
+        self.check.clone()
+    }
+
+    /// A state the board can go on from: finite, and within the encoders' range.
+    fn holds(&self, x: &JointState) -> bool {
+        x.is_finite() && self.cfg.encoder.holds(&x.q_rad)
+    }
+
     /// Integrates [t_k, t_k+1] with S RK4 substeps; the torque changes only on substep
     /// boundaries. Afterwards the board is at tick k+1.
     pub fn advance(&mut self) -> IntervalReport {
@@ -426,6 +529,8 @@ impl Board {
         let dt_s = dt_ns as f64 / hil_common::time::NS_PER_S;
         let mut saturated = self.tau_cmd_nm.map(|_| false);
         let mut tripped = false;
+        let checked = self.check.is_some() && self.tick.is_multiple_of(IntegrationCheck::EVERY);
+        let (x0, mut taus) = (self.x, Vec::with_capacity(if checked { grid.substeps as usize } else { 0 }));
         for s in 0..u64::from(grid.substeps) {
             self.apply_due(t0 + s * dt_ns);
             if s == 0 {
@@ -438,28 +543,39 @@ impl Board {
             };
             saturated = saturated.zip_map(&sat, |a, b| a | b);
             self.tau_applied_nm = tau;
-            let next = match &self.cfg.body {
-                Body::Paper(model) => self.paper_substep(model, &tau, dt_s),
-                Body::Urdf(body) => body.substep(&self.x, &tau, &self.cfg.coulomb, dt_s),
-            };
-            let Some(next) = next else {
-                self.diverge();
-                break;
-            };
+            if checked {
+                taus.push(tau);
+            }
+            let next = self.substep(&self.x, &tau, dt_s);
             // a state past the encoders' 32-bit range is one no sample can tell: the
             // run has left what the bench emulates (the end reads "diverged")
-            if !next.is_finite() || !self.cfg.encoder.holds(&next.q_rad) {
+            let Some(next) = next.filter(|n| self.holds(n)) else {
+                // the same substep in smaller steps: if that holds, the step failed, not the arm
+                let mut x = Some(self.x);
+                for _ in 0..RETRY_SPLIT {
+                    x = x.and_then(|x| self.substep(&x, &tau, dt_s / f64::from(RETRY_SPLIT))).filter(|n| self.holds(n));
+                }
+                self.integration_failed = x.is_some();
                 self.diverge();
                 break;
-            }
+            };
             self.x = next;
+        }
+        if checked && !self.diverged {
+            self.double_check(&x0, &taus, dt_s);
         }
         if saturated.iter().any(|s| *s) {
             self.flags |= flags::SATURATED;
         }
         self.saturated = saturated;
         self.tick += 1;
-        IntervalReport { saturated, safe: self.safe, tripped, diverged: self.diverged }
+        IntervalReport {
+            saturated,
+            safe: self.safe,
+            tripped,
+            diverged: self.diverged,
+            integration_failed: self.integration_failed,
+        }
     }
 }
 
@@ -495,6 +611,23 @@ mod tests {
         b.advance();
         assert_eq!(b.status(0, 0, 0).tau_applied_nm[0], 10.0);
         assert_eq!((b.stale, b.rejected), (1, 1));
+    }
+
+    /// A command of another joint count than the arm's (3, 1 or 0 on the paper's two) is a
+    /// faulty controller named for that, not for a non-finite torque; a NaN stays that.
+    #[test]
+    fn a_command_of_another_joint_count_is_named_for_it() {
+        for tau in [vec![1.0, 2.0, 3.0], vec![1.0], vec![]] {
+            let mut b = board(Actuation::NextTick);
+            let c = Command { seq: 0, tick: 0, tau_nm: hil_common::joints::Joints::from_slice(&tau).unwrap() };
+            assert_eq!(b.deliver(c, 0), Delivery::Fault);
+            assert_eq!(b.fault_end(), Some(EndReason::ControllerJointCount), "{tau:?}");
+            assert_eq!(b.fault_joints(), Some(tau.len()));
+            assert!(b.is_safe());
+        }
+        let mut b = board(Actuation::NextTick);
+        b.deliver(cmd(0, f64::NAN), 0);
+        assert_eq!(b.fault_end(), Some(EndReason::ControllerFault));
     }
 
     /// A non-finite torque is never applied: the arm goes safe at once and no fresh
@@ -550,4 +683,26 @@ mod tests {
     }
 
     const W: u32 = hil_common::scenario::DEFAULT_WATCHDOG_TICKS;
+
+    /// A substep that diverges while the same interval in smaller steps does not is the
+    /// emulator's failure, and the end says so: a stiff damper forced through explicit RK4
+    /// (the rate bound zeroed) blows up at 0.25 ms; the board ends "integration failed",
+    /// not "plant state diverged". The implicit step (the bound as computed) completes.
+    #[test]
+    fn an_integration_failure_is_named_for_what_it_is() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms/panda.urdf");
+        let text = format!("[arm]\nurdf = {:?}\n", path.to_str().unwrap());
+        let s = Scenario::from_toml_str(&text, "panda.toml").unwrap();
+        let mut cfg = BoardConfig::from_scenario(&s).unwrap();
+        let Body::Urdf(b) = &cfg.body else { unreachable!() };
+        let stiff = UrdfBody::with_damping(b.arm.clone(), Joints::splat(7, 1000.0).unwrap());
+        let mut forced = stiff.clone();
+        forced.damping_rate_per_s = 0.0;
+        cfg.initial.dq_rad_s = [0.5, -0.4, 0.3, 0.6, -0.8, 0.7, 1.0].into();
+        for (body, want) in [(forced, Some(EndReason::IntegrationFailed)), (stiff, None)] {
+            let mut board = Board::new(BoardConfig { body: Body::Urdf(Arc::new(body)), ..cfg.clone() });
+            let end = (0..40).find_map(|_| board.advance().end());
+            assert_eq!(end, want);
+        }
+    }
 }

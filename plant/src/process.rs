@@ -509,9 +509,9 @@ fn realtime_ticks(
                 _ => 0,
             };
             timing = take_commands(io, board, net, c, t0, &up_ns);
-            if board.advance().diverged {
+            if let Some(end) = board.advance().end() {
                 io.publish_status(board, timing)?;
-                return Ok(EndReason::Diverged);
+                return Ok(end);
             }
         }
         if let Some(d) = net.send(&mut queue, board.latch(), grid.t_ns(k), &mut c.link) {
@@ -534,8 +534,8 @@ fn realtime_ticks(
         if (u64::from(k) + 1) % burst_ticks == 0 {
             io.flush_streams()?;
         }
-        if board.fault_tick().is_some() {
-            return Ok(EndReason::ControllerFault);
+        if let Some(end) = board.fault_end() {
+            return Ok(end);
         }
         if controller_gone_for_good(io, board, &mut lost_at, k, reconnect_ticks, w) {
             return Ok(EndReason::ControllerLost);

@@ -170,14 +170,14 @@ pub fn lockstep(
         if k == n {
             break;
         }
-        if board.fault_tick().is_some() {
+        if let Some(end) = board.fault_end() {
             board.advance();
             port.status(board, f.rtt_ns)?;
-            return Ok(EndReason::ControllerFault);
+            return Ok(end);
         }
-        if board.advance().diverged {
+        if let Some(end) = board.advance().end() {
             port.status(board, f.rtt_ns)?;
-            return Ok(EndReason::Diverged);
+            return Ok(end);
         }
     }
     Ok(EndReason::Complete)

@@ -4,6 +4,7 @@
 //! plant to start, shows the progress from the live metrics, and prints the monitor's
 //! summary when the trial ends.
 
+use anyhow::Context;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::metrics::Summary;
 use hil_common::session::{NetworkArgs, Presence, put, stream_publisher, subscribe, wait_matched};
@@ -25,10 +26,10 @@ pub struct CoordinateArgs {
     #[command(flatten)]
     pub net: NetworkArgs,
     /// How long to wait for the three roles (s).
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = 120.0, value_parser = hil_common::time::parse_seconds)]
     pub wait_s: f64,
     /// How long the trial may take once started (s).
-    #[arg(long, default_value_t = 3600.0)]
+    #[arg(long, default_value_t = 3600.0, value_parser = hil_common::time::parse_seconds)]
     pub trial_s: f64,
     /// Print only the summary object (JSON) on stdout.
     #[arg(long)]
@@ -71,6 +72,12 @@ pub fn coordinate(args: &CoordinateArgs) -> anyhow::Result<Summary> {
             missing.join(", "),
             keys.id
         );
+        // a stop before the trial started: nothing to end, nothing to wait for
+        if hil_common::lifecycle::stop_requested() {
+            return Err(hil_common::session::SessionError::Interrupted).with_context(|| {
+                format!("stopped while waiting for the {} of bench {}: no trial started", missing.join(", "), keys.id)
+            });
+        }
         std::thread::sleep(Duration::from_millis(20));
     }
     let control = stream_publisher(&session, keys.control())?;

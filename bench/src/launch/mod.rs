@@ -474,7 +474,20 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
 pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyhow::Result<RunResult> {
     let _folder = RunFolder::claim(&l.out, l.overwrite)?;
     let scenario_path = l.out.join("scenario.toml");
-    std::fs::write(&scenario_path, l.scenario.to_toml())
+    // a URDF that is no regular file (a pipe: `--arm <(xacro ...)`) was read once, with
+    // the scenario: the roles read its text from the run folder, not the pipe again
+    let mut scenario = l.scenario.clone();
+    if let Some(path) = &scenario.arm.urdf
+        && (!std::fs::metadata(path).is_ok_and(|m| m.is_file())
+            || path.starts_with("/proc")
+            || path.starts_with("/dev"))
+        && let Some(text) = scenario.arm.urdf_text()?
+    {
+        let copy = l.out.join("arm.urdf");
+        std::fs::write(&copy, text.as_bytes()).with_context(|| format!("writing {}", copy.display()))?;
+        scenario.arm.urdf = Some(copy);
+    }
+    std::fs::write(&scenario_path, scenario.to_toml())
         .with_context(|| format!("writing {}", scenario_path.display()))?;
     let mut top = plan(l)?;
     let (mut started, first_role) = start(l, &mut top, &scenario_path)?;

@@ -59,8 +59,10 @@ pub struct RerunArgs {
 impl RerunArgs {
     /// The controller sections to rerun with: none (reproduce), one, or three.
     fn scenarios(&self, run: &Scenario) -> anyhow::Result<Vec<Scenario>> {
+        // only F's [controller] counts, so it is read against the run's arm (its per-joint
+        // kv, ki one value per joint of the run's arm), not the arm F would give
         let from = match &self.scenario {
-            Some(p) => Some(Scenario::from_file(p)?),
+            Some(p) => Some(controller_of(p, run)?),
             None => None,
         };
         let mut base = super::with_controller(run, None, from.as_ref());
@@ -80,6 +82,15 @@ impl RerunArgs {
         }
         Ok(out)
     }
+}
+
+/// The run's scenario with the `[controller]` section of the scenario file at `path`.
+fn controller_of(path: &Path, run: &Scenario) -> anyhow::Result<Scenario> {
+    let bad = |why: String| BadInput(format!("--scenario {}: {why}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let mut s = run.clone();
+    s.controller = Scenario::controller_from_toml(&text).map_err(|e| bad(e.to_string()))?;
+    Ok(s)
 }
 
 /// The result of a rerun, as `--json` prints it.
@@ -135,6 +146,21 @@ pub fn rerun_command(args: &RerunArgs) -> anyhow::Result<ExitCode> {
             .collect::<anyhow::Result<_>>()?,
     };
     if let Some(out) = &args.out {
+        // the source folder is the evidence: never overwritten by its own rerun
+        let source = if args.run.is_dir() {
+            args.run.clone()
+        } else {
+            args.run.parent().map(Path::to_path_buf).unwrap_or_default()
+        };
+        let same = |a: &Path, b: &Path| matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y);
+        if same(out, &source) {
+            return Err(hil_common::exit::BadInput(format!(
+                "--out {}: that is the run being rerun ({}); give another folder",
+                out.display(),
+                source.display()
+            ))
+            .into());
+        }
         match reruns.as_slice() {
             [(s, r)] => write_folder(out, args.overwrite, s, r)?,
             many => {
@@ -163,7 +189,17 @@ fn text(rec: &Recorded, report: &Report, reruns: &[(Scenario, Rerun)], base: &Re
         rec.horizon + 1
     );
     if base.commands == Commands::Recorded {
-        t += "the run's controller was not the bench's own: its recorded commands replayed\n";
+        t += &match &rec.controller_command {
+            Some(c) => format!("the run's controller was not the bench's own ({c}): its recorded commands replayed\n"),
+            // no controller named: the bench's law, recomputed, differed from the first command
+            None => format!(
+                "the bench's {} does not give the recorded commands from the first: the run's controller was not \
+                 the bench's own, or the recording's scenario (its arm, {}, as the recording holds it) is not the one \
+                 it ran (edited?); its recorded commands replayed\n",
+                s.controller.law.name(),
+                s.arm.describe()
+            ),
+        };
     }
     match (&rec.partial, &report.first_difference, base.missing_statuses) {
         (Some(why), None, 0) => {
@@ -191,8 +227,10 @@ fn text(rec: &Recorded, report: &Report, reruns: &[(Scenario, Rerun)], base: &Re
         );
         let row = |name: &str, sm: &hil_common::metrics::Summary| {
             let tr = &sm.tracking;
+            // every joint's, however many (one, two or eight)
+            let max_e: Vec<String> = tr.max_abs_error_true_rad_s.iter().map(|e| format!("{e:.4}")).collect();
             format!(
-                "  {:<22} {:>12.6} {:>14} {:>10.4}, {:<10.4}  {}\n",
+                "  {:<22} {:>12.6} {:>14} {:>22}  {}\n",
                 name,
                 tr.l2_true_rad_s,
                 if tr.l2_measured_rad_s.is_nan() {
@@ -200,8 +238,7 @@ fn text(rec: &Recorded, report: &Report, reruns: &[(Scenario, Rerun)], base: &Re
                 } else {
                     format!("{:.6}", tr.l2_measured_rad_s)
                 },
-                tr.max_abs_error_true_rad_s[0],
-                tr.max_abs_error_true_rad_s[1],
+                max_e.join(", "),
                 sm.outcome
             )
         };

@@ -62,8 +62,24 @@ impl Recorded {
     /// finds the prefix of the run it determines.
     pub fn read(dir: &Path) -> anyhow::Result<Recorded> {
         let path = if dir.is_dir() { dir.join(hil_monitor::recording::MCAP_FILE) } else { dir.to_owned() };
-        if !path.exists() {
-            return Err(bad(dir, "no recording here (a run folder holds run.mcap)"));
+        // a folder or file that cannot be read is not "no recording": say why
+        if dir.is_dir()
+            && let Err(e) = std::fs::read_dir(dir)
+        {
+            return Err(bad(dir, format!("cannot read the folder: {e}")));
+        }
+        // (not opened unless a regular file: opening a FIFO waits for its writer)
+        match std::fs::metadata(&path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(bad(dir, "no recording here (a run folder holds run.mcap)"));
+            }
+            Err(e) => return Err(bad(&path, format!("cannot read it: {e}"))),
+            Ok(m) if m.is_file() => {
+                if let Err(e) = std::fs::File::open(&path) {
+                    return Err(bad(&path, format!("cannot read it: {e}")));
+                }
+            }
+            Ok(_) => {}
         }
         let r = hil_monitor::recording::read(&path)?;
         let mut statuses = BTreeMap::new();
@@ -143,7 +159,14 @@ impl Recorded {
             end,
             outcome: r.outcome.or_else(|| r.truncated.then_some(Outcome::RecordingCutShort)),
             horizon,
-            partial,
+            // a recording cut short is never "reproduced", whatever its part holds
+            partial: partial.or_else(|| {
+                r.truncated.then(|| {
+                    format!(
+                        "the recording was cut short (it ends before its footer): the rerun covers what it holds, up to tick {horizon}"
+                    )
+                })
+            }),
             controller_command: None,
         })
     }
@@ -332,10 +355,10 @@ pub fn rerun(
             break;
         }
         if board.fault_tick().is_some() {
-            board_end = Some(EndReason::ControllerFault);
+            board_end = board.fault_end();
             board.advance();
-        } else if board.advance().diverged {
-            board_end = Some(EndReason::Diverged);
+        } else if let Some(end) = board.advance().end() {
+            board_end = Some(end);
         }
         j += 1;
     }
@@ -346,7 +369,17 @@ pub fn rerun(
         // the recording ends the run here, for a reason of the run's (a stop, a peer
         // lost), or for one of its board's that this rerun did not meet: it has no timing
         // beyond
-        (None, Some((r, _))) if !matches!(r, EndReason::Diverged | EndReason::ControllerFault) => *r,
+        (None, Some((r, _)))
+            if !matches!(
+                r,
+                EndReason::Diverged
+                    | EndReason::IntegrationFailed
+                    | EndReason::ControllerFault
+                    | EndReason::ControllerJointCount
+            ) =>
+        {
+            *r
+        }
         (None, _) => EndReason::Stopped,
     };
     if reason == EndReason::Complete && !board.applied_any() && n > 0 {

@@ -65,6 +65,18 @@ pub fn analyze_timing(dir: &std::path::Path) -> anyhow::Result<TimingAnalysis> {
     let Reproduction { rec, base, reproduced, .. } = reproduce_run(dir)?;
     let rec = &rec;
     let s = &rec.scenario;
+    // a run that answered no sample has no timing: "MS-stable NO" from one unanswered
+    // sample would be a verdict of nothing
+    let delivered =
+        rec.inputs.iter().any(|i| matches!(i, hil_common::wire::BoardInput::Command { copies, .. } if *copies > 0));
+    if !delivered {
+        return Err(hil_common::exit::BadInput(format!(
+            "{}: nothing to analyse: the run ended at tick {} before any command reached the plant",
+            dir.display(),
+            base.last_tick
+        ))
+        .into());
+    }
     let cap = hil_analysis::report::age_cap(s);
     let d = recorded_delays(rec, cap + 4);
     let laws = Law::ALL

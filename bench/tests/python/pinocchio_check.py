@@ -2,7 +2,7 @@
 
 usage: pinocchio_check.py HILBENCH SEED N URDF...
 
-For each URDF, N random states (q within the joint limits, q' in [-3, 3] rad/s, tau in
+For each URDF, N random states (q within the joint limits, a continuous joint's anywhere in [-pi, pi] (Pinocchio's (cos, sin)), q' in [-3, 3] rad/s, tau in
 [-20, 20] N m): M(q) (crba), C(q, q') q' + g(q) (rnea with zero acceleration), g(q)
 (computeGeneralizedGravity), C(q, q') (computeCoriolisMatrix, the Christoffel C) and
 forward dynamics (aba) from Pinocchio's own URDF parser,
@@ -34,14 +34,25 @@ def main():
         worst = {"mass_matrix": 0.0, "bias": 0.0, "coriolis_matrix": 0.0, "gravity": 0.0, "forward_dynamics": 0.0}
         names = list(model.names)[1:]
         for _ in range(n):
-            lo = np.maximum(model.lowerPositionLimit, -np.pi)
-            hi = np.minimum(model.upperPositionLimit, np.pi)
-            q = rng.uniform(lo, hi)
+            # one angle a joint (the bench's q); Pinocchio's configuration takes a continuous
+            # joint's angle as (cos, sin)
+            theta, q = [], []
+            for j in model.joints[1:]:
+                if j.nq == 2:
+                    t = rng.uniform(-np.pi, np.pi)
+                    q += [np.cos(t), np.sin(t)]
+                else:
+                    lo = max(model.lowerPositionLimit[j.idx_q], -np.pi)
+                    hi = min(model.upperPositionLimit[j.idx_q], np.pi)
+                    t = rng.uniform(lo, hi)
+                    q.append(t)
+                theta.append(t)
+            q = np.array(q)
             dq = rng.uniform(-3.0, 3.0, model.nv)
             tau = rng.uniform(-20.0, 20.0, model.nv)
             out = subprocess.run(
                 [hilbench, "dynamics", "--arm", path, "--json",
-                 "--q", ",".join(repr(float(x)) for x in q),
+                 "--q", ",".join(repr(float(x)) for x in theta),
                  "--dq", ",".join(repr(float(x)) for x in dq),
                  "--tau", ",".join(repr(float(x)) for x in tau)],
                 capture_output=True, text=True, check=True)

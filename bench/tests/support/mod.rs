@@ -339,3 +339,32 @@ pub fn assert_reruns_exactly(dir: &std::path::Path, live: &Value) -> Value {
     }
     j
 }
+
+/// A three-joint arm whose first and last joints are `continuous` (the last without a
+/// `<limit>`, as the URDF specification allows), written into `dir`: its path.
+pub fn continuous_arm(dir: &std::path::Path) -> PathBuf {
+    let link = |name: &str, m: f64, z: f64| {
+        format!(
+            r#"<link name="{name}"><inertial><origin xyz="0.02 0.01 {z}" rpy="0.1 0 0.2"/><mass value="{m}"/><inertia ixx="{i}" ixy="0.001" ixz="0" iyy="{i}" iyz="0" izz="{j}"/></inertial></link>"#,
+            i = m * 0.01,
+            j = m * 0.004
+        )
+    };
+    let urdf = format!(
+        r#"<robot name="wrist">
+  <link name="base"/>
+  <joint name="yaw" type="continuous"><parent link="base"/><child link="l1"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit effort="30" velocity="2"/><dynamics damping="0.1"/></joint>
+  {l1}
+  <joint name="pitch" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.2" rpy="0 0.3 0"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="30" velocity="2"/></joint>
+  {l2}
+  <joint name="roll" type="continuous"><parent link="l2"/><child link="l3"/><origin xyz="0 0 0.25"/><axis xyz="0.6 0 0.8"/></joint>
+  {l3}
+</robot>"#,
+        l1 = link("l1", 2.0, 0.1),
+        l2 = link("l2", 1.5, 0.12),
+        l3 = link("l3", 0.5, 0.05),
+    );
+    let path = dir.join("continuous-wrist.urdf");
+    std::fs::write(&path, urdf).expect("write the URDF");
+    path
+}

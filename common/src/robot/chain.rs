@@ -40,6 +40,8 @@ pub struct SerialArm {
     pub joints: Vec<ArmJoint>,
     /// Joints off the chain or past the tip, held at zero as part of a body.
     pub locked: Vec<String>,
+    /// The URDF's `<mesh>` references, not read (the bench takes inertials only).
+    pub ignored_meshes: usize,
     /// Gravity's acceleration in the base frame (m/s^2): (0, 0, -9.81) by default.
     pub gravity_m_s2: Vector3<f64>,
 }
@@ -49,6 +51,16 @@ impl SerialArm {
     /// and the end of its longest chain of revolute joints).
     pub fn from_urdf_file(path: &Path, base: Option<&str>, tip: Option<&str>) -> Result<SerialArm, RobotError> {
         SerialArm::from_urdf(&Urdf::read(path)?, path, base, tip)
+    }
+
+    /// The arm in URDF `text` (read from `path`, which names it in errors).
+    pub fn from_urdf_text(
+        text: &str,
+        path: &Path,
+        base: Option<&str>,
+        tip: Option<&str>,
+    ) -> Result<SerialArm, RobotError> {
+        SerialArm::from_urdf(&Urdf::parse(text, path)?, path, base, tip)
     }
 
     /// The paper's arm from its URDF ([`super::PAPER_URDF`], Table 1), from `base` to `tip`,
@@ -93,7 +105,7 @@ impl SerialArm {
                 return Err(err(format!("<joint name=\"{}\">", j.name), what.to_owned()));
             }
         }
-        let moving: Vec<usize> = (0..path.len()).filter(|&i| path[i].kind == JointKind::Revolute).collect();
+        let moving: Vec<usize> = (0..path.len()).filter(|&i| moves(path[i].kind)).collect();
         if moving.is_empty() {
             // the default chain stops at the joints it cannot take: name the first
             if let Some(j) = first_unsupported_below(u, &base) {
@@ -120,7 +132,7 @@ impl SerialArm {
         let mut x_tree = Xform::identity();
         for (i, j) in path.iter().enumerate() {
             x_tree = x_tree.then(&j.origin);
-            if j.kind != JointKind::Revolute {
+            if !moves(j.kind) {
                 continue;
             }
             // the next revolute joint of the chain bounds this body
@@ -133,7 +145,7 @@ impl SerialArm {
                 name: j.name.clone(),
                 x_tree: x_tree.then(&turn),
                 body: back.inertia_to_parent(&body),
-                limits: j.limits,
+                limits: limits_on_chain(j),
                 damping_nms: j.damping_nms,
                 friction_nm: j.friction_nm,
             });
@@ -146,6 +158,7 @@ impl SerialArm {
             tip,
             joints,
             locked,
+            ignored_meshes: u.meshes,
             gravity_m_s2: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2),
         };
         // M(q) and g(q) finite, each joint moving some inertia about its axis, M(q)
@@ -167,6 +180,21 @@ impl SerialArm {
                     format!("<joint name=\"{}\">", j.name),
                     "moves no inertia about its axis (the links after it have no <inertial>, or all on the axis)"
                         .into(),
+                ));
+            }
+        }
+        // a joint whose inertia is vanishing against the arm's (a 1e-30-kg link): its q''
+        // is the torque over nothing, the step diverges at once; refused, naming it
+        let largest = (0..n).map(|i| m[(i, i)]).fold(0.0f64, f64::max);
+        for (k, j) in arm.joints.iter().enumerate() {
+            if m[(k, k)] < MIN_INERTIA_SHARE * largest || m[(k, k)] < MIN_INERTIA_KGM2 {
+                return Err(err(
+                    format!("<joint name=\"{}\">", j.name),
+                    format!(
+                        "moves {:e} kg m^2 about its axis at q = 0, against {largest:e} for the arm's heaviest joint: \
+                         numerically massless (the links after it nearly weightless?); give them their masses and inertias",
+                        m[(k, k)]
+                    ),
                 ));
             }
         }
@@ -258,13 +286,37 @@ fn body_of(u: &Urdf, link: &str, at: &Xform, stop: Option<&str>, locked: &mut Ve
     total[link]
 }
 
+/// The least inertia a joint may move about its axis, against the arm's largest M_ii
+/// (a wrist's 10^-3 of a shoulder's is ordinary; 10^-9 is no physical arm) and in all.
+const MIN_INERTIA_SHARE: f64 = 1e-9;
+const MIN_INERTIA_KGM2: f64 = 1e-15;
+
+/// A joint of the chain's: revolute, or continuous (a revolute joint without position
+/// limits, as many arms' wrists).
+fn moves(kind: JointKind) -> bool {
+    matches!(kind, JointKind::Revolute | JointKind::Continuous)
+}
+
+/// The joint's limits on the chain: a continuous joint's position is unbounded whatever
+/// its `<limit>` says of lower and upper (the URDF specification ignores them there);
+/// its effort and velocity stay. None: no `<limit>` (a continuous joint may have none).
+fn limits_on_chain(j: &UrdfJoint) -> Option<Limits> {
+    match j.kind {
+        JointKind::Continuous => {
+            j.limits.map(|l| Limits { lower_rad: f64::NEG_INFINITY, upper_rad: f64::INFINITY, ..l })
+        }
+        _ => j.limits,
+    }
+}
+
 /// Why a joint of this kind cannot be on the chain (`None`: it can).
 fn unsupported(kind: JointKind) -> Option<&'static str> {
     match kind {
-        JointKind::Revolute | JointKind::Fixed => None,
-        JointKind::Continuous => Some("continuous joints are not supported (give it a <limit> as a revolute joint)"),
+        JointKind::Revolute | JointKind::Continuous | JointKind::Fixed => None,
         JointKind::Prismatic => Some("prismatic joints are not supported: the bench's arms have revolute joints"),
-        JointKind::Floating | JointKind::Planar => Some("only revolute and fixed joints can be on the chain"),
+        JointKind::Floating | JointKind::Planar => {
+            Some("only revolute, continuous and fixed joints can be on the chain")
+        }
     }
 }
 
@@ -276,14 +328,14 @@ fn first_unsupported_below<'a>(u: &'a Urdf, link: &'a str) -> Option<&'a UrdfJoi
 /// The end of the longest chain from `base` through revolute and fixed joints (most
 /// revolute joints, then most links; the first in file order on a tie).
 fn longest_chain_tip(u: &Urdf, base: &str) -> String {
-    let order = preorder(u, base, |j| matches!(j.kind, JointKind::Revolute | JointKind::Fixed));
+    let order = preorder(u, base, |j| moves(j.kind) || j.kind == JointKind::Fixed);
     // each link's best chain below it (revolute joints, links, tip), deepest first
     let mut best: std::collections::HashMap<&str, (usize, usize, &str)> = std::collections::HashMap::new();
     for &(l, _) in order.iter().rev() {
         let mut b = (0, 0, l);
-        for j in u.joints_from(l).filter(|j| matches!(j.kind, JointKind::Revolute | JointKind::Fixed)) {
+        for j in u.joints_from(l).filter(|j| moves(j.kind) || j.kind == JointKind::Fixed) {
             let (r, n, tip) = best[j.child.as_str()];
-            let cand = (r + usize::from(j.kind == JointKind::Revolute), n + 1, tip);
+            let cand = (r + usize::from(moves(j.kind)), n + 1, tip);
             if (cand.0, cand.1) > (b.0, b.1) {
                 b = cand;
             }

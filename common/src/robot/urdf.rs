@@ -82,6 +82,8 @@ pub struct Urdf {
     pub name: String,
     pub links: Vec<UrdfLink>,
     pub joints: Vec<UrdfJoint>,
+    /// `<mesh>` elements (visuals, collisions: `package://` files the bench does not read).
+    pub meshes: usize,
 }
 
 /// What the reader names when it refuses an element.
@@ -237,6 +239,12 @@ fn child<'a, 'i>(n: &roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::No
 impl Urdf {
     /// Reads and checks the URDF file at `path`.
     pub fn read(path: &Path) -> Result<Urdf, RobotError> {
+        Urdf::parse(&Urdf::read_text(path)?, path)
+    }
+
+    /// The text of the URDF file at `path`, read once and at most [`MAX_URDF_BYTES`] of
+    /// it (a pipe, `/dev/stdin` after xacro, reads as a file does; `/dev/zero` stops).
+    pub fn read_text(path: &Path) -> Result<String, RobotError> {
         use std::io::Read;
         let err = |what: String| RobotError::Urdf { file: path.to_path_buf(), element: String::new(), what };
         let mut text = String::new();
@@ -246,7 +254,7 @@ impl Urdf {
         if text.len() as u64 > MAX_URDF_BYTES {
             return Err(err(format!("larger than {} MiB: not a URDF the bench reads", MAX_URDF_BYTES >> 20)));
         }
-        Urdf::parse(&text, path)
+        Ok(text)
     }
 
     /// Parses URDF `text`; `file` names it in errors.
@@ -266,7 +274,8 @@ impl Urdf {
                 _ => {}
             }
         }
-        let u = Urdf { name: robot.attribute("name").unwrap_or_default().to_owned(), links, joints };
+        let meshes = doc.descendants().filter(|n| n.is_element() && n.tag_name().name() == "mesh").count();
+        let u = Urdf { name: robot.attribute("name").unwrap_or_default().to_owned(), links, joints, meshes };
         u.check_tree(&r)?;
         Ok(u)
     }
@@ -305,6 +314,9 @@ impl Urdf {
         let roots: Vec<&str> = self.links.iter().map(|l| l.name.as_str()).filter(|l| !has_parent.contains(l)).collect();
         match roots.len() {
             1 => {}
+            0 if self.links.is_empty() => {
+                return Err(r.err("<robot>", "no links: an arm needs at least a base and one link"));
+            }
             0 => return Err(r.err("<robot>", "no root link: the joints form a cycle")),
             _ => {
                 return Err(

@@ -21,6 +21,15 @@ pub const URDF_ENCODER_COUNTS: i64 = 1 << 20;
 pub const URDF_MOTION_SHARE_OF_LIMIT: f64 = 0.25;
 /// ... at this frequency (Hz), in phase (qd'(0) = 0: the trial starts without error).
 pub const URDF_MOTION_FREQUENCY_HZ: f64 = 0.5;
+/// The default amplitude of a joint whose URDF gives no `<limit velocity>` (a continuous
+/// joint may have no `<limit>`): rad/s, a slow wrist's pace.
+pub const URDF_UNLIMITED_AMPLITUDE_RAD_S: f64 = 0.25;
+/// Share of each joint's torque limit the default motion may ask of its model (gravity,
+/// inertia, Coulomb and viscous friction along qd): the rest is kept for the feedback.
+pub const URDF_TORQUE_SHARE_OF_LIMIT: f64 = 0.8;
+/// How many times the default amplitudes are halved to fit the torque limits before the
+/// default trial is refused (down to 1/64 of the first).
+pub const URDF_AMPLITUDE_HALVINGS: u32 = 6;
 
 /// What the bench knows of a URDF arm once its file is read.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -36,6 +45,27 @@ pub struct UrdfFacts {
     pub friction_nm: Joints<f64>,
     /// `<limit lower upper>` (rad); (-inf, inf) for a joint without `<limit>`.
     pub position_rad: Joints<(f64, f64)>,
+    /// What the trial leaves out of the file: joints off the chain (locked at zero, part
+    /// of a body) and `<mesh>` references (not read).
+    pub locked: Vec<String>,
+    pub ignored_meshes: usize,
+}
+
+impl UrdfFacts {
+    /// The note a trial of this arm prints once (None: nothing left out).
+    pub fn note(&self) -> Option<String> {
+        let mut parts = Vec::new();
+        if !self.locked.is_empty() {
+            parts.push(format!("joints off the chain locked at zero: {}", self.locked.join(", ")));
+        }
+        if self.ignored_meshes > 0 {
+            parts.push(format!(
+                "{} <mesh> references (package:// files) ignored: the bench reads inertials, not visuals or collisions",
+                self.ignored_meshes
+            ));
+        }
+        (!parts.is_empty()).then(|| parts.join("; "))
+    }
 }
 
 /// `[arm]`: the paper's arm (its parameters, Table 1 by default), or `urdf = "FILE"`
@@ -50,11 +80,14 @@ pub struct ArmSection {
     pub params: ArmParams,
     /// Filled in when the scenario is read (not written out).
     pub facts: Option<UrdfFacts>,
+    /// The URDF's text, read once when the scenario is read (a pipe or FIFO reads once;
+    /// every user of the arm then parses this, not the file again).
+    pub text: Option<std::sync::Arc<str>>,
 }
 
 impl Default for ArmSection {
     fn default() -> Self {
-        ArmSection { urdf: None, chain: None, params: ArmParams::PAPER, facts: None }
+        ArmSection { urdf: None, chain: None, params: ArmParams::PAPER, facts: None, text: None }
     }
 }
 
@@ -144,14 +177,31 @@ impl ArmSection {
         self.facts.as_ref().map(|f| f.pd_inertia_kgm2).unwrap_or_default()
     }
 
-    /// The URDF arm, read from its file, with the scenario's gravity.
+    /// The URDF arm, from the text read with the scenario (or its file, read now, when the
+    /// scenario was built in code), with the scenario's gravity.
     pub fn serial_arm(&self) -> Result<Option<SerialArm>, ScenarioError> {
         let Some(path) = &self.urdf else { return Ok(None) };
         let chain = self.chain.as_ref();
-        let mut arm = SerialArm::from_urdf_file(path, chain.map(|c| c.0.as_str()), chain.map(|c| c.1.as_str()))
-            .map_err(|e| ScenarioError::invalid("arm.urdf", e.to_string()))?;
+        let (base, tip) = (chain.map(|c| c.0.as_str()), chain.map(|c| c.1.as_str()));
+        let arm = match &self.text {
+            Some(text) => SerialArm::from_urdf_text(text, path, base, tip),
+            None => SerialArm::from_urdf_file(path, base, tip),
+        };
+        let mut arm = arm.map_err(|e| ScenarioError::invalid("arm.urdf", e.to_string()))?;
         arm.set_gravity(self.params.g_m_s2);
         Ok(Some(arm))
+    }
+
+    /// The URDF's text: as read with the scenario, or from its file now (None: the
+    /// paper's arm).
+    pub fn urdf_text(&self) -> Result<Option<std::sync::Arc<str>>, ScenarioError> {
+        let Some(path) = &self.urdf else { return Ok(None) };
+        if let Some(t) = &self.text {
+            return Ok(Some(t.clone()));
+        }
+        crate::robot::urdf::Urdf::read_text(path)
+            .map(|t| Some(t.into()))
+            .map_err(|e| ScenarioError::invalid("arm.urdf", e.to_string()))
     }
 
     /// Reads the URDF (a relative path against `dir`) and keeps what the scenario's
@@ -165,6 +215,13 @@ impl ArmSection {
             self.urdf = Some(std::path::absolute(&joined).unwrap_or(joined));
         }
         finite_in("arm.g_m_s2", self.params.g_m_s2, 0.0, 1e3, "finite and in [0, 1000] m/s^2")?;
+        if self.text.is_none()
+            && let Some(path) = &self.urdf
+        {
+            let text = crate::robot::urdf::Urdf::read_text(path)
+                .map_err(|e| ScenarioError::invalid("arm.urdf", e.to_string()))?;
+            self.text = Some(text.into());
+        }
         let Some(arm) = self.serial_arm()? else { return Ok(None) };
         let n = arm.dof();
         let too_many = |e: crate::joints::TooManyJoints| ScenarioError::invalid("arm.urdf", e.to_string());
@@ -181,6 +238,8 @@ impl ArmSection {
                 arm.joints[i].limits.map_or((f64::NEG_INFINITY, f64::INFINITY), |l| (l.lower_rad, l.upper_rad))
             })
             .map_err(too_many)?,
+            locked: arm.locked.clone(),
+            ignored_meshes: arm.ignored_meshes,
         });
         Ok(Some(arm))
     }
@@ -229,7 +288,8 @@ impl MotionSection {
         }
         let limits = arm.facts.as_ref().map(|f| f.velocity_rad_s);
         for i in 0..self.amplitude_rad_s.len() {
-            let limit = limits.map_or(1e3, |l| l[i]);
+            // a joint without <limit> (continuous) has no velocity limit: any sound amplitude
+            let limit = limits.map(|l| l[i]).filter(|l| l.is_finite()).unwrap_or(1e3);
             let what = format!("within joint {}'s velocity limit, [-{limit}, {limit}] rad/s", i + 1);
             finite_in(&format!("motion.amplitude_rad_s[{i}]"), self.amplitude_rad_s[i], -limit, limit, &what)?;
             finite_in(&format!("motion.frequency_hz[{i}]"), self.frequency_hz[i], 0.0, 100.0, "in [0, 100] Hz")?;
@@ -295,8 +355,72 @@ fn centred_start(limits: &Joints<(f64, f64)>, motion: &Motion) -> Option<Joints<
         }
         let clear = URDF_START_CLEARANCE * (upper - lower);
         let (from, to) = (lower + clear - lo, upper - clear - hi);
-        if from <= to { 0.0_f64.clamp(from, to) } else { (from + to) / 2.0 }
+        // a swing wider than the range: centred, and the start itself inside the range (the
+        // check of the motion then names the amplitude, not a start nobody gave)
+        if from <= to { 0.0_f64.clamp(from, to) } else { ((from + to) / 2.0).clamp(lower, upper) }
     }))
+}
+
+/// The default amplitude of one joint (rad/s): [`URDF_MOTION_SHARE_OF_LIMIT`] of its
+/// `<limit velocity>` ([`URDF_UNLIMITED_AMPLITUDE_RAD_S`] without one), at most what keeps
+/// the swing 2 A / w within its `<limit lower upper>` less [`URDF_START_CLEARANCE`] at each
+/// end (w = 2 pi f; a joint without a range is not bounded so).
+fn amplitude_rule(velocity_rad_s: f64, (lower, upper): (f64, f64), frequency_hz: f64) -> f64 {
+    let pace = if velocity_rad_s.is_finite() {
+        URDF_MOTION_SHARE_OF_LIMIT * velocity_rad_s
+    } else {
+        URDF_UNLIMITED_AMPLITUDE_RAD_S
+    };
+    let range = upper - lower;
+    if !range.is_finite() || frequency_hz <= 0.0 {
+        return pace;
+    }
+    let w = std::f64::consts::TAU * frequency_hz;
+    pace.min((1.0 - 2.0 * URDF_START_CLEARANCE) * range * w / 2.0)
+}
+
+/// Configurations sampled along the desired motion for [`torque_along`].
+const TORQUE_SAMPLES: usize = 400;
+
+/// What the desired motion asks of one joint's motor: the most of |M qd'' + C qd' + g + B
+/// qd' + F_c sign(qd')| and of |g| along it, and where.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Need {
+    tau_nm: f64,
+    gravity_nm: f64,
+    /// |g_i(q0)|: what the start alone asks (a smaller motion does not lower it).
+    gravity_start_nm: f64,
+    t_s: f64,
+}
+
+/// The torque the desired motion needs of each joint from `q0`, over one period of its
+/// slowest joint (at most 100 s), by inverse dynamics.
+fn torque_along(arm: &SerialArm, q0: &Joints<f64>, motion: &Motion, coulomb_nm: &Joints<f64>) -> Option<Joints<Need>> {
+    let Motion::Sines(sines) = motion else { return None };
+    let slowest_hz = sines.iter().map(|s| s.frequency_hz).filter(|f| *f > 0.0).fold(f64::INFINITY, f64::min);
+    let span_s = if slowest_hz.is_finite() { (1.0 / slowest_hz).min(100.0) } else { 1.0 };
+    let mut need = q0.map(|_| Need::default());
+    for k in 0..=TORQUE_SAMPLES {
+        let t = span_s * k as f64 / TORQUE_SAMPLES as f64;
+        let q = sines.zip_map(q0, |s, q0| s.position(q0, t));
+        let (v, a) = motion.velocity_and_acceleration(t);
+        let tau = arm.inverse_dynamics(&q, &v, &a).ok()?;
+        let g = arm.gravity(&q).ok()?;
+        for (i, n) in need.iter_mut().enumerate() {
+            // Coulomb friction against the motion (none asked at rest)
+            let sign = if v[i] == 0.0 { 0.0 } else { v[i].signum() };
+            let total = tau[i] + arm.joints[i].damping_nms * v[i] + coulomb_nm.get(i).copied().unwrap_or(0.0) * sign;
+            if total.abs() > n.tau_nm {
+                n.tau_nm = total.abs();
+                n.t_s = t;
+            }
+            n.gravity_nm = n.gravity_nm.max(g[i].abs());
+            if k == 0 {
+                n.gravity_start_nm = g[i].abs();
+            }
+        }
+    }
+    Some(need)
 }
 
 /// Configurations sampled along the desired motion for [`pd_inertia_along`].
@@ -317,15 +441,7 @@ fn pd_inertia_along(arm: &SerialArm, q0: &Joints<f64>, motion: &Motion) -> Joint
     let mut path = Vec::with_capacity(INERTIA_SAMPLES + 1);
     for k in 0..=INERTIA_SAMPLES {
         let t = span_s * k as f64 / INERTIA_SAMPLES as f64;
-        let q = sines.zip_map(q0, |s, q0| {
-            let w = std::f64::consts::TAU * s.frequency_hz;
-            let moved = if w > 0.0 {
-                s.amplitude_rad_s / w * (s.phase_rad.cos() - (w * t + s.phase_rad).cos())
-            } else {
-                s.amplitude_rad_s * s.phase_rad.sin() * t
-            };
-            q0 + moved
-        });
+        let q = sines.zip_map(q0, |s, q0| s.position(q0, t));
         let m = arm.mass_matrix(&q);
         for (i, l) in least.iter_mut().enumerate() {
             *l = l.min(m[(i, i)]);
@@ -371,6 +487,83 @@ pub(super) fn default_gains(law: Law, tick_ns: u64, pd_inertia_kgm2: &Joints<f64
 }
 
 impl Scenario {
+    /// A default trial that tests something: the default motion (amplitudes halved up to
+    /// [`URDF_AMPLITUDE_HALVINGS`] times, each time from the default start again) asks
+    /// each joint's model torque for at most [`URDF_TORQUE_SHARE_OF_LIMIT`] of its limit
+    /// along the whole motion, gravity included; if no halving does, the trial is refused
+    /// naming the joint, the torque it needs, its limit and the keys to set.
+    fn fit_torque_limits(
+        &mut self,
+        arm: &SerialArm,
+        default_start: bool,
+        default_amplitude: bool,
+    ) -> Result<(), ScenarioError> {
+        let Some(f) = self.arm.facts.clone() else { return Ok(()) };
+        let limits = self.actuator.torque_limit_nm;
+        // limits out of range are refused by validate, naming the key
+        if limits.iter().any(|l| !(l.is_finite() && *l > 0.0)) {
+            return Ok(());
+        }
+        let halvings = if default_amplitude { URDF_AMPLITUDE_HALVINGS } else { 0 };
+        let mut worst = None;
+        for h in 0..=halvings {
+            let need = torque_along(arm, &self.initial.q_rad, &self.motion.motion(), &self.friction.coulomb_nm);
+            let Some(need) = need else { return Ok(()) };
+            let over = (0..need.len())
+                .filter(|&i| need[i].tau_nm > URDF_TORQUE_SHARE_OF_LIMIT * limits[i])
+                .max_by(|&a, &b| (need[a].tau_nm / limits[a]).total_cmp(&(need[b].tau_nm / limits[b])));
+            let Some(i) = over else { return Ok(()) };
+            worst = Some((i, need[i]));
+            // gravity at the start or friction alone over the share: a smaller motion
+            // cannot help
+            let share = URDF_TORQUE_SHARE_OF_LIMIT * limits[i];
+            let friction = self.friction.coulomb_nm.get(i).copied().unwrap_or(0.0);
+            if need[i].gravity_start_nm > share || friction > share || h == halvings {
+                break;
+            }
+            self.motion.amplitude_rad_s = self.motion.amplitude_rad_s.map(|a| a / 2.0);
+            if default_start {
+                self.initial.q_rad =
+                    centred_start(&f.position_rad, &self.motion.motion()).unwrap_or(self.initial.q_rad);
+            }
+        }
+        let Some((i, need)) = worst else { return Ok(()) };
+        let q0: Vec<String> = self.initial.q_rad.iter().map(|q| format!("{q:.4}")).collect();
+        let share = URDF_TORQUE_SHARE_OF_LIMIT * limits[i];
+        let gravity = need.gravity_start_nm > share || need.gravity_nm > share;
+        let friction = self.friction.coulomb_nm.get(i).copied().unwrap_or(0.0);
+        let (key, what) = if friction > share {
+            (
+                "friction.coulomb_nm",
+                format!(
+                    "its Coulomb friction alone is {friction} N m: give a smaller friction.coulomb_nm (in the scenario file), a larger actuator.torque_limit_nm, or a --chain (arm.chain) that ends before it"
+                ),
+            )
+        } else if gravity {
+            ("initial.q_rad", "gravity alone needs that much there: give initial.q_rad where it needs less (e.g. the arm hanging or upright), or a larger actuator.torque_limit_nm".to_owned())
+        } else {
+            ("motion.amplitude_rad_s", "give a smaller motion.amplitude_rad_s or motion.frequency_hz, another initial.q_rad, or a larger actuator.torque_limit_nm".to_owned())
+        };
+        Err(ScenarioError::invalid(
+            key,
+            format!(
+                "joint {} ({}) of {} needs {:.3} N m at t = {:.2} s of the {}desired motion from initial.q_rad = [{}] (gravity alone up to {:.3} N m), \
+                 over {:.0} % of its torque limit {} N m (actuator.torque_limit_nm[{i}]; the rest is kept for the feedback): \
+                 the trial would test saturation, not the law; {what}",
+                i + 1,
+                f.joint_names[i],
+                self.arm.describe(),
+                need.tau_nm,
+                need.t_s,
+                if default_amplitude { "default " } else { "" },
+                q0.join(", "),
+                need.gravity_nm,
+                URDF_TORQUE_SHARE_OF_LIMIT * 100.0,
+                limits[i],
+            ),
+        ))
+    }
+
     /// Every per-joint array has one value per joint of the arm (after flags or code
     /// changed a resolved scenario).
     pub(super) fn validate_joints(&self) -> Result<(), ScenarioError> {
@@ -430,6 +623,7 @@ impl Scenario {
             };
         }
         fill(&mut self.initial.dq_rad_s, zeros);
+        let default_amplitude = self.motion.amplitude_rad_s.is_empty();
         let m = &mut self.motion;
         let kind = *m.kind.get_or_insert(if facts.is_none() { MotionKind::Eq21 } else { MotionKind::Sines });
         match kind {
@@ -448,12 +642,38 @@ impl Scenario {
                 }
             }
             MotionKind::Sines => {
+                fill(&mut m.frequency_hz, Joints::splat(n, URDF_MOTION_FREQUENCY_HZ).unwrap_or_default());
                 let amplitude = match &facts {
+                    // frequencies of another count are refused by validate_joints below
+                    Some(f) if m.frequency_hz.len() == n => Joints::from_fn_like(&f.velocity_rad_s, |i| {
+                        amplitude_rule(f.velocity_rad_s[i], f.position_rad[i], m.frequency_hz[i])
+                    }),
                     Some(f) => f.velocity_rad_s.map(|v| URDF_MOTION_SHARE_OF_LIMIT * v),
                     None => Joints::splat(n, 1.0).unwrap_or_default(),
                 };
+                if m.amplitude_rad_s.is_empty()
+                    && let Some(f) = &facts
+                    && let Some(i) = amplitude.iter().position(|a| *a == 0.0)
+                {
+                    let (lower, upper) = f.position_rad[i];
+                    let why = if lower == upper {
+                        format!("its <limit lower upper> is the one position {lower} rad")
+                    } else {
+                        format!("its <limit velocity> is {} rad/s", f.velocity_rad_s[i])
+                    };
+                    return Err(ScenarioError::invalid(
+                        "motion.amplitude_rad_s",
+                        format!(
+                            "joint {} ({}) of {}: {why}, so no motion of it is allowed and the trial would \
+                             test nothing; the file's <limit> must give the joint a range and a velocity \
+                             (edit the URDF), or a --chain (arm.chain) must leave the joint out",
+                            i + 1,
+                            f.joint_names[i],
+                            self.arm.describe()
+                        ),
+                    ));
+                }
                 fill(&mut m.amplitude_rad_s, amplitude);
-                fill(&mut m.frequency_hz, Joints::splat(n, URDF_MOTION_FREQUENCY_HZ).unwrap_or_default());
                 fill(&mut m.phase_rad, zeros);
             }
         }
@@ -463,9 +683,15 @@ impl Scenario {
             }
             _ => zeros,
         };
+        let default_start = self.initial.q_rad.is_empty();
         fill(&mut self.initial.q_rad, home);
         // every array one value per joint, before the motion is walked
         self.validate_joints()?;
+        if let Some(arm) = &arm
+            && (default_start || default_amplitude)
+        {
+            self.fit_torque_limits(arm, default_start, default_amplitude)?;
+        }
         if let Some(arm) = arm {
             let inertia = pd_inertia_along(&arm, &self.initial.q_rad, &self.motion.motion());
             if let Some(f) = &mut self.arm.facts {

@@ -27,10 +27,10 @@ pub const MAX_MINUTES: f64 = 1440.0;
 #[derive(Debug, clap::Args)]
 pub struct SoakArgs {
     /// Length of the run (minutes).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = hil_common::time::parse_minutes)]
     pub minutes: f64,
     /// Seconds between RSS samples.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = hil_common::time::parse_seconds)]
     pub every_s: f64,
     /// Run folder (default: runs/soak-<bench-id>/).
     #[arg(long, value_name = "DIR")]
