@@ -238,6 +238,34 @@ fn a_run_reruns_exactly_after_its_urdf_is_gone() {
     let err = String::from_utf8_lossy(&two.stderr);
     assert_eq!(two.status.code(), Some(2), "{err}");
     assert!(err.contains("controller.kv") && err.contains("expected 6"), "{err}");
+    // the recording's URDF text edited (a mass changed): not reproduced, exit 3, and the
+    // message names the arm as a possible cause, not only "another controller"
+    let edited = dir.join("edited");
+    std::fs::create_dir_all(&edited).unwrap();
+    let code = "import json, sys\nfrom mcap.reader import make_reader\nfrom mcap.writer import Writer\n\
+        src, dst = sys.argv[1], sys.argv[2]\n\
+        with open(src, 'rb') as f, open(dst, 'wb') as o:\n\
+        \x20   w = Writer(o); w.start(profile='hilbench'); ids = {}; sch = {}\n\
+        \x20   for s, c, m in make_reader(f).iter_messages():\n\
+        \x20       data = m.data\n\
+        \x20       if c.topic == '/scenario':\n\
+        \x20           d = json.loads(data); d['urdf'] = d['urdf'].replace('<mass value=\"', '<mass value=\"1', 1); data = json.dumps(d).encode()\n\
+        \x20       if s.id not in sch: sch[s.id] = w.register_schema(s.name, s.encoding, s.data)\n\
+        \x20       if c.id not in ids: ids[c.id] = w.register_channel(c.topic, c.message_encoding, sch[s.id])\n\
+        \x20       w.add_message(ids[c.id], m.log_time, data, m.publish_time)\n\
+        \x20   w.finish()";
+    let out = Command::new(python())
+        .args(["-c", code])
+        .arg(r.dir.join("run.mcap"))
+        .arg(edited.join("run.mcap"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::copy(r.dir.join("summary.json"), edited.join("summary.json")).unwrap();
+    let out = Command::new(HILBENCH).arg("rerun").arg(&edited).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(3), "{text}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(text.contains("NOT reproduced") && text.contains("its arm"), "{text}");
 }
 
 /// A 6-joint UR5 from the command line (`--arm`), and the paper's arm by name: the
@@ -419,7 +447,8 @@ fn real_arms_default_trials_test_something_or_are_refused() {
         assert_eq!(code, Some(2), "{name}: {err}");
         assert!(err.contains("motion.amplitude_rad_s") && err.contains(why) && err.contains("j1"), "{name}: {err}");
     }
-    // gravity alone past the limit: 5 kg at 0.3 m held horizontal needs 14.7 N m of a 10
+    // gravity alone past the limit: 5 kg at 0.3 m held within +-0.5 rad of horizontal needs
+    // 12.9-14.7 N m of a 10, at every start (the search for a lighter one finds none)
     let (code, _, err) = sim_urdf(
         "arms-heavy",
         &one_link(5.0, r#"<limit lower="-0.5" upper="0.5" effort="10" velocity="1"/>"#),
@@ -428,9 +457,21 @@ fn real_arms_default_trials_test_something_or_are_refused() {
     );
     assert_eq!(code, Some(2), "{err}");
     assert!(
-        err.contains("initial.q_rad") && err.contains("j1") && err.contains("14.7") && err.contains("10 N m"),
+        err.contains("initial.q_rad") && err.contains("j1") && err.contains("gravity alone") && err.contains("10 N m"),
         "{err}"
     );
+    // the same link with room to hang (+-1.5 rad): the start of least gravity torque, and
+    // a trial that completes unsaturated (Baxter's shoulder, held horizontal at 0)
+    let (code, s, err) = sim_urdf(
+        "arms-hangs",
+        &one_link(5.0, r#"<limit lower="-1.5" upper="1.5" effort="10" velocity="1"/>"#),
+        "",
+        &[],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(s["outcome"], "complete", "{s}");
+    assert!(f64s(&s["saturated_ticks"])[0] <= 0.01 * s["ticks"].as_f64().unwrap(), "{s}");
+    assert_eq!(s["degraded"], serde_json::json!([]), "{s}");
     // friction alone past the limit (Talos' gripper: friction = effort)
     let (code, _, err) = sim_urdf(
         "arms-friction",

@@ -256,6 +256,30 @@ fn bad_recordings_are_refused_naming_what_is_missing() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("larger than"), "{err}");
     let _ = std::fs::remove_file(&huge);
+    // a folder this user cannot read: "permission denied", not "no recording here" (as
+    // root, whom no permission stops, the check runs as the user nobody)
+    let locked = dir.join("locked");
+    std::fs::create_dir_all(&locked).unwrap();
+    std::fs::write(locked.join("run.mcap"), b"x").unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o000)).unwrap();
+    let root = unsafe { libc::geteuid() } == 0;
+    let mut cmd = if root {
+        let mut c = Command::new("setpriv");
+        c.args(["--reuid=65534", "--regid=65534", "--clear-groups", HILBENCH]);
+        c
+    } else {
+        Command::new(HILBENCH)
+    };
+    match cmd.arg("rerun").arg(&locked).output() {
+        Ok(out) if !root || out.status.code() != Some(127) => {
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{err}");
+            assert!(err.contains("ermission denied") && !err.contains("no recording"), "{err}");
+        }
+        _ => eprintln!("NOT CHECKED: an unreadable run folder (setpriv could not run hilbench as nobody)"),
+    }
+    std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o755)).unwrap();
     // a recording without the board's inputs (as older benches wrote them): the
     // documented example run folders of docs/ predate it
     let r = run("rerun-src", &["--clock", "lockstep", "--duration", "1"], Duration::from_secs(60));

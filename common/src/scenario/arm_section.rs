@@ -361,6 +361,59 @@ fn centred_start(limits: &Joints<(f64, f64)>, motion: &Motion) -> Option<Joints<
     }))
 }
 
+/// Sweeps and positions a joint of [`lighter_start`]'s coordinate search.
+const START_SWEEPS: usize = 4;
+const START_POSITIONS: usize = 41;
+
+/// The start of least gravity torque, when the one nearest 0 asks too much (an arm whose
+/// zero holds it horizontal: Baxter's shoulder): per joint, the positions from which the
+/// motion's swing stays within its range less [`URDF_START_CLEARANCE`] (as for
+/// [`centred_start`]); a coordinate search, [`START_SWEEPS`] sweeps of
+/// [`START_POSITIONS`] evenly spaced positions a joint, for the least of max_i |g_i(q)| /
+/// limit_i, from the centred start (ties: the nearer to it). None: no joint can move.
+fn lighter_start(
+    arm: &SerialArm,
+    limits: &Joints<(f64, f64)>,
+    motion: &Motion,
+    torque_limit_nm: &Joints<f64>,
+) -> Option<Joints<f64>> {
+    let Motion::Sines(sines) = motion else { return None };
+    let mut q = centred_start(limits, motion)?;
+    let spans = Joints::from_fn_like(sines, |i| {
+        let ((lower, upper), s) = (limits[i], sines[i]);
+        if !(lower.is_finite() && upper.is_finite()) {
+            return (-std::f64::consts::PI, std::f64::consts::PI);
+        }
+        let period_s = if s.frequency_hz > 0.0 { 1.0 / s.frequency_hz } else { 0.0 };
+        let (lo, hi) = s.position_range(0.0, period_s);
+        let clear = URDF_START_CLEARANCE * (upper - lower);
+        (lower + clear - lo, upper - clear - hi)
+    });
+    let cost = |q: &Joints<f64>| {
+        arm.gravity(q).ok().map_or(f64::INFINITY, |g| {
+            g.iter().zip(torque_limit_nm.iter()).map(|(g, l)| g.abs() / l).fold(0.0, f64::max)
+        })
+    };
+    let mut best = cost(&q);
+    for _ in 0..START_SWEEPS {
+        for i in 0..q.len() {
+            let (from, to) = spans[i];
+            if !(from < to) {
+                continue;
+            }
+            for k in 0..START_POSITIONS {
+                let mut c = q;
+                c[i] = from + (to - from) * k as f64 / (START_POSITIONS - 1) as f64;
+                let v = cost(&c);
+                if v < best || (v == best && (c[i]).abs() < q[i].abs()) {
+                    (best, q) = (v, c);
+                }
+            }
+        }
+    }
+    Some(q)
+}
+
 /// The default amplitude of one joint (rad/s): [`URDF_MOTION_SHARE_OF_LIMIT`] of its
 /// `<limit velocity>` ([`URDF_UNLIMITED_AMPLITUDE_RAD_S`] without one), at most what keeps
 /// the swing 2 A / w within its `<limit lower upper>` less [`URDF_START_CLEARANCE`] at each
@@ -505,8 +558,16 @@ impl Scenario {
             return Ok(());
         }
         let halvings = if default_amplitude { URDF_AMPLITUDE_HALVINGS } else { 0 };
-        let mut worst = None;
-        for h in 0..=halvings {
+        let mut worst;
+        // the start: nearest 0 (centred_start) until gravity there asks too much, then the
+        // one of least gravity torque (lighter_start)
+        let mut lighter = false;
+        let start = |lighter: bool, motion: &Motion, q0: Joints<f64>| {
+            let found = if lighter { lighter_start(arm, &f.position_rad, motion, &limits) } else { None };
+            found.or_else(|| centred_start(&f.position_rad, motion)).unwrap_or(q0)
+        };
+        let mut h = 0;
+        loop {
             let need = torque_along(arm, &self.initial.q_rad, &self.motion.motion(), &self.friction.coulomb_nm);
             let Some(need) = need else { return Ok(()) };
             let over = (0..need.len())
@@ -514,17 +575,23 @@ impl Scenario {
                 .max_by(|&a, &b| (need[a].tau_nm / limits[a]).total_cmp(&(need[b].tau_nm / limits[b])));
             let Some(i) = over else { return Ok(()) };
             worst = Some((i, need[i]));
+            let share = URDF_TORQUE_SHARE_OF_LIMIT * limits[i];
+            // gravity at a default start over the share: a start where it asks less, once
+            if need[i].gravity_start_nm > share && default_start && !lighter {
+                lighter = true;
+                self.initial.q_rad = start(true, &self.motion.motion(), self.initial.q_rad);
+                continue;
+            }
             // gravity at the start or friction alone over the share: a smaller motion
             // cannot help
-            let share = URDF_TORQUE_SHARE_OF_LIMIT * limits[i];
             let friction = self.friction.coulomb_nm.get(i).copied().unwrap_or(0.0);
             if need[i].gravity_start_nm > share || friction > share || h == halvings {
                 break;
             }
+            h += 1;
             self.motion.amplitude_rad_s = self.motion.amplitude_rad_s.map(|a| a / 2.0);
             if default_start {
-                self.initial.q_rad =
-                    centred_start(&f.position_rad, &self.motion.motion()).unwrap_or(self.initial.q_rad);
+                self.initial.q_rad = start(lighter, &self.motion.motion(), self.initial.q_rad);
             }
         }
         let Some((i, need)) = worst else { return Ok(()) };
