@@ -543,3 +543,43 @@ fn sim_exits_3_for_a_trial_cut_short() {
     assert_eq!(s["outcome"], "aborted: plant state diverged", "{s}\n{err}");
     assert_eq!(code, Some(3), "{err}");
 }
+
+/// `rerun RUN --controller all` of a 1-joint and of a 3-joint arm's run: a row per law
+/// with every joint's max |e| (was: a panic indexing joint 2; two joints shown of three).
+#[test]
+fn rerun_tables_show_every_joint_for_one_and_three_joints() {
+    let _g = alone();
+    let dir = run_dir("arms-rerun-n");
+    let one = dir.join("one.urdf");
+    std::fs::write(&one, one_link(1.0, r#"<limit lower="-1.5" upper="1.5" effort="30" velocity="2"/>"#)).unwrap();
+    let three = support::continuous_arm(&dir);
+    for (name, urdf, joints, extra) in
+        [("one", &one, 1, ""), ("three", &three, 3, "[actuator]\ntorque_limit_nm = [30, 30, 10]\n")]
+    {
+        let scenario = dir.join(format!("{name}.toml"));
+        std::fs::write(&scenario, format!("duration_s = 0.5\n[arm]\nurdf = {:?}\n{extra}", urdf.to_str().unwrap()))
+            .unwrap();
+        let r = run(
+            &format!("arms-rerun-{name}"),
+            &["--scenario", scenario.to_str().unwrap(), "--clock", "lockstep"],
+            TIMEOUT,
+        );
+        assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
+        let out = Command::new(HILBENCH).arg("rerun").arg(&r.dir).args(["--controller", "all"]).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            matches!(out.status.code(), Some(0) | Some(3)),
+            "{name}: {text}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let law =
+            |l: &str| ["inverse-dynamics", "pd-plus", "pd-compensation"].iter().any(|n| l.trim_start().starts_with(n));
+        let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("  ") && law(l)).collect();
+        assert!(rows.len() >= 3, "{name}: {text}");
+        for row in rows.iter().filter(|r| !r.contains("(the run)")) {
+            // the max |e| column: one number a joint, joined by ", "
+            let commas = row.split_whitespace().filter(|w| w.ends_with(',')).count();
+            assert_eq!(commas, joints - 1, "{name}: {row}");
+        }
+    }
+}
