@@ -5,7 +5,7 @@
 //! event the monitor process would, so that the summary is made in one place.
 
 pub use hil_common::metrics::TickRecord;
-use hil_common::metrics::{IntegrationCheck, Outcome, RunClock, Summary};
+use hil_common::metrics::{Outcome, RunClock, Summary};
 use hil_common::scenario::Scenario;
 use hil_common::wire::{Command, EndReason, PlantCounters, Sample};
 use hil_controller::AnyController;
@@ -84,22 +84,14 @@ pub fn run_traced(s: &Scenario, trace: Option<&mut Vec<TickRecord>>) -> Summary 
         Err(e) => (EndReason::Stopped, Some(Outcome::Failed(format!("{e:#}")))),
     };
     port.col.on_end(reason, c);
+    if let Some(check) = board.integration_check() {
+        port.col.on_integration(check);
+    }
     port.col.flush();
     if let Some(trace) = trace {
         trace.extend_from_slice(&port.col.records);
     }
-    let mut summary = port.col.summary(failed);
-    if let Some(check) = board.integration_check() {
-        let peak = s.motion.motion().peak_velocity_rad_s().iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if !(check.max_velocity_error_rad_s <= IntegrationCheck::DEGRADED_SHARE * peak) {
-            summary.degraded.push(format!(
-                "the emulator's integration error estimate (step doubling on {} ticks) reached {:.3e} rad/s, over {} of the motion's peak velocity {peak} rad/s: the result depends on the step; raise timing.substeps (now {})",
-                check.ticks_checked, check.max_velocity_error_rad_s, IntegrationCheck::DEGRADED_SHARE, check.substeps
-            ));
-        }
-        summary.integration = Some(check);
-    }
-    summary
+    port.col.summary(failed)
 }
 
 /// Runs the whole trial and returns its summary.

@@ -63,13 +63,21 @@ pub fn stop_signal() -> Option<i32> {
 /// that ends the process on a stop request, saying so, with 128 + the signal (a
 /// half-done analysis is no result, and a stop must not wait minutes for one).
 pub fn exit_on_stop() {
-    let _ = std::thread::Builder::new().name("stop-watcher".into()).spawn(|| {
-        while !stop_requested() {
+    watch_stop(Arc::new(AtomicBool::new(false)), "no result");
+}
+
+/// A thread that, until `done` is set, ends the process on a stop request: it says so
+/// (`what` is left undone) and exits with 128 + the signal.
+fn watch_stop(done: Arc<AtomicBool>, what: &'static str) {
+    let _ = std::thread::Builder::new().name("stop-watcher".into()).spawn(move || {
+        while !done.load(Ordering::SeqCst) {
+            if stop_requested() {
+                let sig = stop_signal().unwrap_or(libc::SIGTERM);
+                crate::report!("hilbench: stopped by signal {sig}: {what}");
+                std::process::exit(i32::from(crate::exit::exit_code_for_signal(sig)));
+            }
             std::thread::sleep(std::time::Duration::from_millis(20));
         }
-        let sig = stop_signal().unwrap_or(libc::SIGTERM);
-        crate::report!("hilbench: stopped by signal {sig}: no result");
-        std::process::exit(i32::from(crate::exit::exit_code_for_signal(sig)));
     });
 }
 
@@ -77,7 +85,7 @@ pub fn exit_on_stop() {
 /// reads that block without polling [`stop_requested`] (a scenario's arm from a FIFO
 /// nobody writes to waits in `open`, as `cat` would), so that a signal still stops them.
 /// Dropped, the process goes back to polling the flag itself.
-pub struct ExitOnStop(std::sync::Arc<AtomicBool>);
+pub struct ExitOnStop(Arc<AtomicBool>);
 
 impl Drop for ExitOnStop {
     fn drop(&mut self) {
@@ -87,18 +95,8 @@ impl Drop for ExitOnStop {
 
 /// [`ExitOnStop`] from now until it is dropped.
 pub fn exit_on_stop_while() -> ExitOnStop {
-    let done = std::sync::Arc::new(AtomicBool::new(false));
-    let watching = done.clone();
-    let _ = std::thread::Builder::new().name("stop-watcher-while".into()).spawn(move || {
-        while !watching.load(Ordering::SeqCst) {
-            if stop_requested() {
-                let sig = stop_signal().unwrap_or(libc::SIGTERM);
-                crate::report!("hilbench: stopped by signal {sig} while reading the scenario: nothing started");
-                std::process::exit(i32::from(crate::exit::exit_code_for_signal(sig)));
-            }
-            std::thread::sleep(std::time::Duration::from_millis(20));
-        }
-    });
+    let done = Arc::new(AtomicBool::new(false));
+    watch_stop(done.clone(), "nothing started");
     ExitOnStop(done)
 }
 

@@ -101,20 +101,22 @@ pub const MAX_FLAG_SECONDS: f64 = 1e6;
 /// A duration flag in seconds (`--wait-s 30`): finite, above 0 and at most
 /// [`MAX_FLAG_SECONDS`], or why not (clap names the flag).
 pub fn parse_seconds(s: &str) -> Result<f64, String> {
-    let x: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
-    if x.is_finite() && x > 0.0 && x <= MAX_FLAG_SECONDS {
-        Ok(x)
-    } else {
-        Err(format!("must be above 0 and at most {MAX_FLAG_SECONDS} s, got {s}"))
-    }
+    parse_duration_flag(s, 1.0, "s")
 }
 
 /// A duration flag in minutes: as [`parse_seconds`], of 60 s each.
 pub fn parse_minutes(s: &str) -> Result<f64, String> {
-    let x: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number of minutes"))?;
-    parse_seconds(&(x * 60.0).to_string())
-        .map(|_| x)
-        .map_err(|_| format!("must be above 0 and at most {} minutes, got {s}", MAX_FLAG_SECONDS / 60.0))
+    parse_duration_flag(s, 60.0, "minutes")
+}
+
+/// A number of `unit`s of `unit_s` seconds each, above 0 and at most [`MAX_FLAG_SECONDS`].
+fn parse_duration_flag(s: &str, unit_s: f64, unit: &str) -> Result<f64, String> {
+    let x: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number of {unit}"))?;
+    if x.is_finite() && x > 0.0 && x * unit_s <= MAX_FLAG_SECONDS {
+        Ok(x)
+    } else {
+        Err(format!("must be above 0 and at most {} {unit}, got {s}", MAX_FLAG_SECONDS / unit_s))
+    }
 }
 
 #[cfg(test)]

@@ -75,6 +75,8 @@ pub struct Collector {
     deadline_slack_ns: u64,
     safe_now: bool,
     end: Option<(EndReason, PlantCounters)>,
+    /// The board's step-doubling check of its integration (the in-process trial's).
+    integration: Option<hil_common::metrics::IntegrationCheck>,
     /// Statuses ahead of `next_status`, by tick (see [`REORDER_WINDOW`]).
     pending: std::collections::BTreeMap<u32, PlantStatus>,
     /// Ticks whose trace was handled (one bit each): a trace is handled once, whatever
@@ -149,6 +151,7 @@ impl Collector {
             deadline_slack_ns: s.timing.tick_ns / 2,
             safe_now: false,
             end: None,
+            integration: None,
             pending: std::collections::BTreeMap::new(),
             traced: Vec::new(),
             inputs_ended: false,
@@ -381,6 +384,11 @@ impl Collector {
         self.end = Some((reason, counters));
     }
 
+    /// The board's integration check, for the summary (and its `degraded`).
+    pub fn on_integration(&mut self, check: hil_common::metrics::IntegrationCheck) {
+        self.integration = Some(check);
+    }
+
     /// What made the result worse than the loop alone makes it, said plainly, from the
     /// summary's own figures (`t`, the watchdog's `trips`) and the plant's counters.
     fn degraded(
@@ -427,6 +435,20 @@ impl Collector {
                 r.ticks_outside
             ));
         }
+        if let Some(check) = &self.integration {
+            let peak = t.max_qd_dot_rad_s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if !(check.max_velocity_error_rad_s <= hil_common::metrics::IntegrationCheck::DEGRADED_SHARE * peak) {
+                why.push(format!(
+                    "the emulator's integration error estimate (step doubling on {} ticks) reached {:.3e} rad/s, \
+                     over {} of the motion's peak velocity {peak} rad/s: the result depends on the step; raise \
+                     timing.substeps (now {})",
+                    check.ticks_checked,
+                    check.max_velocity_error_rad_s,
+                    hil_common::metrics::IntegrationCheck::DEGRADED_SHARE,
+                    check.substeps
+                ));
+            }
+        }
         if self.clock == RunClock::Realtime
             && hil_common::canary::is_busy(c.platform_late_wakeups, u64::from(ticks_run))
         {
@@ -464,7 +486,7 @@ impl Collector {
                 _ => Outcome::Ended(reason),
             }),
             degraded,
-            integration: None,
+            integration: self.integration.clone(),
             timing: (self.clock != RunClock::InProcess).then(|| TimingSummary {
                 rtt_us: self.rtt.percentiles_us(),
                 injected_us: self.injected.percentiles_us(),

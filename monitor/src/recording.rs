@@ -284,10 +284,10 @@ pub struct Replayed {
     pub truncated: bool,
 }
 
-/// Reads a recording back, up to its last complete chunk.
 /// The largest recording `read` takes (bytes): 4 GiB, hours of a 4-kHz run.
 pub const MAX_RECORDING_BYTES: u64 = 4 << 30;
 
+/// Reads a recording back, up to its last complete chunk.
 pub fn read(path: &Path) -> anyhow::Result<Replayed> {
     let bad = |why: String| hil_common::exit::BadInput(format!("{}: {why}", path.display()));
     if path.is_dir() {
@@ -316,9 +316,6 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
         }
     }
     let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(bad(format!("not an MCAP file ({} bytes, no MCAP magic at its start)", bytes.len())).into());
-    }
     let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())?;
     let mut scenario = None;
     let mut records = Vec::new();

@@ -172,7 +172,6 @@ pub struct Board {
 impl Board {
     pub fn new(cfg: BoardConfig) -> Self {
         let zeros = cfg.initial.q_rad.map(|_| 0.0);
-        let check = None;
         Board {
             x: cfg.initial,
             cfg,
@@ -186,7 +185,7 @@ impl Board {
             safe: false,
             diverged: false,
             integration_failed: false,
-            check,
+            check: None,
             fault_joints: None,
             fault_tick: None,
             flags: 0,

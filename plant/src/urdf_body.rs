@@ -89,10 +89,7 @@ impl UrdfBody {
 
     /// q'' of eq. (7) for torque `tau` (NaN where M(q) is singular: the board diverges).
     fn accel(&self, q: &Joints<f64>, dq: &Joints<f64>, tau: &Joints<f64>) -> Joints<f64> {
-        match self.arm.forward_dynamics(q, dq, &self.undamped(dq, tau)) {
-            Ok(a) => a,
-            Err(_) => dq.map(|_| f64::NAN),
-        }
+        self.accel_without_damping(q, dq, &self.undamped(dq, tau))
     }
 
     /// One substep of `dt_s` under the motors' torque `tau_nm` with Coulomb friction:

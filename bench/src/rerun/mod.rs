@@ -62,23 +62,13 @@ impl Recorded {
     /// finds the prefix of the run it determines.
     pub fn read(dir: &Path) -> anyhow::Result<Recorded> {
         let path = if dir.is_dir() { dir.join(hil_monitor::recording::MCAP_FILE) } else { dir.to_owned() };
-        // a folder or file that cannot be read is not "no recording": say why
-        if dir.is_dir()
-            && let Err(e) = std::fs::read_dir(dir)
-        {
-            return Err(bad(dir, format!("cannot read the folder: {e}")));
-        }
-        // (not opened unless a regular file: opening a FIFO waits for its writer)
+        // a folder or file that cannot be read is not "no recording": say why (the
+        // reader refuses what is no regular file, unopened: a FIFO would wait for a writer)
         match std::fs::metadata(&path) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 return Err(bad(dir, "no recording here (a run folder holds run.mcap)"));
             }
             Err(e) => return Err(bad(&path, format!("cannot read it: {e}"))),
-            Ok(m) if m.is_file() => {
-                if let Err(e) = std::fs::File::open(&path) {
-                    return Err(bad(&path, format!("cannot read it: {e}")));
-                }
-            }
             Ok(_) => {}
         }
         let r = hil_monitor::recording::read(&path)?;

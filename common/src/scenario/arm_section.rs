@@ -347,18 +347,25 @@ fn centred_start(limits: &Joints<(f64, f64)>, motion: &Motion) -> Option<Joints<
         return None;
     }
     Some(Joints::from_fn_like(sines, |i| {
-        let ((lower, upper), s) = (limits[i], sines[i]);
-        let period_s = if s.frequency_hz > 0.0 { 1.0 / s.frequency_hz } else { 0.0 };
-        let (lo, hi) = s.position_range(0.0, period_s);
-        if !(lower.is_finite() && upper.is_finite()) {
-            return 0.0;
-        }
-        let clear = URDF_START_CLEARANCE * (upper - lower);
-        let (from, to) = (lower + clear - lo, upper - clear - hi);
+        let (lower, upper) = limits[i];
+        let Some((from, to)) = start_span(limits[i], &sines[i]) else { return 0.0 };
         // a swing wider than the range: centred, and the start itself inside the range (the
         // check of the motion then names the amplitude, not a start nobody gave)
         if from <= to { 0.0_f64.clamp(from, to) } else { ((from + to) / 2.0).clamp(lower, upper) }
     }))
+}
+
+/// The starts from which the sine's swing over a whole period stays within `(lower,
+/// upper)` less [`URDF_START_CLEARANCE`] of the range at each end (from > to: none does);
+/// None for a joint without a range.
+fn start_span((lower, upper): (f64, f64), s: &Sine) -> Option<(f64, f64)> {
+    if !(lower.is_finite() && upper.is_finite()) {
+        return None;
+    }
+    let period_s = if s.frequency_hz > 0.0 { 1.0 / s.frequency_hz } else { 0.0 };
+    let (lo, hi) = s.position_range(0.0, period_s);
+    let clear = URDF_START_CLEARANCE * (upper - lower);
+    Some((lower + clear - lo, upper - clear - hi))
 }
 
 /// Sweeps and positions a joint of [`lighter_start`]'s coordinate search.
@@ -380,14 +387,7 @@ fn lighter_start(
     let Motion::Sines(sines) = motion else { return None };
     let mut q = centred_start(limits, motion)?;
     let spans = Joints::from_fn_like(sines, |i| {
-        let ((lower, upper), s) = (limits[i], sines[i]);
-        if !(lower.is_finite() && upper.is_finite()) {
-            return (-std::f64::consts::PI, std::f64::consts::PI);
-        }
-        let period_s = if s.frequency_hz > 0.0 { 1.0 / s.frequency_hz } else { 0.0 };
-        let (lo, hi) = s.position_range(0.0, period_s);
-        let clear = URDF_START_CLEARANCE * (upper - lower);
-        (lower + clear - lo, upper - clear - hi)
+        start_span(limits[i], &sines[i]).unwrap_or((-std::f64::consts::PI, std::f64::consts::PI))
     });
     let cost = |q: &Joints<f64>| {
         arm.gravity(q).ok().map_or(f64::INFINITY, |g| {

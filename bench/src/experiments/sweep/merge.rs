@@ -3,7 +3,7 @@
 //! figure and its printed onsets.
 
 use super::shard::{SHARD_FILE, Shard, ShardRecord, shard_runs, sweep_id};
-use super::{BASE_FILE, CSV_FILE, Row, write_rows};
+use super::{BASE_FILE, CSV_FILE, Grid, Row, write_rows};
 use hil_common::exit::BadInput;
 use serde::Serialize;
 use std::collections::HashMap;
@@ -56,6 +56,8 @@ struct Input {
     dir: PathBuf,
     record: ShardRecord,
     base_toml: String,
+    /// The grid its record gives, checked against the record's counts and identity.
+    grid: Grid,
 }
 
 fn read_input(dir: &Path) -> anyhow::Result<Input> {
@@ -85,10 +87,10 @@ fn read_input(dir: &Path) -> anyhow::Result<Input> {
     let runs = grid.runs() as u64;
     if record.grid_runs != runs || record.shard_runs != shard_runs(runs, record.shard) {
         return Err(edited(&format!(
-            "it says {} runs of a grid of {} and {} of them its shard's; the grid has {runs}, shard {} of them {}",
-            record.shard_runs,
+            "it says the grid has {} runs and shard {} {} of them; the grid has {runs}, shard {} {} of them",
             record.grid_runs,
             record.shard,
+            record.shard_runs,
             record.shard,
             shard_runs(runs, record.shard)
         )));
@@ -102,18 +104,17 @@ fn read_input(dir: &Path) -> anyhow::Result<Input> {
             record.sweep
         )));
     }
-    Ok(Input { dir: dir.to_owned(), record, base_toml })
+    Ok(Input { dir: dir.to_owned(), record, base_toml, grid })
 }
 
-/// Checks that the inputs are the shards of one sweep, each once, and merges their rows
-/// in the grid's order.
-pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
-    let inputs = args.dirs.iter().map(|d| read_input(d)).collect::<anyhow::Result<Vec<_>>>()?;
+/// The inputs are shards of one sweep, split into one N, each index and folder once: by
+/// their index.
+fn one_sweep(inputs: &[Input]) -> anyhow::Result<HashMap<u64, &Input>> {
     let first = &inputs[0];
     let n = first.record.shard.count;
     let mut by_index: HashMap<u64, &Input> = HashMap::new();
     let mut seen: HashMap<PathBuf, &Path> = HashMap::new();
-    for i in &inputs {
+    for i in inputs {
         if i.record.sweep == first.record.sweep && i.record.shard.count != n {
             return Err(bad(format!(
                 "{} is shard {} and {} shard {} of sweep {}: the sweep split into {} and into {n} shards",
@@ -149,28 +150,42 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
             )));
         }
     }
+    Ok(by_index)
+}
+
+/// Shards `missing` of `n` for a message: the first [`NAMED_AT_MOST`], then a count.
+fn shard_names(missing: &[u64], n: u64) -> String {
+    let mut names: Vec<String> = missing.iter().take(NAMED_AT_MOST).map(|k| format!("{k}/{n}")).collect();
+    if missing.len() > NAMED_AT_MOST {
+        names.push(format!("and {} more", missing.len() - NAMED_AT_MOST));
+    }
+    names.join(", ")
+}
+
+/// Checks that the inputs are the shards of one sweep, each once, and merges their rows
+/// in the grid's order.
+pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
+    let inputs = args.dirs.iter().map(|d| read_input(d)).collect::<anyhow::Result<Vec<_>>>()?;
+    let first = &inputs[0];
+    let n = first.record.shard.count;
+    let by_index = one_sweep(&inputs)?;
     let missing_shards: Vec<u64> = (0..n).filter(|k| !by_index.contains_key(k)).collect();
     if !missing_shards.is_empty() && !args.partial {
-        let mut names: Vec<String> = missing_shards.iter().take(NAMED_AT_MOST).map(|k| format!("{k}/{n}")).collect();
-        if missing_shards.len() > NAMED_AT_MOST {
-            names.push(format!("and {} more", missing_shards.len() - NAMED_AT_MOST));
-        }
+        let plural = missing_shards.len() > 1;
         return Err(bad(format!(
             "missing shard{} {} of sweep {}: give {} folder{}, or --partial to merge what is there",
-            if names.len() > 1 { "s" } else { "" },
-            names.join(", "),
+            if plural { "s" } else { "" },
+            shard_names(&missing_shards, n),
             first.record.sweep,
-            if names.len() > 1 { "their" } else { "its" },
-            if names.len() > 1 { "s" } else { "" }
+            if plural { "their" } else { "its" },
+            if plural { "s" } else { "" }
         )));
     }
     let out_canonical = args.out.canonicalize().ok();
     if let Some(i) = inputs.iter().find(|i| i.dir.canonicalize().ok() == out_canonical && out_canonical.is_some()) {
         return Err(bad(format!("--out {}: that is the folder of shard {}", args.out.display(), i.record.shard)));
     }
-    let grid = first.record.grid.grid(MAX_MERGED_RUNS).ok_or_else(|| bad("the shards' grid".into()))?;
-    // the grid's points, in order, by their row's key
-    let index: HashMap<_, u64> = grid.points().enumerate().map(|(i, p)| (p.key(), i as u64)).collect();
+    let index = first.grid.index();
     let mut slots: Vec<Option<Row>> = vec![None; index.len()];
     let mut missing_rows = 0u64;
     let mut keys: Vec<u64> = by_index.keys().copied().collect();
@@ -182,7 +197,7 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
         for row in shard_rows(&input.dir.join(CSV_FILE), args.partial)? {
             // rows of another grid run into the same folder are not this sweep's
             let Some(&i) = index.get(&row.key()) else { continue };
-            if !shard.has(i) {
+            if !shard.has(i as u64) {
                 return Err(bad(format!(
                     "{}: a row of point {i} ({} at {} us), which is not shard {shard}'s (edited?)",
                     input.dir.display(),
@@ -190,7 +205,7 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
                     row.delay_us
                 )));
             }
-            let slot = &mut slots[i as usize];
+            let slot = &mut slots[i];
             match slot {
                 None => {
                     *slot = Some(row);
@@ -230,11 +245,7 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
             "hilbench sweep merge: PARTIAL: {} of {} rows (shards missing: {}; rows missing from the shards given: {missing_rows})",
             rows.len(),
             first.record.grid_runs,
-            if missing_shards.is_empty() {
-                "none".to_owned()
-            } else {
-                missing_shards.iter().map(|k| format!("{k}/{n}")).collect::<Vec<_>>().join(", ")
-            }
+            if missing_shards.is_empty() { "none".to_owned() } else { shard_names(&missing_shards, n) }
         );
     } else {
         hil_common::report!(
@@ -304,11 +315,7 @@ fn shard_rows(path: &Path, partial: bool) -> anyhow::Result<Vec<Row>> {
     }
     let torn = !text.ends_with(b"\n");
     let mut r = csv::ReaderBuilder::new().has_headers(true).from_reader(&text[..]);
-    let want = super::header();
     let header = r.headers().map_err(|e| bad(format!("{}: {e}", path.display())))?.clone();
-    if header.iter().collect::<Vec<_>>() != want.iter().map(String::as_str).collect::<Vec<_>>() {
-        return Err(bad(format!("{}: its header is not sweep.csv's (edited?)", path.display())));
-    }
     let records: Vec<_> = r.records().collect();
     let last = records.len();
     let mut rows = Vec::with_capacity(last);
@@ -325,6 +332,11 @@ fn shard_rows(path: &Path, partial: bool) -> anyhow::Result<Vec<Row>> {
                 )));
             }
         }
+    }
+    // the columns in sweep.csv's order, named as it names them (a swapped pair of names
+    // would swap the figures)
+    if rows.first().is_some_and(|r| !header.iter().eq(r.header().iter().map(String::as_str))) {
+        return Err(bad(format!("{}: its header is not sweep.csv's (edited?)", path.display())));
     }
     Ok(rows)
 }

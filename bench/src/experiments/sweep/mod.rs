@@ -103,6 +103,9 @@ pub const DISTRIBUTIONS: [&str; 4] = ["uniform", "normal", "pareto", "paretonorm
 /// Largest grid `sweep` runs unless `--max-runs` allows more.
 pub const DEFAULT_MAX_RUNS: u64 = 100_000;
 
+/// A row's identity: controller, distribution, delay, jitter and loss (their bits), seed.
+type RowKey = (String, String, u64, u64, u64, u64);
+
 /// One point of the grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Point {
@@ -117,7 +120,7 @@ pub struct Point {
 
 impl Point {
     /// The key of its row in sweep.csv (the same as [`Row::key`]).
-    fn key(&self) -> (String, String, u64, u64, u64, u64) {
+    fn key(&self) -> RowKey {
         (
             self.law.name().into(),
             self.distribution.into(),
@@ -178,7 +181,7 @@ fn nan() -> f64 {
 }
 
 impl Row {
-    fn key(&self) -> (String, String, u64, u64, u64, u64) {
+    fn key(&self) -> RowKey {
         (
             self.controller.clone(),
             self.distribution.clone(),
@@ -349,45 +352,20 @@ fn drop_torn_tail(path: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// sweep.csv's column names, in order.
-fn header() -> Vec<String> {
-    let mut w = csv::WriterBuilder::new().has_headers(true).from_writer(Vec::new());
-    let probe = Row {
-        controller: String::new(),
-        delay_us: 0.0,
-        jitter_us: 0.0,
-        loss: 0.0,
-        seed: 0,
-        l2_true_rad_s: 0.0,
-        l2_measured_rad_s: 0.0,
-        max_error_pct_1: 0.0,
-        max_error_pct_2: 0.0,
-        saturated_ticks_1: 0,
-        saturated_ticks_2: 0,
-        watchdog_trips: 0,
-        safe_ticks: 0,
-        samples_lost: 0,
-        commands_late: 0,
-        outcome: hil_common::metrics::Outcome::COMPLETE,
-        predicted_stable: None,
-        predicted_rho: 0.0,
-        predicted_rms_rad_s: 0.0,
-        distribution: String::new(),
-        max_error_pct_worst: 0.0,
-        saturated_ticks_all: 0,
-    };
-    let _ = w.serialize(probe);
-    let bytes = w.into_inner().unwrap_or_default();
-    let text = String::from_utf8_lossy(&bytes);
-    text.lines().next().unwrap_or_default().split(',').map(str::to_owned).collect()
-}
-
 impl Row {
     /// The row as sweep.csv writes it (no header).
     fn to_csv(&self) -> Vec<u8> {
         let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
         let _ = w.serialize(self);
         w.into_inner().unwrap_or_default()
+    }
+
+    /// sweep.csv's column names, in order (as its writer takes them from a row).
+    fn header(&self) -> Vec<String> {
+        let mut w = csv::WriterBuilder::new().has_headers(true).from_writer(Vec::new());
+        let _ = w.serialize(self);
+        let bytes = w.into_inner().unwrap_or_default();
+        String::from_utf8_lossy(&bytes).lines().next().unwrap_or_default().split(',').map(str::to_owned).collect()
     }
 }
 
@@ -404,13 +382,10 @@ fn write_rows(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
 /// The rows of the grid's points in the grid's order, then any others (a folder's rows
 /// of an earlier grid of the same base) as they were.
 fn in_grid_order(grid: &Grid, rows: Vec<Row>) -> Vec<Row> {
-    let index: std::collections::HashMap<_, usize> = grid.points().enumerate().map(|(i, p)| (p.key(), i)).collect();
-    let (mut ours, others): (Vec<(usize, Row)>, Vec<(usize, Row)>) = rows
-        .into_iter()
-        .map(|r| (index.get(&r.key()).copied().unwrap_or(usize::MAX), r))
-        .partition(|(i, _)| *i != usize::MAX);
-    ours.sort_by_key(|(i, _)| *i);
-    ours.into_iter().chain(others).map(|(_, r)| r).collect()
+    let index = grid.index();
+    let (mut ours, others): (Vec<Row>, Vec<Row>) = rows.into_iter().partition(|r| index.contains_key(&r.key()));
+    ours.sort_by_key(|r| index[&r.key()]);
+    ours.into_iter().chain(others).collect()
 }
 
 fn read_rows(path: &Path) -> anyhow::Result<Vec<Row>> {
@@ -498,6 +473,11 @@ impl Grid {
             .into_iter()
             .map(u128::from)
             .product()
+    }
+
+    /// Each point's place in the grid's order, by its row's key.
+    fn index(&self) -> std::collections::HashMap<RowKey, usize> {
+        self.points().enumerate().map(|(i, p)| (p.key(), i)).collect()
     }
 
     /// The grid's points, generated as they are asked for.

@@ -275,9 +275,10 @@ pub fn claim_shard(out: &Path, ours: Option<&ShardRecord>) -> anyhow::Result<()>
     };
     match (theirs, ours) {
         (None, None) => Ok(()),
-        (Some(t), None) => {
-            refuse(format!("its rows are shard {} of sweep {} (no --shard was given)", t.shard, t.sweep))
-        }
+        (Some(t), None) => refuse(format!(
+            "its rows are shard {} of sweep {} (no --shard was given; to resume it, give --shard {})",
+            t.shard, t.sweep, t.shard
+        )),
         (None, Some(_)) if out.join(super::CSV_FILE).exists() => {
             refuse("it holds the rows of a sweep that is not a shard".into())
         }
