@@ -15,6 +15,7 @@
 pub mod arm_loop;
 pub mod cost;
 pub mod expm;
+pub mod hqr;
 pub mod jitter;
 pub mod linear;
 pub mod margins;

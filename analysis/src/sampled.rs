@@ -191,7 +191,7 @@ fn decoupled_blocks(m: &DMatrix<f64>) -> Vec<Vec<usize>> {
 /// The eigenvalues of one block: Schur's (Francis QR) with a budget of iterations per
 /// row; if that does not converge, on B - c I (c its mean eigenvalue), then on a matrix
 /// similar to that, Q^T (B - c I) Q (Q a fixed pseudo-random rotation, which breaks the
-/// exact structure the iteration stalls on).
+/// exact structure the iteration stalls on); and last by EISPACK's `hqr` ([`crate::hqr`]).
 fn block_eigenvalues(b: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
     let n = b.nrows();
     if n == 1 {
@@ -221,7 +221,12 @@ fn block_eigenvalues(b: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
         (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     });
     let q = random.qr().q();
-    schur(q.transpose() * shifted * &q).map(unshift)
+    if let Some(e) = schur(q.transpose() * &shifted * &q) {
+        return Some(unshift(e));
+    }
+    // last, a QR iteration with exceptional shifts, which breaks the cycles of the double
+    // shifts (the clusters of n nearly identical joints' loops)
+    crate::hqr::eigenvalues(b)
 }
 
 #[cfg(test)]

@@ -90,12 +90,22 @@ impl ScenarioArgs {
     pub fn resolve(&self) -> Result<Scenario, ScenarioError> {
         // reading the scenario and its arm may block (a FIFO): a signal still stops it
         let _stoppable = hil_common::lifecycle::exit_on_stop_while();
+        // the friction of --coulomb before the scenario is resolved: a URDF arm's default
+        // trial is fitted to its torque limits with the friction it will run with
+        let friction = |s: &mut Scenario| {
+            if let Some(v) = self.coulomb {
+                s.friction.coulomb_nm = v;
+            }
+        };
         let mut s = match &self.scenario {
+            // the file's own arm when --arm does not replace it (a count for another arm
+            // would be refused against the file's)
+            Some(p) if self.arm.is_none() => Scenario::from_file_with(p, &friction)?,
             Some(p) => Scenario::from_file(p)?,
             None => Scenario::default(),
         };
         if let Some(arm) = &self.arm {
-            s = s.with_arm(arm, self.chain.clone())?;
+            s = s.with_arm_and(arm, self.chain.clone(), &friction)?;
         }
         if let Some(v) = self.controller {
             s.controller.law = v;

@@ -136,9 +136,18 @@ fn a_panda_runs_in_real_time_at_1_khz() {
 #[test]
 fn analyze_predicts_the_ur5_margins_that_sim_measures() {
     let _alone = alone();
-    let ur5 = example("ur5.toml");
+    let (ur5, urdf) = (example("ur5.toml"), example("ur5.urdf"));
+    // the example, and the URDF's default trial (whose inverse-dynamics loop, six copies of
+    // one coupled at 1e-9 by rounding, stalled nalgebra's Schur iteration: "could not be
+    // computed" until the EISPACK hqr fallback)
+    margins_are_the_measured_onsets(&["--scenario", &ur5]);
+    margins_are_the_measured_onsets(&["--arm", &urdf, "--duration", "2"]);
+}
+
+fn margins_are_the_measured_onsets(scenario: &[&str]) {
     let mut child = Command::new(HILBENCH)
-        .args(["analyze", "--json", "--scenario", &ur5])
+        .args(["analyze", "--json"])
+        .args(scenario)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -161,16 +170,27 @@ fn analyze_predicts_the_ur5_margins_that_sim_measures() {
         assert_eq!(rates.len(), 6, "one rate per joint: {l}");
         assert!(rates.iter().all(|r| r.is_finite() && *r > 0.0), "{law}: {rates:?}");
         assert!(l["rho_nominal"].as_f64().is_some_and(|r| r < 1.0), "{law}: {l}");
-        let m = l["delay_margin_ticks"].as_u64().unwrap_or_else(|| panic!("{law}: a whole-tick margin: {l}"));
-        let boundary = l["boundary_ms"].as_f64().unwrap_or_else(|| panic!("{law}: a boundary: {l}"));
-        let with = |ticks: u64| sim(&["--scenario", &ur5, "--controller", law, "--delay-ticks", &ticks.to_string()]);
+        let m = l["delay_margin_ticks"].as_u64().unwrap_or_else(|| panic!("{scenario:?} {law}: a whole-tick margin: {l}"));
+        let with = |ticks: u64| {
+            let ticks = ticks.to_string();
+            sim(&[scenario, &["--controller", law, "--delay-ticks", &ticks]].concat())
+        };
         let at = with(m);
         assert_eq!(at["outcome"], "complete", "{law}: {at}");
         assert!(!saturated(&at), "{law}: {m} ticks predicted stable: {at}");
+        // no boundary: stable over the whole range analysed (10 ms), m its last tick
+        let Some(boundary) = l["boundary_ms"].as_f64() else {
+            assert!(l["unstable_ticks"].is_null() && (m as f64 + 1.0) * h_ms > 10.0 - 1e-9, "{law}: {l}");
+            println!("ur5 {scenario:?} {law}: stable to 10 ms, {m} ticks measured");
+            continue;
+        };
         let marginal = (m + 1) as f64 * h_ms - boundary < 0.02 * h_ms;
         let lost = saturated(&with(m + 1)) || (marginal && saturated(&with(m + 2)));
-        assert!(lost, "{law}: {} ticks predicted unstable (boundary {boundary} ms), no motor saturated", m + 1);
-        println!("ur5 {law}: margin {m} ticks, boundary {boundary:.3} ms{}", if marginal { " (marginal)" } else { "" });
+        assert!(lost, "{scenario:?} {law}: {} ticks predicted unstable (boundary {boundary} ms), no motor saturated", m + 1);
+        println!(
+            "ur5 {scenario:?} {law}: margin {m} ticks, boundary {boundary:.3} ms{}",
+            if marginal { " (marginal)" } else { "" }
+        );
     }
 }
 
@@ -481,6 +501,17 @@ fn real_arms_default_trials_test_something_or_are_refused() {
     );
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("friction.coulomb_nm"), "{err}");
+    // the same friction given by --coulomb is fitted as the file's: by a scenario naming
+    // the arm, and by --arm (it was applied after the fit, and the trial ran saturated)
+    let frictionless = one_link(0.1, r#"<limit lower="-1" upper="1" effort="1" velocity="1"/>"#);
+    let (code, _, err) = sim_urdf("arms-friction-flag", &frictionless, "", &["--coulomb", "1"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("friction.coulomb_nm") && err.contains("Coulomb friction alone is 1 N m"), "{err}");
+    let path = support::run_dir_path("arms-friction-flag").join("arm.urdf");
+    let e = refused(&["--arm", path.to_str().unwrap(), "--coulomb", "1", "--duration", "1"]);
+    assert!(e.contains("friction.coulomb_nm") && e.contains("Coulomb friction alone is 1 N m"), "{e}");
+    let (code, s, err) = sim_urdf("arms-friction-flag-small", &frictionless, "", &["--coulomb", "0.1"]);
+    assert_eq!((code, &s["outcome"]), (Some(0), &serde_json::json!("complete")), "{err}");
     // a velocity limit far beyond its range (1000 rad/s in +-1.57): the default motion fits
     // the range; an amplitude given too large is named, not a start nobody gave
     let fast = one_link(0.2, r#"<limit lower="-1.57" upper="1.57" effort="20" velocity="1000"/>"#);

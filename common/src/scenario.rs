@@ -462,8 +462,15 @@ impl Scenario {
     /// `arm.urdf` is found in). Every per-joint array is then filled in from the arm, or
     /// checked to have one value per joint.
     pub fn from_toml_str(text: &str, path: &str) -> Result<Scenario, ScenarioError> {
+        Self::from_toml_str_with(text, path, &|_| {})
+    }
+
+    /// [`Scenario::from_toml_str`] with `before` applied to the parsed scenario before it
+    /// is resolved: an override the default trial's fit must see (a flag's friction).
+    pub fn from_toml_str_with(text: &str, path: &str, before: &dyn Fn(&mut Scenario)) -> Result<Scenario, ScenarioError> {
         let parse = |message: String| ScenarioError::Parse { path: path.into(), message };
         let mut s: Scenario = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        before(&mut s);
         s.resolve(Path::new(path).parent())?;
         Ok(s)
     }
@@ -471,6 +478,17 @@ impl Scenario {
     /// The scenario with `arm` as its arm (`--arm`): `paper`, or a URDF file (a path
     /// relative to the working directory), every per-joint value the new arm's default.
     pub fn with_arm(&self, arm: &str, chain: Option<(String, String)>) -> Result<Scenario, ScenarioError> {
+        self.with_arm_and(arm, chain, &|_| {})
+    }
+
+    /// [`Scenario::with_arm`] with `before` applied once the arm's defaults are cleared,
+    /// before the scenario is resolved (see [`Scenario::from_toml_str_with`]).
+    pub fn with_arm_and(
+        &self,
+        arm: &str,
+        chain: Option<(String, String)>,
+        before: &dyn Fn(&mut Scenario),
+    ) -> Result<Scenario, ScenarioError> {
         let mut s = self.clone();
         s.arm = ArmSection::default();
         if arm != crate::robot::PAPER_ARM {
@@ -485,6 +503,7 @@ impl Scenario {
         s.actuator.torque_limit_nm = Joints::default();
         s.initial = InitialSection::default();
         (s.controller.kv, s.controller.ki) = (None, None);
+        before(&mut s);
         s.resolve(Some(Path::new(".")))?;
         Ok(s)
     }
@@ -512,9 +531,14 @@ impl Scenario {
     }
 
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
+        Self::from_file_with(path, &|_| {})
+    }
+
+    /// [`Scenario::from_file`] with `before` (see [`Scenario::from_toml_str_with`]).
+    pub fn from_file_with(path: &Path, before: &dyn Fn(&mut Scenario)) -> Result<Scenario, ScenarioError> {
         let p = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|cause| ScenarioError::Io { path: p.clone(), cause })?;
-        Self::from_toml_str(&text, &p)
+        Self::from_toml_str_with(&text, &p, before)
     }
 
     pub fn to_toml(&self) -> String {

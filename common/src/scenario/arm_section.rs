@@ -603,7 +603,7 @@ impl Scenario {
             (
                 "friction.coulomb_nm",
                 format!(
-                    "its Coulomb friction alone is {friction} N m: give a smaller friction.coulomb_nm (in the scenario file), a larger actuator.torque_limit_nm, or a --chain (arm.chain) that ends before it"
+                    "its Coulomb friction alone is {friction} N m: give a smaller friction.coulomb_nm (--coulomb or the scenario file), a larger actuator.torque_limit_nm, or a --chain (arm.chain) that ends before it"
                 ),
             )
         } else if gravity {
