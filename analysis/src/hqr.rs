@@ -10,18 +10,20 @@
 
 use nalgebra::{Complex, DMatrix};
 
-/// Iterations allowed for one eigenvalue (or pair) before giving up, as EISPACK's.
-const MAX_ITERATIONS_PER_EIGENVALUE: usize = 30;
+/// Iterations allowed in all, per row of the matrix, shared by every eigenvalue (EISPACK's
+/// `ITN = 30 N`: a three-fold cluster may need more than 30 for its first root).
+const ITERATIONS_PER_ROW: usize = 30;
 
 /// The eigenvalues of `m` (any real square matrix: reduced to Hessenberg form first), or
-/// None when an eigenvalue did not converge in [`MAX_ITERATIONS_PER_EIGENVALUE`].
+/// None when they did not converge in [`ITERATIONS_PER_ROW`] n iterations, or are not
+/// finite.
 pub fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
     let n = m.nrows();
     if n == 0 {
         return Some(Vec::new());
     }
     let mut a = nalgebra::linalg::Hessenberg::new(m.clone()).h();
-    hessenberg_eigenvalues(&mut a)
+    hessenberg_eigenvalues(&mut a).filter(|e| e.iter().all(|z| z.re.is_finite() && z.im.is_finite()))
 }
 
 /// `hqr` on an upper Hessenberg `a` (overwritten).
@@ -38,6 +40,7 @@ fn hessenberg_eigenvalues(a: &mut DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
     let mut shift = 0.0;
     // the active block is rows/columns ..=last
     let mut last = n as isize - 1;
+    let mut budget = ITERATIONS_PER_ROW * n;
     while last >= 0 {
         let nn = last as usize;
         let mut its = 0;
@@ -83,7 +86,7 @@ fn hessenberg_eigenvalues(a: &mut DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
                 last -= 2;
                 break;
             }
-            if its == MAX_ITERATIONS_PER_EIGENVALUE {
+            if budget == 0 {
                 return None;
             }
             let (mut x, mut y, mut w) = (x, y, w);
@@ -99,6 +102,7 @@ fn hessenberg_eigenvalues(a: &mut DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
                 w = -0.4375 * s * s;
             }
             its += 1;
+            budget -= 1;
             double_shift_step(a, l, nn, x, y, w);
         }
     }
@@ -211,7 +215,7 @@ mod tests {
             let ours = sorted(eigenvalues(&m).unwrap());
             let schur = sorted(nalgebra::linalg::Schur::new(m.clone()).complex_eigenvalues().iter().copied().collect());
             assert!(close(&ours, &schur, 1e-9), "n = {n}: {ours:?} against {schur:?}");
-            // and the trace and determinant they must have
+            // and the trace they must have
             let trace: f64 = ours.iter().map(|z| z.re).sum();
             assert!((trace - m.trace()).abs() < 1e-10, "n = {n}");
         }
@@ -229,6 +233,14 @@ mod tests {
             Complex::new(0.0, -1.0),
         ]);
         assert!(close(&e, &want, 1e-12), "{e:?}");
+    }
+
+    #[test]
+    fn a_jordan_block_converges() {
+        // 0 three times (a Jordan block): its first root takes more than 30 iterations
+        let j = DMatrix::from_row_slice(3, 3, &[0.0, 2.0, 0.0, -2.0, 0.0, -2.0, 0.0, -2.0, 0.0]);
+        let e = eigenvalues(&j).expect("converges within 30 n iterations");
+        assert!(e.iter().all(|z| z.norm() < 1e-4), "{e:?}");
     }
 
     #[test]
