@@ -224,7 +224,11 @@ mod tests {
     #[test]
     fn companion_of_known_roots_and_a_rotation() {
         // (z - 1)(z + 2)(z^2 + 1): the companion matrix of z^4 + z^3 - z^2 + z - 2
-        let c = DMatrix::from_row_slice(4, 4, &[-1.0, 1.0, -1.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+        let c = DMatrix::from_row_slice(
+            4,
+            4,
+            &[-1.0, 1.0, -1.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        );
         let e = sorted(eigenvalues(&c).unwrap());
         let want = sorted(vec![
             Complex::new(1.0, 0.0),

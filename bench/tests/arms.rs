@@ -170,7 +170,8 @@ fn margins_are_the_measured_onsets(scenario: &[&str]) {
         assert_eq!(rates.len(), 6, "one rate per joint: {l}");
         assert!(rates.iter().all(|r| r.is_finite() && *r > 0.0), "{law}: {rates:?}");
         assert!(l["rho_nominal"].as_f64().is_some_and(|r| r < 1.0), "{law}: {l}");
-        let m = l["delay_margin_ticks"].as_u64().unwrap_or_else(|| panic!("{scenario:?} {law}: a whole-tick margin: {l}"));
+        let m =
+            l["delay_margin_ticks"].as_u64().unwrap_or_else(|| panic!("{scenario:?} {law}: a whole-tick margin: {l}"));
         let with = |ticks: u64| {
             let ticks = ticks.to_string();
             sim(&[scenario, &["--controller", law, "--delay-ticks", &ticks]].concat())
@@ -186,7 +187,11 @@ fn margins_are_the_measured_onsets(scenario: &[&str]) {
         };
         let marginal = (m + 1) as f64 * h_ms - boundary < 0.02 * h_ms;
         let lost = saturated(&with(m + 1)) || (marginal && saturated(&with(m + 2)));
-        assert!(lost, "{scenario:?} {law}: {} ticks predicted unstable (boundary {boundary} ms), no motor saturated", m + 1);
+        assert!(
+            lost,
+            "{scenario:?} {law}: {} ticks predicted unstable (boundary {boundary} ms), no motor saturated",
+            m + 1
+        );
         println!(
             "ur5 {scenario:?} {law}: margin {m} ticks, boundary {boundary:.3} ms{}",
             if marginal { " (marginal)" } else { "" }

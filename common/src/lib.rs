@@ -31,6 +31,7 @@ pub mod outcome;
 pub mod robot;
 #[cfg(feature = "zenoh")]
 pub mod role;
+pub mod ros2;
 pub mod run_folder;
 pub mod scenario;
 #[cfg(feature = "zenoh")]

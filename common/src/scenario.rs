@@ -467,7 +467,11 @@ impl Scenario {
 
     /// [`Scenario::from_toml_str`] with `before` applied to the parsed scenario before it
     /// is resolved: an override the default trial's fit must see (a flag's friction).
-    pub fn from_toml_str_with(text: &str, path: &str, before: &dyn Fn(&mut Scenario)) -> Result<Scenario, ScenarioError> {
+    pub fn from_toml_str_with(
+        text: &str,
+        path: &str,
+        before: &dyn Fn(&mut Scenario),
+    ) -> Result<Scenario, ScenarioError> {
         let parse = |message: String| ScenarioError::Parse { path: path.into(), message };
         let mut s: Scenario = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
         before(&mut s);

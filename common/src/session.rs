@@ -255,7 +255,7 @@ pub const TRANSPORTS: [&str; 3] = ["tcp", "udp", "unixsock-stream"];
 
 /// An endpoint of a flag must be `PROTOCOL/ADDRESS` of a transport we have, and for
 /// tcp/udp `HOST:PORT`; Zenoh's own error for a bad one is a debug dump.
-fn check_endpoint(flag: &str, endpoint: &str) -> Result<(), SessionError> {
+pub fn check_endpoint(flag: &str, endpoint: &str) -> Result<(), SessionError> {
     let bad = |why: &str| {
         SessionError::Config(format!(
             "{flag}: `{endpoint}` is not a Zenoh endpoint ({why}; expected PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447)"

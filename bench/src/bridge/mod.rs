@@ -1,9 +1,12 @@
-//! `hilbench bridge`: the bench's controller role for a board that speaks no Zenoh.
-//! Each fresh sample's frame goes to the board as it is (docs/protocol.md), and the
-//! board's command frame (and, if it sends one, its trace frame) comes back:
+//! `hilbench bridge`: the bench's controller role for a board that speaks no Zenoh, or
+//! for a ROS 2 node. Each fresh sample's frame goes to the board as it is
+//! (docs/protocol.md), and the board's command frame (and, if it sends one, its trace
+//! frame) comes back:
 //!
 //! - UDP (`--udp ADDR`): one frame per datagram, answers to the bridge's address;
-//! - serial (`--serial DEVICE --baud N`): frames COBS-encoded, each ended by a 0 byte.
+//! - serial (`--serial DEVICE --baud N`): frames COBS-encoded, each ended by a 0 byte;
+//! - ROS 2 (`--ros2`): rmw_zenoh's wire, samples as `sensor_msgs/msg/JointState`,
+//!   commands as JointState efforts or a Float64MultiArray ([`ros2`], docs/ros2.md).
 //!
 //! Inputs: the bench's samples; the board's frames. State: the newest sample
 //! forwarded, the counters. Outputs: the commands (and traces) on the bench's keys, and
@@ -18,12 +21,14 @@ use std::io::{Read, Write};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+pub mod ros2;
+
 #[derive(Debug, clap::Args)]
 pub struct BridgeArgs {
     #[command(flatten)]
     pub role: RoleArgs,
     /// The board's UDP address (HOST:PORT).
-    #[arg(long, value_name = "ADDR", conflicts_with = "serial", required_unless_present = "serial")]
+    #[arg(long, value_name = "ADDR", conflicts_with_all = ["serial", "ros2"], required_unless_present_any = ["serial", "ros2"])]
     pub udp: Option<String>,
     /// The board's serial device (COBS-framed frames).
     #[arg(long, value_name = "DEVICE")]
@@ -31,6 +36,19 @@ pub struct BridgeArgs {
     /// Baud rate of the serial device.
     #[arg(long, default_value_t = 115_200)]
     pub baud: u32,
+    /// A ROS 2 node is the controller: speak rmw_zenoh's wire (samples on /joint_states,
+    /// commands from /joint_commands or /effort_controller/commands, the time on /clock).
+    #[arg(long, conflicts_with = "serial")]
+    pub ros2: bool,
+    /// Where ROS 2 nodes connect: a Zenoh router the bridge runs (rmw_zenoh's default).
+    #[arg(long, value_name = "ENDPOINT", default_value = ros2::DEFAULT_LISTEN, requires = "ros2")]
+    pub ros2_listen: String,
+    /// The ROS 2 domain (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long, value_name = "N", requires = "ros2")]
+    pub ros2_domain: Option<u32>,
+    /// How long the bridge waits for a ROS 2 controller to join before the trial (s).
+    #[arg(long, value_name = "SECONDS", default_value = "30", value_parser = hil_common::time::parse_seconds, requires = "ros2")]
+    pub ros2_wait_s: f64,
     /// How long the bridge waits for the board's answer to a sample (ms).
     #[arg(long, value_name = "MS", default_value_t = 2000)]
     pub answer_timeout_ms: u64,
@@ -53,6 +71,24 @@ pub struct BridgeReport {
     pub traces_missing: u64,
     /// The bridge's own time per sample, the board's excluded (us).
     pub bridge_us: hil_common::hist::Percentiles,
+    /// ROS 2 messages refused, by kind: `type hash` (another distribution's type), `cdr`
+    /// (does not decode: truncated, a length that lies), `stamp` (the stamp of no sample
+    /// sent), `joints` (other joint names, or more joints than the bench carries); none
+    /// answers a sample. The first of each kind is on stderr.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub rejected: std::collections::BTreeMap<&'static str, u64>,
+}
+
+/// What came back for a sample.
+pub enum Answer {
+    Command(Command),
+    Trace(ControllerTrace),
+    /// An answer to an older sample.
+    Late,
+    /// A frame that is neither a command nor a trace.
+    Malformed,
+    /// A ROS 2 message refused: its kind, and why.
+    Rejected(&'static str, String),
 }
 
 /// COBS (consistent overhead byte stuffing): `data` without zero bytes, then the 0
@@ -107,6 +143,7 @@ pub fn cobs_decode(packet: &[u8]) -> Option<Vec<u8>> {
 enum Link {
     Udp(std::net::UdpSocket),
     Serial { port: std::fs::File, pending: Vec<u8> },
+    Ros2(Box<ros2::Ros2Link>),
 }
 
 fn raw_serial(path: &std::path::Path, baud: u32) -> anyhow::Result<std::fs::File> {
@@ -140,8 +177,30 @@ fn raw_serial(path: &std::path::Path, baud: u32) -> anyhow::Result<std::fs::File
     Ok(file)
 }
 
+/// ROS 2's domain: the flag, else `ROS_DOMAIN_ID`, else 0.
+fn ros2_domain(flag: Option<u32>) -> anyhow::Result<u32> {
+    /// rmw_zenoh's key expressions take any u32; DDS's limit (232) does not apply.
+    const VAR: &str = "ROS_DOMAIN_ID";
+    if let Some(d) = flag {
+        return Ok(d);
+    }
+    match std::env::var(VAR) {
+        Ok(v) if v.trim().is_empty() => Ok(0),
+        Ok(v) => v
+            .trim()
+            .parse()
+            .map_err(|_| hil_common::exit::BadInput(format!("{VAR}={v:?}: not a domain id (0, 1, ...)")).into()),
+        Err(_) => Ok(0),
+    }
+}
+
 impl Link {
-    fn open(args: &BridgeArgs) -> anyhow::Result<Link> {
+    fn open(args: &BridgeArgs, s: &hil_common::scenario::Scenario) -> anyhow::Result<Link> {
+        if args.ros2 {
+            let wait = Duration::from_secs_f64(args.ros2_wait_s);
+            let link = ros2::Ros2Link::open(&args.ros2_listen, ros2_domain(args.ros2_domain)?, s, wait)?;
+            return Ok(Link::Ros2(Box::new(link)));
+        }
         if let Some(addr) = &args.udp {
             let sock = std::net::UdpSocket::bind("0.0.0.0:0")?;
             sock.connect(addr).map_err(|e| hil_common::exit::BadInput(format!("--udp {addr}: {e}")))?;
@@ -151,11 +210,30 @@ impl Link {
         Ok(Link::Serial { port: raw_serial(path, args.baud)?, pending: Vec::new() })
     }
 
-    fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
+    fn send(&mut self, sample: &Sample) -> anyhow::Result<()> {
         match self {
-            Link::Udp(s) => s.send(frame).map(|_| ()),
-            Link::Serial { port, .. } => port.write_all(&cobs_encode(frame)),
+            Link::Udp(s) => s.send(&encode(sample)).map(|_| ())?,
+            Link::Serial { port, .. } => port.write_all(&cobs_encode(&encode(sample)))?,
+            Link::Ros2(r) => r.send(sample)?,
         }
+        Ok(())
+    }
+
+    /// The next answer for the sample of `tick` before `deadline`.
+    fn answer(&mut self, tick: u32, deadline: Instant) -> Option<Answer> {
+        if let Link::Ros2(r) = self {
+            return r.recv(tick, deadline);
+        }
+        let frame = self.recv(deadline)?;
+        // a sound frame goes on even if its torque is not finite: the plant never
+        // applies it, and ends the trial "controller fault" (the board is faulty)
+        Some(if let Ok(c) = decode_unvalidated::<Command>(&frame) {
+            if c.tick == tick { Answer::Command(c) } else { Answer::Late }
+        } else if let Ok(t) = decode::<ControllerTrace>(&frame) {
+            Answer::Trace(t)
+        } else {
+            Answer::Malformed
+        })
     }
 
     /// The next frame from the board before `deadline`.
@@ -170,6 +248,7 @@ impl Link {
                         return Some(buf[..n].to_vec());
                     }
                 }
+                Link::Ros2(_) => return None,
                 Link::Serial { port, pending } => {
                     if let Some(end) = pending.iter().position(|b| *b == 0) {
                         let packet: Vec<u8> = pending.drain(..=end).collect();
@@ -209,7 +288,10 @@ impl Step for BoardStep {
         let start = Instant::now();
         let mut guard = self.report.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         let (r, hist) = &mut *guard;
-        if self.link.send(&encode(sample)).is_err() {
+        if let Err(e) = self.link.send(sample) {
+            if r.unanswered == 0 {
+                hil_common::report!("hilbench bridge: tick {}: {e:#}", sample.tick);
+            }
             r.unanswered += 1;
             return Err(StepError::Unanswered(sample.tick));
         }
@@ -225,21 +307,24 @@ impl Step for BoardStep {
                 (true, Some(false)) => break,
                 (true, _) => deadline.min(Instant::now() + self.trace_grace),
             };
-            let Some(frame) = self.link.recv(until) else { break };
-            // a sound frame goes on even if its torque is not finite: the plant never
-            // applies it, and ends the trial "controller fault" (the board is faulty)
-            if let Ok(c) = decode_unvalidated::<Command>(&frame) {
-                match c.tick.cmp(&sample.tick) {
-                    std::cmp::Ordering::Equal => command = Some(c),
-                    _ => r.late += 1,
+            let Some(answer) = self.link.answer(sample.tick, until) else { break };
+            match answer {
+                Answer::Command(c) => command = Some(c),
+                Answer::Late => r.late += 1,
+                Answer::Trace(t) => {
+                    self.sends_traces = Some(true);
+                    if t.tick == sample.tick {
+                        trace = Some(t);
+                    }
                 }
-            } else if let Ok(t) = decode::<ControllerTrace>(&frame) {
-                self.sends_traces = Some(true);
-                if t.tick == sample.tick {
-                    trace = Some(t);
+                Answer::Malformed => r.malformed += 1,
+                Answer::Rejected(kind, why) => {
+                    let seen = r.rejected.entry(kind).or_insert(0);
+                    if *seen == 0 {
+                        hil_common::report!("hilbench bridge: refused {why}");
+                    }
+                    *seen += 1;
                 }
-            } else {
-                r.malformed += 1;
             }
         }
         let answered = Instant::now();
@@ -267,7 +352,7 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<BridgeReport> {
         _ => Duration::from_millis(2),
     };
     let step = BoardStep {
-        link: Link::open(args)?,
+        link: Link::open(args, &scenario)?,
         timeout,
         newest: None,
         sends_traces: None,

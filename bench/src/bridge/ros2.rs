@@ -1,0 +1,301 @@
+//! The bridge's way to a ROS 2 controller: rmw_zenoh's wire ([`hil_common::ros2`]).
+//!
+//! Inputs: the bench's samples; the ROS 2 node's commands. State: the session ROS 2
+//! nodes join (a Zenoh router at `--ros2-listen`, where rmw_zenoh looks for one), the
+//! graph's liveliness tokens, the publishers' sequence numbers. Outputs:
+//!
+//! - each sample as `sensor_msgs/msg/JointState` on `/joint_states`: `header.stamp` =
+//!   t_k (the bench's time, not the wall clock), `name` = the arm's joints, `position` =
+//!   the angles the controller would see (encoder counts in rad), `velocity` only where
+//!   the scenario gives the exact state, `effort` empty (the torque in force is on the
+//!   bench's status, not known to the controller's side);
+//! - `rosgraph_msgs/msg/Clock` on `/clock` before each sample (`use_sim_time` nodes);
+//! - commands from `/joint_commands` (`sensor_msgs/msg/JointState`: `effort` by `name`,
+//!   `header.stamp` = the stamp of the sample it answers) and from
+//!   `/effort_controller/commands` (`std_msgs/msg/Float64MultiArray`, no stamp: it
+//!   answers the newest sample).
+
+use super::Answer;
+use hil_common::joints::Joints;
+use hil_common::ros2::{
+    self, CLOCK, EndpointKind, FLOAT64_MULTI_ARRAY, GraphNode, JOINT_STATE, JointState, MessageType, Stamp,
+};
+use hil_common::wire::{Command, Sample};
+use std::sync::mpsc;
+use std::time::Instant;
+use zenoh::Wait;
+
+/// The node name the bench shows in the ROS 2 graph.
+pub const NODE_NAME: &str = "hilbench";
+
+/// Where ROS 2 nodes find the bench: rmw_zenoh's default router address.
+pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
+
+/// A message from the ROS 2 side, as it came.
+struct Incoming {
+    stamped: bool,
+    key: String,
+    payload: Vec<u8>,
+}
+
+/// The ROS 2 side of the bridge.
+pub struct Ros2Link {
+    session: zenoh::Session,
+    states: zenoh::pubsub::Publisher<'static>,
+    clock: zenoh::pubsub::Publisher<'static>,
+    /// (in a mutex: a step is Sync; only the bridge's worker takes from it)
+    rx: std::sync::Mutex<mpsc::Receiver<Incoming>>,
+    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    _tokens: Vec<zenoh::liveliness::LivelinessToken>,
+    names: Vec<String>,
+    counts_per_rev: Option<Joints<i64>>,
+    tick_ns: u64,
+    gids: ([u8; 16], [u8; 16]),
+    sequence: i64,
+    /// The newest tick published (a stamp past it answers no sample).
+    newest: Option<u32>,
+    commands: u32,
+}
+
+fn bad(e: impl std::fmt::Display) -> anyhow::Error {
+    hil_common::exit::BadInput(e.to_string()).into()
+}
+
+impl Ros2Link {
+    /// Opens the session ROS 2 nodes join, declares the bench's node, publishers and
+    /// subscriptions, and waits up to `wait` for a ROS 2 controller: a subscription of
+    /// /joint_states and a publisher of a command topic in the graph's liveliness tokens.
+    pub fn open(
+        listen: &str,
+        domain: u32,
+        s: &hil_common::scenario::Scenario,
+        wait: std::time::Duration,
+    ) -> anyhow::Result<Ros2Link> {
+        hil_common::session::check_endpoint("--ros2-listen", listen).map_err(bad)?;
+        let mut c = zenoh::Config::default();
+        for (k, v) in [
+            ("mode", "\"router\"".to_owned()),
+            ("scouting/multicast/enabled", "false".to_owned()),
+            ("listen/endpoints", serde_json::to_string(&[listen])?),
+        ] {
+            c.insert_json5(k, &v).map_err(|e| anyhow::anyhow!("the ROS 2 session's {k}: {e}"))?;
+        }
+        let session = zenoh::open(c).wait().map_err(|e| {
+            bad(format!("--ros2-listen {listen}: {e} (is another router, or ROS 2's rmw_zenohd, there?)"))
+        })?;
+        let node = GraphNode {
+            domain,
+            zid: session.zid().to_string(),
+            node_id: 0,
+            namespace: "/".into(),
+            name: NODE_NAME.into(),
+        };
+        let endpoints: [(EndpointKind, &str, &MessageType); 4] = [
+            (EndpointKind::Publisher, ros2::JOINT_STATES_TOPIC, &JOINT_STATE),
+            (EndpointKind::Publisher, ros2::CLOCK_TOPIC, &CLOCK),
+            (EndpointKind::Subscription, ros2::JOINT_COMMANDS_TOPIC, &JOINT_STATE),
+            (EndpointKind::Subscription, ros2::EFFORT_COMMANDS_TOPIC, &FLOAT64_MULTI_ARRAY),
+        ];
+        let keys: Vec<String> = std::iter::once(node.node_token())
+            .chain(endpoints.iter().enumerate().map(|(i, (k, t, ty))| node.endpoint_token(i as u32 + 1, *k, t, ty)))
+            .collect();
+        let gids = (ros2::gid_of(&keys[1]), ros2::gid_of(&keys[2]));
+        let mut tokens = Vec::new();
+        for k in &keys {
+            tokens.push(session.liveliness().declare_token(k.clone()).wait().map_err(|e| anyhow::anyhow!("{k}: {e}"))?);
+        }
+        let publisher = |topic: &str, ty: &MessageType| {
+            session
+                .declare_publisher(ros2::topic_key(domain, topic, ty))
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .express(true)
+                .wait()
+                .map_err(|e| anyhow::anyhow!("{topic}: {e}"))
+        };
+        let (states, clock) =
+            (publisher(ros2::JOINT_STATES_TOPIC, &JOINT_STATE)?, publisher(ros2::CLOCK_TOPIC, &CLOCK)?);
+        let (tx, rx) = mpsc::channel();
+        let mut subscribers = Vec::new();
+        for (stamped, topic, ty) in [
+            (true, ros2::JOINT_COMMANDS_TOPIC, &JOINT_STATE),
+            (false, ros2::EFFORT_COMMANDS_TOPIC, &FLOAT64_MULTI_ARRAY),
+        ] {
+            let tx = tx.clone();
+            let sub = session
+                .declare_subscriber(ros2::topic_key_any_hash(domain, topic, ty))
+                .callback(move |sample| {
+                    let _ = tx.send(Incoming {
+                        stamped,
+                        key: sample.key_expr().to_string(),
+                        payload: sample.payload().to_bytes().into_owned(),
+                    });
+                })
+                .wait()
+                .map_err(|e| anyhow::anyhow!("{topic}: {e}"))?;
+            subscribers.push(sub);
+        }
+        wait_for_controller(&session, domain, listen, wait)?;
+        Ok(Ros2Link {
+            session,
+            states,
+            clock,
+            rx: std::sync::Mutex::new(rx),
+            _subscribers: subscribers,
+            _tokens: tokens,
+            names: s.arm.joint_names(),
+            counts_per_rev: s.sensor.quantized(),
+            tick_ns: s.timing.tick_ns,
+            gids,
+            sequence: 0,
+            newest: None,
+            commands: 0,
+        })
+    }
+
+    /// Publishes t_k on /clock, then the sample on /joint_states.
+    pub fn send(&mut self, sample: &Sample) -> anyhow::Result<()> {
+        let n = self.names.len();
+        let position = hil_controller::control::position_rad(self.counts_per_rev, n, sample)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let t_ns = u64::from(sample.tick) * self.tick_ns;
+        let stamp = Stamp::from_ns(t_ns).ok_or_else(|| anyhow::anyhow!("t = {t_ns} ns: past a ROS 2 stamp"))?;
+        let msg = JointState {
+            stamp,
+            frame_id: String::new(),
+            name: self.names.clone(),
+            position: position.to_vec(),
+            velocity: sample.exact.map(|e| e.dq_rad_s.to_vec()).unwrap_or_default(),
+            effort: Vec::new(),
+        };
+        self.sequence += 1;
+        let wall_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX));
+        let put = |p: &zenoh::pubsub::Publisher<'static>, payload: Vec<u8>, gid: &[u8; 16]| {
+            p.put(payload).attachment(ros2::attachment(self.sequence, wall_ns, gid)).wait()
+        };
+        put(&self.clock, ros2::clock_to_cdr(&stamp), &self.gids.1).map_err(|e| anyhow::anyhow!("/clock: {e}"))?;
+        put(&self.states, msg.to_cdr(), &self.gids.0).map_err(|e| anyhow::anyhow!("/joint_states: {e}"))?;
+        self.newest = Some(sample.tick);
+        Ok(())
+    }
+
+    /// The next answer from the ROS 2 side before `deadline`, for the sample of `tick`.
+    pub fn recv(&mut self, tick: u32, deadline: Instant) -> Option<Answer> {
+        let left = deadline.checked_duration_since(Instant::now())?;
+        let m = self.rx.lock().unwrap_or_else(std::sync::PoisonError::into_inner).recv_timeout(left).ok()?;
+        Some(self.answer(tick, &m))
+    }
+
+    fn answer(&mut self, tick: u32, m: &Incoming) -> Answer {
+        let (ty, what) =
+            if m.stamped { (&JOINT_STATE, "JointState") } else { (&FLOAT64_MULTI_ARRAY, "Float64MultiArray") };
+        let hash = m.key.rsplit('/').next().unwrap_or_default();
+        if hash != ty.hash {
+            return Answer::Rejected("type hash", format!("{what} of type hash {hash} (ROS 2 Jazzy's is {})", ty.hash));
+        }
+        let (answers, tau) = if m.stamped {
+            let msg = match JointState::from_cdr(&m.payload) {
+                Ok(msg) => msg,
+                Err(e) => return Answer::Rejected("cdr", format!("{what}: {e}")),
+            };
+            let Some(t_ns) = msg.stamp.ns() else {
+                return Answer::Rejected(
+                    "stamp",
+                    format!("{what} stamped {}.{:09} s: not a time", msg.stamp.sec, msg.stamp.nanosec),
+                );
+            };
+            let k = t_ns / self.tick_ns;
+            let sent = self.newest.map_or(false, |newest| u64::from(newest) >= k);
+            if t_ns % self.tick_ns != 0 || !sent {
+                return Answer::Rejected("stamp", format!("{what} stamped {t_ns} ns: the stamp of no sample sent"));
+            }
+            match ros2::efforts_by_name(&msg, &self.names) {
+                Ok(tau) => (k as u32, tau),
+                Err(e) => return Answer::Rejected("joints", format!("{what}: {e}")),
+            }
+        } else {
+            match ros2::float64_multi_array_from_cdr(&m.payload) {
+                // the newest sample's answer
+                Ok(data) => match Joints::from_slice(&data) {
+                    Ok(tau) => (tick, tau),
+                    Err(e) => return Answer::Rejected("joints", format!("{what}: {e}")),
+                },
+                Err(e) => return Answer::Rejected("cdr", format!("{what}: {e}")),
+            }
+        };
+        if answers != tick {
+            return Answer::Late;
+        }
+        self.commands = self.commands.wrapping_add(1);
+        // a sound message goes on even with non-finite or too few efforts: the plant never
+        // applies it, and ends the trial naming the controller's fault
+        Answer::Command(Command { seq: self.commands, tick, tau_nm: tau })
+    }
+
+    /// The id of the session ROS 2 nodes join.
+    #[allow(dead_code)]
+    pub fn zid(&self) -> String {
+        self.session.zid().to_string()
+    }
+}
+
+/// Waits until the ROS 2 graph of `domain` (other sessions than ours) has a subscription
+/// of /joint_states and a publisher of /joint_commands or /effort_controller/commands;
+/// a signal ends the wait (and the process), as any role's.
+fn wait_for_controller(
+    session: &zenoh::Session,
+    domain: u32,
+    listen: &str,
+    wait: std::time::Duration,
+) -> anyhow::Result<()> {
+    let _stoppable = hil_common::lifecycle::exit_on_stop_while();
+    let ours = session.zid().to_string();
+    let start = Instant::now();
+    let mangled = |t: &str| t.replace('/', "%");
+    let (states, commands, efforts) =
+        (mangled(ros2::JOINT_STATES_TOPIC), mangled(ros2::JOINT_COMMANDS_TOPIC), mangled(ros2::EFFORT_COMMANDS_TOPIC));
+    let mut told = false;
+    loop {
+        let (mut subscribed, mut publishing) = (false, false);
+        let replies = session
+            .liveliness()
+            .get(format!("@ros2_lv/{domain}/**"))
+            .timeout(std::time::Duration::from_millis(500))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("the ROS 2 graph: {e}"))?;
+        while let Ok(reply) = replies.recv() {
+            let Ok(sample) = reply.result() else { continue };
+            let parts: Vec<&str> = sample.key_expr().as_str().split('/').collect();
+            // @ros2_lv/domain/zid/node/entity/kind/enclave/namespace/node name/topic/...
+            let (Some(zid), Some(kind), Some(topic)) = (parts.get(2), parts.get(5), parts.get(9)) else { continue };
+            if *zid == ours {
+                continue;
+            }
+            subscribed |= *kind == "MS" && *topic == states;
+            publishing |= *kind == "MP" && (*topic == commands || *topic == efforts);
+        }
+        if subscribed && publishing {
+            return Ok(());
+        }
+        if start.elapsed() >= wait {
+            anyhow::bail!(
+                "no ROS 2 controller joined at {listen} within {:.0} s (domain {domain}: {}): a node must subscribe to {} and publish {} or {}",
+                wait.as_secs_f64(),
+                match (subscribed, publishing) {
+                    (false, false) => "no subscription of the samples, no publisher of commands",
+                    (true, false) => "a subscription of the samples, no publisher of commands",
+                    _ => "a publisher of commands, no subscription of the samples",
+                },
+                ros2::JOINT_STATES_TOPIC,
+                ros2::JOINT_COMMANDS_TOPIC,
+                ros2::EFFORT_COMMANDS_TOPIC
+            );
+        }
+        if !told {
+            hil_common::report!("hilbench bridge: waiting for a ROS 2 controller at {listen} (domain {domain})");
+            told = true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}

@@ -1,0 +1,169 @@
+//! ROS 2 in the loop: a node of rmw_zenoh's wire that is not the bench's code
+//! (bench/tests/python/ros2_node.py: Zenoh for Python, rosbags' CDR and RIHS01 type
+//! hashes, the paper's PD+ of examples/python) is the controller of a lockstep run through
+//! `hilbench bridge --ros2`; a faulty node's commands are counted and the trial is never
+//! called complete.
+
+mod support;
+use std::io::BufRead;
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::Duration;
+use support::*;
+
+const TIMEOUT: Duration = Duration::from_secs(120);
+
+/// The runs of this file one at a time (each has its own bench id and ports; this keeps
+/// the 2-core machine's lockstep runs from starving each other's Python node).
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn repo() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// A TCP port free on the loopback now (the node connects to it before the bridge
+/// listens there: Zenoh peers retry).
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// The ROS 2 node, started and declared ("ready"); its stdin ends it.
+fn node(
+    scenario: &std::path::Path,
+    endpoint: &str,
+    args: &[&str],
+    fault: &str,
+) -> (Child, std::io::Lines<std::io::BufReader<std::process::ChildStdout>>) {
+    let mut child = Command::new(python())
+        .arg(repo().join("bench/tests/python/ros2_node.py"))
+        .arg(endpoint)
+        .args(args)
+        .env("HILBENCH_SCENARIO", scenario)
+        .env("ROS2_NODE_FAULT", fault)
+        .env_remove("ROS_DOMAIN_ID")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("the ROS 2 node starts");
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    let first = lines.next().and_then(Result::ok).unwrap_or_default();
+    assert_eq!(first, "ready", "the ROS 2 node did not declare itself");
+    (child, lines)
+}
+
+/// Ends the node (its stdin closed) within a bound; what it printed last.
+fn end_node(mut child: Child, mut lines: std::io::Lines<std::io::BufReader<std::process::ChildStdout>>) -> String {
+    drop(child.stdin.take());
+    let status = wait_bounded(&mut child, Duration::from_secs(20));
+    if status.is_none() {
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("the ROS 2 node did not end");
+    }
+    lines.next().and_then(Result::ok).unwrap_or_default()
+}
+
+fn bridge_cmd(endpoint: &str, extra: &str) -> String {
+    format!(
+        "hilbench bridge --bench-id $HILBENCH_BENCH_ID --scenario $HILBENCH_SCENARIO --connect $HILBENCH_CONNECT --ros2 --ros2-listen {endpoint} {extra}"
+    )
+}
+
+/// The bridge's report from the controller's log.
+fn bridge_report(r: &RunOutput) -> serde_json::Value {
+    let log = std::fs::read_to_string(r.dir.join("controller.log")).unwrap();
+    let line = log.lines().find_map(|l| l.strip_prefix("hilbench bridge: {")).unwrap_or_else(|| panic!("{log}"));
+    serde_json::from_str(&format!("{{{line}")).unwrap()
+}
+
+/// The node's PD+ (ros2_control's JointState on /joint_commands, stamped with the
+/// sample's time; then a JointGroupEffortController's Float64MultiArray, unstamped) gives
+/// the bench's own PD+ result in lockstep, to 1e-9, every sample answered. (When written:
+/// the same L2 bit for bit, 0.05240164806258617.)
+#[test]
+fn a_ros2_node_is_the_controller_of_a_lockstep_run() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let bench = sim(&["--controller", "pd-plus", "--duration", "2"]);
+    for (name, args) in [("joint-commands", &[][..]), ("float64", &["--float64"][..])] {
+        let dir = run_dir(&format!("ros2-{name}"));
+        let scenario = dir.join("scenario.toml");
+        std::fs::write(&scenario, "duration_s = 2.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n").unwrap();
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let (child, lines) = node(&scenario, &endpoint, args, "");
+        let bridge = bridge_cmd(&endpoint, "");
+        let s = scenario.to_str().unwrap();
+        let r = run(&format!("ros2-{name}-run"), &["--scenario", s, "--controller-cmd", &bridge], TIMEOUT);
+        let said = end_node(child, lines);
+        let live = r.expect_summary();
+        assert_eq!(live["outcome"], "complete", "{name}: {}", r.stderr);
+        let (a, b) = (live["l2_true_rad_s"].as_f64().unwrap(), bench["l2_true_rad_s"].as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-9 * b, "{name}: the ROS 2 node's L2 {a} against the bench's {b}");
+        // a ROS 2 node sends no controller trace: no measured L2, and said so
+        assert!(live["l2_measured_rad_s"].is_null() && live["samples_measured"] == 0, "{name}: {live}");
+        let report = bridge_report(&r);
+        assert_eq!(report["forwarded"], 801, "{name}: {report}");
+        assert_eq!(report["answered"], 801, "{name}: {report}");
+        assert!(report.get("rejected").is_none(), "{name}: {report}");
+        assert_eq!(said, "answered 801", "{name}: the node saw every sample once");
+        println!("ROS 2 node over {name}: L2 {} (bench {}), {report}", live["l2_true_rad_s"], bench["l2_true_rad_s"]);
+    }
+}
+
+/// A node that sends other joint names, a CDR length that lies, the stamp of a tick never
+/// sent, another distribution's type hash, or NaN efforts: the messages are refused and
+/// counted by kind (the NaN by the plant, as a faulty controller), the arm kept safe, and
+/// the trial is never "complete".
+#[test]
+fn a_faulty_ros2_node_is_counted_and_never_complete() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    for (fault, kind) in [("names", "joints"), ("lie", "cdr"), ("stamp", "stamp"), ("hash", "type hash"), ("nan", "")] {
+        let dir = run_dir(&format!("ros2-fault-{fault}"));
+        let scenario = dir.join("scenario.toml");
+        std::fs::write(&scenario, "duration_s = 1.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n").unwrap();
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let (child, lines) = node(&scenario, &endpoint, &[], fault);
+        let bridge = bridge_cmd(&endpoint, "--answer-timeout-ms 300");
+        let s = scenario.to_str().unwrap();
+        let r = run(&format!("ros2-fault-{fault}-run"), &["--scenario", s, "--controller-cmd", &bridge], TIMEOUT);
+        end_node(child, lines);
+        assert_ne!(r.status.and_then(|s| s.code()), Some(0), "{fault}: {}", r.stderr);
+        let live = r.expect_summary();
+        let outcome = live["outcome"].as_str().unwrap_or_default();
+        assert_ne!(outcome, "complete", "{fault}: {live}");
+        let report = bridge_report(&r);
+        if kind.is_empty() {
+            assert!(outcome.contains("controller"), "{fault}: {outcome}");
+            assert!(report.get("rejected").is_none(), "{fault}: the NaN is the plant's to refuse: {report}");
+        } else {
+            assert!(report["rejected"][kind].as_u64().is_some_and(|n| n >= 1), "{fault}: {report}");
+            assert_eq!(report["answered"], 0, "{fault}: {report}");
+        }
+        println!("ROS 2 node with {fault}: {outcome}; {report}");
+    }
+}
+
+/// Without a ROS 2 controller the bridge waits a bounded time, then says what is missing
+/// (exit 1 from the role, a run that did not start its trial).
+#[test]
+fn no_ros2_controller_is_named() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let out = Command::new(HILBENCH)
+        .args(["bridge", "--bench-id", "ros2-none", "--scenario"])
+        .arg(repo().join("examples/arms/ur5.toml"))
+        .args(["--connect", "tcp/127.0.0.1:1", "--ros2", "--ros2-listen", &endpoint, "--ros2-wait-s", "1"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("no ROS 2 controller joined") && err.contains("/joint_states"), "{err}");
+    let bad = Command::new(HILBENCH)
+        .args(["bridge", "--bench-id", "ros2-none", "--scenario"])
+        .arg(repo().join("examples/arms/ur5.toml"))
+        .args(["--connect", "tcp/127.0.0.1:1", "--ros2", "--ros2-listen", "tcp/nowhere"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2), "{}", String::from_utf8_lossy(&bad.stderr));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--ros2-listen"));
+}
