@@ -167,6 +167,19 @@ pub struct RunArgs {
     /// anywhere (the endpoints and the scenario file are printed).
     #[arg(long, conflicts_with = "secure")]
     pub external_controller: bool,
+    /// A ROS 2 node is the controller, over rmw_zenoh's wire (docs/ros2.md): the
+    /// controller role is the bench's ROS 2 bridge, and --controller-cmd is the ROS 2
+    /// node's command, started with ROS_DOMAIN_ID, RMW_IMPLEMENTATION=rmw_zenoh_cpp and
+    /// ZENOH_CONFIG_OVERRIDE pointing at the --ros2-listen address; without it the node
+    /// is started elsewhere within 120 s (the settings it needs are printed).
+    #[arg(long, conflicts_with_all = ["secure", "external_controller"])]
+    pub ros2: bool,
+    /// Where ROS 2 nodes connect (a Zenoh router the bridge runs; rmw_zenoh's default).
+    #[arg(long, value_name = "ENDPOINT", default_value = crate::bridge::ros2::DEFAULT_LISTEN, requires = "ros2")]
+    pub ros2_listen: String,
+    /// The ROS 2 domain (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long, value_name = "N", requires = "ros2")]
+    pub ros2_domain: Option<u32>,
     /// Serve the run live to Foxglove (WebSocket, default 127.0.0.1:8765); open it in
     /// Foxglove with the layout assets/foxglove/hilbench.json.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = hil_monitor::foxglove::DEFAULT_ADDR)]
@@ -259,6 +272,49 @@ fn trial_code(summary: &hil_common::metrics::Summary) -> ExitCode {
     if summary.outcome.ended_normally() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_ABORTED) }
 }
 
+/// `run --ros2`'s controller role: the bridge's command line, and the environment that
+/// passes it the ROS 2 node's command.
+struct Ros2Controller {
+    bridge: String,
+    env: Vec<(String, String)>,
+}
+
+fn ros2_controller(args: &RunArgs) -> anyhow::Result<Ros2Controller> {
+    let listen = &args.ros2_listen;
+    hil_common::session::check_endpoint("--ros2-listen", listen).map_err(|e| bad_input(e.to_string()))?;
+    // the endpoint goes into a shell command line: nothing but an endpoint's characters
+    if !listen.chars().all(|c| c.is_ascii_alphanumeric() || "._:/[]-".contains(c)) {
+        return Err(bad_input(format!("--ros2-listen {listen}: characters other than an endpoint's")));
+    }
+    let domain = match args.ros2_domain {
+        Some(d) => d,
+        None => match std::env::var("ROS_DOMAIN_ID") {
+            Ok(v) if !v.trim().is_empty() => {
+                v.trim().parse().map_err(|_| bad_input(format!("ROS_DOMAIN_ID={v:?}: not a domain id (0, 1, ...)")))?
+            }
+            _ => 0,
+        },
+    };
+    let mut bridge = format!(
+        "hilbench bridge --bench-id \"$HILBENCH_BENCH_ID\" --scenario \"$HILBENCH_SCENARIO\" --connect \"$HILBENCH_CONNECT\" --ros2 --ros2-listen {listen} --ros2-domain {domain}"
+    );
+    let mut env = Vec::new();
+    match &args.controller_cmd {
+        Some(cmd) => env.push((crate::bridge::ros2::NODE_CMD_ENV.to_owned(), cmd.clone())),
+        None => {
+            bridge.push_str(&format!(" --ros2-wait-s {}", crate::launch::EXTERNAL_CONTROLLER_WAIT.as_secs()));
+            report!(
+                "hilbench run: waiting up to {} s for a ROS 2 controller; start it with:",
+                crate::launch::EXTERNAL_CONTROLLER_WAIT.as_secs()
+            );
+            for (k, v) in crate::bridge::ros2::node_env(listen, domain) {
+                report!("{k}={v}");
+            }
+        }
+    }
+    Ok(Ros2Controller { bridge, env })
+}
+
 fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut s = args.scenario.resolve()?;
     if let Some(note) = s.arm.facts.as_ref().and_then(|f| f.note()) {
@@ -285,23 +341,26 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
+    let ros2 = args.ros2.then(|| ros2_controller(args)).transpose()?;
     let launch = crate::launch::Launch {
         scenario: s,
         bench_id,
         out: out.clone(),
         zenoh_config: args.zenoh_config.clone(),
         profile: args.zenoh_profile,
-        env: Vec::new(),
+        env: ros2.as_ref().map(|r| r.env.clone()).unwrap_or_default(),
         tui: args.tui,
         figures: true,
         secure: args.secure,
         overwrite: args.overwrite,
         controller: match (&args.controller_cmd, args.external_controller) {
+            _ if ros2.is_some() => crate::launch::ControllerSource::Command(ros2.map(|r| r.bridge).unwrap_or_default()),
             (Some(cmd), _) => crate::launch::ControllerSource::Command(cmd.clone()),
             (None, true) => crate::launch::ControllerSource::External,
             (None, false) => crate::launch::ControllerSource::Bench,
         },
         foxglove: args.foxglove.clone(),
+        ros2: args.ros2,
         priority: args.priority,
     };
     let json = args.json || args.tui;

@@ -110,6 +110,55 @@ fn a_ros2_node_is_the_controller_of_a_lockstep_run() {
     }
 }
 
+/// `run --ros2 --controller-cmd NODE`: the bench starts the bridge as its controller and
+/// the bridge the node (with ROS_DOMAIN_ID, RMW_IMPLEMENTATION and ZENOH_CONFIG_OVERRIDE
+/// pointing at --ros2-listen), and ends it with the run: no process left behind; run.mcap
+/// holds the run as ROS 2 JointStates that ROS 2's tools read.
+#[test]
+fn run_ros2_starts_and_ends_the_node() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let bench = sim(&["--controller", "pd-plus", "--duration", "2"]);
+    let node = format!("{} {} --float64", python_str(), repo().join("bench/tests/python/ros2_node.py").display());
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let args = [
+        "--controller",
+        "pd-plus",
+        "--duration",
+        "2",
+        "--clock",
+        "lockstep",
+        "--ros2",
+        "--ros2-listen",
+        &endpoint,
+        "--controller-cmd",
+        &node,
+    ];
+    let r = run("ros2-run", &args, TIMEOUT);
+    let live = r.expect_summary();
+    assert_eq!(live["outcome"], "complete", "{}", r.stderr);
+    let (a, b) = (live["l2_true_rad_s"].as_f64().unwrap(), bench["l2_true_rad_s"].as_f64().unwrap());
+    assert!((a - b).abs() <= 1e-9 * b, "the ROS 2 node's L2 {a} against the bench's {b}");
+    let log = std::fs::read_to_string(r.dir.join("controller.log")).unwrap();
+    assert!(log.contains("ros2_node: answered 801"), "the node ran to the end and was ended: {log}");
+    // the recording holds a sensor_msgs/msg/JointState a tick, read by rosbags' CDR
+    let check = Command::new(python())
+        .arg(repo().join("bench/tests/python/ros2_mcap_check.py"))
+        .arg(r.dir.join("run.mcap"))
+        .output()
+        .unwrap();
+    assert!(check.status.success(), "{}", String::from_utf8_lossy(&check.stderr));
+    let m: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
+    assert_eq!(m["schema"], "sensor_msgs/msg/JointState", "{m}");
+    assert_eq!((&m["schema_encoding"], &m["message_encoding"]), (&"ros2msg".into(), &"cdr".into()), "{m}");
+    assert!(m["count"].as_u64().unwrap() >= live["ticks"].as_u64().unwrap(), "one a tick: {m} {live}");
+    assert_eq!((m["first_ns"].as_u64(), m["last_ns"].as_u64()), (Some(0), Some(2_000_000_000)), "{m}");
+    assert_eq!(m["names"], serde_json::json!(["joint1", "joint2"]), "{m}");
+    assert_eq!(m["log_time_matches"], true, "{m}");
+    std::thread::sleep(Duration::from_millis(300));
+    let left = processes_with(&["ros2_node.py", "--float64"]);
+    assert!(left.is_empty(), "processes left behind: {left:?}");
+}
+
 /// A node that sends other joint names, a CDR length that lies, the stamp of a tick never
 /// sent, another distribution's type hash, or NaN efforts: the messages are refused and
 /// counted by kind (the NaN by the plant, as a faulty controller), the arm kept safe, and

@@ -51,6 +51,10 @@ pub struct MonitorArgs {
     /// `controller_command`.
     #[arg(long, value_name = "TEXT")]
     pub controller_command: Option<String>,
+    /// Record each status also as a ROS 2 `sensor_msgs/msg/JointState` (CDR, schema
+    /// `ros2msg`) on `/joint_states` in run.mcap, for ROS 2 tools (`run --ros2` sets it).
+    #[arg(long)]
+    pub ros2_joint_states: bool,
 }
 
 impl MonitorArgs {
@@ -63,6 +67,7 @@ impl MonitorArgs {
             (self.no_figures, "--no-figures"),
             (self.overwrite, "--overwrite"),
             (self.folder_owned_by_launcher, "--folder-owned-by-launcher"),
+            (self.ros2_joint_states, "--ros2-joint-states"),
         ] {
             if on {
                 a.push(flag.into());
@@ -115,6 +120,9 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
         subscribe(&session, keys.input(), forward(&tx, Record::Input))?,
     ];
     let mut recorder = Recorder::create(&args.out.join(MCAP_FILE), &s)?;
+    if args.ros2_joint_states {
+        recorder.record_ros2_joint_states(&s)?;
+    }
     // the Foxglove layout of this arm beside the recording, for live and recorded viewing
     let layout = serde_json::to_vec_pretty(&crate::layout::layout_for(s.joints()))?;
     write_atomic(&args.out.join(crate::layout::LAYOUT_FILE), &layout)?;

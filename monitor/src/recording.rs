@@ -133,7 +133,18 @@ pub struct Recorder {
     motion: hil_common::trajectory::Motion,
     last_sim_ns: u64,
     live: Option<crate::foxglove::FoxgloveServer>,
+    /// `/joint_states` (ROS 2 CDR) and the arm's joint names, when recorded.
+    ros2: Option<(u16, Vec<String>)>,
 }
+
+/// `sensor_msgs/msg/JointState`'s definition as ROS 2's MCAP files carry it (`ros2msg`:
+/// the message, then each dependency after a line of 80 `=` and `MSG: <type>`).
+const JOINT_STATE_MSG: &str = "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n\
+================================================================================\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n\
+================================================================================\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n";
+
+/// The ROS 2 topic of the recorded joint states.
+pub const ROS2_JOINT_STATES: &str = "/joint_states";
 
 impl Recorder {
     pub fn create(path: &Path, s: &Scenario) -> anyhow::Result<Recorder> {
@@ -162,6 +173,7 @@ impl Recorder {
             motion: s.desired(),
             last_sim_ns: 0,
             live: None,
+            ros2: None,
         };
         for (t, name, schema) in channels() {
             let id = r.w.add_schema(name, "jsonschema", schema.as_bytes())?;
@@ -177,6 +189,17 @@ impl Recorder {
         Ok(r)
     }
 
+    /// Records each status from now on also as a ROS 2 JointState on `/joint_states`:
+    /// stamp t_k, the arm's joint names, the true q and q' and the torque applied.
+    pub fn record_ros2_joint_states(&mut self, s: &Scenario) -> anyhow::Result<()> {
+        let schema = self.w.add_schema("sensor_msgs/msg/JointState", "ros2msg", JOINT_STATE_MSG.as_bytes())?;
+        let ch = self.w.add_channel(schema, ROS2_JOINT_STATES, "cdr", &BTreeMap::new())?;
+        self.ros2 = Some((ch, s.arm.joint_names()));
+        self.w.flush()?;
+        self.sink.seal()?;
+        Ok(())
+    }
+
     /// Serves the recording's channels live over the Foxglove WebSocket protocol too.
     pub fn serve_live(&mut self, server: crate::foxglove::FoxgloveServer) {
         self.live = Some(server);
@@ -185,15 +208,21 @@ impl Recorder {
     fn put<T: Serialize>(&mut self, topic: &'static str, sim_ns: u64, receive_ns: u64, msg: &T) -> anyhow::Result<()> {
         let channel_id = *self.channels.get(topic).ok_or_else(|| anyhow::anyhow!("no channel {topic}"))?;
         let data = serde_json::to_vec(msg)?;
-        let header =
-            mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time: sim_ns, publish_time: receive_ns };
-        self.seq = self.seq.wrapping_add(1);
-        self.w.write_to_known_channel(&header, &data).with_context(|| format!("writing {}", self.path.display()))?;
-        // a chunk the writer finished reaches the file whole, sealed
-        self.sink.seal().with_context(|| format!("writing {}", self.path.display()))?;
+        self.put_bytes(channel_id, sim_ns, receive_ns, &data)?;
         if let Some(live) = &self.live {
             live.publish(topic, sim_ns, &data);
         }
+        Ok(())
+    }
+
+    /// One message of `channel_id`, as it is.
+    fn put_bytes(&mut self, channel_id: u16, sim_ns: u64, receive_ns: u64, data: &[u8]) -> anyhow::Result<()> {
+        let header =
+            mcap::records::MessageHeader { channel_id, sequence: self.seq, log_time: sim_ns, publish_time: receive_ns };
+        self.seq = self.seq.wrapping_add(1);
+        self.w.write_to_known_channel(&header, data).with_context(|| format!("writing {}", self.path.display()))?;
+        // a chunk the writer finished reaches the file whole, sealed
+        self.sink.seal().with_context(|| format!("writing {}", self.path.display()))?;
         Ok(())
     }
 
@@ -220,7 +249,20 @@ impl Recorder {
                     tau_applied_nm: m.tau_applied_nm,
                     tau_limit_nm: self.tau_limit_nm,
                 };
-                self.put(topic::TRACKING, t, receive_ns, &tracking)
+                self.put(topic::TRACKING, t, receive_ns, &tracking)?;
+                if let Some((ch, names)) = &self.ros2 {
+                    let msg = hil_common::ros2::JointState {
+                        stamp: hil_common::ros2::Stamp::from_ns(t).unwrap_or_default(),
+                        frame_id: String::new(),
+                        name: names.clone(),
+                        position: m.q_rad.to_vec(),
+                        velocity: m.dq_rad_s.to_vec(),
+                        effort: m.tau_applied_nm.to_vec(),
+                    };
+                    let ch = *ch;
+                    self.put_bytes(ch, t, receive_ns, &msg.to_cdr())?;
+                }
+                Ok(())
             }
             Record::Trace(m) => self.put(topic::TRACE, self.sim_ns(m.tick), receive_ns, m),
             Record::Event(m) => {

@@ -49,6 +49,11 @@ pub struct BridgeArgs {
     /// How long the bridge waits for a ROS 2 controller to join before the trial (s).
     #[arg(long, value_name = "SECONDS", default_value = "30", value_parser = hil_common::time::parse_seconds, requires = "ros2")]
     pub ros2_wait_s: f64,
+    /// Start this shell command as the ROS 2 node, with ROS_DOMAIN_ID,
+    /// RMW_IMPLEMENTATION=rmw_zenoh_cpp and ZENOH_CONFIG_OVERRIDE pointing at
+    /// --ros2-listen (and HILBENCH_ROS2_ENDPOINT); it ends with the bridge.
+    #[arg(long, value_name = "COMMAND", requires = "ros2")]
+    pub ros2_node_cmd: Option<String>,
     /// How long the bridge waits for the board's answer to a sample (ms).
     #[arg(long, value_name = "MS", default_value_t = 2000)]
     pub answer_timeout_ms: u64,
@@ -198,7 +203,9 @@ impl Link {
     fn open(args: &BridgeArgs, s: &hil_common::scenario::Scenario) -> anyhow::Result<Link> {
         if args.ros2 {
             let wait = Duration::from_secs_f64(args.ros2_wait_s);
-            let link = ros2::Ros2Link::open(&args.ros2_listen, ros2_domain(args.ros2_domain)?, s, wait)?;
+            let node_cmd = args.ros2_node_cmd.clone().or_else(|| std::env::var(ros2::NODE_CMD_ENV).ok());
+            let domain = ros2_domain(args.ros2_domain)?;
+            let link = ros2::Ros2Link::open(&args.ros2_listen, domain, s, wait, node_cmd.as_deref())?;
             return Ok(Link::Ros2(Box::new(link)));
         }
         if let Some(addr) = &args.udp {

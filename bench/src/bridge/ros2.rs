@@ -31,6 +31,64 @@ pub const NODE_NAME: &str = "hilbench";
 /// Where ROS 2 nodes find the bench: rmw_zenoh's default router address.
 pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
 
+/// The environment of a ROS 2 node the bridge starts (`--ros2-node-cmd`), as KEY=VALUE:
+/// rmw_zenoh as the middleware, its session a peer of the bridge's router at `listen`,
+/// the domain; and the endpoint itself for nodes that are not rmw_zenoh.
+pub fn node_env(listen: &str, domain: u32) -> Vec<(String, String)> {
+    vec![
+        ("ROS_DOMAIN_ID".into(), domain.to_string()),
+        ("RMW_IMPLEMENTATION".into(), "rmw_zenoh_cpp".into()),
+        ("ZENOH_CONFIG_OVERRIDE".into(), format!("mode=\"peer\";connect/endpoints=[\"{listen}\"]")),
+        ("HILBENCH_ROS2_ENDPOINT".into(), listen.into()),
+    ]
+}
+
+/// Where `run --ros2` passes the ROS 2 node's command to the bridge.
+pub const NODE_CMD_ENV: &str = "HILBENCH_ROS2_NODE_CMD";
+
+/// A ROS 2 node the bridge started (`sh -c`, in a process group of its own): ended with
+/// the bridge, SIGTERM to its group, then SIGKILL after [`NODE_STOP_GRACE`].
+pub struct NodeProcess(std::process::Child);
+
+/// How long a ROS 2 node gets to end after SIGTERM.
+const NODE_STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
+
+impl NodeProcess {
+    fn start(cmd: &str, env: &[(String, String)]) -> anyhow::Result<NodeProcess> {
+        use std::os::unix::process::CommandExt;
+        let mut c = std::process::Command::new("sh");
+        c.arg("-c").arg(cmd).envs(env.iter().cloned()).stdin(std::process::Stdio::null()).process_group(0);
+        hil_common::lifecycle::end_with_parent(&mut c);
+        let child = c.spawn().map_err(|e| anyhow::anyhow!("starting the ROS 2 node `{cmd}`: {e}"))?;
+        Ok(NodeProcess(child))
+    }
+
+    /// Its exit, if it has exited.
+    fn exited(&mut self) -> Option<std::process::ExitStatus> {
+        self.0.try_wait().ok().flatten()
+    }
+}
+
+impl Drop for NodeProcess {
+    fn drop(&mut self) {
+        if self.exited().is_some() {
+            return;
+        }
+        let group = -(self.0.id() as i32);
+        // SAFETY: kill(2) on the node's own process group.
+        unsafe { libc::kill(group, libc::SIGTERM) };
+        let until = Instant::now() + NODE_STOP_GRACE;
+        while Instant::now() < until {
+            if self.exited().is_some() {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        unsafe { libc::kill(group, libc::SIGKILL) };
+        let _ = self.0.wait();
+    }
+}
+
 /// A message from the ROS 2 side, as it came.
 struct Incoming {
     stamped: bool,
@@ -45,6 +103,8 @@ pub struct Ros2Link {
     clock: zenoh::pubsub::Publisher<'static>,
     /// (in a mutex: a step is Sync; only the bridge's worker takes from it)
     rx: std::sync::Mutex<mpsc::Receiver<Incoming>>,
+    /// The node the bridge started, if it did (dropped last: after the session).
+    _node: Option<NodeProcess>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     _tokens: Vec<zenoh::liveliness::LivelinessToken>,
     names: Vec<String>,
@@ -70,6 +130,7 @@ impl Ros2Link {
         domain: u32,
         s: &hil_common::scenario::Scenario,
         wait: std::time::Duration,
+        node_cmd: Option<&str>,
     ) -> anyhow::Result<Ros2Link> {
         hil_common::session::check_endpoint("--ros2-listen", listen).map_err(bad)?;
         let mut c = zenoh::Config::default();
@@ -134,12 +195,14 @@ impl Ros2Link {
                 .map_err(|e| anyhow::anyhow!("{topic}: {e}"))?;
             subscribers.push(sub);
         }
-        wait_for_controller(&session, domain, listen, wait)?;
+        let mut node = node_cmd.map(|cmd| NodeProcess::start(cmd, &node_env(listen, domain))).transpose()?;
+        wait_for_controller(&session, domain, listen, wait, node.as_mut())?;
         Ok(Ros2Link {
             session,
             states,
             clock,
             rx: std::sync::Mutex::new(rx),
+            _node: node,
             _subscribers: subscribers,
             _tokens: tokens,
             names: s.arm.joint_names(),
@@ -248,6 +311,7 @@ fn wait_for_controller(
     domain: u32,
     listen: &str,
     wait: std::time::Duration,
+    mut node: Option<&mut NodeProcess>,
 ) -> anyhow::Result<()> {
     let _stoppable = hil_common::lifecycle::exit_on_stop_while();
     let ours = session.zid().to_string();
@@ -277,6 +341,9 @@ fn wait_for_controller(
         }
         if subscribed && publishing {
             return Ok(());
+        }
+        if let Some(st) = node.as_mut().and_then(|n| n.exited()) {
+            anyhow::bail!("the ROS 2 node exited ({st}) before it joined at {listen}");
         }
         if start.elapsed() >= wait {
             anyhow::bail!(

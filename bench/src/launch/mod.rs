@@ -98,6 +98,9 @@ pub struct Launch {
     pub controller: ControllerSource,
     /// The monitor serves the run over the Foxglove WebSocket protocol at this address.
     pub foxglove: Option<String>,
+    /// A ROS 2 node is the controller (`run --ros2`): the recording also holds each
+    /// status as a ROS 2 JointState.
+    pub ros2: bool,
     /// The monitor's niceness (off the loop: at a lower priority its compression and
     /// file writes yield the cores to the plant and the controller) and the plant's
     /// tick-thread priority ([`PriorityArgs`]).
@@ -150,6 +153,7 @@ impl Launch {
             overwrite: false,
             controller: ControllerSource::Bench,
             foxglove: None,
+            ros2: false,
             priority: PriorityArgs::default(),
         }
     }
@@ -314,6 +318,7 @@ fn role_args(l: &Launch, top: &Topology, i: usize, scenario_path: &std::path::Pa
             overwrite: false,
             foxglove: l.foxglove.clone(),
             folder_owned_by_launcher: true,
+            ros2_joint_states: l.ros2,
             controller_command: match &l.controller {
                 ControllerSource::Bench => None,
                 ControllerSource::Command(c) => Some(c.clone()),

@@ -5,7 +5,10 @@ It is written from rmw_zenoh's design document (ros2/rmw_zenoh, docs/design.md) 
 Zenoh for Python (eclipse-zenoh) and rosbags (CDR and the RIHS01 type hashes of ROS 2
 Jazzy), as a ROS 2 node would see the bench:
 
-  ros2_node.py ENDPOINT [--float64]
+  ros2_node.py ENDPOINT [--float64]    runs until its stdin ends (a test started it)
+  ros2_node.py [--float64]             ENDPOINT from HILBENCH_ROS2_ENDPOINT (the bridge
+                                       started it: `run --ros2 --controller-cmd`); runs
+                                       until SIGTERM
 
 - joins the Zenoh router at ENDPOINT as a peer (rmw_zenoh's session mode), declares its
   subscription of /joint_states, its publisher of the command topic, then their
@@ -26,6 +29,7 @@ end: the samples it answered.
 
 import math
 import os
+import signal
 import struct
 import sys
 import time
@@ -61,7 +65,8 @@ def token(domain, zid, eid, kind, node, topic=None, typename=None):
 
 
 def main():
-    endpoint = sys.argv[1]
+    positional = [a for a in sys.argv[1:] if not a.startswith("--")]
+    endpoint = positional[0] if positional else os.environ["HILBENCH_ROS2_ENDPOINT"]
     float64 = "--float64" in sys.argv
     fault = os.environ.get("ROS2_NODE_FAULT", "")
     domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
@@ -84,6 +89,15 @@ def main():
         topic, typename = "/joint_commands", JOINT_STATE
     hash_override = "RIHS01_" + "0" * 64 if fault == "hash" else None
     pub = session.declare_publisher(data_key(domain, topic, typename, hash_override))
+    # rosbags builds its CDR codecs on first use (about 0.1 s): once before the trial
+    np = __import__("numpy")
+    Header, Time = TS.types["std_msgs/msg/Header"], TS.types["builtin_interfaces/msg/Time"]
+    empty = np.array([], dtype=np.float64)
+    warm = TS.types[JOINT_STATE](header=Header(stamp=Time(sec=0, nanosec=0), frame_id=""), name=[],
+                                 position=empty, velocity=empty, effort=empty)
+    TS.deserialize_cdr(TS.serialize_cdr(warm, JOINT_STATE), JOINT_STATE)
+    Layout = TS.types["std_msgs/msg/MultiArrayLayout"]
+    TS.serialize_cdr(TS.types[MULTI_ARRAY](layout=Layout(dim=[], data_offset=0), data=empty), MULTI_ARRAY)
 
     def publish(payload):
         seq[0] += 1
@@ -133,11 +147,21 @@ def main():
         session.liveliness().declare_token(token(domain, zid, 2, "MP", "ros2_pd_plus", topic, typename)),
     ]
     print("ready", flush=True)
-    # until the test ends it (stdin closed or a signal)
-    try:
+    if positional:
+        # until the test ends it (stdin closed)
         sys.stdin.read()
-    except KeyboardInterrupt:
-        pass
+    else:
+        # until the bridge ends it
+        def stop(*_):
+            raise KeyboardInterrupt
+
+        signal.signal(signal.SIGTERM, stop)
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            pass
+        print(f"ros2_node: answered {answered[0]}", file=sys.stderr, flush=True)
     print(f"answered {answered[0]}", flush=True)
     del tokens, sub
     session.close()
