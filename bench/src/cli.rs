@@ -296,7 +296,7 @@ fn ros2_controller(args: &RunArgs) -> anyhow::Result<Ros2Controller> {
         },
     };
     let mut bridge = format!(
-        "hilbench bridge --bench-id \"$HILBENCH_BENCH_ID\" --scenario \"$HILBENCH_SCENARIO\" --connect \"$HILBENCH_CONNECT\" --ros2 --ros2-listen {listen} --ros2-domain {domain}"
+        "hilbench bridge --bench-id \"$HILBENCH_BENCH_ID\" --scenario \"$HILBENCH_SCENARIO\" --connect \"$HILBENCH_CONNECT\" --ros2 --ros2-listen '{listen}' --ros2-domain {domain}"
     );
     let mut env = Vec::new();
     match &args.controller_cmd {

@@ -110,6 +110,31 @@ fn a_ros2_node_is_the_controller_of_a_lockstep_run() {
     }
 }
 
+/// A node that sends each stamped answer twice: each duplicate is dropped before the next
+/// sample or refused by its stamp during it (counted late), never taken as the next
+/// sample's answer, so the result is still the bench's, bit for bit. (An unstamped
+/// Float64MultiArray is matched by order alone: a duplicate that arrives after the next
+/// sample went out answers it; docs/ros2.md says so.)
+#[test]
+fn a_duplicate_answer_never_answers_the_next_sample() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let bench = sim(&["--controller", "pd-plus", "--duration", "2"]);
+    let dir = run_dir("ros2-twice");
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, "duration_s = 2.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n").unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let (child, lines) = node(&scenario, &endpoint, &[], "twice");
+    let bridge = bridge_cmd(&endpoint, "");
+    let r = run("ros2-twice-run", &["--scenario", scenario.to_str().unwrap(), "--controller-cmd", &bridge], TIMEOUT);
+    end_node(child, lines);
+    let live = r.expect_summary();
+    assert_eq!(live["outcome"], "complete", "{}", r.stderr);
+    assert_eq!(live["l2_true_rad_s"], bench["l2_true_rad_s"], "a duplicate answered a later sample");
+    let report = bridge_report(&r);
+    assert_eq!(report["answered"], 801, "{report}");
+    assert!(report["late"].as_u64().unwrap() >= 800, "the duplicates counted late: {report}");
+}
+
 /// `run --ros2 --controller-cmd NODE`: the bench starts the bridge as its controller and
 /// the bridge the node (with ROS_DOMAIN_ID, RMW_IMPLEMENTATION and ZENOH_CONFIG_OVERRIDE
 /// pointing at --ros2-listen), and ends it with the run: no process left behind; run.mcap
@@ -154,6 +179,8 @@ fn run_ros2_starts_and_ends_the_node() {
     assert_eq!((m["first_ns"].as_u64(), m["last_ns"].as_u64()), (Some(0), Some(2_000_000_000)), "{m}");
     assert_eq!(m["names"], serde_json::json!(["joint1", "joint2"]), "{m}");
     assert_eq!(m["log_time_matches"], true, "{m}");
+    // and the run reruns exactly from its folder (the node's recorded commands)
+    assert_reruns_exactly(&r.dir, &live);
     std::thread::sleep(Duration::from_millis(300));
     let left = processes_with(&["ros2_node.py", "--float64"]);
     assert!(left.is_empty(), "processes left behind: {left:?}");

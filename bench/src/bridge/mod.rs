@@ -77,9 +77,10 @@ pub struct BridgeReport {
     /// The bridge's own time per sample, the board's excluded (us).
     pub bridge_us: hil_common::hist::Percentiles,
     /// ROS 2 messages refused, by kind: `type hash` (another distribution's type), `cdr`
-    /// (does not decode: truncated, a length that lies), `stamp` (the stamp of no sample
-    /// sent), `joints` (other joint names, or more joints than the bench carries); none
-    /// answers a sample. The first of each kind is on stderr.
+    /// (does not decode: truncated, a length that lies, over 64 KiB), `stamp` (the stamp
+    /// of no sample sent), `joints` (other joint names, or more joints than the bench
+    /// carries), `overflow` (over 256 held between two samples: dropped); none answers a
+    /// sample. The first of each kind is on stderr.
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub rejected: std::collections::BTreeMap<&'static str, u64>,
 }
@@ -295,6 +296,13 @@ impl Step for BoardStep {
         let start = Instant::now();
         let mut guard = self.report.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         let (r, hist) = &mut *guard;
+        if let Link::Ros2(link) = &mut self.link {
+            r.late += link.drain();
+            let dropped = link.overflowed();
+            if dropped > 0 {
+                *r.rejected.entry("overflow").or_insert(0) += dropped;
+            }
+        }
         if let Err(e) = self.link.send(sample) {
             if r.unanswered == 0 {
                 hil_common::report!("hilbench bridge: tick {}: {e:#}", sample.tick);
@@ -316,7 +324,9 @@ impl Step for BoardStep {
             };
             let Some(answer) = self.link.answer(sample.tick, until) else { break };
             match answer {
-                Answer::Command(c) => command = Some(c),
+                // the first answer counts; later ones for the same sample are late
+                Answer::Command(c) if command.is_none() => command = Some(c),
+                Answer::Command(_) => r.late += 1,
                 Answer::Late => r.late += 1,
                 Answer::Trace(t) => {
                     self.sends_traces = Some(true);
@@ -358,11 +368,13 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<BridgeReport> {
         hil_common::scenario::ClockMode::Lockstep => timeout,
         _ => Duration::from_millis(2),
     };
+    let link = Link::open(args, &scenario)?;
     let step = BoardStep {
-        link: Link::open(args, &scenario)?,
+        // a ROS 2 node sends no trace: none is waited for after its command
+        sends_traces: matches!(link, Link::Ros2(_)).then_some(false),
+        link,
         timeout,
         newest: None,
-        sends_traces: None,
         trace_grace,
         report: report.clone(),
     };

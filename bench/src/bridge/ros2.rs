@@ -38,7 +38,7 @@ pub fn node_env(listen: &str, domain: u32) -> Vec<(String, String)> {
     vec![
         ("ROS_DOMAIN_ID".into(), domain.to_string()),
         ("RMW_IMPLEMENTATION".into(), "rmw_zenoh_cpp".into()),
-        ("ZENOH_CONFIG_OVERRIDE".into(), format!("mode=\"peer\";connect/endpoints=[\"{listen}\"]")),
+        ("ZENOH_CONFIG_OVERRIDE".into(), format!("mode=\"peer\";connect/endpoints=[{}]", serde_json::json!(listen))),
         ("HILBENCH_ROS2_ENDPOINT".into(), listen.into()),
     ]
 }
@@ -57,7 +57,8 @@ impl NodeProcess {
     fn start(cmd: &str, env: &[(String, String)]) -> anyhow::Result<NodeProcess> {
         use std::os::unix::process::CommandExt;
         let mut c = std::process::Command::new("sh");
-        c.arg("-c").arg(cmd).envs(env.iter().cloned()).stdin(std::process::Stdio::null()).process_group(0);
+        c.arg("-c").arg(cmd).envs(env.iter().cloned()).env_remove(NODE_CMD_ENV);
+        c.stdin(std::process::Stdio::null()).process_group(0);
         hil_common::lifecycle::end_with_parent(&mut c);
         let child = c.spawn().map_err(|e| anyhow::anyhow!("starting the ROS 2 node `{cmd}`: {e}"))?;
         Ok(NodeProcess(child))
@@ -71,15 +72,15 @@ impl NodeProcess {
 
 impl Drop for NodeProcess {
     fn drop(&mut self) {
-        if self.exited().is_some() {
-            return;
-        }
+        // the whole group, even if its shell has exited: what it started may still run
         let group = -(self.0.id() as i32);
-        // SAFETY: kill(2) on the node's own process group.
+        // SAFETY: kill(2) on the node's own process group (signal 0: is any of it left?).
+        let alive = || unsafe { libc::kill(group, 0) } == 0;
         unsafe { libc::kill(group, libc::SIGTERM) };
         let until = Instant::now() + NODE_STOP_GRACE;
         while Instant::now() < until {
-            if self.exited().is_some() {
+            let _ = self.exited();
+            if !alive() {
                 return;
             }
             std::thread::sleep(std::time::Duration::from_millis(20));
@@ -89,12 +90,19 @@ impl Drop for NodeProcess {
     }
 }
 
-/// A message from the ROS 2 side, as it came.
+/// A message from the ROS 2 side, as it came (its payload empty if it was over
+/// [`ros2::MAX_MESSAGE_BYTES`]: not copied).
 struct Incoming {
     stamped: bool,
     key: String,
     payload: Vec<u8>,
+    /// Its length on the wire.
+    len: usize,
 }
+
+/// Messages held between two samples; past it a sender's messages are dropped and
+/// counted (a node that publishes faster than the bench ticks cannot grow the bridge).
+const INCOMING_QUEUE: usize = 256;
 
 /// The ROS 2 side of the bridge.
 pub struct Ros2Link {
@@ -103,7 +111,9 @@ pub struct Ros2Link {
     clock: zenoh::pubsub::Publisher<'static>,
     /// (in a mutex: a step is Sync; only the bridge's worker takes from it)
     rx: std::sync::Mutex<mpsc::Receiver<Incoming>>,
-    /// The node the bridge started, if it did (dropped last: after the session).
+    /// Messages dropped because the queue was full.
+    overflow: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    /// The node the bridge started, if it did (ended when the link is dropped).
     _node: Option<NodeProcess>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     _tokens: Vec<zenoh::liveliness::LivelinessToken>,
@@ -138,6 +148,8 @@ impl Ros2Link {
             ("mode", "\"router\"".to_owned()),
             ("scouting/multicast/enabled", "false".to_owned()),
             ("listen/endpoints", serde_json::to_string(&[listen])?),
+            // nothing the bench exchanges with ROS 2 is near 1 MiB (Zenoh's default: 1 GiB)
+            ("transport/link/rx/max_message_size", "1048576".to_owned()),
         ] {
             c.insert_json5(k, &v).map_err(|e| anyhow::anyhow!("the ROS 2 session's {k}: {e}"))?;
         }
@@ -168,40 +180,49 @@ impl Ros2Link {
         let publisher = |topic: &str, ty: &MessageType| {
             session
                 .declare_publisher(ros2::topic_key(domain, topic, ty))
-                .congestion_control(zenoh::qos::CongestionControl::Block)
+                // as rmw_zenoh's keep-last publishers: a subscriber that stops reading
+                // cannot stall the bench's loop
+                .congestion_control(zenoh::qos::CongestionControl::Drop)
                 .express(true)
                 .wait()
                 .map_err(|e| anyhow::anyhow!("{topic}: {e}"))
         };
         let (states, clock) =
             (publisher(ros2::JOINT_STATES_TOPIC, &JOINT_STATE)?, publisher(ros2::CLOCK_TOPIC, &CLOCK)?);
-        let (tx, rx) = mpsc::channel();
+        let (tx, rx) = mpsc::sync_channel(INCOMING_QUEUE);
+        let overflow = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
         let mut subscribers = Vec::new();
         for (stamped, topic, ty) in [
             (true, ros2::JOINT_COMMANDS_TOPIC, &JOINT_STATE),
             (false, ros2::EFFORT_COMMANDS_TOPIC, &FLOAT64_MULTI_ARRAY),
         ] {
-            let tx = tx.clone();
+            let (tx, overflow) = (tx.clone(), overflow.clone());
             let sub = session
                 .declare_subscriber(ros2::topic_key_any_hash(domain, topic, ty))
                 .callback(move |sample| {
-                    let _ = tx.send(Incoming {
-                        stamped,
-                        key: sample.key_expr().to_string(),
-                        payload: sample.payload().to_bytes().into_owned(),
-                    });
+                    let len = sample.payload().len();
+                    let payload = if len <= ros2::MAX_MESSAGE_BYTES {
+                        sample.payload().to_bytes().into_owned()
+                    } else {
+                        Vec::new()
+                    };
+                    let m = Incoming { stamped, key: sample.key_expr().to_string(), payload, len };
+                    if tx.try_send(m).is_err() {
+                        overflow.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    }
                 })
                 .wait()
                 .map_err(|e| anyhow::anyhow!("{topic}: {e}"))?;
             subscribers.push(sub);
         }
         let mut node = node_cmd.map(|cmd| NodeProcess::start(cmd, &node_env(listen, domain))).transpose()?;
-        wait_for_controller(&session, domain, listen, wait, node.as_mut())?;
+        wait_for_controller(&session, &states, domain, listen, wait, node.as_mut())?;
         Ok(Ros2Link {
             session,
             states,
             clock,
             rx: std::sync::Mutex::new(rx),
+            overflow,
             _node: node,
             _subscribers: subscribers,
             _tokens: tokens,
@@ -213,6 +234,18 @@ impl Ros2Link {
             newest: None,
             commands: 0,
         })
+    }
+
+    /// The messages that came in before this sample (answers to older ones, or sent on a
+    /// timer of the node's own): none may answer the sample about to be published.
+    pub fn drain(&mut self) -> u64 {
+        let rx = self.rx.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        rx.try_iter().count() as u64
+    }
+
+    /// Messages dropped at a full queue since the last call.
+    pub fn overflowed(&self) -> u64 {
+        self.overflow.swap(0, std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Publishes t_k on /clock, then the sample on /joint_states.
@@ -253,6 +286,9 @@ impl Ros2Link {
     fn answer(&mut self, tick: u32, m: &Incoming) -> Answer {
         let (ty, what) =
             if m.stamped { (&JOINT_STATE, "JointState") } else { (&FLOAT64_MULTI_ARRAY, "Float64MultiArray") };
+        if m.len > ros2::MAX_MESSAGE_BYTES {
+            return Answer::Rejected("cdr", format!("{what} of {} bytes: over {}", m.len, ros2::MAX_MESSAGE_BYTES));
+        }
         let hash = m.key.rsplit('/').next().unwrap_or_default();
         if hash != ty.hash {
             return Answer::Rejected("type hash", format!("{what} of type hash {hash} (ROS 2 Jazzy's is {})", ty.hash));
@@ -304,10 +340,13 @@ impl Ros2Link {
 }
 
 /// Waits until the ROS 2 graph of `domain` (other sessions than ours) has a subscription
-/// of /joint_states and a publisher of /joint_commands or /effort_controller/commands;
-/// a signal ends the wait (and the process), as any role's.
+/// of /joint_states and a publisher of /joint_commands or /effort_controller/commands
+/// (their liveliness tokens), or, from a node that declares no tokens, until Zenoh
+/// matches a subscriber to the samples' publisher; a signal ends the wait (and the
+/// process), as any role's.
 fn wait_for_controller(
     session: &zenoh::Session,
+    samples: &zenoh::pubsub::Publisher<'static>,
     domain: u32,
     listen: &str,
     wait: std::time::Duration,
@@ -321,7 +360,9 @@ fn wait_for_controller(
         (mangled(ros2::JOINT_STATES_TOPIC), mangled(ros2::JOINT_COMMANDS_TOPIC), mangled(ros2::EFFORT_COMMANDS_TOPIC));
     let mut told = false;
     loop {
-        let (mut subscribed, mut publishing) = (false, false);
+        // the subscription and the publisher of one node (zid and node id), of the
+        // bench's types and hashes
+        let (mut subscribers, mut publishers) = (Vec::new(), Vec::new());
         let replies = session
             .liveliness()
             .get(format!("@ros2_lv/{domain}/**"))
@@ -332,14 +373,36 @@ fn wait_for_controller(
             let Ok(sample) = reply.result() else { continue };
             let parts: Vec<&str> = sample.key_expr().as_str().split('/').collect();
             // @ros2_lv/domain/zid/node/entity/kind/enclave/namespace/node name/topic/...
-            let (Some(zid), Some(kind), Some(topic)) = (parts.get(2), parts.get(5), parts.get(9)) else { continue };
+            let (Some(zid), Some(nid), Some(kind), Some(topic), Some(ty), Some(hash)) =
+                (parts.get(2), parts.get(3), parts.get(5), parts.get(9), parts.get(10), parts.get(11))
+            else {
+                continue;
+            };
             if *zid == ours {
                 continue;
             }
-            subscribed |= *kind == "MS" && *topic == states;
-            publishing |= *kind == "MP" && (*topic == commands || *topic == efforts);
+            let is = |t: &MessageType| *ty == t.dds && *hash == t.hash;
+            let node = (zid.to_string(), nid.to_string());
+            if *kind == "MS" && *topic == states && is(&JOINT_STATE) {
+                subscribers.push(node);
+            } else if *kind == "MP"
+                && ((*topic == commands && is(&JOINT_STATE)) || (*topic == efforts && is(&FLOAT64_MULTI_ARRAY)))
+            {
+                publishers.push(node);
+            }
         }
-        if subscribed && publishing {
+        let subscribed = !subscribers.is_empty();
+        let publishing = !publishers.is_empty();
+        if subscribers.iter().any(|n| publishers.contains(n)) {
+            return Ok(());
+        }
+        // a subscriber of the samples without the graph's tokens: a node of the bare wire
+        let matched = samples.matching_status().wait().is_ok_and(|m| m.matching());
+        if matched && !subscribed {
+            hil_common::report!(
+                "hilbench bridge: a subscriber of {} without ROS 2 graph tokens: taken as the controller",
+                ros2::JOINT_STATES_TOPIC
+            );
             return Ok(());
         }
         if let Some(st) = node.as_mut().and_then(|n| n.exited()) {

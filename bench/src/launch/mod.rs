@@ -59,11 +59,7 @@ pub const LOCKSTEP_TICK_ALLOWANCE: Duration = Duration::from_millis(2);
 /// [`LOCKSTEP_TICK_ALLOWANCE`] a tick more. Roles still running then are killed, and
 /// the launcher says which deadline it was.
 pub fn run_deadline(l: &Launch) -> Duration {
-    let presence = if l.controller == ControllerSource::External {
-        EXTERNAL_CONTROLLER_WAIT
-    } else {
-        hil_plant::process::PRESENCE_TIMEOUT
-    };
+    let presence = l.presence_wait();
     let trial = Duration::from_secs_f64(l.scenario.duration_s * 3.0)
         + match l.scenario.clock {
             hil_common::scenario::ClockMode::Lockstep => LOCKSTEP_TICK_ALLOWANCE * l.scenario.ticks(),
@@ -136,6 +132,17 @@ impl Default for PriorityArgs {
 pub const MONITOR_NICE: i32 = 0;
 
 impl Launch {
+    /// How long the plant waits for the other roles: 120 s for an external controller;
+    /// with a ROS 2 node, the bridge's wait for the node (up to 120 s) and then 30 s; else
+    /// 30 s.
+    pub fn presence_wait(&self) -> Duration {
+        match (&self.controller, self.ros2) {
+            (ControllerSource::External, _) => EXTERNAL_CONTROLLER_WAIT,
+            (_, true) => EXTERNAL_CONTROLLER_WAIT + hil_plant::process::PRESENCE_TIMEOUT,
+            _ => hil_plant::process::PRESENCE_TIMEOUT,
+        }
+    }
+
     /// A launch of `scenario` as bench `bench_id` into `out` with the bench's own
     /// controller, the standard profile, no dashboard and no Foxglove; the rest is set
     /// field by field.
@@ -303,11 +310,7 @@ fn role_args(l: &Launch, top: &Topology, i: usize, scenario_path: &std::path::Pa
         "plant" => PlantArgs {
             role,
             wait_start: false,
-            presence_timeout_s: if l.controller == ControllerSource::External {
-                EXTERNAL_CONTROLLER_WAIT.as_secs()
-            } else {
-                hil_plant::process::PRESENCE_TIMEOUT.as_secs()
-            },
+            presence_timeout_s: l.presence_wait().as_secs(),
             fifo_priority: l.priority.fifo_priority,
         }
         .to_args(),

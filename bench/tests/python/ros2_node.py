@@ -23,7 +23,7 @@ Jazzy), as a ROS 2 node would see the bench:
 The type hashes are computed by rosbags, not copied from the bench. Faulty nodes for the
 tests (ROS2_NODE_FAULT): `names` (other joint names), `nan` (NaN efforts), `lie` (a CDR
 sequence length past the message), `stamp` (the stamp of a tick never sent), `hash` (a
-type hash of another distribution). Prints `ready` once declared, then one line at the
+type hash of another distribution), `twice` (each answer sent twice). Prints `ready` once declared, then one line at the
 end: the samples it answered.
 """
 
@@ -138,6 +138,8 @@ def main():
                 # the name sequence's count (after sec, nanosec and frame_id "") says 2^30
                 payload[20:24] = struct.pack("<I", 1 << 30)
         publish(payload)
+        if fault == "twice":
+            publish(payload)
         answered[0] += 1
 
     sub = session.declare_subscriber(data_key(domain, "/joint_states", JOINT_STATE), on_sample)
