@@ -286,15 +286,7 @@ fn ros2_controller(args: &RunArgs) -> anyhow::Result<Ros2Controller> {
     if !listen.chars().all(|c| c.is_ascii_alphanumeric() || "._:/[]-".contains(c)) {
         return Err(bad_input(format!("--ros2-listen {listen}: characters other than an endpoint's")));
     }
-    let domain = match args.ros2_domain {
-        Some(d) => d,
-        None => match std::env::var("ROS_DOMAIN_ID") {
-            Ok(v) if !v.trim().is_empty() => {
-                v.trim().parse().map_err(|_| bad_input(format!("ROS_DOMAIN_ID={v:?}: not a domain id (0, 1, ...)")))?
-            }
-            _ => 0,
-        },
-    };
+    let domain = crate::bridge::ros2_domain(args.ros2_domain)?;
     let mut bridge = format!(
         "hilbench bridge --bench-id \"$HILBENCH_BENCH_ID\" --scenario \"$HILBENCH_SCENARIO\" --connect \"$HILBENCH_CONNECT\" --ros2 --ros2-listen '{listen}' --ros2-domain {domain}"
     );

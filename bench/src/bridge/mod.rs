@@ -183,9 +183,9 @@ fn raw_serial(path: &std::path::Path, baud: u32) -> anyhow::Result<std::fs::File
     Ok(file)
 }
 
-/// ROS 2's domain: the flag, else `ROS_DOMAIN_ID`, else 0.
-fn ros2_domain(flag: Option<u32>) -> anyhow::Result<u32> {
-    /// rmw_zenoh's key expressions take any u32; DDS's limit (232) does not apply.
+/// ROS 2's domain: the flag, else `ROS_DOMAIN_ID`, else 0 (any u32: rmw_zenoh's keys
+/// carry it as a number; DDS's limit of 232 does not apply).
+pub fn ros2_domain(flag: Option<u32>) -> anyhow::Result<u32> {
     const VAR: &str = "ROS_DOMAIN_ID";
     if let Some(d) = flag {
         return Ok(d);
