@@ -21,7 +21,9 @@ use std::io::{Read, Write};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+mod answer;
 pub mod ros2;
+pub use answer::Answer;
 
 #[derive(Debug, clap::Args)]
 pub struct BridgeArgs {
@@ -83,18 +85,6 @@ pub struct BridgeReport {
     /// sample. The first of each kind is on stderr.
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub rejected: std::collections::BTreeMap<&'static str, u64>,
-}
-
-/// What came back for a sample.
-pub enum Answer {
-    Command(Command),
-    Trace(ControllerTrace),
-    /// An answer to an older sample.
-    Late,
-    /// A frame that is neither a command nor a trace.
-    Malformed,
-    /// A ROS 2 message refused: its kind, and why.
-    Rejected(&'static str, String),
 }
 
 /// COBS (consistent overhead byte stuffing): `data` without zero bytes, then the 0

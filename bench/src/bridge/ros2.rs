@@ -15,7 +15,7 @@
 //!   `/effort_controller/commands` (`std_msgs/msg/Float64MultiArray`, no stamp: it
 //!   answers the newest sample).
 
-use super::Answer;
+use super::answer::Answer;
 use hil_common::joints::Joints;
 use hil_common::ros2::{
     self, CLOCK, EndpointKind, FLOAT64_MULTI_ARRAY, GraphNode, JOINT_STATE, JointState, MessageType, Stamp,
