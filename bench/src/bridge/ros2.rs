@@ -106,7 +106,8 @@ const INCOMING_QUEUE: usize = 256;
 
 /// The ROS 2 side of the bridge.
 pub struct Ros2Link {
-    session: zenoh::Session,
+    /// The session ROS 2 nodes join (held open for the publishers and subscribers).
+    _session: zenoh::Session,
     states: zenoh::pubsub::Publisher<'static>,
     clock: zenoh::pubsub::Publisher<'static>,
     /// (in a mutex: a step is Sync; only the bridge's worker takes from it)
@@ -119,7 +120,8 @@ pub struct Ros2Link {
     _tokens: Vec<zenoh::liveliness::LivelinessToken>,
     names: Vec<String>,
     counts_per_rev: Option<Joints<i64>>,
-    tick_ns: u64,
+    /// The bench's ticks: t_k of a sample, the tick of a stamp.
+    grid: hil_common::time::TickGrid,
     gids: ([u8; 16], [u8; 16]),
     sequence: i64,
     /// The newest tick published (a stamp past it answers no sample).
@@ -218,7 +220,7 @@ impl Ros2Link {
         let mut node = node_cmd.map(|cmd| NodeProcess::start(cmd, &node_env(listen, domain))).transpose()?;
         wait_for_controller(&session, &states, domain, listen, wait, node.as_mut())?;
         Ok(Ros2Link {
-            session,
+            _session: session,
             states,
             clock,
             rx: std::sync::Mutex::new(rx),
@@ -228,7 +230,7 @@ impl Ros2Link {
             _tokens: tokens,
             names: s.arm.joint_names(),
             counts_per_rev: s.sensor.quantized(),
-            tick_ns: s.timing.tick_ns,
+            grid: s.timing.grid(),
             gids,
             sequence: 0,
             newest: None,
@@ -253,7 +255,7 @@ impl Ros2Link {
         let n = self.names.len();
         let position = hil_controller::control::position_rad(self.counts_per_rev, n, sample)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
-        let t_ns = u64::from(sample.tick) * self.tick_ns;
+        let t_ns = self.grid.t_ns(sample.tick);
         let stamp = Stamp::from_ns(t_ns).ok_or_else(|| anyhow::anyhow!("t = {t_ns} ns: past a ROS 2 stamp"))?;
         let msg = JointState {
             stamp,
@@ -304,9 +306,9 @@ impl Ros2Link {
                     format!("{what} stamped {}.{:09} s: not a time", msg.stamp.sec, msg.stamp.nanosec),
                 );
             };
-            let k = t_ns / self.tick_ns;
+            let k = t_ns / self.grid.period_ns;
             let sent = self.newest.map_or(false, |newest| u64::from(newest) >= k);
-            if t_ns % self.tick_ns != 0 || !sent {
+            if t_ns % self.grid.period_ns != 0 || !sent {
                 return Answer::Rejected("stamp", format!("{what} stamped {t_ns} ns: the stamp of no sample sent"));
             }
             match ros2::efforts_by_name(&msg, &self.names) {
@@ -330,12 +332,6 @@ impl Ros2Link {
         // a sound message goes on even with non-finite or too few efforts: the plant never
         // applies it, and ends the trial naming the controller's fault
         Answer::Command(Command { seq: self.commands, tick, tau_nm: tau })
-    }
-
-    /// The id of the session ROS 2 nodes join.
-    #[allow(dead_code)]
-    pub fn zid(&self) -> String {
-        self.session.zid().to_string()
     }
 }
 
