@@ -171,14 +171,17 @@ pub struct RunArgs {
     /// controller role is the bench's ROS 2 bridge, and --controller-cmd is the ROS 2
     /// node's command, started with ROS_DOMAIN_ID, RMW_IMPLEMENTATION=rmw_zenoh_cpp and
     /// ZENOH_CONFIG_OVERRIDE pointing at the --ros2-listen address; without it the node
-    /// is started elsewhere within 120 s (the settings it needs are printed).
-    #[arg(long, conflicts_with_all = ["secure", "external_controller"])]
+    /// is started elsewhere within 120 s: the settings it needs are printed as KEY=VALUE
+    /// lines, as --external-controller does for the bench's protocol. A scenario with a
+    /// `[ros2]` section runs so without it.
+    #[arg(long, conflicts_with = "secure")]
     pub ros2: bool,
-    /// Where ROS 2 nodes connect (a Zenoh router the bridge runs; rmw_zenoh's default).
-    #[arg(long, value_name = "ENDPOINT", default_value = crate::bridge::ros2::DEFAULT_LISTEN, requires = "ros2")]
-    pub ros2_listen: String,
-    /// The ROS 2 domain (default: ROS_DOMAIN_ID, else 0).
-    #[arg(long, value_name = "N", requires = "ros2")]
+    /// Where ROS 2 nodes connect: a Zenoh router the bridge runs (default: the
+    /// scenario's `[ros2]` listen, else tcp/127.0.0.1:7447, rmw_zenoh's router address).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub ros2_listen: Option<String>,
+    /// The ROS 2 domain (default: the scenario's `[ros2]` domain, else ROS_DOMAIN_ID, else 0).
+    #[arg(long, value_name = "N")]
     pub ros2_domain: Option<u32>,
     /// Serve the run live to Foxglove (WebSocket, default 127.0.0.1:8765); open it in
     /// Foxglove with the layout assets/foxglove/hilbench.json.
@@ -279,17 +282,19 @@ struct Ros2Controller {
     env: Vec<(String, String)>,
 }
 
-fn ros2_controller(args: &RunArgs) -> anyhow::Result<Ros2Controller> {
-    let listen = &args.ros2_listen;
-    hil_common::session::check_endpoint("--ros2-listen", listen).map_err(|e| bad_input(e.to_string()))?;
-    // the endpoint goes into a shell command line: nothing but an endpoint's characters
-    if !listen.chars().all(|c| c.is_ascii_alphanumeric() || "._:/[]-".contains(c)) {
-        return Err(bad_input(format!("--ros2-listen {listen}: characters other than an endpoint's")));
+/// `run` of a ROS 2 node (`--ros2`, or a scenario's `[ros2]`): the section, with the flags
+/// over it and the domain resolved, goes into the run's scenario (every role reads the
+/// same), and the controller role is the bridge, which reads it there.
+fn ros2_controller(args: &RunArgs, s: &mut hil_common::scenario::Scenario) -> anyhow::Result<Ros2Controller> {
+    if args.secure {
+        return Err(bad_input("--secure with a ROS 2 controller: ROS 2 nodes join an unauthenticated router"));
     }
-    let domain = crate::bridge::ros2_domain(args.ros2_domain)?;
-    let mut bridge = format!(
-        "hilbench bridge --bench-id \"$HILBENCH_BENCH_ID\" --scenario \"$HILBENCH_SCENARIO\" --connect \"$HILBENCH_CONNECT\" --ros2 --ros2-listen '{listen}' --ros2-domain {domain}"
-    );
+    let (cfg, domain) = crate::bridge::ros2_settings(s, args.ros2_listen.as_deref(), args.ros2_domain)?;
+    let listen = cfg.listen.clone();
+    hil_common::session::check_endpoint("ros2.listen", &listen).map_err(|e| bad_input(e.to_string()))?;
+    s.ros2 = Some(cfg);
+    s.validate()?;
+    let mut bridge = "hilbench bridge --bench-id \"$HILBENCH_BENCH_ID\" --scenario \"$HILBENCH_SCENARIO\" --connect \"$HILBENCH_CONNECT\" --ros2".to_owned();
     let mut env = Vec::new();
     match &args.controller_cmd {
         Some(cmd) => env.push((crate::bridge::ros2::NODE_CMD_ENV.to_owned(), cmd.clone())),
@@ -299,7 +304,7 @@ fn ros2_controller(args: &RunArgs) -> anyhow::Result<Ros2Controller> {
                 "hilbench run: waiting up to {} s for a ROS 2 controller; start it with:",
                 crate::launch::EXTERNAL_CONTROLLER_WAIT.as_secs()
             );
-            for (k, v) in crate::bridge::ros2::node_env(listen, domain) {
+            for (k, v) in crate::bridge::ros2::node_env(&listen, domain) {
                 report!("{k}={v}");
             }
         }
@@ -333,7 +338,11 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
-    let ros2 = args.ros2.then(|| ros2_controller(args)).transpose()?;
+    let is_ros2 = args.ros2 || s.ros2.is_some();
+    if !is_ros2 && (args.ros2_listen.is_some() || args.ros2_domain.is_some()) {
+        return Err(bad_input("--ros2-listen and --ros2-domain need --ros2 (or a scenario with a [ros2] section)"));
+    }
+    let ros2 = is_ros2.then(|| ros2_controller(args, &mut s)).transpose()?;
     let launch = crate::launch::Launch {
         scenario: s,
         bench_id,
@@ -352,7 +361,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             (None, false) => crate::launch::ControllerSource::Bench,
         },
         foxglove: args.foxglove.clone(),
-        ros2: args.ros2,
+        ros2: is_ros2,
         priority: args.priority,
     };
     let json = args.json || args.tui;

@@ -25,7 +25,7 @@ struct InProcess {
 }
 
 impl Port for InProcess {
-    fn hand(&mut self, sample: &Sample) -> anyhow::Result<()> {
+    fn hand(&mut self, sample: &Sample, _effort: Option<hil_common::joints::Joints<f64>>) -> anyhow::Result<()> {
         // a stale sample gets no answer (the schedule knows it from the network)
         if let Ok(out) = self.ctl.step(sample) {
             if let Some(trace) = &out.trace {

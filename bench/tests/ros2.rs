@@ -138,12 +138,19 @@ fn a_duplicate_answer_never_answers_the_next_sample() {
 /// `run --ros2 --controller-cmd NODE`: the bench starts the bridge as its controller and
 /// the bridge the node (with ROS_DOMAIN_ID, RMW_IMPLEMENTATION and ZENOH_CONFIG_OVERRIDE
 /// pointing at --ros2-listen), and ends it with the run: no process left behind; run.mcap
-/// holds the run as ROS 2 JointStates that ROS 2's tools read.
+/// holds the run as ROS 2 JointStates that ROS 2's tools read; each live JointState's
+/// effort is the torque in force at its stamp (the recording's, from the plant's status).
 #[test]
 fn run_ros2_starts_and_ends_the_node() {
     let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let bench = sim(&["--controller", "pd-plus", "--duration", "2"]);
-    let node = format!("{} {} --float64", python_str(), repo().join("bench/tests/python/ros2_node.py").display());
+    let efforts = run_dir("ros2-run-efforts").join("efforts.txt");
+    let node = format!(
+        "{} {} --float64 --efforts {}",
+        python_str(),
+        repo().join("bench/tests/python/ros2_node.py").display(),
+        efforts.display()
+    );
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let args = [
         "--controller",
@@ -169,6 +176,8 @@ fn run_ros2_starts_and_ends_the_node() {
     let check = Command::new(python())
         .arg(repo().join("bench/tests/python/ros2_mcap_check.py"))
         .arg(r.dir.join("run.mcap"))
+        .arg("/joint_states")
+        .arg(&efforts)
         .output()
         .unwrap();
     assert!(check.status.success(), "{}", String::from_utf8_lossy(&check.stderr));
@@ -179,6 +188,11 @@ fn run_ros2_starts_and_ends_the_node() {
     assert_eq!((m["first_ns"].as_u64(), m["last_ns"].as_u64()), (Some(0), Some(2_000_000_000)), "{m}");
     assert_eq!(m["names"], serde_json::json!(["joint1", "joint2"]), "{m}");
     assert_eq!(m["log_time_matches"], true, "{m}");
+    // the node saw every sample's effort, the torque the plant applied at its stamp
+    assert_eq!(m["efforts_checked"], 801, "{m}");
+    assert_eq!(m["efforts_equal"], true, "live efforts against the recording's: {m}");
+    // (zero at t_0 and t_1: the first command acts from t_1 on, the next tick)
+    assert_eq!(m["efforts_nonzero"], 799, "efforts are the torques, not zeros: {m}");
     // and the run reruns exactly from its folder (the node's recorded commands)
     assert_reruns_exactly(&r.dir, &live);
     std::thread::sleep(Duration::from_millis(300));
@@ -242,4 +256,59 @@ fn no_ros2_controller_is_named() {
         .unwrap();
     assert_eq!(bad.status.code(), Some(2), "{}", String::from_utf8_lossy(&bad.stderr));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--ros2-listen"));
+}
+
+/// A scenario's `[ros2]` section makes `run` a ROS 2 run without `--ros2`: its domain and
+/// its topics are the ones the bench speaks (a node on the default topics would never
+/// join), the recording's JointStates on its topic; bad values are refused before any
+/// process starts, naming the field.
+#[test]
+fn a_ros2_section_names_the_topics_and_the_domain() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let bench = sim(&["--controller", "pd-plus", "--duration", "2"]);
+    let dir = run_dir("ros2-section");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "duration_s = 2.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n[ros2]\ndomain = 17\nlisten = \"{endpoint}\"\n\
+             joint_states_topic = \"/arm/joint_states\"\neffort_commands_topic = \"/arm/effort_controller/commands\"\n"
+        ),
+    )
+    .unwrap();
+    let node = format!(
+        "{} {} --float64 --states-topic /arm/joint_states --commands-topic /arm/effort_controller/commands",
+        python_str(),
+        repo().join("bench/tests/python/ros2_node.py").display()
+    );
+    let r = run("ros2-section-run", &["--scenario", scenario.to_str().unwrap(), "--controller-cmd", &node], TIMEOUT);
+    let live = r.expect_summary();
+    assert_eq!(live["outcome"], "complete", "{}", r.stderr);
+    let (a, b) = (live["l2_true_rad_s"].as_f64().unwrap(), bench["l2_true_rad_s"].as_f64().unwrap());
+    assert!((a - b).abs() <= 1e-9 * b, "the ROS 2 node's L2 {a} against the bench's {b}");
+    let written = std::fs::read_to_string(r.dir.join("scenario.toml")).unwrap();
+    assert!(written.contains("domain = 17") && written.contains("/arm/joint_states"), "{written}");
+    let check = Command::new(python())
+        .arg(repo().join("bench/tests/python/ros2_mcap_check.py"))
+        .arg(r.dir.join("run.mcap"))
+        .arg("/arm/joint_states")
+        .output()
+        .unwrap();
+    let m: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
+    assert!(m["count"].as_u64().unwrap() >= 800, "the recording on the section's topic: {m}");
+    for (line, field) in [
+        ("joint_states_topic = \"joint_states\"", "ros2.joint_states_topic"),
+        ("clock_topic = \"/a//b\"", "ros2.clock_topic"),
+        ("joint_commands_topic = \"/joint_states\"", "ros2.joint_commands_topic"),
+        ("distro = \"humble\"", "ros2.distro"),
+        ("topic = \"/x\"", "topic"),
+    ] {
+        let bad = dir.join("bad.toml");
+        std::fs::write(&bad, format!("duration_s = 1.0\n[ros2]\n{line}\n")).unwrap();
+        let out = Command::new(HILBENCH).args(["run", "--scenario"]).arg(&bad).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{line}: {err}");
+        assert!(err.contains(field), "{line}: the error names {field}: {err}");
+    }
 }

@@ -64,6 +64,11 @@ impl BenchKeys {
         self.key("command")
     }
 
+    /// [`crate::wire::Effort`], plant -> the ROS 2 link, one per sample (a `[ros2]` trial).
+    pub fn effort(&self) -> String {
+        self.key("effort")
+    }
+
     /// [`crate::wire::PlantStatus`], plant -> monitor, one per tick.
     pub fn status(&self) -> String {
         self.key("status")

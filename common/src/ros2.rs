@@ -44,6 +44,110 @@ pub const JOINT_COMMANDS_TOPIC: &str = "/joint_commands";
 pub const EFFORT_COMMANDS_TOPIC: &str = "/effort_controller/commands";
 pub const CLOCK_TOPIC: &str = "/clock";
 
+/// Where ROS 2 nodes connect by default: rmw_zenoh's router address.
+pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
+
+/// The ROS 2 distribution whose type hashes the bench speaks.
+pub const DISTRO: &str = "jazzy";
+
+/// `[ros2]` of a scenario: the trial's controller is a ROS 2 node over rmw_zenoh's wire
+/// (docs/ros2.md). Every field has a default; `run --ros2` writes the section into the
+/// run's scenario, `--ros2-listen` and `--ros2-domain` over it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Ros2Section {
+    /// The ROS 2 domain (absent: `ROS_DOMAIN_ID`, else 0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub domain: Option<u32>,
+    /// Where ROS 2 nodes connect: a Zenoh router the bench runs.
+    pub listen: String,
+    /// The distribution whose type hashes the bench speaks (only `jazzy`).
+    pub distro: String,
+    /// The samples out, as `sensor_msgs/msg/JointState`.
+    pub joint_states_topic: String,
+    /// Commands in as `sensor_msgs/msg/JointState` efforts, stamped with the sample's stamp.
+    pub joint_commands_topic: String,
+    /// Commands in as `std_msgs/msg/Float64MultiArray` (no stamp: the newest sample).
+    pub effort_commands_topic: String,
+    /// t_k out as `rosgraph_msgs/msg/Clock`.
+    pub clock_topic: String,
+}
+
+impl Default for Ros2Section {
+    fn default() -> Self {
+        Ros2Section {
+            domain: None,
+            listen: DEFAULT_LISTEN.into(),
+            distro: DISTRO.into(),
+            joint_states_topic: JOINT_STATES_TOPIC.into(),
+            joint_commands_topic: JOINT_COMMANDS_TOPIC.into(),
+            effort_commands_topic: EFFORT_COMMANDS_TOPIC.into(),
+            clock_topic: CLOCK_TOPIC.into(),
+        }
+    }
+}
+
+impl Ros2Section {
+    /// The four topics with their fields' names.
+    pub fn topics(&self) -> [(&'static str, &str); 4] {
+        [
+            ("ros2.joint_states_topic", &self.joint_states_topic),
+            ("ros2.joint_commands_topic", &self.joint_commands_topic),
+            ("ros2.effort_commands_topic", &self.effort_commands_topic),
+            ("ros2.clock_topic", &self.clock_topic),
+        ]
+    }
+
+    /// Checks the section: (field, what is wrong) of the first bad value.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        if self.distro != DISTRO {
+            return Err((
+                "ros2.distro".into(),
+                format!("{:?}: the bench speaks ROS 2 {DISTRO}'s type hashes only", self.distro),
+            ));
+        }
+        let topics = self.topics();
+        for (i, (field, topic)) in topics.iter().enumerate() {
+            check_topic(topic).map_err(|why| (field.to_string(), format!("{topic:?}: {why}")))?;
+            if let Some((other, _)) = topics[..i].iter().find(|(_, t)| t == topic) {
+                return Err((field.to_string(), format!("{topic:?} is {other} already: each topic once")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A fully qualified ROS 2 topic name (design article "Topic and Service name mapping"):
+/// `/` then tokens of letters, digits and `_`, none starting with a digit, one `/`
+/// between them, none at the end; no `~` or `{}` substitution (the bench's node has
+/// no namespace to expand them in).
+pub fn check_topic(topic: &str) -> Result<(), &'static str> {
+    let Some(rest) = topic.strip_prefix('/') else {
+        return Err("a topic starts with / (fully qualified)");
+    };
+    if rest.is_empty() {
+        return Err("no name after /");
+    }
+    if topic.len() > 255 {
+        return Err("longer than 255 characters");
+    }
+    for token in rest.split('/') {
+        if token.is_empty() {
+            return Err("an empty token (// or a / at the end)");
+        }
+        if !token.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err("characters other than letters, digits, _ and /");
+        }
+        if token.starts_with(|c: char| c.is_ascii_digit()) {
+            return Err("a token starts with a digit");
+        }
+        if token.contains("__") {
+            return Err("repeated underscores");
+        }
+    }
+    Ok(())
+}
+
 /// QoS of the bench's endpoints in rmw_zenoh's token form: reliable, volatile, keep last
 /// 10 (the fields equal to rmw_zenoh's defaults left empty).
 pub const QOS_KEEP_LAST_10: &str = "::,10:,:,:,,";
@@ -405,6 +509,24 @@ pub fn efforts_by_name(m: &JointState, joints: &[String]) -> Result<Joints<f64>,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// ROS 2's rules for a fully qualified topic name, each broken once; and a section
+    /// that names one topic twice, or another distribution, is refused by its field.
+    #[test]
+    fn topic_names_follow_ros2s_rules() {
+        for ok in ["/joint_states", "/effort_controller/commands", "/a/b_2/C", "/_x"] {
+            assert_eq!(check_topic(ok), Ok(()), "{ok}");
+        }
+        for bad in ["joint_states", "/", "/a//b", "/a/", "/a b", "/2a", "/a/__b", "/~/x", "/{node}/x", "/a-b"] {
+            assert!(check_topic(bad).is_err(), "{bad}");
+        }
+        assert!(check_topic(&format!("/{}", "a".repeat(300))).is_err());
+        assert_eq!(Ros2Section::default().check(), Ok(()));
+        let twice = Ros2Section { clock_topic: JOINT_STATES_TOPIC.into(), ..Ros2Section::default() };
+        assert_eq!(twice.check().unwrap_err().0, "ros2.clock_topic");
+        let humble = Ros2Section { distro: "humble".into(), ..Ros2Section::default() };
+        assert_eq!(humble.check().unwrap_err().0, "ros2.distro");
+    }
 
     fn panda_like() -> JointState {
         JointState {

@@ -349,6 +349,9 @@ pub struct Scenario {
     pub timing: TimingSection,
     pub initial: InitialSection,
     pub link: LinksSection,
+    /// A ROS 2 node is the controller (docs/ros2.md); absent in every other scenario.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ros2: Option<crate::ros2::Ros2Section>,
 }
 
 impl Default for Scenario {
@@ -404,6 +407,7 @@ impl Scenario {
             timing: TimingSection::default(),
             initial: InitialSection::default(),
             link: LinksSection::default(),
+            ros2: None,
         }
     }
 }
@@ -559,7 +563,11 @@ impl Scenario {
         self.validate_joints()?;
         self.validate_timing()?;
         self.validate_model()?;
-        self.validate_devices()
+        self.validate_devices()?;
+        match &self.ros2 {
+            Some(r) => r.check().map_err(|(field, message)| ScenarioError::invalid(field, message)),
+            None => Ok(()),
+        }
     }
 
     /// The trial's length and the board's timing.

@@ -60,6 +60,16 @@ pub struct Command {
     pub tau_nm: Joints<f64>,
 }
 
+/// The torque in force at sample k's t_k (plant -> the ROS 2 link, only in a trial with
+/// a `[ros2]` section): what the motors applied over the substep that ended at t_k, the
+/// `tau_applied_nm` of the plant's status of tick k; the `effort` of the sample's ROS 2
+/// JointState. Published right before the sample it goes with.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, MaxSize)]
+pub struct Effort {
+    pub tick: u32,
+    pub tau_nm: Joints<f64>,
+}
+
 /// Status flags of [`PlantStatus`].
 pub mod flags {
     /// The command in force arrived after its tick (it was delayed past t_k).
@@ -234,6 +244,9 @@ impl Message for Control {
 }
 impl Message for BoardInput {
     const TAG: u8 = 8;
+}
+impl Message for Effort {
+    const TAG: u8 = 9;
 }
 // tag 7: LiveMetrics, below. The tags of every message type are in this one file, and
 // `tags_are_distinct` holds them to it.
@@ -464,6 +477,13 @@ impl Validate for Command {
             return Err(WireError::OutOfRange("command torque magnitude"));
         }
         Ok(())
+    }
+}
+
+impl Validate for Effort {
+    fn validate(&self) -> Result<(), WireError> {
+        same_joints(&[self.tau_nm.len()], "effort torques")?;
+        finite(&self.tau_nm, "effort torque")
     }
 }
 
@@ -716,6 +736,7 @@ mod tests {
             Control::TAG,
             LiveMetrics::TAG,
             BoardInput::TAG,
+            Effort::TAG,
         ];
         let set: std::collections::HashSet<u8> = tags.into_iter().collect();
         assert_eq!(set.len(), tags.len(), "{tags:?}");

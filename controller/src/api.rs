@@ -19,6 +19,14 @@ use hil_common::wire::{Command, ControllerTrace, Sample};
 /// One step of a controller: sample k in, command k (and its trace) out.
 pub trait Step: Send + Sync + 'static {
     fn step(&mut self, sample: &Sample) -> Result<StepOutput, StepError>;
+
+    /// Once the controller's session is open, before its token tells the plant it is
+    /// there: a step that hears more of the bench than the samples subscribes here (the
+    /// ROS 2 bridge hears the plant's efforts). Nothing by default.
+    #[cfg(feature = "zenoh")]
+    fn join(&mut self, _session: &zenoh::Session, _keys: &hil_common::keys::BenchKeys) -> anyhow::Result<()> {
+        Ok(())
+    }
 }
 
 impl Step for crate::AnyController {

@@ -162,6 +162,7 @@ fn serve_with<S: Step>(mut ctl: S, role: &RoleArgs, handling: Handling) -> anyho
     let (s, keys) = role.load()?;
     let args = ControllerArgs { role: role.clone() };
     let session = args.role.net.open()?;
+    ctl.join(&session, &keys)?;
     let command = loop_publisher(&session, keys.command())?;
     let trace = stream_publisher(&session, keys.trace())?;
     // the plant starts once it sees our token: by then the plant must hear our commands

@@ -52,7 +52,8 @@ pub struct MonitorArgs {
     #[arg(long, value_name = "TEXT")]
     pub controller_command: Option<String>,
     /// Record each status also as a ROS 2 `sensor_msgs/msg/JointState` (CDR, schema
-    /// `ros2msg`) on `/joint_states` in run.mcap, for ROS 2 tools (`run --ros2` sets it).
+    /// `ros2msg`) on `/joint_states` in run.mcap, for ROS 2 tools (as a scenario with a
+    /// `[ros2]` section does).
     #[arg(long)]
     pub ros2_joint_states: bool,
 }
@@ -120,7 +121,7 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
         subscribe(&session, keys.input(), forward(&tx, Record::Input))?,
     ];
     let mut recorder = Recorder::create(&args.out.join(MCAP_FILE), &s)?;
-    if args.ros2_joint_states {
+    if args.ros2_joint_states || s.ros2.is_some() {
         recorder.record_ros2_joint_states(&s)?;
     }
     // the Foxglove layout of this arm beside the recording, for live and recorded viewing

@@ -189,11 +189,13 @@ impl Recorder {
         Ok(r)
     }
 
-    /// Records each status from now on also as a ROS 2 JointState on `/joint_states`:
-    /// stamp t_k, the arm's joint names, the true q and q' and the torque applied.
+    /// Records each status from now on also as a ROS 2 JointState on `/joint_states` (the
+    /// scenario's `[ros2]` topic, if it names another): stamp t_k, the arm's joint names,
+    /// the true q and q' and the torque applied.
     pub fn record_ros2_joint_states(&mut self, s: &Scenario) -> anyhow::Result<()> {
         let schema = self.w.add_schema("sensor_msgs/msg/JointState", "ros2msg", JOINT_STATE_MSG.as_bytes())?;
-        let ch = self.w.add_channel(schema, ROS2_JOINT_STATES, "cdr", &BTreeMap::new())?;
+        let topic = s.ros2.as_ref().map_or(ROS2_JOINT_STATES, |r| r.joint_states_topic.as_str());
+        let ch = self.w.add_channel(schema, topic, "cdr", &BTreeMap::new())?;
         self.ros2 = Some((ch, s.arm.joint_names()));
         self.w.flush()?;
         self.sink.seal()?;

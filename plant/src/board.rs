@@ -128,6 +128,10 @@ impl IntervalReport {
 /// from the arm's.
 pub const RETRY_SPLIT: u32 = 64;
 
+/// Ticks of efforts a board keeps ([`Board::keep_efforts`]): a sample held back longer
+/// than this by the sensor link (10 s at h = 2.5 ms) goes without its effort.
+pub const EFFORT_RING: usize = 4096;
+
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     effective_ns: Nanos,
@@ -163,6 +167,8 @@ pub struct Board {
     /// many were taken in all.
     inputs: Option<Vec<BoardInput>>,
     inputs_taken: u32,
+    /// The torque in force at each recent tick, when kept ([`Board::keep_efforts`]).
+    efforts: Option<Vec<(u32, Joints<f64>)>>,
     pub trips: u64,
     pub stale: u64,
     pub rejected: u64,
@@ -191,6 +197,7 @@ impl Board {
             flags: 0,
             inputs: None,
             inputs_taken: 0,
+            efforts: None,
             trips: 0,
             stale: 0,
             rejected: 0,
@@ -245,6 +252,24 @@ impl Board {
             tick: self.tick,
             counts: self.cfg.encoder.read(&self.x.q_rad),
             exact: self.cfg.exact_in_sample.then_some(ExactState { q_rad: self.x.q_rad, dq_rad_s: self.x.dq_rad_s }),
+        }
+    }
+
+    /// Keeps the torque in force at each tick from now on, for [`Board::effort_at`] (a
+    /// ROS 2 trial's JointState efforts).
+    pub fn keep_efforts(&mut self) {
+        let mut ring = vec![(u32::MAX, Joints::default()); EFFORT_RING];
+        ring[self.tick as usize % EFFORT_RING] = (self.tick, self.tau_applied_nm);
+        self.efforts = Some(ring);
+    }
+
+    /// The torque in force at t_k of a recent tick (the last substep's before it: the
+    /// status's `tau_applied_nm`), if kept and not older than [`EFFORT_RING`] ticks.
+    pub fn effort_at(&self, tick: u32) -> Option<Joints<f64>> {
+        let ring = self.efforts.as_ref()?;
+        match ring[tick as usize % EFFORT_RING] {
+            (t, tau) if t == tick => Some(tau),
+            _ => None,
         }
     }
 
@@ -568,6 +593,9 @@ impl Board {
         }
         self.saturated = saturated;
         self.tick += 1;
+        if let Some(ring) = &mut self.efforts {
+            ring[self.tick as usize % EFFORT_RING] = (self.tick, self.tau_applied_nm);
+        }
         IntervalReport {
             saturated,
             safe: self.safe,

@@ -11,6 +11,7 @@ use crate::board::{Board, BoardConfig};
 use crate::network::{Impairments, SensorQueue};
 use hil_common::canary::Canary;
 use hil_common::exit::EXIT_ABORTED;
+use hil_common::joints::Joints;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::lifecycle::stop_requested;
 use hil_common::report;
@@ -22,7 +23,7 @@ use hil_common::session::{
 use hil_common::time::{Nanos, sleep_until, tighten_timer_slack};
 use hil_common::wire::LinkCounts;
 use hil_common::wire::{
-    Command, Control, EndReason, PlantCounters, RunEvent, Sample, decode, decode_unvalidated, encode,
+    Command, Control, Effort, EndReason, PlantCounters, RunEvent, Sample, decode, decode_unvalidated, encode,
 };
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -97,6 +98,8 @@ impl PlantArgs {
 
 struct Io {
     sample: zenoh::pubsub::Publisher<'static>,
+    /// A ROS 2 trial's efforts, beside the samples (None in every other trial).
+    effort: Option<zenoh::pubsub::Publisher<'static>>,
     status: zenoh::pubsub::Publisher<'static>,
     input: zenoh::pubsub::Publisher<'static>,
     event: zenoh::pubsub::Publisher<'static>,
@@ -133,7 +136,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     let (s, keys) = args.role.load()?;
     let mut net = Impairments::from_scenario(&s)?;
     let session = args.role.net.open()?;
-    let io = Io::declare(&session, &keys)?;
+    let io = Io::declare(&session, &keys, s.ros2.is_some())?;
     let presence_timeout = Duration::from_secs(args.presence_timeout_s);
     // `starting` is held until the trial starts: the others wait for the start while
     // it is there
@@ -165,6 +168,9 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     drop(starting);
     let mut board = Board::new(BoardConfig::from_scenario(&s)?);
     board.record_inputs();
+    if s.ros2.is_some() {
+        board.keep_efforts();
+    }
     let mut c = PlantCounters::default();
     let mut reason = match s.clock {
         ClockMode::Lockstep => lockstep(&s, &mut board, &mut net, &io, &mut c)?,
@@ -195,7 +201,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
 }
 
 impl Io {
-    fn declare(session: &zenoh::Session, keys: &BenchKeys) -> anyhow::Result<Io> {
+    fn declare(session: &zenoh::Session, keys: &BenchKeys, ros2: bool) -> anyhow::Result<Io> {
         let (tx, commands) = mpsc::channel();
         let rejected = Arc::new(AtomicU64::new(0));
         let rej = rejected.clone();
@@ -227,6 +233,7 @@ impl Io {
         })?;
         Ok(Io {
             sample: loop_publisher(session, keys.sample())?,
+            effort: if ros2 { Some(loop_publisher(session, keys.effort())?) } else { None },
             status: stream_publisher(session, keys.status())?,
             input: stream_publisher(session, keys.input())?,
             event: stream_publisher(session, keys.event())?,
@@ -243,7 +250,12 @@ impl Io {
         })
     }
 
-    fn publish_sample(&self, sample: &Sample) -> anyhow::Result<()> {
+    /// The sample on the loop's key; in a ROS 2 trial its effort first, on the same
+    /// session and lane, so that the ROS 2 link has it when the sample comes.
+    fn publish_sample(&self, sample: &Sample, effort: Option<Joints<f64>>) -> anyhow::Result<()> {
+        if let (Some(publisher), Some(tau_nm)) = (&self.effort, effort) {
+            put(publisher, encode(&Effort { tick: sample.tick, tau_nm }))?;
+        }
         let bytes = encode(sample);
         self.sample_bytes.fetch_max(bytes.len() as u64, Ordering::Relaxed);
         put(&self.sample, bytes)?;
@@ -307,8 +319,8 @@ struct ZenohPort<'a> {
 }
 
 impl crate::schedule::Port for ZenohPort<'_> {
-    fn hand(&mut self, sample: &Sample) -> anyhow::Result<()> {
-        self.io.publish_sample(sample)
+    fn hand(&mut self, sample: &Sample, effort: Option<Joints<f64>>) -> anyhow::Result<()> {
+        self.io.publish_sample(sample, effort)
     }
 
     fn answer(&mut self, wait: Duration) -> anyhow::Result<Option<(Command, Instant)>> {
@@ -459,6 +471,7 @@ fn raise_this_thread(priority: i32) -> std::io::Result<()> {
 /// its time comes.
 fn send_due(
     queue: &mut SensorQueue,
+    board: &Board,
     io: &Io,
     c: &mut PlantCounters,
     before_ns: Nanos,
@@ -466,7 +479,7 @@ fn send_due(
 ) -> anyhow::Result<()> {
     while let Some(d) = queue.pop_due(Some(before_ns)) {
         sleep_until(at(d.at_ns));
-        io.publish_sample(&d.sample)?;
+        io.publish_sample(&d.sample, board.effort_at(d.sample.tick))?;
         c.samples_sent += 1;
     }
     Ok(())
@@ -500,7 +513,7 @@ fn realtime_ticks(
         }
         let deadline = at(grid.t_ns(k));
         // samples delayed by the sensor link leave when their time comes
-        send_due(&mut queue, io, c, grid.t_ns(k), &at)?;
+        send_due(&mut queue, board, io, c, grid.t_ns(k), &at)?;
         sleep_until(deadline);
         let mut timing = TickTiming::default();
         if k > 0 {
@@ -518,7 +531,7 @@ fn realtime_ticks(
             sensor_delay_ns[ring(k)] = (k, d);
         }
         while let Some(d) = queue.pop_due(Some(Instant::now().saturating_duration_since(t0).as_nanos() as Nanos + 1)) {
-            io.publish_sample(&d.sample)?;
+            io.publish_sample(&d.sample, board.effort_at(d.sample.tick))?;
             c.samples_sent += 1;
         }
         timing.lateness_ns = Instant::now().saturating_duration_since(deadline).as_nanos() as u64;
@@ -526,7 +539,7 @@ fn realtime_ticks(
             c.deadline_misses += 1;
         }
         let status_ns = grid.t_ns(k) + grid.period_ns / STATUS_PHASE_DIV;
-        send_due(&mut queue, io, c, status_ns, &at)?;
+        send_due(&mut queue, board, io, c, status_ns, &at)?;
         if let Some(wait) = at(status_ns).checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
         }

@@ -15,6 +15,7 @@
 
 use crate::board::Board;
 use crate::network::{Impairments, SensorQueue};
+use hil_common::joints::Joints;
 use hil_common::time::Nanos;
 use hil_common::wire::{Command, EndReason, LinkCounts, PlantCounters, Sample};
 use std::collections::VecDeque;
@@ -25,8 +26,9 @@ pub const ANSWER_POLL: Duration = Duration::from_millis(20);
 
 /// The schedule's way to the controller and to whoever watches the plant.
 pub trait Port {
-    /// Hands the controller a sample.
-    fn hand(&mut self, sample: &Sample) -> anyhow::Result<()>;
+    /// Hands the controller a sample, with the torque in force at its tick if the board
+    /// keeps it ([`Board::effort_at`]).
+    fn hand(&mut self, sample: &Sample, effort: Option<Joints<f64>>) -> anyhow::Result<()>;
     /// The next answer, waiting up to `wait`, with the instant it came; None: none yet.
     fn answer(&mut self, wait: Duration) -> anyhow::Result<Option<(Command, Instant)>>;
     /// Answers the schedule waits for have not come for `waited`: the reason to end the
@@ -75,7 +77,7 @@ impl InFlight {
         c: &mut PlantCounters,
     ) -> anyhow::Result<()> {
         while let Some(d) = self.queue.pop_due(horizon) {
-            port.hand(&d.sample)?;
+            port.hand(&d.sample, board.effort_at(d.sample.tick))?;
             c.samples_sent += 1;
             self.handed_max = self.handed_max.max(Some(d.sample.tick));
             if d.fresh {

@@ -42,10 +42,11 @@ pub struct BridgeArgs {
     /// commands from /joint_commands or /effort_controller/commands, the time on /clock).
     #[arg(long, conflicts_with = "serial")]
     pub ros2: bool,
-    /// Where ROS 2 nodes connect: a Zenoh router the bridge runs (rmw_zenoh's default).
-    #[arg(long, value_name = "ENDPOINT", default_value = ros2::DEFAULT_LISTEN, requires = "ros2")]
-    pub ros2_listen: String,
-    /// The ROS 2 domain (default: ROS_DOMAIN_ID, else 0).
+    /// Where ROS 2 nodes connect: a Zenoh router the bridge runs (default: the
+    /// scenario's `[ros2]` listen, else tcp/127.0.0.1:7447, rmw_zenoh's router address).
+    #[arg(long, value_name = "ENDPOINT", requires = "ros2")]
+    pub ros2_listen: Option<String>,
+    /// The ROS 2 domain (default: the scenario's `[ros2]` domain, else ROS_DOMAIN_ID, else 0).
     #[arg(long, value_name = "N", requires = "ros2")]
     pub ros2_domain: Option<u32>,
     /// How long the bridge waits for a ROS 2 controller to join before the trial (s).
@@ -190,13 +191,29 @@ pub fn ros2_domain(flag: Option<u32>) -> anyhow::Result<u32> {
     }
 }
 
+/// The ROS 2 side of scenario `s`: its `[ros2]` section (the defaults without one), the
+/// flags' `listen` over it, and the domain (the flag, the section's, `ROS_DOMAIN_ID`, 0).
+pub fn ros2_settings(
+    s: &hil_common::scenario::Scenario,
+    listen: Option<&str>,
+    domain: Option<u32>,
+) -> anyhow::Result<(hil_common::ros2::Ros2Section, u32)> {
+    let mut cfg = s.ros2.clone().unwrap_or_default();
+    if let Some(l) = listen {
+        cfg.listen = l.to_owned();
+    }
+    let domain = ros2_domain(domain.or(cfg.domain))?;
+    cfg.domain = Some(domain);
+    Ok((cfg, domain))
+}
+
 impl Link {
     fn open(args: &BridgeArgs, s: &hil_common::scenario::Scenario) -> anyhow::Result<Link> {
         if args.ros2 {
             let wait = Duration::from_secs_f64(args.ros2_wait_s);
             let node_cmd = args.ros2_node_cmd.clone().or_else(|| std::env::var(ros2::NODE_CMD_ENV).ok());
-            let domain = ros2_domain(args.ros2_domain)?;
-            let link = ros2::Ros2Link::open(&args.ros2_listen, domain, s, wait, node_cmd.as_deref())?;
+            let (cfg, domain) = ros2_settings(s, args.ros2_listen.as_deref(), args.ros2_domain)?;
+            let link = ros2::Ros2Link::open(&cfg, domain, s, wait, node_cmd.as_deref())?;
             return Ok(Link::Ros2(Box::new(link)));
         }
         if let Some(addr) = &args.udp {
@@ -280,6 +297,13 @@ struct BoardStep {
 }
 
 impl Step for BoardStep {
+    fn join(&mut self, session: &zenoh::Session, keys: &hil_common::keys::BenchKeys) -> anyhow::Result<()> {
+        match &mut self.link {
+            Link::Ros2(link) => link.hear_efforts(session, keys),
+            _ => Ok(()),
+        }
+    }
+
     fn step(&mut self, sample: &Sample) -> Result<StepOutput, StepError> {
         hil_controller::control::check_fresh(self.newest, sample.tick)?;
         self.newest = Some(sample.tick);

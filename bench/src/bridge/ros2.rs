@@ -7,29 +7,29 @@
 //! - each sample as `sensor_msgs/msg/JointState` on `/joint_states`: `header.stamp` =
 //!   t_k (the bench's time, not the wall clock), `name` = the arm's joints, `position` =
 //!   the angles the controller would see (encoder counts in rad), `velocity` only where
-//!   the scenario gives the exact state, `effort` empty (the torque in force is on the
-//!   bench's status, not known to the controller's side);
+//!   the scenario gives the exact state, `effort` the torque in force at t_k (the
+//!   plant's [`hil_common::wire::Effort`] of the sample, published right before it);
 //! - `rosgraph_msgs/msg/Clock` on `/clock` before each sample (`use_sim_time` nodes);
 //! - commands from `/joint_commands` (`sensor_msgs/msg/JointState`: `effort` by `name`,
 //!   `header.stamp` = the stamp of the sample it answers) and from
 //!   `/effort_controller/commands` (`std_msgs/msg/Float64MultiArray`, no stamp: it
 //!   answers the newest sample).
+//!
+//! The topics are the scenario's `[ros2]` section's ([`Ros2Section`]; these by default).
 
 use super::answer::Answer;
 use hil_common::joints::Joints;
 use hil_common::ros2::{
-    self, CLOCK, EndpointKind, FLOAT64_MULTI_ARRAY, GraphNode, JOINT_STATE, JointState, MessageType, Stamp,
+    self, CLOCK, EndpointKind, FLOAT64_MULTI_ARRAY, GraphNode, JOINT_STATE, JointState, MessageType, Ros2Section,
+    Stamp,
 };
-use hil_common::wire::{Command, Sample};
+use hil_common::wire::{Command, Effort, Sample};
 use std::sync::mpsc;
 use std::time::Instant;
 use zenoh::Wait;
 
 /// The node name the bench shows in the ROS 2 graph.
 pub const NODE_NAME: &str = "hilbench";
-
-/// Where ROS 2 nodes find the bench: rmw_zenoh's default router address.
-pub const DEFAULT_LISTEN: &str = "tcp/127.0.0.1:7447";
 
 /// The environment of a ROS 2 node the bridge starts (`--ros2-node-cmd`), as KEY=VALUE:
 /// rmw_zenoh as the middleware, its session a peer of the bridge's router at `listen`,
@@ -104,6 +104,9 @@ struct Incoming {
 /// counted (a node that publishes faster than the bench ticks cannot grow the bridge).
 const INCOMING_QUEUE: usize = 256;
 
+/// Ticks of the plant's efforts the link keeps (as the plant's board keeps them).
+const EFFORT_RING: usize = hil_plant::board::EFFORT_RING;
+
 /// The ROS 2 side of the bridge.
 pub struct Ros2Link {
     /// The session ROS 2 nodes join (held open for the publishers and subscribers).
@@ -118,6 +121,10 @@ pub struct Ros2Link {
     _node: Option<NodeProcess>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     _tokens: Vec<zenoh::liveliness::LivelinessToken>,
+    /// The plant's efforts of the recent samples, by tick (filled on the bench's session:
+    /// [`Ros2Link::hear_efforts`]).
+    efforts: std::sync::Arc<std::sync::Mutex<Vec<(u32, Joints<f64>)>>>,
+    _efforts_sub: Option<zenoh::pubsub::Subscriber<()>>,
     names: Vec<String>,
     counts_per_rev: Option<Joints<i64>>,
     /// The bench's ticks: t_k of a sample, the tick of a stamp.
@@ -134,16 +141,18 @@ fn bad(e: impl std::fmt::Display) -> anyhow::Error {
 }
 
 impl Ros2Link {
-    /// Opens the session ROS 2 nodes join, declares the bench's node, publishers and
-    /// subscriptions, and waits up to `wait` for a ROS 2 controller: a subscription of
-    /// /joint_states and a publisher of a command topic in the graph's liveliness tokens.
+    /// Opens the session ROS 2 nodes join at `cfg.listen`, declares the bench's node,
+    /// publishers and subscriptions in `domain`, and waits up to `wait` for a ROS 2
+    /// controller: a subscription of the samples' topic and a publisher of a command
+    /// topic in the graph's liveliness tokens.
     pub fn open(
-        listen: &str,
+        cfg: &Ros2Section,
         domain: u32,
         s: &hil_common::scenario::Scenario,
         wait: std::time::Duration,
         node_cmd: Option<&str>,
     ) -> anyhow::Result<Ros2Link> {
+        let listen = cfg.listen.as_str();
         hil_common::session::check_endpoint("--ros2-listen", listen).map_err(bad)?;
         let mut c = zenoh::Config::default();
         for (k, v) in [
@@ -166,10 +175,10 @@ impl Ros2Link {
             name: NODE_NAME.into(),
         };
         let endpoints: [(EndpointKind, &str, &MessageType); 4] = [
-            (EndpointKind::Publisher, ros2::JOINT_STATES_TOPIC, &JOINT_STATE),
-            (EndpointKind::Publisher, ros2::CLOCK_TOPIC, &CLOCK),
-            (EndpointKind::Subscription, ros2::JOINT_COMMANDS_TOPIC, &JOINT_STATE),
-            (EndpointKind::Subscription, ros2::EFFORT_COMMANDS_TOPIC, &FLOAT64_MULTI_ARRAY),
+            (EndpointKind::Publisher, &cfg.joint_states_topic, &JOINT_STATE),
+            (EndpointKind::Publisher, &cfg.clock_topic, &CLOCK),
+            (EndpointKind::Subscription, &cfg.joint_commands_topic, &JOINT_STATE),
+            (EndpointKind::Subscription, &cfg.effort_commands_topic, &FLOAT64_MULTI_ARRAY),
         ];
         let keys: Vec<String> = std::iter::once(node.node_token())
             .chain(endpoints.iter().enumerate().map(|(i, (k, t, ty))| node.endpoint_token(i as u32 + 1, *k, t, ty)))
@@ -189,14 +198,13 @@ impl Ros2Link {
                 .wait()
                 .map_err(|e| anyhow::anyhow!("{topic}: {e}"))
         };
-        let (states, clock) =
-            (publisher(ros2::JOINT_STATES_TOPIC, &JOINT_STATE)?, publisher(ros2::CLOCK_TOPIC, &CLOCK)?);
+        let (states, clock) = (publisher(&cfg.joint_states_topic, &JOINT_STATE)?, publisher(&cfg.clock_topic, &CLOCK)?);
         let (tx, rx) = mpsc::sync_channel(INCOMING_QUEUE);
         let overflow = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
         let mut subscribers = Vec::new();
         for (stamped, topic, ty) in [
-            (true, ros2::JOINT_COMMANDS_TOPIC, &JOINT_STATE),
-            (false, ros2::EFFORT_COMMANDS_TOPIC, &FLOAT64_MULTI_ARRAY),
+            (true, &cfg.joint_commands_topic, &JOINT_STATE),
+            (false, &cfg.effort_commands_topic, &FLOAT64_MULTI_ARRAY),
         ] {
             let (tx, overflow) = (tx.clone(), overflow.clone());
             let sub = session
@@ -218,7 +226,7 @@ impl Ros2Link {
             subscribers.push(sub);
         }
         let mut node = node_cmd.map(|cmd| NodeProcess::start(cmd, &node_env(listen, domain))).transpose()?;
-        wait_for_controller(&session, &states, domain, listen, wait, node.as_mut())?;
+        wait_for_controller(&session, &states, cfg, domain, wait, node.as_mut())?;
         Ok(Ros2Link {
             _session: session,
             states,
@@ -228,6 +236,8 @@ impl Ros2Link {
             _node: node,
             _subscribers: subscribers,
             _tokens: tokens,
+            efforts: std::sync::Arc::new(std::sync::Mutex::new(vec![(u32::MAX, Joints::default()); EFFORT_RING])),
+            _efforts_sub: None,
             names: s.arm.joint_names(),
             counts_per_rev: s.sensor.quantized(),
             grid: s.timing.grid(),
@@ -236,6 +246,30 @@ impl Ros2Link {
             newest: None,
             commands: 0,
         })
+    }
+
+    /// Hears the plant's efforts on the bench's session (before the controller's token is
+    /// declared: the plant publishes each right before its sample).
+    pub fn hear_efforts(&mut self, session: &zenoh::Session, keys: &hil_common::keys::BenchKeys) -> anyhow::Result<()> {
+        let efforts = self.efforts.clone();
+        let sub = hil_common::session::subscribe(session, keys.effort(), move |bytes| {
+            // a frame that does not decode leaves its sample without effort
+            if let Ok(e) = hil_common::wire::decode::<Effort>(bytes) {
+                let mut ring = efforts.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                ring[e.tick as usize % EFFORT_RING] = (e.tick, e.tau_nm);
+            }
+        })?;
+        self._efforts_sub = Some(sub);
+        Ok(())
+    }
+
+    /// The plant's effort of the sample of `tick` (empty if none came).
+    fn effort_of(&self, tick: u32) -> Vec<f64> {
+        let ring = self.efforts.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        match ring[tick as usize % EFFORT_RING] {
+            (t, tau) if t == tick => tau.to_vec(),
+            _ => Vec::new(),
+        }
     }
 
     /// The messages that came in before this sample (answers to older ones, or sent on a
@@ -263,7 +297,7 @@ impl Ros2Link {
             name: self.names.clone(),
             position: position.to_vec(),
             velocity: sample.exact.map(|e| e.dq_rad_s.to_vec()).unwrap_or_default(),
-            effort: Vec::new(),
+            effort: self.effort_of(sample.tick),
         };
         self.sequence += 1;
         let wall_ns = std::time::SystemTime::now()
@@ -343,17 +377,18 @@ impl Ros2Link {
 fn wait_for_controller(
     session: &zenoh::Session,
     samples: &zenoh::pubsub::Publisher<'static>,
+    cfg: &Ros2Section,
     domain: u32,
-    listen: &str,
     wait: std::time::Duration,
     mut node: Option<&mut NodeProcess>,
 ) -> anyhow::Result<()> {
     let _stoppable = hil_common::lifecycle::exit_on_stop_while();
     let ours = session.zid().to_string();
     let start = Instant::now();
+    let listen = cfg.listen.as_str();
     let mangled = |t: &str| t.replace('/', "%");
     let (states, commands, efforts) =
-        (mangled(ros2::JOINT_STATES_TOPIC), mangled(ros2::JOINT_COMMANDS_TOPIC), mangled(ros2::EFFORT_COMMANDS_TOPIC));
+        (mangled(&cfg.joint_states_topic), mangled(&cfg.joint_commands_topic), mangled(&cfg.effort_commands_topic));
     let mut told = false;
     loop {
         // the subscription and the publisher of one node (zid and node id), of the
@@ -397,7 +432,7 @@ fn wait_for_controller(
         if matched && !subscribed {
             hil_common::report!(
                 "hilbench bridge: a subscriber of {} without ROS 2 graph tokens: taken as the controller",
-                ros2::JOINT_STATES_TOPIC
+                cfg.joint_states_topic
             );
             return Ok(());
         }
@@ -413,9 +448,9 @@ fn wait_for_controller(
                     (true, false) => "a subscription of the samples, no publisher of commands",
                     _ => "a publisher of commands, no subscription of the samples",
                 },
-                ros2::JOINT_STATES_TOPIC,
-                ros2::JOINT_COMMANDS_TOPIC,
-                ros2::EFFORT_COMMANDS_TOPIC
+                cfg.joint_states_topic,
+                cfg.joint_commands_topic,
+                cfg.effort_commands_topic
             );
         }
         if !told {

@@ -9,6 +9,10 @@ Jazzy), as a ROS 2 node would see the bench:
   ros2_node.py [--float64]             ENDPOINT from HILBENCH_ROS2_ENDPOINT (the bridge
                                        started it: `run --ros2 --controller-cmd`); runs
                                        until SIGTERM
+  --states-topic T, --commands-topic T other topics than /joint_states and the command
+                                       topic's default
+  --efforts FILE                       at the end, one line per JointState received:
+                                       its stamp (ns) and its efforts (Python's repr)
 
 - joins the Zenoh router at ENDPOINT as a peer (rmw_zenoh's session mode), declares its
   subscription of /joint_states, its publisher of the command topic, then their
@@ -64,7 +68,19 @@ def token(domain, zid, eid, kind, node, topic=None, typename=None):
     return f"{base}/{topic.replace('/', '%')}/{dds_name(typename)}/{TS.hash_rihs01(typename)}/::,10:,:,:,,"
 
 
+def option(name):
+    if name in sys.argv:
+        i = sys.argv.index(name)
+        del sys.argv[i]
+        return sys.argv.pop(i)
+    return None
+
+
 def main():
+    states_topic = option("--states-topic") or "/joint_states"
+    commands_topic = option("--commands-topic")
+    efforts_file = option("--efforts")
+    efforts = []
     positional = [a for a in sys.argv[1:] if not a.startswith("--")]
     endpoint = positional[0] if positional else os.environ["HILBENCH_ROS2_ENDPOINT"]
     float64 = "--float64" in sys.argv
@@ -84,9 +100,9 @@ def main():
     seq = [0]
     answered = [0]
     if float64:
-        topic, typename = "/effort_controller/commands", MULTI_ARRAY
+        topic, typename = commands_topic or "/effort_controller/commands", MULTI_ARRAY
     else:
-        topic, typename = "/joint_commands", JOINT_STATE
+        topic, typename = commands_topic or "/joint_commands", JOINT_STATE
     hash_override = "RIHS01_" + "0" * 64 if fault == "hash" else None
     pub = session.declare_publisher(data_key(domain, topic, typename, hash_override))
     # rosbags builds its CDR codecs on first use (about 0.1 s): once before the trial
@@ -107,6 +123,7 @@ def main():
     def on_sample(sample):
         msg = TS.deserialize_cdr(bytes(sample.payload.to_bytes()), JOINT_STATE)
         t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        efforts.append((t_ns, [float(e) for e in msg.effort]))
         tick = round(t_ns / round(bench.tick_s * 1e9))
         # the encoder's counts from the angles the bench sent (counts x 2 pi / N, exactly)
         counts = tuple(round(q * bench.counts_per_rev[i] / math.tau) for i, q in enumerate(msg.position))
@@ -142,10 +159,10 @@ def main():
             publish(payload)
         answered[0] += 1
 
-    sub = session.declare_subscriber(data_key(domain, "/joint_states", JOINT_STATE), on_sample)
+    sub = session.declare_subscriber(data_key(domain, states_topic, JOINT_STATE), on_sample)
     tokens = [
         session.liveliness().declare_token(token(domain, zid, 0, "NN", "ros2_pd_plus")),
-        session.liveliness().declare_token(token(domain, zid, 1, "MS", "ros2_pd_plus", "/joint_states", JOINT_STATE)),
+        session.liveliness().declare_token(token(domain, zid, 1, "MS", "ros2_pd_plus", states_topic, JOINT_STATE)),
         session.liveliness().declare_token(token(domain, zid, 2, "MP", "ros2_pd_plus", topic, typename)),
     ]
     print("ready", flush=True)
@@ -166,6 +183,10 @@ def main():
         print(f"ros2_node: answered {answered[0]}", file=sys.stderr, flush=True)
     print(f"answered {answered[0]}", flush=True)
     del tokens, sub
+    if efforts_file:
+        with open(efforts_file, "w") as f:
+            for t_ns, e in efforts:
+                f.write(f"{t_ns} {' '.join(repr(x) for x in e)}\n")
     session.close()
 
 
