@@ -275,6 +275,16 @@ fn trial_code(summary: &hil_common::metrics::Summary) -> ExitCode {
     if summary.outcome.ended_normally() { ExitCode::SUCCESS } else { ExitCode::from(EXIT_ABORTED) }
 }
 
+/// `v` as one shell word: as it is if it holds nothing a shell reads, else in single
+/// quotes (a quote inside as '\'').
+fn shell_word(v: &str) -> String {
+    if !v.is_empty() && v.chars().all(|c| c.is_ascii_alphanumeric() || "_./:-,".contains(c)) {
+        v.to_owned()
+    } else {
+        format!("'{}'", v.replace('\'', "'\\''"))
+    }
+}
+
 /// `run --ros2`'s controller role: the bridge's command line, and the environment that
 /// passes it the ROS 2 node's command.
 struct Ros2Controller {
@@ -291,7 +301,6 @@ fn ros2_controller(args: &RunArgs, s: &mut hil_common::scenario::Scenario) -> an
     }
     let (cfg, domain) = crate::bridge::ros2_settings(s, args.ros2_listen.as_deref(), args.ros2_domain)?;
     let listen = cfg.listen.clone();
-    hil_common::session::check_endpoint("ros2.listen", &listen).map_err(|e| bad_input(e.to_string()))?;
     s.ros2 = Some(cfg);
     s.validate()?;
     let mut bridge = "hilbench bridge --bench-id \"$HILBENCH_BENCH_ID\" --scenario \"$HILBENCH_SCENARIO\" --connect \"$HILBENCH_CONNECT\" --ros2".to_owned();
@@ -304,8 +313,9 @@ fn ros2_controller(args: &RunArgs, s: &mut hil_common::scenario::Scenario) -> an
                 "hilbench run: waiting up to {} s for a ROS 2 controller; start it with:",
                 crate::launch::EXTERNAL_CONTROLLER_WAIT.as_secs()
             );
+            // as lines a shell takes (`export` each): quoted where the value needs it
             for (k, v) in crate::bridge::ros2::node_env(&listen, domain) {
-                report!("{k}={v}");
+                report!("{k}={}", shell_word(&v));
             }
         }
     }
@@ -542,4 +552,20 @@ pub fn main() -> ExitCode {
         report!("hilbench: {e:#}");
         ExitCode::from(exit_code_of(e.as_ref()))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::shell_word;
+
+    /// A printed KEY=VALUE line is one shell word whatever the value holds: a shell reads
+    /// back exactly the value.
+    #[test]
+    fn a_printed_value_is_one_shell_word() {
+        for v in ["0", "rmw_zenoh_cpp", "tcp/127.0.0.1:7447", "mode=\"peer\";connect/endpoints=[\"tcp/a:1\"]", "it's", ""] {
+            let out = std::process::Command::new("sh").arg("-c").arg(format!("printf %s {}", shell_word(v))).output();
+            let out = out.expect("sh runs");
+            assert_eq!(String::from_utf8_lossy(&out.stdout), v, "{v:?} as {}", shell_word(v));
+        }
+    }
 }

@@ -259,28 +259,34 @@ fn no_ros2_controller_is_named() {
 }
 
 /// A scenario's `[ros2]` section makes `run` a ROS 2 run without `--ros2`: its domain and
-/// its topics are the ones the bench speaks (a node on the default topics would never
-/// join), the recording's JointStates on its topic; bad values are refused before any
-/// process starts, naming the field.
+/// its topics are the ones the bench speaks (a node on the default topics or domain would
+/// never join: the node is told them itself, not by the bench), the recording's
+/// JointStates on its topic; under a sensor delay of two ticks each JointState still
+/// carries the effort of its own tick; bad values are refused before anything starts,
+/// naming the key.
 #[test]
 fn a_ros2_section_names_the_topics_and_the_domain() {
     let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let bench = sim(&["--controller", "pd-plus", "--duration", "2"]);
     let dir = run_dir("ros2-section");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let scenario = dir.join("scenario.toml");
     std::fs::write(
         &scenario,
         format!(
-            "duration_s = 2.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n[ros2]\ndomain = 17\nlisten = \"{endpoint}\"\n\
-             joint_states_topic = \"/arm/joint_states\"\neffort_commands_topic = \"/arm/effort_controller/commands\"\n"
+            "duration_s = 2.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n[link.sensor]\nnetem = \"delay 5ms\"\n\
+             [ros2]\ndomain = 17\nlisten = \"{endpoint}\"\njoint_states_topic = \"/arm/joint_states\"\n\
+             effort_commands_topic = \"/arm/effort_controller/commands\"\n"
         ),
     )
     .unwrap();
+    // the bench's own PD+ under the same delay (`sim` leaves the section aside)
+    let bench = sim(&["--scenario", scenario.to_str().unwrap()]);
+    let efforts = dir.join("efforts.txt");
     let node = format!(
-        "{} {} --float64 --states-topic /arm/joint_states --commands-topic /arm/effort_controller/commands",
+        "{} {} --float64 --domain 17 --states-topic /arm/joint_states --commands-topic /arm/effort_controller/commands --efforts {}",
         python_str(),
-        repo().join("bench/tests/python/ros2_node.py").display()
+        repo().join("bench/tests/python/ros2_node.py").display(),
+        efforts.display()
     );
     let r = run("ros2-section-run", &["--scenario", scenario.to_str().unwrap(), "--controller-cmd", &node], TIMEOUT);
     let live = r.expect_summary();
@@ -293,20 +299,29 @@ fn a_ros2_section_names_the_topics_and_the_domain() {
         .arg(repo().join("bench/tests/python/ros2_mcap_check.py"))
         .arg(r.dir.join("run.mcap"))
         .arg("/arm/joint_states")
+        .arg(&efforts)
         .output()
         .unwrap();
     let m: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
     assert!(m["count"].as_u64().unwrap() >= 800, "the recording on the section's topic: {m}");
+    // every sample reached the node two ticks late, each with its own tick's effort
+    assert_eq!(m["efforts_checked"], 801, "{m}");
+    assert_eq!(m["efforts_equal"], true, "live efforts against the recording's: {m}");
+    std::thread::sleep(Duration::from_millis(300));
+    let left = processes_with(&["ros2_node.py", "--domain", "17"]);
+    assert!(left.is_empty(), "processes left behind: {left:?}");
     for (line, field) in [
         ("joint_states_topic = \"joint_states\"", "ros2.joint_states_topic"),
         ("clock_topic = \"/a//b\"", "ros2.clock_topic"),
         ("joint_commands_topic = \"/joint_states\"", "ros2.joint_commands_topic"),
+        ("joint_states_topic = \"/plant/status\"", "ros2.joint_states_topic"),
         ("distro = \"humble\"", "ros2.distro"),
-        ("topic = \"/x\"", "topic"),
+        ("listen = \"tcp/nowhere\"", "ros2.listen"),
+        ("topic = \"/x\"", "unknown field `topic`"),
     ] {
         let bad = dir.join("bad.toml");
         std::fs::write(&bad, format!("duration_s = 1.0\n[ros2]\n{line}\n")).unwrap();
-        let out = Command::new(HILBENCH).args(["run", "--scenario"]).arg(&bad).output().unwrap();
+        let out = Command::new(HILBENCH).args(["sim", "--scenario"]).arg(&bad).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{line}: {err}");
         assert!(err.contains(field), "{line}: the error names {field}: {err}");

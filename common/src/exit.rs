@@ -50,10 +50,7 @@ pub fn exit_code_of(e: &(dyn std::error::Error + 'static)) -> u8 {
     EXIT_FAILURE
 }
 
-/// The conventional exit code of a process ended by signal `sig` (128 + sig).
-pub fn exit_code_for_signal(sig: i32) -> u8 {
-    (128 + sig.clamp(1, 127)) as u8
-}
+pub use crate::lifecycle::exit_code_for_signal;
 
 #[cfg(test)]
 mod tests {

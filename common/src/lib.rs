@@ -20,6 +20,7 @@
 pub mod arm;
 pub mod canary;
 pub mod digest;
+pub mod endpoint;
 pub mod exit;
 pub mod hist;
 pub mod impair;

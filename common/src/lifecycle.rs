@@ -58,6 +58,11 @@ pub fn stop_signal() -> Option<i32> {
     }
 }
 
+/// The conventional exit code of a process ended by signal `sig` (128 + sig).
+pub fn exit_code_for_signal(sig: i32) -> u8 {
+    (128 + sig.clamp(1, 127)) as u8
+}
+
 /// For a command that computes without polling [`stop_requested`] (`analyze`,
 /// `replay`, `rerun`, `dynamics`: they write nothing but their output): a watcher thread
 /// that ends the process on a stop request, saying so, with 128 + the signal (a
@@ -74,7 +79,7 @@ fn watch_stop(done: Arc<AtomicBool>, what: &'static str) {
             if stop_requested() {
                 let sig = stop_signal().unwrap_or(libc::SIGTERM);
                 crate::report!("hilbench: stopped by signal {sig}: {what}");
-                std::process::exit(i32::from(crate::exit::exit_code_for_signal(sig)));
+                std::process::exit(i32::from(exit_code_for_signal(sig)));
             }
             std::thread::sleep(std::time::Duration::from_millis(20));
         }

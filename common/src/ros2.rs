@@ -100,6 +100,7 @@ impl Ros2Section {
 
     /// Checks the section: (field, what is wrong) of the first bad value.
     pub fn check(&self) -> Result<(), (String, String)> {
+        crate::endpoint::check(&self.listen).map_err(|why| ("ros2.listen".to_owned(), why))?;
         if self.distro != DISTRO {
             return Err((
                 "ros2.distro".into(),
@@ -109,6 +110,12 @@ impl Ros2Section {
         let topics = self.topics();
         for (i, (field, topic)) in topics.iter().enumerate() {
             check_topic(topic).map_err(|why| (field.to_string(), format!("{topic:?}: {why}")))?;
+            if RECORDING_TOPICS.iter().any(|r| topic == r || topic.starts_with(&format!("{r}/"))) {
+                return Err((
+                    field.to_string(),
+                    format!("{topic:?}: under {RECORDING_TOPICS:?}, the recording's own channels (run.mcap)"),
+                ));
+            }
             if let Some((other, _)) = topics[..i].iter().find(|(_, t)| t == topic) {
                 return Err((field.to_string(), format!("{topic:?} is {other} already: each topic once")));
             }
@@ -117,10 +124,19 @@ impl Ros2Section {
     }
 }
 
-/// A fully qualified ROS 2 topic name (design article "Topic and Service name mapping"):
-/// `/` then tokens of letters, digits and `_`, none starting with a digit, one `/`
-/// between them, none at the end; no `~` or `{}` substitution (the bench's node has
-/// no namespace to expand them in).
+/// The recording's own channels (run.mcap: `/scenario`, `/plant/...`, `/controller/...`,
+/// `/monitor/...`): no ROS 2 topic of the bench may be one or lie under one.
+pub const RECORDING_TOPICS: [&str; 4] = ["/scenario", "/plant", "/controller", "/monitor"];
+
+/// The longest fully qualified topic name rmw accepts (`RMW_TOPIC_MAX_NAME_LENGTH`,
+/// 255 less 8 kept for the middleware's prefixes).
+pub const TOPIC_MAX_LEN: usize = 255 - 8;
+
+/// A fully qualified ROS 2 topic name (rmw's `rmw_validate_full_topic_name` and the
+/// design article "Topic and Service name mapping"): `/` then tokens of letters, digits
+/// and `_`, none starting with a digit, one `/` between them, none at the end, at most
+/// [`TOPIC_MAX_LEN`] characters, no repeated `_`; no `~` or `{}` substitution (the
+/// bench's node has no namespace to expand them in).
 pub fn check_topic(topic: &str) -> Result<(), &'static str> {
     let Some(rest) = topic.strip_prefix('/') else {
         return Err("a topic starts with / (fully qualified)");
@@ -128,8 +144,8 @@ pub fn check_topic(topic: &str) -> Result<(), &'static str> {
     if rest.is_empty() {
         return Err("no name after /");
     }
-    if topic.len() > 255 {
-        return Err("longer than 255 characters");
+    if topic.len() > TOPIC_MAX_LEN {
+        return Err("longer than 247 characters (rmw's RMW_TOPIC_MAX_NAME_LENGTH, 255 - 8)");
     }
     for token in rest.split('/') {
         if token.is_empty() {
@@ -520,7 +536,8 @@ mod tests {
         for bad in ["joint_states", "/", "/a//b", "/a/", "/a b", "/2a", "/a/__b", "/~/x", "/{node}/x", "/a-b"] {
             assert!(check_topic(bad).is_err(), "{bad}");
         }
-        assert!(check_topic(&format!("/{}", "a".repeat(300))).is_err());
+        assert!(check_topic(&format!("/{}", "a".repeat(TOPIC_MAX_LEN - 1))).is_ok());
+        assert!(check_topic(&format!("/{}", "a".repeat(TOPIC_MAX_LEN))).is_err());
         assert_eq!(Ros2Section::default().check(), Ok(()));
         let twice = Ros2Section { clock_topic: JOINT_STATES_TOPIC.into(), ..Ros2Section::default() };
         assert_eq!(twice.check().unwrap_err().0, "ros2.clock_topic");

@@ -328,8 +328,7 @@ pub struct LinksSection {
     pub compute: LinkSection,
 }
 
-/// Trial duration T (s), section 4.1.
-pub const PAPER_DURATION_S: f64 = 10.0;
+pub use crate::trajectory::PAPER_DURATION_S;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default = "Scenario::unresolved", deny_unknown_fields)]

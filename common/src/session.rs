@@ -250,31 +250,12 @@ impl NetworkArgs {
     }
 }
 
-/// Transports this build of Zenoh has.
-pub const TRANSPORTS: [&str; 3] = ["tcp", "udp", "unixsock-stream"];
+pub use crate::endpoint::TRANSPORTS;
 
-/// An endpoint of a flag must be `PROTOCOL/ADDRESS` of a transport we have, and for
-/// tcp/udp `HOST:PORT`; Zenoh's own error for a bad one is a debug dump.
+/// An endpoint of a flag must be `PROTOCOL/ADDRESS` of a transport we have
+/// ([`crate::endpoint::check`]); Zenoh's own error for a bad one is a debug dump.
 pub fn check_endpoint(flag: &str, endpoint: &str) -> Result<(), SessionError> {
-    let bad = |why: &str| {
-        SessionError::Config(format!(
-            "{flag}: `{endpoint}` is not a Zenoh endpoint ({why}; expected PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7447)"
-        ))
-    };
-    let (proto, addr) = endpoint.split_once('/').ok_or_else(|| bad("no protocol"))?;
-    if !TRANSPORTS.contains(&proto) {
-        return Err(bad(&format!("protocol `{proto}` is not one of {}", TRANSPORTS.join(", "))));
-    }
-    let addr = addr.split(['?', '#']).next().unwrap_or_default();
-    if proto != "unixsock-stream" {
-        let (host, port) = addr.rsplit_once(':').ok_or_else(|| bad("no port"))?;
-        if host.is_empty() || port.parse::<u16>().is_err() {
-            return Err(bad("the address must be HOST:PORT with a port of 0-65535"));
-        }
-    } else if addr.is_empty() {
-        return Err(bad("no socket path"));
-    }
-    Ok(())
+    crate::endpoint::check(endpoint).map_err(|why| SessionError::Config(format!("{flag}: {why}")))
 }
 
 /// A relative user/password dictionary in a config file is relative to that file.

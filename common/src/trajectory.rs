@@ -17,6 +17,9 @@ pub struct JointProfile {
     pub alpha: f64,
 }
 
+/// Trial duration T (s), section 4.1: eq. (21)'s motion is the paper's over it.
+pub const PAPER_DURATION_S: f64 = 10.0;
+
 /// eq. (21), joint 1 and joint 2.
 pub const EQ21: [JointProfile; 2] = [
     JointProfile { a: 4.71, b: 1.05, c: 2.62, w_rad_s: 15.0, alpha: 2.0 },
@@ -191,7 +194,7 @@ impl Motion {
     /// The largest |qd'_i| the motion can reach, per joint (eq. 21: over a 10-s trial).
     pub fn peak_velocity_rad_s(&self) -> Joints<f64> {
         match self {
-            Motion::Eq21 => max_abs_velocity(crate::scenario::PAPER_DURATION_S, 1e-3).map(|(v, _)| v).into(),
+            Motion::Eq21 => max_abs_velocity(PAPER_DURATION_S, 1e-3).map(|(v, _)| v).into(),
             Motion::Sines(s) => s.map(|j| j.amplitude_rad_s.abs()),
         }
     }

@@ -8,7 +8,7 @@
 //! Lower level, [`Step`] is what the serve loop calls: sample in, command and trace
 //! out. The bench's own controller ([`crate::AnyController`]) is a [`Step`].
 
-use crate::control::{StepError, StepOutput, check_fresh, position_rad};
+use crate::step::{StepError, StepOutput, check_fresh, position_rad};
 use crate::estimator::JointsDifference;
 use hil_common::joints::Joints;
 use hil_common::scenario::Scenario;
@@ -26,12 +26,6 @@ pub trait Step: Send + Sync + 'static {
     #[cfg(feature = "zenoh")]
     fn join(&mut self, _session: &zenoh::Session, _keys: &hil_common::keys::BenchKeys) -> anyhow::Result<()> {
         Ok(())
-    }
-}
-
-impl Step for crate::AnyController {
-    fn step(&mut self, sample: &Sample) -> Result<StepOutput, StepError> {
-        crate::AnyController::step(self, sample)
     }
 }
 

@@ -11,13 +11,14 @@ use crate::api::{LawStep, LawTick};
 use crate::arm_laws::{ArmGains, ArmLawInput, arm_torque};
 use crate::estimator::BackwardDifference;
 use crate::laws::{LawInput, LawParams, torque};
+use crate::step::{StepError, StepOutput, check_fresh, position_rad};
 use hil_common::arm::{ArmModel, ArmParams};
 use hil_common::joints::Joints;
 use hil_common::robot::SerialArm;
 use hil_common::scenario::{Arith, Gains, Law, Scenario, VelocitySource};
 use hil_common::time::{NS_PER_S, TickGrid};
 use hil_common::trajectory::{Motion, desired_acceleration, desired_velocity};
-use hil_common::wire::{Command, ControllerTrace, Sample, counts_to_rad};
+use hil_common::wire::{Command, ControllerTrace, Sample};
 use nalgebra::{RealField, Vector2};
 
 /// Everything the controller needs from the scenario.
@@ -52,50 +53,6 @@ impl ControllerConfig {
             motion: s.desired(),
         })
     }
-}
-
-/// Why a sample produced no command.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub enum StepError {
-    #[error("sample of tick {tick} is not newer than tick {newest} already used")]
-    Stale { tick: u32, newest: u32 },
-    #[error("sample of tick {0} lacks the exact state this scenario needs")]
-    MissingExact(u32),
-    #[error("no answer to the sample of tick {0}")]
-    Unanswered(u32),
-    #[error("sample of tick {tick} carries {got} joints; the bench's arm has {expected}")]
-    Joints { tick: u32, got: usize, expected: usize },
-}
-
-/// A sample is fresh if it is newer than the newest one used (`newest`); else stale.
-pub fn check_fresh(newest: Option<u32>, tick: u32) -> Result<(), StepError> {
-    match newest {
-        Some(newest) if tick <= newest => Err(StepError::Stale { tick, newest }),
-        _ => Ok(()),
-    }
-}
-
-/// The joint angles of a sample: its encoder counts (`counts_per_rev`), or its exact
-/// state where the scenario has no encoder.
-/// state where the scenario has no encoder; a sample of another number of joints than
-/// `joints` is refused.
-pub fn position_rad(counts_per_rev: Option<Joints<i64>>, joints: usize, s: &Sample) -> Result<Joints<f64>, StepError> {
-    if s.joints() != joints {
-        return Err(StepError::Joints { tick: s.tick, got: s.joints(), expected: joints });
-    }
-    match (counts_per_rev, &s.exact) {
-        (Some(n), _) => Ok(s.counts.zip_map(&n, counts_to_rad)),
-        (None, Some(e)) => Ok(e.q_rad),
-        (None, None) => Err(StepError::MissingExact(s.tick)),
-    }
-}
-
-/// The command for the plant and the trace for the monitor.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepOutput {
-    pub command: Command,
-    /// What the controller saw, for the monitor (None: a controller that tells nothing).
-    pub trace: Option<ControllerTrace>,
 }
 
 /// The controller in arithmetic `T`.
@@ -209,6 +166,12 @@ pub enum AnyController {
     F32(Controller<f32>),
     /// A URDF arm's: the n-joint laws with the bench's estimator and integral state.
     Urdf(Box<LawStep<UrdfLaw>>),
+}
+
+impl crate::api::Step for AnyController {
+    fn step(&mut self, sample: &Sample) -> Result<StepOutput, StepError> {
+        AnyController::step(self, sample)
+    }
 }
 
 impl std::fmt::Debug for AnyController {

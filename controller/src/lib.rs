@@ -5,6 +5,8 @@
 //! - [`estimator`]: joint velocity from encoder positions (backward difference).
 //! - [`control`]: the controller of one arm: sample in, command out, integral state z.
 //! - [`api`]: a controller of one's own: the [`Law`] trait and the [`Step`] trait.
+//! - [`step`]: what a step takes and gives (a sample's freshness and angles, the
+//!   command and trace, [`StepError`]).
 //! - [`process`]: the controller role over Zenoh; [`serve`] and [`serve_law`] put any
 //!   [`Step`] or [`Law`] in a bench's loop.
 
@@ -15,8 +17,10 @@ pub mod estimator;
 pub mod laws;
 #[cfg(feature = "zenoh")]
 pub mod process;
+pub mod step;
 
 pub use api::{Law, LawStep, LawTick, Step};
-pub use control::{AnyController, ControllerConfig, StepError, StepOutput};
+pub use control::{AnyController, ControllerConfig};
+pub use step::{StepError, StepOutput};
 #[cfg(feature = "zenoh")]
 pub use process::{role_from_env, serve, serve_blocking, serve_law};

@@ -2,7 +2,8 @@
 //! computes and publishes the command at once (no thread hand-over on the loop's path).
 
 use crate::api::{Law, LawStep, Step};
-use crate::control::{AnyController, StepError};
+use crate::control::AnyController;
+use crate::step::StepError;
 use anyhow::Context;
 use hil_common::keys::Role;
 use hil_common::role::{Cut, Follower, PEER_TIMEOUT, role_main};

@@ -410,3 +410,29 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
         .ok_or_else(|| bad("no scenario record: not a recording of a hilbench run, or cut before it".into()))?;
     Ok(Replayed { scenario, records, outcome, truncated })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::topic;
+
+    /// No ROS 2 topic of a `[ros2]` section can be one of the recording's own channels
+    /// (its reader parses those as the bench's messages).
+    #[test]
+    fn the_recordings_channels_are_no_ros2_topic() {
+        let all = [
+            topic::SCENARIO,
+            topic::STATUS,
+            topic::TRACE,
+            topic::EVENT,
+            topic::INPUT,
+            topic::OUTCOME,
+            topic::TRACKING,
+            topic::METRICS,
+        ];
+        for t in all {
+            let s = hil_common::ros2::Ros2Section { joint_states_topic: t.into(), ..Default::default() };
+            assert_eq!(s.check().map_err(|e| e.0), Err("ros2.joint_states_topic".to_owned()), "{t}");
+        }
+        assert_eq!(hil_common::ros2::Ros2Section::default().check(), Ok(()));
+    }
+}

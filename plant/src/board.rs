@@ -128,10 +128,6 @@ impl IntervalReport {
 /// from the arm's.
 pub const RETRY_SPLIT: u32 = 64;
 
-/// Ticks of efforts a board keeps ([`Board::keep_efforts`]): a sample held back longer
-/// than this by the sensor link (10 s at h = 2.5 ms) goes without its effort.
-pub const EFFORT_RING: usize = 4096;
-
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     effective_ns: Nanos,
@@ -167,8 +163,8 @@ pub struct Board {
     /// many were taken in all.
     inputs: Option<Vec<BoardInput>>,
     inputs_taken: u32,
-    /// The torque in force at each recent tick, when kept ([`Board::keep_efforts`]).
-    efforts: Option<Vec<(u32, Joints<f64>)>>,
+    /// Each sample goes with the torque in force at its tick ([`Board::keep_efforts`]).
+    efforts: bool,
     pub trips: u64,
     pub stale: u64,
     pub rejected: u64,
@@ -197,7 +193,7 @@ impl Board {
             flags: 0,
             inputs: None,
             inputs_taken: 0,
-            efforts: None,
+            efforts: false,
             trips: 0,
             stale: 0,
             rejected: 0,
@@ -255,22 +251,16 @@ impl Board {
         }
     }
 
-    /// Keeps the torque in force at each tick from now on, for [`Board::effort_at`] (a
-    /// ROS 2 trial's JointState efforts).
+    /// From now on each latched sample goes with the torque in force at its tick
+    /// ([`Board::effort`]: a ROS 2 trial's JointState efforts).
     pub fn keep_efforts(&mut self) {
-        let mut ring = vec![(u32::MAX, Joints::default()); EFFORT_RING];
-        ring[self.tick as usize % EFFORT_RING] = (self.tick, self.tau_applied_nm);
-        self.efforts = Some(ring);
+        self.efforts = true;
     }
 
-    /// The torque in force at t_k of a recent tick (the last substep's before it: the
-    /// status's `tau_applied_nm`), if kept and not older than [`EFFORT_RING`] ticks.
-    pub fn effort_at(&self, tick: u32) -> Option<Joints<f64>> {
-        let ring = self.efforts.as_ref()?;
-        match ring[tick as usize % EFFORT_RING] {
-            (t, tau) if t == tick => Some(tau),
-            _ => None,
-        }
+    /// The torque in force at t_k, the board's tick (what the motors applied over the
+    /// substep that ended there: the status's `tau_applied_nm`), if kept.
+    pub fn effort(&self) -> Option<Joints<f64>> {
+        self.efforts.then_some(self.tau_applied_nm)
     }
 
     /// The truth at t_k and the flags of the interval that ended there.
@@ -593,9 +583,6 @@ impl Board {
         }
         self.saturated = saturated;
         self.tick += 1;
-        if let Some(ring) = &mut self.efforts {
-            ring[self.tick as usize % EFFORT_RING] = (self.tick, self.tau_applied_nm);
-        }
         IntervalReport {
             saturated,
             safe: self.safe,

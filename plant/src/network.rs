@@ -6,6 +6,7 @@
 //! gives each command its arrival time.
 
 use hil_common::impair::{LinkId, LinkModel, LinkSpec};
+use hil_common::joints::Joints;
 use hil_common::scenario::{Scenario, ScenarioError};
 use hil_common::time::Nanos;
 use hil_common::wire::LinkCounts;
@@ -47,13 +48,13 @@ impl Impairments {
     pub fn send(
         &mut self,
         queue: &mut SensorQueue,
-        sample: Sample,
+        (sample, effort): (Sample, Option<Joints<f64>>),
         sent_ns: Nanos,
         links: &mut LinkCounts,
     ) -> Option<Nanos> {
         let deliveries = self.sample_deliveries(sample.tick, sent_ns);
         LinkCounts::count(&mut links.samples_lost, &mut links.samples_duplicated, deliveries.len());
-        queue.push(sample, &deliveries);
+        queue.push(sample, effort, &deliveries);
         deliveries.first().map(|d| d - sent_ns)
     }
 
@@ -87,6 +88,8 @@ impl Impairments {
 pub struct InFlight {
     pub at_ns: Nanos,
     pub sample: Sample,
+    /// The torque in force at the sample's tick, when the board keeps it (a ROS 2 trial).
+    pub effort: Option<Joints<f64>>,
     /// Newer than every sample delivered before it: the controller will use it (a stale
     /// one, overtaken or duplicated, it discards and does not answer).
     pub fresh: bool,
@@ -97,19 +100,19 @@ pub struct InFlight {
 #[derive(Debug, Clone, Default)]
 pub struct SensorQueue {
     heap: BinaryHeap<Reverse<(Nanos, u32, u8)>>,
-    samples: HashMap<u32, (Sample, u8)>,
+    samples: HashMap<u32, (Sample, Option<Joints<f64>>, u8)>,
     newest_delivered: Option<u32>,
 }
 
 impl SensorQueue {
-    pub fn push(&mut self, sample: Sample, deliveries: &[Nanos]) {
+    pub fn push(&mut self, sample: Sample, effort: Option<Joints<f64>>, deliveries: &[Nanos]) {
         if deliveries.is_empty() {
             return;
         }
         for (copy, at) in deliveries.iter().enumerate() {
             self.heap.push(Reverse((*at, sample.tick, copy as u8)));
         }
-        self.samples.insert(sample.tick, (sample, deliveries.len() as u8));
+        self.samples.insert(sample.tick, (sample, effort, deliveries.len() as u8));
     }
 
     /// The next delivery due strictly before `before_ns` (or any, with `None`).
@@ -120,16 +123,16 @@ impl SensorQueue {
         }
         self.heap.pop();
         let entry = self.samples.get_mut(&tick)?;
-        let sample = entry.0;
-        entry.1 -= 1;
-        if entry.1 == 0 {
+        let (sample, effort) = (entry.0, entry.1);
+        entry.2 -= 1;
+        if entry.2 == 0 {
             self.samples.remove(&tick);
         }
         let fresh = self.newest_delivered.is_none_or(|n| tick > n);
         if fresh {
             self.newest_delivered = Some(tick);
         }
-        Some(InFlight { at_ns: at, sample, fresh })
+        Some(InFlight { at_ns: at, sample, effort, fresh })
     }
 
     pub fn is_empty(&self) -> bool {
@@ -148,9 +151,9 @@ mod tests {
     #[test]
     fn delivers_in_time_order_and_marks_overtaken_samples_stale() {
         let mut q = SensorQueue::default();
-        q.push(sample(0), &[5_000_000]);
-        q.push(sample(1), &[3_000_000, 9_000_000]);
-        q.push(sample(2), &[]);
+        q.push(sample(0), None, &[5_000_000]);
+        q.push(sample(1), None, &[3_000_000, 9_000_000]);
+        q.push(sample(2), None, &[]);
         assert!(q.pop_due(Some(3_000_000)).is_none());
         let a = q.pop_due(Some(10_000_000)).unwrap();
         assert_eq!((a.sample.tick, a.fresh), (1, true));

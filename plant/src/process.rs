@@ -471,7 +471,6 @@ fn raise_this_thread(priority: i32) -> std::io::Result<()> {
 /// its time comes.
 fn send_due(
     queue: &mut SensorQueue,
-    board: &Board,
     io: &Io,
     c: &mut PlantCounters,
     before_ns: Nanos,
@@ -479,7 +478,7 @@ fn send_due(
 ) -> anyhow::Result<()> {
     while let Some(d) = queue.pop_due(Some(before_ns)) {
         sleep_until(at(d.at_ns));
-        io.publish_sample(&d.sample, board.effort_at(d.sample.tick))?;
+        io.publish_sample(&d.sample, d.effort)?;
         c.samples_sent += 1;
     }
     Ok(())
@@ -513,7 +512,7 @@ fn realtime_ticks(
         }
         let deadline = at(grid.t_ns(k));
         // samples delayed by the sensor link leave when their time comes
-        send_due(&mut queue, board, io, c, grid.t_ns(k), &at)?;
+        send_due(&mut queue, io, c, grid.t_ns(k), &at)?;
         sleep_until(deadline);
         let mut timing = TickTiming::default();
         if k > 0 {
@@ -527,11 +526,11 @@ fn realtime_ticks(
                 return Ok(end);
             }
         }
-        if let Some(d) = net.send(&mut queue, board.latch(), grid.t_ns(k), &mut c.link) {
+        if let Some(d) = net.send(&mut queue, (board.latch(), board.effort()), grid.t_ns(k), &mut c.link) {
             sensor_delay_ns[ring(k)] = (k, d);
         }
         while let Some(d) = queue.pop_due(Some(Instant::now().saturating_duration_since(t0).as_nanos() as Nanos + 1)) {
-            io.publish_sample(&d.sample, board.effort_at(d.sample.tick))?;
+            io.publish_sample(&d.sample, d.effort)?;
             c.samples_sent += 1;
         }
         timing.lateness_ns = Instant::now().saturating_duration_since(deadline).as_nanos() as u64;
@@ -539,7 +538,7 @@ fn realtime_ticks(
             c.deadline_misses += 1;
         }
         let status_ns = grid.t_ns(k) + grid.period_ns / STATUS_PHASE_DIV;
-        send_due(&mut queue, board, io, c, status_ns, &at)?;
+        send_due(&mut queue, io, c, status_ns, &at)?;
         if let Some(wait) = at(status_ns).checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
         }

@@ -27,7 +27,7 @@ pub const ANSWER_POLL: Duration = Duration::from_millis(20);
 /// The schedule's way to the controller and to whoever watches the plant.
 pub trait Port {
     /// Hands the controller a sample, with the torque in force at its tick if the board
-    /// keeps it ([`Board::effort_at`]).
+    /// keeps it ([`Board::effort`]).
     fn hand(&mut self, sample: &Sample, effort: Option<Joints<f64>>) -> anyhow::Result<()>;
     /// The next answer, waiting up to `wait`, with the instant it came; None: none yet.
     fn answer(&mut self, wait: Duration) -> anyhow::Result<Option<(Command, Instant)>>;
@@ -77,7 +77,7 @@ impl InFlight {
         c: &mut PlantCounters,
     ) -> anyhow::Result<()> {
         while let Some(d) = self.queue.pop_due(horizon) {
-            port.hand(&d.sample, board.effort_at(d.sample.tick))?;
+            port.hand(&d.sample, d.effort)?;
             c.samples_sent += 1;
             self.handed_max = self.handed_max.max(Some(d.sample.tick));
             if d.fresh {
@@ -157,7 +157,7 @@ pub fn lockstep(
             board.force_safe();
             return Ok(r);
         }
-        net.send(&mut f.queue, board.latch(), grid.t_ns(k), &mut c.link);
+        net.send(&mut f.queue, (board.latch(), board.effort()), grid.t_ns(k), &mut c.link);
         let horizon = (k < n).then(|| grid.t_ns(k + 1) + min_delay_ns * u64::from(pipeline));
         f.hand_due(horizon, board, net, port, c)?;
         port.status(board, f.rtt_ns)?;

@@ -200,6 +200,7 @@ pub fn ros2_settings(
 ) -> anyhow::Result<(hil_common::ros2::Ros2Section, u32)> {
     let mut cfg = s.ros2.clone().unwrap_or_default();
     if let Some(l) = listen {
+        hil_common::session::check_endpoint("--ros2-listen", l)?;
         cfg.listen = l.to_owned();
     }
     let domain = ros2_domain(domain.or(cfg.domain))?;
@@ -208,21 +209,24 @@ pub fn ros2_settings(
 }
 
 impl Link {
-    fn open(args: &BridgeArgs, s: &hil_common::scenario::Scenario) -> anyhow::Result<Link> {
+    /// The way to the board, and the ROS 2 node the bridge started for it (ended when
+    /// dropped: the caller holds it to the end, past the step that owns the link).
+    fn open(args: &BridgeArgs, s: &hil_common::scenario::Scenario) -> anyhow::Result<(Link, Option<ros2::NodeProcess>)> {
         if args.ros2 {
             let wait = Duration::from_secs_f64(args.ros2_wait_s);
             let node_cmd = args.ros2_node_cmd.clone().or_else(|| std::env::var(ros2::NODE_CMD_ENV).ok());
             let (cfg, domain) = ros2_settings(s, args.ros2_listen.as_deref(), args.ros2_domain)?;
-            let link = ros2::Ros2Link::open(&cfg, domain, s, wait, node_cmd.as_deref())?;
-            return Ok(Link::Ros2(Box::new(link)));
+            let mut node = node_cmd.map(|cmd| ros2::NodeProcess::start_for(&cmd, &cfg, domain)).transpose()?;
+            let link = ros2::Ros2Link::open(&cfg, domain, s, wait, node.as_mut())?;
+            return Ok((Link::Ros2(Box::new(link)), node));
         }
         if let Some(addr) = &args.udp {
             let sock = std::net::UdpSocket::bind("0.0.0.0:0")?;
             sock.connect(addr).map_err(|e| hil_common::exit::BadInput(format!("--udp {addr}: {e}")))?;
-            return Ok(Link::Udp(sock));
+            return Ok((Link::Udp(sock), None));
         }
         let path = args.serial.as_ref().ok_or_else(|| hil_common::exit::BadInput("--udp or --serial".into()))?;
-        Ok(Link::Serial { port: raw_serial(path, args.baud)?, pending: Vec::new() })
+        Ok((Link::Serial { port: raw_serial(path, args.baud)?, pending: Vec::new() }, None))
     }
 
     fn send(&mut self, sample: &Sample) -> anyhow::Result<()> {
@@ -305,7 +309,7 @@ impl Step for BoardStep {
     }
 
     fn step(&mut self, sample: &Sample) -> Result<StepOutput, StepError> {
-        hil_controller::control::check_fresh(self.newest, sample.tick)?;
+        hil_controller::step::check_fresh(self.newest, sample.tick)?;
         self.newest = Some(sample.tick);
         let start = Instant::now();
         let mut guard = self.report.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
@@ -382,7 +386,7 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<BridgeReport> {
         hil_common::scenario::ClockMode::Lockstep => timeout,
         _ => Duration::from_millis(2),
     };
-    let link = Link::open(args, &scenario)?;
+    let (link, node) = Link::open(args, &scenario)?;
     let step = BoardStep {
         // a ROS 2 node sends no trace: none is waited for after its command
         sends_traces: matches!(link, Link::Ros2(_)).then_some(false),
@@ -395,6 +399,9 @@ pub fn bridge(args: &BridgeArgs) -> anyhow::Result<BridgeReport> {
     // the board's waits block: off Zenoh's receive thread, so that the plant's end is
     // heard at once and nothing is forwarded after it
     let served = hil_controller::serve_blocking(step, &args.role);
+    // the node ends with the trial, here: the step (and the link) may still be held by
+    // the controller's worker thread, which the process does not wait for
+    drop(node);
     let (mut r, hist) = report.lock().map(|g| g.clone()).unwrap_or_default();
     r.bridge_us = hist.percentiles_us();
     if let Err(e) = served {

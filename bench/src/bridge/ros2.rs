@@ -54,6 +54,11 @@ pub struct NodeProcess(std::process::Child);
 const NODE_STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
 
 impl NodeProcess {
+    /// Starts `cmd` with the environment of a node of `cfg`'s router in `domain`.
+    pub fn start_for(cmd: &str, cfg: &Ros2Section, domain: u32) -> anyhow::Result<NodeProcess> {
+        NodeProcess::start(cmd, &node_env(&cfg.listen, domain))
+    }
+
     fn start(cmd: &str, env: &[(String, String)]) -> anyhow::Result<NodeProcess> {
         use std::os::unix::process::CommandExt;
         let mut c = std::process::Command::new("sh");
@@ -104,8 +109,9 @@ struct Incoming {
 /// counted (a node that publishes faster than the bench ticks cannot grow the bridge).
 const INCOMING_QUEUE: usize = 256;
 
-/// Ticks of the plant's efforts the link keeps (as the plant's board keeps them).
-const EFFORT_RING: usize = hil_plant::board::EFFORT_RING;
+/// Ticks of the plant's efforts the link keeps: each comes right before its sample (a
+/// sample duplicated by the sensor link has its effort again), so a few would do.
+const EFFORT_RING: usize = 1024;
 
 /// The ROS 2 side of the bridge.
 pub struct Ros2Link {
@@ -117,8 +123,6 @@ pub struct Ros2Link {
     rx: std::sync::Mutex<mpsc::Receiver<Incoming>>,
     /// Messages dropped because the queue was full.
     overflow: std::sync::Arc<std::sync::atomic::AtomicU64>,
-    /// The node the bridge started, if it did (ended when the link is dropped).
-    _node: Option<NodeProcess>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     _tokens: Vec<zenoh::liveliness::LivelinessToken>,
     /// The plant's efforts of the recent samples, by tick (filled on the bench's session:
@@ -126,6 +130,8 @@ pub struct Ros2Link {
     efforts: std::sync::Arc<std::sync::Mutex<Vec<(u32, Joints<f64>)>>>,
     _efforts_sub: Option<zenoh::pubsub::Subscriber<()>>,
     names: Vec<String>,
+    /// The samples' and the clock's topics (for what a failed publish says).
+    topics: (String, String),
     counts_per_rev: Option<Joints<i64>>,
     /// The bench's ticks: t_k of a sample, the tick of a stamp.
     grid: hil_common::time::TickGrid,
@@ -150,10 +156,10 @@ impl Ros2Link {
         domain: u32,
         s: &hil_common::scenario::Scenario,
         wait: std::time::Duration,
-        node_cmd: Option<&str>,
+        started: Option<&mut NodeProcess>,
     ) -> anyhow::Result<Ros2Link> {
         let listen = cfg.listen.as_str();
-        hil_common::session::check_endpoint("--ros2-listen", listen).map_err(bad)?;
+        hil_common::session::check_endpoint("ros2.listen", listen).map_err(bad)?;
         let mut c = zenoh::Config::default();
         for (k, v) in [
             ("mode", "\"router\"".to_owned()),
@@ -225,20 +231,19 @@ impl Ros2Link {
                 .map_err(|e| anyhow::anyhow!("{topic}: {e}"))?;
             subscribers.push(sub);
         }
-        let mut node = node_cmd.map(|cmd| NodeProcess::start(cmd, &node_env(listen, domain))).transpose()?;
-        wait_for_controller(&session, &states, cfg, domain, wait, node.as_mut())?;
+        wait_for_controller(&session, &states, cfg, domain, wait, started)?;
         Ok(Ros2Link {
             _session: session,
             states,
             clock,
             rx: std::sync::Mutex::new(rx),
             overflow,
-            _node: node,
             _subscribers: subscribers,
             _tokens: tokens,
             efforts: std::sync::Arc::new(std::sync::Mutex::new(vec![(u32::MAX, Joints::default()); EFFORT_RING])),
             _efforts_sub: None,
             names: s.arm.joint_names(),
+            topics: (cfg.joint_states_topic.clone(), cfg.clock_topic.clone()),
             counts_per_rev: s.sensor.quantized(),
             grid: s.timing.grid(),
             gids,
@@ -251,12 +256,18 @@ impl Ros2Link {
     /// Hears the plant's efforts on the bench's session (before the controller's token is
     /// declared: the plant publishes each right before its sample).
     pub fn hear_efforts(&mut self, session: &zenoh::Session, keys: &hil_common::keys::BenchKeys) -> anyhow::Result<()> {
-        let efforts = self.efforts.clone();
+        let (efforts, n) = (self.efforts.clone(), self.names.len());
         let sub = hil_common::session::subscribe(session, keys.effort(), move |bytes| {
-            // a frame that does not decode leaves its sample without effort
-            if let Ok(e) = hil_common::wire::decode::<Effort>(bytes) {
+            // a frame that does not decode, or of another joint count, leaves its sample
+            // without effort; the first effort of a tick is kept (a copy changes nothing)
+            if let Ok(e) = hil_common::wire::decode::<Effort>(bytes)
+                && e.tau_nm.len() == n
+            {
                 let mut ring = efforts.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-                ring[e.tick as usize % EFFORT_RING] = (e.tick, e.tau_nm);
+                let slot = &mut ring[e.tick as usize % EFFORT_RING];
+                if slot.0 != e.tick {
+                    *slot = (e.tick, e.tau_nm);
+                }
             }
         })?;
         self._efforts_sub = Some(sub);
@@ -284,10 +295,10 @@ impl Ros2Link {
         self.overflow.swap(0, std::sync::atomic::Ordering::Relaxed)
     }
 
-    /// Publishes t_k on /clock, then the sample on /joint_states.
+    /// Publishes t_k on the clock topic, then the sample on the samples' topic.
     pub fn send(&mut self, sample: &Sample) -> anyhow::Result<()> {
         let n = self.names.len();
-        let position = hil_controller::control::position_rad(self.counts_per_rev, n, sample)
+        let position = hil_controller::step::position_rad(self.counts_per_rev, n, sample)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
         let t_ns = self.grid.t_ns(sample.tick);
         let stamp = Stamp::from_ns(t_ns).ok_or_else(|| anyhow::anyhow!("t = {t_ns} ns: past a ROS 2 stamp"))?;
@@ -306,8 +317,9 @@ impl Ros2Link {
         let put = |p: &zenoh::pubsub::Publisher<'static>, payload: Vec<u8>, gid: &[u8; 16]| {
             p.put(payload).attachment(ros2::attachment(self.sequence, wall_ns, gid)).wait()
         };
-        put(&self.clock, ros2::clock_to_cdr(&stamp), &self.gids.1).map_err(|e| anyhow::anyhow!("/clock: {e}"))?;
-        put(&self.states, msg.to_cdr(), &self.gids.0).map_err(|e| anyhow::anyhow!("/joint_states: {e}"))?;
+        put(&self.clock, ros2::clock_to_cdr(&stamp), &self.gids.1)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", self.topics.1))?;
+        put(&self.states, msg.to_cdr(), &self.gids.0).map_err(|e| anyhow::anyhow!("{}: {e}", self.topics.0))?;
         self.newest = Some(sample.tick);
         Ok(())
     }
@@ -370,8 +382,8 @@ impl Ros2Link {
 }
 
 /// Waits until the ROS 2 graph of `domain` (other sessions than ours) has a subscription
-/// of /joint_states and a publisher of /joint_commands or /effort_controller/commands
-/// (their liveliness tokens), or, from a node that declares no tokens, until Zenoh
+/// of the samples' topic and a publisher of a command topic (their liveliness tokens;
+/// `/joint_states`, `/joint_commands`, `/effort_controller/commands` by default), or, from a node that declares no tokens, until Zenoh
 /// matches a subscriber to the samples' publisher; a signal ends the wait (and the
 /// process), as any role's.
 fn wait_for_controller(

@@ -485,6 +485,11 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
     // a URDF that is no regular file (a pipe: `--arm <(xacro ...)`) was read once, with
     // the scenario: the roles read its text from the run folder, not the pipe again
     let mut scenario = l.scenario.clone();
+    // a `[ros2]` section names a ROS 2 node as the controller: a launch of another
+    // controller (a sweep's, a soak's) runs without it, and says so
+    if !l.ros2 && scenario.ros2.take().is_some() {
+        report!("hilbench: the scenario's [ros2] section is not used: this run's controller is not a ROS 2 node");
+    }
     if let Some(path) = &scenario.arm.urdf
         && (!std::fs::metadata(path).is_ok_and(|m| m.is_file())
             || path.starts_with("/proc")

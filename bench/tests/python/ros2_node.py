@@ -11,7 +11,8 @@ Jazzy), as a ROS 2 node would see the bench:
                                        until SIGTERM
   --states-topic T, --commands-topic T other topics than /joint_states and the command
                                        topic's default
-  --efforts FILE                       at the end, one line per JointState received:
+  --domain N                           the ROS 2 domain (default ROS_DOMAIN_ID, else 0)
+  --efforts FILE                       one line per JointState received, as it comes:
                                        its stamp (ns) and its efforts (Python's repr)
 
 - joins the Zenoh router at ENDPOINT as a peer (rmw_zenoh's session mode), declares its
@@ -80,12 +81,14 @@ def main():
     states_topic = option("--states-topic") or "/joint_states"
     commands_topic = option("--commands-topic")
     efforts_file = option("--efforts")
-    efforts = []
+    domain_flag = option("--domain")
+    # one line a JointState as it comes (flushed: the file is whole however the node ends)
+    efforts = open(efforts_file, "w", buffering=1) if efforts_file else None
     positional = [a for a in sys.argv[1:] if not a.startswith("--")]
     endpoint = positional[0] if positional else os.environ["HILBENCH_ROS2_ENDPOINT"]
     float64 = "--float64" in sys.argv
     fault = os.environ.get("ROS2_NODE_FAULT", "")
-    domain = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    domain = int(domain_flag or os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     os.environ.setdefault("HILBENCH_BENCH_ID", "ros2-node")
     os.environ.setdefault("HILBENCH_CONNECT", endpoint)
     bench = hc.Bench.from_env()
@@ -123,7 +126,8 @@ def main():
     def on_sample(sample):
         msg = TS.deserialize_cdr(bytes(sample.payload.to_bytes()), JOINT_STATE)
         t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        efforts.append((t_ns, [float(e) for e in msg.effort]))
+        if efforts:
+            efforts.write(f"{t_ns} {' '.join(repr(float(e)) for e in msg.effort)}\n")
         tick = round(t_ns / round(bench.tick_s * 1e9))
         # the encoder's counts from the angles the bench sent (counts x 2 pi / N, exactly)
         counts = tuple(round(q * bench.counts_per_rev[i] / math.tau) for i, q in enumerate(msg.position))
@@ -183,10 +187,6 @@ def main():
         print(f"ros2_node: answered {answered[0]}", file=sys.stderr, flush=True)
     print(f"answered {answered[0]}", flush=True)
     del tokens, sub
-    if efforts_file:
-        with open(efforts_file, "w") as f:
-            for t_ns, e in efforts:
-                f.write(f"{t_ns} {' '.join(repr(x) for x in e)}\n")
     session.close()
 
 
