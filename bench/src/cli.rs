@@ -33,8 +33,8 @@ pub enum Cmd {
     Analyze(AnalyzeArgs),
     /// Run a trial as three processes (plant, controller, monitor) over Zenoh.
     Run(RunArgs),
-    /// The plant role alone.
-    Plant(hil_plant::process::PlantArgs),
+    /// The plant role alone (--ros2: speaking ROS 2 itself, docs/ros2.md).
+    Plant(crate::bridge::plant::PlantCmd),
     /// The controller role alone.
     Controller(hil_controller::process::ControllerArgs),
     /// The monitor role alone.
@@ -501,7 +501,7 @@ pub fn main() -> ExitCode {
         Some(Cmd::Sim(a)) => sim(a),
         Some(Cmd::Analyze(a)) => analyze(a),
         Some(Cmd::Run(a)) => run(a),
-        Some(Cmd::Plant(a)) => return hil_plant::process::main_with(a),
+        Some(Cmd::Plant(a)) => return crate::bridge::plant::main_with(a),
         Some(Cmd::Controller(a)) => return hil_controller::process::main_with(a),
         Some(Cmd::Monitor(a)) => return hil_monitor::process::main_with(a),
         Some(Cmd::Router(a)) => router(a),

@@ -77,12 +77,17 @@ pub fn run_traced(s: &Scenario, trace: Option<&mut Vec<TickRecord>>) -> Summary 
     let mut c = PlantCounters::default();
     let ran =
         hil_plant::schedule::lockstep(s.ticks(), s.timing.lockstep_pipeline, &mut board, &mut net, &mut port, &mut c);
-    board.settle_counters(&mut c);
     // a schedule that failed ended the trial where it stood: its counters still count
-    let (reason, failed) = match ran {
+    let (mut reason, failed) = match ran {
         Ok(reason) => (reason, None),
         Err(e) => (EndReason::Stopped, Some(Outcome::Failed(format!("{e:#}")))),
     };
+    // the plant process's end-of-trial rule: no command took effect, no control
+    if board.end_of_trial(reason, s.ticks()) != reason {
+        board.force_safe();
+        reason = EndReason::NoCommand;
+    }
+    board.settle_counters(&mut c);
     port.col.on_end(reason, c);
     if let Some(check) = board.integration_check() {
         port.col.on_integration(check);

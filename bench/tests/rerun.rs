@@ -308,6 +308,16 @@ fn analyze_timing_of_a_run_without_commands_has_nothing_to_analyse() {
         Duration::from_secs(60),
     );
     assert!(r.dir.join("run.mcap").exists(), "{}", r.stderr);
+    // the run and `sim` of the same trial end alike (one end-of-trial rule)
+    let live = r.expect_summary();
+    let sim = Command::new(HILBENCH)
+        .args(["sim", "--json", "--duration", "0.5", "--sensor-link", "loss 100%"])
+        .output()
+        .unwrap();
+    assert_eq!(sim.status.code(), Some(3), "{}", String::from_utf8_lossy(&sim.stderr));
+    let sim: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+    assert_eq!(sim["outcome"], live["outcome"], "sim against run");
+    assert!(live["outcome"].as_str().unwrap().starts_with("aborted: no command received"), "{live}");
     let out = Command::new(HILBENCH).args(["analyze", "--timing"]).arg(&r.dir).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");

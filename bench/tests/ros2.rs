@@ -327,3 +327,56 @@ fn a_ros2_section_names_the_topics_and_the_domain() {
         assert!(err.contains(field), "{line}: the error names {field}: {err}");
     }
 }
+
+/// `plant --ros2`: the plant process speaks ROS 2 itself (no bridge process), with a
+/// monitor started by hand: the node it starts is the controller, the bench's PD+ result
+/// to 1e-9, each JointState's effort the torque the recording says was applied, and
+/// nothing left behind once the plant has ended.
+#[test]
+fn the_plant_speaks_ros2_itself() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let bench = sim(&["--controller", "pd-plus", "--duration", "2"]);
+    let id = "ros2-plant";
+    let dir = run_dir(id);
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, "duration_s = 2.0\nclock = \"lockstep\"\n[controller]\nlaw = \"pd-plus\"\n").unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let efforts = dir.join("efforts.txt");
+    let node = format!(
+        "{} {} --float64 --states-topic /joint_states --efforts {}",
+        python_str(),
+        repo().join("bench/tests/python/ros2_node.py").display(),
+        efforts.display()
+    );
+    let ros2 = ["--ros2", "--ros2-listen", &endpoint, "--ros2-node-cmd", &node];
+    let (mut plant, plant_ep) = spawn_role("plant", id, &scenario, &[], &ros2);
+    let out = dir.join("run");
+    let (mut monitor, _) =
+        spawn_role("monitor", id, &scenario, &[plant_ep], &["--out", out.to_str().unwrap(), "--ros2-joint-states"]);
+    let p = wait_bounded(&mut plant, TIMEOUT);
+    let m = wait_bounded(&mut monitor, TIMEOUT);
+    let _ = (plant.kill(), monitor.kill());
+    let mut err = String::new();
+    use std::io::Read;
+    let _ = plant.stderr.take().unwrap().read_to_string(&mut err);
+    assert_eq!(p.and_then(|s| s.code()), Some(0), "the plant: {err}");
+    assert_eq!(m.and_then(|s| s.code()), Some(0), "the monitor");
+    let live: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(live["outcome"], "complete", "{err}");
+    let (a, b) = (live["l2_true_rad_s"].as_f64().unwrap(), bench["l2_true_rad_s"].as_f64().unwrap());
+    assert!((a - b).abs() <= 1e-9 * b, "the ROS 2 node's L2 {a} against the bench's {b}");
+    assert!(err.contains("\"answered\":801"), "the plant's ROS 2 side answered every sample: {err}");
+    let check = Command::new(python())
+        .arg(repo().join("bench/tests/python/ros2_mcap_check.py"))
+        .arg(out.join("run.mcap"))
+        .arg("/joint_states")
+        .arg(&efforts)
+        .output()
+        .unwrap();
+    let m: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
+    assert_eq!((&m["efforts_checked"], &m["efforts_equal"]), (&801.into(), &true.into()), "{m}");
+    assert_eq!(m["efforts_nonzero"], 799, "{m}");
+    std::thread::sleep(Duration::from_millis(300));
+    let left = processes_with(&["ros2_node.py", &efforts.display().to_string()]);
+    assert!(left.is_empty(), "processes left behind: {left:?}");
+}

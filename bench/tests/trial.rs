@@ -148,3 +148,16 @@ fn delay_degrades_tracking_for_every_law() {
         assert!(l10 > l0, "{law:?}: {l10} <= {l0}");
     }
 }
+
+/// A trial in which no command ever took effect (every sample lost on the sensor link)
+/// did not control the arm: the in-process trial ends as the plant process does, "no
+/// command received", not "complete".
+#[test]
+fn no_command_taking_effect_is_never_complete() {
+    let mut s = Scenario { duration_s: 0.5, ..Default::default() };
+    s.link.sensor.netem = "loss 100%".into();
+    s.validate().unwrap();
+    let summary = serde_json::to_value(hilbench::trial::run(&s)).unwrap();
+    let outcome = summary["outcome"].as_str().unwrap();
+    assert!(outcome.starts_with("aborted: no command received"), "{outcome}");
+}

@@ -423,6 +423,14 @@ impl Board {
         self.newest_applied.is_some()
     }
 
+    /// The end-of-trial rule, one for every clock (the in-process trial, the plant
+    /// process, the rerun): a trial of `ticks` ticks that ran to its end while no command
+    /// of the controller ever took effect (none came, or every one was lost, rejected or
+    /// stale) did not control the arm: it ends [`EndReason::NoCommand`], not complete.
+    pub fn end_of_trial(&self, reason: EndReason, ticks: u32) -> EndReason {
+        if reason == EndReason::Complete && !self.applied_any() && ticks > 0 { EndReason::NoCommand } else { reason }
+    }
+
     /// The board's own counts, into the counters of the plant's end event: stale and
     /// late commands, watchdog trips; the commands it rejected are added.
     pub fn settle_counters(&self, c: &mut hil_common::wire::PlantCounters) {

@@ -65,7 +65,7 @@ pub const DRAIN_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long a plant started with `--wait-start` waits for the start request.
 pub const START_TIMEOUT: Duration = hil_common::session::START_REQUEST_TIMEOUT;
 
-#[derive(Debug, clap::Args)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct PlantArgs {
     #[command(flatten)]
     pub role: RoleArgs,
@@ -81,6 +81,10 @@ pub struct PlantArgs {
     /// plant says so and ticks as before.
     #[arg(long, value_name = "P", default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=99))]
     pub fifo_priority: i32,
+    /// Each sample goes with the torque in force at its tick (hil/<id>/effort), as in a
+    /// scenario with a `[ros2]` section: `hilbench plant --ros2` sets it for its bridge.
+    #[arg(skip)]
+    pub efforts: bool,
 }
 
 impl PlantArgs {
@@ -136,7 +140,8 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     let (s, keys) = args.role.load()?;
     let mut net = Impairments::from_scenario(&s)?;
     let session = args.role.net.open()?;
-    let io = Io::declare(&session, &keys, s.ros2.is_some())?;
+    let efforts = s.ros2.is_some() || args.efforts;
+    let io = Io::declare(&session, &keys, efforts)?;
     let presence_timeout = Duration::from_secs(args.presence_timeout_s);
     // `starting` is held until the trial starts: the others wait for the start while
     // it is there
@@ -168,7 +173,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     drop(starting);
     let mut board = Board::new(BoardConfig::from_scenario(&s)?);
     board.record_inputs();
-    if s.ros2.is_some() {
+    if efforts {
         board.keep_efforts();
     }
     let mut c = PlantCounters::default();
@@ -178,7 +183,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     };
     // a controller whose token was there but none of whose commands ever took effect
     // (it never answered, or every answer was rejected or stale) did not control the arm
-    if reason == EndReason::Complete && !board.applied_any() && s.ticks() > 0 {
+    if board.end_of_trial(reason, s.ticks()) != reason {
         board.force_safe();
         reason = EndReason::NoCommand;
     }

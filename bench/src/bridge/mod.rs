@@ -22,7 +22,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 mod answer;
+pub mod plant;
 pub mod ros2;
+
+/// How long the bridge waits for the board's answer to a sample by default (ms).
+pub const DEFAULT_ANSWER_TIMEOUT_MS: u64 = 2000;
 pub use answer::Answer;
 
 #[derive(Debug, clap::Args)]
@@ -42,6 +46,16 @@ pub struct BridgeArgs {
     /// commands from /joint_commands or /effort_controller/commands, the time on /clock).
     #[arg(long, conflicts_with = "serial")]
     pub ros2: bool,
+    #[command(flatten)]
+    pub ros2_flags: Ros2Flags,
+    /// How long the bridge waits for the board's answer to a sample (ms).
+    #[arg(long, value_name = "MS", default_value_t = DEFAULT_ANSWER_TIMEOUT_MS)]
+    pub answer_timeout_ms: u64,
+}
+
+/// The ROS 2 side's flags, of `bridge --ros2` and `plant --ros2` alike.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Ros2Flags {
     /// Where ROS 2 nodes connect: a Zenoh router the bridge runs (default: the
     /// scenario's `[ros2]` listen, else tcp/127.0.0.1:7447, rmw_zenoh's router address).
     #[arg(long, value_name = "ENDPOINT", requires = "ros2")]
@@ -49,17 +63,14 @@ pub struct BridgeArgs {
     /// The ROS 2 domain (default: the scenario's `[ros2]` domain, else ROS_DOMAIN_ID, else 0).
     #[arg(long, value_name = "N", requires = "ros2")]
     pub ros2_domain: Option<u32>,
-    /// How long the bridge waits for a ROS 2 controller to join before the trial (s).
+    /// How long to wait for a ROS 2 controller to join before the trial (s).
     #[arg(long, value_name = "SECONDS", default_value = "30", value_parser = hil_common::time::parse_seconds, requires = "ros2")]
     pub ros2_wait_s: f64,
     /// Start this shell command as the ROS 2 node, with ROS_DOMAIN_ID,
     /// RMW_IMPLEMENTATION=rmw_zenoh_cpp and ZENOH_CONFIG_OVERRIDE pointing at
-    /// --ros2-listen (and HILBENCH_ROS2_ENDPOINT); it ends with the bridge.
+    /// --ros2-listen (and HILBENCH_ROS2_ENDPOINT); it ends with the trial.
     #[arg(long, value_name = "COMMAND", requires = "ros2")]
     pub ros2_node_cmd: Option<String>,
-    /// How long the bridge waits for the board's answer to a sample (ms).
-    #[arg(long, value_name = "MS", default_value_t = 2000)]
-    pub answer_timeout_ms: u64,
 }
 
 /// What the bridge saw of the board.
@@ -213,10 +224,12 @@ impl Link {
     /// dropped: the caller holds it to the end, past the step that owns the link).
     fn open(args: &BridgeArgs, s: &hil_common::scenario::Scenario) -> anyhow::Result<(Link, Option<ros2::NodeProcess>)> {
         if args.ros2 {
-            let wait = Duration::from_secs_f64(args.ros2_wait_s);
-            let node_cmd = args.ros2_node_cmd.clone().or_else(|| std::env::var(ros2::NODE_CMD_ENV).ok());
-            let (cfg, domain) = ros2_settings(s, args.ros2_listen.as_deref(), args.ros2_domain)?;
-            let mut node = node_cmd.map(|cmd| ros2::NodeProcess::start_for(&cmd, &cfg, domain)).transpose()?;
+            let f = &args.ros2_flags;
+            let wait = Duration::from_secs_f64(f.ros2_wait_s);
+            let node_cmd = f.ros2_node_cmd.clone().or_else(|| std::env::var(ros2::NODE_CMD_ENV).ok());
+            let (cfg, domain) = ros2_settings(s, f.ros2_listen.as_deref(), f.ros2_domain)?;
+            let started = node_cmd.map(|cmd| ros2::NodeProcess::start_for(&cmd, &cfg, domain, &args.role.scenario));
+            let mut node = started.transpose()?;
             let link = ros2::Ros2Link::open(&cfg, domain, s, wait, node.as_mut())?;
             return Ok((Link::Ros2(Box::new(link)), node));
         }

@@ -54,9 +54,12 @@ pub struct NodeProcess(std::process::Child);
 const NODE_STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
 
 impl NodeProcess {
-    /// Starts `cmd` with the environment of a node of `cfg`'s router in `domain`.
-    pub fn start_for(cmd: &str, cfg: &Ros2Section, domain: u32) -> anyhow::Result<NodeProcess> {
-        NodeProcess::start(cmd, &node_env(&cfg.listen, domain))
+    /// Starts `cmd` with the environment of a node of `cfg`'s router in `domain`, and the
+    /// trial's scenario file as `HILBENCH_SCENARIO`.
+    pub fn start_for(cmd: &str, cfg: &Ros2Section, domain: u32, scenario: &std::path::Path) -> anyhow::Result<NodeProcess> {
+        let mut env = node_env(&cfg.listen, domain);
+        env.push(("HILBENCH_SCENARIO".into(), scenario.display().to_string()));
+        NodeProcess::start(cmd, &env)
     }
 
     fn start(cmd: &str, env: &[(String, String)]) -> anyhow::Result<NodeProcess> {

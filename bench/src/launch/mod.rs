@@ -312,6 +312,7 @@ fn role_args(l: &Launch, top: &Topology, i: usize, scenario_path: &std::path::Pa
             wait_start: false,
             presence_timeout_s: l.presence_wait().as_secs(),
             fifo_priority: l.priority.fifo_priority,
+            efforts: false,
         }
         .to_args(),
         "monitor" => MonitorArgs {

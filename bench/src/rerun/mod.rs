@@ -372,9 +372,8 @@ pub fn rerun(
         }
         (None, _) => EndReason::Stopped,
     };
-    if reason == EndReason::Complete && !board.applied_any() && n > 0 {
-        reason = EndReason::NoCommand;
-    }
+    // the plant's own rule (its forced safe state is among the recorded inputs)
+    reason = board.end_of_trial(reason, n);
     let mut counters = rec.end.map(|(_, c)| c).unwrap_or_default();
     let recorded_rejected = counters.commands_rejected;
     board.settle_counters(&mut counters);
