@@ -380,3 +380,48 @@ fn the_plant_speaks_ros2_itself() {
     let left = processes_with(&["ros2_node.py", &efforts.display().to_string()]);
     assert!(left.is_empty(), "processes left behind: {left:?}");
 }
+
+/// `plant --ros2` ends with its ROS 2 side: no node within `--ros2-wait-s` ends the plant
+/// then (not at its presence timeout), a bad `--ros2-listen` at once (exit 2, named), and
+/// SIGINT while it waits for the node ends the plant (128 + 2) and the node's whole
+/// process group.
+#[test]
+fn a_plant_ends_with_its_ros2_side() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = run_dir("ros2-plant-ends");
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, "duration_s = 1.0\nclock = \"lockstep\"\n").unwrap();
+    let plant = |extra: &[&str]| {
+        let mut c = Command::new(HILBENCH);
+        c.args(["plant", "--bench-id", "ros2-plant-ends", "--scenario"]).arg(&scenario);
+        c.args(["--listen", "tcp/127.0.0.1:0", "--ros2"]).args(extra).stdout(Stdio::null()).stderr(Stdio::piped());
+        c
+    };
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let started = std::time::Instant::now();
+    let out = plant(&["--ros2-listen", &endpoint, "--ros2-wait-s", "1"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("no ROS 2 controller joined"), "{err}");
+    assert!(started.elapsed() < Duration::from_secs(15), "ended with its side, not its presence timeout: {err}");
+    let started = std::time::Instant::now();
+    let out = plant(&["--ros2-listen", "tcp/nowhere"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--ros2-listen") && started.elapsed() < Duration::from_secs(5), "{err}");
+    // a node whose shell started a child of its own, never joining
+    let marker = "1234.5678";
+    let mut child = plant(&["--ros2-listen", &endpoint, "--ros2-node-cmd", &format!("sleep {marker} & wait")]).spawn().unwrap();
+    let sleeping = || processes_with(&["sleep", marker]);
+    let until = std::time::Instant::now() + Duration::from_secs(10);
+    while sleeping().is_empty() && std::time::Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(!sleeping().is_empty(), "the node started");
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let st = wait_bounded(&mut child, Duration::from_secs(20));
+    let _ = child.kill();
+    assert_eq!(st.and_then(|s| s.code()), Some(130), "128 + SIGINT");
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(sleeping().is_empty(), "the node's group outlived the plant: {:?}", sleeping());
+}

@@ -53,6 +53,42 @@ pub struct NodeProcess(std::process::Child);
 /// How long a ROS 2 node gets to end after SIGTERM.
 const NODE_STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(3);
 
+/// The process groups of the nodes started and not ended yet: [`end_every_node`] ends
+/// them when their owner cannot (a thread the process will not wait for).
+static STARTED: std::sync::Mutex<Vec<i32>> = std::sync::Mutex::new(Vec::new());
+
+/// Ends every node this process started and has not ended (SIGTERM to each group,
+/// SIGKILL after [`NODE_STOP_GRACE`]).
+pub fn end_every_node() {
+    let groups: Vec<i32> = STARTED.lock().map(|mut g| std::mem::take(&mut *g)).unwrap_or_default();
+    for group in groups {
+        end_group(group, None);
+    }
+}
+
+/// SIGTERM to process group `group`, then SIGKILL once [`NODE_STOP_GRACE`] has passed
+/// with any of it left; `child`, its leader, is reaped meanwhile.
+fn end_group(group: i32, mut child: Option<&mut std::process::Child>) {
+    let group = -group;
+    // SAFETY: kill(2) on a process group of our own (signal 0: is any of it left?).
+    let alive = || unsafe { libc::kill(group, 0) } == 0;
+    unsafe { libc::kill(group, libc::SIGTERM) };
+    let until = Instant::now() + NODE_STOP_GRACE;
+    while Instant::now() < until {
+        if let Some(c) = child.as_mut() {
+            let _ = c.try_wait();
+        }
+        if !alive() {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    unsafe { libc::kill(group, libc::SIGKILL) };
+    if let Some(c) = child {
+        let _ = c.wait();
+    }
+}
+
 impl NodeProcess {
     /// Starts `cmd` with the environment of a node of `cfg`'s router in `domain`, and the
     /// trial's scenario file as `HILBENCH_SCENARIO`.
@@ -69,6 +105,9 @@ impl NodeProcess {
         c.stdin(std::process::Stdio::null()).process_group(0);
         hil_common::lifecycle::end_with_parent(&mut c);
         let child = c.spawn().map_err(|e| anyhow::anyhow!("starting the ROS 2 node `{cmd}`: {e}"))?;
+        if let Ok(mut g) = STARTED.lock() {
+            g.push(child.id() as i32);
+        }
         Ok(NodeProcess(child))
     }
 
@@ -81,20 +120,11 @@ impl NodeProcess {
 impl Drop for NodeProcess {
     fn drop(&mut self) {
         // the whole group, even if its shell has exited: what it started may still run
-        let group = -(self.0.id() as i32);
-        // SAFETY: kill(2) on the node's own process group (signal 0: is any of it left?).
-        let alive = || unsafe { libc::kill(group, 0) } == 0;
-        unsafe { libc::kill(group, libc::SIGTERM) };
-        let until = Instant::now() + NODE_STOP_GRACE;
-        while Instant::now() < until {
-            let _ = self.exited();
-            if !alive() {
-                return;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(20));
+        let group = self.0.id() as i32;
+        if let Ok(mut g) = STARTED.lock() {
+            g.retain(|x| *x != group);
         }
-        unsafe { libc::kill(group, libc::SIGKILL) };
-        let _ = self.0.wait();
+        end_group(group, Some(&mut self.0));
     }
 }
 
@@ -386,9 +416,12 @@ impl Ros2Link {
 
 /// Waits until the ROS 2 graph of `domain` (other sessions than ours) has a subscription
 /// of the samples' topic and a publisher of a command topic (their liveliness tokens;
-/// `/joint_states`, `/joint_commands`, `/effort_controller/commands` by default), or, from a node that declares no tokens, until Zenoh
-/// matches a subscriber to the samples' publisher; a signal ends the wait (and the
-/// process), as any role's.
+/// `/joint_states`, `/joint_commands`, `/effort_controller/commands` by default), or,
+/// from a node that declares no tokens, until Zenoh matches a subscriber to the samples'
+/// publisher; a stop (a signal) ends the wait with [`SessionError::Interrupted`], whose
+/// exit code is 128 + the signal, once the node the bridge started is ended.
+///
+/// [`SessionError::Interrupted`]: hil_common::session::SessionError::Interrupted
 fn wait_for_controller(
     session: &zenoh::Session,
     samples: &zenoh::pubsub::Publisher<'static>,
@@ -397,7 +430,6 @@ fn wait_for_controller(
     wait: std::time::Duration,
     mut node: Option<&mut NodeProcess>,
 ) -> anyhow::Result<()> {
-    let _stoppable = hil_common::lifecycle::exit_on_stop_while();
     let ours = session.zid().to_string();
     let start = Instant::now();
     let listen = cfg.listen.as_str();
@@ -450,6 +482,10 @@ fn wait_for_controller(
                 cfg.joint_states_topic
             );
             return Ok(());
+        }
+        // a stop (signal) ends the wait as an error, so that the node is ended with it
+        if hil_common::lifecycle::stop_requested() {
+            return Err(hil_common::session::SessionError::Interrupted.into());
         }
         if let Some(st) = node.as_mut().and_then(|n| n.exited()) {
             anyhow::bail!("the ROS 2 node exited ({st}) before it joined at {listen}");
