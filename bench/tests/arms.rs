@@ -245,6 +245,13 @@ fn a_run_reruns_exactly_after_its_urdf_is_gone() {
     assert_reruns_exactly(&r.dir, &live);
     std::fs::remove_file(&urdf).unwrap();
     assert_reruns_exactly(&r.dir, &live);
+    // from memory: the recorded text is parsed, no file is written for it anywhere
+    let tmp = dir.join("tmp");
+    std::fs::create_dir_all(&tmp).unwrap();
+    let out = Command::new(HILBENCH).args(["rerun", "--json"]).arg(&r.dir).env("TMPDIR", &tmp).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let left: Vec<_> = std::fs::read_dir(&tmp).unwrap().flatten().map(|e| e.file_name()).collect();
+    assert!(left.is_empty(), "rerun wrote {left:?} into the temporary folder");
     // another controller from a scenario file: its per-joint gains are checked against the
     // run's arm (six joints), not against the arm that file alone would give (the paper's)
     let rerun_with = |kv: &str| {

@@ -303,21 +303,6 @@ fn interim_footer(bytes: &[u8]) -> bool {
     footer[0] == crate::sealed::OP_FOOTER && footer[9..17] == [0; 8]
 }
 
-/// The scenario `toml` with its `arm.urdf` pointing at the recorded URDF text, kept in
-/// the temporary folder under the name of its CRC-32 (one file per distinct arm).
-fn with_recorded_urdf(toml: &str, urdf: &str) -> anyhow::Result<String> {
-    let mut doc: toml::Table = toml::from_str(toml)?;
-    let file = std::env::temp_dir().join(format!("hilbench-arm-{:08x}.urdf", crc32fast::hash(urdf.as_bytes())));
-    if std::fs::read_to_string(&file).ok().as_deref() != Some(urdf) {
-        hil_common::run_folder::write_atomic(&file, urdf.as_bytes())?;
-    }
-    let arm = doc.entry("arm").or_insert_with(|| toml::Value::Table(toml::Table::new()));
-    if let Some(t) = arm.as_table_mut() {
-        t.insert("urdf".into(), toml::Value::String(file.display().to_string()));
-    }
-    Ok(toml::to_string(&doc)?)
-}
-
 /// What a recording holds.
 pub struct Replayed {
     pub scenario: Scenario,
@@ -379,11 +364,17 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
         match topic {
             topic::SCENARIO => {
                 let v: serde_json::Value = serde_json::from_slice(data).map_err(json)?;
-                let mut toml = v["toml"].as_str().unwrap_or_default().to_owned();
-                if let Some(urdf) = v["urdf"].as_str() {
-                    toml = with_recorded_urdf(&toml, urdf).map_err(|e| bad(format!("its arm's URDF: {e}")))?;
-                }
-                let s = Scenario::from_toml_str(&toml, &path.display().to_string())?;
+                let toml = v["toml"].as_str().unwrap_or_default();
+                // the arm is the recorded URDF text, parsed from memory (the file it came
+                // from may be gone or changed; nothing is written anywhere)
+                let text: Option<std::sync::Arc<str>> = v["urdf"].as_str().map(Into::into);
+                let recorded = |s: &mut Scenario| {
+                    if let Some(t) = &text {
+                        s.arm.urdf.get_or_insert_with(|| std::path::PathBuf::from("recorded.urdf"));
+                        s.arm.text = Some(t.clone());
+                    }
+                };
+                let s = Scenario::from_toml_str_with(toml, &path.display().to_string(), &recorded)?;
                 // a recording's scenario is input like any other: no trial of it is re-derived
                 s.validate().map_err(|e| bad(format!("its scenario: {e}")))?;
                 scenario = Some(s);
