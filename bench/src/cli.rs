@@ -562,7 +562,9 @@ mod tests {
     /// back exactly the value.
     #[test]
     fn a_printed_value_is_one_shell_word() {
-        for v in ["0", "rmw_zenoh_cpp", "tcp/127.0.0.1:7447", "mode=\"peer\";connect/endpoints=[\"tcp/a:1\"]", "it's", ""] {
+        for v in
+            ["0", "rmw_zenoh_cpp", "tcp/127.0.0.1:7447", "mode=\"peer\";connect/endpoints=[\"tcp/a:1\"]", "it's", ""]
+        {
             let out = std::process::Command::new("sh").arg("-c").arg(format!("printf %s {}", shell_word(v))).output();
             let out = out.expect("sh runs");
             assert_eq!(String::from_utf8_lossy(&out.stdout), v, "{v:?} as {}", shell_word(v));

@@ -361,7 +361,8 @@ fn the_plant_speaks_ros2_itself() {
     let _ = plant.stderr.take().unwrap().read_to_string(&mut err);
     assert_eq!(p.and_then(|s| s.code()), Some(0), "the plant: {err}");
     assert_eq!(m.and_then(|s| s.code()), Some(0), "the monitor");
-    let live: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let live: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(live["outcome"], "complete", "{err}");
     let (a, b) = (live["l2_true_rad_s"].as_f64().unwrap(), bench["l2_true_rad_s"].as_f64().unwrap());
     assert!((a - b).abs() <= 1e-9 * b, "the ROS 2 node's L2 {a} against the bench's {b}");
@@ -411,7 +412,8 @@ fn a_plant_ends_with_its_ros2_side() {
     assert!(err.contains("--ros2-listen") && started.elapsed() < Duration::from_secs(5), "{err}");
     // a node whose shell started a child of its own, never joining
     let marker = "1234.5678";
-    let mut child = plant(&["--ros2-listen", &endpoint, "--ros2-node-cmd", &format!("sleep {marker} & wait")]).spawn().unwrap();
+    let mut child =
+        plant(&["--ros2-listen", &endpoint, "--ros2-node-cmd", &format!("sleep {marker} & wait")]).spawn().unwrap();
     let sleeping = || processes_with(&["sleep", marker]);
     let until = std::time::Instant::now() + Duration::from_secs(10);
     while sleeping().is_empty() && std::time::Instant::now() < until {

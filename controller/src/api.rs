@@ -8,8 +8,8 @@
 //! Lower level, [`Step`] is what the serve loop calls: sample in, command and trace
 //! out. The bench's own controller ([`crate::AnyController`]) is a [`Step`].
 
-use crate::step::{StepError, StepOutput, check_fresh, position_rad};
 use crate::estimator::JointsDifference;
+use crate::step::{StepError, StepOutput, check_fresh, position_rad};
 use hil_common::joints::Joints;
 use hil_common::scenario::Scenario;
 use hil_common::time::{NS_PER_S, TickGrid};

@@ -21,6 +21,6 @@ pub mod step;
 
 pub use api::{Law, LawStep, LawTick, Step};
 pub use control::{AnyController, ControllerConfig};
-pub use step::{StepError, StepOutput};
 #[cfg(feature = "zenoh")]
 pub use process::{role_from_env, serve, serve_blocking, serve_law};
+pub use step::{StepError, StepOutput};

@@ -222,7 +222,10 @@ pub fn ros2_settings(
 impl Link {
     /// The way to the board, and the ROS 2 node the bridge started for it (ended when
     /// dropped: the caller holds it to the end, past the step that owns the link).
-    fn open(args: &BridgeArgs, s: &hil_common::scenario::Scenario) -> anyhow::Result<(Link, Option<ros2::NodeProcess>)> {
+    fn open(
+        args: &BridgeArgs,
+        s: &hil_common::scenario::Scenario,
+    ) -> anyhow::Result<(Link, Option<ros2::NodeProcess>)> {
         if args.ros2 {
             let f = &args.ros2_flags;
             let wait = Duration::from_secs_f64(f.ros2_wait_s);

@@ -54,8 +54,7 @@ pub fn main_with(cmd: &PlantCmd) -> std::process::ExitCode {
     }
     // the ROS 2 side's settings before anything starts: a bad one is said at once
     if let Ok((s, _)) = plant.role.load()
-        && let Err(e) =
-            super::ros2_settings(&s, cmd.ros2_flags.ros2_listen.as_deref(), cmd.ros2_flags.ros2_domain)
+        && let Err(e) = super::ros2_settings(&s, cmd.ros2_flags.ros2_listen.as_deref(), cmd.ros2_flags.ros2_domain)
     {
         hil_common::report!("hilbench plant: {e:#}");
         return std::process::ExitCode::from(exit_code_of(e.as_ref()));
@@ -142,7 +141,9 @@ fn ros2_side(mut bridge: BridgeArgs, endpoints: &std::path::Path, ending: &Atomi
     let loopback: Vec<String> = all.iter().filter(|l| l.starts_with("tcp/127.0.0.1:")).cloned().collect();
     bridge.role.net.connect = if loopback.is_empty() { all } else { loopback };
     match super::bridge(&bridge) {
-        Ok(r) => hil_common::report!("hilbench plant: its ROS 2 side: {}", serde_json::to_string(&r).unwrap_or_default()),
+        Ok(r) => {
+            hil_common::report!("hilbench plant: its ROS 2 side: {}", serde_json::to_string(&r).unwrap_or_default())
+        }
         Err(_) if ending.load(Ordering::SeqCst) => {}
         Err(e) => {
             hil_common::report!("hilbench plant: its ROS 2 side: {e:#}");

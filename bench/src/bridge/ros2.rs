@@ -20,8 +20,7 @@
 use super::answer::Answer;
 use hil_common::joints::Joints;
 use hil_common::ros2::{
-    self, CLOCK, EndpointKind, FLOAT64_MULTI_ARRAY, GraphNode, JOINT_STATE, JointState, MessageType, Ros2Section,
-    Stamp,
+    self, CLOCK, EndpointKind, FLOAT64_MULTI_ARRAY, GraphNode, JOINT_STATE, JointState, MessageType, Ros2Section, Stamp,
 };
 use hil_common::wire::{Command, Effort, Sample};
 use std::sync::mpsc;
@@ -92,7 +91,12 @@ fn end_group(group: i32, mut child: Option<&mut std::process::Child>) {
 impl NodeProcess {
     /// Starts `cmd` with the environment of a node of `cfg`'s router in `domain`, and the
     /// trial's scenario file as `HILBENCH_SCENARIO`.
-    pub fn start_for(cmd: &str, cfg: &Ros2Section, domain: u32, scenario: &std::path::Path) -> anyhow::Result<NodeProcess> {
+    pub fn start_for(
+        cmd: &str,
+        cfg: &Ros2Section,
+        domain: u32,
+        scenario: &std::path::Path,
+    ) -> anyhow::Result<NodeProcess> {
         let mut env = node_env(&cfg.listen, domain);
         env.push(("HILBENCH_SCENARIO".into(), scenario.display().to_string()));
         NodeProcess::start(cmd, &env)
@@ -241,10 +245,9 @@ impl Ros2Link {
         let (tx, rx) = mpsc::sync_channel(INCOMING_QUEUE);
         let overflow = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
         let mut subscribers = Vec::new();
-        for (stamped, topic, ty) in [
-            (true, &cfg.joint_commands_topic, &JOINT_STATE),
-            (false, &cfg.effort_commands_topic, &FLOAT64_MULTI_ARRAY),
-        ] {
+        for (stamped, topic, ty) in
+            [(true, &cfg.joint_commands_topic, &JOINT_STATE), (false, &cfg.effort_commands_topic, &FLOAT64_MULTI_ARRAY)]
+        {
             let (tx, overflow) = (tx.clone(), overflow.clone());
             let sub = session
                 .declare_subscriber(ros2::topic_key_any_hash(domain, topic, ty))
@@ -331,8 +334,8 @@ impl Ros2Link {
     /// Publishes t_k on the clock topic, then the sample on the samples' topic.
     pub fn send(&mut self, sample: &Sample) -> anyhow::Result<()> {
         let n = self.names.len();
-        let position = hil_controller::step::position_rad(self.counts_per_rev, n, sample)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let position =
+            hil_controller::step::position_rad(self.counts_per_rev, n, sample).map_err(|e| anyhow::anyhow!("{e}"))?;
         let t_ns = self.grid.t_ns(sample.tick);
         let stamp = Stamp::from_ns(t_ns).ok_or_else(|| anyhow::anyhow!("t = {t_ns} ns: past a ROS 2 stamp"))?;
         let msg = JointState {
