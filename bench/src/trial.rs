@@ -83,10 +83,7 @@ pub fn run_traced(s: &Scenario, trace: Option<&mut Vec<TickRecord>>) -> Summary 
         Err(e) => (EndReason::Stopped, Some(Outcome::Failed(format!("{e:#}")))),
     };
     // the plant process's end-of-trial rule: no command took effect, no control
-    if board.end_of_trial(reason, s.ticks()) != reason {
-        board.force_safe();
-        reason = EndReason::NoCommand;
-    }
+    reason = board.end_trial(reason, s.ticks());
     board.settle_counters(&mut c);
     port.col.on_end(reason, c);
     if let Some(check) = board.integration_check() {

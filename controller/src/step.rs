@@ -28,7 +28,6 @@ pub fn check_fresh(newest: Option<u32>, tick: u32) -> Result<(), StepError> {
 }
 
 /// The joint angles of a sample: its encoder counts (`counts_per_rev`), or its exact
-/// state where the scenario has no encoder.
 /// state where the scenario has no encoder; a sample of another number of joints than
 /// `joints` is refused.
 pub fn position_rad(counts_per_rev: Option<Joints<i64>>, joints: usize, s: &Sample) -> Result<Joints<f64>, StepError> {

@@ -431,6 +431,16 @@ impl Board {
         if reason == EndReason::Complete && !self.applied_any() && ticks > 0 { EndReason::NoCommand } else { reason }
     }
 
+    /// [`Board::end_of_trial`] where the trial runs (not a replay): an end the rule
+    /// decides puts the arm in its safe state, as any end without control.
+    pub fn end_trial(&mut self, reason: EndReason, ticks: u32) -> EndReason {
+        let end = self.end_of_trial(reason, ticks);
+        if end != reason {
+            self.force_safe();
+        }
+        end
+    }
+
     /// The board's own counts, into the counters of the plant's end event: stale and
     /// late commands, watchdog trips; the commands it rejected are added.
     pub fn settle_counters(&self, c: &mut hil_common::wire::PlantCounters) {

@@ -183,10 +183,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     };
     // a controller whose token was there but none of whose commands ever took effect
     // (it never answered, or every answer was rejected or stale) did not control the arm
-    if board.end_of_trial(reason, s.ticks()) != reason {
-        board.force_safe();
-        reason = EndReason::NoCommand;
-    }
+    reason = board.end_trial(reason, s.ticks());
     // a real-time trial ends with its last burst still held
     io.flush_streams()?;
     board.settle_counters(&mut c);
