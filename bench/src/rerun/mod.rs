@@ -248,112 +248,98 @@ fn status_difference(rec: &PlantStatus, new: &PlantStatus) -> Option<Difference>
     ints.into_iter().find(|(_, a, b)| a != b).map(|(what, a, b)| d(what, a.to_string(), b.to_string()))
 }
 
-/// Reruns `rec` with the controller of `s` (the recorded scenario, or one whose
-/// controller section differs), its commands from `commands`.
-pub fn rerun(
-    rec: &Recorded,
-    s: &Scenario,
+/// The rerun's controller: its answers to the samples the run's controller answered,
+/// and the first place where they differ from the recorded commands.
+struct Answers<'a> {
+    rec: &'a Recorded,
+    ctl: AnyController,
     commands: Commands,
-    base_board_rejected: Option<u64>,
-) -> anyhow::Result<Rerun> {
-    let mut board = Board::new(BoardConfig::from_scenario(s)?);
-    board.record_inputs();
-    let mut ctl = AnyController::from_scenario(s)?;
-    let mut col = Collector::on_clock(s, rec.clock());
-    col.controller_command.clone_from(&rec.controller_command);
-    let mut records = vec![Record::Event(RunEvent::Started { ticks: s.ticks() })];
-    let answered = rec.answered();
-    let recorded_tau: BTreeMap<u32, Joints<f64>> = rec
-        .inputs
-        .iter()
-        .filter_map(|i| match i {
-            BoardInput::Command { command, .. } => Some((command.tick, command.tau_nm)),
-            _ => None,
-        })
-        .collect();
-    let mut tau_of: BTreeMap<u32, Joints<f64>> = BTreeMap::new();
-    let mut first: Option<Difference> = None;
-    // another controller is a counterfactual: its commands and end are its own
-    let same_controller = s.controller == rec.scenario.controller;
-    let mut missing = 0;
-    let mut next_input = 0;
-    let mut board_end: Option<EndReason> = None;
-    let mut j = 0;
-    loop {
-        // the controller's answer to sample j, when the run's controller answered it
-        if commands == Commands::Recomputed && answered.contains(&j) {
-            if let Ok(out) = ctl.step(&board.latch()) {
-                tau_of.insert(j, out.command.tau_nm);
-                if let Some(mut tr) = out.trace {
-                    match rec.traces.get(&j) {
-                        Some(r) => {
-                            // the controller's own measurements of the run
-                            (tr.compute_ns, tr.rejected) = (r.compute_ns, r.rejected);
-                            records.push(Record::Trace(tr));
-                        }
-                        // a trace the run did not record (its controller killed between
-                        // the command and the trace, a trace lost on the way) is not
-                        // measured in a reproduction either; another law's are its own
-                        None if same_controller => {}
-                        None => records.push(Record::Trace(tr)),
-                    }
-                }
-                if let Some(t) = recorded_tau.get(&j)
-                    && same_controller
-                    && bits(t) != bits(&out.command.tau_nm)
-                {
-                    first.get_or_insert(Difference {
-                        tick: j,
-                        what: COMMAND_DIFFERS.into(),
-                        recorded: format!("{t:?}"),
-                        rerun: format!("{:?}", out.command.tau_nm),
-                    });
-                }
-            }
-        } else if commands == Commands::Recorded
-            && let Some(tr) = rec.traces.get(&j)
-        {
-            records.push(Record::Trace(*tr));
-        }
-        let recorded = rec.statuses.get(&j);
-        let (lateness, rtt, injected) = recorded.map_or((0, 0, 0), |r| (r.lateness_ns, r.rtt_ns, r.injected_ns));
-        let status = board.status(lateness, rtt, injected);
-        match recorded {
-            Some(r) => {
-                if let Some(d) = status_difference(r, &status) {
-                    first.get_or_insert(d);
-                }
-            }
-            None => missing += 1,
-        }
-        records.push(Record::Status(status));
-        if board_end.is_some() {
-            break;
-        }
-        while let Some(input) = rec.inputs.get(next_input).filter(|i| i.board_tick() == j) {
-            let tau = match input {
-                BoardInput::Command { command, .. } if commands == Commands::Recomputed => {
-                    tau_of.get(&command.tick).copied()
-                }
+    answered: std::collections::BTreeSet<u32>,
+    /// The recorded command of each tick (the run's controller's).
+    recorded_tau: BTreeMap<u32, Joints<f64>>,
+    /// The rerun's answer to each tick.
+    tau_of: BTreeMap<u32, Joints<f64>>,
+    /// Another controller is a counterfactual: its commands and end are its own.
+    same_controller: bool,
+}
+
+impl<'a> Answers<'a> {
+    fn new(rec: &'a Recorded, s: &Scenario, commands: Commands) -> anyhow::Result<Self> {
+        let recorded_tau = rec
+            .inputs
+            .iter()
+            .filter_map(|i| match i {
+                BoardInput::Command { command, .. } => Some((command.tick, command.tau_nm)),
                 _ => None,
-            };
-            board.replay(input, tau);
-            next_input += 1;
-        }
-        records.extend(board.drain_inputs().map(Record::Input));
-        if j >= rec.horizon {
-            break;
-        }
-        if board.fault_tick().is_some() {
-            board_end = board.fault_end();
-            board.advance();
-        } else if let Some(end) = board.advance().end() {
-            board_end = Some(end);
-        }
-        j += 1;
+            })
+            .collect();
+        Ok(Answers {
+            rec,
+            ctl: AnyController::from_scenario(s)?,
+            commands,
+            answered: rec.answered(),
+            recorded_tau,
+            tau_of: BTreeMap::new(),
+            same_controller: s.controller == rec.scenario.controller,
+        })
     }
-    let n = s.ticks();
-    let mut reason = match (board_end, &rec.end) {
+
+    /// The controller's answer to sample `j` when the run's controller answered it (or
+    /// the recorded trace, replaying the recorded commands), its trace into `records`.
+    fn answer(&mut self, j: u32, board: &Board, records: &mut Vec<Record>, first: &mut Option<Difference>) {
+        if self.commands == Commands::Recorded {
+            if let Some(tr) = self.rec.traces.get(&j) {
+                records.push(Record::Trace(*tr));
+            }
+            return;
+        }
+        if !self.answered.contains(&j) {
+            return;
+        }
+        let Ok(out) = self.ctl.step(&board.latch()) else { return };
+        self.tau_of.insert(j, out.command.tau_nm);
+        if let Some(mut tr) = out.trace {
+            match self.rec.traces.get(&j) {
+                Some(r) => {
+                    // the controller's own measurements of the run
+                    (tr.compute_ns, tr.rejected) = (r.compute_ns, r.rejected);
+                    records.push(Record::Trace(tr));
+                }
+                // a trace the run did not record (its controller killed between the
+                // command and the trace, a trace lost on the way) is not measured in a
+                // reproduction either; another law's are its own
+                None if self.same_controller => {}
+                None => records.push(Record::Trace(tr)),
+            }
+        }
+        if let Some(t) = self.recorded_tau.get(&j)
+            && self.same_controller
+            && bits(t) != bits(&out.command.tau_nm)
+        {
+            first.get_or_insert(Difference {
+                tick: j,
+                what: COMMAND_DIFFERS.into(),
+                recorded: format!("{t:?}"),
+                rerun: format!("{:?}", out.command.tau_nm),
+            });
+        }
+    }
+
+    /// The torque a recorded input carries in the rerun (None: the recorded one).
+    fn tau_for(&self, input: &BoardInput) -> Option<Joints<f64>> {
+        match input {
+            BoardInput::Command { command, .. } if self.commands == Commands::Recomputed => {
+                self.tau_of.get(&command.tick).copied()
+            }
+            _ => None,
+        }
+    }
+}
+
+/// How the rerun ended: its board's end, complete after the scenario's `n` ticks, or
+/// the recording's end where the recording stops before its board did.
+fn rerun_end(board_end: Option<EndReason>, rec: &Recorded, j: u32, n: u32) -> EndReason {
+    match (board_end, &rec.end) {
         (Some(r), _) => r,
         (None, _) if j == n => EndReason::Complete,
         // the recording ends the run here, for a reason of the run's (a stop, a peer
@@ -371,16 +357,75 @@ pub fn rerun(
             *r
         }
         (None, _) => EndReason::Stopped,
-    };
-    // the plant's own rule (its forced safe state is among the recorded inputs)
-    reason = board.end_of_trial(reason, n);
+    }
+}
+
+/// The run's counters as the rerun's board settles them, and the board's own
+/// rejections: the plant process's (payloads that did not decode) are the run's.
+fn rerun_counters(rec: &Recorded, board: &Board, base_board_rejected: Option<u64>) -> (PlantCounters, u64) {
     let mut counters = rec.end.map(|(_, c)| c).unwrap_or_default();
     let recorded_rejected = counters.commands_rejected;
     board.settle_counters(&mut counters);
-    // the plant process's own rejections (payloads that did not decode) are the run's
     let board_rejected = board.rejected;
     counters.commands_rejected =
         recorded_rejected - base_board_rejected.unwrap_or(board_rejected).min(recorded_rejected) + board_rejected;
+    (counters, board_rejected)
+}
+
+/// Reruns `rec` with the controller of `s` (the recorded scenario, or one whose
+/// controller section differs), its commands from `commands`.
+pub fn rerun(
+    rec: &Recorded,
+    s: &Scenario,
+    commands: Commands,
+    base_board_rejected: Option<u64>,
+) -> anyhow::Result<Rerun> {
+    let mut board = Board::new(BoardConfig::from_scenario(s)?);
+    board.record_inputs();
+    let mut answers = Answers::new(rec, s, commands)?;
+    let mut col = Collector::on_clock(s, rec.clock());
+    col.controller_command.clone_from(&rec.controller_command);
+    let mut records = vec![Record::Event(RunEvent::Started { ticks: s.ticks() })];
+    let mut first: Option<Difference> = None;
+    let (mut missing, mut next_input, mut j) = (0, 0, 0);
+    let mut board_end: Option<EndReason> = None;
+    loop {
+        answers.answer(j, &board, &mut records, &mut first);
+        let recorded = rec.statuses.get(&j);
+        let (lateness, rtt, injected) = recorded.map_or((0, 0, 0), |r| (r.lateness_ns, r.rtt_ns, r.injected_ns));
+        let status = board.status(lateness, rtt, injected);
+        match recorded {
+            Some(r) => {
+                if let Some(d) = status_difference(r, &status) {
+                    first.get_or_insert(d);
+                }
+            }
+            None => missing += 1,
+        }
+        records.push(Record::Status(status));
+        if board_end.is_some() {
+            break;
+        }
+        while let Some(input) = rec.inputs.get(next_input).filter(|i| i.board_tick() == j) {
+            board.replay(input, answers.tau_for(input));
+            next_input += 1;
+        }
+        records.extend(board.drain_inputs().map(Record::Input));
+        if j >= rec.horizon {
+            break;
+        }
+        if board.fault_tick().is_some() {
+            board_end = board.fault_end();
+            board.advance();
+        } else if let Some(end) = board.advance().end() {
+            board_end = Some(end);
+        }
+        j += 1;
+    }
+    // the plant's own rule (its forced safe state is among the recorded inputs)
+    let reason = board.end_of_trial(rerun_end(board_end, rec, j, s.ticks()), s.ticks());
+    let (counters, board_rejected) = rerun_counters(rec, &board, base_board_rejected);
+    let same_controller = answers.same_controller;
     if let Some((r, _)) = &rec.end
         && *r != reason
         && first.is_none()

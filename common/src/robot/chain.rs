@@ -81,7 +81,20 @@ impl SerialArm {
         }
         let tip = match tip {
             Some(t) => t.to_owned(),
-            None => longest_chain_tip(u, &base),
+            None => {
+                if let Some((j, below)) = unsupported_above_joints(u, &base) {
+                    let what = unsupported(j.kind).unwrap_or_default();
+                    return Err(err(
+                        format!("<joint name=\"{}\">", j.name),
+                        format!(
+                            "{what}; the arm goes on below it (revolute joints {}), which the default chain would lock: \
+                             name a chain above or below it with --chain BASE,TIP (arm.chain)",
+                            below.join(", ")
+                        ),
+                    ));
+                }
+                longest_chain_tip(u, &base)
+            }
         };
         if u.link(&tip).is_none() {
             return Err(err(String::new(), format!("no link \"{tip}\" (the chain's tip)")));
@@ -105,7 +118,7 @@ impl SerialArm {
                 return Err(err(format!("<joint name=\"{}\">", j.name), what.to_owned()));
             }
         }
-        let moving: Vec<usize> = (0..path.len()).filter(|&i| moves(path[i].kind)).collect();
+        let moving: Vec<usize> = (0..path.len()).filter(|&i| moves(path[i])).collect();
         if moving.is_empty() {
             // the default chain stops at the joints it cannot take: name the first
             if let Some(j) = first_unsupported_below(u, &base) {
@@ -132,7 +145,8 @@ impl SerialArm {
         let mut x_tree = Xform::identity();
         for (i, j) in path.iter().enumerate() {
             x_tree = x_tree.then(&j.origin);
-            if !moves(j.kind) {
+            if !moves(j) {
+                // fixed, or a mimic joint: the previous joint's body takes it (and lists it)
                 continue;
             }
             // the next revolute joint of the chain bounds this body
@@ -292,9 +306,10 @@ const MIN_INERTIA_SHARE: f64 = 1e-9;
 const MIN_INERTIA_KGM2: f64 = 1e-15;
 
 /// A joint of the chain's: revolute, or continuous (a revolute joint without position
-/// limits, as many arms' wrists).
-fn moves(kind: JointKind) -> bool {
-    matches!(kind, JointKind::Revolute | JointKind::Continuous)
+/// limits, as many arms' wrists), and actuated (a `<mimic>` joint follows another: it is
+/// locked and listed, as the joints off the chain).
+fn moves(j: &UrdfJoint) -> bool {
+    matches!(j.kind, JointKind::Revolute | JointKind::Continuous) && j.mimic.is_none()
 }
 
 /// The joint's limits on the chain: a continuous joint's position is unbounded whatever
@@ -325,17 +340,36 @@ fn first_unsupported_below<'a>(u: &'a Urdf, link: &'a str) -> Option<&'a UrdfJoi
     preorder(u, link, |_| true).into_iter().filter_map(|(_, via)| via).find(|j| unsupported(j.kind).is_some())
 }
 
+/// A joint the chain cannot take (prismatic, planar, floating) reached from `base`
+/// through revolute and fixed joints, with revolute joints below it (their names): the
+/// arm goes on past it, and a default chain that stopped above it would lock them
+/// silently. A gripper's prismatic fingers, with nothing revolute below, are not one.
+fn unsupported_above_joints<'a>(u: &'a Urdf, base: &'a str) -> Option<(&'a UrdfJoint, Vec<&'a str>)> {
+    let reached = preorder(u, base, |j| moves(j) || j.kind == JointKind::Fixed);
+    // the whole subtree of the base once, from the root of the search (below each
+    // unsupported joint: its child's preorder)
+    reached.iter().flat_map(|&(l, _)| u.joints_from(l)).filter(|j| unsupported(j.kind).is_some()).find_map(|j| {
+        let below: Vec<&str> = preorder(u, &j.child, |_| true)
+            .into_iter()
+            .filter_map(|(_, via)| via)
+            .filter(|k| moves(k))
+            .map(|k| k.name.as_str())
+            .collect();
+        (!below.is_empty()).then_some((j, below))
+    })
+}
+
 /// The end of the longest chain from `base` through revolute and fixed joints (most
 /// revolute joints, then most links; the first in file order on a tie).
 fn longest_chain_tip(u: &Urdf, base: &str) -> String {
-    let order = preorder(u, base, |j| moves(j.kind) || j.kind == JointKind::Fixed);
+    let order = preorder(u, base, |j| moves(j) || j.kind == JointKind::Fixed);
     // each link's best chain below it (revolute joints, links, tip), deepest first
     let mut best: std::collections::HashMap<&str, (usize, usize, &str)> = std::collections::HashMap::new();
     for &(l, _) in order.iter().rev() {
         let mut b = (0, 0, l);
-        for j in u.joints_from(l).filter(|j| moves(j.kind) || j.kind == JointKind::Fixed) {
+        for j in u.joints_from(l).filter(|j| moves(j) || j.kind == JointKind::Fixed) {
             let (r, n, tip) = best[j.child.as_str()];
-            let cand = (r + usize::from(moves(j.kind)), n + 1, tip);
+            let cand = (r + usize::from(moves(j)), n + 1, tip);
             if (cand.0, cand.1) > (b.0, b.1) {
                 b = cand;
             }
@@ -385,6 +419,90 @@ mod tests {
         assert!((m - (0.1 + r * r)).abs() < 1e-9, "M = {m}");
         let e = Urdf::parse(&deep(MAX_LINKS + 1), file).unwrap_err().to_string();
         assert!(e.contains(&format!("{} links", MAX_LINKS + 1)) && e.contains("deep.urdf"), "{e}");
+    }
+
+    /// Elements nested past [`crate::robot::urdf::MAX_URDF_DEPTH`] are refused by line
+    /// before the XML parser (20 000 levels, a 200-kB file, overflowed the main thread's
+    /// stack in it: an abort, not an error), checked here on a test thread's 2 MiB; at the
+    /// limit, with comments, CDATA and self-closing tags about, the file is read.
+    #[test]
+    fn elements_nested_too_deep_are_refused_before_the_parser() {
+        use crate::robot::urdf::MAX_URDF_DEPTH;
+        let file = Path::new("nested.urdf");
+        let nested = |levels: usize| {
+            format!(
+                "<robot name=\"x\">\n{}{}</robot>",
+                "<a><!-- <b><c> --><![CDATA[<d>]]><e/>".repeat(levels),
+                "</a>".repeat(levels)
+            )
+        };
+        // the robot element, MAX_URDF_DEPTH - 2 levels and an empty element in the last:
+        // MAX_URDF_DEPTH deep, read
+        if let Err(e) = Urdf::parse(&nested(MAX_URDF_DEPTH - 2), file) {
+            assert!(!e.to_string().contains("nested more than"), "{e}");
+        }
+        for levels in [MAX_URDF_DEPTH - 1, 20_000] {
+            let e = Urdf::parse(&nested(levels), file).unwrap_err().to_string();
+            let want = format!("nested more than {MAX_URDF_DEPTH} deep (line 2)");
+            assert!(e.contains(&want) && e.contains("nested.urdf"), "{levels}: {e}");
+        }
+    }
+
+    /// Three links in a row from `base` (l1, l2, l3), joints j1, j2, j3 of the kinds
+    /// given (j2's extra XML inside its element), each link carrying an inertia.
+    fn three(j2_kind: &str, j2_extra: &str) -> String {
+        let joint = |name: &str, kind: &str, parent: &str, child: &str, extra: &str| {
+            format!(
+                r#"<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/><origin xyz="0 0 0.3"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="10" velocity="1"/>{extra}</joint>"#
+            )
+        };
+        format!(
+            r#"<robot name="r"><link name="base"/><link name="l1">{INERTIAL}</link><link name="l2">{INERTIAL}</link><link name="l3">{INERTIAL}</link>{}{}{}</robot>"#,
+            joint("j1", "revolute", "base", "l1", ""),
+            joint("j2", j2_kind, "l1", "l2", j2_extra),
+            joint("j3", "revolute", "l2", "l3", "")
+        )
+    }
+
+    /// The default chain does not stop silently above a joint it cannot take when the
+    /// arm goes on below it (a revolute joint after a prismatic one: both used to be
+    /// locked, the trial run on the first joint alone): refused, naming the joint, what
+    /// is below and the key; a gripper's prismatic finger at the end stays locked.
+    #[test]
+    fn a_joint_the_chain_cannot_take_with_the_arm_below_it_is_refused() {
+        let file = Path::new("mid.urdf");
+        for kind in ["prismatic", "planar", "floating"] {
+            let e = SerialArm::from_urdf_text(&three(kind, ""), file, None, None).unwrap_err().to_string();
+            assert!(
+                e.contains(r#"<joint name="j2">"#) && e.contains("revolute joints j3") && e.contains("arm.chain"),
+                "{kind}: {e}"
+            );
+            // named explicitly above it, the chain is the arm's first joint
+            let arm = SerialArm::from_urdf_text(&three(kind, ""), file, Some("base"), Some("l1")).unwrap();
+            assert_eq!(arm.joint_names(), ["j1"]);
+        }
+        // a prismatic finger at the tip, nothing below it: locked and listed
+        let gripper = three("revolute", "").replace(
+            "</robot>",
+            &format!(
+                r#"<link name="finger">{INERTIAL}</link><joint name="f" type="prismatic"><parent link="l3"/><child link="finger"/><limit lower="0" upper="0.04" effort="10" velocity="1"/></joint></robot>"#
+            ),
+        );
+        let arm = SerialArm::from_urdf_text(&gripper, file, None, None).unwrap();
+        assert_eq!((arm.joint_names(), arm.locked.clone()), (vec!["j1".into(), "j2".into(), "j3".into()], vec!["f".into()]));
+    }
+
+    /// A `<mimic>` joint follows another: not one of the chain's actuated joints. The
+    /// default chain stops above it (it and what is below locked and listed); on a chain
+    /// named through it, it is locked at zero and listed.
+    #[test]
+    fn a_mimic_joint_is_locked_and_listed() {
+        let file = Path::new("mimic.urdf");
+        let text = three("revolute", r#"<mimic joint="j1" multiplier="1"/>"#);
+        let arm = SerialArm::from_urdf_text(&text, file, None, None).unwrap();
+        assert_eq!((arm.joint_names(), arm.locked.clone()), (vec!["j1".into()], vec!["j2".into(), "j3".into()]));
+        let named = SerialArm::from_urdf_text(&text, file, Some("base"), Some("l3")).unwrap();
+        assert_eq!((named.joint_names(), named.locked.clone()), (vec!["j1".into(), "j3".into()], vec!["j2".into()]));
     }
 
     /// Joints on one axis with a massless link between: M(q) singular, refused at load

@@ -66,6 +66,8 @@ pub struct UrdfJoint {
     /// `<dynamics damping>` (N m s/rad) and `friction` (N m), 0 when absent.
     pub damping_nms: f64,
     pub friction_nm: f64,
+    /// `<mimic joint>`: the joint this one follows (it is not actuated on its own).
+    pub mimic: Option<String>,
 }
 
 /// A link as the file gives it: its inertia about its own frame's origin, in its frame
@@ -228,8 +230,49 @@ impl Reader<'_> {
                 return Err(self.err(&at, format!("dynamics damping {damping_nms}, friction {friction_nm}: negative")));
             }
         }
-        Ok(UrdfJoint { name, kind, parent, child: child_link, origin, axis, limits, damping_nms, friction_nm })
+        let mimic = child(n, "mimic").map(|m| m.attribute("joint").unwrap_or_default().to_owned());
+        Ok(UrdfJoint { name, kind, parent, child: child_link, origin, axis, limits, damping_nms, friction_nm, mimic })
     }
+}
+
+/// How deep a URDF's elements may nest (a URDF is a few levels deep: robot, link,
+/// visual, geometry, mesh; a generated one with plugins a few more). Deeper files are
+/// refused before the XML parser, whose recursion a document of tens of thousands of
+/// levels (a file of a few hundred kB) takes past the thread's stack.
+pub const MAX_URDF_DEPTH: usize = 256;
+
+/// The line where `text`'s elements first nest deeper than [`MAX_URDF_DEPTH`], if they
+/// do: start tags less end tags, comments, CDATA, declarations and processing
+/// instructions skipped, `/>` closing its own tag (an upper bound for well-formed XML; a
+/// `/>` inside an attribute value only lowers the count).
+fn too_deep(text: &str) -> Option<usize> {
+    let b = text.as_bytes();
+    let (mut depth, mut i) = (0usize, 0usize);
+    let skip_to = |from: usize, end: &str| text[from..].find(end).map_or(b.len(), |k| from + k + end.len());
+    while i < b.len() {
+        match b[i] {
+            b'<' if text[i..].starts_with("<!--") => i = skip_to(i, "-->"),
+            b'<' if text[i..].starts_with("<![CDATA[") => i = skip_to(i, "]]>"),
+            b'<' if matches!(b.get(i + 1), Some(b'!' | b'?')) => i = skip_to(i, ">"),
+            b'<' if b.get(i + 1) == Some(&b'/') => {
+                depth = depth.saturating_sub(1);
+                i += 2;
+            }
+            b'<' => {
+                depth += 1;
+                if depth > MAX_URDF_DEPTH {
+                    return Some(text[..i].matches('\n').count() + 1);
+                }
+                i += 1;
+            }
+            b'/' if b.get(i + 1) == Some(&b'>') => {
+                depth = depth.saturating_sub(1);
+                i += 2;
+            }
+            _ => i += 1,
+        }
+    }
+    None
 }
 
 fn child<'a, 'i>(n: &roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::Node<'a, 'i>> {
@@ -257,9 +300,16 @@ impl Urdf {
         Ok(text)
     }
 
-    /// Parses URDF `text`; `file` names it in errors.
+    /// Parses URDF `text` (elements at most [`MAX_URDF_DEPTH`] deep); `file` names it in
+    /// errors.
     pub fn parse(text: &str, file: &Path) -> Result<Urdf, RobotError> {
         let r = Reader { file };
+        if let Some(line) = too_deep(text) {
+            return Err(r.err(
+                "",
+                format!("elements nested more than {MAX_URDF_DEPTH} deep (line {line}): not a URDF the bench reads"),
+            ));
+        }
         let doc = roxmltree::Document::parse(text).map_err(|e| r.err("", format!("not XML: {e}")))?;
         let robot = doc.root_element();
         if robot.tag_name().name() != "robot" {
