@@ -42,6 +42,9 @@ pub struct SerialArm {
     pub locked: Vec<String>,
     /// The URDF's `<mesh>` references, not read (the bench takes inertials only).
     pub ignored_meshes: usize,
+    /// Links whose inertia is slightly off a physical body's, read as written (names with
+    /// the share, [`super::urdf::TRIANGLE_TOLERANCE`]).
+    pub inexact_inertias: Vec<String>,
     /// Gravity's acceleration in the base frame (m/s^2): (0, 0, -9.81) by default.
     pub gravity_m_s2: Vector3<f64>,
 }
@@ -173,6 +176,11 @@ impl SerialArm {
             joints,
             locked,
             ignored_meshes: u.meshes,
+            inexact_inertias: u
+                .links
+                .iter()
+                .filter_map(|l| l.inexact_by.map(|x| format!("{} ({:.2} %)", l.name, 100.0 * x)))
+                .collect(),
             gravity_m_s2: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2),
         };
         // M(q) and g(q) finite, each joint moving some inertia about its axis, M(q)
@@ -503,6 +511,19 @@ mod tests {
         assert_eq!((arm.joint_names(), arm.locked.clone()), (vec!["j1".into()], vec!["j2".into(), "j3".into()]));
         let named = SerialArm::from_urdf_text(&text, file, Some("base"), Some("l3")).unwrap();
         assert_eq!((named.joint_names(), named.locked.clone()), (vec!["j1".into(), "j3".into()], vec!["j2".into()]));
+    }
+
+    /// Principal moments a little off the triangle inequality (a maker's CAD rounding:
+    /// pybullet's xArm6, 0.7 %) are read as written and listed; far off, refused.
+    #[test]
+    fn an_inertia_slightly_off_a_physical_bodys_is_read_and_said() {
+        let file = Path::new("inexact.urdf");
+        let with_izz = |izz: &str| three("revolute", "").replacen(r#"izz="0.1""#, &format!(r#"izz="{izz}""#), 1);
+        let arm = SerialArm::from_urdf_text(&with_izz("0.204"), file, None, None).unwrap();
+        assert_eq!(arm.inexact_inertias, ["l1 (2.00 %)"]);
+        assert!(SerialArm::from_urdf_text(&with_izz("0.2"), file, None, None).unwrap().inexact_inertias.is_empty());
+        let e = SerialArm::from_urdf_text(&with_izz("0.22"), file, None, None).unwrap_err().to_string();
+        assert!(e.contains(r#"<link name="l1">"#) && e.contains("by more than 5 %"), "{e}");
     }
 
     /// Joints on one axis with a massless link between: M(q) singular, refused at load

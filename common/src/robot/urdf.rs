@@ -76,7 +76,16 @@ pub struct UrdfJoint {
 pub struct UrdfLink {
     pub name: String,
     pub inertia: Option<Inertia>,
+    /// How far its principal moments break the triangle inequality (a share, within
+    /// [`TRIANGLE_TOLERANCE`]); None: a physical body's.
+    pub inexact_by: Option<f64>,
 }
+
+/// How far a link's principal moments may break the triangle inequality (the largest
+/// over the sum of the other two, less one) and still be read, as written and said: the
+/// rounding of makers' CAD exports (pybullet's xArm6: 0.7 %). Its spatial inertia is
+/// still positive definite, and so M(q); what it lacks is a mass distribution that has it.
+pub const TRIANGLE_TOLERANCE: f64 = 0.05;
 
 /// A parsed URDF: its links and joints in file order.
 #[derive(Debug, Clone, PartialEq)]
@@ -140,7 +149,7 @@ impl Reader<'_> {
     fn link(&self, n: &roxmltree::Node) -> Result<UrdfLink, RobotError> {
         let at = element(n);
         let name = n.attribute("name").ok_or_else(|| self.err(&at, "a link without a name"))?.to_owned();
-        let Some(inertial) = child(n, "inertial") else { return Ok(UrdfLink { name, inertia: None }) };
+        let Some(inertial) = child(n, "inertial") else { return Ok(UrdfLink { name, inertia: None, inexact_by: None }) };
         let frame = self.origin(&inertial, &at)?;
         let mass = child(&inertial, "mass").ok_or_else(|| self.err(&at, "<inertial> without <mass>"))?;
         let m = self.required(&mass, &at, "value")?;
@@ -155,21 +164,28 @@ impl Reader<'_> {
         let [ixx, ixy, ixz, iyy, iyz, izz] = v;
         let i_frame = Matrix3::new(ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz);
         // a physical rotational inertia: positive semi-definite, principal moments obeying
-        // the triangle inequality (each at most the sum of the other two)
+        // the triangle inequality (each at most the sum of the other two), this within
+        // [`TRIANGLE_TOLERANCE`] (then taken as written, and said)
         let eig = i_frame.symmetric_eigenvalues();
         let tol = 1e-12 * eig.amax().max(1e-300);
         let sum: f64 = eig.iter().sum();
-        if eig.iter().any(|&e| e < -tol) || eig.iter().any(|&e| e > sum - e + tol) {
+        let excess = eig.iter().map(|&e| (e - (sum - e)) / (sum - e).max(1e-300)).fold(0.0f64, f64::max);
+        let exact = eig.iter().all(|&e| e <= sum - e + tol);
+        if eig.iter().any(|&e| e < -tol) || (!exact && !(excess <= TRIANGLE_TOLERANCE)) {
             return Err(self.err(
                 &at,
                 format!(
-                    "inertia (ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz}): not a physical body's (principal moments {:.6}, {:.6}, {:.6})",
-                    eig[0], eig[1], eig[2]
+                    "inertia (ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz}): not a physical body's (principal moments {:.6}, {:.6}, {:.6}; one exceeds the sum of the others by more than {} %)",
+                    eig[0],
+                    eig[1],
+                    eig[2],
+                    TRIANGLE_TOLERANCE * 100.0
                 ),
             ));
         }
+        let inexact_by = (!exact).then_some(excess);
         let i_com = frame.rot * i_frame * frame.rot.transpose();
-        Ok(UrdfLink { name, inertia: Some(Inertia::from_com(m, &frame.r, &i_com)) })
+        Ok(UrdfLink { name, inertia: Some(Inertia::from_com(m, &frame.r, &i_com)), inexact_by })
     }
 
     fn joint(&self, n: &roxmltree::Node) -> Result<UrdfJoint, RobotError> {

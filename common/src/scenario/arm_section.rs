@@ -49,6 +49,9 @@ pub struct UrdfFacts {
     /// of a body) and `<mesh>` references (not read).
     pub locked: Vec<String>,
     pub ignored_meshes: usize,
+    /// Links whose principal moments break the triangle inequality slightly, read as
+    /// written ([`crate::robot::SerialArm::inexact_inertias`]).
+    pub inexact_inertias: Vec<String>,
 }
 
 impl UrdfFacts {
@@ -62,6 +65,12 @@ impl UrdfFacts {
             parts.push(format!(
                 "{} <mesh> references (package:// files) ignored: the bench reads inertials, not visuals or collisions",
                 self.ignored_meshes
+            ));
+        }
+        if !self.inexact_inertias.is_empty() {
+            parts.push(format!(
+                "inertias off a physical body's (a principal moment over the sum of the other two by): {}, read as written",
+                self.inexact_inertias.join(", ")
             ));
         }
         (!parts.is_empty()).then(|| parts.join("; "))
@@ -240,6 +249,7 @@ impl ArmSection {
             .map_err(too_many)?,
             locked: arm.locked.clone(),
             ignored_meshes: arm.ignored_meshes,
+            inexact_inertias: arm.inexact_inertias.clone(),
         });
         Ok(Some(arm))
     }
