@@ -470,10 +470,13 @@ fn real_arms_default_trials_test_something_or_are_refused() {
         l2.push(s["l2_true_rad_s"].as_f64().unwrap());
     }
     assert!((l2[0] - l2[1]).abs() <= 0.02 * l2[1], "L2 depends on the step: {l2:?}");
-    // no motion: lower = upper, or velocity 0
+    // no motion: lower = upper, a range too narrow to move in, or velocity 0
     for (name, limit, why) in [
         ("arms-no-range", r#"<limit lower="0" upper="0" effort="5" velocity="1"/>"#, "one position"),
         ("arms-no-velocity", r#"<limit lower="-1" upper="1" effort="5" velocity="0"/>"#, "velocity> is 0"),
+        // a range of 1e-4 rad: the tracking error alone took the joint out (a trial
+        // called complete with the joint outside its limits for 312 ticks)
+        ("arms-narrow-range", r#"<limit lower="0.1" upper="0.1001" effort="5" velocity="1"/>"#, "spans less than"),
     ] {
         let (code, _, err) = sim_urdf(name, &one_link(1.0, limit), "", &[]);
         assert_eq!(code, Some(2), "{name}: {err}");

@@ -497,7 +497,10 @@ mod tests {
             ),
         );
         let arm = SerialArm::from_urdf_text(&gripper, file, None, None).unwrap();
-        assert_eq!((arm.joint_names(), arm.locked.clone()), (vec!["j1".into(), "j2".into(), "j3".into()], vec!["f".into()]));
+        assert_eq!(
+            (arm.joint_names(), arm.locked.clone()),
+            (vec!["j1".into(), "j2".into(), "j3".into()], vec!["f".into()])
+        );
     }
 
     /// A `<mimic>` joint follows another: not one of the chain's actuated joints. The

@@ -149,7 +149,9 @@ impl Reader<'_> {
     fn link(&self, n: &roxmltree::Node) -> Result<UrdfLink, RobotError> {
         let at = element(n);
         let name = n.attribute("name").ok_or_else(|| self.err(&at, "a link without a name"))?.to_owned();
-        let Some(inertial) = child(n, "inertial") else { return Ok(UrdfLink { name, inertia: None, inexact_by: None }) };
+        let Some(inertial) = child(n, "inertial") else {
+            return Ok(UrdfLink { name, inertia: None, inexact_by: None });
+        };
         let frame = self.origin(&inertial, &at)?;
         let mass = child(&inertial, "mass").ok_or_else(|| self.err(&at, "<inertial> without <mass>"))?;
         let m = self.required(&mass, &at, "value")?;

@@ -27,6 +27,10 @@ pub const URDF_UNLIMITED_AMPLITUDE_RAD_S: f64 = 0.25;
 /// Share of each joint's torque limit the default motion may ask of its model (gravity,
 /// inertia, Coulomb and viscous friction along qd): the rest is kept for the feedback.
 pub const URDF_TORQUE_SHARE_OF_LIMIT: f64 = 0.8;
+/// The narrowest `<limit lower upper>` range (rad) a default motion is drawn in (about
+/// 0.6 degrees: no arm's joint is narrower; in a range of 1e-4 rad the trial's tracking
+/// error alone takes the joint out, and the trial would test its limits, not its law).
+pub const URDF_MIN_RANGE_RAD: f64 = 0.01;
 /// How many times the default amplitudes are halved to fit the torque limits before the
 /// default trial is refused (down to 1/64 of the first).
 pub const URDF_AMPLITUDE_HALVINGS: u32 = 6;
@@ -730,11 +734,19 @@ impl Scenario {
                 };
                 if m.amplitude_rad_s.is_empty()
                     && let Some(f) = &facts
-                    && let Some(i) = amplitude.iter().position(|a| *a == 0.0)
+                    && let Some(i) = (0..n).find(|&i| {
+                        let (lower, upper) = f.position_rad[i];
+                        amplitude[i] == 0.0 || upper - lower < URDF_MIN_RANGE_RAD
+                    })
                 {
                     let (lower, upper) = f.position_rad[i];
                     let why = if lower == upper {
                         format!("its <limit lower upper> is the one position {lower} rad")
+                    } else if upper - lower < URDF_MIN_RANGE_RAD {
+                        format!(
+                            "its <limit lower upper> [{lower}, {upper}] spans less than the {URDF_MIN_RANGE_RAD} rad \
+                             a default motion needs (its tracking error alone would take the joint out)"
+                        )
                     } else {
                         format!("its <limit velocity> is {} rad/s", f.velocity_rad_s[i])
                     };
