@@ -85,18 +85,19 @@ impl SerialArm {
         let tip = match tip {
             Some(t) => t.to_owned(),
             None => {
-                if let Some((j, below)) = unsupported_above_joints(u, &base) {
+                let (chain_joints, _, tip) = longest_run(u, &base);
+                if let Some((j, below)) = unsupported_above_joints(u, &base, chain_joints) {
                     let what = unsupported(j.kind).unwrap_or_default();
                     return Err(err(
                         format!("<joint name=\"{}\">", j.name),
                         format!(
-                            "{what}; the arm goes on below it (revolute joints {}), which the default chain would lock: \
-                             name a chain above or below it with --chain BASE,TIP (arm.chain)",
+                            "{what}; the arm goes on below it (revolute joints {}), as long as the default chain \
+                             above it or longer: name the chain to run with --chain BASE,TIP (arm.chain)",
                             below.join(", ")
                         ),
                     ));
                 }
-                longest_chain_tip(u, &base)
+                tip.to_owned()
             }
         };
         if u.link(&tip).is_none() {
@@ -131,6 +132,16 @@ impl SerialArm {
                     format!("{what}; no revolute chain from \"{base}\""),
                 ));
             }
+            // or at a mimic joint (it follows another, it is not actuated)
+            if let Some(j) = u.joints_from(&tip).find(|j| j.mimic.is_some()) {
+                return Err(err(
+                    format!("<joint name=\"{}\">", j.name),
+                    format!(
+                        "a <mimic> joint (it follows {}): the chain's joints are actuated; no revolute chain from \"{base}\" before it",
+                        j.mimic.as_deref().unwrap_or_default()
+                    ),
+                ));
+            }
             return Err(err(String::new(), format!("no revolute joint between \"{base}\" and \"{tip}\"")));
         }
         if moving.len() > crate::joints::MAX_JOINTS {
@@ -149,7 +160,11 @@ impl SerialArm {
         for (i, j) in path.iter().enumerate() {
             x_tree = x_tree.then(&j.origin);
             if !moves(j) {
-                // fixed, or a mimic joint: the previous joint's body takes it (and lists it)
+                // fixed, or a mimic joint: the previous joint's body takes it (and lists
+                // it); before the first, it is fixed to the base (and listed here)
+                if i < moving[0] && j.kind != JointKind::Fixed {
+                    locked.push(j.name.clone());
+                }
                 continue;
             }
             // the next revolute joint of the chain bounds this body
@@ -169,6 +184,12 @@ impl SerialArm {
             // the next joint's frame is placed relative to this one's turned frame
             x_tree = back;
         }
+        // of the links the arm is made of (below its base)
+        let inexact_inertias = preorder(u, &base, |_| true)
+            .into_iter()
+            .filter_map(|(l, _)| u.link(l))
+            .filter_map(|l| l.inexact_by.map(|x| format!("{} ({:.2} %)", l.name, 100.0 * x)))
+            .collect();
         let arm = SerialArm {
             name: u.name.clone(),
             base,
@@ -176,11 +197,7 @@ impl SerialArm {
             joints,
             locked,
             ignored_meshes: u.meshes,
-            inexact_inertias: u
-                .links
-                .iter()
-                .filter_map(|l| l.inexact_by.map(|x| format!("{} ({:.2} %)", l.name, 100.0 * x)))
-                .collect(),
+            inexact_inertias,
             gravity_m_s2: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2),
         };
         // M(q) and g(q) finite, each joint moving some inertia about its axis, M(q)
@@ -349,27 +366,35 @@ fn first_unsupported_below<'a>(u: &'a Urdf, link: &'a str) -> Option<&'a UrdfJoi
 }
 
 /// A joint the chain cannot take (prismatic, planar, floating) reached from `base`
-/// through revolute and fixed joints, with revolute joints below it (their names): the
-/// arm goes on past it, and a default chain that stopped above it would lock them
-/// silently. A gripper's prismatic fingers, with nothing revolute below, are not one.
-fn unsupported_above_joints<'a>(u: &'a Urdf, base: &'a str) -> Option<(&'a UrdfJoint, Vec<&'a str>)> {
+/// through revolute and fixed joints, with a run of at least `chain_joints` revolute
+/// joints below it (their names): the arm goes on past it as far as the default chain
+/// goes above it, so which is the arm is the user's to say. A gripper's prismatic
+/// fingers (nothing revolute below), or a slider with one screw joint at the tip of a
+/// longer arm, are not one: they are locked and listed.
+fn unsupported_above_joints<'a>(
+    u: &'a Urdf,
+    base: &'a str,
+    chain_joints: usize,
+) -> Option<(&'a UrdfJoint, Vec<&'a str>)> {
     let reached = preorder(u, base, |j| moves(j) || j.kind == JointKind::Fixed);
-    // the whole subtree of the base once, from the root of the search (below each
-    // unsupported joint: its child's preorder)
     reached.iter().flat_map(|&(l, _)| u.joints_from(l)).filter(|j| unsupported(j.kind).is_some()).find_map(|j| {
+        if longest_run(u, &j.child).0 < chain_joints.max(1) {
+            return None;
+        }
         let below: Vec<&str> = preorder(u, &j.child, |_| true)
             .into_iter()
             .filter_map(|(_, via)| via)
             .filter(|k| moves(k))
             .map(|k| k.name.as_str())
             .collect();
-        (!below.is_empty()).then_some((j, below))
+        Some((j, below))
     })
 }
 
-/// The end of the longest chain from `base` through revolute and fixed joints (most
-/// revolute joints, then most links; the first in file order on a tie).
-fn longest_chain_tip(u: &Urdf, base: &str) -> String {
+/// The longest chain from `base` through revolute and fixed joints (most revolute
+/// joints, then most links; the first in file order on a tie): its revolute joints, its
+/// links and its tip.
+fn longest_run<'a>(u: &'a Urdf, base: &'a str) -> (usize, usize, &'a str) {
     let order = preorder(u, base, |j| moves(j) || j.kind == JointKind::Fixed);
     // each link's best chain below it (revolute joints, links, tip), deepest first
     let mut best: std::collections::HashMap<&str, (usize, usize, &str)> = std::collections::HashMap::new();
@@ -384,7 +409,7 @@ fn longest_chain_tip(u: &Urdf, base: &str) -> String {
         }
         best.insert(l, b);
     }
-    best[base].2.to_owned()
+    best[base]
 }
 
 #[cfg(test)]
@@ -449,6 +474,17 @@ mod tests {
         if let Err(e) = Urdf::parse(&nested(MAX_URDF_DEPTH - 2), file) {
             assert!(!e.to_string().contains("nested more than"), "{e}");
         }
+        // `/>` in text or in an attribute value closes nothing; a processing
+        // instruction ends at `?>` (each let 200 000 levels through to the parser)
+        let tricks = [
+            ("<a>/>".repeat(20_000), "</a>".repeat(20_000)),
+            (r#"<a x="/>">"#.repeat(20_000), "</a>".repeat(20_000)),
+            (format!("<?p > <!-- ?>{}", "<a>".repeat(20_000)), format!("{}-->", "</a>".repeat(20_000))),
+        ];
+        for (open, close) in tricks {
+            let e = Urdf::parse(&format!("<robot name=\"x\">\n{open}{close}</robot>"), file).unwrap_err().to_string();
+            assert!(e.contains("nested more than"), "{e}");
+        }
         for levels in [MAX_URDF_DEPTH - 1, 20_000] {
             let e = Urdf::parse(&nested(levels), file).unwrap_err().to_string();
             let want = format!("nested more than {MAX_URDF_DEPTH} deep (line 2)");
@@ -489,6 +525,17 @@ mod tests {
             let arm = SerialArm::from_urdf_text(&three(kind, ""), file, Some("base"), Some("l1")).unwrap();
             assert_eq!(arm.joint_names(), ["j1"]);
         }
+        // a slider with a screw joint at the tip of the longer arm (PR2's gripper): the
+        // arm is the chain above it; slider and screw locked and listed
+        let slider = three("revolute", "").replace(
+            "</robot>",
+            &format!(
+                r#"<link name="slide">{INERTIAL}</link><link name="screw">{INERTIAL}</link><joint name="s" type="prismatic"><parent link="l3"/><child link="slide"/><limit lower="0" upper="0.04" effort="10" velocity="1"/></joint><joint name="screw_j" type="continuous"><parent link="slide"/><child link="screw"/></joint></robot>"#
+            ),
+        );
+        let arm = SerialArm::from_urdf_text(&slider, file, None, None).unwrap();
+        assert_eq!(arm.joint_names(), ["j1", "j2", "j3"]);
+        assert_eq!(arm.locked, ["s", "screw_j"]);
         // a prismatic finger at the tip, nothing below it: locked and listed
         let gripper = three("revolute", "").replace(
             "</robot>",
@@ -514,6 +561,20 @@ mod tests {
         assert_eq!((arm.joint_names(), arm.locked.clone()), (vec!["j1".into()], vec!["j2".into(), "j3".into()]));
         let named = SerialArm::from_urdf_text(&text, file, Some("base"), Some("l3")).unwrap();
         assert_eq!((named.joint_names(), named.locked.clone()), (vec!["j1".into(), "j3".into()], vec!["j2".into()]));
+        // the first joint a mimic one: named through, fixed to the base and listed; by
+        // default, refused naming it
+        let first = text.replace(r#"<mimic joint="j1" multiplier="1"/>"#, "").replacen(
+            r#"<origin xyz="0 0 0.3"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>"#,
+            r#"<origin xyz="0 0 0.3"/><axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="10" velocity="1"/><mimic joint="j3"/></joint>"#,
+            1,
+        );
+        let named = SerialArm::from_urdf_text(&first, file, Some("base"), Some("l3")).unwrap();
+        assert_eq!((named.joint_names(), named.locked.clone()), (vec!["j2".into(), "j3".into()], vec!["j1".into()]));
+        let e = SerialArm::from_urdf_text(&first, file, None, None).unwrap_err().to_string();
+        assert!(e.contains(r#"<joint name="j1">"#) && e.contains("<mimic> joint (it follows j3)"), "{e}");
+        // a <mimic> without the joint it follows: refused
+        let e = SerialArm::from_urdf_text(&text.replace(r#"joint="j1" "#, ""), file, None, None).unwrap_err();
+        assert!(e.to_string().contains("<mimic> without joint="), "{e}");
     }
 
     /// Principal moments a little off the triangle inequality (a maker's CAD rounding:
@@ -526,7 +587,7 @@ mod tests {
         assert_eq!(arm.inexact_inertias, ["l1 (2.00 %)"]);
         assert!(SerialArm::from_urdf_text(&with_izz("0.2"), file, None, None).unwrap().inexact_inertias.is_empty());
         let e = SerialArm::from_urdf_text(&with_izz("0.22"), file, None, None).unwrap_err().to_string();
-        assert!(e.contains(r#"<link name="l1">"#) && e.contains("by more than 5 %"), "{e}");
+        assert!(e.contains(r#"<link name="l1">"#) && e.contains("by 10.0 %, more than the 5 %"), "{e}");
     }
 
     /// Joints on one axis with a massless link between: M(q) singular, refused at load

@@ -171,16 +171,21 @@ impl Reader<'_> {
         let eig = i_frame.symmetric_eigenvalues();
         let tol = 1e-12 * eig.amax().max(1e-300);
         let sum: f64 = eig.iter().sum();
+        let moments = format!(
+            "inertia (ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz}): not a physical body's (principal moments {:.6}, {:.6}, {:.6}",
+            eig[0], eig[1], eig[2]
+        );
+        if eig.iter().any(|&e| !(e >= -tol)) {
+            return Err(self.err(&at, format!("{moments}: one is negative)")));
+        }
         let excess = eig.iter().map(|&e| (e - (sum - e)) / (sum - e).max(1e-300)).fold(0.0f64, f64::max);
         let exact = eig.iter().all(|&e| e <= sum - e + tol);
-        if eig.iter().any(|&e| e < -tol) || (!exact && !(excess <= TRIANGLE_TOLERANCE)) {
+        if !exact && !(excess <= TRIANGLE_TOLERANCE) {
             return Err(self.err(
                 &at,
                 format!(
-                    "inertia (ixx {ixx}, iyy {iyy}, izz {izz}, ixy {ixy}, ixz {ixz}, iyz {iyz}): not a physical body's (principal moments {:.6}, {:.6}, {:.6}; one exceeds the sum of the others by more than {} %)",
-                    eig[0],
-                    eig[1],
-                    eig[2],
+                    "{moments}: one exceeds the sum of the other two by {:.1} %, more than the {} % read as rounding)",
+                    100.0 * excess,
                     TRIANGLE_TOLERANCE * 100.0
                 ),
             ));
@@ -248,7 +253,15 @@ impl Reader<'_> {
                 return Err(self.err(&at, format!("dynamics damping {damping_nms}, friction {friction_nm}: negative")));
             }
         }
-        let mimic = child(n, "mimic").map(|m| m.attribute("joint").unwrap_or_default().to_owned());
+        let mimic = match child(n, "mimic") {
+            Some(m) => Some(
+                m.attribute("joint")
+                    .filter(|j| !j.is_empty())
+                    .ok_or_else(|| self.err(&at, "<mimic> without joint=... (URDF: the joint it follows)"))?
+                    .to_owned(),
+            ),
+            None => None,
+        };
         Ok(UrdfJoint { name, kind, parent, child: child_link, origin, axis, limits, damping_nms, friction_nm, mimic })
     }
 }
@@ -260,34 +273,52 @@ impl Reader<'_> {
 pub const MAX_URDF_DEPTH: usize = 256;
 
 /// The line where `text`'s elements first nest deeper than [`MAX_URDF_DEPTH`], if they
-/// do: start tags less end tags, comments, CDATA, declarations and processing
-/// instructions skipped, `/>` closing its own tag (an upper bound for well-formed XML; a
-/// `/>` inside an attribute value only lowers the count).
+/// do: a tag scanner (start tags less end tags; a start tag read to its `>` outside
+/// quotes, self-closing when `/` is right before it; comments, CDATA and processing
+/// instructions skipped to their own ends, other declarations to `>`): the nesting the
+/// parser would recurse through, `>` and `/>` in text or attribute values not counted.
 fn too_deep(text: &str) -> Option<usize> {
     let b = text.as_bytes();
     let (mut depth, mut i) = (0usize, 0usize);
+    // every index sliced at is a '<' (ASCII: a char boundary) or the end
     let skip_to = |from: usize, end: &str| text[from..].find(end).map_or(b.len(), |k| from + k + end.len());
     while i < b.len() {
-        match b[i] {
-            b'<' if text[i..].starts_with("<!--") => i = skip_to(i, "-->"),
-            b'<' if text[i..].starts_with("<![CDATA[") => i = skip_to(i, "]]>"),
-            b'<' if matches!(b.get(i + 1), Some(b'!' | b'?')) => i = skip_to(i, ">"),
-            b'<' if b.get(i + 1) == Some(&b'/') => {
-                depth = depth.saturating_sub(1);
-                i += 2;
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let at = &text[i..];
+        if at.starts_with("<!--") {
+            i = skip_to(i + 4, "-->");
+        } else if at.starts_with("<![CDATA[") {
+            i = skip_to(i, "]]>");
+        } else if at.starts_with("<?") {
+            i = skip_to(i + 2, "?>");
+        } else if at.starts_with("<!") {
+            i = skip_to(i, ">");
+        } else if at.starts_with("</") {
+            depth = depth.saturating_sub(1);
+            i = skip_to(i, ">");
+        } else {
+            depth += 1;
+            if depth > MAX_URDF_DEPTH {
+                return Some(text[..i].matches('\n').count() + 1);
             }
-            b'<' => {
-                depth += 1;
-                if depth > MAX_URDF_DEPTH {
-                    return Some(text[..i].matches('\n').count() + 1);
+            // the tag's own '>', outside its attributes' quotes
+            let (mut j, mut quote) = (i + 1, None);
+            while j < b.len() {
+                match (quote, b[j]) {
+                    (None, b'>') => break,
+                    (None, q @ (b'"' | b'\'')) => quote = Some(q),
+                    (Some(q), c) if c == q => quote = None,
+                    _ => {}
                 }
-                i += 1;
+                j += 1;
             }
-            b'/' if b.get(i + 1) == Some(&b'>') => {
-                depth = depth.saturating_sub(1);
-                i += 2;
+            if j < b.len() && b[j - 1] == b'/' {
+                depth -= 1;
             }
-            _ => i += 1,
+            i = j + 1;
         }
     }
     None
