@@ -56,16 +56,21 @@ fn tracks_like_lockstep(law: &str) {
     assert_eq!(live["messages"]["lost"], 0, "nothing is lost on loopback: {live}");
     // busy machine or not, the run reruns exactly under its recorded timing
     assert_reruns_exactly(&r.dir, &live);
-    assert!(live["tick_jitter_us"]["p50"].as_f64().unwrap() < 100.0, "{}", live["tick_jitter_us"]);
     let busy = canary as f64 > 1e-3 * ticks as f64;
     assert_eq!(busy, r.stderr.contains("warning: this machine woke"), "the warning goes with the canary: {}", r.stderr);
     if let Some(why) = machine_was_busy(&live) {
         say_not_checked(
             &format!("the real-time trial of {law}"),
-            &format!("L2 {l2_rt:.4} against the lockstep twin's {l2_ls:.4} and {misses} deadline misses: {why}"),
+            &format!(
+                "L2 {l2_rt:.4} against the lockstep twin's {l2_ls:.4}, {misses} deadline misses and tick jitter {}: {why}",
+                live["tick_jitter_us"]
+            ),
         );
         return;
     }
+    // the tick's own lateness, on a machine that did not stall it (a busy one, with other
+    // builds beside the test, put the median at 207 us)
+    assert!(live["tick_jitter_us"]["p50"].as_f64().unwrap() < 100.0, "{}", live["tick_jitter_us"]);
     assert!((l2_rt - l2_ls).abs() < 0.05 * l2_ls, "{l2_rt} vs {l2_ls}");
     // a quiet machine can still stall a thread once or twice: allow 1 % of ticks
     assert!(misses <= 40, "{misses} deadline misses: {}", live["tick_jitter_us"]);

@@ -105,36 +105,8 @@ impl Recorded {
             };
             return Err(bad(&path, why));
         }
-        // the inputs whole from n = 0: up to the first gap
-        let mut inputs = Vec::with_capacity(by_n.len());
-        for (n, i) in &by_n {
-            if *n as usize != inputs.len() {
-                break;
-            }
-            inputs.push(*i);
-        }
-        let ended = inputs.iter().find_map(|i| match i {
-            BoardInput::End { board_tick, .. } => Some(*board_tick),
-            _ => None,
-        });
         let last_status = statuses.keys().next_back().copied().unwrap_or(0);
-        let (horizon, partial) = match ended {
-            Some(t) => (t, None),
-            None => {
-                let gap = (inputs.len() < by_n.len()).then_some(inputs.len());
-                // status k left after every input the board took before tick k; a gap
-                // in the inputs leaves whole only the ticks before the input missing
-                let (limit, why) = match gap {
-                    Some(n) => {
-                        let before = inputs.last().map_or(0, BoardInput::board_tick);
-                        (before, format!("board input {n} is missing"))
-                    }
-                    None => (last_status, "the inputs stop before their end record (the run was cut)".to_owned()),
-                };
-                let limit = limit.min(last_status);
-                (limit, Some(format!("{why}: the timing is whole up to tick {limit} only")))
-            }
-        };
+        let (inputs, horizon, partial) = whole_inputs(&by_n, last_status);
         // a status missing where the inputs are whole is a gap the rerun names; none at all
         // up to the horizon means nothing to compare against
         if statuses.range(..=horizon).next().is_none() {
@@ -225,6 +197,41 @@ pub struct Rerun {
 
 fn bits(x: &[f64]) -> Vec<u64> {
     x.iter().map(|v| v.to_bits()).collect()
+}
+
+/// The board inputs whole from n = 0 (up to the first gap), the last tick whose status
+/// their timing determines, and why that is not the run's end when it is not.
+fn whole_inputs(by_n: &BTreeMap<u32, BoardInput>, last_status: u32) -> (Vec<BoardInput>, u32, Option<String>) {
+    // the inputs whole from n = 0: up to the first gap
+    let mut inputs = Vec::with_capacity(by_n.len());
+    for (n, i) in by_n {
+        if *n as usize != inputs.len() {
+            break;
+        }
+        inputs.push(*i);
+    }
+    let ended = inputs.iter().find_map(|i| match i {
+        BoardInput::End { board_tick, .. } => Some(*board_tick),
+        _ => None,
+    });
+    let (horizon, partial) = match ended {
+        Some(t) => (t, None),
+        None => {
+            let gap = (inputs.len() < by_n.len()).then_some(inputs.len());
+            // status k left after every input the board took before tick k; a gap
+            // in the inputs leaves whole only the ticks before the input missing
+            let (limit, why) = match gap {
+                Some(n) => {
+                    let before = inputs.last().map_or(0, BoardInput::board_tick);
+                    (before, format!("board input {n} is missing"))
+                }
+                None => (last_status, "the inputs stop before their end record (the run was cut)".to_owned()),
+            };
+            let limit = limit.min(last_status);
+            (limit, Some(format!("{why}: the timing is whole up to tick {limit} only")))
+        }
+    };
+    (inputs, horizon, partial)
 }
 
 /// The first field in which two statuses differ (bit for bit), if any.
@@ -372,6 +379,19 @@ fn rerun_counters(rec: &Recorded, board: &Board, base_board_rejected: Option<u64
     (counters, board_rejected)
 }
 
+/// The rerun's records through the monitor's collector on the run's clock: its summary
+/// (the run's outcome when the controller is the run's).
+fn collect(rec: &Recorded, s: &Scenario, records: &[Record], same_controller: bool) -> (Collector, Summary) {
+    let mut col = Collector::on_clock(s, rec.clock());
+    col.controller_command.clone_from(&rec.controller_command);
+    for r in records {
+        col.handle(r, 0);
+    }
+    col.flush();
+    let summary = col.summary(if same_controller { rec.outcome.clone() } else { None });
+    (col, summary)
+}
+
 /// Reruns `rec` with the controller of `s` (the recorded scenario, or one whose
 /// controller section differs), its commands from `commands`.
 pub fn rerun(
@@ -383,8 +403,6 @@ pub fn rerun(
     let mut board = Board::new(BoardConfig::from_scenario(s)?);
     board.record_inputs();
     let mut answers = Answers::new(rec, s, commands)?;
-    let mut col = Collector::on_clock(s, rec.clock());
-    col.controller_command.clone_from(&rec.controller_command);
     let mut records = vec![Record::Event(RunEvent::Started { ticks: s.ticks() })];
     let mut first: Option<Difference> = None;
     let (mut missing, mut next_input, mut j) = (0, 0, 0);
@@ -426,12 +444,8 @@ pub fn rerun(
     let reason = board.end_of_trial(rerun_end(board_end, rec, j, s.ticks()), s.ticks());
     let (counters, board_rejected) = rerun_counters(rec, &board, base_board_rejected);
     let same_controller = answers.same_controller;
-    if let Some((r, _)) = &rec.end
-        && *r != reason
-        && first.is_none()
-        && same_controller
-    {
-        first = Some(Difference {
+    if same_controller && first.is_none() {
+        first = rec.end.filter(|(r, _)| *r != reason).map(|(r, _)| Difference {
             tick: j,
             what: "end of the trial".into(),
             recorded: r.describe().into(),
@@ -446,17 +460,12 @@ pub fn rerun(
         reason,
         counters,
     }));
-    for r in &records {
-        col.handle(r, 0);
-    }
-    col.flush();
-    let outcome = if same_controller { rec.outcome.clone() } else { None };
-    let summary = col.summary(outcome);
+    let (collector, summary) = collect(rec, s, &records, same_controller);
     Ok(Rerun {
         commands,
         summary,
         records,
-        collector: col,
+        collector,
         last_tick: j,
         first_difference: first,
         missing_statuses: missing,

@@ -77,6 +77,113 @@ impl SerialArm {
 
     /// The arm of a parsed URDF; `file` names it in errors.
     pub fn from_urdf(u: &Urdf, file: &Path, base: Option<&str>, tip: Option<&str>) -> Result<SerialArm, RobotError> {
+        let Chain { base, tip, path, moving } = Chain::of(u, file, base, tip)?;
+        let (joints, locked) = chain_joints(u, &path, &moving);
+        // of the links the arm is made of (below its base)
+        let inexact_inertias = preorder(u, &base, |_| true)
+            .into_iter()
+            .filter_map(|(l, _)| u.link(l))
+            .filter_map(|l| l.inexact_by.map(|x| format!("{} ({:.2} %)", l.name, 100.0 * x)))
+            .collect();
+        let arm = SerialArm {
+            name: u.name.clone(),
+            base,
+            tip,
+            joints,
+            locked,
+            ignored_meshes: u.meshes,
+            inexact_inertias,
+            gravity_m_s2: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2),
+        };
+        arm.check_physical(file)?;
+        Ok(arm)
+    }
+
+    /// M(q) and g(q) finite, each joint moving some inertia about its axis, M(q) positive
+    /// definite at q = 0: or forward dynamics has no answer.
+    fn check_physical(&self, file: &Path) -> Result<(), RobotError> {
+        let err = |element: String, what: String| RobotError::Urdf { file: file.to_path_buf(), element, what };
+        let arm = self;
+        let n = arm.dof();
+        let zero = vec![0.0; n];
+        let m = arm.mass_matrix(&zero);
+        let g = arm.gravity(&zero)?;
+        let m_finite = (0..n).all(|i| (0..n).all(|j| m[(i, j)].is_finite()));
+        if !m_finite || g.iter().any(|x| !x.is_finite()) {
+            return Err(err(
+                String::new(),
+                "M(q) or g(q) is not finite at q = 0: masses or inertias too large for floating point".into(),
+            ));
+        }
+        for (k, j) in arm.joints.iter().enumerate() {
+            if m[(k, k)].is_nan() || m[(k, k)] <= 0.0 {
+                return Err(err(
+                    format!("<joint name=\"{}\">", j.name),
+                    "moves no inertia about its axis (the links after it have no <inertial>, or all on the axis)"
+                        .into(),
+                ));
+            }
+        }
+        // a joint whose inertia is vanishing against the arm's (a 1e-30-kg link): its q''
+        // is the torque over nothing, the step diverges at once; refused, naming it
+        let largest = (0..n).map(|i| m[(i, i)]).fold(0.0f64, f64::max);
+        for (k, j) in arm.joints.iter().enumerate() {
+            if m[(k, k)] < MIN_INERTIA_SHARE * largest || m[(k, k)] < MIN_INERTIA_KGM2 {
+                return Err(err(
+                    format!("<joint name=\"{}\">", j.name),
+                    format!(
+                        "moves {:e} kg m^2 about its axis at q = 0, against {largest:e} for the arm's heaviest joint: \
+                         numerically massless (the links after it nearly weightless?); give them their masses and inertias",
+                        m[(k, k)]
+                    ),
+                ));
+            }
+        }
+        // singular, or so nearly that rounding decides: a pivot L_jj^2 a 1e-10th of M_jj
+        let pivots = m.cholesky().map(|c| c.diagonal());
+        let nearly_singular = pivots.is_none_or(|l| l.iter().enumerate().any(|(j, ljj)| ljj * ljj < 1e-10 * m[(j, j)]));
+        if nearly_singular {
+            return Err(err(
+                String::new(),
+                format!(
+                    "M(q) is singular at q = 0: two joints of \"{}\" to \"{}\" move the same inertia the same way (a massless link between joints on one axis?)",
+                    arm.base, arm.tip
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Gravity of `g_m_s2` along the base's -z.
+    pub fn set_gravity(&mut self, g_m_s2: f64) {
+        self.gravity_m_s2 = Vector3::new(0.0, 0.0, -g_m_s2);
+    }
+
+    /// Number of joints n.
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    pub fn joint_names(&self) -> Vec<String> {
+        self.joints.iter().map(|j| j.name.clone()).collect()
+    }
+}
+
+/// The joints from a chain's base to its tip, and which of them move.
+struct Chain<'a> {
+    base: String,
+    tip: String,
+    /// The joints from the base down to the tip.
+    path: Vec<&'a UrdfJoint>,
+    /// The indices in `path` of the chain's actuated joints.
+    moving: Vec<usize>,
+}
+
+impl<'a> Chain<'a> {
+    /// The chain from `base` (the root by default) to `tip` (by default the end of the
+    /// longest revolute run), refused when a joint on it cannot be, none moves or too
+    /// many do.
+    fn of(u: &'a Urdf, file: &Path, base: Option<&str>, tip: Option<&str>) -> Result<Chain<'a>, RobotError> {
         let err = |element: String, what: String| RobotError::Urdf { file: file.to_path_buf(), element, what };
         let base = base.unwrap_or_else(|| u.root()).to_owned();
         if u.link(&base).is_none() {
@@ -154,117 +261,44 @@ impl SerialArm {
                 ),
             ));
         }
-        let mut joints = Vec::new();
-        let mut locked = Vec::new();
-        let mut x_tree = Xform::identity();
-        for (i, j) in path.iter().enumerate() {
-            x_tree = x_tree.then(&j.origin);
-            if !moves(j) {
-                // fixed, or a mimic joint: the previous joint's body takes it (and lists
-                // it); before the first, it is fixed to the base (and listed here)
-                if i < moving[0] && j.kind != JointKind::Fixed {
-                    locked.push(j.name.clone());
-                }
-                continue;
-            }
-            // the next revolute joint of the chain bounds this body
-            let next = moving.iter().find(|&&m| m > i).map(|&m| path[m].name.as_str());
-            let body = body_of(u, &j.child, &Xform::identity(), next, &mut locked);
-            // the joint's frame turned so that its axis is z: x_urdf = turn x_new
-            let turn = Xform { rot: z_to(&j.axis), r: Vector3::zeros() };
-            let back = Xform { rot: turn.rot.transpose(), r: Vector3::zeros() };
-            joints.push(ArmJoint {
-                name: j.name.clone(),
-                x_tree: x_tree.then(&turn),
-                body: back.inertia_to_parent(&body),
-                limits: limits_on_chain(j),
-                damping_nms: j.damping_nms,
-                friction_nm: j.friction_nm,
-            });
-            // the next joint's frame is placed relative to this one's turned frame
-            x_tree = back;
-        }
-        // of the links the arm is made of (below its base)
-        let inexact_inertias = preorder(u, &base, |_| true)
-            .into_iter()
-            .filter_map(|(l, _)| u.link(l))
-            .filter_map(|l| l.inexact_by.map(|x| format!("{} ({:.2} %)", l.name, 100.0 * x)))
-            .collect();
-        let arm = SerialArm {
-            name: u.name.clone(),
-            base,
-            tip,
-            joints,
-            locked,
-            ignored_meshes: u.meshes,
-            inexact_inertias,
-            gravity_m_s2: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2),
-        };
-        // M(q) and g(q) finite, each joint moving some inertia about its axis, M(q)
-        // positive definite: or forward dynamics has no answer
-        let n = arm.dof();
-        let zero = vec![0.0; n];
-        let m = arm.mass_matrix(&zero);
-        let g = arm.gravity(&zero)?;
-        let m_finite = (0..n).all(|i| (0..n).all(|j| m[(i, j)].is_finite()));
-        if !m_finite || g.iter().any(|x| !x.is_finite()) {
-            return Err(err(
-                String::new(),
-                "M(q) or g(q) is not finite at q = 0: masses or inertias too large for floating point".into(),
-            ));
-        }
-        for (k, j) in arm.joints.iter().enumerate() {
-            if m[(k, k)].is_nan() || m[(k, k)] <= 0.0 {
-                return Err(err(
-                    format!("<joint name=\"{}\">", j.name),
-                    "moves no inertia about its axis (the links after it have no <inertial>, or all on the axis)"
-                        .into(),
-                ));
-            }
-        }
-        // a joint whose inertia is vanishing against the arm's (a 1e-30-kg link): its q''
-        // is the torque over nothing, the step diverges at once; refused, naming it
-        let largest = (0..n).map(|i| m[(i, i)]).fold(0.0f64, f64::max);
-        for (k, j) in arm.joints.iter().enumerate() {
-            if m[(k, k)] < MIN_INERTIA_SHARE * largest || m[(k, k)] < MIN_INERTIA_KGM2 {
-                return Err(err(
-                    format!("<joint name=\"{}\">", j.name),
-                    format!(
-                        "moves {:e} kg m^2 about its axis at q = 0, against {largest:e} for the arm's heaviest joint: \
-                         numerically massless (the links after it nearly weightless?); give them their masses and inertias",
-                        m[(k, k)]
-                    ),
-                ));
-            }
-        }
-        // singular, or so nearly that rounding decides: a pivot L_jj^2 a 1e-10th of M_jj
-        let pivots = m.cholesky().map(|c| c.diagonal());
-        let nearly_singular = pivots.is_none_or(|l| l.iter().enumerate().any(|(j, ljj)| ljj * ljj < 1e-10 * m[(j, j)]));
-        if nearly_singular {
-            return Err(err(
-                String::new(),
-                format!(
-                    "M(q) is singular at q = 0: two joints of \"{}\" to \"{}\" move the same inertia the same way (a massless link between joints on one axis?)",
-                    arm.base, arm.tip
-                ),
-            ));
-        }
-        Ok(arm)
+        Ok(Chain { base, tip, path, moving })
     }
+}
 
-    /// Gravity of `g_m_s2` along the base's -z.
-    pub fn set_gravity(&mut self, g_m_s2: f64) {
-        self.gravity_m_s2 = Vector3::new(0.0, 0.0, -g_m_s2);
+/// The chain's joints, each with its body (its child link and all fixed to it up to the
+/// next actuated joint), and the joints locked on the way (listed).
+fn chain_joints(u: &Urdf, path: &[&UrdfJoint], moving: &[usize]) -> (Vec<ArmJoint>, Vec<String>) {
+    let mut joints = Vec::new();
+    let mut locked = Vec::new();
+    let mut x_tree = Xform::identity();
+    for (i, j) in path.iter().enumerate() {
+        x_tree = x_tree.then(&j.origin);
+        if !moves(j) {
+            // fixed, or a mimic joint: the previous joint's body takes it (and lists
+            // it); before the first, it is fixed to the base (and listed here)
+            if i < moving[0] && j.kind != JointKind::Fixed {
+                locked.push(j.name.clone());
+            }
+            continue;
+        }
+        // the next revolute joint of the chain bounds this body
+        let next = moving.iter().find(|&&m| m > i).map(|&m| path[m].name.as_str());
+        let body = body_of(u, &j.child, &Xform::identity(), next, &mut locked);
+        // the joint's frame turned so that its axis is z: x_urdf = turn x_new
+        let turn = Xform { rot: z_to(&j.axis), r: Vector3::zeros() };
+        let back = Xform { rot: turn.rot.transpose(), r: Vector3::zeros() };
+        joints.push(ArmJoint {
+            name: j.name.clone(),
+            x_tree: x_tree.then(&turn),
+            body: back.inertia_to_parent(&body),
+            limits: limits_on_chain(j),
+            damping_nms: j.damping_nms,
+            friction_nm: j.friction_nm,
+        });
+        // the next joint's frame is placed relative to this one's turned frame
+        x_tree = back;
     }
-
-    /// Number of joints n.
-    pub fn dof(&self) -> usize {
-        self.joints.len()
-    }
-
-    pub fn joint_names(&self) -> Vec<String> {
-        self.joints.iter().map(|j| j.name.clone()).collect()
-    }
+    (joints, locked)
 }
 
 /// A rotation taking z to the unit vector `axis` (its columns: a unit vector across the

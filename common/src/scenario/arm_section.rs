@@ -428,6 +428,34 @@ fn lighter_start(
     Some(q)
 }
 
+/// `default` where the scenario left `xs` out.
+fn fill(xs: &mut Joints<f64>, default: Joints<f64>) {
+    if xs.is_empty() {
+        *xs = default;
+    }
+}
+
+/// The first joint a default motion of `amplitude` cannot move, and why: no range, a
+/// range narrower than [`URDF_MIN_RANGE_RAD`], or no velocity.
+fn motionless_joint(f: &UrdfFacts, amplitude: &Joints<f64>) -> Option<(usize, String)> {
+    let i = (0..amplitude.len()).find(|&i| {
+        let (lower, upper) = f.position_rad[i];
+        amplitude[i] == 0.0 || upper - lower < URDF_MIN_RANGE_RAD
+    })?;
+    let (lower, upper) = f.position_rad[i];
+    let why = if lower == upper {
+        format!("its <limit lower upper> is the one position {lower} rad")
+    } else if upper - lower < URDF_MIN_RANGE_RAD {
+        format!(
+            "its <limit lower upper> [{lower}, {upper}] spans less than the {URDF_MIN_RANGE_RAD} rad \
+             a default motion needs (its tracking error alone would take the joint out)"
+        )
+    } else {
+        format!("its <limit velocity> is {} rad/s", f.velocity_rad_s[i])
+    };
+    Some((i, why))
+}
+
 /// The default amplitude of one joint (rad/s): [`URDF_MOTION_SHARE_OF_LIMIT`] of its
 /// `<limit velocity>` ([`URDF_UNLIMITED_AMPLITUDE_RAD_S`] without one), at most what keeps
 /// the swing 2 A / w within its `<limit lower upper>` less [`URDF_START_CLEARANCE`] at each
@@ -674,37 +702,11 @@ impl Scenario {
         }
     }
 
-    /// Reads the arm (a relative `arm.urdf` against `dir`), fills every per-joint value
-    /// the scenario leaves out with the arm's, and checks that every per-joint array has
-    /// one value per joint.
-    pub fn resolve(&mut self, dir: Option<&Path>) -> Result<(), ScenarioError> {
-        let arm = self.arm.read(dir)?;
-        let n = self.arm.joints();
-        let facts = self.arm.facts.clone();
-        let fill = |xs: &mut Joints<f64>, default: Joints<f64>| {
-            if xs.is_empty() {
-                *xs = default;
-            }
-        };
+    /// The motion the scenario leaves out: the paper's eq. (21) for its arm, a sine per
+    /// joint for a URDF arm ([`amplitude_rule`]); a default motion that cannot move a
+    /// joint is refused, naming it.
+    fn fill_motion(&mut self, facts: Option<&UrdfFacts>, n: usize) -> Result<(), ScenarioError> {
         let zeros = Joints::splat(n, 0.0).unwrap_or_default();
-        match &facts {
-            None => {
-                fill(&mut self.friction.coulomb_nm, super::DEFAULT_COULOMB_NM.into());
-                fill(&mut self.actuator.torque_limit_nm, super::PAPER_TORQUE_LIMIT_NM.into());
-            }
-            Some(f) => {
-                fill(&mut self.friction.coulomb_nm, f.friction_nm);
-                fill(&mut self.actuator.torque_limit_nm, f.effort_nm);
-            }
-        }
-        if self.sensor.encoder_counts.is_empty() {
-            self.sensor.encoder_counts = match facts {
-                None => super::DEFAULT_ENCODER_COUNTS.into(),
-                Some(_) => Joints::splat(n, URDF_ENCODER_COUNTS).unwrap_or_default(),
-            };
-        }
-        fill(&mut self.initial.dq_rad_s, zeros);
-        let default_amplitude = self.motion.amplitude_rad_s.is_empty();
         let m = &mut self.motion;
         let kind = *m.kind.get_or_insert(if facts.is_none() { MotionKind::Eq21 } else { MotionKind::Sines });
         match kind {
@@ -724,7 +726,7 @@ impl Scenario {
             }
             MotionKind::Sines => {
                 fill(&mut m.frequency_hz, Joints::splat(n, URDF_MOTION_FREQUENCY_HZ).unwrap_or_default());
-                let amplitude = match &facts {
+                let amplitude = match facts {
                     // frequencies of another count are refused by validate_joints below
                     Some(f) if m.frequency_hz.len() == n => Joints::from_fn_like(&f.velocity_rad_s, |i| {
                         amplitude_rule(f.velocity_rad_s[i], f.position_rad[i], m.frequency_hz[i])
@@ -733,23 +735,9 @@ impl Scenario {
                     None => Joints::splat(n, 1.0).unwrap_or_default(),
                 };
                 if m.amplitude_rad_s.is_empty()
-                    && let Some(f) = &facts
-                    && let Some(i) = (0..n).find(|&i| {
-                        let (lower, upper) = f.position_rad[i];
-                        amplitude[i] == 0.0 || upper - lower < URDF_MIN_RANGE_RAD
-                    })
+                    && let Some(f) = facts
+                    && let Some((i, why)) = motionless_joint(f, &amplitude)
                 {
-                    let (lower, upper) = f.position_rad[i];
-                    let why = if lower == upper {
-                        format!("its <limit lower upper> is the one position {lower} rad")
-                    } else if upper - lower < URDF_MIN_RANGE_RAD {
-                        format!(
-                            "its <limit lower upper> [{lower}, {upper}] spans less than the {URDF_MIN_RANGE_RAD} rad \
-                             a default motion needs (its tracking error alone would take the joint out)"
-                        )
-                    } else {
-                        format!("its <limit velocity> is {} rad/s", f.velocity_rad_s[i])
-                    };
                     return Err(ScenarioError::invalid(
                         "motion.amplitude_rad_s",
                         format!(
@@ -766,6 +754,36 @@ impl Scenario {
                 fill(&mut m.phase_rad, zeros);
             }
         }
+        Ok(())
+    }
+
+    /// Reads the arm (a relative `arm.urdf` against `dir`), fills every per-joint value
+    /// the scenario leaves out with the arm's, and checks that every per-joint array has
+    /// one value per joint.
+    pub fn resolve(&mut self, dir: Option<&Path>) -> Result<(), ScenarioError> {
+        let arm = self.arm.read(dir)?;
+        let n = self.arm.joints();
+        let facts = self.arm.facts.clone();
+        let zeros = Joints::splat(n, 0.0).unwrap_or_default();
+        match &facts {
+            None => {
+                fill(&mut self.friction.coulomb_nm, super::DEFAULT_COULOMB_NM.into());
+                fill(&mut self.actuator.torque_limit_nm, super::PAPER_TORQUE_LIMIT_NM.into());
+            }
+            Some(f) => {
+                fill(&mut self.friction.coulomb_nm, f.friction_nm);
+                fill(&mut self.actuator.torque_limit_nm, f.effort_nm);
+            }
+        }
+        if self.sensor.encoder_counts.is_empty() {
+            self.sensor.encoder_counts = match facts {
+                None => super::DEFAULT_ENCODER_COUNTS.into(),
+                Some(_) => Joints::splat(n, URDF_ENCODER_COUNTS).unwrap_or_default(),
+            };
+        }
+        fill(&mut self.initial.dq_rad_s, zeros);
+        let default_amplitude = self.motion.amplitude_rad_s.is_empty();
+        self.fill_motion(facts.as_ref(), n)?;
         let home = match &facts {
             Some(f) if self.motion.kind == Some(MotionKind::Sines) => {
                 centred_start(&f.position_rad, &self.motion.motion()).unwrap_or(zeros)
