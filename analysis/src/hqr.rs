@@ -26,16 +26,42 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
     hessenberg_eigenvalues(&mut a).filter(|e| e.iter().all(|z| z.re.is_finite() && z.im.is_finite()))
 }
 
-/// `hqr` on an upper Hessenberg `a` (overwritten).
-fn hessenberg_eigenvalues(a: &mut DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
+/// The sum of the magnitudes of a Hessenberg matrix's entries (its nonzero part).
+fn hessenberg_norm(a: &DMatrix<f64>) -> f64 {
     let n = a.nrows();
-    let mut out = vec![Complex::new(0.0, 0.0); n];
     let mut norm = 0.0;
     for i in 0..n {
         for j in i.saturating_sub(1)..n {
             norm += a[(i, j)].abs();
         }
     }
+    norm
+}
+
+/// The start l of the unreduced block ending at row `nn`: the negligible subdiagonal
+/// entry above it (against its diagonal neighbours, or `norm` where they are zero) is
+/// set to zero.
+fn unreduced_start(a: &mut DMatrix<f64>, nn: usize, norm: f64) -> usize {
+    let mut l = nn;
+    while l >= 1 {
+        let mut s = a[(l - 1, l - 1)].abs() + a[(l, l)].abs();
+        if s == 0.0 {
+            s = norm;
+        }
+        if a[(l, l - 1)].abs() + s == s {
+            a[(l, l - 1)] = 0.0;
+            break;
+        }
+        l -= 1;
+    }
+    l
+}
+
+/// `hqr` on an upper Hessenberg `a` (overwritten).
+fn hessenberg_eigenvalues(a: &mut DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
+    let n = a.nrows();
+    let mut out = vec![Complex::new(0.0, 0.0); n];
+    let norm = hessenberg_norm(a);
     // the shifts taken out of the diagonal so far (exceptional shifts)
     let mut shift = 0.0;
     // the active block is rows/columns ..=last
@@ -45,20 +71,7 @@ fn hessenberg_eigenvalues(a: &mut DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
         let nn = last as usize;
         let mut its = 0;
         loop {
-            // l: the start of the unreduced block ending at nn (a negligible subdiagonal
-            // entry above it is set to zero)
-            let mut l = nn;
-            while l >= 1 {
-                let mut s = a[(l - 1, l - 1)].abs() + a[(l, l)].abs();
-                if s == 0.0 {
-                    s = norm;
-                }
-                if a[(l, l - 1)].abs() + s == s {
-                    a[(l, l - 1)] = 0.0;
-                    break;
-                }
-                l -= 1;
-            }
+            let l = unreduced_start(a, nn, norm);
             let x = a[(nn, nn)];
             if l == nn {
                 // one root

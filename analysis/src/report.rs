@@ -185,19 +185,22 @@ pub fn expected_cost(s: &Scenario, lp: &Loop, eff_s: f64) -> (Option<f64>, Optio
     }
 }
 
-fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> LawAnalysis {
-    let pol = policy(s);
-    let h = pol.h_s;
-    let d0 = nominal_delay_s(s);
-    let lins: Vec<_> = points.iter().map(|p| linear.at(law, p)).collect();
-    let loops: Vec<Loop> = lins.iter().map(|lin| arm_loop(lin, s.controller.velocity, h)).collect();
-    let max_ticks = (MAX_DELAY_S / h).round() as usize;
+/// The loops of a law over the frozen points: the first unstable whole tick over all,
+/// the least boundary delay (s) and its point, and why the margins are unknown, if they
+/// are.
+struct Scan {
+    unstable_ticks: Option<usize>,
+    worst: (f64, usize),
+    unknown: Option<String>,
+}
+
+fn scan(loops: &[Loop], points: &[Frozen], h: f64, max_ticks: usize) -> Scan {
     // whole ticks at every point; the fractional boundary searched from each point's
     // last stable whole tick (rho grows with the delay on these loops: the scan from 0
     // finds the same boundaries, at four times the cost)
     let mut unstable_ticks: Option<usize> = None;
     let mut worst = (f64::INFINITY, 0usize);
-    let per_point = crate::par::par_map(&loops, |lp| {
+    let per_point = crate::par::par_map(loops, |lp| {
         let n = first_unstable_ticks(lp, 0, max_ticks + 1);
         let from = match n {
             Ok(Some(n)) => (n.saturating_sub(1) as f64 * h).min(MAX_DELAY_S),
@@ -223,6 +226,17 @@ fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> La
             worst = (b, i);
         }
     }
+    Scan { unstable_ticks, worst, unknown }
+}
+
+fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> LawAnalysis {
+    let pol = policy(s);
+    let h = pol.h_s;
+    let d0 = nominal_delay_s(s);
+    let lins: Vec<_> = points.iter().map(|p| linear.at(law, p)).collect();
+    let loops: Vec<Loop> = lins.iter().map(|lin| arm_loop(lin, s.controller.velocity, h)).collect();
+    let max_ticks = (MAX_DELAY_S / h).round() as usize;
+    let Scan { unstable_ticks, worst, unknown } = scan(&loops, points, h, max_ticks);
     let (b, wi) = worst;
     let boundary = b.is_finite().then_some(b);
     let lp = &loops[wi];

@@ -322,14 +322,9 @@ fn ros2_controller(args: &RunArgs, s: &mut hil_common::scenario::Scenario) -> an
     Ok(Ros2Controller { bridge, env })
 }
 
-fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
-    let mut s = args.scenario.resolve()?;
-    if let Some(note) = s.arm.facts.as_ref().and_then(|f| f.note()) {
-        report!("hilbench run: {}: {note}", s.arm.describe());
-    }
-    if let Some(c) = args.clock {
-        s.clock = c;
-    }
+/// `run`'s flags checked before anything starts (the bench id, the Zenoh config, the
+/// affinity, the Foxglove address, the terminal for --tui): the bench id.
+fn checked_bench_id(args: &RunArgs) -> anyhow::Result<String> {
     let bench_id = args.bench_id.clone().unwrap_or_else(crate::launch::fresh_bench_id);
     hil_common::keys::check_bench_id(&bench_id).map_err(|e| bad_input(format!("--bench-id: {e}")))?;
     if let Some(p) = &args.zenoh_config {
@@ -347,6 +342,31 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
             "--tui draws on a terminal, and stdout is not one (leave --tui out, or run it in a terminal)",
         ));
     }
+    Ok(bench_id)
+}
+
+/// The roles that failed, each with its log and its last words.
+fn report_failed(failed: &[crate::launch::Failure]) {
+    for f in failed {
+        report!("hilbench: the {} {} (log: {})", f.role, f.what, f.log.display());
+        if let Some(e) = &f.log_error {
+            report!("hilbench: the {}'s log {} is incomplete: {e}; its last words:", f.role, f.log.display());
+            f.last_words.iter().for_each(|l| report!("  {l}"));
+        } else if let Some(l) = f.last_words.last() {
+            report!("  {l}");
+        }
+    }
+}
+
+fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
+    let mut s = args.scenario.resolve()?;
+    if let Some(note) = s.arm.facts.as_ref().and_then(|f| f.note()) {
+        report!("hilbench run: {}: {note}", s.arm.describe());
+    }
+    if let Some(c) = args.clock {
+        s.clock = c;
+    }
+    let bench_id = checked_bench_id(args)?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(&bench_id));
     let is_ros2 = args.ros2 || s.ros2.is_some();
     if !is_ros2 && (args.ros2_listen.is_some() || args.ros2_domain.is_some()) {
@@ -387,15 +407,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         let pinned: Vec<String> = result.cpus.iter().map(|(r, set)| format!("{r} {set}")).collect();
         report!("hilbench: CPUs {}", pinned.join(", "));
     }
-    for f in &result.failed {
-        report!("hilbench: the {} {} (log: {})", f.role, f.what, f.log.display());
-        if let Some(e) = &f.log_error {
-            report!("hilbench: the {}'s log {} is incomplete: {e}; its last words:", f.role, f.log.display());
-            f.last_words.iter().for_each(|l| report!("  {l}"));
-        } else if let Some(l) = f.last_words.last() {
-            report!("  {l}");
-        }
-    }
+    report_failed(&result.failed);
     match &result.summary {
         Some(summary) if json => println!("{}", serde_json::to_string_pretty(summary)?),
         Some(summary) => print!("{}", summary.to_text()),

@@ -159,6 +159,22 @@ enum Handling {
     Worker,
 }
 
+/// The traces held for the last burst, to the monitor once the answer in flight, if
+/// any, has ended (a board's may block: not for ever, [`END_ANSWER_WAIT`]).
+fn flush_last_traces(traces: &Mutex<Traces>) -> anyhow::Result<()> {
+    let waited = Instant::now();
+    while waited.elapsed() < END_ANSWER_WAIT {
+        match traces.try_lock() {
+            Ok(mut t) => {
+                t.flush().map_err(|e| anyhow::anyhow!("publishing the last traces failed: {e}"))?;
+                break;
+            }
+            Err(_) => std::thread::sleep(Duration::from_millis(1)),
+        }
+    }
+    Ok(())
+}
+
 fn serve_with<S: Step>(mut ctl: S, role: &RoleArgs, handling: Handling) -> anyhow::Result<()> {
     let (s, keys) = role.load()?;
     let args = ControllerArgs { role: role.clone() };
@@ -222,18 +238,7 @@ fn serve_with<S: Step>(mut ctl: S, role: &RoleArgs, handling: Handling) -> anyho
             // nothing more goes to the plant (or a board) after the end; the traces held
             // for the last burst go to the monitor
             stop_serving.store(false, Ordering::Relaxed);
-            // the answer in flight, if any, ends first (a board's may block: not for ever)
-            let waited = Instant::now();
-            while waited.elapsed() < END_ANSWER_WAIT {
-                match traces.try_lock() {
-                    Ok(mut t) => {
-                        t.flush().map_err(|e| anyhow::anyhow!("publishing the last traces failed: {e}"))?;
-                        break;
-                    }
-                    Err(_) => std::thread::sleep(Duration::from_millis(1)),
-                }
-            }
-            return Ok(());
+            return flush_last_traces(&traces);
         }
         match follower.check(started.load(Ordering::Relaxed))? {
             Some(Cut::Stopped) => return Err(SessionError::Interrupted.into()),

@@ -316,14 +316,13 @@ pub struct Replayed {
 /// The largest recording `read` takes (bytes): 4 GiB, hours of a 4-kHz run.
 pub const MAX_RECORDING_BYTES: u64 = 4 << 30;
 
-/// Reads a recording back, up to its last complete chunk.
-pub fn read(path: &Path) -> anyhow::Result<Replayed> {
+/// A file a recording can be read from whole: a regular file (a FIFO would block,
+/// /dev/zero never end) of a bounded size, with MCAP's magic at its start.
+fn check_recording_file(path: &Path) -> anyhow::Result<()> {
     let bad = |why: String| hil_common::exit::BadInput(format!("{}: {why}", path.display()));
     if path.is_dir() {
         return Err(bad("is a folder, not a recording (give RUN/run.mcap)".into()).into());
     }
-    // read whole, so: a regular file (a FIFO would block, /dev/zero never end) of a
-    // bounded size, its magic checked before the rest is read
     let meta = std::fs::metadata(path).map_err(|e| bad(e.to_string()))?;
     if !meta.is_file() {
         return Err(bad("not a regular file (a recording is read whole: give the run's run.mcap)".into()).into());
@@ -344,6 +343,36 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
             return Err(bad(format!("not an MCAP file ({} bytes, no MCAP magic at its start)", meta.len())).into());
         }
     }
+    Ok(())
+}
+
+/// The recorded scenario: its TOML, with the arm the recorded URDF text (parsed from
+/// memory: the file it came from may be gone or changed; nothing is written anywhere),
+/// validated as any input (no trial of it is re-derived).
+fn recorded_scenario(path: &Path, data: &[u8]) -> anyhow::Result<Scenario> {
+    let bad = |why: String| hil_common::exit::BadInput(format!("{}: {why}", path.display()));
+    let v: serde_json::Value = serde_json::from_slice(data)
+        .map_err(|e| bad(format!("a message on {} does not parse: {e}", topic::SCENARIO)))?;
+    let toml = v["toml"].as_str().unwrap_or_default();
+    // the arm is the recorded URDF text, parsed from memory (the file it came
+    // from may be gone or changed; nothing is written anywhere)
+    let text: Option<std::sync::Arc<str>> = v["urdf"].as_str().map(Into::into);
+    let recorded = |s: &mut Scenario| {
+        if let Some(t) = &text {
+            s.arm.urdf.get_or_insert_with(|| std::path::PathBuf::from("recorded.urdf"));
+            s.arm.text = Some(t.clone());
+        }
+    };
+    let s = Scenario::from_toml_str_with(toml, &path.display().to_string(), &recorded)?;
+    // a recording's scenario is input like any other: no trial of it is re-derived
+    s.validate().map_err(|e| bad(format!("its scenario: {e}")))?;
+    Ok(s)
+}
+
+/// Reads a recording back, up to its last complete chunk.
+pub fn read(path: &Path) -> anyhow::Result<Replayed> {
+    let bad = |why: String| hil_common::exit::BadInput(format!("{}: {why}", path.display()));
+    check_recording_file(path)?;
     let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
     let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())?;
     let mut scenario = None;
@@ -362,23 +391,7 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
         let topic = m.channel.topic.as_str();
         let json = |e: serde_json::Error| bad(format!("a message on {topic} does not parse: {e}"));
         match topic {
-            topic::SCENARIO => {
-                let v: serde_json::Value = serde_json::from_slice(data).map_err(json)?;
-                let toml = v["toml"].as_str().unwrap_or_default();
-                // the arm is the recorded URDF text, parsed from memory (the file it came
-                // from may be gone or changed; nothing is written anywhere)
-                let text: Option<std::sync::Arc<str>> = v["urdf"].as_str().map(Into::into);
-                let recorded = |s: &mut Scenario| {
-                    if let Some(t) = &text {
-                        s.arm.urdf.get_or_insert_with(|| std::path::PathBuf::from("recorded.urdf"));
-                        s.arm.text = Some(t.clone());
-                    }
-                };
-                let s = Scenario::from_toml_str_with(toml, &path.display().to_string(), &recorded)?;
-                // a recording's scenario is input like any other: no trial of it is re-derived
-                s.validate().map_err(|e| bad(format!("its scenario: {e}")))?;
-                scenario = Some(s);
-            }
+            topic::SCENARIO => scenario = Some(recorded_scenario(path, data)?),
             // the monitor's receive time is the publish time (the log time is simulated)
             topic::STATUS => {
                 records.push((m.publish_time, Record::Status(serde_json::from_slice(data).map_err(json)?)))

@@ -113,7 +113,47 @@ pub struct FrictionSolutionN {
     pub stuck: Joints<bool>,
 }
 
+/// Every joint with friction sliding through the substep: the friction (each joint's
+/// bound, against its motion) and M^-1 f.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sliding {
+    pub f_nm: Joints<f64>,
+    pub m_inv_f: Joints<f64>,
+}
+
 impl Coulomb {
+    /// The n-joint friction without M^-1 when every joint with friction slides: the
+    /// guess f_i = bound_i sign(v_free_i), v_free = q' + dt `acc` (`acc` = M^-1 times
+    /// the friction-free right-hand side), is the solution of [`Self::solve_n`]'s problem
+    /// (its unique one, W = M^-1 dt positive definite) when each such joint's velocity
+    /// after the substep, v_free - dt M^-1 f, keeps that sign: each f_i is then at its
+    /// bound on the side that opposes the joint's motion, what the projected
+    /// Gauss-Seidel sweeps end at. None: a joint may stop (or the guess is not that
+    /// solution); `solve` is M^-1 applied to a vector (by Cholesky).
+    pub fn sliding(
+        &self,
+        acc: &[f64],
+        dq: &[f64],
+        dt_s: f64,
+        solve: impl Fn(&[f64]) -> Joints<f64>,
+    ) -> Option<Sliding> {
+        let n = dq.len();
+        let mut f = Joints::splat(n, 0.0).ok()?;
+        for i in 0..n {
+            if self.fc_nm[i] == 0.0 {
+                continue;
+            }
+            let v_free = dq[i] + acc[i] * dt_s;
+            if v_free == 0.0 || !v_free.is_finite() {
+                return None;
+            }
+            f[i] = self.bound(i, dq[i]).copysign(v_free);
+        }
+        let m_inv_f = solve(&f);
+        let keeps = (0..n).all(|i| self.fc_nm[i] == 0.0 || (dq[i] + (acc[i] - m_inv_f[i]) * dt_s) * f[i] > 0.0);
+        keeps.then_some(Sliding { f_nm: f, m_inv_f })
+    }
+
     /// [`Self::solve_with`] for n joints: the same projected Gauss-Seidel, each joint
     /// against the friction of all the others (for two joints the same sweeps).
     pub fn solve_n(&self, m_inv: &JointMatrix, free: &[f64], dq: &[f64], dt_s: f64) -> FrictionSolutionN {

@@ -128,9 +128,17 @@ impl UrdfBody {
         }
         let (m, bias) = self.arm.mass_and_bias(q, v).ok()?;
         if damped {
-            // M(q)^-1 and tau - C q' - B q' - g for the friction's solve, then q''
+            // M(q)^-1 and tau - C q' - B q' - g for the friction's solve, then q''; while
+            // every joint slides, two solves instead of M^-1 ([`Coulomb::sliding`])
             let free = self.undamped(v, tau_nm).zip_map(&bias, |t, b| t - b);
-            let m_inv = m.cholesky()?.inverse();
+            let chol = m.cholesky()?;
+            let acc = chol.solve(&free);
+            if let Some(sl) = coulomb.sliding(&acc, v, dt_s, |x| chol.solve(x)) {
+                let a1 = acc.zip_map(&sl.m_inv_f, |a, b| a - b);
+                let stuck = v.map(|_| false);
+                return Some((tau_nm.zip_map(&sl.f_nm, |t, f| t - f), stuck, a1));
+            }
+            let m_inv = chol.inverse();
             let fr = coulomb.solve_n(&m_inv, &free, v, dt_s);
             let a1 = m_inv.times(&free.zip_map(&fr.f_nm, |a, f| a - f));
             return Some((tau_nm.zip_map(&fr.f_nm, |t, f| t - f), fr.stuck, a1));
@@ -292,6 +300,37 @@ mod tests {
             x = b.substep(&x, &tau_big, &c, 2.5e-4).unwrap();
         }
         assert!(x.dq_rad_s[0] > 0.0, "{:?}", x.dq_rad_s);
+    }
+
+    /// While every joint slides, the friction without M^-1 ([`Coulomb::sliding`]) is the
+    /// projected Gauss-Seidel's, bit for bit (each joint at its bound against its
+    /// motion); where the sweeps stick a joint, the shortcut declines. Over states from
+    /// slow (some joints stop) to fast (all slide), with stiction.
+    #[test]
+    fn sliding_friction_is_the_solve_without_the_inverse() {
+        let b = panda();
+        let c = Coulomb { fc_nm: Joints::splat(7, 0.5).unwrap(), fs_nm: Joints::splat(7, 0.8).unwrap(), vs_rad_s: 0.1 };
+        let (mut slid, mut declined) = (0, 0);
+        for k in 0..200 {
+            let speed = 0.002 * k as f64;
+            let q = Joints::try_from_fn(7, |i| ((k * 7 + i) as f64 * 0.37).sin()).unwrap();
+            let dq = Joints::try_from_fn(7, |i| ((k * 5 + i) as f64 * 0.91).cos() * speed).unwrap();
+            let tau = Joints::try_from_fn(7, |i| ((k + i) as f64).sin() * 3.0).unwrap();
+            let (m, bias) = b.arm.mass_and_bias(&q, &dq).unwrap();
+            let free = tau.zip_map(&bias, |t, b| t - b);
+            let chol = m.cholesky().unwrap();
+            let acc = chol.solve(&free);
+            let pgs = c.solve_n(&chol.inverse(), &free, &dq, 1e-3);
+            match c.sliding(&acc, &dq, 1e-3, |v| chol.solve(v)) {
+                Some(sl) => {
+                    slid += 1;
+                    assert_eq!(sl.f_nm, pgs.f_nm, "state {k}");
+                    assert!(pgs.stuck.iter().all(|s| !s), "state {k}: {:?}", pgs.stuck);
+                }
+                None => declined += 1,
+            }
+        }
+        assert!(slid > 20 && declined > 20, "slid {slid}, declined {declined}");
     }
 
     fn off() -> Coulomb {

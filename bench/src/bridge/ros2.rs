@@ -183,6 +183,56 @@ fn bad(e: impl std::fmt::Display) -> anyhow::Error {
     hil_common::exit::BadInput(e.to_string()).into()
 }
 
+/// The Zenoh router session ROS 2 nodes join at `listen` (no scouting; messages up to
+/// 1 MiB).
+fn router_session(listen: &str) -> anyhow::Result<zenoh::Session> {
+    let mut c = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"router\"".to_owned()),
+        ("scouting/multicast/enabled", "false".to_owned()),
+        ("listen/endpoints", serde_json::to_string(&[listen])?),
+        // nothing the bench exchanges with ROS 2 is near 1 MiB (Zenoh's default: 1 GiB)
+        ("transport/link/rx/max_message_size", "1048576".to_owned()),
+    ] {
+        c.insert_json5(k, &v).map_err(|e| anyhow::anyhow!("the ROS 2 session's {k}: {e}"))?;
+    }
+    zenoh::open(c)
+        .wait()
+        .map_err(|e| bad(format!("--ros2-listen {listen}: {e} (is another router, or ROS 2's rmw_zenohd, there?)")))
+}
+
+/// The subscriptions of the two command topics (stamped JointState, unstamped
+/// Float64MultiArray), each message onto `tx`; past its bound, counted in `overflow`.
+fn subscribe_commands(
+    session: &zenoh::Session,
+    cfg: &Ros2Section,
+    domain: u32,
+    tx: &mpsc::SyncSender<Incoming>,
+    overflow: &std::sync::Arc<std::sync::atomic::AtomicU64>,
+) -> anyhow::Result<Vec<zenoh::pubsub::Subscriber<()>>> {
+    let mut subscribers = Vec::new();
+    for (stamped, topic, ty) in
+        [(true, &cfg.joint_commands_topic, &JOINT_STATE), (false, &cfg.effort_commands_topic, &FLOAT64_MULTI_ARRAY)]
+    {
+        let (tx, overflow) = (tx.clone(), overflow.clone());
+        let sub = session
+            .declare_subscriber(ros2::topic_key_any_hash(domain, topic, ty))
+            .callback(move |sample| {
+                let len = sample.payload().len();
+                let payload =
+                    if len <= ros2::MAX_MESSAGE_BYTES { sample.payload().to_bytes().into_owned() } else { Vec::new() };
+                let m = Incoming { stamped, key: sample.key_expr().to_string(), payload, len };
+                if tx.try_send(m).is_err() {
+                    overflow.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+            })
+            .wait()
+            .map_err(|e| anyhow::anyhow!("{topic}: {e}"))?;
+        subscribers.push(sub);
+    }
+    Ok(subscribers)
+}
+
 impl Ros2Link {
     /// Opens the session ROS 2 nodes join at `cfg.listen`, declares the bench's node,
     /// publishers and subscriptions in `domain`, and waits up to `wait` for a ROS 2
@@ -197,19 +247,7 @@ impl Ros2Link {
     ) -> anyhow::Result<Ros2Link> {
         let listen = cfg.listen.as_str();
         hil_common::session::check_endpoint("ros2.listen", listen).map_err(bad)?;
-        let mut c = zenoh::Config::default();
-        for (k, v) in [
-            ("mode", "\"router\"".to_owned()),
-            ("scouting/multicast/enabled", "false".to_owned()),
-            ("listen/endpoints", serde_json::to_string(&[listen])?),
-            // nothing the bench exchanges with ROS 2 is near 1 MiB (Zenoh's default: 1 GiB)
-            ("transport/link/rx/max_message_size", "1048576".to_owned()),
-        ] {
-            c.insert_json5(k, &v).map_err(|e| anyhow::anyhow!("the ROS 2 session's {k}: {e}"))?;
-        }
-        let session = zenoh::open(c).wait().map_err(|e| {
-            bad(format!("--ros2-listen {listen}: {e} (is another router, or ROS 2's rmw_zenohd, there?)"))
-        })?;
+        let session = router_session(listen)?;
         let node = GraphNode {
             domain,
             zid: session.zid().to_string(),
@@ -244,29 +282,7 @@ impl Ros2Link {
         let (states, clock) = (publisher(&cfg.joint_states_topic, &JOINT_STATE)?, publisher(&cfg.clock_topic, &CLOCK)?);
         let (tx, rx) = mpsc::sync_channel(INCOMING_QUEUE);
         let overflow = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
-        let mut subscribers = Vec::new();
-        for (stamped, topic, ty) in
-            [(true, &cfg.joint_commands_topic, &JOINT_STATE), (false, &cfg.effort_commands_topic, &FLOAT64_MULTI_ARRAY)]
-        {
-            let (tx, overflow) = (tx.clone(), overflow.clone());
-            let sub = session
-                .declare_subscriber(ros2::topic_key_any_hash(domain, topic, ty))
-                .callback(move |sample| {
-                    let len = sample.payload().len();
-                    let payload = if len <= ros2::MAX_MESSAGE_BYTES {
-                        sample.payload().to_bytes().into_owned()
-                    } else {
-                        Vec::new()
-                    };
-                    let m = Incoming { stamped, key: sample.key_expr().to_string(), payload, len };
-                    if tx.try_send(m).is_err() {
-                        overflow.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    }
-                })
-                .wait()
-                .map_err(|e| anyhow::anyhow!("{topic}: {e}"))?;
-            subscribers.push(sub);
-        }
+        let subscribers = subscribe_commands(&session, cfg, domain, &tx, &overflow)?;
         wait_for_controller(&session, &states, cfg, domain, wait, started)?;
         Ok(Ros2Link {
             _session: session,
@@ -417,6 +433,50 @@ impl Ros2Link {
     }
 }
 
+/// ROS 2 nodes by their session's zid and their node id.
+type NodeIds = Vec<(String, String)>;
+
+/// The nodes of the ROS 2 graph in `domain`, other than the session `ours`, that
+/// subscribe to the samples' topic and that publish a command topic (the topics mangled
+/// as the graph's keys write them), of the bench's types and hashes.
+fn graph_endpoints(
+    session: &zenoh::Session,
+    domain: u32,
+    ours: &str,
+    (states, commands, efforts): (&str, &str, &str),
+) -> anyhow::Result<(NodeIds, NodeIds)> {
+    let (mut subscribers, mut publishers) = (Vec::new(), Vec::new());
+    let replies = session
+        .liveliness()
+        .get(format!("@ros2_lv/{domain}/**"))
+        .timeout(std::time::Duration::from_millis(500))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("the ROS 2 graph: {e}"))?;
+    while let Ok(reply) = replies.recv() {
+        let Ok(sample) = reply.result() else { continue };
+        let parts: Vec<&str> = sample.key_expr().as_str().split('/').collect();
+        // @ros2_lv/domain/zid/node/entity/kind/enclave/namespace/node name/topic/...
+        let (Some(zid), Some(nid), Some(kind), Some(topic), Some(ty), Some(hash)) =
+            (parts.get(2), parts.get(3), parts.get(5), parts.get(9), parts.get(10), parts.get(11))
+        else {
+            continue;
+        };
+        if *zid == ours {
+            continue;
+        }
+        let is = |t: &MessageType| *ty == t.dds && *hash == t.hash;
+        let node = (zid.to_string(), nid.to_string());
+        if *kind == "MS" && *topic == states && is(&JOINT_STATE) {
+            subscribers.push(node);
+        } else if *kind == "MP"
+            && ((*topic == commands && is(&JOINT_STATE)) || (*topic == efforts && is(&FLOAT64_MULTI_ARRAY)))
+        {
+            publishers.push(node);
+        }
+    }
+    Ok((subscribers, publishers))
+}
+
 /// Waits until the ROS 2 graph of `domain` (other sessions than ours) has a subscription
 /// of the samples' topic and a publisher of a command topic (their liveliness tokens;
 /// `/joint_states`, `/joint_commands`, `/effort_controller/commands` by default), or,
@@ -441,37 +501,7 @@ fn wait_for_controller(
         (mangled(&cfg.joint_states_topic), mangled(&cfg.joint_commands_topic), mangled(&cfg.effort_commands_topic));
     let mut told = false;
     loop {
-        // the subscription and the publisher of one node (zid and node id), of the
-        // bench's types and hashes
-        let (mut subscribers, mut publishers) = (Vec::new(), Vec::new());
-        let replies = session
-            .liveliness()
-            .get(format!("@ros2_lv/{domain}/**"))
-            .timeout(std::time::Duration::from_millis(500))
-            .wait()
-            .map_err(|e| anyhow::anyhow!("the ROS 2 graph: {e}"))?;
-        while let Ok(reply) = replies.recv() {
-            let Ok(sample) = reply.result() else { continue };
-            let parts: Vec<&str> = sample.key_expr().as_str().split('/').collect();
-            // @ros2_lv/domain/zid/node/entity/kind/enclave/namespace/node name/topic/...
-            let (Some(zid), Some(nid), Some(kind), Some(topic), Some(ty), Some(hash)) =
-                (parts.get(2), parts.get(3), parts.get(5), parts.get(9), parts.get(10), parts.get(11))
-            else {
-                continue;
-            };
-            if *zid == ours {
-                continue;
-            }
-            let is = |t: &MessageType| *ty == t.dds && *hash == t.hash;
-            let node = (zid.to_string(), nid.to_string());
-            if *kind == "MS" && *topic == states && is(&JOINT_STATE) {
-                subscribers.push(node);
-            } else if *kind == "MP"
-                && ((*topic == commands && is(&JOINT_STATE)) || (*topic == efforts && is(&FLOAT64_MULTI_ARRAY)))
-            {
-                publishers.push(node);
-            }
-        }
+        let (subscribers, publishers) = graph_endpoints(session, domain, &ours, (&states, &commands, &efforts))?;
         let subscribed = !subscribers.is_empty();
         let publishing = !publishers.is_empty();
         if subscribers.iter().any(|n| publishers.contains(n)) {

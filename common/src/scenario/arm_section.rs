@@ -637,7 +637,15 @@ impl Scenario {
             }
         }
         let Some((i, need)) = worst else { return Ok(()) };
+        Err(self.torque_refusal(&f, i, &need, default_amplitude))
+    }
+
+    /// The refusal of a default trial whose joint `i` needs `need` of its torque limit
+    /// along the motion: naming the joint, the torque, the limit and the key to set
+    /// (friction, the start, or the motion).
+    fn torque_refusal(&self, f: &UrdfFacts, i: usize, need: &Need, default_amplitude: bool) -> ScenarioError {
         let q0: Vec<String> = self.initial.q_rad.iter().map(|q| format!("{q:.4}")).collect();
+        let limits = self.actuator.torque_limit_nm;
         let share = URDF_TORQUE_SHARE_OF_LIMIT * limits[i];
         let gravity = need.gravity_start_nm > share || need.gravity_nm > share;
         let friction = self.friction.coulomb_nm.get(i).copied().unwrap_or(0.0);
@@ -653,7 +661,7 @@ impl Scenario {
         } else {
             ("motion.amplitude_rad_s", "give a smaller motion.amplitude_rad_s or motion.frequency_hz, another initial.q_rad, or a larger actuator.torque_limit_nm".to_owned())
         };
-        Err(ScenarioError::invalid(
+        ScenarioError::invalid(
             key,
             format!(
                 "joint {} ({}) of {} needs {:.3} N m at t = {:.2} s of the {}desired motion from initial.q_rad = [{}] (gravity alone up to {:.3} N m), \
@@ -670,7 +678,7 @@ impl Scenario {
                 URDF_TORQUE_SHARE_OF_LIMIT * 100.0,
                 limits[i],
             ),
-        ))
+        )
     }
 
     /// Every per-joint array has one value per joint of the arm (after flags or code

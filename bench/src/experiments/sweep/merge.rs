@@ -162,6 +162,50 @@ fn shard_names(missing: &[u64], n: u64) -> String {
     names.join(", ")
 }
 
+/// A shard's rows put in their grid slots (a row of another grid skipped; one of a
+/// point not the shard's, or a second different row of a point, refused): how many it
+/// filled.
+fn place_rows(
+    input: &Input,
+    index: &HashMap<super::RowKey, usize>,
+    slots: &mut [Option<Row>],
+    partial: bool,
+) -> anyhow::Result<u64> {
+    let shard = input.record.shard;
+    let mut have = 0u64;
+    for row in shard_rows(&input.dir.join(CSV_FILE), partial)? {
+        // rows of another grid run into the same folder are not this sweep's
+        let Some(&i) = index.get(&row.key()) else { continue };
+        if !shard.has(i as u64) {
+            return Err(bad(format!(
+                "{}: a row of point {i} ({} at {} us), which is not shard {shard}'s (edited?)",
+                input.dir.display(),
+                row.controller,
+                row.delay_us
+            )));
+        }
+        let slot = &mut slots[i];
+        match slot {
+            None => {
+                *slot = Some(row);
+                have += 1;
+            }
+            // the same row twice is one row; two different rows of one point are not
+            Some(before) if before.to_csv() == row.to_csv() => {}
+            Some(_) => {
+                return Err(bad(format!(
+                    "{}: two different rows of point {i} ({} at {} us, seed {}) (edited?)",
+                    input.dir.display(),
+                    row.controller,
+                    row.delay_us,
+                    row.seed
+                )));
+            }
+        }
+    }
+    Ok(have)
+}
+
 /// Checks that the inputs are the shards of one sweep, each once, and merges their rows
 /// in the grid's order.
 pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
@@ -193,37 +237,7 @@ pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
     for k in &keys {
         let input = by_index[k];
         let shard = input.record.shard;
-        let mut have = 0u64;
-        for row in shard_rows(&input.dir.join(CSV_FILE), args.partial)? {
-            // rows of another grid run into the same folder are not this sweep's
-            let Some(&i) = index.get(&row.key()) else { continue };
-            if !shard.has(i as u64) {
-                return Err(bad(format!(
-                    "{}: a row of point {i} ({} at {} us), which is not shard {shard}'s (edited?)",
-                    input.dir.display(),
-                    row.controller,
-                    row.delay_us
-                )));
-            }
-            let slot = &mut slots[i];
-            match slot {
-                None => {
-                    *slot = Some(row);
-                    have += 1;
-                }
-                // the same row twice is one row; two different rows of one point are not
-                Some(before) if before.to_csv() == row.to_csv() => {}
-                Some(_) => {
-                    return Err(bad(format!(
-                        "{}: two different rows of point {i} ({} at {} us, seed {}) (edited?)",
-                        input.dir.display(),
-                        row.controller,
-                        row.delay_us,
-                        row.seed
-                    )));
-                }
-            }
-        }
+        let have = place_rows(input, &index, &mut slots, args.partial)?;
         let lacking = input.record.shard_runs.saturating_sub(have);
         if lacking > 0 && !args.partial {
             return Err(bad(format!(

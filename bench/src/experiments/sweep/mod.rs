@@ -104,7 +104,7 @@ pub const DISTRIBUTIONS: [&str; 4] = ["uniform", "normal", "pareto", "paretonorm
 pub const DEFAULT_MAX_RUNS: u64 = 100_000;
 
 /// A row's identity: controller, distribution, delay, jitter and loss (their bits), seed.
-type RowKey = (String, String, u64, u64, u64, u64);
+pub(super) type RowKey = (String, String, u64, u64, u64, u64);
 
 /// One point of the grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -501,6 +501,40 @@ impl Grid {
     }
 }
 
+/// Each law's linearised loops, built once for every point of the sweep.
+fn predictors(base: &Scenario, laws: &[Law]) -> Result<Vec<(Law, Predictor)>, ScenarioError> {
+    laws.iter().map(|&l| Ok((l, Predictor::new(base, l)?))).collect()
+}
+
+/// The sweep's progress: runs done of `total`, elapsed, ETA.
+fn progress_bar(total: u64) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// A point's row (with its law's prediction) appended and flushed; a point a stop
+/// request cut short is no row: a resumed sweep runs it again.
+fn write_row(
+    writer: &Mutex<csv::Writer<std::fs::File>>,
+    p: &Point,
+    s: &Summary,
+    predictors: &[(Law, Predictor)],
+    base: &Scenario,
+) {
+    if s.outcome == hil_common::metrics::Outcome::STOPPED {
+        return;
+    }
+    let pred = predictors.iter().find(|(l, _)| *l == p.law).map(|(_, pr)| pr.at(&scenario_of(base, p)));
+    if let Ok(mut w) = writer.lock() {
+        let _ = w.serialize(Row::new(p, s, pred.as_ref()));
+        let _ = w.flush();
+    }
+}
+
 /// Runs the grid (skipping rows already in sweep.csv) and draws the curves.
 pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let out_dir = args.out.as_deref().ok_or_else(|| bad("--out", "the sweep's folder is required"))?;
@@ -529,23 +563,14 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let todo = || grid.points().enumerate().filter(|(i, p)| mine(*i) && !done.contains(&p.key())).map(|(_, p)| p);
     let total = todo().count();
     let todo = todo();
-    let bar = indicatif::ProgressBar::new(total as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta} {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
+    let bar = progress_bar(total as u64);
     let fresh_file = !csv_path.exists();
     let file = std::fs::OpenOptions::new().create(true).append(true).open(&csv_path)?;
     let writer = Arc::new(Mutex::new(csv::WriterBuilder::new().has_headers(fresh_file).from_writer(file)));
     let queue = Mutex::new(todo.enumerate());
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     let errors: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));
-    // each law's linearised loops, built once for every point
-    let predictors: Vec<(Law, Predictor)> = if args.no_predictions {
-        Vec::new()
-    } else {
-        grid.laws.iter().map(|&l| Ok((l, Predictor::new(&base, l)?))).collect::<Result<_, ScenarioError>>()?
-    };
+    let predictors = if args.no_predictions { Vec::new() } else { predictors(&base, &grid.laws)? };
     let allowed = CpuSet::allowed();
     std::thread::scope(|scope| {
         for slot in 0..jobs {
@@ -561,18 +586,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
                     let Some((i, p)) = queue.lock().ok().and_then(|mut q| q.next()) else { break };
                     let id = format!("sweep-{}-{i}", std::process::id());
                     match run_point(engine, base, &p, &out, &id, affinity) {
-                        // a point a stop request cut short is no row: a resumed sweep runs it again
-                        Ok(s) if s.outcome == hil_common::metrics::Outcome::STOPPED => {}
-                        Ok(s) => {
-                            let pred = predictors
-                                .iter()
-                                .find(|(l, _)| *l == p.law)
-                                .map(|(_, pr)| pr.at(&scenario_of(base, &p)));
-                            if let Ok(mut w) = writer.lock() {
-                                let _ = w.serialize(Row::new(&p, &s, pred.as_ref()));
-                                let _ = w.flush();
-                            }
-                        }
+                        Ok(s) => write_row(&writer, &p, &s, predictors, base),
                         Err(e) => {
                             if let Ok(mut v) = errors.lock() {
                                 v.push(format!("{p:?}: {e:#}"));
