@@ -127,9 +127,13 @@ impl Coulomb {
     /// the friction-free right-hand side), is the solution of [`Self::solve_n`]'s problem
     /// (its unique one, W = M^-1 dt positive definite) when each such joint's velocity
     /// after the substep, v_free - dt M^-1 f, keeps that sign: each f_i is then at its
-    /// bound on the side that opposes the joint's motion, what the projected
-    /// Gauss-Seidel sweeps end at. None: a joint may stop (or the guess is not that
-    /// solution); `solve` is M^-1 applied to a vector (by Cholesky).
+    /// bound on the side that opposes the joint's motion, the fixed point the projected
+    /// Gauss-Seidel sweeps converge to. Where they converge within their budget (every
+    /// state of the shipped examples' trials) the two agree bit for bit; where coupled
+    /// joints slide within a hair of stopping, the sweeps can run out first and return an
+    /// iterate inside the bounds marked stuck, and this is the exact solution instead.
+    /// None: a joint may stop (or the guess is not that solution); `solve` is M^-1
+    /// applied to a vector (by Cholesky).
     pub fn sliding(
         &self,
         acc: &[f64],
@@ -212,6 +216,27 @@ mod tests {
             }
         }
         next
+    }
+
+    /// Two strongly coupled joints (M = [[2, 1.5], [1.5, 1.3]]) sliding so slowly that
+    /// the friction leaves them 1e-5 rad/s after the substep: the sweeps run out of
+    /// budget inside the bounds (and would mark both stuck); the shortcut gives the
+    /// problem's exact solution, both at their bounds against the motion, still sliding.
+    #[test]
+    fn sliding_is_the_exact_solution_where_the_sweeps_stop_short() {
+        let c = Coulomb { fc_nm: [0.5, 0.4].into(), fs_nm: [0.5, 0.4].into(), vs_rad_s: 1.0 };
+        let m = nalgebra::Matrix2::new(2.0, 1.5, 1.5, 1.3);
+        let m_inv = m.try_inverse().unwrap();
+        let w = m_inv * DT;
+        // q' = W b + 1e-5: under f = b the velocity after the substep is 1e-5 each
+        let dq = w * Vector2::new(0.5, 0.4) + Vector2::new(1e-5, 1e-5);
+        let acc = [0.0, 0.0];
+        let sl = c.sliding(&acc, dq.as_slice(), DT, |x| (m_inv * Vector2::new(x[0], x[1])).into()).unwrap();
+        assert_eq!(sl.f_nm, [0.5, 0.4]);
+        for i in 0..2 {
+            let after = dq[i] - DT * sl.m_inv_f[i];
+            assert!(after > 0.0 && (after - 1e-5).abs() < 1e-12, "joint {i}: {after}");
+        }
     }
 
     #[test]
