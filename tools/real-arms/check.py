@@ -12,7 +12,8 @@ and the summary's integration check; a refused trial prints hilbench's message. 
 `analyze`'s prediction against the measured outcome: the law's delay margin M in whole
 extra ticks, and the trial at M extra ticks (predicted stable) and at M + 1 (predicted
 unstable), each with its outcome and L2_T; `agree` when the zero-delay trial and the one
-at M did not diverge where M >= 0 (and "margin unknown" otherwise).
+at M did not diverge where M >= 0 (and "margin unknown" otherwise); a trial diverged when it
+did not complete or a joint saturated on more than 1 % of its ticks.
 """
 
 import json
@@ -58,7 +59,12 @@ def main():
 
 
 def diverged(j):
-    return j is None or j["outcome"] != "complete"
+    """Not complete, or held bounded only by the torque limits: a joint saturated on more
+    than 1 % of its ticks (an unstable loop at a delay past its margin often stays
+    "complete" that way, with `degraded` lines and an L2 tens of times the zero-delay one)."""
+    if j is None or j["outcome"] != "complete":
+        return True
+    return max(j["saturated_ticks"]) > 0.01 * max(j["samples_true"], 1)
 
 
 def prediction(hilbench, urdf, law, at_zero):

@@ -176,7 +176,7 @@ impl Reader<'_> {
             eig[0], eig[1], eig[2]
         );
         if eig.iter().any(|&e| !(e >= -tol)) {
-            return Err(self.err(&at, format!("{moments}: one is negative)")));
+            return Err(self.err(&at, format!("{moments}: one is negative); correct the link's <inertia> in the file")));
         }
         let excess = eig.iter().map(|&e| (e - (sum - e)) / (sum - e).max(1e-300)).fold(0.0f64, f64::max);
         let exact = eig.iter().all(|&e| e <= sum - e + tol);
@@ -184,7 +184,8 @@ impl Reader<'_> {
             return Err(self.err(
                 &at,
                 format!(
-                    "{moments}: one exceeds the sum of the other two by {:.1} %, more than the {} % read as rounding)",
+                    "{moments}: one exceeds the sum of the other two by {:.1} %, more than the {} % read as rounding); \
+                     correct the link's <inertia> in the file (each principal moment at most the sum of the other two)",
                     100.0 * excess,
                     TRIANGLE_TOLERANCE * 100.0
                 ),
