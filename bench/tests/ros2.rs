@@ -414,16 +414,28 @@ fn a_plant_ends_with_its_ros2_side() {
     let marker = "1234.5678";
     let mut child =
         plant(&["--ros2-listen", &endpoint, "--ros2-node-cmd", &format!("sleep {marker} & wait")]).spawn().unwrap();
-    let sleeping = || processes_with(&["sleep", marker]);
+    // the sleep itself (the plant's own command line and the node's shell name it too: a
+    // match on them sent the SIGINT before the plant had its handlers, killing it)
+    let sleeping = || {
+        let found = processes_with(&["sleep", marker]);
+        found.into_iter().filter(|(_, cmd)| cmd.starts_with("sleep ")).collect::<Vec<_>>()
+    };
     let until = std::time::Instant::now() + Duration::from_secs(10);
     while sleeping().is_empty() && std::time::Instant::now() < until {
         std::thread::sleep(Duration::from_millis(50));
     }
     assert!(!sleeping().is_empty(), "the node started");
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
-    let st = wait_bounded(&mut child, Duration::from_secs(20));
+    let stopped = std::time::Instant::now();
+    // bounded: the plant's end waits for its side (at most 10 s) and ends its nodes (3 s
+    // each), with this suite's other tests starting processes beside it
+    let st = wait_bounded(&mut child, Duration::from_secs(30));
     let _ = child.kill();
-    assert_eq!(st.and_then(|s| s.code()), Some(130), "128 + SIGINT");
+    let mut err = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        let _ = std::io::Read::read_to_string(&mut e, &mut err);
+    }
+    assert_eq!(st.and_then(|s| s.code()), Some(130), "128 + SIGINT, after {:?}: {err}", stopped.elapsed());
     std::thread::sleep(Duration::from_millis(300));
     assert!(sleeping().is_empty(), "the node's group outlived the plant: {:?}", sleeping());
 }
