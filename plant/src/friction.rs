@@ -128,8 +128,8 @@ impl Coulomb {
     /// (its unique one, W = M^-1 dt positive definite) when each such joint's velocity
     /// after the substep, v_free - dt M^-1 f, keeps that sign: each f_i is then at its
     /// bound on the side that opposes the joint's motion, the fixed point the projected
-    /// Gauss-Seidel sweeps converge to. Where they converge within their budget (every
-    /// state of the shipped examples' trials) the two agree bit for bit; where coupled
+    /// Gauss-Seidel sweeps converge to. Where they converge within their budget the two
+    /// agree bit for bit; where coupled
     /// joints slide within a hair of stopping, the sweeps can run out first and return an
     /// iterate inside the bounds marked stuck, and this is the exact solution instead.
     /// None: a joint may stop (or the guess is not that solution); `solve` is M^-1
@@ -231,6 +231,9 @@ mod tests {
         // q' = W b + 1e-5: under f = b the velocity after the substep is 1e-5 each
         let dq = w * Vector2::new(0.5, 0.4) + Vector2::new(1e-5, 1e-5);
         let acc = [0.0, 0.0];
+        // the sweeps, from the same problem (free = 0): out of budget, both marked stuck
+        let pgs = c.solve_with(&m_inv, &Vector2::zeros(), &dq, DT);
+        assert_eq!(pgs.stuck, [true, true], "{pgs:?}");
         let sl = c.sliding(&acc, dq.as_slice(), DT, |x| (m_inv * Vector2::new(x[0], x[1])).into()).unwrap();
         assert_eq!(sl.f_nm, [0.5, 0.4]);
         for i in 0..2 {

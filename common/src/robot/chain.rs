@@ -103,11 +103,10 @@ impl SerialArm {
     /// definite at q = 0: or forward dynamics has no answer.
     fn check_physical(&self, file: &Path) -> Result<(), RobotError> {
         let err = |element: String, what: String| RobotError::Urdf { file: file.to_path_buf(), element, what };
-        let arm = self;
-        let n = arm.dof();
+        let n = self.dof();
         let zero = vec![0.0; n];
-        let m = arm.mass_matrix(&zero);
-        let g = arm.gravity(&zero)?;
+        let m = self.mass_matrix(&zero);
+        let g = self.gravity(&zero)?;
         let m_finite = (0..n).all(|i| (0..n).all(|j| m[(i, j)].is_finite()));
         if !m_finite || g.iter().any(|x| !x.is_finite()) {
             return Err(err(
@@ -115,7 +114,7 @@ impl SerialArm {
                 "M(q) or g(q) is not finite at q = 0: masses or inertias too large for floating point".into(),
             ));
         }
-        for (k, j) in arm.joints.iter().enumerate() {
+        for (k, j) in self.joints.iter().enumerate() {
             if m[(k, k)].is_nan() || m[(k, k)] <= 0.0 {
                 return Err(err(
                     format!("<joint name=\"{}\">", j.name),
@@ -127,7 +126,7 @@ impl SerialArm {
         // a joint whose inertia is vanishing against the arm's (a 1e-30-kg link): its q''
         // is the torque over nothing, the step diverges at once; refused, naming it
         let largest = (0..n).map(|i| m[(i, i)]).fold(0.0f64, f64::max);
-        for (k, j) in arm.joints.iter().enumerate() {
+        for (k, j) in self.joints.iter().enumerate() {
             if m[(k, k)] < MIN_INERTIA_SHARE * largest || m[(k, k)] < MIN_INERTIA_KGM2 {
                 return Err(err(
                     format!("<joint name=\"{}\">", j.name),
@@ -147,7 +146,7 @@ impl SerialArm {
                 String::new(),
                 format!(
                     "M(q) is singular at q = 0: two joints of \"{}\" to \"{}\" move the same inertia the same way (a massless link between joints on one axis?)",
-                    arm.base, arm.tip
+                    self.base, self.tip
                 ),
             ));
         }
