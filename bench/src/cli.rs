@@ -98,11 +98,7 @@ fn replay(args: &ReplayArgs) -> anyhow::Result<ExitCode> {
     if truncated {
         report!("hilbench replay: {} ends before its footer; read up to its last complete chunk", args.file.display());
     }
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
-        print!("{}", summary.to_text());
-    }
+    crate::stdout::print_result(args.json, &summary, |v| v.to_text())?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -206,11 +202,7 @@ fn sim(args: &SimArgs) -> anyhow::Result<ExitCode> {
         report!("hilbench sim: {}: {note}", s.arm.describe());
     }
     let summary = crate::trial::run(&s);
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
-        print!("{}", summary.to_text());
-    }
+    crate::stdout::print_result(args.json, &summary, |v| v.to_text())?;
     // a signal ended the trial at the next tick ("aborted: stopped"): 128 + the signal;
     // else the one rule of `run` for its outcome (3: cut short)
     Ok(match hil_common::lifecycle::stop_signal() {
@@ -233,11 +225,7 @@ fn analyze(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
     let args = &a.sim;
     if let Some(dir) = &a.timing {
         let t = crate::rerun::timing::analyze_timing(dir)?;
-        if args.json {
-            println!("{}", serde_json::to_string_pretty(&t)?);
-        } else {
-            print!("{}", t.to_text());
-        }
+        crate::stdout::print_result(args.json, &t, |v| v.to_text())?;
         return Ok(ExitCode::SUCCESS);
     }
     let s = args.scenario.resolve()?;
@@ -252,11 +240,7 @@ fn analyze(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
             );
         }
     })?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&a)?);
-    } else {
-        print!("{}", a.to_text());
-    }
+    crate::stdout::print_result(args.json, &a, |v| v.to_text())?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -409,8 +393,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     }
     report_failed(&result.failed);
     match &result.summary {
-        Some(summary) if json => println!("{}", serde_json::to_string_pretty(summary)?),
-        Some(summary) => print!("{}", summary.to_text()),
+        Some(summary) => crate::stdout::print_result(json, summary, |v| v.to_text())?,
         None => report!("hilbench: no summary was written to {}", out.display()),
     }
     if let Some(w) = result
@@ -442,11 +425,7 @@ fn soak(args: &crate::experiments::soak::SoakArgs) -> anyhow::Result<ExitCode> {
     check_affinity(args.priority.affinity)?;
     args.scenario.resolve()?;
     let report = crate::experiments::soak::soak(args)?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
-        print!("{}", report.to_text());
-    }
+    crate::stdout::print_result(args.json, &report, |v| v.to_text())?;
     Ok(match report.stopped_by_signal {
         Some(sig) => ExitCode::from(exit_code_for_signal(sig)),
         None if report.outcome.is_complete() => ExitCode::SUCCESS,
@@ -531,16 +510,12 @@ pub fn main() -> ExitCode {
             })
             .map(|()| ExitCode::SUCCESS),
         Some(Cmd::Coordinate(a)) => crate::launch::coordinate::coordinate(a).and_then(|s| {
-            if a.json {
-                println!("{}", serde_json::to_string_pretty(&s)?);
-            } else {
-                print!("{}", s.to_text());
-            }
+            crate::stdout::print_result(a.json, &s, |v| v.to_text())?;
             Ok(trial_code(&s))
         }),
         Some(Cmd::Soak(a)) => soak(a),
         Some(Cmd::Attack(a)) => crate::attack::attack(a).and_then(|r| {
-            println!("{}", serde_json::to_string_pretty(&r)?);
+            crate::stdout::print_result(true, &r, |_| String::new())?;
             Ok(ExitCode::SUCCESS)
         }),
         Some(Cmd::Bridge(a)) => crate::bridge::bridge(a).and_then(|r| {
@@ -549,11 +524,7 @@ pub fn main() -> ExitCode {
             Ok(ExitCode::SUCCESS)
         }),
         Some(Cmd::Dynamics(a)) => crate::dynamics::dynamics(a).and_then(|r| {
-            if a.json {
-                println!("{}", serde_json::to_string_pretty(&r)?);
-            } else {
-                print!("{}", r.to_text());
-            }
+            crate::stdout::print_result(a.json, &r, |v| v.to_text())?;
             Ok(ExitCode::SUCCESS)
         }),
         Some(Cmd::Pong(a)) => crate::experiments::perf::pong(a).map(|()| ExitCode::SUCCESS),

@@ -5,6 +5,7 @@
 //! M(q), the bias C(q, q') q' + g(q), C(q, q') and g(q), as text or JSON.
 
 use hil_common::exit::BadInput;
+use hil_common::robot::urdf::{ReadOptions, Urdf};
 use hil_common::robot::{PAPER_ARM, PAPER_URDF_PATH, SerialArm};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -17,6 +18,9 @@ pub struct DynamicsArgs {
     /// The serial chain's base and tip links (default: the URDF's root, and the end of its longest chain of revolute joints)
     #[arg(long, value_name = "BASE,TIP", value_parser = crate::scenario_args::chain)]
     pub chain: Option<(String, String)>,
+    /// A link whose principal moments break the triangle inequality beyond rounding (5 %) gets their mean in each instead of being refused (a scenario's `arm.balance_inertia`)
+    #[arg(long)]
+    pub balance_inertia: bool,
     /// Joint positions (rad), one per joint of the chain; default all 0
     #[arg(long, value_name = "Q1,Q2,..", allow_hyphen_values = true)]
     pub q: Option<String>,
@@ -48,6 +52,9 @@ pub struct DynamicsReport {
     pub joints: Vec<String>,
     /// Joints off the chain or past its tip, held at zero.
     pub locked: Vec<String>,
+    /// Links given the mean of their principal moments (`--balance-inertia`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub balanced_inertias: Vec<String>,
     pub gravity_m_s2: f64,
     pub q_rad: Vec<f64>,
     pub dq_rad_s: Vec<f64>,
@@ -68,10 +75,20 @@ pub struct DynamicsReport {
 
 /// The arm `arm` names (a URDF file or [`PAPER_ARM`]) with its chain, and the gravity
 /// it takes by default.
-pub fn load_arm(arm: &str, chain: Option<&(String, String)>) -> anyhow::Result<(SerialArm, PathBuf, f64)> {
+pub fn load_arm(
+    arm: &str,
+    chain: Option<&(String, String)>,
+    options: ReadOptions,
+) -> anyhow::Result<(SerialArm, PathBuf, f64)> {
     let (base, tip) = (chain.map(|c| c.0.as_str()), chain.map(|c| c.1.as_str()));
     let bad = |e: hil_common::robot::RobotError| anyhow::Error::from(BadInput(e.to_string()));
     if arm == PAPER_ARM {
+        if options.balance_inertia {
+            return Err(BadInput(
+                "--balance-inertia is about a URDF's links: the paper's arm has none to balance".into(),
+            )
+            .into());
+        }
         let g = hil_common::arm::ArmParams::PAPER.g_m_s2;
         return Ok((SerialArm::paper(base, tip).map_err(bad)?, PathBuf::from(PAPER_URDF_PATH), g));
     }
@@ -79,7 +96,7 @@ pub fn load_arm(arm: &str, chain: Option<&(String, String)>) -> anyhow::Result<(
     if !file.exists() {
         return Err(BadInput(format!("--arm {arm}: no such file (a URDF file, or `{PAPER_ARM}`)")).into());
     }
-    let a = SerialArm::from_urdf_file(&file, base, tip).map_err(bad)?;
+    let a = Urdf::read_with(&file, options).and_then(|u| SerialArm::from_urdf(&u, &file, base, tip)).map_err(bad)?;
     Ok((a, file, hil_common::robot::STANDARD_GRAVITY_M_S2))
 }
 
@@ -102,7 +119,8 @@ fn rows(m: &hil_common::robot::DMatrix<f64>) -> Vec<Vec<f64>> {
 
 /// `hilbench dynamics`.
 pub fn dynamics(args: &DynamicsArgs) -> anyhow::Result<DynamicsReport> {
-    let (mut arm, file, g) = load_arm(&args.arm, args.chain.as_ref())?;
+    let options = ReadOptions { balance_inertia: args.balance_inertia };
+    let (mut arm, file, g) = load_arm(&args.arm, args.chain.as_ref(), options)?;
     let g = args.gravity_m_s2.unwrap_or(g);
     anyhow::ensure!(
         g.is_finite() && g.abs() <= MAX_GRAVITY_M_S2,
@@ -144,6 +162,7 @@ pub fn dynamics(args: &DynamicsArgs) -> anyhow::Result<DynamicsReport> {
         tip: arm.tip.clone(),
         joints: arm.joint_names(),
         locked: arm.locked.clone(),
+        balanced_inertias: arm.balanced_inertias.clone(),
         gravity_m_s2: g,
         mass_matrix: rows(&m),
         coriolis_matrix: rows(&c),

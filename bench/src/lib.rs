@@ -19,4 +19,5 @@ pub mod experiments;
 pub mod launch;
 pub mod rerun;
 pub mod scenario_args;
+pub mod stdout;
 pub mod trial;

@@ -37,6 +37,10 @@ pub struct ScenarioArgs {
     /// the end of the longest chain of revolute joints).
     #[arg(long, value_name = "BASE,TIP", value_parser = chain, requires = "arm")]
     pub chain: Option<(String, String)>,
+    /// A URDF link whose principal moments break the triangle inequality beyond rounding
+    /// (5 %) gets their mean in each instead of being refused (`arm.balance_inertia`).
+    #[arg(long)]
+    pub balance_inertia: bool,
     /// Velocity controller (section 3).
     #[arg(long, value_enum)]
     pub controller: Option<Law>,
@@ -91,21 +95,29 @@ impl ScenarioArgs {
         // reading the scenario and its arm may block (a FIFO): a signal still stops it
         let _stoppable = hil_common::lifecycle::exit_on_stop_while();
         // the friction of --coulomb before the scenario is resolved: a URDF arm's default
-        // trial is fitted to its torque limits with the friction it will run with
-        let friction = |s: &mut Scenario| {
+        // trial is fitted to its torque limits with the friction it will run with; and
+        // --balance-inertia, which the URDF is read with
+        let before = |s: &mut Scenario| {
             if let Some(v) = self.coulomb {
                 s.friction.coulomb_nm = v;
             }
+            s.arm.balance_inertia |= self.balance_inertia;
         };
+        if self.balance_inertia && self.arm.is_none() && self.scenario.is_none() {
+            return Err(ScenarioError::Invalid {
+                field: "--balance-inertia".into(),
+                message: "is about a URDF arm's links: give --arm FILE.urdf (or a --scenario with one)".into(),
+            });
+        }
         let mut s = match &self.scenario {
             // the file's own arm when --arm does not replace it (a count for another arm
             // would be refused against the file's)
-            Some(p) if self.arm.is_none() => Scenario::from_file_with(p, &friction)?,
+            Some(p) if self.arm.is_none() => Scenario::from_file_with(p, &before)?,
             Some(p) => Scenario::from_file(p)?,
             None => Scenario::default(),
         };
         if let Some(arm) = &self.arm {
-            s = s.with_arm_and(arm, self.chain.clone(), &friction)?;
+            s = s.with_arm_and(arm, self.chain.clone(), &before)?;
         }
         if let Some(v) = self.controller {
             s.controller.law = v;

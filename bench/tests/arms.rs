@@ -629,3 +629,47 @@ fn rerun_tables_show_every_joint_for_one_and_three_joints() {
         }
     }
 }
+
+/// A link whose principal moments break the triangle inequality far beyond rounding
+/// (0.01, 0.01, 0.03: 50 % over) is refused naming the key; with `arm.balance_inertia`
+/// (or `--balance-inertia`) it runs with their mean in each, says so, and its run
+/// reruns from its recording (the key travels with the recorded scenario).
+#[test]
+fn an_unphysical_inertia_runs_only_when_balanced_and_says_so() {
+    let _g = alone();
+    let dir = run_dir("arms-balance");
+    let urdf = dir.join("arm.urdf");
+    std::fs::write(
+        &urdf,
+        r#"<robot name="r"><link name="base"/><joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/><limit lower="-1.5" upper="1.5" effort="30" velocity="2"/></joint><link name="l1"><inertial><origin xyz="0.3 0 0"/><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.03"/></inertial></link></robot>"#,
+    )
+    .unwrap();
+    let arm = format!("[arm]\nurdf = {:?}\n", urdf.to_str().unwrap());
+    let (plain, keyed) = (dir.join("plain.toml"), dir.join("keyed.toml"));
+    std::fs::write(&plain, &arm).unwrap();
+    std::fs::write(&keyed, format!("{arm}balance_inertia = true\n")).unwrap();
+    let (code, _, err) = sim_scenario(&plain, &[]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains(r#"<link name="l1">"#) && err.contains("balance_inertia = true"), "{err}");
+    let (code, by_key, err) = sim_scenario(&keyed, &[]);
+    assert_eq!((code, by_key["outcome"].as_str()), (Some(0), Some("complete")), "{err}");
+    assert!(err.contains("arm.balance_inertia") && err.contains("l1 (50.00 %)"), "the note lists the link: {err}");
+    let (code, by_flag, err) = sim_scenario(&plain, &["--balance-inertia"]);
+    assert_eq!(code, Some(0), "{err}");
+    let tracking =
+        |j: &serde_json::Value| (j["l2_true_rad_s"].clone(), j["max_abs_error_true_rad_s"].clone(), j["ticks"].clone());
+    assert_eq!(tracking(&by_flag), tracking(&by_key), "the flag is the key");
+    // the paper's arm has no link to balance
+    let out = Command::new(HILBENCH).args(["sim", "--balance-inertia", "--duration", "0.1"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("balance-inertia"), "{out:?}");
+    // a run of the balanced arm reruns exactly from its recording
+    let r = run(
+        "arms-balance-run",
+        &["--scenario", keyed.to_str().unwrap(), "--clock", "lockstep", "--duration", "0.5"],
+        TIMEOUT,
+    );
+    assert!(r.status.is_some_and(|s| s.success()), "{}", r.stderr);
+    let out = Command::new(HILBENCH).arg("rerun").arg(&r.dir).arg("--json").output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+}

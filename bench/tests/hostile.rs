@@ -77,20 +77,76 @@ fn a_signal_stops_coordinate_waiting_for_roles() {
 /// the ticks it ran, exit 143; not a "complete" trial.
 #[test]
 fn sim_stops_on_sigterm_and_says_so() {
+    for sig in [libc::SIGTERM, libc::SIGHUP] {
+        sim_stops_on(sig);
+    }
+}
+
+/// A result that stdout cannot take (`> /dev/full`: a log on a full disk) is an error
+/// naming stdout, exit 1, not a panic (exit 101 with a backtrace).
+#[test]
+fn a_full_stdout_is_an_error_not_a_panic() {
+    if !std::path::Path::new("/dev/full").exists() {
+        support::say_not_checked("a_full_stdout_is_an_error_not_a_panic", "this system has no /dev/full");
+        return;
+    }
+    for args in
+        [&["sim", "--json", "--duration", "0.2"][..], &["sim", "--duration", "0.2"], &["analyze", "--duration", "1"]]
+    {
+        let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+        let out = Command::new(HILBENCH).args(args).stdout(full).stderr(Stdio::piped()).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("writing the result to stdout") && !err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+/// Under `nohup` (SIGHUP ignored) a hangup does not stop `sim`: the user asked for it
+/// to outlive the terminal. SIGTERM still does.
+#[test]
+fn sim_under_nohup_outlives_a_hangup() {
+    use std::os::unix::process::CommandExt;
+    let mut cmd = Command::new(HILBENCH);
+    cmd.args(["sim", "--json", "--duration", "86400"]).stdout(Stdio::piped()).stderr(Stdio::piped());
+    // SAFETY: signal(2) in the child before exec, as nohup does
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGHUP, libc::SIG_IGN);
+            Ok(())
+        });
+    }
+    let mut sim = cmd.spawn().unwrap();
+    std::thread::sleep(Duration::from_millis(700));
+    signal(&sim, libc::SIGHUP);
+    std::thread::sleep(Duration::from_millis(700));
+    assert!(sim.try_wait().unwrap().is_none(), "a hangup under nohup stopped sim");
+    signal(&sim, libc::SIGTERM);
+    let st = wait_bounded(&mut sim, Duration::from_secs(20)).expect("sim stops on SIGTERM");
+    assert_eq!(st.code(), Some(143));
+}
+
+/// `sim` of a day, stopped by `sig` (SIGHUP: a closed terminal) 0.7 s in.
+fn sim_stops_on(sig: i32) {
+    use std::os::unix::process::CommandExt;
     // a day of ticks: far longer than the test waits
-    let mut sim = Command::new(HILBENCH)
-        .args(["sim", "--json", "--duration", "86400"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut cmd = Command::new(HILBENCH);
+    cmd.args(["sim", "--json", "--duration", "86400"]).stdout(Stdio::piped()).stderr(Stdio::piped());
+    // SAFETY: signal(2) in the child before exec: SIGHUP as a terminal's session has it,
+    // whatever this test inherited (a CI started under nohup ignores it)
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGHUP, libc::SIG_DFL);
+            Ok(())
+        });
+    }
+    let mut sim = cmd.spawn().unwrap();
     std::thread::sleep(Duration::from_millis(700));
     let sent = Instant::now();
-    signal(&sim, libc::SIGTERM);
+    signal(&sim, sig);
     let st = wait_bounded(&mut sim, Duration::from_secs(20)).expect("sim stops");
     assert!(sent.elapsed() < Duration::from_secs(10), "it stopped at the next tick, not at the end");
     let out = sim.wait_with_output().unwrap();
-    assert_eq!(st.code(), Some(143), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(st.code(), Some(128 + sig), "{}", String::from_utf8_lossy(&out.stderr));
     let s: serde_json::Value = serde_json::from_slice(&out.stdout).expect("the summary of the cut trial");
     assert_eq!(s["outcome"], "aborted: stopped", "{s}");
     let ran = s["samples_true"].as_u64().unwrap();

@@ -397,6 +397,7 @@ fn bad_input_exits_2_and_names_what_was_wrong() {
     let dir = run_dir("bad-input");
     let file = dir.join("a-file");
     std::fs::write(&file, "not a folder").unwrap();
+    let under_file = file.join("sub");
     let empty = dir.join("empty.mcap");
     std::fs::write(&empty, "").unwrap();
     let random = dir.join("random.mcap");
@@ -413,6 +414,7 @@ fn bad_input_exits_2_and_names_what_was_wrong() {
         (vec!["sweep", "--jobs", "0", "--out", d], "--jobs"),
         (vec!["paper", "--runs", "0", "--out", d], "--runs"),
         (vec!["run", "--out", file.to_str().unwrap()], file.to_str().unwrap()),
+        (vec!["run", "--out", under_file.to_str().unwrap()], "a file stands where one of its parent folders should be"),
         (vec!["replay", missing.to_str().unwrap()], missing.to_str().unwrap()),
         (vec!["replay", d], "is a folder"),
         (vec!["replay", empty.to_str().unwrap()], "not an MCAP file"),

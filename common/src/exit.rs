@@ -69,4 +69,21 @@ mod tests {
         let io = std::io::Error::other("disk");
         assert_eq!(exit_code_of(&io), EXIT_FAILURE);
     }
+
+    /// A Zenoh config the user wrote is bad input; a session's file that a full disk
+    /// would not take (its endpoint file) is not; a path through a file is the user's.
+    #[cfg(feature = "zenoh")]
+    #[test]
+    fn a_full_disk_is_a_failure_a_bad_path_is_bad_input() {
+        use crate::session::SessionError;
+        assert_eq!(exit_code_of(&SessionError::Config("x".into())), EXIT_BAD_INPUT);
+        assert_eq!(exit_code_of(&SessionError::Io("No space left on device".into())), EXIT_FAILURE);
+        let dir = std::env::temp_dir().join(format!("hil-exit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("a-file");
+        std::fs::write(&file, "").unwrap();
+        let e = crate::run_folder::RunFolder::lock(&file.join("sub")).unwrap_err();
+        assert_eq!(exit_code_of(&e), EXIT_BAD_INPUT, "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

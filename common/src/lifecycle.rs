@@ -22,10 +22,12 @@ static SIGNAL: LazyLock<Arc<AtomicUsize>> = LazyLock::new(|| Arc::new(AtomicUsiz
 /// group's SIGINT took the SIGINT for a second one.)
 static INTERRUPTED: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
 
-/// Turns SIGINT and SIGTERM into a stop request (a second SIGINT exits at once, code 130).
+/// Turns SIGINT, SIGTERM and SIGHUP (a closed terminal or ssh session) into a stop
+/// request (a second SIGINT exits at once, code 130). SIGHUP only where it is not
+/// ignored: a command started under `nohup` outlives its terminal, as the user asked.
 /// Idempotent: a second call does nothing.
 pub fn install_stop_handlers() -> std::io::Result<()> {
-    use signal_hook::consts::{SIGINT, SIGTERM};
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
     static INSTALLED: AtomicBool = AtomicBool::new(false);
     if INSTALLED.swap(true, Ordering::SeqCst) {
         return Ok(());
@@ -33,11 +35,19 @@ pub fn install_stop_handlers() -> std::io::Result<()> {
     // order matters: the conditional exit sees the flag as it was before this signal
     signal_hook::flag::register_conditional_shutdown(SIGINT, 130, INTERRUPTED.clone())?;
     signal_hook::flag::register(SIGINT, INTERRUPTED.clone())?;
-    for sig in [SIGINT, SIGTERM] {
+    let hangup = (!is_ignored(SIGHUP)).then_some(SIGHUP);
+    for sig in [SIGINT, SIGTERM].into_iter().chain(hangup) {
         signal_hook::flag::register_usize(sig, SIGNAL.clone(), sig as usize)?;
         signal_hook::flag::register(sig, STOP.clone())?;
     }
     Ok(())
+}
+
+/// The process ignores `sig` (as `nohup` makes it ignore SIGHUP).
+fn is_ignored(sig: i32) -> bool {
+    // SAFETY: sigaction with no new action only reads the current one into `old`.
+    let mut old: libc::sigaction = unsafe { std::mem::zeroed() };
+    unsafe { libc::sigaction(sig, std::ptr::null(), &mut old) == 0 && old.sa_sigaction == libc::SIG_IGN }
 }
 
 /// A stop was requested (by a signal, or by [`request_stop`]).

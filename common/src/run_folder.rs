@@ -37,6 +37,8 @@ pub enum FolderError {
     NotEmpty { path: PathBuf, files: String },
     #[error("run folder {0}: exists and is not a folder")]
     NotAFolder(PathBuf),
+    #[error("run folder {0}: a file stands where one of its parent folders should be")]
+    UnderAFile(PathBuf),
     /// (`cause`, not a `source`: the message carries it, and a chain printed with `{:#}`
     /// would say it twice)
     #[error("run folder {path}: {cause}")]
@@ -88,7 +90,11 @@ impl RunFolder {
         if path.exists() && !path.is_dir() {
             return Err(FolderError::NotAFolder(path.to_owned()));
         }
-        std::fs::create_dir_all(path).map_err(io(path))?;
+        std::fs::create_dir_all(path).map_err(|cause| match cause.raw_os_error() {
+            // a file where a parent folder should be (`--out afile/sub`): the user's path
+            Some(libc::ENOTDIR) => FolderError::UnderAFile(path.to_owned()),
+            _ => FolderError::Io { path: path.to_owned(), cause },
+        })?;
         let lock_path = path.join(LOCK_FILE);
         let mut lock = std::fs::OpenOptions::new()
             .read(true)

@@ -818,6 +818,27 @@ mod tests {
         panda.validate().unwrap();
     }
 
+    /// The arm is parsed once, when the scenario is resolved: `serial_arm` gives that arm
+    /// (with the gravity in force), the same as a parse of the text; a chain changed since
+    /// is parsed anew.
+    #[test]
+    fn a_resolved_scenario_gives_the_arm_it_parsed() {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms/panda.urdf");
+        let mut s = Scenario::default().with_arm(file.to_str().unwrap(), None).unwrap();
+        let text = s.arm.text.clone().expect("the text read with the scenario");
+        let fresh = |base: Option<&str>, tip: Option<&str>, g: f64| {
+            let mut a = crate::robot::SerialArm::from_urdf_text(&text, &file, base, tip).unwrap();
+            a.set_gravity(g);
+            a
+        };
+        assert_eq!(s.arm.serial_arm().unwrap().unwrap(), fresh(None, None, 9.81));
+        s.arm.params.g_m_s2 = 3.7;
+        assert_eq!(s.arm.serial_arm().unwrap().unwrap(), fresh(None, None, 3.7));
+        s.arm.chain = Some(("panda_link0".into(), "panda_link4".into()));
+        let short = s.arm.serial_arm().unwrap().unwrap();
+        assert_eq!((short.dof(), &short), (4, &fresh(Some("panda_link0"), Some("panda_link4"), 3.7)));
+    }
+
     /// A URDF joint of `<limit effort="0">` is refused naming the field, the joint and the
     /// file it came from.
     #[test]

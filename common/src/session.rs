@@ -125,6 +125,10 @@ pub enum SessionError {
     Mismatch(String),
     #[error("stopped by a signal")]
     Interrupted,
+    /// A file the session writes (its endpoint file) could not be written: a full disk,
+    /// not the user's input.
+    #[error("{0}")]
+    Io(String),
     #[error(
         "the plant of bench {0} is present but did not start the trial within {1:?} (a token without a plant behind it?)"
     )]
@@ -244,7 +248,7 @@ impl NetworkArgs {
         let session = zenoh::open(config).wait().map_err(zerr)?;
         if let Some(file) = &self.endpoint_file {
             let eps: String = session.info().locators().wait().iter().map(|l| format!("{l}\n")).collect();
-            crate::run_folder::write_atomic(file, eps.as_bytes()).map_err(|e| SessionError::Config(e.to_string()))?;
+            crate::run_folder::write_atomic(file, eps.as_bytes()).map_err(|e| SessionError::Io(e.to_string()))?;
         }
         Ok(session)
     }

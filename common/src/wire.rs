@@ -98,7 +98,8 @@ pub struct PlantStatus {
     /// The joints whose command exceeded their limit in the interval (bit i: joint i+1).
     pub saturated: u8,
     /// Lateness of this tick against its absolute deadline: from the deadline to the
-    /// tick's sample handed to the transport (ns; 0 in lockstep).
+    /// tick's sample handed to the sensor link, before the transport's put (ns; 0 in
+    /// lockstep).
     pub lateness_ns: u32,
     /// Sample latched to its command available, for the command received in the
     /// interval, injected delays included (ns); 0 if none came.

@@ -13,15 +13,35 @@ static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 pub const FAMILY: &str = "sans-serif";
 
 /// The one PNG+SVG writer: `$draw(root, args...)` drawn into a PNG and an SVG of
-/// `$size` pixels, with the shipped font registered.
+/// `$size` pixels, with the shipped font registered, each through [`atomically`].
 #[macro_export]
 macro_rules! png_and_svg {
     ($draw:ident, $size:expr, $png:expr, $svg:expr $(, $arg:expr)*) => {{
         $crate::plot::register_font();
-        $draw(&plotters::prelude::BitMapBackend::new($png, $size).into_drawing_area() $(, $arg)*)?;
-        $draw(&plotters::prelude::SVGBackend::new($svg, $size).into_drawing_area() $(, $arg)*)?;
+        $crate::plot::atomically(std::path::Path::new(&$png), |part| {
+            $draw(&plotters::prelude::BitMapBackend::new(part, $size).into_drawing_area() $(, $arg)*)
+        })?;
+        $crate::plot::atomically(std::path::Path::new(&$svg), |part| {
+            $draw(&plotters::prelude::SVGBackend::new(part, $size).into_drawing_area() $(, $arg)*)
+        })?;
         Ok(())
     }};
+}
+
+/// Writes the figure `path` by `draw` into a hidden file beside it (its extension kept,
+/// which names the format), renamed to `path` once whole: on a full disk no torn figure
+/// is left where a reader would take it for a result, and the error names the file.
+pub fn atomically(path: &Path, draw: impl FnOnce(&Path) -> anyhow::Result<()>) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let name = |p: &Path, f: fn(&Path) -> Option<&std::ffi::OsStr>| f(p).map(|s| s.to_string_lossy().into_owned());
+    let (stem, ext) =
+        (name(path, Path::file_stem).unwrap_or_default(), name(path, Path::extension).unwrap_or_default());
+    let part = path.with_file_name(format!(".{stem}-part.{ext}"));
+    let written = draw(&part).and_then(|()| Ok(std::fs::rename(&part, path)?));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&part);
+    }
+    written.with_context(|| format!("writing the figure {}", path.display()))
 }
 
 /// Registers the shipped font (once).
@@ -260,4 +280,36 @@ where
 /// Histograms of a run's timing (round trip, tick jitter, compute time).
 pub fn timing_figure(hists: &[(&str, &LatencyHist)], title: &str, png: &Path, svg: &Path) -> anyhow::Result<()> {
     crate::png_and_svg!(draw_hists, (1500, 500), png, svg, hists, title)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A figure whose drawing fails (a full disk) leaves neither a torn file nor its
+    /// part behind, and the error names the figure; one drawn whole lands at its path,
+    /// drawn into a file of the same extension (which names the image format).
+    #[test]
+    fn a_figure_is_written_whole_or_not_at_all() {
+        let dir = std::env::temp_dir().join(format!("hil-plot-atomic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("figure5.png");
+        let e = atomically(&path, |part| {
+            std::fs::write(part, b"torn")?;
+            anyhow::bail!("No space left on device")
+        })
+        .unwrap_err();
+        let e = format!("{e:#}");
+        assert!(e.contains("figure5.png") && e.contains("No space left"), "{e}");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "nothing left behind");
+        atomically(&path, |part| {
+            assert_eq!(part.extension(), Some("png".as_ref()));
+            Ok(std::fs::write(part, b"whole")?)
+        })
+        .unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), b"whole");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "the figure alone");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

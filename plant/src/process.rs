@@ -39,9 +39,11 @@ pub const LOCKSTEP_REPLY_TIMEOUT: Duration = Duration::from_secs(10);
 pub const FORGED_SAMPLE_WAIT: Duration = Duration::from_secs(1);
 /// Real time: first deadline this long after start, so that tick 0 is on time.
 pub const START_MARGIN: Duration = Duration::from_millis(20);
-/// A tick whose sample is handed to the transport later than h / DEADLINE_SLACK_DIV
-/// after its deadline is a deadline miss: the controller then has less than half a period (the canary's
-/// threshold for a late wake-up, [`hil_common::canary::LATE_DIV`]).
+/// A tick whose sample is handed to the sensor link (to the transport, without an
+/// injected delay) later than h / DEADLINE_SLACK_DIV after its deadline is a deadline
+/// miss (the canary's threshold for a late wake-up, [`hil_common::canary::LATE_DIV`]).
+/// The put's own time is the round trip's, which runs from the deadline to the command's
+/// arrival: a put held up shows in `rtt_ns` and in the commands late for their tick.
 pub const DEADLINE_SLACK_DIV: u64 = hil_common::canary::LATE_DIV as u64;
 /// Real time: a tick's status leaves h / STATUS_PHASE_DIV after its deadline, out of the
 /// loop's way (the sample is out and the command usually back by then): published at
@@ -531,11 +533,10 @@ fn realtime_ticks(
         if let Some(d) = net.send(&mut queue, (board.latch(), board.effort()), grid.t_ns(k), &mut c.link) {
             sensor_delay_ns[ring(k)] = (k, d);
         }
-        // the tick's lateness ends where its sample is handed to the transport, before the
-        // put: the thread Zenoh's put wakes runs on this core at once, often through the
-        // controller's answer, and a clock read after the put counted that (the
-        // transport's, in the round trip) as the tick's (BENCHMARKS.md, "The tick's
-        // lateness at the hand-off")
+        // the tick's lateness ends where its sample is handed to the sensor link, before
+        // Zenoh's put: read after the put, it counted what ran on this core while the put
+        // woke Zenoh's sending thread (the round trip's time, measured there) as the
+        // tick's (BENCHMARKS.md, "The tick's lateness at the hand-off")
         timing.lateness_ns = Instant::now().saturating_duration_since(deadline).as_nanos() as u64;
         if timing.lateness_ns > slack_ns {
             c.deadline_misses += 1;

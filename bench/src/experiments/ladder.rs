@@ -255,12 +255,7 @@ pub fn run(args: &PerfArgs, rates: &[u32]) -> anyhow::Result<()> {
     let rungs = ladder(rates, args.rate_seconds, Affinity::Explicit(sets), &out)?;
     let [png, svg] = ["ladder.png", "ladder.svg"].map(|f| out.join(f));
     ladder_figure(&rungs, &png, &svg).with_context(|| format!("drawing {}", png.display()))?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&rungs)?);
-    } else {
-        print!("{}", render(&rungs));
-        println!("\nfigure: {}", png.display());
-    }
+    crate::stdout::print_result(args.json, &rungs, |r| format!("{}\nfigure: {}\n", render(r), png.display()))?;
     Ok(())
 }
 

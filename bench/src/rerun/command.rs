@@ -170,11 +170,7 @@ pub fn rerun_command(args: &RerunArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
-        print!("{}", text(&rec, &report, &reruns, &base));
-    }
+    crate::stdout::print_result(args.json, &report, |_| text(&rec, &report, &reruns, &base))?;
     Ok(if reproduced { ExitCode::SUCCESS } else { ExitCode::from(EXIT_ABORTED) })
 }
 

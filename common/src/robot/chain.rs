@@ -45,6 +45,9 @@ pub struct SerialArm {
     /// Links whose inertia is slightly off a physical body's, read as written (names with
     /// the share, [`super::urdf::TRIANGLE_TOLERANCE`]).
     pub inexact_inertias: Vec<String>,
+    /// Links whose principal moments were replaced by their mean
+    /// ([`super::urdf::ReadOptions::balance_inertia`]; names with how far off they were).
+    pub balanced_inertias: Vec<String>,
     /// Gravity's acceleration in the base frame (m/s^2): (0, 0, -9.81) by default.
     pub gravity_m_s2: Vector3<f64>,
 }
@@ -80,11 +83,12 @@ impl SerialArm {
         let Chain { base, tip, path, moving } = Chain::of(u, file, base, tip)?;
         let (joints, locked) = chain_joints(u, &path, &moving);
         // of the links the arm is made of (below its base)
-        let inexact_inertias = preorder(u, &base, |_| true)
-            .into_iter()
-            .filter_map(|(l, _)| u.link(l))
-            .filter_map(|l| l.inexact_by.map(|x| format!("{} ({:.2} %)", l.name, 100.0 * x)))
-            .collect();
+        let links: Vec<_> = preorder(u, &base, |_| true).into_iter().filter_map(|(l, _)| u.link(l)).collect();
+        let off = |balanced: bool| -> Vec<String> {
+            let of = links.iter().filter(|l| l.balanced == balanced);
+            of.filter_map(|l| l.inexact_by.map(|x| format!("{} ({:.2} %)", l.name, 100.0 * x))).collect()
+        };
+        let (inexact_inertias, balanced_inertias) = (off(false), off(true));
         let arm = SerialArm {
             name: u.name.clone(),
             base,
@@ -93,6 +97,7 @@ impl SerialArm {
             locked,
             ignored_meshes: u.meshes,
             inexact_inertias,
+            balanced_inertias,
             gravity_m_s2: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2),
         };
         arm.check_physical(file)?;
@@ -448,7 +453,7 @@ fn longest_run<'a>(u: &'a Urdf, base: &'a str) -> (usize, usize, &'a str) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::robot::urdf::MAX_LINKS;
+    use crate::robot::urdf::{MAX_LINKS, ReadOptions};
 
     const INERTIAL: &str =
         r#"<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>"#;
@@ -621,6 +626,45 @@ mod tests {
         assert!(SerialArm::from_urdf_text(&with_izz("0.2"), file, None, None).unwrap().inexact_inertias.is_empty());
         let e = SerialArm::from_urdf_text(&with_izz("0.22"), file, None, None).unwrap_err().to_string();
         assert!(e.contains(r#"<link name="l1">"#) && e.contains("by 10.0 %, more than the 5 %"), "{e}");
+        assert!(e.contains("`balance_inertia = true` in the scenario's [arm]"), "the refusal names the key: {e}");
+    }
+
+    /// `balance_inertia`: a link beyond rounding gets the mean of its principal moments in
+    /// each (0.1, 0.1, 0.22 -> 0.14 each), the same arm as a file that says so; links
+    /// within rounding stay as written; a physical file reads the same either way.
+    #[test]
+    fn balance_inertia_gives_each_principal_moment_their_mean() {
+        let file = Path::new("balanced.urdf");
+        let with_izz = |l1: &str, l2: &str| {
+            three("revolute", "").replacen(r#"izz="0.1""#, &format!(r#"izz="{l1}""#), 1).replacen(
+                r#"izz="0.1""#,
+                &format!(r#"izz="{l2}""#),
+                1,
+            )
+        };
+        let read = |text: &str, balance_inertia: bool| {
+            let u = Urdf::parse_with(text, file, ReadOptions { balance_inertia }).unwrap();
+            SerialArm::from_urdf(&u, file, None, None).unwrap()
+        };
+        let balanced = read(&with_izz("0.22", "0.204"), true);
+        assert_eq!(balanced.balanced_inertias, ["l1 (10.00 %)"]);
+        assert_eq!(balanced.inexact_inertias, ["l2 (2.00 %)"]);
+        let mean = three("revolute", "")
+            .replacen(r#"ixx="0.1""#, r#"ixx="0.14""#, 1)
+            .replacen(r#"iyy="0.1""#, r#"iyy="0.14""#, 1)
+            .replacen(r#"izz="0.1""#, r#"izz="0.14""#, 1)
+            .replacen(r#"izz="0.1""#, r#"izz="0.204""#, 1);
+        let written = read(&mean, false);
+        for q in [[0.0, 0.0, 0.0], [0.3, -0.7, 1.1]] {
+            let (a, b) = (balanced.mass_matrix(&q).to_dmatrix(), written.mass_matrix(&q).to_dmatrix());
+            assert!((&a - &b).amax() < 1e-15, "M(q) at {q:?}: {a} against {b}");
+        }
+        let physical = three("revolute", "");
+        assert_eq!(
+            read(&physical, true).mass_matrix(&[0.2, 0.4, 0.6]),
+            read(&physical, false).mass_matrix(&[0.2, 0.4, 0.6])
+        );
+        assert!(read(&physical, true).balanced_inertias.is_empty());
     }
 
     /// Joints on one axis with a massless link between: M(q) singular, refused at load

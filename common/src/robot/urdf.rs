@@ -77,8 +77,22 @@ pub struct UrdfLink {
     pub name: String,
     pub inertia: Option<Inertia>,
     /// How far its principal moments break the triangle inequality (a share, within
-    /// [`TRIANGLE_TOLERANCE`]); None: a physical body's.
+    /// [`TRIANGLE_TOLERANCE`], or beyond it where they were balanced); None: a physical
+    /// body's.
     pub inexact_by: Option<f64>,
+    /// Its principal moments were beyond [`TRIANGLE_TOLERANCE`] and were replaced by their
+    /// mean ([`ReadOptions::balance_inertia`]).
+    pub balanced: bool,
+}
+
+/// How a URDF is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ReadOptions {
+    /// A link whose principal moments break the triangle inequality by more than
+    /// [`TRIANGLE_TOLERANCE`] gets the mean of its three moments in each (an isotropic
+    /// rotational inertia of the same trace; mass and centre of mass kept), instead of
+    /// being refused: MuJoCo's `balanceinertia`. The scenario's `arm.balance_inertia`.
+    pub balance_inertia: bool,
 }
 
 /// How far a link's principal moments may break the triangle inequality (the largest
@@ -107,6 +121,7 @@ fn element(n: &roxmltree::Node) -> String {
 
 struct Reader<'a> {
     file: &'a Path,
+    options: ReadOptions,
 }
 
 impl Reader<'_> {
@@ -150,7 +165,7 @@ impl Reader<'_> {
         let at = element(n);
         let name = n.attribute("name").ok_or_else(|| self.err(&at, "a link without a name"))?.to_owned();
         let Some(inertial) = child(n, "inertial") else {
-            return Ok(UrdfLink { name, inertia: None, inexact_by: None });
+            return Ok(UrdfLink { name, inertia: None, inexact_by: None, balanced: false });
         };
         let frame = self.origin(&inertial, &at)?;
         let mass = child(&inertial, "mass").ok_or_else(|| self.err(&at, "<inertial> without <mass>"))?;
@@ -180,20 +195,24 @@ impl Reader<'_> {
         }
         let excess = eig.iter().map(|&e| (e - (sum - e)) / (sum - e).max(1e-300)).fold(0.0f64, f64::max);
         let exact = eig.iter().all(|&e| e <= sum - e + tol);
-        if !exact && !(excess <= TRIANGLE_TOLERANCE) {
+        let balanced = !exact && !(excess <= TRIANGLE_TOLERANCE);
+        if balanced && !self.options.balance_inertia {
             return Err(self.err(
                 &at,
                 format!(
                     "{moments}: one exceeds the sum of the other two by {:.1} %, more than the {} % read as rounding); \
-                     correct the link's <inertia> in the file (each principal moment at most the sum of the other two)",
+                     correct the link's <inertia> in the file (each principal moment at most the sum of the other two), \
+                     or give each principal moment their mean: `balance_inertia = true` in the scenario's [arm] \
+                     (`--balance-inertia` of sim, run, analyze and dynamics)",
                     100.0 * excess,
                     TRIANGLE_TOLERANCE * 100.0
                 ),
             ));
         }
         let inexact_by = (!exact).then_some(excess);
-        let i_com = frame.rot * i_frame * frame.rot.transpose();
-        Ok(UrdfLink { name, inertia: Some(Inertia::from_com(m, &frame.r, &i_com)), inexact_by })
+        let i_com =
+            if balanced { Matrix3::identity() * (sum / 3.0) } else { frame.rot * i_frame * frame.rot.transpose() };
+        Ok(UrdfLink { name, inertia: Some(Inertia::from_com(m, &frame.r, &i_com)), inexact_by, balanced })
     }
 
     fn joint(&self, n: &roxmltree::Node) -> Result<UrdfJoint, RobotError> {
@@ -335,6 +354,11 @@ impl Urdf {
         Urdf::parse(&Urdf::read_text(path)?, path)
     }
 
+    /// [`Urdf::read`], read as `options` say.
+    pub fn read_with(path: &Path, options: ReadOptions) -> Result<Urdf, RobotError> {
+        Urdf::parse_with(&Urdf::read_text(path)?, path, options)
+    }
+
     /// The text of the URDF file at `path`, read once and at most [`MAX_URDF_BYTES`] of
     /// it (a pipe, `/dev/stdin` after xacro, reads as a file does; `/dev/zero` stops).
     pub fn read_text(path: &Path) -> Result<String, RobotError> {
@@ -353,7 +377,12 @@ impl Urdf {
     /// Parses URDF `text` (elements at most [`MAX_URDF_DEPTH`] deep); `file` names it in
     /// errors.
     pub fn parse(text: &str, file: &Path) -> Result<Urdf, RobotError> {
-        let r = Reader { file };
+        Urdf::parse_with(text, file, ReadOptions::default())
+    }
+
+    /// [`Urdf::parse`], read as `options` say.
+    pub fn parse_with(text: &str, file: &Path, options: ReadOptions) -> Result<Urdf, RobotError> {
+        let r = Reader { file, options };
         if let Some(line) = too_deep(text) {
             return Err(r.err(
                 "",

@@ -5,6 +5,7 @@
 use super::{Gains, Law, Scenario, ScenarioError, finite_in};
 use crate::arm::ArmParams;
 use crate::joints::Joints;
+use crate::robot::urdf::{ReadOptions, Urdf};
 use crate::robot::{STANDARD_GRAVITY_M_S2, SerialArm};
 use crate::trajectory::{Motion, Sine};
 use serde::{Deserialize, Serialize};
@@ -56,6 +57,9 @@ pub struct UrdfFacts {
     /// Links whose principal moments break the triangle inequality slightly, read as
     /// written ([`crate::robot::SerialArm::inexact_inertias`]).
     pub inexact_inertias: Vec<String>,
+    /// Links whose principal moments were replaced by their mean (`arm.balance_inertia`,
+    /// [`crate::robot::SerialArm::balanced_inertias`]).
+    pub balanced_inertias: Vec<String>,
 }
 
 impl UrdfFacts {
@@ -77,6 +81,12 @@ impl UrdfFacts {
                 self.inexact_inertias.join(", ")
             ));
         }
+        if !self.balanced_inertias.is_empty() {
+            parts.push(format!(
+                "inertias beyond rounding given the mean of their principal moments in each (arm.balance_inertia; off by): {}",
+                self.balanced_inertias.join(", ")
+            ));
+        }
         (!parts.is_empty()).then(|| parts.join("; "))
     }
 }
@@ -89,18 +99,52 @@ pub struct ArmSection {
     /// The URDF file (absolute once the scenario is read); None: the paper's arm.
     pub urdf: Option<PathBuf>,
     pub chain: Option<(String, String)>,
+    /// `balance_inertia = true`: a link whose principal moments are beyond rounding off a
+    /// physical body's gets their mean in each instead of being refused
+    /// ([`crate::robot::urdf::ReadOptions::balance_inertia`]).
+    pub balance_inertia: bool,
     /// The paper's arm's parameters; for a URDF arm only `g_m_s2` counts.
     pub params: ArmParams,
     /// Filled in when the scenario is read (not written out).
     pub facts: Option<UrdfFacts>,
-    /// The URDF's text, read once when the scenario is read (a pipe or FIFO reads once;
-    /// every user of the arm then parses this, not the file again).
+    /// The URDF's text, read once when the scenario is read (a pipe or FIFO reads once).
     pub text: Option<std::sync::Arc<str>>,
+    /// The arm parsed from `text` when the scenario was resolved: the board, the
+    /// controller and the analysis take it from here, not from the text again.
+    parsed: Parsed,
+}
+
+/// A [`SerialArm`] and what it was parsed from (the text, the chain, `balance_inertia`):
+/// [`ArmSection::serial_arm`] takes it while the section still says the same. Not part
+/// of what the section says: two sections are equal whatever they have parsed.
+#[derive(Debug, Clone, Default)]
+struct Parsed(Option<ParsedArm>);
+
+#[derive(Debug, Clone)]
+struct ParsedArm {
+    text: std::sync::Arc<str>,
+    chain: Option<(String, String)>,
+    balance_inertia: bool,
+    arm: std::sync::Arc<SerialArm>,
+}
+
+impl PartialEq for Parsed {
+    fn eq(&self, _: &Parsed) -> bool {
+        true
+    }
 }
 
 impl Default for ArmSection {
     fn default() -> Self {
-        ArmSection { urdf: None, chain: None, params: ArmParams::PAPER, facts: None, text: None }
+        ArmSection {
+            urdf: None,
+            chain: None,
+            balance_inertia: false,
+            params: ArmParams::PAPER,
+            facts: None,
+            text: None,
+            parsed: Parsed::default(),
+        }
     }
 }
 
@@ -108,6 +152,7 @@ impl Default for ArmSection {
 struct RawArm {
     urdf: Option<PathBuf>,
     chain: Option<(String, String)>,
+    balance_inertia: Option<bool>,
     #[serde(flatten)]
     params: BTreeMap<String, f64>,
 }
@@ -116,7 +161,8 @@ impl<'de> Deserialize<'de> for ArmSection {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         use serde::de::Error;
         let raw = RawArm::deserialize(d)?;
-        let mut a = ArmSection { urdf: raw.urdf, chain: raw.chain, ..ArmSection::default() };
+        let balance_inertia = raw.balance_inertia.unwrap_or(false);
+        let mut a = ArmSection { urdf: raw.urdf, chain: raw.chain, balance_inertia, ..ArmSection::default() };
         if a.urdf.is_some() {
             a.params.g_m_s2 = STANDARD_GRAVITY_M_S2;
         } else if a.chain.is_some() {
@@ -131,7 +177,10 @@ impl<'de> Deserialize<'de> for ArmSection {
             }
             let unknown = || {
                 let names: Vec<&str> = ArmParams::ZERO.fields().iter().map(|(n, _)| *n).collect();
-                D::Error::custom(format!("unknown field `{name}`, expected urdf, chain or one of {}", names.join(", ")))
+                D::Error::custom(format!(
+                    "unknown field `{name}`, expected urdf, chain, balance_inertia or one of {}",
+                    names.join(", ")
+                ))
             };
             *a.params.field_mut(&name).ok_or_else(unknown)? = x;
         }
@@ -153,6 +202,9 @@ impl Serialize for ArmSection {
                 m.serialize_entry("urdf", path)?;
                 if let Some(chain) = &self.chain {
                     m.serialize_entry("chain", chain)?;
+                }
+                if self.balance_inertia {
+                    m.serialize_entry("balance_inertia", &true)?;
                 }
                 m.serialize_entry("g_m_s2", &self.params.g_m_s2)?;
             }
@@ -190,16 +242,27 @@ impl ArmSection {
         self.facts.as_ref().map(|f| f.pd_inertia_kgm2).unwrap_or_default()
     }
 
-    /// The URDF arm, from the text read with the scenario (or its file, read now, when the
-    /// scenario was built in code), with the scenario's gravity.
+    /// The URDF arm, as parsed when the scenario was resolved (else from the text read
+    /// with the scenario, or from its file, read now, when the scenario was built in
+    /// code), with the scenario's gravity.
     pub fn serial_arm(&self) -> Result<Option<SerialArm>, ScenarioError> {
         let Some(path) = &self.urdf else { return Ok(None) };
+        if let (Some(p), Some(now)) = (&self.parsed.0, &self.text)
+            && std::sync::Arc::ptr_eq(&p.text, now)
+            && (&p.chain, p.balance_inertia) == (&self.chain, self.balance_inertia)
+        {
+            let mut arm = SerialArm::clone(&p.arm);
+            arm.set_gravity(self.params.g_m_s2);
+            return Ok(Some(arm));
+        }
         let chain = self.chain.as_ref();
         let (base, tip) = (chain.map(|c| c.0.as_str()), chain.map(|c| c.1.as_str()));
-        let arm = match &self.text {
-            Some(text) => SerialArm::from_urdf_text(text, path, base, tip),
-            None => SerialArm::from_urdf_file(path, base, tip),
+        let options = ReadOptions { balance_inertia: self.balance_inertia };
+        let urdf = match &self.text {
+            Some(text) => Urdf::parse_with(text, path, options),
+            None => Urdf::read_with(path, options),
         };
+        let arm = urdf.and_then(|u| SerialArm::from_urdf(&u, path, base, tip));
         let mut arm = arm.map_err(|e| ScenarioError::invalid("arm.urdf", e.to_string()))?;
         arm.set_gravity(self.params.g_m_s2);
         Ok(Some(arm))
@@ -220,7 +283,15 @@ impl ArmSection {
     /// Reads the URDF (a relative path against `dir`) and keeps what the scenario's
     /// defaults need.
     fn read(&mut self, dir: Option<&Path>) -> Result<Option<SerialArm>, ScenarioError> {
-        let Some(path) = &self.urdf else { return Ok(None) };
+        let Some(path) = &self.urdf else {
+            if self.balance_inertia {
+                return Err(ScenarioError::invalid(
+                    "arm.balance_inertia",
+                    "is about a URDF arm's links: the paper's arm (Table 1) has none to balance".to_string(),
+                ));
+            }
+            return Ok(None);
+        };
         if path.is_relative()
             && let Some(dir) = dir
         {
@@ -236,6 +307,14 @@ impl ArmSection {
             self.text = Some(text.into());
         }
         let Some(arm) = self.serial_arm()? else { return Ok(None) };
+        if let Some(text) = &self.text {
+            self.parsed = Parsed(Some(ParsedArm {
+                text: text.clone(),
+                chain: self.chain.clone(),
+                balance_inertia: self.balance_inertia,
+                arm: std::sync::Arc::new(arm.clone()),
+            }));
+        }
         let n = arm.dof();
         let too_many = |e: crate::joints::TooManyJoints| ScenarioError::invalid("arm.urdf", e.to_string());
         let per_joint = |f: &dyn Fn(&crate::robot::ArmJoint) -> f64| {
@@ -254,6 +333,7 @@ impl ArmSection {
             locked: arm.locked.clone(),
             ignored_meshes: arm.ignored_meshes,
             inexact_inertias: arm.inexact_inertias.clone(),
+            balanced_inertias: arm.balanced_inertias.clone(),
         });
         Ok(Some(arm))
     }

@@ -271,7 +271,7 @@ pub fn paper(args: &PaperArgs) -> anyhow::Result<PathBuf> {
         md += &run_study(args)?;
     }
     let path = args.out.join("report.md");
-    std::fs::write(&path, md)?;
+    std::fs::write(&path, md).with_context(|| format!("writing {}", path.display()))?;
     Ok(path)
 }
 

@@ -516,23 +516,23 @@ fn progress_bar(total: u64) -> indicatif::ProgressBar {
     bar
 }
 
-/// A point's row (with its law's prediction) appended and flushed; a point a stop
-/// request cut short is no row: a resumed sweep runs it again.
+/// A point's row (with its law's prediction) appended and flushed, or why not (a full
+/// disk: the point then counts as failed); a point a stop request cut short is no row:
+/// a resumed sweep runs it again.
 fn write_row(
     writer: &Mutex<csv::Writer<std::fs::File>>,
     p: &Point,
     s: &Summary,
     predictors: &[(Law, Predictor)],
     base: &Scenario,
-) {
+) -> anyhow::Result<()> {
     if s.outcome == hil_common::metrics::Outcome::STOPPED {
-        return;
+        return Ok(());
     }
     let pred = predictors.iter().find(|(l, _)| *l == p.law).map(|(_, pr)| pr.at(&scenario_of(base, p)));
-    if let Ok(mut w) = writer.lock() {
-        let _ = w.serialize(Row::new(p, s, pred.as_ref()));
-        let _ = w.flush();
-    }
+    let mut w = writer.lock().map_err(|_| anyhow::anyhow!("sweep.csv's writer: another point's write panicked"))?;
+    w.serialize(Row::new(p, s, pred.as_ref())).context("appending its row to sweep.csv")?;
+    w.flush().context("appending its row to sweep.csv")
 }
 
 /// Runs the grid (skipping rows already in sweep.csv) and draws the curves.
@@ -585,8 +585,10 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
                     }
                     let Some((i, p)) = queue.lock().ok().and_then(|mut q| q.next()) else { break };
                     let id = format!("sweep-{}-{i}", std::process::id());
-                    match run_point(engine, base, &p, &out, &id, affinity) {
-                        Ok(s) => write_row(&writer, &p, &s, predictors, base),
+                    match run_point(engine, base, &p, &out, &id, affinity)
+                        .and_then(|s| write_row(&writer, &p, &s, predictors, base))
+                    {
+                        Ok(()) => {}
                         Err(e) => {
                             if let Ok(mut v) = errors.lock() {
                                 v.push(format!("{p:?}: {e:#}"));
