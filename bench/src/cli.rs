@@ -62,7 +62,7 @@ pub enum Cmd {
     /// over UDP (one frame per datagram) or serial (COBS-framed).
     Bridge(crate::bridge::BridgeArgs),
     /// An arm's rigid-body dynamics at one state, from its URDF: M(q), C(q, q') q' + g(q), g(q).
-    Dynamics(crate::dynamics::DynamicsArgs),
+    Dynamics(crate::dynamics_command::DynamicsArgs),
     /// The echo side of `perf`'s raw Zenoh baseline.
     #[command(hide = true)]
     Pong(crate::experiments::perf::PongArgs),
@@ -523,7 +523,7 @@ pub fn main() -> ExitCode {
             report!("hilbench bridge: {}", serde_json::to_string(&r)?);
             Ok(ExitCode::SUCCESS)
         }),
-        Some(Cmd::Dynamics(a)) => crate::dynamics::dynamics(a).and_then(|r| {
+        Some(Cmd::Dynamics(a)) => crate::dynamics_command::dynamics(a).and_then(|r| {
             crate::stdout::print_result(a.json, &r, |v| v.to_text())?;
             Ok(ExitCode::SUCCESS)
         }),

@@ -8,13 +8,13 @@
 //! - [`trial`]: the in-process trial (`sim`).
 //! - [`attack`]: a hostile session on a bench's keys.
 //! - [`bridge`]: the controller role for a board over UDP or serial.
-//! - [`dynamics`]: an arm's M(q), C q' + g and g(q) from its URDF.
+//! - [`dynamics_command`]: `hilbench dynamics`, an arm's M(q), C q' + g and g(q) from its URDF.
 //! - [`experiments`]: `paper`, `sweep`, `soak`, `perf`, each with its figure.
 
 pub mod attack;
 pub mod bridge;
 pub mod cli;
-pub mod dynamics;
+pub mod dynamics_command;
 pub mod experiments;
 pub mod launch;
 pub mod rerun;

@@ -7,12 +7,19 @@
 
 use std::io::Write;
 
-/// Writes `text` to stdout and flushes it, or says why it could not.
+/// Writes `text` to stdout and flushes it, or says why it could not. After a stop by
+/// signal (a terminal hung up: its stdout then fails with EIO) the failure is said and
+/// the command keeps its signal's exit code.
 pub fn print_out(text: &str) -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
-    out.write_all(text.as_bytes())
-        .and_then(|()| out.flush())
-        .map_err(|e| anyhow::anyhow!("writing the result to stdout: {e}"))
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if hil_common::lifecycle::stop_signal().is_some() => {
+            hil_common::report!("hilbench: writing the result to stdout: {e}");
+            Ok(())
+        }
+        Err(e) => Err(anyhow::anyhow!("writing the result to stdout: {e}")),
+    }
 }
 
 /// A result as pretty JSON (`json`) or as the text `text` gives for it.

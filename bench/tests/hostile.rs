@@ -105,17 +105,7 @@ fn a_full_stdout_is_an_error_not_a_panic() {
 /// to outlive the terminal. SIGTERM still does.
 #[test]
 fn sim_under_nohup_outlives_a_hangup() {
-    use std::os::unix::process::CommandExt;
-    let mut cmd = Command::new(HILBENCH);
-    cmd.args(["sim", "--json", "--duration", "86400"]).stdout(Stdio::piped()).stderr(Stdio::piped());
-    // SAFETY: signal(2) in the child before exec, as nohup does
-    unsafe {
-        cmd.pre_exec(|| {
-            libc::signal(libc::SIGHUP, libc::SIG_IGN);
-            Ok(())
-        });
-    }
-    let mut sim = cmd.spawn().unwrap();
+    let mut sim = sim_of_a_day(libc::SIG_IGN);
     std::thread::sleep(Duration::from_millis(700));
     signal(&sim, libc::SIGHUP);
     std::thread::sleep(Duration::from_millis(700));
@@ -125,21 +115,26 @@ fn sim_under_nohup_outlives_a_hangup() {
     assert_eq!(st.code(), Some(143));
 }
 
-/// `sim` of a day, stopped by `sig` (SIGHUP: a closed terminal) 0.7 s in.
-fn sim_stops_on(sig: i32) {
+/// `sim --json` of a day of ticks (far longer than a test waits), SIGHUP's disposition
+/// set to `sighup` before exec: SIG_DFL as a terminal's session has it, whatever this
+/// test inherited (a CI started under nohup ignores it), or SIG_IGN as nohup sets it.
+fn sim_of_a_day(sighup: libc::sighandler_t) -> std::process::Child {
     use std::os::unix::process::CommandExt;
-    // a day of ticks: far longer than the test waits
     let mut cmd = Command::new(HILBENCH);
     cmd.args(["sim", "--json", "--duration", "86400"]).stdout(Stdio::piped()).stderr(Stdio::piped());
-    // SAFETY: signal(2) in the child before exec: SIGHUP as a terminal's session has it,
-    // whatever this test inherited (a CI started under nohup ignores it)
+    // SAFETY: signal(2) in the child between fork and exec touches no memory
     unsafe {
-        cmd.pre_exec(|| {
-            libc::signal(libc::SIGHUP, libc::SIG_DFL);
+        cmd.pre_exec(move || {
+            libc::signal(libc::SIGHUP, sighup);
             Ok(())
         });
     }
-    let mut sim = cmd.spawn().unwrap();
+    cmd.spawn().unwrap()
+}
+
+/// `sim` of a day, stopped by `sig` (SIGHUP: a closed terminal) 0.7 s in.
+fn sim_stops_on(sig: i32) {
+    let mut sim = sim_of_a_day(libc::SIG_DFL);
     std::thread::sleep(Duration::from_millis(700));
     let sent = Instant::now();
     signal(&sim, sig);

@@ -415,6 +415,10 @@ fn bad_input_exits_2_and_names_what_was_wrong() {
         (vec!["paper", "--runs", "0", "--out", d], "--runs"),
         (vec!["run", "--out", file.to_str().unwrap()], file.to_str().unwrap()),
         (vec!["run", "--out", under_file.to_str().unwrap()], "a file stands where one of its parent folders should be"),
+        (
+            vec!["paper", "--runs", "1", "--no-study", "--out", under_file.to_str().unwrap()],
+            "a file stands where one of its parent folders should be",
+        ),
         (vec!["replay", missing.to_str().unwrap()], missing.to_str().unwrap()),
         (vec!["replay", d], "is a folder"),
         (vec!["replay", empty.to_str().unwrap()], "not an MCAP file"),
@@ -654,4 +658,78 @@ fn a_stop_request_ends_the_run_with_a_complete_recording() {
     assert!(!String::from_utf8_lossy(&out.stderr).contains("footer"), "the recording was finished");
     let replayed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(replayed, live);
+}
+
+/// A sweep into a full disk (a 64-KiB tmpfs: its rows fit, its figure does not) fails,
+/// exit 1, naming the figure and the cause, and leaves nothing torn: no PNG that is not
+/// whole, no hidden part of one, every row of sweep.csv whole. Needs `mount` (root):
+/// without it, said and not checked.
+#[test]
+fn a_sweep_on_a_full_disk_says_what_it_could_not_write_and_leaves_nothing_torn() {
+    let dir = run_dir("full-disk");
+    let mnt = dir.join("mnt");
+    std::fs::create_dir_all(&mnt).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=64k", "tmpfs"])
+        .arg(&mnt)
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !mounted {
+        support::say_not_checked("a_sweep_on_a_full_disk...", "no tmpfs could be mounted here (needs root)");
+        return;
+    }
+    struct Unmount(std::path::PathBuf);
+    impl Drop for Unmount {
+        fn drop(&mut self) {
+            let _ = Command::new("umount").arg("-l").arg(&self.0).status();
+        }
+    }
+    let _unmount = Unmount(mnt.clone());
+    let out_dir = mnt.join("sw");
+    let out = hilbench(&[
+        "sweep",
+        "--engine",
+        "in-process",
+        "--controllers",
+        "pd-plus",
+        "--delay",
+        "0,2ms",
+        "--seeds",
+        "1",
+        "--duration",
+        "0.5",
+        "--no-predictions",
+        "--jobs",
+        "1",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("sweep.png") && err.contains("No space left on device"), "{err}");
+    for entry in std::fs::read_dir(&out_dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(!name.contains("-part-"), "a figure's part left behind: {name}");
+        if name.ends_with(".png") {
+            let bytes = std::fs::read(&path).unwrap();
+            assert!(bytes.ends_with(&[0x49, 0x45, 0x4e, 0x44, 0xae, 0x42, 0x60, 0x82]), "{name} is torn");
+        }
+    }
+    let csv = std::fs::read_to_string(out_dir.join("sweep.csv")).expect("the rows fit");
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 3, "a header and the two points' rows: {csv}");
+    // fields of a line, commas inside quotes not counted
+    let fields = |l: &str| {
+        let mut quoted = false;
+        1 + l
+            .chars()
+            .filter(|&c| {
+                quoted ^= c == '"';
+                c == ',' && !quoted
+            })
+            .count()
+    };
+    assert!(lines.iter().all(|l| fields(l) == fields(lines[0])), "every row whole: {csv}");
 }

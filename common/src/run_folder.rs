@@ -87,14 +87,7 @@ impl RunFolder {
     pub fn lock(path: &Path) -> Result<RunFolder, FolderError> {
         use std::io::{Read, Seek, Write};
         use std::os::fd::AsRawFd;
-        if path.exists() && !path.is_dir() {
-            return Err(FolderError::NotAFolder(path.to_owned()));
-        }
-        std::fs::create_dir_all(path).map_err(|cause| match cause.raw_os_error() {
-            // a file where a parent folder should be (`--out afile/sub`): the user's path
-            Some(libc::ENOTDIR) => FolderError::UnderAFile(path.to_owned()),
-            _ => FolderError::Io { path: path.to_owned(), cause },
-        })?;
+        create_folder(path)?;
         let lock_path = path.join(LOCK_FILE);
         let mut lock = std::fs::OpenOptions::new()
             .read(true)
@@ -121,6 +114,19 @@ impl RunFolder {
         writeln!(lock, "{}", std::process::id()).map_err(io(&lock_path))?;
         Ok(RunFolder { path: path.to_owned(), _lock: lock })
     }
+}
+
+/// Creates the folder `path` and its parents (a command's `--out`), refusing as the
+/// user's input a file where it, or one of its parents, should be.
+pub fn create_folder(path: &Path) -> Result<(), FolderError> {
+    if path.exists() && !path.is_dir() {
+        return Err(FolderError::NotAFolder(path.to_owned()));
+    }
+    std::fs::create_dir_all(path).map_err(|cause| match cause.raw_os_error() {
+        // a file where a parent folder should be (`--out afile/sub`)
+        Some(libc::ENOTDIR) => FolderError::UnderAFile(path.to_owned()),
+        _ => FolderError::Io { path: path.to_owned(), cause },
+    })
 }
 
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename:

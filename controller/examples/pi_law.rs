@@ -4,14 +4,14 @@
 //!   cargo build --release --example pi_law
 //!   hilbench run --clock lockstep --controller-cmd target/release/examples/pi_law
 use hil_common::joints::Joints;
-use hil_controller::{Law, LawTick, role_from_env, serve_law};
+use hil_controller::{ControlLaw, LawTick, role_from_env, serve_law};
 
 struct PiWithGravity {
     kv: [f64; 2],
     ki: [f64; 2],
 }
 
-impl Law for PiWithGravity {
+impl ControlLaw for PiWithGravity {
     fn torque(&mut self, x: &LawTick) -> Joints<f64> {
         // g(q) of the paper's arm, section 4 (Table 1: (m1 lc1 + m2 l1) g, m2 lc2 g)
         let (th4, th5) = ((23.90 * 0.091 + 3.88 * 0.45) * 9.8, 3.88 * 0.048 * 9.8);

@@ -1,4 +1,4 @@
-//! The public API for a controller of one's own: write a [`Law`] (what torque for what
+//! The public API for a controller of one's own: write a [`ControlLaw`] (what torque for what
 //! the controller sees at tick k) and [`crate::process::serve_law`] puts it in the
 //! loop of a bench, with the bench's timing semantics (docs/timing.md): fresh samples
 //! in tick order, stale ones skipped, the velocity by backward difference of the
@@ -29,7 +29,7 @@ pub trait Step: Send + Sync + 'static {
     }
 }
 
-/// What a [`Law`] sees at tick k, one value per joint of the bench's arm (joint 1
+/// What a [`ControlLaw`] sees at tick k, one value per joint of the bench's arm (joint 1
 /// first; two for the paper's arm).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LawTick {
@@ -53,13 +53,13 @@ pub struct LawTick {
 /// A user's velocity control law: the torque for tick k, one value per joint (a
 /// torque of another length is refused by the plant, and the arm goes to its safe
 /// state).
-pub trait Law: Send + Sync + 'static {
+pub trait ControlLaw: Send + Sync + 'static {
     fn torque(&mut self, x: &LawTick) -> Joints<f64>;
 }
 
-/// A [`Law`] with the bench's estimator, integral state and timing around it.
+/// A [`ControlLaw`] with the bench's estimator, integral state and timing around it.
 #[derive(Clone)]
-pub struct LawStep<L: Law> {
+pub struct LawStep<L: ControlLaw> {
     law: L,
     joints: usize,
     counts_per_rev: Option<Joints<i64>>,
@@ -74,7 +74,7 @@ pub struct LawStep<L: Law> {
     seq: u32,
 }
 
-impl<L: Law> LawStep<L> {
+impl<L: ControlLaw> LawStep<L> {
     pub fn new(law: L, s: &Scenario) -> Self {
         let joints = s.joints();
         LawStep {
@@ -96,7 +96,7 @@ impl<L: Law> LawStep<L> {
     }
 }
 
-impl<L: Law> Step for LawStep<L> {
+impl<L: ControlLaw> Step for LawStep<L> {
     fn step(&mut self, s: &Sample) -> Result<StepOutput, StepError> {
         check_fresh(self.last.map(|(t, _)| t), s.tick)?;
         let q = position_rad(self.counts_per_rev, self.joints, s)?;

@@ -133,7 +133,7 @@ impl<T: RealField + Copy> Controller<T> {
     }
 }
 
-/// The three laws on a URDF arm's model, in f64 ([`arm_torque`]), as a [`crate::Law`].
+/// The three laws on a URDF arm's model, in f64 ([`arm_torque`]), as a [`crate::ControlLaw`].
 #[derive(Debug, Clone)]
 pub struct UrdfLaw {
     pub law: Law,
@@ -141,7 +141,7 @@ pub struct UrdfLaw {
     pub arm: SerialArm,
 }
 
-impl crate::api::Law for UrdfLaw {
+impl crate::api::ControlLaw for UrdfLaw {
     fn torque(&mut self, x: &LawTick) -> Joints<f64> {
         let input = ArmLawInput {
             q_rad: &x.q_rad,

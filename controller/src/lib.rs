@@ -4,11 +4,11 @@
 //!   [`arm_laws`]: the same for a serial arm of n joints from a URDF.
 //! - [`estimator`]: joint velocity from encoder positions (backward difference).
 //! - [`control`]: the controller of one arm: sample in, command out, integral state z.
-//! - [`api`]: a controller of one's own: the [`Law`] trait and the [`Step`] trait.
+//! - [`api`]: a controller of one's own: the [`ControlLaw`] trait and the [`Step`] trait.
 //! - [`step`]: what a step takes and gives (a sample's freshness and angles, the
 //!   command and trace, [`StepError`]).
 //! - [`process`]: the controller role over Zenoh; [`serve`] and [`serve_law`] put any
-//!   [`Step`] or [`Law`] in a bench's loop.
+//!   [`Step`] or [`ControlLaw`] in a bench's loop.
 
 pub mod api;
 pub mod arm_laws;
@@ -19,7 +19,7 @@ pub mod laws;
 pub mod process;
 pub mod step;
 
-pub use api::{Law, LawStep, LawTick, Step};
+pub use api::{ControlLaw, LawStep, LawTick, Step};
 pub use control::{AnyController, ControllerConfig};
 #[cfg(feature = "zenoh")]
 pub use process::{role_from_env, serve, serve_blocking, serve_law};

@@ -1,7 +1,7 @@
 //! The controller process: each sample is handled in Zenoh's receive callback, which
 //! computes and publishes the command at once (no thread hand-over on the loop's path).
 
-use crate::api::{Law, LawStep, Step};
+use crate::api::{ControlLaw, LawStep, Step};
 use crate::control::AnyController;
 use crate::step::StepError;
 use anyhow::Context;
@@ -34,9 +34,9 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<()> {
     serve(AnyController::from_scenario(&s)?, &args.role)
 }
 
-/// Puts a user's [`Law`] in the loop of the bench `role` names (its bench id, scenario
+/// Puts a user's [`ControlLaw`] in the loop of the bench `role` names (its bench id, scenario
 /// and endpoints), until the plant ends the trial.
-pub fn serve_law<L: Law>(law: L, role: &RoleArgs) -> anyhow::Result<()> {
+pub fn serve_law<L: ControlLaw>(law: L, role: &RoleArgs) -> anyhow::Result<()> {
     let (s, _) = role.load()?;
     serve(LawStep::new(law, &s), role)
 }

@@ -36,7 +36,10 @@ pub fn atomically(path: &Path, draw: impl FnOnce(&Path) -> anyhow::Result<()>) -
     let name = |p: &Path, f: fn(&Path) -> Option<&std::ffi::OsStr>| f(p).map(|s| s.to_string_lossy().into_owned());
     let (stem, ext) =
         (name(path, Path::file_stem).unwrap_or_default(), name(path, Path::extension).unwrap_or_default());
-    let part = path.with_file_name(format!(".{stem}-part.{ext}"));
+    // this process's and this call's own: two writers of one figure never share a part
+    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let part = path.with_file_name(format!(".{stem}-part-{}-{call}.{ext}", std::process::id()));
     let written = draw(&part).and_then(|()| Ok(std::fs::rename(&part, path)?));
     if written.is_err() {
         let _ = std::fs::remove_file(&part);

@@ -11,9 +11,9 @@
 //! puts the arm in the safe state (zero torque).
 
 use crate::actuator::Actuator;
-use crate::dynamics::{ArmState, rk4_step_from};
 use crate::encoder::Encoder;
 use crate::friction::Coulomb;
+use crate::paper_body::{ArmState, rk4_step_from};
 pub use crate::urdf_body::JointState;
 use crate::urdf_body::UrdfBody;
 use hil_common::arm::ArmModel;

@@ -202,7 +202,7 @@ impl Coulomb {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dynamics::{ArmState, rk4_step};
+    use crate::paper_body::{ArmState, rk4_step};
     use hil_common::arm::ArmParams;
 
     const DT: f64 = 2.5e-4;

@@ -1,6 +1,6 @@
 //! hilbench plant: the two-link arm and the DSP board around it.
 //!
-//! - [`dynamics`]: eq. (7) integrated by fixed-step RK4.
+//! - [`paper_body`]: the paper's arm: eq. (7) integrated by fixed-step RK4.
 //! - [`friction`]: Coulomb stick-slip friction, solved per substep (not stiff).
 //! - [`actuator`]: torque saturation (200 / 15 N m) and optional DAC quantization.
 //! - [`encoder`]: joint angles latched as integer counts.
@@ -12,10 +12,10 @@
 
 pub mod actuator;
 pub mod board;
-pub mod dynamics;
 pub mod encoder;
 pub mod friction;
 pub mod network;
+pub mod paper_body;
 #[cfg(feature = "zenoh")]
 pub mod process;
 pub mod schedule;

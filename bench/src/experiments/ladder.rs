@@ -251,7 +251,7 @@ pub fn run(args: &PerfArgs, rates: &[u32]) -> anyhow::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| std::path::PathBuf::from("runs").join(format!("perf-{}", std::process::id())));
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    hil_common::run_folder::create_folder(&out)?;
     let rungs = ladder(rates, args.rate_seconds, Affinity::Explicit(sets), &out)?;
     let [png, svg] = ["ladder.png", "ladder.svg"].map(|f| out.join(f));
     ladder_figure(&rungs, &png, &svg).with_context(|| format!("drawing {}", png.display()))?;

@@ -132,7 +132,7 @@ impl Drop for RunningHub {
 }
 
 fn start_hub(hub: &Hub, dir: &std::path::Path) -> anyhow::Result<RunningHub> {
-    std::fs::create_dir_all(dir)?;
+    hil_common::run_folder::create_folder(dir)?;
     // a Zenoh JSON5 config: one mode, one endpoint, no multicast scouting
     let config = |mode: &str, endpoints: &str, ep: &str| {
         format!(

@@ -263,7 +263,7 @@ pub fn paper(args: &PaperArgs) -> anyhow::Result<PathBuf> {
     if args.jobs == Some(0) {
         return Err(hil_common::exit::BadInput("--jobs: must be at least 1, got 0".into()).into());
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    hil_common::run_folder::create_folder(&args.out)?;
     let r = reproduce(args.runs, args.seed);
     figures(&r, args.runs, &args.out, "", "")?;
     let mut md = report(&r);

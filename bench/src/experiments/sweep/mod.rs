@@ -516,11 +516,36 @@ fn progress_bar(total: u64) -> indicatif::ProgressBar {
     bar
 }
 
-/// A point's row (with its law's prediction) appended and flushed, or why not (a full
-/// disk: the point then counts as failed); a point a stop request cut short is no row:
-/// a resumed sweep runs it again.
+/// sweep.csv as the sweep appends to it: a whole row at a time (the header before the
+/// first row of a new file), or none.
+struct RowFile {
+    file: std::fs::File,
+    header_due: bool,
+}
+
+impl RowFile {
+    /// Appends `row`, or says why not: a write a full disk cut short is cut off the file
+    /// again, so that no torn row (or header) is left for a later one to follow.
+    fn append(&mut self, row: &Row) -> anyhow::Result<()> {
+        use std::io::Write;
+        let mut w = csv::WriterBuilder::new().has_headers(self.header_due).from_writer(Vec::new());
+        w.serialize(row)?;
+        let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+        let len = self.file.metadata()?.len();
+        if let Err(e) = self.file.write_all(&bytes).and_then(|()| self.file.flush()) {
+            let _ = self.file.set_len(len);
+            return Err(e.into());
+        }
+        self.header_due = false;
+        Ok(())
+    }
+}
+
+/// A point's row (with its law's prediction) appended, or why not (a full disk: the
+/// point then counts as failed); a point a stop request cut short is no row: a resumed
+/// sweep runs it again.
 fn write_row(
-    writer: &Mutex<csv::Writer<std::fs::File>>,
+    rows: &Mutex<RowFile>,
     p: &Point,
     s: &Summary,
     predictors: &[(Law, Predictor)],
@@ -530,9 +555,8 @@ fn write_row(
         return Ok(());
     }
     let pred = predictors.iter().find(|(l, _)| *l == p.law).map(|(_, pr)| pr.at(&scenario_of(base, p)));
-    let mut w = writer.lock().map_err(|_| anyhow::anyhow!("sweep.csv's writer: another point's write panicked"))?;
-    w.serialize(Row::new(p, s, pred.as_ref())).context("appending its row to sweep.csv")?;
-    w.flush().context("appending its row to sweep.csv")
+    let mut rows = rows.lock().map_err(|_| anyhow::anyhow!("sweep.csv: another point's write panicked"))?;
+    rows.append(&Row::new(p, s, pred.as_ref())).context("appending its row to sweep.csv")
 }
 
 /// Runs the grid (skipping rows already in sweep.csv) and draws the curves.
@@ -566,7 +590,7 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let bar = progress_bar(total as u64);
     let fresh_file = !csv_path.exists();
     let file = std::fs::OpenOptions::new().create(true).append(true).open(&csv_path)?;
-    let writer = Arc::new(Mutex::new(csv::WriterBuilder::new().has_headers(fresh_file).from_writer(file)));
+    let writer = Arc::new(Mutex::new(RowFile { file, header_due: fresh_file }));
     let queue = Mutex::new(todo.enumerate());
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     let errors: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));

@@ -1,4 +1,4 @@
-//! Fixed-step RK4 on eq. (7): M(q) q'' + C(q, q') q' + B q' + g(q) = tau.
+//! The paper's arm's body: fixed-step RK4 on eq. (7), M(q) q'' + C(q, q') q' + B q' + g(q) = tau.
 
 use hil_common::arm::ArmModel;
 use nalgebra::Vector2;
