@@ -330,6 +330,33 @@ pub fn frozen_points(s: &Scenario) -> Vec<Frozen> {
 
 /// The predictions for every law of the scenario (its own first); a URDF arm's file is
 /// read (it can fail).
+/// The most states the analysis's delayed loop may hold: one per joint for each tick of
+/// delay it takes (the scenario's, and [`MAX_DELAY_S`] beyond it for the margins). Its
+/// cost grows with the cube: the paper's arm at 1 s of delay (400 ticks, 800 states)
+/// took 18 s here, at 2 s more than a minute; the Panda at 100 ms (100 ticks at 1 kHz,
+/// 700 states) 10 s, at 500 ms more than 100 s.
+pub const MAX_DELAY_STATES: usize = 1000;
+
+/// Why the analysis does not take the scenario's delay (None: it does): its loop would
+/// hold more than [`MAX_DELAY_STATES`] states.
+pub fn delay_out_of_range(s: &Scenario) -> Option<String> {
+    let h_s = policy(s).h_s;
+    let d_s = nominal_delay_s(s) + MAX_DELAY_S;
+    let ticks = (d_s / h_s).ceil();
+    let states = ticks * s.joints() as f64;
+    (!(states <= MAX_DELAY_STATES as f64)).then(|| {
+        format!(
+            "{:.3} s of delay (and {:.0} ms for the margins) is {ticks} ticks of {:.3} ms on {} joints: a loop of {states} \
+             states, more than the {MAX_DELAY_STATES} the analysis takes (its time grows with their cube); analyze a \
+             shorter delay or a longer tick (timing.tick_ns), or run the trial (`sim`), which takes any delay",
+            nominal_delay_s(s),
+            MAX_DELAY_S * 1e3,
+            h_s * 1e3,
+            s.joints()
+        )
+    })
+}
+
 pub fn analyze(s: &Scenario) -> Result<Analysis, ScenarioError> {
     analyze_with_progress(s, |_, _, _| {})
 }
@@ -340,6 +367,9 @@ pub fn analyze_with_progress(
     s: &Scenario,
     mut progress: impl FnMut(Law, usize, usize),
 ) -> Result<Analysis, ScenarioError> {
+    if let Some(why) = delay_out_of_range(s) {
+        return Err(ScenarioError::Invalid { field: "link (the analysis's delay)".into(), message: why });
+    }
     let linear = Linear::of(s)?;
     let points = frozen_points(s);
     let mut laws = vec![s.controller.law];

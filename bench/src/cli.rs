@@ -292,10 +292,10 @@ fn ros2_controller(args: &RunArgs, s: &mut hil_common::scenario::Scenario) -> an
     match &args.controller_cmd {
         Some(cmd) => env.push((crate::bridge::ros2::NODE_CMD_ENV.to_owned(), cmd.clone())),
         None => {
-            bridge.push_str(&format!(" --ros2-wait-s {}", crate::launch::EXTERNAL_CONTROLLER_WAIT.as_secs()));
+            bridge.push_str(&format!(" --ros2-wait-s {}", hil_common::waits::EXTERNAL_CONTROLLER_WAIT.as_secs()));
             report!(
                 "hilbench run: waiting up to {} s for a ROS 2 controller; start it with:",
-                crate::launch::EXTERNAL_CONTROLLER_WAIT.as_secs()
+                hil_common::waits::EXTERNAL_CONTROLLER_WAIT.as_secs()
             );
             // as lines a shell takes (`export` each): quoted where the value needs it
             for (k, v) in crate::bridge::ros2::node_env(&listen, domain) {

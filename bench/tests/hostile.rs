@@ -449,7 +449,8 @@ fn a_partial_model_error_table_leaves_the_rest_exact() {
 /// controller is given the 120 s the launcher announces, and a lockstep trial its ticks.
 #[test]
 fn the_launchers_deadline_covers_what_it_promises() {
-    use hilbench::launch::{ControllerSource, EXTERNAL_CONTROLLER_WAIT, Launch, run_deadline};
+    use hil_common::waits::EXTERNAL_CONTROLLER_WAIT;
+    use hilbench::launch::{ControllerSource, Launch, run_deadline};
     let s = hil_common::scenario::Scenario { duration_s: 2.0, ..Default::default() };
     let mut l = Launch::new(s.clone(), "deadline", std::env::temp_dir());
     l.controller = ControllerSource::External;

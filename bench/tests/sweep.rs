@@ -307,6 +307,34 @@ fn a_merge_refuses_edited_shards() {
         &edited("seeds", "sweep-shard.json", &json("\"seeds\": 2", "\"seeds\": 18446744073709551615")),
         "a grid no sweep makes",
     );
+    // a range that wraps u64 (it ran forever, taking memory, deaf to signals): refused
+    let wraps = |t: String| {
+        json("\"to_ns\": 5000000", "\"to_ns\": 18446744073709551615")(t).replacen(
+            "\"step_ns\": 2500000",
+            "\"step_ns\": 9223372036854775808",
+            1,
+        )
+    };
+    refused(&edited("wraps", "sweep-shard.json", &wraps), "a grid no sweep makes");
+    // rows no sweep writes: L2 below zero, infinite or NaN in a complete trial
+    let l2 = |x: &'static str| {
+        move |t: String| {
+            let mut lines: Vec<String> = t.lines().map(str::to_owned).collect();
+            let header: Vec<&str> = lines[0].split(',').collect();
+            let (col, outcome) = (
+                header.iter().position(|h| *h == "l2_true_rad_s").unwrap(),
+                header.iter().position(|h| *h == "outcome").unwrap(),
+            );
+            let mut f: Vec<String> = lines[1].split(',').map(str::to_owned).collect();
+            assert_eq!(f[outcome], "complete", "{}", lines[1]);
+            f[col] = x.into();
+            lines[1] = f.join(",");
+            lines.join("\n") + "\n"
+        }
+    };
+    refused(&edited("negative", "sweep.csv", &l2("-1.0")), "below zero");
+    refused(&edited("inf", "sweep.csv", &l2("inf")), "of a complete trial");
+    refused(&edited("nan", "sweep.csv", &l2("NaN")), "of a complete trial");
     // rows: a different second row of one point, a swapped header, a line that is no row
     let dup = |t: String| {
         let mut lines: Vec<String> = t.lines().map(str::to_owned).collect();
@@ -327,6 +355,36 @@ fn a_merge_refuses_edited_shards() {
         format!("{t}{}\n", l[1])
     };
     ok(&edited("twice", "sweep.csv", &twice));
+    // a shard's sweep.csv that is a FIFO (a merge waited on it forever): refused at once
+    let fifo_copy = root.join("fifo");
+    for (k, d) in dirs.iter().enumerate() {
+        let to = fifo_copy.join(format!("s{k}"));
+        std::fs::create_dir_all(&to).unwrap();
+        for f in ["sweep-scenario.toml", "sweep-shard.json"] {
+            std::fs::copy(d.join(f), to.join(f)).unwrap();
+        }
+        if k > 0 {
+            std::fs::copy(d.join("sweep.csv"), to.join("sweep.csv")).unwrap();
+        }
+    }
+    let fifo = fifo_copy.join("s0/sweep.csv");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let ins: Vec<std::path::PathBuf> = (0..3).map(|k| fifo_copy.join(format!("s{k}"))).collect();
+    let mut child = Command::new(HILBENCH)
+        .args(["sweep", "merge"])
+        .args(&ins)
+        .arg("--out")
+        .arg(fifo_copy.join("out"))
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let status = wait_bounded(&mut child, std::time::Duration::from_secs(20));
+    if status.is_none() {
+        let _ = child.kill();
+    }
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(status.and_then(|s| s.code()), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a regular file"));
     // a shard's folder as --out, more shards than runs
     refused(&merge(&[&dirs[0], &dirs[1], &dirs[2]], &dirs[0], &[]), "shard");
     let empty = root.join("empty-shard");

@@ -415,6 +415,8 @@ fn bad_input_exits_2_and_names_what_was_wrong() {
         (vec!["paper", "--runs", "0", "--out", d], "--runs"),
         (vec!["run", "--out", file.to_str().unwrap()], file.to_str().unwrap()),
         (vec!["run", "--out", under_file.to_str().unwrap()], "a file stands where one of its parent folders should be"),
+        (vec!["analyze", "--sensor-link", "delay 60s"], "more than the 1000 the analysis takes"),
+        (vec!["sim", "--scenario", "/dev/zero"], "larger than 1 MiB"),
         (
             vec!["paper", "--runs", "1", "--no-study", "--out", under_file.to_str().unwrap()],
             "a file stands where one of its parent folders should be",

@@ -99,7 +99,10 @@ fn err(word: &str, why: impl Into<String>) -> SpecError {
     SpecError { word: word.into(), why: why.into() }
 }
 
-/// "2.5ms", "250us", "1s", "800ns" -> ns.
+/// The longest delay (or jitter) a link takes: 60 s, 24 000 of the paper's ticks.
+pub const MAX_DELAY_NS: Nanos = 60_000_000_000;
+
+/// "2.5ms", "250us", "1s", "800ns" -> ns, at most [`MAX_DELAY_NS`].
 pub fn parse_duration_ns(w: &str) -> Result<Nanos, SpecError> {
     // the unit is a suffix, so that numbers in exponent form ("1e3us") parse
     let (num, scale) = [("ms", 1e6), ("us", 1e3), ("ns", 1.0), ("s", 1e9)]
@@ -114,7 +117,7 @@ pub fn parse_duration_ns(w: &str) -> Result<Nanos, SpecError> {
         })?;
     let x: f64 = num.trim().parse().map_err(|_| err(w, "not a number"))?;
     let ns = x * scale;
-    if !(ns.is_finite() && (0.0..=60e9).contains(&ns)) {
+    if !(ns.is_finite() && (0.0..=MAX_DELAY_NS as f64).contains(&ns)) {
         return Err(err(w, "must be in 0..=60s"));
     }
     Ok(ns.round() as Nanos)

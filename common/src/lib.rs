@@ -14,6 +14,7 @@
 //! - [`role`]: the runtime of every role process (its `main`, joining a bench,
 //!   following the plant's trial).
 //! - [`lifecycle`]: signals, roles that end with their launcher; [`exit`]: exit codes.
+//! - [`waits`]: every wait between the processes, in one table with its rules.
 //! - [`run_folder`]: one owner per run folder, atomic writes; [`digest`]: a stable
 //!   hash for names processes compare.
 
@@ -39,6 +40,7 @@ pub mod scenario;
 pub mod session;
 pub mod time;
 pub mod trajectory;
+pub mod waits;
 pub mod wire;
 
 pub use nalgebra::{Matrix2, Vector2};

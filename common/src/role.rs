@@ -10,12 +10,9 @@
 use crate::keys::{BenchKeys, Role};
 use crate::lifecycle::{STOP_GRACE, stop_requested};
 use crate::session::{Alive, Presence, SessionError, declare_alive};
+use crate::waits::PEER_TIMEOUT;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
-
-/// How long a role waits for the roles it needs (the plant for the others; the others
-/// for the plant), and for its publishers to find their subscribers.
-pub const PEER_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// The `main` of a role process: stop requests by signal, then `run`; an error is
 /// reported as "ROLE: ..." and decides the exit code ([`crate::exit`]).

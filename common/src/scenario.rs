@@ -440,6 +440,10 @@ pub const MAX_DURATION_S: f64 = 86_400.0;
 pub const MAX_TICKS: f64 = 100_000_000.0;
 /// Shortest and longest tick accepted (ns): 10 us to 1 s.
 pub const TICK_NS_RANGE: std::ops::RangeInclusive<u64> = 10_000..=1_000_000_000;
+/// The largest scenario file the bench reads (a scenario is a few kB; a URDF travels
+/// in its own file).
+pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
+
 /// Substeps per tick accepted.
 pub const SUBSTEPS_RANGE: std::ops::RangeInclusive<u32> = 1..=1000;
 /// Largest compute time accepted (us): 1 s.
@@ -544,8 +548,25 @@ impl Scenario {
     /// [`Scenario::from_file`] with `before` (see [`Scenario::from_toml_str_with`]).
     pub fn from_file_with(path: &Path, before: &dyn Fn(&mut Scenario)) -> Result<Scenario, ScenarioError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|cause| ScenarioError::Io { path: p.clone(), cause })?;
-        Self::from_toml_str_with(&text, &p, before)
+        Self::from_toml_str_with(&Self::read_text(path)?, &p, before)
+    }
+
+    /// The text of the scenario file at `path`, at most [`MAX_SCENARIO_BYTES`] of it (a
+    /// pipe reads as a file does; `/dev/zero` stops there instead of taking the memory).
+    pub fn read_text(path: &Path) -> Result<String, ScenarioError> {
+        use std::io::Read;
+        let p = path.display().to_string();
+        let mut text = String::new();
+        std::fs::File::open(path)
+            .and_then(|f| f.take(MAX_SCENARIO_BYTES + 1).read_to_string(&mut text))
+            .map_err(|cause| ScenarioError::Io { path: p.clone(), cause })?;
+        if text.len() as u64 > MAX_SCENARIO_BYTES {
+            return Err(ScenarioError::Invalid {
+                field: p,
+                message: format!("larger than {} MiB: not a scenario file", MAX_SCENARIO_BYTES >> 20),
+            });
+        }
+        Ok(text)
     }
 
     pub fn to_toml(&self) -> String {

@@ -4,6 +4,7 @@
 //! endpoints given explicitly. A user's Zenoh JSON5 file replaces the defaults; the
 //! explicit endpoints are applied on top.
 
+use crate::waits::{LIVELINESS_QUERY_TIMEOUT, START_REQUEST_TIMEOUT, START_WAIT};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
@@ -368,18 +369,6 @@ struct PresenceState {
 fn lock(m: &std::sync::Mutex<PresenceState>) -> std::sync::MutexGuard<'_, PresenceState> {
     m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
-
-/// How long a plant started with `--wait-start` waits for its start request; the other
-/// roles wait as long while its `starting` token is present (a plant holds it from its
-/// start to tick 0).
-pub const START_REQUEST_TIMEOUT: Duration = Duration::from_secs(600);
-
-/// How long a role waits, once the plant is present, for the trial to start, unless the
-/// plant holds its `starting` token (then [`START_REQUEST_TIMEOUT`]).
-pub const START_WAIT: Duration = Duration::from_secs(10);
-
-/// How long a liveliness query for other instances of a role waits for answers.
-pub const LIVELINESS_QUERY_TIMEOUT: Duration = Duration::from_secs(1);
 
 impl Presence {
     pub fn watch(session: &zenoh::Session, keys: &crate::keys::BenchKeys) -> Result<Presence, SessionError> {

@@ -6,8 +6,9 @@ use crate::control::AnyController;
 use crate::step::StepError;
 use anyhow::Context;
 use hil_common::keys::Role;
-use hil_common::role::{Cut, Follower, PEER_TIMEOUT, role_main};
+use hil_common::role::{Cut, Follower, role_main};
 use hil_common::session::{RoleArgs, SessionError, loop_publisher, put, stream_publisher, subscribe, wait_matched};
+use hil_common::waits::{END_ANSWER_WAIT, PEER_TIMEOUT};
 use hil_common::wire::{RunEvent, Sample, decode, encode};
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex};
@@ -15,9 +16,6 @@ use std::time::{Duration, Instant};
 
 /// How often the main thread looks at the run's state.
 const POLL: Duration = Duration::from_millis(20);
-/// At the end, how long the main thread waits for the answer in flight (its command and
-/// its trace) before the process ends.
-const END_ANSWER_WAIT: Duration = Duration::from_secs(1);
 /// Fault injection: from this tick on, the controller sends NaN torques (the plant must
 /// put the arm in the safe state and end the run; see the README's fault table).
 pub const FAULT_NAN_ENV: &str = "HILBENCH_FAULT_NAN_AT_TICK";

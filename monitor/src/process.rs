@@ -11,18 +11,15 @@ pub use hil_common::role::Cut;
 use hil_common::role::{Follower, role_main};
 use hil_common::run_folder::{RunFolder, write_atomic};
 use hil_common::session::{RoleArgs, put, stream_publisher, subscribe};
+use hil_common::waits::{SUMMARY_LINGER, TAIL_TIMEOUT};
 use hil_common::wire::{decode, encode};
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
-/// After the plant's end event, how long to wait for the streams' last messages.
-pub const TAIL_TIMEOUT: Duration = Duration::from_secs(2);
 /// Period of the live metrics stream: about 10 Hz.
 pub const METRICS_PERIOD: Duration = Duration::from_millis(100);
-/// How long the monitor lingers after publishing the summary to a coordinator.
-pub const SUMMARY_LINGER: Duration = Duration::from_millis(300);
 /// Name of the summary file in the run folder.
 pub const SUMMARY_FILE: &str = "summary.json";
 

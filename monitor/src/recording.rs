@@ -390,16 +390,34 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
         let data = &m.data;
         let topic = m.channel.topic.as_str();
         let json = |e: serde_json::Error| bad(format!("a message on {topic} does not parse: {e}"));
+        // a message is checked as the live monitor checks it off the wire: one that a
+        // plant or a controller would not have sent is a rejected payload, not data
+        fn checked<T: hil_common::wire::Validate>(m: T, record: fn(T) -> Record) -> Record {
+            if m.validate().is_ok() { record(m) } else { Record::Rejected }
+        }
+        let once = |what: &str, seen: bool| {
+            if seen { Err(bad(format!("two {what} records: edited or not one run's recording"))) } else { Ok(()) }
+        };
         match topic {
-            topic::SCENARIO => scenario = Some(recorded_scenario(path, data)?),
+            topic::SCENARIO => {
+                once("scenario", scenario.is_some())?;
+                scenario = Some(recorded_scenario(path, data)?);
+            }
             // the monitor's receive time is the publish time (the log time is simulated)
             topic::STATUS => {
-                records.push((m.publish_time, Record::Status(serde_json::from_slice(data).map_err(json)?)))
+                records.push((m.publish_time, checked(serde_json::from_slice(data).map_err(json)?, Record::Status)))
             }
-            topic::TRACE => records.push((m.publish_time, Record::Trace(serde_json::from_slice(data).map_err(json)?))),
-            topic::EVENT => records.push((m.publish_time, Record::Event(serde_json::from_slice(data).map_err(json)?))),
-            topic::INPUT => records.push((m.publish_time, Record::Input(serde_json::from_slice(data).map_err(json)?))),
+            topic::TRACE => {
+                records.push((m.publish_time, checked(serde_json::from_slice(data).map_err(json)?, Record::Trace)))
+            }
+            topic::EVENT => {
+                records.push((m.publish_time, checked(serde_json::from_slice(data).map_err(json)?, Record::Event)))
+            }
+            topic::INPUT => {
+                records.push((m.publish_time, checked(serde_json::from_slice(data).map_err(json)?, Record::Input)))
+            }
             topic::OUTCOME => {
+                once("outcome", outcome.is_some())?;
                 let v: serde_json::Value = serde_json::from_slice(data).map_err(json)?;
                 let text = v["outcome"].as_str().unwrap_or_default();
                 outcome = Some(Outcome::parse(text).ok_or_else(|| bad(format!("not an outcome: {text:?}")))?);
@@ -417,7 +435,50 @@ pub fn read(path: &Path) -> anyhow::Result<Replayed> {
 
 #[cfg(test)]
 mod tests {
-    use super::topic;
+    use super::*;
+
+    fn status(tick: u32, dq: &[f64]) -> hil_common::wire::PlantStatus {
+        hil_common::wire::PlantStatus {
+            tick,
+            q_rad: Joints::from_slice(&[0.0; 2]).unwrap(),
+            dq_rad_s: Joints::from_slice(dq).unwrap(),
+            tau_applied_nm: Joints::from_slice(&[0.0; 2]).unwrap(),
+            flags: 0,
+            saturated: 0,
+            lateness_ns: 0,
+            rtt_ns: 0,
+            injected_ns: 0,
+            command_tick: 0,
+            last_effect_tick: 0,
+        }
+    }
+
+    /// A recording is read as the live monitor reads the wire: a status the plant would
+    /// not send (one joint's velocity on a two-joint arm) is a rejected payload, not
+    /// data; a second scenario record (an edited file) is refused, not taken.
+    #[test]
+    fn a_recording_read_back_is_checked_as_the_wire_is() {
+        let dir = std::env::temp_dir().join(format!("hil-rec-check-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let s = Scenario::default();
+        let path = dir.join("one.mcap");
+        let mut r = Recorder::create(&path, &s).unwrap();
+        r.record(&Record::Status(status(0, &[0.1, 0.2])), 1).unwrap();
+        // as an edited file holds it (the monitor would not have recorded it)
+        r.put(topic::STATUS, 2_500_000, 2, &status(1, &[0.1])).unwrap();
+        r.finish(None, 3).unwrap();
+        let read_back = read(&path).unwrap();
+        let kinds: Vec<bool> = read_back.records.iter().map(|(_, r)| matches!(r, Record::Rejected)).collect();
+        assert_eq!(kinds, [false, true], "{:?}", read_back.records);
+        let two = dir.join("two.mcap");
+        let mut r = Recorder::create(&two, &s).unwrap();
+        let toml = Scenario { duration_s: 1.0, ..Scenario::default() }.to_toml();
+        r.put(topic::SCENARIO, 0, 0, &ScenarioMsg { entries: entries(&toml), toml, urdf: None }).unwrap();
+        r.finish(None, 3).unwrap();
+        let e = read(&two).err().expect("a second scenario record refused").to_string();
+        assert!(e.contains("two scenario records"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     /// No ROS 2 topic of a `[ros2]` section can be one of the recording's own channels
     /// (its reader parses those as the bench's messages).

@@ -15,12 +15,16 @@ use hil_common::joints::Joints;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::lifecycle::stop_requested;
 use hil_common::report;
-use hil_common::role::{self, PEER_TIMEOUT, role_main};
+use hil_common::role::{self, role_main};
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::session::{
     Presence, RoleArgs, SessionError, declare_starting, loop_publisher, put, stream_publisher, subscribe, wait_matched,
 };
 use hil_common::time::{Nanos, sleep_until, tighten_timer_slack};
+use hil_common::waits::{
+    DRAIN_TIMEOUT, END_GRACE, FORGED_SAMPLE_WAIT, LOCKSTEP_REPLY_TIMEOUT, PEER_TIMEOUT, START_MARGIN,
+    START_REQUEST_TIMEOUT,
+};
 use hil_common::wire::LinkCounts;
 use hil_common::wire::{
     Command, Control, Effort, EndReason, PlantCounters, RunEvent, Sample, decode, decode_unvalidated, encode,
@@ -30,15 +34,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-/// How long the plant waits for the other roles before tick 0.
-pub const PRESENCE_TIMEOUT: Duration = PEER_TIMEOUT;
-/// Lockstep: how long without a reply before the plant gives up on the controller.
-pub const LOCKSTEP_REPLY_TIMEOUT: Duration = Duration::from_secs(10);
-/// Lockstep: once a command answered a sample the plant never sent, how long the plant
-/// waits for the answers it expects before it calls the trial forged.
-pub const FORGED_SAMPLE_WAIT: Duration = Duration::from_secs(1);
-/// Real time: first deadline this long after start, so that tick 0 is on time.
-pub const START_MARGIN: Duration = Duration::from_millis(20);
 /// A tick whose sample is handed to the sensor link (to the transport, without an
 /// injected delay) later than h / DEADLINE_SLACK_DIV after its deadline is a deadline
 /// miss (the canary's threshold for a late wake-up, [`hil_common::canary::LATE_DIV`]).
@@ -56,16 +51,9 @@ pub const STATUS_PHASE_DIV: u64 = 2;
 /// trip's tail; 3 h / 4, tried, woke the canary just before the tick thread's own wake-up
 /// and made the ticks later: BENCHMARKS.md, "Holding faster loops".)
 pub const CANARY_PHASE_DIV: u32 = 4;
-/// Real time: how long the plant waits after the last tick for the answers in flight.
-pub const END_GRACE: Duration = Duration::from_millis(50);
 /// Ticks of sensor delays the real-time loop remembers: answers older than this many
 /// ticks (10 s at h = 2.5 ms) report no injected part.
 const SENSOR_DELAY_RING: usize = 4096;
-/// How long the plant lingers after the trial for the monitor to drain its streams.
-pub const DRAIN_TIMEOUT: Duration = Duration::from_secs(10);
-
-/// How long a plant started with `--wait-start` waits for the start request.
-pub const START_TIMEOUT: Duration = hil_common::session::START_REQUEST_TIMEOUT;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct PlantArgs {
@@ -76,7 +64,7 @@ pub struct PlantArgs {
     #[arg(long)]
     pub wait_start: bool,
     /// How long to wait for the controller and the monitor to be present (s).
-    #[arg(long, value_name = "S", default_value_t = PRESENCE_TIMEOUT.as_secs())]
+    #[arg(long, value_name = "S", default_value_t = PEER_TIMEOUT.as_secs())]
     pub presence_timeout_s: u64,
     /// Real time: run the tick thread under SCHED_FIFO at this priority (1..=99; needs
     /// root or an RLIMIT_RTPRIO; 0: the ordinary scheduler). Where it is refused the
@@ -163,7 +151,10 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     if args.wait_start {
         let waited = Instant::now();
         while !io.start.load(Ordering::Relaxed) {
-            anyhow::ensure!(waited.elapsed() < START_TIMEOUT, "no start request within {START_TIMEOUT:?}");
+            anyhow::ensure!(
+                waited.elapsed() < START_REQUEST_TIMEOUT,
+                "no start request within {START_REQUEST_TIMEOUT:?}"
+            );
             anyhow::ensure!(!io.controller_gone(), "the controller left before the start");
             if stop_requested() {
                 return Err(SessionError::Interrupted.into());

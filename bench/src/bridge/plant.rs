@@ -13,6 +13,7 @@
 use super::{BridgeArgs, Ros2Flags};
 use hil_common::exit::{EXIT_BAD_INPUT, exit_code_of};
 use hil_common::session::{NetworkArgs, RoleArgs};
+use hil_common::waits::{ENDPOINTS_WAIT, PEER_TIMEOUT};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -33,8 +34,6 @@ pub struct PlantCmd {
 
 /// The loopback listener the plant opens for its ROS 2 side.
 const SIDE_LISTEN: &str = "tcp/127.0.0.1:0";
-/// How long the plant's session has to report where it listens.
-const ENDPOINTS_WAIT: Duration = Duration::from_secs(30);
 /// How long the process waits, after the plant's end, for its ROS 2 side to end.
 const ROS2_END_WAIT: Duration = Duration::from_secs(10);
 
@@ -69,7 +68,7 @@ pub fn main_with(cmd: &PlantCmd) -> std::process::ExitCode {
     plant.efforts = true;
     // the ROS 2 side joins once the node has: the plant waits for it as long, and more
     let wait_s = cmd.ros2_flags.ros2_wait_s.ceil() as u64;
-    plant.presence_timeout_s = plant.presence_timeout_s.max(wait_s + hil_plant::process::PRESENCE_TIMEOUT.as_secs());
+    plant.presence_timeout_s = plant.presence_timeout_s.max(wait_s + PEER_TIMEOUT.as_secs());
     plant.role.net.listen.push(SIDE_LISTEN.into());
     let endpoints = plant.role.net.endpoint_file.clone().unwrap_or_else(|| dir.join("endpoints"));
     plant.role.net.endpoint_file = Some(endpoints.clone());

@@ -8,6 +8,7 @@ use anyhow::Context;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::metrics::Summary;
 use hil_common::session::{NetworkArgs, Presence, put, stream_publisher, subscribe, wait_matched};
+use hil_common::waits::MATCH_TIMEOUT;
 use hil_common::wire::LiveMetrics;
 use hil_common::wire::{Control, decode, encode};
 use std::sync::mpsc;
@@ -15,8 +16,6 @@ use std::time::{Duration, Instant};
 
 /// How often the progress line is printed.
 const PROGRESS_EVERY: Duration = Duration::from_secs(1);
-/// How long the plant gets to subscribe to the start request once it is present.
-const MATCH_TIMEOUT: Duration = Duration::from_secs(10);
 
 #[derive(Debug, clap::Args)]
 pub struct CoordinateArgs {

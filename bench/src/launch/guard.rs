@@ -12,7 +12,7 @@ use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 
 /// After the launcher's death, how long (in 50-ms steps) the roles get to stop on SIGTERM
 /// before SIGKILL: the launcher's own stop wind-down.
-const GRACE_TICKS: u32 = (super::STOP_WIND_DOWN.as_millis() / 50) as u32;
+const GRACE_TICKS: u32 = (hil_common::waits::STOP_WIND_DOWN.as_millis() / 50) as u32;
 /// The launcher ended normally: kill nothing.
 const STAND_DOWN: libc::pid_t = 0;
 /// Most processes one guardian watches (a run has at most four: router and roles).

@@ -31,27 +31,16 @@ use hil_common::report;
 use hil_common::run_folder::RunFolder;
 use hil_common::scenario::Scenario;
 use hil_common::session::{LOOPBACK_ANY, NetworkArgs, RoleArgs, ZenohProfile};
+use hil_common::waits::{
+    COMMAND_EXIT_GRACE, EXTERNAL_CONTROLLER_WAIT, LOCKSTEP_TICK_ALLOWANCE, PEER_TIMEOUT, STARTUP_ALLOWANCE,
+    STOP_WIND_DOWN, WIND_DOWN,
+};
 use hil_controller::process::ControllerArgs;
 use hil_monitor::process::MonitorArgs;
 use hil_plant::process::PlantArgs;
 use roles::{Role, Started, describe, spawn};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-
-/// After a role dies, how long the others get to end the trial and write what they have.
-pub const WIND_DOWN: Duration = Duration::from_secs(5);
-/// After a stop request (signal), how long the roles get to end the trial cleanly.
-pub const STOP_WIND_DOWN: Duration = Duration::from_secs(10);
-/// A controller command that exited with status 0 while the plant still runs this long
-/// after was no controller of the trial (`true`, a script that started something and
-/// left): the launcher says so and ends the run, instead of waiting for the plant's
-/// 30-s wait for a controller to run out.
-pub const COMMAND_EXIT_GRACE: Duration = Duration::from_secs(10);
-/// Start-up allowance on top of the plant's wait for the other roles and the trial.
-pub const STARTUP_ALLOWANCE: Duration = Duration::from_secs(60);
-/// Lockstep: wall time allowed per tick on top of 3 T (a lockstep tick over processes
-/// takes 0.1-0.3 ms here; the trial's wall time has no bound in T alone).
-pub const LOCKSTEP_TICK_ALLOWANCE: Duration = Duration::from_millis(2);
 
 /// The launcher's one deadline for a run, from the start: the plant's wait for the
 /// other roles (120 s for an external controller, else 30 s), plus
@@ -138,8 +127,8 @@ impl Launch {
     pub fn presence_wait(&self) -> Duration {
         match (&self.controller, self.ros2) {
             (ControllerSource::External, _) => EXTERNAL_CONTROLLER_WAIT,
-            (_, true) => EXTERNAL_CONTROLLER_WAIT + hil_plant::process::PRESENCE_TIMEOUT,
-            _ => hil_plant::process::PRESENCE_TIMEOUT,
+            (_, true) => EXTERNAL_CONTROLLER_WAIT + PEER_TIMEOUT,
+            _ => PEER_TIMEOUT,
         }
     }
 
@@ -186,8 +175,6 @@ pub const ENV_BENCH_ID: &str = "HILBENCH_BENCH_ID";
 pub const ENV_CONNECT: &str = "HILBENCH_CONNECT";
 /// Environment of an external controller: the run's scenario file (TOML).
 pub const ENV_SCENARIO: &str = "HILBENCH_SCENARIO";
-/// How long the plant waits for an external controller to appear.
-pub const EXTERNAL_CONTROLLER_WAIT: Duration = Duration::from_secs(120);
 
 /// File of the run folder that lists where the bench's Zenoh sessions listen (JSON,
 /// role or "router" -> endpoint): a dashboard, a probe or `hilbench attack` joins there.

@@ -5,11 +5,9 @@
 //! be given the same one.
 
 use super::roles::Role;
+use hil_common::waits::LISTEN_TIMEOUT;
 use std::path::Path;
 use std::time::{Duration, Instant};
-
-/// How long a process we started gets to start listening.
-pub const LISTEN_TIMEOUT: Duration = Duration::from_secs(20);
 
 /// The first endpoint a process wrote to its endpoint file, once it has.
 pub fn endpoint_in(file: &Path) -> Option<String> {

@@ -87,7 +87,7 @@ impl RerunArgs {
 /// The run's scenario with the `[controller]` section of the scenario file at `path`.
 fn controller_of(path: &Path, run: &Scenario) -> anyhow::Result<Scenario> {
     let bad = |why: String| BadInput(format!("--scenario {}: {why}", path.display()));
-    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    let text = Scenario::read_text(path).map_err(|e| bad(e.to_string()))?;
     let mut s = run.clone();
     s.controller = Scenario::controller_from_toml(&text).map_err(|e| bad(e.to_string()))?;
     Ok(s)

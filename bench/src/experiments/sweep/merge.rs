@@ -209,6 +209,8 @@ fn place_rows(
 /// Checks that the inputs are the shards of one sweep, each once, and merges their rows
 /// in the grid's order.
 pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
+    // its reads poll no flag (a shard's file may block, as a FIFO does): a signal ends it
+    let _stoppable = hil_common::lifecycle::exit_on_stop_while();
     let inputs = args.dirs.iter().map(|d| read_input(d)).collect::<anyhow::Result<Vec<_>>>()?;
     let first = &inputs[0];
     let n = first.record.shard.count;
@@ -316,14 +318,44 @@ fn write_merged(
     Ok(())
 }
 
+/// Why `row` cannot be one a sweep wrote (None: it can be): a norm below zero, a
+/// complete trial's L2 not finite, a point off the axes a sweep takes.
+fn impossible(row: &Row) -> Option<String> {
+    let norms = [
+        ("l2_true_rad_s", row.l2_true_rad_s),
+        ("l2_measured_rad_s", row.l2_measured_rad_s),
+        ("max_error_pct_1", row.max_error_pct_1),
+        ("max_error_pct_2", row.max_error_pct_2),
+        ("max_error_pct_worst", row.max_error_pct_worst),
+    ];
+    if let Some((name, x)) = norms.iter().find(|(_, x)| *x < 0.0) {
+        return Some(format!("{name} {x} is below zero"));
+    }
+    if row.outcome.is_complete()
+        && let Some((name, x)) = norms[..2].iter().find(|(_, x)| !x.is_finite())
+    {
+        return Some(format!("{name} {x} of a complete trial"));
+    }
+    let max_us = hil_common::impair::MAX_DELAY_NS as f64 / 1e3;
+    if let Some((name, x)) = [("delay_us", row.delay_us), ("jitter_us", row.jitter_us)]
+        .into_iter()
+        .find(|(_, x)| !(0.0..=max_us).contains(x))
+    {
+        return Some(format!("{name} {x} is outside 0..={max_us}"));
+    }
+    (!(0.0..=1.0).contains(&row.loss)).then(|| format!("loss {} is not a probability", row.loss))
+}
+
 /// A shard's rows, strictly: the header must be sweep.csv's and every line a row (a
 /// torn last line, from a killed shard, only with `partial`: the shard is short anyway).
 fn shard_rows(path: &Path, partial: bool) -> anyhow::Result<Vec<Row>> {
-    let text = match std::fs::read(path) {
-        Ok(b) => b,
+    match std::fs::metadata(path) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(bad(format!("{}: {e}", path.display()))),
-    };
+        // a FIFO (or a device) would be read until someone writes to it, if ever
+        Ok(m) if !m.is_file() => return Err(bad(format!("{}: not a regular file", path.display()))),
+        _ => {}
+    }
+    let text = std::fs::read(path).map_err(|e| bad(format!("{}: {e}", path.display())))?;
     if text.is_empty() {
         return Ok(Vec::new());
     }
@@ -336,7 +368,16 @@ fn shard_rows(path: &Path, partial: bool) -> anyhow::Result<Vec<Row>> {
     for (k, rec) in records.into_iter().enumerate() {
         let row = rec.ok().and_then(|rec| rec.deserialize::<Row>(Some(&header)).ok());
         match row {
-            Some(row) => rows.push(row),
+            Some(row) => {
+                if let Some(why) = impossible(&row) {
+                    let line = k + 2;
+                    return Err(bad(format!(
+                        "{}: line {line}: {why}: not a row a sweep writes (edited?)",
+                        path.display()
+                    )));
+                }
+                rows.push(row)
+            }
             None if torn && partial && k + 1 == last => {}
             None => {
                 return Err(bad(format!(

@@ -249,7 +249,7 @@ pub enum Durations {
 impl Durations {
     pub fn len(&self) -> u64 {
         match self {
-            Durations::Range { from_ns, to_ns, step_ns } => (to_ns - from_ns) / step_ns + 1,
+            Durations::Range { from_ns, to_ns, step_ns } => to_ns.saturating_sub(*from_ns) / step_ns.max(&1) + 1,
             Durations::List(v) => v.len() as u64,
         }
     }
@@ -261,7 +261,9 @@ impl Durations {
     pub fn iter(&self) -> Box<dyn Iterator<Item = u64> + Send + '_> {
         match self {
             Durations::Range { from_ns, to_ns, step_ns } => {
-                Box::new((0..).map(move |i| from_ns + i * step_ns).take_while(move |d| d <= to_ns))
+                // checked: a range read from a shard's file ends where u64 would wrap
+                let at = move |i: u64| step_ns.checked_mul(i).and_then(|x| from_ns.checked_add(x));
+                Box::new((0..).map_while(at).take_while(move |d| d <= to_ns))
             }
             Durations::List(v) => Box::new(v.iter().copied()),
         }
@@ -554,7 +556,10 @@ fn write_row(
     if s.outcome == hil_common::metrics::Outcome::STOPPED {
         return Ok(());
     }
-    let pred = predictors.iter().find(|(l, _)| *l == p.law).map(|(_, pr)| pr.at(&scenario_of(base, p)));
+    // no prediction where the analysis takes no such delay (its loop would take hours)
+    let point = scenario_of(base, p);
+    let analyzable = hil_analysis::report::delay_out_of_range(&point).is_none();
+    let pred = predictors.iter().find(|(l, _)| *l == p.law && analyzable).map(|(_, pr)| pr.at(&point));
     let mut rows = rows.lock().map_err(|_| anyhow::anyhow!("sweep.csv: another point's write panicked"))?;
     rows.append(&Row::new(p, s, pred.as_ref())).context("appending its row to sweep.csv")
 }

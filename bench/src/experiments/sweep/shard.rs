@@ -172,9 +172,13 @@ impl GridSpec {
     /// at least one seed, at most `max_runs` runs (None: a name this build does not know,
     /// or a grid no sweep makes).
     pub fn grid(&self, max_runs: u64) -> Option<Grid> {
+        // as the flags take them: each duration at most a link's longest delay
+        let max = hil_common::impair::MAX_DELAY_NS;
         let sound = |d: &Durations| match d {
-            Durations::Range { from_ns, to_ns, step_ns } => *step_ns > 0 && from_ns <= to_ns,
-            Durations::List(v) => !v.is_empty(),
+            Durations::Range { from_ns, to_ns, step_ns } => {
+                *step_ns > 0 && from_ns <= to_ns && *to_ns <= max && *step_ns <= max
+            }
+            Durations::List(v) => !v.is_empty() && v.iter().all(|d| *d <= max),
         };
         if !(sound(&self.delays) && sound(&self.jitters))
             || self.losses.is_empty()
