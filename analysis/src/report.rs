@@ -328,35 +328,48 @@ pub fn frozen_points(s: &Scenario) -> Vec<Frozen> {
     along_trajectory(&s.desired(), &s.initial.q_rad, s.duration_s, FROZEN_POINTS)
 }
 
-/// The predictions for every law of the scenario (its own first); a URDF arm's file is
-/// read (it can fail).
 /// The most states the analysis's delayed loop may hold: one per joint for each tick of
-/// delay it takes (the scenario's, and [`MAX_DELAY_S`] beyond it for the margins). Its
-/// cost grows with the cube: the paper's arm at 1 s of delay (400 ticks, 800 states)
-/// took 18 s here, at 2 s more than a minute; the Panda at 100 ms (100 ticks at 1 kHz,
-/// 700 states) 10 s, at 500 ms more than 100 s.
+/// delay in it (the margin scan's loops reach [`MAX_DELAY_S`], the scenario's own its
+/// delay). Its cost grows with the cube: the paper's arm at 1 s of delay (400 ticks, 800
+/// states) took 18 s here, at 2 s more than a minute; the Panda at 100 ms (100 ticks at
+/// 1 kHz, 700 states) 10 s, at 500 ms more than 100 s.
 pub const MAX_DELAY_STATES: usize = 1000;
 
-/// Why the analysis does not take the scenario's delay (None: it does): its loop would
-/// hold more than [`MAX_DELAY_STATES`] states.
+/// The states of the loop of scenario `s` at `delay_s` of delay: a joint's for each tick.
+fn delay_states(s: &Scenario, delay_s: f64) -> f64 {
+    ((delay_s / policy(s).h_s).ceil() + 1.0) * s.joints() as f64
+}
+
+/// Why the analysis does not take the scenario (None: it does): its loop would hold more
+/// than [`MAX_DELAY_STATES`] states.
 pub fn delay_out_of_range(s: &Scenario) -> Option<String> {
-    let h_s = policy(s).h_s;
-    let d_s = nominal_delay_s(s) + MAX_DELAY_S;
-    let ticks = (d_s / h_s).ceil();
-    let states = ticks * s.joints() as f64;
+    refusal(s, nominal_delay_s(s).max(MAX_DELAY_S))
+}
+
+/// Why a sweep's point gets no prediction (None: it does): the one loop a prediction
+/// builds, at the point's own delay, would hold more than [`MAX_DELAY_STATES`] states.
+pub fn prediction_out_of_range(s: &Scenario) -> Option<String> {
+    refusal(s, nominal_delay_s(s))
+}
+
+fn refusal(s: &Scenario, delay_s: f64) -> Option<String> {
+    let states = delay_states(s, delay_s);
+    let h_ms = policy(s).h_s * 1e3;
     (!(states <= MAX_DELAY_STATES as f64)).then(|| {
         format!(
-            "{:.3} s of delay (and {:.0} ms for the margins) is {ticks} ticks of {:.3} ms on {} joints: a loop of {states} \
-             states, more than the {MAX_DELAY_STATES} the analysis takes (its time grows with their cube); analyze a \
-             shorter delay or a longer tick (timing.tick_ns), or run the trial (`sim`), which takes any delay",
+            "{:.3} s of delay (the margins are searched to {:.0} ms) at a tick of {h_ms:.3} ms on {} joints is a loop \
+             of {states} states, more than the {MAX_DELAY_STATES} the analysis takes (its time grows with their \
+             cube); analyze a shorter delay or a longer tick (timing.tick_ns), or run the trial (`sim`), which takes \
+             any delay",
             nominal_delay_s(s),
             MAX_DELAY_S * 1e3,
-            h_s * 1e3,
             s.joints()
         )
     })
 }
 
+/// The predictions for every law of the scenario (its own first); a URDF arm's file is
+/// read (it can fail).
 pub fn analyze(s: &Scenario) -> Result<Analysis, ScenarioError> {
     analyze_with_progress(s, |_, _, _| {})
 }

@@ -556,17 +556,18 @@ impl Scenario {
     pub fn read_text(path: &Path) -> Result<String, ScenarioError> {
         use std::io::Read;
         let p = path.display().to_string();
-        let mut text = String::new();
+        let mut bytes = Vec::new();
         std::fs::File::open(path)
-            .and_then(|f| f.take(MAX_SCENARIO_BYTES + 1).read_to_string(&mut text))
+            .and_then(|f| f.take(MAX_SCENARIO_BYTES + 1).read_to_end(&mut bytes))
             .map_err(|cause| ScenarioError::Io { path: p.clone(), cause })?;
-        if text.len() as u64 > MAX_SCENARIO_BYTES {
+        if bytes.len() as u64 > MAX_SCENARIO_BYTES {
             return Err(ScenarioError::Invalid {
                 field: p,
                 message: format!("larger than {} MiB: not a scenario file", MAX_SCENARIO_BYTES >> 20),
             });
         }
-        Ok(text)
+        String::from_utf8(bytes)
+            .map_err(|e| ScenarioError::Invalid { field: p, message: format!("not UTF-8 text: {e}") })
     }
 
     pub fn to_toml(&self) -> String {

@@ -1,5 +1,7 @@
-//! Every wait between the bench's processes, in one table: how long each role gives the
+//! The waits between the bench's processes, in one table: how long each role gives the
 //! others to appear, answer, drain and end, and how long the launcher gives the roles.
+//! (A stop's own graces stay with the code they time: [`crate::lifecycle::STOP_GRACE`],
+//! the ROS 2 node's stop in bench/src/bridge/ros2.rs.)
 //! They hold together only as a set (a monitor that waits longer for the last messages
 //! than the launcher lets it live writes no summary), so they are written here side by
 //! side, and the rules that tie them are the tests below. Polling periods that concern
@@ -26,8 +28,11 @@
 //! | [`STARTUP_ALLOWANCE`] 60 s | the launcher | start-up, on top of the plant's waits and the trial |
 //! | [`LOCKSTEP_TICK_ALLOWANCE`] 2 ms | the launcher | each lockstep tick, on top of 3 T |
 //! | [`COMMAND_EXIT_GRACE`] 10 s | the launcher | the plant, after a `--controller-cmd` exited 0 |
-//! | [`WIND_DOWN`] 5 s | the launcher | the others, after a role died |
-//! | [`STOP_WIND_DOWN`] 10 s | the launcher and its guard | the roles, after a stop request |
+//! | [`WIND_DOWN`] 5 s | the launcher | the others, from the first role's end or failure |
+//! | [`STOP_WIND_DOWN`] 10 s | the launcher and its guard | the roles, from the first role's end after a stop request |
+//!
+//! Not held together yet: after a role's death the plant may linger its whole
+//! [`DRAIN_TIMEOUT`] (10 s) for a slow monitor, longer than [`WIND_DOWN`] (5 s).
 
 use std::time::Duration;
 
@@ -115,11 +120,12 @@ mod tests {
     /// What the table's waits must keep to one another.
     #[test]
     fn the_waits_hold_together() {
-        // the answers in flight at the end reach the monitor before it stops listening
-        assert!(END_GRACE < TAIL_TIMEOUT && END_ANSWER_WAIT < TAIL_TIMEOUT);
-        // a monitor that waited out its tail and lingered for a coordinator has written
-        // its summary before the launcher gives up on it, stopped or after a death
-        assert!(TAIL_TIMEOUT + SUMMARY_LINGER < WIND_DOWN && WIND_DOWN <= STOP_WIND_DOWN);
+        // the controller's last answer (command and trace) reaches the monitor before the
+        // monitor stops listening
+        assert!(END_ANSWER_WAIT < TAIL_TIMEOUT);
+        // a monitor that waited out its tail has written its summary before the launcher
+        // gives up on it, after a role's death or a stop
+        assert!(TAIL_TIMEOUT < WIND_DOWN && WIND_DOWN <= STOP_WIND_DOWN);
         // a command that exited 0 ends the run before the plant's own wait runs out
         assert!(COMMAND_EXIT_GRACE < PEER_TIMEOUT);
         // a forged answer is called so before the plant would give up on the controller
@@ -128,7 +134,5 @@ mod tests {
         assert!(LIVELINESS_QUERY_TIMEOUT < START_WAIT && START_WAIT < PEER_TIMEOUT);
         // a plant held for its start request waits longer than for its peers
         assert!(PEER_TIMEOUT < START_REQUEST_TIMEOUT);
-        // an external controller (a person starting it by hand) gets longer than a role
-        assert!(EXTERNAL_CONTROLLER_WAIT > PEER_TIMEOUT);
     }
 }

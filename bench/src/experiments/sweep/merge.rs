@@ -60,6 +60,19 @@ struct Input {
     grid: Grid,
 }
 
+/// A shard's record or base scenario: a regular file of at most 1 MiB (a FIFO would be
+/// waited on, `/dev/zero` read without end).
+fn read_small(path: &Path) -> std::io::Result<String> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() || meta.len() > hil_common::scenario::MAX_SCENARIO_BYTES {
+        return Err(std::io::Error::other("not a regular file of at most 1 MiB"));
+    }
+    let mut text = String::new();
+    std::fs::File::open(path)?.take(hil_common::scenario::MAX_SCENARIO_BYTES).read_to_string(&mut text)?;
+    Ok(text)
+}
+
 fn read_input(dir: &Path) -> anyhow::Result<Input> {
     let d = dir.display();
     if !dir.is_dir() {
@@ -68,7 +81,7 @@ fn read_input(dir: &Path) -> anyhow::Result<Input> {
         )));
     }
     let file = dir.join(SHARD_FILE);
-    let text = std::fs::read_to_string(&file).map_err(|e| {
+    let text = read_small(&file).map_err(|e| {
         bad(if e.kind() == std::io::ErrorKind::NotFound {
             format!("{d}: not a shard of a sweep (no {SHARD_FILE}; made by `hilbench sweep --shard K/N`)")
         } else {
@@ -77,8 +90,8 @@ fn read_input(dir: &Path) -> anyhow::Result<Input> {
     })?;
     let record: ShardRecord =
         serde_json::from_str(&text).map_err(|e| bad(format!("{}: not a shard record: {e}", file.display())))?;
-    let base_toml = std::fs::read_to_string(dir.join(BASE_FILE))
-        .map_err(|e| bad(format!("{d}: its base scenario {BASE_FILE}: {e}")))?;
+    let base_toml =
+        read_small(&dir.join(BASE_FILE)).map_err(|e| bad(format!("{d}: its base scenario {BASE_FILE}: {e}")))?;
     let edited = |what: &str| bad(format!("{}: {what} (edited?)", file.display()));
     Shard::new(record.shard.index, record.shard.count).map_err(|e| edited(&e))?;
     let grid = record.grid.grid(MAX_MERGED_RUNS).ok_or_else(|| {
@@ -209,9 +222,12 @@ fn place_rows(
 /// Checks that the inputs are the shards of one sweep, each once, and merges their rows
 /// in the grid's order.
 pub fn merge(args: &MergeArgs) -> anyhow::Result<Vec<Row>> {
-    // its reads poll no flag (a shard's file may block, as a FIFO does): a signal ends it
-    let _stoppable = hil_common::lifecycle::exit_on_stop_while();
-    let inputs = args.dirs.iter().map(|d| read_input(d)).collect::<anyhow::Result<Vec<_>>>()?;
+    let inputs = {
+        // the reads poll no flag: a signal ends the merge there (not in its writes, which
+        // must leave sweep.csv and its record together)
+        let _stoppable = hil_common::lifecycle::exit_on_stop_while();
+        args.dirs.iter().map(|d| read_input(d)).collect::<anyhow::Result<Vec<_>>>()?
+    };
     let first = &inputs[0];
     let n = first.record.shard.count;
     let by_index = one_sweep(&inputs)?;

@@ -558,7 +558,7 @@ fn write_row(
     }
     // no prediction where the analysis takes no such delay (its loop would take hours)
     let point = scenario_of(base, p);
-    let analyzable = hil_analysis::report::delay_out_of_range(&point).is_none();
+    let analyzable = hil_analysis::report::prediction_out_of_range(&point).is_none();
     let pred = predictors.iter().find(|(l, _)| *l == p.law && analyzable).map(|(_, pr)| pr.at(&point));
     let mut rows = rows.lock().map_err(|_| anyhow::anyhow!("sweep.csv: another point's write panicked"))?;
     rows.append(&Row::new(p, s, pred.as_ref())).context("appending its row to sweep.csv")
@@ -591,6 +591,8 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let mine = |i: usize| shard.as_ref().is_none_or(|(s, _)| s.has(i as u64));
     let todo = || grid.points().enumerate().filter(|(i, p)| mine(*i) && !done.contains(&p.key())).map(|(_, p)| p);
     let total = todo().count();
+    let out_of_range = |p: &Point| hil_analysis::report::prediction_out_of_range(&scenario_of(&base, p)).is_some();
+    let beyond = if args.no_predictions { 0 } else { todo().filter(out_of_range).count() };
     let todo = todo();
     let bar = progress_bar(total as u64);
     let fresh_file = !csv_path.exists();
@@ -600,6 +602,15 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     let errors: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));
     let predictors = if args.no_predictions { Vec::new() } else { predictors(&base, &grid.laws)? };
+    if !predictors.is_empty() {
+        if beyond > 0 {
+            hil_common::report!(
+                "hilbench sweep: no prediction for {beyond} of the {total} points: their delay makes a loop of more than \
+                 the {} states the analysis takes",
+                hil_analysis::report::MAX_DELAY_STATES
+            );
+        }
+    }
     let allowed = CpuSet::allowed();
     std::thread::scope(|scope| {
         for slot in 0..jobs {
