@@ -515,7 +515,7 @@ pub fn main() -> ExitCode {
         }),
         Some(Cmd::Soak(a)) => soak(a),
         Some(Cmd::Attack(a)) => crate::attack::attack(a).and_then(|r| {
-            crate::stdout::print_result(true, &r, |_| String::new())?;
+            crate::stdout::print_out(&(serde_json::to_string_pretty(&r)? + "\n"))?;
             Ok(ExitCode::SUCCESS)
         }),
         Some(Cmd::Bridge(a)) => crate::bridge::bridge(a).and_then(|r| {

@@ -639,11 +639,8 @@ fn an_unphysical_inertia_runs_only_when_balanced_and_says_so() {
     let _g = alone();
     let dir = run_dir("arms-balance");
     let urdf = dir.join("arm.urdf");
-    std::fs::write(
-        &urdf,
-        r#"<robot name="r"><link name="base"/><joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 1 0"/><limit lower="-1.5" upper="1.5" effort="30" velocity="2"/></joint><link name="l1"><inertial><origin xyz="0.3 0 0"/><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.03"/></inertial></link></robot>"#,
-    )
-    .unwrap();
+    let link = one_link(1.0, r#"<limit lower="-1.5" upper="1.5" effort="30" velocity="2"/>"#);
+    std::fs::write(&urdf, link.replace(r#"izz="0.01""#, r#"izz="0.03""#)).unwrap();
     let arm = format!("[arm]\nurdf = {:?}\n", urdf.to_str().unwrap());
     let (plain, keyed) = (dir.join("plain.toml"), dir.join("keyed.toml"));
     std::fs::write(&plain, &arm).unwrap();

@@ -610,6 +610,6 @@ pub fn perf(args: &PerfArgs) -> anyhow::Result<()> {
         variants.push(measure(v, Affinity::Explicit(sets), &out, &tcp_floor)?);
     }
     let report = PerfReport { cpus: sets.map(|c| c.to_string()), tcp_floor, raw_unixsock_400hz_us, variants };
-    crate::stdout::print_result(args.json, &report, |r| render(r))?;
+    crate::stdout::print_result(args.json, &report, render)?;
     Ok(())
 }

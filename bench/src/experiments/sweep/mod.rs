@@ -602,14 +602,12 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     let errors: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));
     let predictors = if args.no_predictions { Vec::new() } else { predictors(&base, &grid.laws)? };
-    if !predictors.is_empty() {
-        if beyond > 0 {
-            hil_common::report!(
-                "hilbench sweep: no prediction for {beyond} of the {total} points: their delay makes a loop of more than \
-                 the {} states the analysis takes",
-                hil_analysis::report::MAX_DELAY_STATES
-            );
-        }
+    if !predictors.is_empty() && beyond > 0 {
+        hil_common::report!(
+            "hilbench sweep: no prediction for {beyond} of the {total} points: their delay makes a loop of more than \
+             the {} states the analysis takes",
+            hil_analysis::report::MAX_DELAY_STATES
+        );
     }
     let allowed = CpuSet::allowed();
     std::thread::scope(|scope| {
