@@ -38,6 +38,9 @@ pub struct Frozen {
     pub ddq_rad_s2: Joints<f64>,
 }
 
+/// The time step of M(q)' by central differences along the motion (s).
+const RATE_STEP_S: f64 = 1e-6;
+
 /// Integration step of the desired position qd(t) = q(0) + int qd' (s).
 const POSITION_STEP_S: f64 = 1e-3;
 
@@ -162,6 +165,34 @@ impl<'s> Linear<'s> {
             None => self.paper(law, p),
             Some(arm) => self.serial(arm, law, p),
         }
+    }
+
+    /// How fast the motion changes the arm's inertia at `p` (1/s): half the largest
+    /// |lambda| of M(q)' x = lambda M(q) x, M' along the desired velocity (the paper's
+    /// arm: its closed form; a URDF arm: central differences). It bounds the rate at
+    /// which the term a frozen point leaves out, C's symmetric part M' / 2 against M, can
+    /// make the frozen loop grow; NaN where M is not positive definite.
+    pub fn inertia_rate_per_s(&self, p: &Frozen) -> f64 {
+        let (m, m_dot) = match &self.urdf {
+            None => {
+                let arm = ArmModel::<f64>::new(&self.s.arm.params);
+                let v2 = |x: &[f64]| Vector2::new(x[0], x[1]);
+                let (q, qd) = (v2(&p.q_rad), v2(&p.dq_rad_s));
+                let d = |m: nalgebra::Matrix2<f64>| DMatrix::from_iterator(2, 2, m.iter().copied());
+                (d(arm.inertia(&q)), d(arm.inertia_dot(&q, &qd)))
+            }
+            Some(arm) => {
+                let at = |t: f64| {
+                    let q = Joints::from_fn_like(&p.q_rad, |i| p.q_rad[i] + t * p.dq_rad_s[i]);
+                    arm.inertia(&q).unwrap_or_else(|_| DMatrix::repeat(q.len(), q.len(), f64::NAN))
+                };
+                (at(0.0), (at(RATE_STEP_S) - at(-RATE_STEP_S)) / (2.0 * RATE_STEP_S))
+            }
+        };
+        let Some(l_inv) = m.cholesky().and_then(|c| c.l().try_inverse()) else { return f64::NAN };
+        let sym = &l_inv * m_dot * l_inv.transpose();
+        let sym = (&sym + sym.transpose()) / 2.0;
+        nalgebra::SymmetricEigen::new(sym).eigenvalues.iter().fold(0.0, |a: f64, l| a.max(l.abs())) / 2.0
     }
 
     /// The paper's arm on its two-link model.

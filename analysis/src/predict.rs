@@ -5,7 +5,9 @@
 use crate::arm_loop::arm_loop;
 use crate::linear::Linear;
 use crate::margins::rho;
-use crate::report::{expected_cost, frozen_points, has_random_delays, noise, nominal_delay_s, policy};
+use crate::report::{
+    expected_cost, frozen_points, frozen_test_inconclusive, has_random_delays, noise, nominal_delay_s, policy,
+};
 use crate::sampled::Loop;
 use hil_common::scenario::{Law, Scenario, ScenarioError};
 use std::collections::HashMap;
@@ -23,6 +25,10 @@ pub struct Predictor {
     /// Random delays are drawn with the base scenario's seed: a prediction does not
     /// depend on which row asked first.
     seed: u64,
+    /// Why the frozen-time test cannot decide this law's loop on this arm and motion
+    /// ([`crate::report::frozen_test_inconclusive`]): its predictions are then not to be
+    /// made.
+    pub inconclusive: Option<String>,
 }
 
 /// What the linear loop predicts for one scenario.
@@ -42,10 +48,12 @@ impl Predictor {
     pub fn new(base: &Scenario, law: Law) -> Result<Predictor, ScenarioError> {
         let h = base.timing.grid().period_s();
         let linear = Linear::of(base)?;
+        let points = frozen_points(base);
         let loops: Vec<Loop> =
-            frozen_points(base).iter().map(|p| arm_loop(&linear.at(law, p), base.controller.velocity, h)).collect();
+            points.iter().map(|p| arm_loop(&linear.at(law, p), base.controller.velocity, h)).collect();
         let worst = (0..loops.len()).max_by(|&a, &b| rho(&loops[a], h).total_cmp(&rho(&loops[b], h))).unwrap_or(0);
-        Ok(Predictor { loops, worst, made: Mutex::new(HashMap::new()), seed: base.seed })
+        let inconclusive = frozen_test_inconclusive(&linear, law, &loops, &points, h);
+        Ok(Predictor { loops, worst, made: Mutex::new(HashMap::new()), seed: base.seed, inconclusive })
     }
 
     /// The prediction for scenario `s` (the base's law and arm, its own delays and noise;

@@ -66,7 +66,9 @@ pub struct LawAnalysis {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub p_age_over_1: Option<f64>,
     /// Why the margins are unknown (null fields then mean "not computed", not
-    /// "unstable"); absent when they were computed.
+    /// "unstable"): eigenvalues that could not be computed, or a PD law's frozen loop
+    /// growing at zero delay no faster than the motion changes the arm's inertia
+    /// ([`frozen_test_inconclusive`]); absent when they were computed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub unknown: Option<String>,
     /// (total delay ms, rho) at the worst point, 0 to 10 ms.
@@ -229,6 +231,50 @@ fn scan(loops: &[Loop], points: &[Frozen], h: f64, max_ticks: usize) -> Scan {
     Scan { unstable_ticks, worst, unknown }
 }
 
+/// Why the frozen-time test cannot decide a PD law's loop, if it cannot: the frozen loop
+/// grows already at zero delay, and at every point where it does, no faster than the
+/// motion changes the arm's inertia there ([`Linear::inertia_rate_per_s`]).
+///
+/// The PD laws (eqs. 15, 18) keep the moving loop's energy s^T M(q) s / 2 decreasing
+/// because M' - 2C is skew-symmetric; a frozen point keeps C but not M', and the growth
+/// that leaves out can reach that rate. Such an "unstable at zero delay" says nothing of
+/// the trial (the light arms' PD trials complete with small errors where it was said:
+/// docs/arms.md). Inverse dynamics (eq. 13) cancels the arm, dv' = -K_v dv: its frozen
+/// loop is the moving one, and a growth there is the loop's.
+pub fn frozen_test_inconclusive(
+    linear: &Linear,
+    law: Law,
+    loops: &[Loop],
+    points: &[Frozen],
+    h: f64,
+) -> Option<String> {
+    if law == Law::InverseDynamics {
+        return None;
+    }
+    let mut worst: Option<(usize, f64, f64)> = None;
+    for (i, lp) in loops.iter().enumerate() {
+        let r = rho(lp, 0.0);
+        if r < 1.0 {
+            continue;
+        }
+        let (growth, rate) = (r.ln() / h, linear.inertia_rate_per_s(&points[i]));
+        // NaN (a radius or an inertia not computed) decides nothing either way
+        if !(growth <= rate) {
+            return None;
+        }
+        if worst.is_none_or(|(_, g, _)| growth > g) {
+            worst = Some((i, growth, rate));
+        }
+    }
+    let (i, growth, rate) = worst?;
+    Some(format!(
+        "at zero delay the frozen loop grows ({growth:.2}/s at t = {:.3} s), no faster than the motion changes the \
+         arm's inertia there ({rate:.2}/s): a frozen point leaves that change out, and with it what keeps this law's \
+         loop stable along the motion (its energy s^T M s / 2 decreases, M' - 2C skew); no margin is predicted",
+        points[i].t_s
+    ))
+}
+
 fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> LawAnalysis {
     let pol = policy(s);
     let h = pol.h_s;
@@ -237,6 +283,9 @@ fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> La
     let loops: Vec<Loop> = lins.iter().map(|lin| arm_loop(lin, s.controller.velocity, h)).collect();
     let max_ticks = (MAX_DELAY_S / h).round() as usize;
     let Scan { unstable_ticks, worst, unknown } = scan(&loops, points, h, max_ticks);
+    let unknown = unknown.or_else(|| {
+        if unstable_ticks == Some(0) { frozen_test_inconclusive(linear, law, &loops, points, h) } else { None }
+    });
     let (b, wi) = worst;
     let boundary = b.is_finite().then_some(b);
     let lp = &loops[wi];

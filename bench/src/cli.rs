@@ -440,17 +440,18 @@ fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode
         Some(SweepAction::Merge(m)) => (merge(m)?, m.out.clone()),
         None => (crate::experiments::sweep::sweep(args)?, args.out.clone().unwrap_or_default()),
     };
-    let ms = |x: Option<f64>| x.map_or("beyond the grid".to_owned(), |v| format!("{v:.1} ms"));
-    let predicted = rows.iter().any(|r| r.predicted_rho.is_finite());
+    let from = |x: Option<f64>, what: &str, otherwise: &str| {
+        x.map_or(otherwise.to_owned(), |v| format!("{what} from {v:.1} ms"))
+    };
     for o in crate::experiments::sweep::onsets(&rows) {
         let (law, jitter_us, loss) = &o.curve;
         report!(
-            "hilbench sweep: {law}, jitter {:.1} ms, loss {:.1} %: {}, measured unstable from {} (stopped tracking from {})",
+            "hilbench sweep: {law}, jitter {:.1} ms, loss {:.1} %: {}, {} ({})",
             jitter_us / 1e3,
             loss * 100.0,
-            if predicted { format!("predicted unstable from {}", ms(o.predicted_ms)) } else { "no prediction".into() },
-            ms(o.unstable_ms),
-            ms(o.stopped_ms)
+            o.prediction(),
+            from(o.unstable_ms, "measured unstable", "measured stable over the grid"),
+            from(o.stopped_ms, "stopped tracking", "tracking kept over the grid")
         );
     }
     if let Some((rho, n)) = crate::experiments::sweep::rank_correlation(&rows) {

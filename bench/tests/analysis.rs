@@ -109,3 +109,58 @@ fn the_table_and_bad_input() {
     let bad = Command::new(HILBENCH).args(["analyze", "--delay-ticks", "x"]).output().unwrap();
     assert_eq!(bad.status.code(), Some(2));
 }
+
+/// A light first link under a heavy second (s, the coupling factor of the default PD
+/// gains, small): at frozen points along the motion the PD laws' loops grow slowly at
+/// zero delay, the growth C's symmetric part M' / 2 makes where the motion outpaces the
+/// gains, while the trials track. `analyze` says it cannot tell (no margin, the reason
+/// named), not "unstable at 0 ticks"; inverse dynamics, whose frozen loop is exact, keeps
+/// its margin; and a PD+ loop that really is unstable at zero delay (the paper's arm, Kv
+/// far past the sampling's limit) is still called so.
+#[test]
+fn a_frozen_growth_the_motion_explains_is_no_prediction() {
+    let dir = run_dir("frozen-inconclusive");
+    let urdf = dir.join("coupled.urdf");
+    let link = |name: &str, x: f64, m: f64| {
+        format!(
+            "<link name=\"{name}\"><inertial><origin xyz=\"{x} 0 0\"/><mass value=\"{m}\"/><inertia ixx=\"1e-5\" \
+             iyy=\"1e-5\" izz=\"1e-5\" ixy=\"0\" ixz=\"0\" iyz=\"0\"/></inertial></link>"
+        )
+    };
+    let joint = |name: &str, parent: &str, child: &str, x: f64| {
+        format!(
+            "<joint name=\"{name}\" type=\"revolute\"><parent link=\"{parent}\"/><child link=\"{child}\"/><origin \
+             xyz=\"{x} 0 0\"/><axis xyz=\"0 0 1\"/><limit lower=\"-3\" upper=\"3\" effort=\"50\" velocity=\"6\"/></joint>"
+        )
+    };
+    let text = format!(
+        "<robot name=\"coupled\"><link name=\"base\"/>{}{}{}{}</robot>",
+        link("l1", 0.15, 0.01),
+        link("l2", 0.3, 0.5),
+        joint("j1", "base", "l1", 0.0),
+        joint("j2", "l1", "l2", 0.3)
+    );
+    std::fs::write(&urdf, text).unwrap();
+    let arm = urdf.to_str().unwrap();
+    let a = analyze(&["--arm", arm, "--duration", "2"]);
+    for l in a["laws"].as_array().expect("laws") {
+        let law = l["law"].as_str().unwrap();
+        if law == "inverse-dynamics" {
+            assert!(l["delay_margin_ticks"].as_u64().is_some_and(|m| m >= 1) && l.get("unknown").is_none(), "{l}");
+            continue;
+        }
+        let why = l["unknown"].as_str().unwrap_or_else(|| panic!("{law}: the frozen test cannot tell here: {l}"));
+        assert!(why.contains("no faster than the motion changes the arm's inertia"), "{why}");
+        assert!(l["delay_margin_ticks"].is_null() && l["unstable_ticks"].is_null(), "{l}");
+        // and the trial at zero delay does track
+        let s = sim(&["--arm", arm, "--duration", "2", "--controller", law]);
+        assert_eq!(s["outcome"], "complete", "{law}: {s}");
+        assert!(l2(&s) < 0.1 && !saturated(&s), "{law}: L2 {}", l2(&s));
+    }
+    let stiff = dir.join("stiff.toml");
+    std::fs::write(&stiff, "[controller]\nlaw = \"pd-plus\"\nkv = [3000.0, 3000.0]\n").unwrap();
+    let a = analyze(&["--scenario", stiff.to_str().unwrap()]);
+    let pd_plus = &a["laws"].as_array().unwrap().iter().find(|l| l["law"] == "pd-plus").expect("pd-plus").clone();
+    assert_eq!(pd_plus["unstable_ticks"], 0, "{pd_plus}");
+    assert!(pd_plus.get("unknown").is_none(), "{pd_plus}");
+}

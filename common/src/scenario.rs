@@ -554,20 +554,15 @@ impl Scenario {
     /// The text of the scenario file at `path`, at most [`MAX_SCENARIO_BYTES`] of it (a
     /// pipe reads as a file does; `/dev/zero` stops there instead of taking the memory).
     pub fn read_text(path: &Path) -> Result<String, ScenarioError> {
-        use std::io::Read;
+        use std::io::ErrorKind;
         let p = path.display().to_string();
-        let mut bytes = Vec::new();
-        std::fs::File::open(path)
-            .and_then(|f| f.take(MAX_SCENARIO_BYTES + 1).read_to_end(&mut bytes))
-            .map_err(|cause| ScenarioError::Io { path: p.clone(), cause })?;
-        if bytes.len() as u64 > MAX_SCENARIO_BYTES {
-            return Err(ScenarioError::Invalid {
-                field: p,
-                message: format!("larger than {} MiB: not a scenario file", MAX_SCENARIO_BYTES >> 20),
-            });
-        }
-        String::from_utf8(bytes)
-            .map_err(|e| ScenarioError::Invalid { field: p, message: format!("not UTF-8 text: {e}") })
+        crate::run_folder::read_at_most(path, MAX_SCENARIO_BYTES).map_err(|cause| match cause.kind() {
+            ErrorKind::FileTooLarge => {
+                ScenarioError::Invalid { field: p, message: format!("{cause}: not a scenario file") }
+            }
+            ErrorKind::InvalidData => ScenarioError::Invalid { field: p, message: cause.to_string() },
+            _ => ScenarioError::Io { path: p, cause },
+        })
     }
 
     pub fn to_toml(&self) -> String {

@@ -362,16 +362,14 @@ impl Urdf {
     /// The text of the URDF file at `path`, read once and at most [`MAX_URDF_BYTES`] of
     /// it (a pipe, `/dev/stdin` after xacro, reads as a file does; `/dev/zero` stops).
     pub fn read_text(path: &Path) -> Result<String, RobotError> {
-        use std::io::Read;
-        let err = |what: String| RobotError::Urdf { file: path.to_path_buf(), element: String::new(), what };
-        let mut text = String::new();
-        std::fs::File::open(path)
-            .and_then(|f| f.take(MAX_URDF_BYTES + 1).read_to_string(&mut text))
-            .map_err(|e| err(e.to_string()))?;
-        if text.len() as u64 > MAX_URDF_BYTES {
-            return Err(err(format!("larger than {} MiB: not a URDF the bench reads", MAX_URDF_BYTES >> 20)));
-        }
-        Ok(text)
+        crate::run_folder::read_at_most(path, MAX_URDF_BYTES).map_err(|e| RobotError::Urdf {
+            file: path.to_path_buf(),
+            element: String::new(),
+            what: match e.kind() {
+                std::io::ErrorKind::FileTooLarge => format!("{e}: not a URDF the bench reads"),
+                _ => e.to_string(),
+            },
+        })
     }
 
     /// Parses URDF `text` (elements at most [`MAX_URDF_DEPTH`] deep); `file` names it in

@@ -63,14 +63,10 @@ struct Input {
 /// A shard's record or base scenario: a regular file of at most 1 MiB (a FIFO would be
 /// waited on, `/dev/zero` read without end).
 fn read_small(path: &Path) -> std::io::Result<String> {
-    use std::io::Read;
-    let meta = std::fs::metadata(path)?;
-    if !meta.is_file() || meta.len() > hil_common::scenario::MAX_SCENARIO_BYTES {
-        return Err(std::io::Error::other("not a regular file of at most 1 MiB"));
+    if !std::fs::metadata(path)?.is_file() {
+        return Err(std::io::Error::other("not a regular file"));
     }
-    let mut text = String::new();
-    std::fs::File::open(path)?.take(hil_common::scenario::MAX_SCENARIO_BYTES).read_to_string(&mut text)?;
-    Ok(text)
+    hil_common::run_folder::read_at_most(path, hil_common::scenario::MAX_SCENARIO_BYTES)
 }
 
 fn read_input(dir: &Path) -> anyhow::Result<Input> {

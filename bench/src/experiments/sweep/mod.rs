@@ -504,8 +504,18 @@ impl Grid {
 }
 
 /// Each law's linearised loops, built once for every point of the sweep.
+/// The predictors of `laws` on the base scenario's arm, but for a law the frozen-time
+/// test cannot decide there: said, and its points get no prediction.
 fn predictors(base: &Scenario, laws: &[Law]) -> Result<Vec<(Law, Predictor)>, ScenarioError> {
-    laws.iter().map(|&l| Ok((l, Predictor::new(base, l)?))).collect()
+    let mut out = Vec::new();
+    for &law in laws {
+        let p = Predictor::new(base, law)?;
+        match &p.inconclusive {
+            Some(why) => hil_common::report!("hilbench sweep: no prediction for {}: {why}", law.name()),
+            None => out.push((law, p)),
+        }
+    }
+    Ok(out)
 }
 
 /// The sweep's progress: runs done of `total`, elapsed, ETA.
@@ -665,6 +675,24 @@ pub struct Onset {
     pub unstable_ms: Option<f64>,
     /// The first at which a run stopped tracking in any way (also a single watchdog trip).
     pub stopped_ms: Option<f64>,
+    /// The largest delay with a prediction (None: no point of the curve has one; past it
+    /// the analysis took no delay, its loop too large) and the curve's largest delay.
+    pub predicted_to_ms: Option<f64>,
+    pub last_ms: f64,
+}
+
+impl Onset {
+    /// What the analysis says of the curve, as the sweep's summary words it.
+    pub fn prediction(&self) -> String {
+        match (self.predicted_ms, self.predicted_to_ms) {
+            (Some(v), _) => format!("predicted unstable from {v:.1} ms"),
+            (None, None) => "no prediction".into(),
+            (None, Some(to)) if to < self.last_ms => {
+                format!("predicted stable to {to:.1} ms (no prediction for the larger delays)")
+            }
+            (None, Some(_)) => "predicted stable over the grid".into(),
+        }
+    }
 }
 
 /// The onsets of every curve of a sweep.
@@ -686,6 +714,8 @@ pub fn onsets(rows: &[Row]) -> Vec<Onset> {
                 predicted_ms: stats.iter().find(|s| s.predicted && !s.predicted_stable).map(|s| s.delay_ms),
                 unstable_ms: stats.iter().find(|s| saturated(s.delay_ms) || s.mean >= 3.0 * base).map(|s| s.delay_ms),
                 stopped_ms: stats.iter().find(|s| s.lost_tracking).map(|s| s.delay_ms),
+                predicted_to_ms: stats.iter().filter(|s| s.predicted).map(|s| s.delay_ms).next_back(),
+                last_ms: stats.last().map_or(f64::NAN, |s| s.delay_ms),
                 curve: k,
             }
         })
@@ -847,6 +877,16 @@ mod tests {
         let unpredicted: Vec<Row> =
             rows.iter().map(|r| Row { predicted_rho: f64::NAN, predicted_stable: None, ..r.clone() }).collect();
         assert!(onsets(&unpredicted).iter().all(|o| o.predicted_ms.is_none()));
+        assert_eq!(onsets(&unpredicted)[0].prediction(), "no prediction");
+        // the last delay unpredicted (the analysis's bound) and the rest stable: said so,
+        // not "unstable from beyond the grid"
+        let mut cut = rows.clone();
+        cut.iter_mut().for_each(|r| r.predicted_stable = Some(true));
+        cut[2] = Row { predicted_rho: f64::NAN, predicted_stable: None, ..cut[2].clone() };
+        assert_eq!(onsets(&cut)[0].prediction(), "predicted stable to 0.0 ms (no prediction for the larger delays)");
+        cut[2] = Row { predicted_rho: 0.9, predicted_stable: Some(true), ..cut[2].clone() };
+        assert_eq!(onsets(&cut)[0].prediction(), "predicted stable over the grid");
+        assert_eq!(onsets(&rows)[0].prediction(), "predicted unstable from 1.0 ms");
         // predicted = measured / 2 on every row: the ranks agree exactly
         let (rho, n) = rank_correlation(&rows).unwrap();
         assert!((rho - 1.0).abs() < 1e-12 && n == 3, "{rho}");
