@@ -379,6 +379,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         priority: args.priority,
     };
     let json = args.json || args.tui;
+    let tick_s = launch.scenario.timing.grid().period_s();
     let result = crate::launch::launch(&launch, |pids| {
         if !json {
             let list: Vec<String> = pids.iter().map(|(n, p)| format!("{n} {p}")).collect();
@@ -396,11 +397,7 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         Some(summary) => crate::stdout::print_result(json, summary, |v| v.to_text())?,
         None => report!("hilbench: no summary was written to {}", out.display()),
     }
-    if let Some(w) = result
-        .summary
-        .as_ref()
-        .and_then(|s| s.timing.as_ref()?.busy_warning(s.ticks, s.duration_s / f64::from(s.ticks.max(1))))
-    {
+    if let Some(w) = result.summary.as_ref().and_then(|s| s.timing.as_ref()?.busy_warning(s.ticks, tick_s)) {
         report!("hilbench: warning: {w}");
     }
     Ok(match (&result.summary, result.stopped_by) {
@@ -440,9 +437,6 @@ fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode
         Some(SweepAction::Merge(m)) => (merge(m)?, m.out.clone()),
         None => (crate::experiments::sweep::sweep(args)?, args.out.clone().unwrap_or_default()),
     };
-    let from = |x: Option<f64>, what: &str, otherwise: &str| {
-        x.map_or(otherwise.to_owned(), |v| format!("{what} from {v:.1} ms"))
-    };
     for o in crate::experiments::sweep::onsets(&rows) {
         let (law, jitter_us, loss) = &o.curve;
         report!(
@@ -450,8 +444,9 @@ fn sweep(args: &crate::experiments::sweep::SweepArgs) -> anyhow::Result<ExitCode
             jitter_us / 1e3,
             loss * 100.0,
             o.prediction(),
-            from(o.unstable_ms, "measured unstable", "measured stable over the grid"),
-            from(o.stopped_ms, "stopped tracking", "tracking kept over the grid")
+            o.measurement(),
+            o.stopped_ms
+                .map_or("tracking kept over the grid".to_owned(), |v| format!("stopped tracking from {v:.1} ms"))
         );
     }
     if let Some((rho, n)) = crate::experiments::sweep::rank_correlation(&rows) {

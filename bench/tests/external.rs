@@ -174,7 +174,10 @@ fn the_plants_protections_hold_against_faulty_external_controllers() {
     let ls = ["--controller", "pd-plus", "--clock", "lockstep", "--duration", "1", "--controller-cmd"];
     let r = run("ext-silent-ls", &[&ls[..], &[&faulty("silent")]].concat(), TIMEOUT);
     let s = r.expect_summary();
-    assert_eq!(s["outcome"], "aborted: the controller stopped answering (lockstep waits 10 s for each answer)", "{s}");
+    assert_eq!(
+        s["outcome"], "aborted: the controller stopped answering (for 10 s in lockstep, 2 s of silence in real time)",
+        "{s}"
+    );
     assert_eq!(r.status.and_then(|s| s.code()), Some(3), "{}", r.stderr);
     let plant_log = std::fs::read_to_string(r.dir.join("plant.log")).unwrap();
     assert!(plant_log.contains("no command for samples [0]"), "{plant_log}");

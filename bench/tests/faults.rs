@@ -118,3 +118,28 @@ fn a_non_finite_torque_puts_the_arm_safe_and_ends_the_run() {
     assert!(s["l2_true_rad_s"].as_f64().unwrap().is_finite());
     assert!(s["messages"]["rejected"].as_u64().unwrap() >= 1);
 }
+
+/// A controller still present but silent (stopped by SIGSTOP at 1.5 s, its Zenoh token
+/// alive): without commands the watchdog takes the arm safe, and once samples have gone
+/// out 2 s without an answer the plant ends the trial "the controller stopped
+/// answering", exit 3, not "complete" with the arm safe for most of it.
+#[test]
+fn a_hung_controller_ends_the_trial_not_completes_it() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = start("hung", &["--clock", "realtime", "--duration", "8"]);
+    let controller = run.pids["controller"];
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: a signal to a process this test started
+    unsafe { libc::kill(controller, libc::SIGSTOP) };
+    let out = run.finish(TIMEOUT);
+    // SAFETY: as above; the launcher has killed it already unless it failed to
+    unsafe { libc::kill(controller, libc::SIGKILL) };
+    let s = out.expect_summary();
+    let outcome = s["outcome"].as_str().unwrap_or_default();
+    assert!(outcome.starts_with("aborted: the controller stopped answering"), "{outcome}\n{}", out.stderr);
+    assert_eq!(out.status.and_then(|c| c.code()), Some(3), "{}", out.stderr);
+    assert!(log(&out.dir, "plant").contains("no command for 2s while samples went out"), "{}", log(&out.dir, "plant"));
+    // the trial ended about 2 s after the stop, not at its 8 s (3200 ticks)
+    let ticks = s["ticks"].as_u64().unwrap();
+    assert!((800..2400).contains(&ticks), "{ticks} ticks");
+}

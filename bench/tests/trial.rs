@@ -143,7 +143,7 @@ fn delay_degrades_tracking_for_every_law() {
         s.controller.law = law;
         let l0 = run(&s).tracking.l2_true_rad_s;
         s.link.sensor.netem = "delay 10ms".into();
-        s.timing.watchdog_ticks = 0;
+        s.timing.watchdog_ticks = 100; // a watchdog past the delay: the loop itself, not the safe state
         let l10 = run(&s).tracking.l2_true_rad_s;
         assert!(l10 > l0, "{law:?}: {l10} <= {l0}");
     }

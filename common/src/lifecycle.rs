@@ -32,8 +32,19 @@ pub fn install_stop_handlers() -> std::io::Result<()> {
     if INSTALLED.swap(true, Ordering::SeqCst) {
         return Ok(());
     }
-    // order matters: the conditional exit sees the flag as it was before this signal
-    signal_hook::flag::register_conditional_shutdown(SIGINT, 130, INTERRUPTED.clone())?;
+    // order matters: the exit sees the flag as it was before this signal
+    let said: &'static [u8] = Box::leak(second_interrupt_line().into_bytes().into_boxed_slice());
+    let seen = INTERRUPTED.clone();
+    // SAFETY: the action only loads an atomic, writes a prepared buffer to stderr and
+    // calls _exit: all async-signal-safe
+    unsafe {
+        signal_hook::low_level::register(SIGINT, move || {
+            if seen.load(Ordering::SeqCst) {
+                libc::write(2, said.as_ptr().cast(), said.len());
+                libc::_exit(130);
+            }
+        })
+    }?;
     signal_hook::flag::register(SIGINT, INTERRUPTED.clone())?;
     let hangup = (!is_ignored(SIGHUP)).then_some(SIGHUP);
     for sig in [SIGINT, SIGTERM].into_iter().chain(hangup) {
@@ -41,6 +52,20 @@ pub fn install_stop_handlers() -> std::io::Result<()> {
         signal_hook::flag::register(sig, STOP.clone())?;
     }
     Ok(())
+}
+
+/// What a second SIGINT says as it ends the process at once: the process by its command
+/// (`hilbench run`, `plant`), and what is left undone.
+fn second_interrupt_line() -> String {
+    let args: Vec<String> = std::env::args().take(2).collect();
+    let program = args.first().map(|a| a.rsplit('/').next().unwrap_or(a).to_owned()).unwrap_or_default();
+    let name = match args.get(1) {
+        Some(sub) if program == "hilbench" && !sub.starts_with('-') => format!("{program} {sub}"),
+        _ => program,
+    };
+    format!(
+        "{name}: a second SIGINT: ended at once, without a clean stop (no summary written; a recording is cut short)\n"
+    )
 }
 
 /// The process ignores `sig` (as `nohup` makes it ignore SIGHUP).

@@ -357,8 +357,9 @@ impl Summary {
             self.seed,
             rad_s_or_not_measured(t.l2_true_rad_s),
             rad_s_or_not_measured(t.l2_measured_rad_s),
-            joined(&t.max_abs_error_true_rad_s, |x| format!("{x:.4}")),
-            joined(&t.max_error_pct, |x| format!("{x:.2} %")),
+            joined(&t.max_abs_error_true_rad_s, |x| if x.abs() < 1e6 { format!("{x:.4}") } else { format!("{x:.4e}") }),
+            // NaN: no desired velocity yet (a run stopped before its first tick)
+            joined(&t.max_error_pct, |x| if x.is_finite() { format!("{x:.2} %") } else { "not measured".into() }),
             joined(&t.saturated_ticks, |n| n.to_string()),
             self.watchdog_trips,
             t.safe_ticks,

@@ -450,6 +450,9 @@ pub const SUBSTEPS_RANGE: std::ops::RangeInclusive<u32> = 1..=1000;
 pub const MAX_COMPUTE_TIME_US: f64 = 1e6;
 /// Largest extra delay accepted (ticks).
 pub const MAX_DELAY_TICKS: u32 = 10_000;
+/// The largest `timing.watchdog_ticks` (the least is 1: a watchdog that never trips
+/// would hold a hung controller's last torque to the end of the trial).
+pub const MAX_WATCHDOG_TICKS: u32 = 10_000;
 
 /// Longest wait for a lost peer (ms): ten minutes.
 pub const MAX_RECONNECT_MS: u32 = 600_000;
@@ -638,6 +641,16 @@ impl Scenario {
             return Err(ScenarioError::invalid(
                 "timing.delay_ticks",
                 format!("must be in 0..=10000, got {}", t.delay_ticks),
+            ));
+        }
+        // 0 would never trip: a hung controller's last torque held to the end of the trial
+        if !(1..=MAX_WATCHDOG_TICKS).contains(&t.watchdog_ticks) {
+            return Err(ScenarioError::invalid(
+                "timing.watchdog_ticks",
+                format!(
+                    "must be in 1..={MAX_WATCHDOG_TICKS} (the watchdog cannot be turned off), got {}",
+                    t.watchdog_ticks
+                ),
             ));
         }
         if t.reconnect_ms > MAX_RECONNECT_MS {
@@ -912,6 +925,8 @@ mod tests {
         let cases: Vec<BadValue> = vec![
             ("duration_s", Box::new(|s| s.duration_s = -1.0)),
             ("timing.substeps", Box::new(|s| s.timing.substeps = 7)),
+            ("timing.watchdog_ticks", Box::new(|s| s.timing.watchdog_ticks = 0)),
+            ("timing.watchdog_ticks", Box::new(|s| s.timing.watchdog_ticks = MAX_WATCHDOG_TICKS + 1)),
             ("controller.kv[1]", Box::new(|s| s.controller.kv = Some([1.0, -2.0].into()))),
             ("sensor.encoder_counts[0]", Box::new(|s| s.sensor.encoder_counts = [0, 100].into())),
             ("friction.coulomb_nm[0]", Box::new(|s| s.friction.coulomb_nm = [f64::NAN, 0.0].into())),

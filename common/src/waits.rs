@@ -16,6 +16,7 @@
 //! | [`MATCH_TIMEOUT`] 10 s | `coordinate` | a present plant to subscribe to the start request |
 //! | [`LOCKSTEP_REPLY_TIMEOUT`] 10 s | the plant, lockstep | the controller's answer to a sample |
 //! | [`FORGED_SAMPLE_WAIT`] 1 s | the plant, lockstep | the answers it expects, after an answer to a sample it never sent |
+//! | [`REALTIME_SILENCE`] 2 s | the plant, real time | a command from a controller that answered before, once a sample is out |
 //! | [`START_MARGIN`] 20 ms | the plant, real time | its first deadline, so that tick 0 is on time |
 //! | [`END_GRACE`] 50 ms | the plant, real time | the answers in flight after its last tick |
 //! | [`END_ANSWER_WAIT`] 1 s | the controller | its answer in flight (command and trace) at the end |
@@ -61,6 +62,13 @@ pub const LOCKSTEP_REPLY_TIMEOUT: Duration = Duration::from_secs(10);
 /// Lockstep: once a command answered a sample the plant never sent, how long the plant
 /// waits for the answers it expects before it calls the trial forged.
 pub const FORGED_SAMPLE_WAIT: Duration = Duration::from_secs(1);
+
+/// Real time: how long the plant goes on without any command from a controller that
+/// has answered before, while its samples go out (the reconnect window when longer). A
+/// controller still present but silent (hung, stopped) ends the trial "the controller
+/// stopped answering" rather than leaving the arm safe to the end and calling that
+/// complete. Longer than a busy machine's stalls.
+pub const REALTIME_SILENCE: Duration = Duration::from_secs(2);
 
 /// Real time: first deadline this long after start, so that tick 0 is on time.
 pub const START_MARGIN: Duration = Duration::from_millis(20);

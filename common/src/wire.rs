@@ -384,7 +384,9 @@ impl EndReason {
             EndReason::SecondPlant => "aborted: a second plant joined the bench",
             EndReason::SecondController => "aborted: a second controller joined the bench",
             EndReason::SecondMonitor => "aborted: a second monitor joined the bench",
-            EndReason::NoAnswer => "aborted: the controller stopped answering (lockstep waits 10 s for each answer)",
+            EndReason::NoAnswer => {
+                "aborted: the controller stopped answering (for 10 s in lockstep, 2 s of silence in real time)"
+            }
             EndReason::ControllerJointCount => {
                 "aborted: the controller sent a command for another number of joints than the arm has"
             }

@@ -74,7 +74,17 @@ pub struct Collector {
     late_ticks: u64,
     deadline_slack_ns: u64,
     safe_now: bool,
+    /// The plant's end event as taken: its reason, counters and last tick.
     end: Option<(EndReason, PlantCounters)>,
+    end_tick: u32,
+    /// Two different end events were heard (a second publisher on the plant's event
+    /// key): what they said, for `degraded`.
+    end_conflict: Option<String>,
+    /// The statuses applied last (at most [`REORDER_WINDOW`]): a copy of one of them
+    /// with other values is a second publisher's, not a replay.
+    recent: std::collections::VecDeque<PlantStatus>,
+    /// The first such conflict, for `degraded`.
+    status_conflict: Option<String>,
     /// The board's step-doubling check of its integration (the in-process trial's).
     integration: Option<hil_common::metrics::IntegrationCheck>,
     /// Statuses ahead of `next_status`, by tick (see [`REORDER_WINDOW`]).
@@ -151,6 +161,10 @@ impl Collector {
             deadline_slack_ns: s.timing.tick_ns / 2,
             safe_now: false,
             end: None,
+            end_tick: 0,
+            end_conflict: None,
+            recent: std::collections::VecDeque::new(),
+            status_conflict: None,
             integration: None,
             pending: std::collections::BTreeMap::new(),
             traced: Vec::new(),
@@ -194,10 +208,14 @@ impl Collector {
                 self.saw_started = true;
                 self.started_ns = Some(at_ns);
             }
-            Record::Event(RunEvent::Done { .. }) if self.end.is_some() => self.replayed += 1,
+            // the plant completes a trial at its last tick, and ends it at none beyond
+            Record::Event(RunEvent::Done { last_tick, reason, .. })
+                if beyond(*last_tick) || (*reason == EndReason::Complete && *last_tick != self.ticks) =>
+            {
+                self.rejected_payloads += 1
+            }
             Record::Event(RunEvent::Done { last_tick, reason, counters, .. }) => {
-                self.on_end(*reason, *counters);
-                return Some(*last_tick);
+                return self.on_done(*reason, *counters, *last_tick);
             }
         }
         None
@@ -223,6 +241,16 @@ impl Collector {
     pub fn on_status(&mut self, st: &PlantStatus) {
         if st.tick < self.next_status || self.pending.contains_key(&st.tick) {
             self.replayed += 1;
+            let earlier = self.pending.get(&st.tick).or_else(|| self.recent.iter().find(|r| r.tick == st.tick));
+            if earlier.is_some_and(|e| e != st) {
+                self.status_conflict.get_or_insert_with(|| {
+                    format!(
+                        "two different statuses of tick {} were heard (a second publisher on the plant's status \
+                         key?): the first was taken, and the tracking figures may not be the plant's",
+                        st.tick
+                    )
+                });
+            }
             return;
         }
         if st.tick > self.next_status {
@@ -256,6 +284,10 @@ impl Collector {
     }
 
     fn apply_status(&mut self, st: &PlantStatus) {
+        if self.recent.len() == REORDER_WINDOW {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(*st);
         self.status_gaps += u64::from(st.tick - self.next_status);
         self.next_status = st.tick + 1;
         self.last_status_tick = Some(st.tick);
@@ -384,6 +416,37 @@ impl Collector {
         self.end = Some((reason, counters));
     }
 
+    /// An end event: the first is taken; a copy of it is a replay; a different one means
+    /// a second publisher on the plant's event key, and of the two the one that did not
+    /// complete is the result (a forged "complete" must not hide the plant's abort),
+    /// said in `degraded`. The last tick of the end taken, when it changes.
+    fn on_done(&mut self, reason: EndReason, counters: PlantCounters, last_tick: u32) -> Option<u32> {
+        let Some((first, first_counters)) = self.end else {
+            self.on_end(reason, counters);
+            self.end_tick = last_tick;
+            return Some(last_tick);
+        };
+        if (first, first_counters, self.end_tick) == (reason, counters, last_tick) {
+            self.replayed += 1;
+            return None;
+        }
+        self.end_conflict.get_or_insert_with(|| {
+            format!(
+                "two different end events were heard, \"{}\" at tick {} and \"{}\" at tick {last_tick} (a second \
+                 publisher on the plant's event key?): the result is the one that did not complete",
+                first.describe(),
+                self.end_tick,
+                reason.describe()
+            )
+        });
+        if first != EndReason::Complete {
+            return None;
+        }
+        self.on_end(reason, counters);
+        self.end_tick = last_tick;
+        Some(last_tick)
+    }
+
     /// The board's integration check, for the summary (and its `degraded`).
     pub fn on_integration(&mut self, check: hil_common::metrics::IntegrationCheck) {
         self.integration = Some(check);
@@ -399,7 +462,10 @@ impl Collector {
         ticks_run: u32,
         complete: bool,
     ) -> Vec<String> {
-        let mut why = Vec::new();
+        let mut why: Vec<String> = self.end_conflict.iter().chain(&self.status_conflict).cloned().collect();
+        if t.l2_true_rad_s.is_infinite() || t.max_abs_error_true_rad_s.iter().any(|e| e.is_infinite()) {
+            why.push("the tracking error overflowed (statuses of values near f64's limit: not an arm's)".to_owned());
+        }
         if trips > 0 || t.safe_ticks > 0 {
             why.push(format!(
                 "the watchdog tripped {trips} times and the arm was safe for {} ticks (no torque applied there)",
@@ -532,6 +598,63 @@ mod tests {
             command_tick: tick.saturating_sub(1),
             last_effect_tick: tick,
         }
+    }
+
+    /// A forged end event cannot make an aborted run complete: a "complete" short of the
+    /// trial's last tick is rejected, and of two different ends the one that did not
+    /// complete is the result, in either order, named in `degraded`; a copy is a replay.
+    #[test]
+    fn a_forged_end_does_not_complete_an_aborted_run() {
+        let s = Scenario { duration_s: 1.0, ..Scenario::default() };
+        let done = |last_tick: u32, reason: EndReason| {
+            Record::Event(RunEvent::Done {
+                last_tick,
+                complete: reason == EndReason::Complete,
+                reason,
+                counters: PlantCounters::default(),
+            })
+        };
+        let mut c = Collector::new(&s);
+        assert_eq!(c.handle(&done(202, EndReason::Complete), 0), None);
+        assert_eq!(c.rejected_payloads, 1);
+        assert_eq!(c.handle(&done(500, EndReason::ControllerLost), 0), None, "beyond the trial");
+        let forged_first = [done(400, EndReason::Complete), done(215, EndReason::ControllerLost)];
+        for order in [forged_first.clone(), [forged_first[1].clone(), forged_first[0].clone()]] {
+            let mut c = Collector::new(&s);
+            let ticks: Vec<Option<u32>> = order.iter().map(|r| c.handle(r, 0)).collect();
+            assert_eq!(ticks.iter().flatten().last(), Some(&215), "the end waited for is the plant's: {ticks:?}");
+            let sum = c.summary(None);
+            assert_eq!(sum.outcome, Outcome::Ended(EndReason::ControllerLost));
+            assert!(sum.degraded.iter().any(|d| d.contains("two different end events")), "{:?}", sum.degraded);
+        }
+        let mut c = Collector::new(&s);
+        c.handle(&done(400, EndReason::Complete), 0);
+        c.handle(&done(400, EndReason::Complete), 0);
+        assert_eq!((c.replayed, c.summary(None).outcome), (1, Outcome::Ended(EndReason::Complete)));
+    }
+
+    /// A status of a tick already heard is a replay when it is a copy, and a second
+    /// publisher's when its values differ: said in `degraded`; an overflowing error too.
+    #[test]
+    fn a_different_status_of_a_tick_heard_is_said() {
+        let s = Scenario { duration_s: 1.0, ..Scenario::default() };
+        let mut c = Collector::new(&s);
+        for k in 0..10 {
+            c.handle(&Record::Status(status(k, [0.1, 0.2], 0)), 0);
+        }
+        c.handle(&Record::Status(status(4, [0.1, 0.2], 0)), 0);
+        assert!(c.summary(None).degraded.iter().all(|d| !d.contains("two different statuses")));
+        assert_eq!(c.replayed, 1);
+        // ahead of the stream, held: the genuine one that follows differs
+        c.handle(&Record::Status(status(12, [1e300, -1e300], 0)), 0);
+        c.handle(&Record::Status(status(12, [0.1, 0.2], 0)), 0);
+        c.handle(&Record::Status(status(3, [0.5, 0.2], 0)), 0);
+        let d = c.summary(None).degraded;
+        assert!(d.iter().any(|d| d.contains("two different statuses of tick 12")), "{d:?}");
+        c.handle(&Record::Status(status(10, [0.1, 0.2], 0)), 0);
+        c.handle(&Record::Status(status(11, [0.1, 0.2], 0)), 0);
+        let d = c.summary(None).degraded;
+        assert!(d.iter().any(|d| d.contains("the tracking error overflowed")), "{d:?}");
     }
 
     /// The series behind the error figure is the one the summary's L2 is made of, and

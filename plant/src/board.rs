@@ -408,8 +408,9 @@ impl Board {
     }
 
     fn watchdog(&mut self) -> bool {
-        let w = self.cfg.watchdog_ticks;
-        if w > 0 && !self.safe && self.tick - self.last_effect_tick >= w {
+        // never off (a scenario refuses 0; a board made without one takes it as 1)
+        let w = self.cfg.watchdog_ticks.max(1);
+        if !self.safe && self.tick - self.last_effect_tick >= w {
             self.safe = true;
             self.trips += 1;
             self.flags |= flags::TRIPPED;

@@ -22,7 +22,7 @@ use hil_common::session::{
 };
 use hil_common::time::{Nanos, sleep_until, tighten_timer_slack};
 use hil_common::waits::{
-    DRAIN_TIMEOUT, END_GRACE, FORGED_SAMPLE_WAIT, LOCKSTEP_REPLY_TIMEOUT, PEER_TIMEOUT, START_MARGIN,
+    DRAIN_TIMEOUT, END_GRACE, FORGED_SAMPLE_WAIT, LOCKSTEP_REPLY_TIMEOUT, PEER_TIMEOUT, REALTIME_SILENCE, START_MARGIN,
     START_REQUEST_TIMEOUT,
 };
 use hil_common::wire::LinkCounts;
@@ -220,11 +220,15 @@ impl Io {
         })?;
         let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
         let start = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let (st, go) = (stop.clone(), start.clone());
+        let (st, go, rej) = (stop.clone(), start.clone(), rejected.clone());
+        // a frame that is no control is counted with the commands refused (the summary's
+        // messages rejected), as garbage on any of the bench's keys
         let control = subscribe(session, keys.control(), move |bytes| match decode::<Control>(bytes) {
             Ok(Control::Stop) => st.store(true, Ordering::Relaxed),
             Ok(Control::Start) => go.store(true, Ordering::Relaxed),
-            Err(_) => {}
+            Err(_) => {
+                rej.fetch_add(1, Ordering::Relaxed);
+            }
         })?;
         Ok(Io {
             sample: loop_publisher(session, keys.sample())?,
@@ -479,6 +483,43 @@ fn send_due(
     Ok(())
 }
 
+/// Real time: a controller that answered before and has sent nothing since a sample went
+/// out [`REALTIME_SILENCE`] ago (or the reconnect window, when longer) has stopped
+/// answering (hung, stopped by a signal) though still present.
+struct Silence {
+    bound: Duration,
+    answered: bool,
+    /// The first sample out since the last command heard.
+    unanswered_since: Option<Instant>,
+}
+
+impl Silence {
+    fn new(s: &Scenario) -> Silence {
+        Silence { bound: REALTIME_SILENCE.max(s.timing.reconnect()), answered: false, unanswered_since: None }
+    }
+
+    fn heard(&mut self) {
+        self.answered = true;
+        self.unanswered_since = None;
+    }
+
+    fn sent(&mut self, at: Instant) {
+        if self.answered {
+            self.unanswered_since.get_or_insert(at);
+        }
+    }
+
+    /// The controller's token is gone: its loss is the reconnect window's to judge, and
+    /// the silence of the one that comes back counts from its first sample.
+    fn absent(&mut self) {
+        self.unanswered_since = None;
+    }
+
+    fn too_long(&self) -> bool {
+        self.unanswered_since.is_some_and(|t| t.elapsed() > self.bound)
+    }
+}
+
 fn realtime_ticks(
     s: &Scenario,
     board: &mut Board,
@@ -500,6 +541,7 @@ fn realtime_ticks(
     let mut sensor_delay_ns: Vec<(u32, Nanos)> = vec![(u32::MAX, 0); SENSOR_DELAY_RING];
     let ring = |tick: u32| tick as usize % SENSOR_DELAY_RING;
     let mut lost_at: Option<u32> = None;
+    let mut silence = Silence::new(s);
     for k in 0..=n {
         if let Some(r) = io.interruption() {
             board.force_safe();
@@ -515,7 +557,11 @@ fn realtime_ticks(
                 (t, d) if t == tick => d,
                 _ => 0,
             };
+            let heard = c.commands_received;
             timing = take_commands(io, board, net, c, t0, &up_ns);
+            if c.commands_received > heard {
+                silence.heard();
+            }
             if let Some(end) = board.advance().end() {
                 io.publish_status(board, timing)?;
                 return Ok(end);
@@ -535,6 +581,7 @@ fn realtime_ticks(
         while let Some(d) = queue.pop_due(Some(Instant::now().saturating_duration_since(t0).as_nanos() as Nanos + 1)) {
             io.publish_sample(&d.sample, d.effort)?;
             c.samples_sent += 1;
+            silence.sent(Instant::now());
         }
         let status_ns = grid.t_ns(k) + grid.period_ns / STATUS_PHASE_DIV;
         send_due(&mut queue, io, c, status_ns, &at)?;
@@ -550,6 +597,14 @@ fn realtime_ticks(
         }
         if controller_gone_for_good(io, board, &mut lost_at, k, reconnect_ticks, w) {
             return Ok(EndReason::ControllerLost);
+        }
+        if io.presence.was_lost(Role::Controller) {
+            silence.absent();
+        }
+        if silence.too_long() {
+            report!("plant: no command for {:?} while samples went out, the controller still present", silence.bound);
+            board.force_safe();
+            return Ok(EndReason::NoAnswer);
         }
     }
     // the answers to the last samples are still in flight: count them, they are not lost

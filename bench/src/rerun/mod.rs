@@ -87,8 +87,13 @@ impl Recorded {
                 Record::Input(i) => {
                     by_n.entry(i.n()).or_insert(*i);
                 }
-                Record::Event(RunEvent::Done { reason, counters, .. }) => {
-                    end.get_or_insert((*reason, *counters));
+                // as the monitor takes them: a "complete" short of the last tick is no
+                // plant's, and of two different ends the one that did not complete counts
+                Record::Event(RunEvent::Done { reason, counters, last_tick, .. }) => {
+                    let impossible = *reason == EndReason::Complete && *last_tick != r.scenario.ticks();
+                    if !impossible && end.is_none_or(|(e, _)| e == EndReason::Complete) {
+                        end = Some((*reason, *counters));
+                    }
                 }
                 _ => {}
             }

@@ -679,6 +679,9 @@ pub struct Onset {
     /// the analysis took no delay, its loop too large) and the curve's largest delay.
     pub predicted_to_ms: Option<f64>,
     pub last_ms: f64,
+    /// The first delay at which a run did not complete, and how it ended: such a run
+    /// measured neither a stable nor an unstable loop.
+    pub aborted: Option<(f64, String)>,
 }
 
 impl Onset {
@@ -691,6 +694,18 @@ impl Onset {
                 format!("predicted stable to {to:.1} ms (no prediction for the larger delays)")
             }
             (None, Some(_)) => "predicted stable over the grid".into(),
+        }
+    }
+
+    /// What the runs measured: the onset of instability among the runs that completed,
+    /// and where runs did not complete.
+    pub fn measurement(&self) -> String {
+        let aborted = self.aborted.as_ref().map(|(d, how)| format!("runs did not complete from {d:.1} ms ({how})"));
+        match (self.unstable_ms, aborted) {
+            (Some(v), None) => format!("measured unstable from {v:.1} ms"),
+            (Some(v), Some(a)) => format!("measured unstable from {v:.1} ms; {a}"),
+            (None, Some(a)) => a,
+            (None, None) => "measured stable over the grid".into(),
         }
     }
 }
@@ -715,6 +730,15 @@ pub fn onsets(rows: &[Row]) -> Vec<Onset> {
                 unstable_ms: stats.iter().find(|s| saturated(s.delay_ms) || s.mean >= 3.0 * base).map(|s| s.delay_ms),
                 stopped_ms: stats.iter().find(|s| s.lost_tracking).map(|s| s.delay_ms),
                 predicted_to_ms: stats.iter().filter(|s| s.predicted).map(|s| s.delay_ms).next_back(),
+                aborted: stats.iter().find_map(|st| {
+                    rows.iter()
+                        .find(|r| {
+                            (&r.controller, r.jitter_us, r.loss) == (&k.0, k.1, k.2)
+                                && r.delay_us / 1e3 == st.delay_ms
+                                && !r.outcome.is_complete()
+                        })
+                        .map(|r| (st.delay_ms, r.outcome.to_string()))
+                }),
                 last_ms: stats.last().map_or(f64::NAN, |s| s.delay_ms),
                 curve: k,
             }
@@ -887,6 +911,16 @@ mod tests {
         cut[2] = Row { predicted_rho: 0.9, predicted_stable: Some(true), ..cut[2].clone() };
         assert_eq!(onsets(&cut)[0].prediction(), "predicted stable over the grid");
         assert_eq!(onsets(&rows)[0].prediction(), "predicted unstable from 1.0 ms");
+        // a run that did not complete measured nothing: said, with how it ended, never
+        // "stable over the grid"
+        assert_eq!(onsets(&rows)[0].measurement(), "measured stable over the grid");
+        let mut aborted = rows.clone();
+        aborted[0].outcome = hil_common::metrics::Outcome::Ended(hil_common::wire::EndReason::ControllerFault);
+        let m = onsets(&aborted)[0].measurement();
+        assert!(m.starts_with("runs did not complete from 0.0 ms (aborted"), "{m}");
+        aborted[2].l2_true_rad_s = 50.0;
+        let m = onsets(&aborted)[0].measurement();
+        assert!(m.starts_with("measured unstable from 1.0 ms; runs did not complete from 0.0 ms"), "{m}");
         // predicted = measured / 2 on every row: the ranks agree exactly
         let (rho, n) = rank_correlation(&rows).unwrap();
         assert!((rho - 1.0).abs() < 1e-12 && n == 3, "{rho}");
