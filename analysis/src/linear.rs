@@ -104,6 +104,20 @@ impl VelocityLoop {
         re.sort_by(f64::total_cmp);
         re
     }
+
+    /// The fastest growth of the frozen loop in continuous time, without sampling or
+    /// delay (1/s; > 0: it grows): the largest real part of the eigenvalues of
+    /// [[A_v + B_v K_dq, B_v K_z], [-1, 0]] (z' = -dv, the integral state), NaN if they
+    /// could not be computed. A sampled loop that grows while this does not is the
+    /// sampling's doing.
+    pub fn continuous_growth_per_s(&self) -> f64 {
+        let n = self.joints();
+        let mut a = DMatrix::zeros(2 * n, 2 * n);
+        a.view_mut((0, 0), (n, n)).copy_from(&(&self.a_v + &self.b_v * &self.k_dq));
+        a.view_mut((0, n), (n, n)).copy_from(&(&self.b_v * &self.k_z));
+        a.view_mut((n, 0), (n, n)).copy_from(&(-DMatrix::<f64>::identity(n, n)));
+        crate::sampled::eigenvalues(&a).map_or(f64::NAN, |e| e.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max))
+    }
 }
 
 /// Relative step of the central differences (the functions are smooth polynomials and

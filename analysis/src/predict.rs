@@ -49,10 +49,10 @@ impl Predictor {
         let h = base.timing.grid().period_s();
         let linear = Linear::of(base)?;
         let points = frozen_points(base);
-        let loops: Vec<Loop> =
-            points.iter().map(|p| arm_loop(&linear.at(law, p), base.controller.velocity, h)).collect();
+        let lins: Vec<_> = points.iter().map(|p| linear.at(law, p)).collect();
+        let loops: Vec<Loop> = lins.iter().map(|lin| arm_loop(lin, base.controller.velocity, h)).collect();
         let worst = (0..loops.len()).max_by(|&a, &b| rho(&loops[a], h).total_cmp(&rho(&loops[b], h))).unwrap_or(0);
-        let inconclusive = frozen_test_inconclusive(&linear, law, &loops, &points, h);
+        let inconclusive = frozen_test_inconclusive(&linear, law, &lins, &loops, &points);
         Ok(Predictor { loops, worst, made: Mutex::new(HashMap::new()), seed: base.seed, inconclusive })
     }
 

@@ -11,7 +11,7 @@
 use crate::arm_loop::arm_loop;
 use crate::cost::{Noise, TickDelays, constant_delay_cost, random_delay_cost};
 use crate::jitter::jitter_margin_at;
-use crate::linear::{Frozen, Linear, along_trajectory};
+use crate::linear::{Frozen, Linear, VelocityLoop, along_trajectory};
 use crate::margins::{Policy, UnknownAt, boundary_s, first_unstable_ticks, rho};
 use crate::sampled::Loop;
 use hil_common::joints::Joints;
@@ -67,8 +67,8 @@ pub struct LawAnalysis {
     pub p_age_over_1: Option<f64>,
     /// Why the margins are unknown (null fields then mean "not computed", not
     /// "unstable"): eigenvalues that could not be computed, or a PD law's frozen loop
-    /// growing at zero delay no faster than the motion changes the arm's inertia
-    /// ([`frozen_test_inconclusive`]); absent when they were computed.
+    /// growing at zero delay, in continuous time too, no faster than the motion changes
+    /// the arm's inertia ([`frozen_test_inconclusive`]); absent when they were computed.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub unknown: Option<String>,
     /// (total delay ms, rho) at the worst point, 0 to 10 ms.
@@ -231,9 +231,11 @@ fn scan(loops: &[Loop], points: &[Frozen], h: f64, max_ticks: usize) -> Scan {
     Scan { unstable_ticks, worst, unknown }
 }
 
-/// Why the frozen-time test cannot decide a PD law's loop, if it cannot: the frozen loop
-/// grows already at zero delay, and at every point where it does, no faster than the
-/// motion changes the arm's inertia there ([`Linear::inertia_rate_per_s`]).
+/// Why the frozen-time test cannot decide a PD law's loop, if it cannot: the sampled
+/// loop grows at zero delay, and at every point where it does the frozen loop grows in
+/// continuous time too ([`VelocityLoop::continuous_growth_per_s`]: not the sampling's
+/// doing), no faster than the motion changes the arm's inertia there
+/// ([`Linear::inertia_rate_per_s`]).
 ///
 /// The PD laws (eqs. 15, 18) keep the moving loop's energy s^T M(q) s / 2 decreasing
 /// because M' - 2C is skew-symmetric; a frozen point keeps C but not M', and the growth
@@ -244,22 +246,23 @@ fn scan(loops: &[Loop], points: &[Frozen], h: f64, max_ticks: usize) -> Scan {
 pub fn frozen_test_inconclusive(
     linear: &Linear,
     law: Law,
+    lins: &[VelocityLoop],
     loops: &[Loop],
     points: &[Frozen],
-    h: f64,
 ) -> Option<String> {
     if law == Law::InverseDynamics {
         return None;
     }
     let mut worst: Option<(usize, f64, f64)> = None;
     for (i, lp) in loops.iter().enumerate() {
-        let r = rho(lp, 0.0);
-        if r < 1.0 {
+        if rho(lp, 0.0) < 1.0 {
             continue;
         }
-        let (growth, rate) = (r.ln() / h, linear.inertia_rate_per_s(&points[i]));
-        // NaN (a radius or an inertia not computed) decides nothing either way
-        if !(growth <= rate) {
+        let (growth, rate) = (lins[i].continuous_growth_per_s(), linear.inertia_rate_per_s(&points[i]));
+        // a sampled growth whose continuous loop does not grow is the sampling's (a gain
+        // past its limit); one that grows faster than the inertia changes is the loop's;
+        // NaN decides nothing either way
+        if !(growth > 0.0 && growth <= rate) {
             return None;
         }
         if worst.is_none_or(|(_, g, _)| growth > g) {
@@ -268,9 +271,10 @@ pub fn frozen_test_inconclusive(
     }
     let (i, growth, rate) = worst?;
     Some(format!(
-        "at zero delay the frozen loop grows ({growth:.2}/s at t = {:.3} s), no faster than the motion changes the \
-         arm's inertia there ({rate:.2}/s): a frozen point leaves that change out, and with it what keeps this law's \
-         loop stable along the motion (its energy s^T M s / 2 decreases, M' - 2C skew); no margin is predicted",
+        "at zero delay the frozen loop grows, without the sampling too ({growth:.2}/s at t = {:.3} s), no faster than \
+         the motion changes the arm's inertia there ({rate:.2}/s): a frozen point leaves that change out, and with it \
+         what keeps this law's loop stable along the motion (its energy s^T M s / 2 decreases, M' - 2C skew); no \
+         margin is predicted",
         points[i].t_s
     ))
 }
@@ -284,7 +288,7 @@ fn analyze_law(s: &Scenario, linear: &Linear, law: Law, points: &[Frozen]) -> La
     let max_ticks = (MAX_DELAY_S / h).round() as usize;
     let Scan { unstable_ticks, worst, unknown } = scan(&loops, points, h, max_ticks);
     let unknown = unknown.or_else(|| {
-        if unstable_ticks == Some(0) { frozen_test_inconclusive(linear, law, &loops, points, h) } else { None }
+        if unstable_ticks == Some(0) { frozen_test_inconclusive(linear, law, &lins, &loops, points) } else { None }
     });
     let (b, wi) = worst;
     let boundary = b.is_finite().then_some(b);
@@ -601,6 +605,30 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A sampled loop that grows at zero delay because of a gain just past the sampling's
+    /// limit (the paper's arm, PD+ with Kv = 69: a pole of radius 1.0045, 1.8/s) does not
+    /// grow in continuous time at any point where it grows sampled: the frozen test is
+    /// conclusive by that, also at the points in motion alone (the point at rest, whose
+    /// inertia does not change, left out).
+    #[test]
+    fn a_sampling_instability_is_not_taken_for_the_frozen_test_s_limit() {
+        let mut s = Scenario::default();
+        s.controller.law = Law::PdPlus;
+        s.controller.kv = Some([69.0, 69.0].into());
+        let h = s.timing.grid().period_s();
+        let linear = Linear::of(&s).unwrap();
+        let points: Vec<Frozen> = frozen_points(&s).into_iter().filter(|p| p.t_s > 0.0).collect();
+        let lins: Vec<VelocityLoop> = points.iter().map(|p| linear.at(Law::PdPlus, p)).collect();
+        let loops: Vec<Loop> = lins.iter().map(|l| arm_loop(l, s.controller.velocity, h)).collect();
+        let growing: Vec<usize> = (0..points.len()).filter(|&i| rho(&loops[i], 0.0) >= 1.0).collect();
+        assert!(!growing.is_empty(), "the sampled loop grows at zero delay");
+        for &i in &growing {
+            let g = lins[i].continuous_growth_per_s();
+            assert!(g < 0.0, "t = {}: the continuous loop grows at {g}/s", points[i].t_s);
+        }
+        assert_eq!(frozen_test_inconclusive(&linear, Law::PdPlus, &lins, &loops, &points), None);
     }
 
     #[test]

@@ -115,8 +115,8 @@ fn the_table_and_bad_input() {
 /// zero delay, the growth C's symmetric part M' / 2 makes where the motion outpaces the
 /// gains, while the trials track. `analyze` says it cannot tell (no margin, the reason
 /// named), not "unstable at 0 ticks"; inverse dynamics, whose frozen loop is exact, keeps
-/// its margin; and a PD+ loop that really is unstable at zero delay (the paper's arm, Kv
-/// far past the sampling's limit) is still called so.
+/// its margin; and a PD+ loop that really is unstable at zero delay, slowly (the paper's
+/// arm, Kv just past the sampling's limit), is still called so.
 #[test]
 fn a_frozen_growth_the_motion_explains_is_no_prediction() {
     let dir = run_dir("frozen-inconclusive");
@@ -157,8 +157,10 @@ fn a_frozen_growth_the_motion_explains_is_no_prediction() {
         assert_eq!(s["outcome"], "complete", "{law}: {s}");
         assert!(l2(&s) < 0.1 && !saturated(&s), "{law}: L2 {}", l2(&s));
     }
+    // Kv just past the sampling's limit: a pole just outside the unit circle near -1,
+    // growing slowly (radius 1.0045, 1.8/s) but turning at the sampling's rate
     let stiff = dir.join("stiff.toml");
-    std::fs::write(&stiff, "[controller]\nlaw = \"pd-plus\"\nkv = [3000.0, 3000.0]\n").unwrap();
+    std::fs::write(&stiff, "[controller]\nlaw = \"pd-plus\"\nkv = [69.0, 69.0]\n").unwrap();
     let a = analyze(&["--scenario", stiff.to_str().unwrap()]);
     let pd_plus = &a["laws"].as_array().unwrap().iter().find(|l| l["law"] == "pd-plus").expect("pd-plus").clone();
     assert_eq!(pd_plus["unstable_ticks"], 0, "{pd_plus}");

@@ -175,7 +175,8 @@ fn the_plants_protections_hold_against_faulty_external_controllers() {
     let r = run("ext-silent-ls", &[&ls[..], &[&faulty("silent")]].concat(), TIMEOUT);
     let s = r.expect_summary();
     assert_eq!(
-        s["outcome"], "aborted: the controller stopped answering (for 10 s in lockstep, 2 s of silence in real time)",
+        s["outcome"],
+        "aborted: the controller stopped answering (10 s for an answer in lockstep; in real time 2 s, or the reconnect window, without a command)",
         "{s}"
     );
     assert_eq!(r.status.and_then(|s| s.code()), Some(3), "{}", r.stderr);

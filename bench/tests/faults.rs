@@ -122,18 +122,23 @@ fn a_non_finite_torque_puts_the_arm_safe_and_ends_the_run() {
 /// A controller still present but silent (stopped by SIGSTOP at 1.5 s, its Zenoh token
 /// alive): without commands the watchdog takes the arm safe, and once samples have gone
 /// out 2 s without an answer the plant ends the trial "the controller stopped
-/// answering", exit 3, not "complete" with the arm safe for most of it.
+/// answering", exit 3, not "complete" with the arm safe for most of it. With a delay on
+/// the sensor link, whose samples go out when due.
 #[test]
 fn a_hung_controller_ends_the_trial_not_completes_it() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let run = start("hung", &["--clock", "realtime", "--duration", "8"]);
+    // the samples delayed on the sensor link (they go out when due, not at their tick)
+    let run = start("hung", &["--clock", "realtime", "--duration", "8", "--sensor-link", "delay 5ms"]);
     let controller = run.pids["controller"];
     std::thread::sleep(Duration::from_millis(1500));
     // SAFETY: a signal to a process this test started
     unsafe { libc::kill(controller, libc::SIGSTOP) };
     let out = run.finish(TIMEOUT);
-    // SAFETY: as above; the launcher has killed it already unless it failed to
-    unsafe { libc::kill(controller, libc::SIGKILL) };
+    // the launcher has killed it already unless it failed to: still stopped, it is ours
+    let state = std::fs::read_to_string(format!("/proc/{controller}/stat")).unwrap_or_default();
+    if state.rsplit(')').next().is_some_and(|rest| rest.trim_start().starts_with('T')) {
+        sigkill(controller);
+    }
     let s = out.expect_summary();
     let outcome = s["outcome"].as_str().unwrap_or_default();
     assert!(outcome.starts_with("aborted: the controller stopped answering"), "{outcome}\n{}", out.stderr);

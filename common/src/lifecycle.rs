@@ -57,7 +57,7 @@ pub fn install_stop_handlers() -> std::io::Result<()> {
 /// What a second SIGINT says as it ends the process at once: the process by its command
 /// (`hilbench run`, `plant`), and what is left undone.
 fn second_interrupt_line() -> String {
-    let args: Vec<String> = std::env::args().take(2).collect();
+    let args: Vec<String> = std::env::args_os().take(2).map(|a| a.to_string_lossy().into_owned()).collect();
     let program = args.first().map(|a| a.rsplit('/').next().unwrap_or(a).to_owned()).unwrap_or_default();
     let name = match args.get(1) {
         Some(sub) if program == "hilbench" && !sub.starts_with('-') => format!("{program} {sub}"),

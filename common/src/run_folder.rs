@@ -144,7 +144,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FolderError> {
 }
 
 /// The text of the file at `path`, at most `max_bytes` of it: one byte more is an error
-/// of kind [`std::io::ErrorKind::FileTooLarge`] ("larger than N MiB"), text that is not
+/// of kind [`std::io::ErrorKind::FileTooLarge`] ("larger than N MiB", or N bytes), text that is not
 /// UTF-8 one of kind `InvalidData`. A pipe reads as a file does (`/dev/stdin` after xacro);
 /// `/dev/zero` stops at the bound instead of taking the memory.
 pub fn read_at_most(path: &Path, max_bytes: u64) -> std::io::Result<String> {
@@ -152,7 +152,11 @@ pub fn read_at_most(path: &Path, max_bytes: u64) -> std::io::Result<String> {
     let mut bytes = Vec::new();
     File::open(path)?.take(max_bytes.saturating_add(1)).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > max_bytes {
-        return Err(Error::new(ErrorKind::FileTooLarge, format!("larger than {} MiB", max_bytes >> 20)));
+        let bound = match max_bytes {
+            b if b > 0 && b % (1 << 20) == 0 => format!("{} MiB", b >> 20),
+            b => format!("{b} bytes"),
+        };
+        return Err(Error::new(ErrorKind::FileTooLarge, format!("larger than {bound}")));
     }
     String::from_utf8(bytes).map_err(|e| Error::new(ErrorKind::InvalidData, format!("not UTF-8 text: {e}")))
 }
@@ -176,11 +180,11 @@ mod tests {
         assert_eq!(read_at_most(&f, 2 << 20).unwrap().len(), 2 << 20);
         let e = read_at_most(&f, (2 << 20) - 1).unwrap_err();
         assert_eq!(e.kind(), std::io::ErrorKind::FileTooLarge);
-        assert_eq!(e.to_string(), "larger than 1 MiB");
+        assert_eq!(e.to_string(), "larger than 2097151 bytes");
         std::fs::write(&f, [b'a', 0xff, b'b']).unwrap();
         assert_eq!(read_at_most(&f, 10).unwrap_err().kind(), std::io::ErrorKind::InvalidData);
         let e = read_at_most(Path::new("/dev/zero"), 1 << 20).unwrap_err();
-        assert_eq!(e.kind(), std::io::ErrorKind::FileTooLarge);
+        assert_eq!((e.kind(), e.to_string()), (std::io::ErrorKind::FileTooLarge, "larger than 1 MiB".into()));
         assert_eq!(read_at_most(&d.join("none"), 10).unwrap_err().kind(), std::io::ErrorKind::NotFound);
         let _ = std::fs::remove_dir_all(&d);
     }

@@ -372,6 +372,20 @@ impl EndReason {
         EndReason::ControllerJointCount,
     ];
 
+    /// An end event the plant could have sent for a trial of `ticks` ticks: it ends at no
+    /// tick beyond the last, and completes at the last. (The monitor, `replay` and `rerun`
+    /// take no other.)
+    pub fn possible_end(self, last_tick: u32, ticks: u32) -> bool {
+        last_tick <= ticks && (self != EndReason::Complete || last_tick == ticks)
+    }
+
+    /// Of two different end events heard, `self` replaces the one taken (`taken`) only if
+    /// it did not complete and that one did: a forged "complete" must not hide the
+    /// plant's abort; any other pair keeps the first.
+    pub fn replaces(self, taken: EndReason) -> bool {
+        taken == EndReason::Complete && self != EndReason::Complete
+    }
+
     pub fn describe(self) -> &'static str {
         match self {
             EndReason::Complete => "complete",
@@ -385,7 +399,7 @@ impl EndReason {
             EndReason::SecondController => "aborted: a second controller joined the bench",
             EndReason::SecondMonitor => "aborted: a second monitor joined the bench",
             EndReason::NoAnswer => {
-                "aborted: the controller stopped answering (for 10 s in lockstep, 2 s of silence in real time)"
+                "aborted: the controller stopped answering (10 s for an answer in lockstep; in real time 2 s, or the reconnect window, without a command)"
             }
             EndReason::ControllerJointCount => {
                 "aborted: the controller sent a command for another number of joints than the arm has"

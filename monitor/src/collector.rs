@@ -187,6 +187,11 @@ impl Collector {
         }
     }
 
+    /// The plant's end as taken ([`Collector::handle`]'s rules for end events).
+    pub fn end_reason(&self) -> Option<EndReason> {
+        self.end.map(|(r, _)| r)
+    }
+
     /// Handles one message received at `at_ns`; returns the end event's last tick.
     pub fn handle(&mut self, r: &Record, at_ns: u64) -> Option<u32> {
         self.last_ns = at_ns;
@@ -209,9 +214,7 @@ impl Collector {
                 self.started_ns = Some(at_ns);
             }
             // the plant completes a trial at its last tick, and ends it at none beyond
-            Record::Event(RunEvent::Done { last_tick, reason, .. })
-                if beyond(*last_tick) || (*reason == EndReason::Complete && *last_tick != self.ticks) =>
-            {
+            Record::Event(RunEvent::Done { last_tick, reason, .. }) if !reason.possible_end(*last_tick, self.ticks) => {
                 self.rejected_payloads += 1
             }
             Record::Event(RunEvent::Done { last_tick, reason, counters, .. }) => {
@@ -417,9 +420,9 @@ impl Collector {
     }
 
     /// An end event: the first is taken; a copy of it is a replay; a different one means
-    /// a second publisher on the plant's event key, and of the two the one that did not
-    /// complete is the result (a forged "complete" must not hide the plant's abort),
-    /// said in `degraded`. The last tick of the end taken, when it changes.
+    /// a second publisher on the plant's event key, said in `degraded`, and replaces the
+    /// first only by [`EndReason::replaces`] (an abort after a "complete"). The last tick
+    /// of the end taken, when it changes.
     fn on_done(&mut self, reason: EndReason, counters: PlantCounters, last_tick: u32) -> Option<u32> {
         let Some((first, first_counters)) = self.end else {
             self.on_end(reason, counters);
@@ -430,16 +433,19 @@ impl Collector {
             self.replayed += 1;
             return None;
         }
+        let replaces = reason.replaces(first);
         self.end_conflict.get_or_insert_with(|| {
             format!(
                 "two different end events were heard, \"{}\" at tick {} and \"{}\" at tick {last_tick} (a second \
-                 publisher on the plant's event key?): the result is the one that did not complete",
+                 publisher on the plant's event key?): the {} was taken{}",
                 first.describe(),
                 self.end_tick,
-                reason.describe()
+                reason.describe(),
+                if replaces { "second" } else { "first" },
+                if replaces { ", as a \"complete\" must not hide an abort" } else { "" }
             )
         });
-        if first != EndReason::Complete {
+        if !replaces {
             return None;
         }
         self.on_end(reason, counters);

@@ -107,7 +107,10 @@ impl Dashboard {
                     push(&mut self.measured[j], (t, tr.dq_measured_rad_s[j]), self.now_s);
                 }
             }
-            Record::Event(RunEvent::Done { reason, .. }) => self.outcome = Some(reason.describe().into()),
+            // the end the collector took (a forged or impossible one is not)
+            Record::Event(RunEvent::Done { .. }) => {
+                self.outcome = self.col.end_reason().map(|r| r.describe().into());
+            }
             _ => {}
         }
     }

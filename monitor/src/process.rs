@@ -142,7 +142,13 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
         match rx.recv_timeout(Duration::from_millis(10)) {
             Ok((at, record)) => {
                 recorder.record(&record, ns(at))?;
+                let newest = col.last_status_tick;
                 if let Some(last_tick) = col.handle(&record, ns(at)) {
+                    ended = Some((at, last_tick));
+                } else if let Some((_, last_tick)) = ended.filter(|_| col.last_status_tick > newest) {
+                    // the trial's statuses still come (an end event that came early, a
+                    // forger's): the tail's wait counts from the newest (at most the
+                    // trial's ticks: none beyond is taken)
                     ended = Some((at, last_tick));
                 }
             }

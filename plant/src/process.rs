@@ -472,14 +472,29 @@ fn send_due(
     queue: &mut SensorQueue,
     io: &Io,
     c: &mut PlantCounters,
+    silence: &mut Silence,
     before_ns: Nanos,
     at: &impl Fn(Nanos) -> Instant,
 ) -> anyhow::Result<()> {
     while let Some(d) = queue.pop_due(Some(before_ns)) {
         sleep_until(at(d.at_ns));
-        io.publish_sample(&d.sample, d.effort)?;
-        c.samples_sent += 1;
+        send_sample(io, c, silence, &d.sample, d.effort)?;
     }
+    Ok(())
+}
+
+/// A sample out to the controller: published, counted, and the controller's silence
+/// timed from it.
+fn send_sample(
+    io: &Io,
+    c: &mut PlantCounters,
+    silence: &mut Silence,
+    sample: &Sample,
+    effort: Option<Joints<f64>>,
+) -> anyhow::Result<()> {
+    io.publish_sample(sample, effort)?;
+    c.samples_sent += 1;
+    silence.sent(Instant::now());
     Ok(())
 }
 
@@ -549,7 +564,7 @@ fn realtime_ticks(
         }
         let deadline = at(grid.t_ns(k));
         // samples delayed by the sensor link leave when their time comes
-        send_due(&mut queue, io, c, grid.t_ns(k), &at)?;
+        send_due(&mut queue, io, c, &mut silence, grid.t_ns(k), &at)?;
         sleep_until(deadline);
         let mut timing = TickTiming::default();
         if k > 0 {
@@ -579,12 +594,10 @@ fn realtime_ticks(
             c.deadline_misses += 1;
         }
         while let Some(d) = queue.pop_due(Some(Instant::now().saturating_duration_since(t0).as_nanos() as Nanos + 1)) {
-            io.publish_sample(&d.sample, d.effort)?;
-            c.samples_sent += 1;
-            silence.sent(Instant::now());
+            send_sample(io, c, &mut silence, &d.sample, d.effort)?;
         }
         let status_ns = grid.t_ns(k) + grid.period_ns / STATUS_PHASE_DIV;
-        send_due(&mut queue, io, c, status_ns, &at)?;
+        send_due(&mut queue, io, c, &mut silence, status_ns, &at)?;
         if let Some(wait) = at(status_ns).checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
         }

@@ -87,11 +87,11 @@ impl Recorded {
                 Record::Input(i) => {
                     by_n.entry(i.n()).or_insert(*i);
                 }
-                // as the monitor takes them: a "complete" short of the last tick is no
-                // plant's, and of two different ends the one that did not complete counts
+                // as the monitor takes them (the rules of EndReason::possible_end, replaces)
                 Record::Event(RunEvent::Done { reason, counters, last_tick, .. }) => {
-                    let impossible = *reason == EndReason::Complete && *last_tick != r.scenario.ticks();
-                    if !impossible && end.is_none_or(|(e, _)| e == EndReason::Complete) {
+                    if reason.possible_end(*last_tick, r.scenario.ticks())
+                        && end.is_none_or(|(taken, _)| reason.replaces(taken))
+                    {
                         end = Some((*reason, *counters));
                     }
                 }

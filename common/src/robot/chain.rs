@@ -150,7 +150,7 @@ impl SerialArm {
             return Err(err(
                 String::new(),
                 format!(
-                    "M(q) is singular at q = 0: two joints of \"{}\" to \"{}\" move the same inertia the same way (a massless link between joints on one axis?)",
+                    "M(q) is singular at q = 0, or so nearly that rounding decides: two joints of \"{}\" to \"{}\" move the same inertia the same way (a massless link between joints on one axis?), or the inertias are of scales f64 cannot hold together (1e308 beside 1?)",
                     self.base, self.tip
                 ),
             ));
@@ -665,6 +665,25 @@ mod tests {
             read(&physical, false).mass_matrix(&[0.2, 0.4, 0.6])
         );
         assert!(read(&physical, true).balanced_inertias.is_empty());
+    }
+
+    /// A revolute joint's limits in order and within the encoder's reach, each refusal
+    /// naming the values as the file gives them; a continuous joint's are ignored.
+    #[test]
+    fn revolute_limits_out_of_order_or_reach_are_refused() {
+        let arm = |kind: &str, lower: &str, upper: &str| {
+            format!(
+                r#"<robot name="r"><link name="base"/><link name="a">{INERTIAL}</link><joint name="j1" type="{kind}"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/><limit lower="{lower}" upper="{upper}" effort="1" velocity="1"/></joint></robot>"#
+            )
+        };
+        let file = Path::new("limits.urdf");
+        let e = Urdf::parse(&arm("revolute", "1", "-1"), file).unwrap_err().to_string();
+        assert!(e.contains("limit lower 1 upper -1 effort 1 velocity 1") && !e.contains("Limits {"), "{e}");
+        let e = Urdf::parse(&arm("revolute", "-1e308", "1e308"), file).unwrap_err().to_string();
+        assert!(e.contains("beyond 1000 turns") && e.contains("continuous"), "{e}");
+        assert!(e.len() < 300, "no 300-digit numbers: {e}");
+        Urdf::parse(&arm("revolute", "-6283", "6283"), file).unwrap();
+        Urdf::parse(&arm("continuous", "-1e308", "1e308"), file).unwrap();
     }
 
     /// Joints on one axis with a massless link between: M(q) singular, refused at load

@@ -254,9 +254,25 @@ impl Reader<'_> {
                     velocity_rad_s: self.required(&l, &at, "velocity")?,
                 };
                 if lim.effort_nm < 0.0 || lim.velocity_rad_s < 0.0 || lim.lower_rad > lim.upper_rad {
-                    return Err(
-                        self.err(&at, format!("limit {lim:?}: effort and velocity must be >= 0, lower <= upper"))
-                    );
+                    return Err(self.err(
+                        &at,
+                        format!(
+                            "limit lower {} upper {} effort {} velocity {}: effort and velocity must be >= 0, lower \
+                             <= upper",
+                            lim.lower_rad, lim.upper_rad, lim.effort_nm, lim.velocity_rad_s
+                        ),
+                    ));
+                }
+                if kind == JointKind::Revolute && lim.lower_rad.abs().max(lim.upper_rad.abs()) > MAX_REVOLUTE_LIMIT_RAD
+                {
+                    return Err(self.err(
+                        &at,
+                        format!(
+                            "limit lower {:e} upper {:e} rad: beyond {} turns, more than the encoder counts (a \
+                             joint that turns without end is type=\"continuous\")",
+                            lim.lower_rad, lim.upper_rad, MAX_REVOLUTE_TURNS
+                        ),
+                    ));
                 }
                 Some(lim)
             }
@@ -285,6 +301,11 @@ impl Reader<'_> {
         Ok(UrdfJoint { name, kind, parent, child: child_link, origin, axis, limits, damping_nms, friction_nm, mimic })
     }
 }
+
+/// The farthest a revolute joint's limit may lie from 0 (turns, and rad): the encoder
+/// counts of 1000 turns fit an i32 at the finest resolution the bench takes.
+pub const MAX_REVOLUTE_TURNS: f64 = 1000.0;
+pub const MAX_REVOLUTE_LIMIT_RAD: f64 = MAX_REVOLUTE_TURNS * std::f64::consts::TAU;
 
 /// How deep a URDF's elements may nest (a URDF is a few levels deep: robot, link,
 /// visual, geometry, mesh; a generated one with plugins a few more). Deeper files are

@@ -670,8 +670,9 @@ pub struct Onset {
     pub curve: (String, f64, f64),
     /// The first delay the linear loop predicts unstable (mean-square, with jitter).
     pub predicted_ms: Option<f64>,
-    /// The first at which a run saturated a motor or the mean L2 reached 3x the curve's
-    /// value at its first delay: the loop lost stability.
+    /// The first at which a run that completed saturated a motor, or the mean L2 of runs
+    /// that all completed reached 3x the curve's value at its first delay: the loop lost
+    /// stability.
     pub unstable_ms: Option<f64>,
     /// The first at which a run stopped tracking in any way (also a single watchdog trip).
     pub stopped_ms: Option<f64>,
@@ -716,18 +717,23 @@ pub fn onsets(rows: &[Row]) -> Vec<Onset> {
         .into_iter()
         .map(|(k, stats)| {
             let base = stats.first().map_or(f64::NAN, |s| s.mean);
-            let saturated = |d: f64| {
-                rows.iter().any(|r| {
-                    r.controller == k.0
-                        && r.jitter_us == k.1
-                        && r.loss == k.2
-                        && r.delay_us / 1e3 == d
-                        && r.saturated_ticks() > 0
-                })
+            let key = &k;
+            let at = |d: f64| -> Vec<&Row> {
+                rows.iter()
+                    .filter(|r| {
+                        r.controller == key.0 && r.jitter_us == key.1 && r.loss == key.2 && r.delay_us / 1e3 == d
+                    })
+                    .collect()
             };
+            // among the runs that completed: one cut short measured no loop
+            let saturated = |d: f64| at(d).iter().any(|r| r.outcome.is_complete() && r.saturated_ticks() > 0);
+            let all_complete = |d: f64| at(d).iter().all(|r| r.outcome.is_complete());
             Onset {
                 predicted_ms: stats.iter().find(|s| s.predicted && !s.predicted_stable).map(|s| s.delay_ms),
-                unstable_ms: stats.iter().find(|s| saturated(s.delay_ms) || s.mean >= 3.0 * base).map(|s| s.delay_ms),
+                unstable_ms: stats
+                    .iter()
+                    .find(|s| saturated(s.delay_ms) || (all_complete(s.delay_ms) && s.mean >= 3.0 * base))
+                    .map(|s| s.delay_ms),
                 stopped_ms: stats.iter().find(|s| s.lost_tracking).map(|s| s.delay_ms),
                 predicted_to_ms: stats.iter().filter(|s| s.predicted).map(|s| s.delay_ms).next_back(),
                 aborted: stats.iter().find_map(|st| {
