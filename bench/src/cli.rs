@@ -320,6 +320,10 @@ fn checked_bench_id(args: &RunArgs) -> anyhow::Result<String> {
     if let Some(addr) = &args.foxglove {
         std::net::ToSocketAddrs::to_socket_addrs(addr.as_str())
             .map_err(|e| bad_input(format!("--foxglove {addr}: not an address to listen on (HOST:PORT): {e}")))?;
+        // in use, or not this machine's: said before any role starts (the monitor binds
+        // it again a moment later)
+        std::net::TcpListener::bind(addr.as_str())
+            .map_err(|e| bad_input(format!("--foxglove {addr}: cannot listen there: {e}")))?;
     }
     if args.tui && !std::io::IsTerminal::is_terminal(&std::io::stdout()) {
         return Err(bad_input(

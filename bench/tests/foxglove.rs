@@ -119,3 +119,78 @@ fn a_foxglove_client_gets_every_tick_live_as_recorded() {
     let got: Vec<(u64, String)> = serde_json::from_str(&std::fs::read_to_string(&live).unwrap()).unwrap();
     assert_eq!(got[400].0, 400 * 2_500_000);
 }
+
+/// A free port on loopback (bound, then let go).
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// The first line a connection that sent `request` is answered with (empty: none within
+/// 5 s).
+fn answer(port: u16, request: &str) -> String {
+    use std::io::{BufRead, Write};
+    let Ok(mut s) = std::net::TcpStream::connect(("127.0.0.1", port)) else { return String::new() };
+    let _ = s.set_read_timeout(Some(Duration::from_secs(5)));
+    let _ = s.write_all(request.as_bytes());
+    let mut line = String::new();
+    let _ = std::io::BufReader::new(s).read_line(&mut line);
+    line
+}
+
+/// A hostile viewer cannot take the trial's cores or memory: past 8 at once, a
+/// connection gets HTTP 503 at once (hundreds of idle connections once aborted a trial:
+/// "plant lost"), a handshake without the protocol's subprotocol gets 400, and the trial
+/// completes as without them. A `--foxglove` port already in use is refused before any
+/// role starts (exit 2 naming it).
+#[test]
+fn a_hostile_viewer_is_bounded_and_told_why() {
+    let held = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let busy = format!("127.0.0.1:{}", held.local_addr().unwrap().port());
+    let r = run("fox-busy", &["--clock", "lockstep", "--duration", "1", "--foxglove", &busy], TIMEOUT);
+    assert_eq!(r.status.and_then(|s| s.code()), Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("cannot listen there") && !r.stderr.contains("started ("), "{}", r.stderr);
+    drop(held);
+    let port = free_port();
+    let addr = format!("127.0.0.1:{port}");
+    let dir = run_dir("fox-hostile");
+    let mut launcher = Command::new(HILBENCH)
+        .args(["run", "--bench-id", "fox-hostile", "--clock", "realtime", "--duration", "6", "--foxglove", &addr])
+        .arg("--out")
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("hilbench starts");
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() && std::time::Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let handshake = |protocol: &str| {
+        format!(
+            "GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: \
+             dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n{protocol}\r\n"
+        )
+    };
+    assert!(answer(port, &handshake("")).starts_with("HTTP/1.1 400"), "no subprotocol offered");
+    // 8 viewers that finish their handshake and then never read nor write
+    let idle: Vec<std::net::TcpStream> = (0..8)
+        .map(|_| {
+            use std::io::{Read, Write};
+            let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+            s.write_all(handshake("Sec-WebSocket-Protocol: foxglove.websocket.v1\r\n").as_bytes()).unwrap();
+            let mut first = [0u8; 12];
+            s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+            s.read_exact(&mut first).unwrap();
+            assert_eq!(&first, b"HTTP/1.1 101");
+            s
+        })
+        .collect();
+    let ninth = answer(port, &handshake("Sec-WebSocket-Protocol: foxglove.websocket.v1\r\n"));
+    assert!(ninth.starts_with("HTTP/1.1 503"), "{ninth:?}");
+    let status = wait_bounded(&mut launcher, TIMEOUT);
+    drop(idle);
+    assert!(status.is_some_and(|s| s.success()), "{status:?}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["outcome"], "complete", "{s}");
+}

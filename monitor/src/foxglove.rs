@@ -10,8 +10,8 @@
 //! u32 LE, timestamp u64 LE ns, payload) for what each client subscribed to.
 
 use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::mpsc::{SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tungstenite::Message;
@@ -27,6 +27,16 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 pub const CLIENT_QUEUE: usize = 65_536;
 /// How often a client's thread looks for its requests between messages.
 const POLL: Duration = Duration::from_millis(5);
+/// Viewers served at once; one more is refused (HTTP 503) at once: each costs a thread
+/// that wakes every [`POLL`] and a queue of [`CLIENT_QUEUE`], and hundreds of them took
+/// the cores from the trial's own threads.
+pub const MAX_CLIENTS: usize = 8;
+/// How long a connection may take to finish its WebSocket handshake.
+const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
+/// The largest message (and frame) a client may send: its requests are small JSON.
+const MAX_REQUEST_BYTES: usize = 1 << 20;
+/// Subscriptions one client may hold (a few per channel is all a viewer needs).
+pub const MAX_SUBSCRIPTIONS: usize = 256;
 
 /// One advertised channel: a topic of run.mcap.
 #[derive(Debug, Clone)]
@@ -64,16 +74,25 @@ impl FoxgloveServer {
             stop: Arc::default(),
         };
         let (channels, clients, stop) = (server.channels.clone(), server.clients.clone(), server.stop.clone());
+        let serving = Arc::new(AtomicUsize::new(0));
         std::thread::spawn(move || {
             while !stop.load(Ordering::Relaxed) {
                 match listener.accept() {
-                    Ok((stream, _)) => {
-                        let (tx, rx) = std::sync::mpsc::sync_channel(CLIENT_QUEUE);
-                        if let Ok(mut c) = clients.lock() {
-                            c.push(tx);
+                    Ok((mut stream, _)) => {
+                        if serving.load(Ordering::SeqCst) >= MAX_CLIENTS {
+                            refuse(
+                                &mut stream,
+                                "503 Service Unavailable",
+                                "the monitor serves at most 8 viewers at once",
+                            );
+                            continue;
                         }
-                        let channels = channels.clone();
-                        std::thread::spawn(move || serve_client(stream, &channels, &rx));
+                        serving.fetch_add(1, Ordering::SeqCst);
+                        let (channels, clients, serving) = (channels.clone(), clients.clone(), serving.clone());
+                        std::thread::spawn(move || {
+                            serve_client(stream, &channels, &clients);
+                            serving.fetch_sub(1, Ordering::SeqCst);
+                        });
                     }
                     Err(_) => std::thread::sleep(POLL),
                 }
@@ -152,49 +171,95 @@ fn message_frame(subscription: u32, time_ns: u64, payload: &[u8]) -> Vec<u8> {
     f
 }
 
-/// Applies a client's text request to its subscriptions (subscription id -> channel id).
-fn handle_request(text: &str, subs: &mut Vec<(u32, u32)>) {
-    let Ok(v) = serde_json::from_str::<serde_json::Value>(text) else { return };
+/// Applies a client's text request to its subscriptions (subscription id -> channel id):
+/// what it cannot take (not JSON, an id that is no u32, a channel not advertised, more
+/// than [`MAX_SUBSCRIPTIONS`]) is said back, as the protocol's `status` message of level
+/// error.
+fn handle_request(text: &str, subs: &mut std::collections::BTreeMap<u32, u32>, channels: &[Channel]) -> Option<String> {
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(text) else {
+        return Some("a request that is not JSON".into());
+    };
+    let id_of = |x: &serde_json::Value| x.as_u64().and_then(|i| u32::try_from(i).ok());
+    let mut refused = Vec::new();
     match v["op"].as_str() {
         Some("subscribe") => {
             for s in v["subscriptions"].as_array().into_iter().flatten() {
-                if let (Some(id), Some(ch)) = (s["id"].as_u64(), s["channelId"].as_u64()) {
-                    subs.retain(|(sid, _)| u64::from(*sid) != id);
-                    subs.push((id as u32, ch as u32));
+                match (id_of(&s["id"]), id_of(&s["channelId"])) {
+                    (Some(id), Some(ch)) if channels.iter().any(|c| c.id == ch) => {
+                        if subs.len() >= MAX_SUBSCRIPTIONS && !subs.contains_key(&id) {
+                            refused.push(format!("subscription {id}: more than {MAX_SUBSCRIPTIONS}"));
+                        } else {
+                            subs.insert(id, ch);
+                        }
+                    }
+                    (Some(id), Some(ch)) => refused.push(format!("subscription {id}: no channel {ch}")),
+                    _ => refused.push(format!("a subscription that is not two u32 ids: {s}")),
                 }
             }
         }
         Some("unsubscribe") => {
-            let ids: Vec<u64> =
-                v["subscriptionIds"].as_array().into_iter().flatten().filter_map(|x| x.as_u64()).collect();
-            subs.retain(|(sid, _)| !ids.contains(&u64::from(*sid)));
+            for x in v["subscriptionIds"].as_array().into_iter().flatten() {
+                if id_of(x).and_then(|id| subs.remove(&id)).is_none() {
+                    refused.push(format!("no subscription {x}"));
+                }
+            }
         }
-        _ => {}
+        other => refused.push(format!("op {other:?}: the monitor takes subscribe and unsubscribe")),
     }
+    (!refused.is_empty()).then(|| {
+        let mut said = refused.into_iter().take(8).collect::<Vec<_>>().join("; ");
+        said.truncate(1000);
+        said
+    })
 }
 
-fn serve_client(stream: TcpStream, channels: &[Channel], rx: &Receiver<Outgoing>) {
+/// The protocol's status message of level error (2).
+fn status_error(message: &str) -> String {
+    serde_json::json!({ "op": "status", "level": 2, "message": message }).to_string()
+}
+
+/// Answers a connection the server does not take with an HTTP error, and closes it.
+fn refuse(stream: &mut TcpStream, status: &str, why: &str) {
+    use std::io::Write;
+    let _ = stream.set_write_timeout(Some(HANDSHAKE_TIMEOUT));
+    let _ = write!(stream, "HTTP/1.1 {status}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{why}", why.len());
+}
+
+fn serve_client(stream: TcpStream, channels: &[Channel], clients: &Mutex<Vec<SyncSender<Outgoing>>>) {
     use tungstenite::handshake::server::{ErrorResponse, Request, Response};
     let _ = stream.set_nonblocking(false);
+    let _ = stream.set_read_timeout(Some(HANDSHAKE_TIMEOUT));
     let accept = |req: &Request, mut resp: Response| -> Result<Response, ErrorResponse> {
         let offered = req.headers().get_all("Sec-WebSocket-Protocol").iter().filter_map(|v| v.to_str().ok());
-        if offered.flat_map(|v| v.split(',')).any(|p| p.trim() == SUBPROTOCOL)
-            && let Ok(v) = SUBPROTOCOL.parse()
-        {
+        if !offered.flat_map(|v| v.split(',')).any(|p| p.trim() == SUBPROTOCOL) {
+            let mut refused = ErrorResponse::new(Some(format!("offer the subprotocol {SUBPROTOCOL}")));
+            *refused.status_mut() = tungstenite::http::StatusCode::BAD_REQUEST;
+            return Err(refused);
+        }
+        if let Ok(v) = SUBPROTOCOL.parse() {
             resp.headers_mut().insert("Sec-WebSocket-Protocol", v);
         }
         Ok(resp)
     };
-    let Ok(mut ws) = tungstenite::accept_hdr(stream, accept) else { return };
+    let config = tungstenite::protocol::WebSocketConfig::default()
+        .max_message_size(Some(MAX_REQUEST_BYTES))
+        .max_frame_size(Some(MAX_REQUEST_BYTES));
+    let Ok(mut ws) = tungstenite::accept_hdr_with_config(stream, accept, Some(config)) else { return };
     let _ = ws.get_ref().set_read_timeout(Some(POLL));
     if ws.send(Message::text(server_info())).and_then(|()| ws.send(Message::text(advertise(channels)))).is_err() {
         return;
     }
-    let mut subs: Vec<(u32, u32)> = Vec::new();
+    // the queue once the client is one: a connection that never finishes its handshake
+    // holds none
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Outgoing>(CLIENT_QUEUE);
+    if let Ok(mut c) = clients.lock() {
+        c.push(tx);
+    }
+    let mut subs = std::collections::BTreeMap::new();
     loop {
         let mut wrote = false;
         while let Ok((channel, time_ns, payload)) = rx.try_recv() {
-            for (sid, _) in subs.iter().filter(|(_, ch)| *ch == channel) {
+            for (sid, _) in subs.iter().filter(|(_, ch)| **ch == channel) {
                 if ws.write(Message::binary(message_frame(*sid, time_ns, &payload))).is_err() {
                     return;
                 }
@@ -205,7 +270,13 @@ fn serve_client(stream: TcpStream, channels: &[Channel], rx: &Receiver<Outgoing>
             return;
         }
         match ws.read() {
-            Ok(Message::Text(t)) => handle_request(t.as_str(), &mut subs),
+            Ok(Message::Text(t)) => {
+                if let Some(why) = handle_request(t.as_str(), &mut subs, channels)
+                    && ws.send(Message::text(status_error(&why))).is_err()
+                {
+                    return;
+                }
+            }
             Ok(Message::Close(_)) => return,
             Ok(_) => {}
             Err(tungstenite::Error::Io(e))
@@ -219,18 +290,33 @@ fn serve_client(stream: TcpStream, channels: &[Channel], rx: &Receiver<Outgoing>
 mod tests {
     use super::*;
 
+    fn channels() -> Vec<Channel> {
+        (1..=2).map(|id| Channel { id, topic: "/t", schema_name: "s".into(), schema: "{}".into() }).collect()
+    }
+
     #[test]
     fn subscriptions_follow_the_requests() {
-        let mut subs = Vec::new();
-        handle_request(
+        let (mut subs, ch) = (std::collections::BTreeMap::new(), channels());
+        let said = handle_request(
             r#"{"op":"subscribe","subscriptions":[{"id":3,"channelId":1},{"id":4,"channelId":2}]}"#,
             &mut subs,
+            &ch,
         );
-        assert_eq!(subs, vec![(3, 1), (4, 2)]);
-        handle_request(r#"{"op":"unsubscribe","subscriptionIds":[3]}"#, &mut subs);
-        assert_eq!(subs, vec![(4, 2)]);
-        handle_request("not json", &mut subs);
-        assert_eq!(subs, vec![(4, 2)]);
+        assert_eq!((subs.clone().into_iter().collect::<Vec<_>>(), said), (vec![(3, 1), (4, 2)], None));
+        assert_eq!(handle_request(r#"{"op":"unsubscribe","subscriptionIds":[3]}"#, &mut subs, &ch), None);
+        assert_eq!(subs.clone().into_iter().collect::<Vec<_>>(), vec![(4, 2)]);
+        // what it cannot take is said back, and changes nothing
+        assert!(handle_request("not json", &mut subs, &ch).is_some_and(|w| w.contains("not JSON")));
+        let wide = r#"{"op":"subscribe","subscriptions":[{"id":4294967297,"channelId":1},{"id":5,"channelId":4294967298},{"id":6,"channelId":9},{"id":"7","channelId":1}]}"#;
+        let said = handle_request(wide, &mut subs, &ch).unwrap();
+        assert!(said.contains("not two u32 ids") && said.contains("no channel 9"), "{said}");
+        assert!(handle_request(r#"{"op":"unsubscribe","subscriptionIds":[99]}"#, &mut subs, &ch).is_some());
+        assert_eq!(subs.clone().into_iter().collect::<Vec<_>>(), vec![(4, 2)]);
+        // at most MAX_SUBSCRIPTIONS, however many one request asks for
+        let many: Vec<String> = (0..100_000).map(|i| format!(r#"{{"id":{i},"channelId":1}}"#)).collect();
+        let req = format!(r#"{{"op":"subscribe","subscriptions":[{}]}}"#, many.join(","));
+        assert!(handle_request(&req, &mut subs, &ch).is_some_and(|w| w.contains("more than 256")));
+        assert_eq!(subs.len(), MAX_SUBSCRIPTIONS);
     }
 
     #[test]

@@ -285,6 +285,14 @@ impl Recorder {
     }
 
     pub fn finish(mut self, outcome: Option<&Outcome>, receive_ns: u64) -> anyhow::Result<()> {
+        // what a viewer that did not keep up lost is said once, at the end (the
+        // recording itself has every message)
+        let dropped = self.live.as_ref().map_or(0, |l| l.dropped.load(std::sync::atomic::Ordering::Relaxed));
+        if dropped > 0 {
+            hil_common::report!(
+                "monitor: Foxglove: {dropped} messages dropped for viewers that did not keep up (run.mcap has them all)"
+            );
+        }
         if let Some(o) = outcome {
             let t = self.last_sim_ns;
             self.put(topic::OUTCOME, t, receive_ns, &OutcomeMsg { outcome: o.to_string() })?;
