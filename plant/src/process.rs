@@ -399,16 +399,16 @@ fn take_commands(
 /// Real time, a dead controller: without a reconnect window, the watchdog takes the arm
 /// to the safe state, then the trial ends; with one, the arm goes safe at once and the
 /// plant waits for a controller to come back (a fresh command re-arms by the policy).
-/// True: the trial ends.
+/// `lost`: the controller's token is gone. True: the trial ends.
 fn controller_gone_for_good(
-    io: &Io,
+    lost: bool,
     board: &mut Board,
     lost_at: &mut Option<u32>,
     k: u32,
     reconnect_ticks: u64,
     w: u64,
 ) -> bool {
-    if !io.presence.was_lost(Role::Controller) {
+    if !lost {
         *lost_at = None;
         return false;
     }
@@ -494,7 +494,7 @@ fn send_sample(
 ) -> anyhow::Result<()> {
     io.publish_sample(sample, effort)?;
     c.samples_sent += 1;
-    silence.sent(Instant::now());
+    silence.sent();
     Ok(())
 }
 
@@ -518,9 +518,10 @@ impl Silence {
         self.unanswered_since = None;
     }
 
-    fn sent(&mut self, at: Instant) {
-        if self.answered {
-            self.unanswered_since.get_or_insert(at);
+    /// A sample went out now (the clock read only when it starts the silence).
+    fn sent(&mut self) {
+        if self.answered && self.unanswered_since.is_none() {
+            self.unanswered_since = Some(Instant::now());
         }
     }
 
@@ -608,10 +609,11 @@ fn realtime_ticks(
         if let Some(end) = board.fault_end() {
             return Ok(end);
         }
-        if controller_gone_for_good(io, board, &mut lost_at, k, reconnect_ticks, w) {
+        let controller_lost = io.presence.was_lost(Role::Controller);
+        if controller_gone_for_good(controller_lost, board, &mut lost_at, k, reconnect_ticks, w) {
             return Ok(EndReason::ControllerLost);
         }
-        if io.presence.was_lost(Role::Controller) {
+        if controller_lost {
             silence.absent();
         }
         if silence.too_long() {

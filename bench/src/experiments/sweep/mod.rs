@@ -737,12 +737,9 @@ pub fn onsets(rows: &[Row]) -> Vec<Onset> {
                 stopped_ms: stats.iter().find(|s| s.lost_tracking).map(|s| s.delay_ms),
                 predicted_to_ms: stats.iter().filter(|s| s.predicted).map(|s| s.delay_ms).next_back(),
                 aborted: stats.iter().find_map(|st| {
-                    rows.iter()
-                        .find(|r| {
-                            (&r.controller, r.jitter_us, r.loss) == (&k.0, k.1, k.2)
-                                && r.delay_us / 1e3 == st.delay_ms
-                                && !r.outcome.is_complete()
-                        })
+                    at(st.delay_ms)
+                        .iter()
+                        .find(|r| !r.outcome.is_complete())
                         .map(|r| (st.delay_ms, r.outcome.to_string()))
                 }),
                 last_ms: stats.last().map_or(f64::NAN, |s| s.delay_ms),
