@@ -195,6 +195,13 @@ impl JointMatrix {
         Ok(JointMatrix { n: n as u8, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] })
     }
 
+    /// The n x n zero matrix of an n known to be within [`MAX_JOINTS`] (a larger n is
+    /// taken as [`MAX_JOINTS`]): no `Result` to move the matrix through on the hot path.
+    #[inline]
+    pub fn zeros_within(n: usize) -> JointMatrix {
+        JointMatrix { n: n.min(MAX_JOINTS) as u8, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] }
+    }
+
     /// Sets a_ij and a_ji to `x` (i, j < n: the caller's loop bounds; unchecked against n,
     /// for the composite-rigid-body algorithm's inner loop).
     #[inline]
@@ -223,28 +230,63 @@ impl JointMatrix {
     /// The Cholesky factor L of a symmetric positive-definite matrix (M = L L^T; the
     /// lower triangle is read), None if it is not positive definite.
     pub fn cholesky(&self) -> Option<Cholesky> {
-        let n = self.n();
-        let mut l = JointMatrix { n: self.n, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] };
-        for j in 0..n {
-            let mut d = self.a[j][j];
-            for k in 0..j {
-                d -= l.a[j][k] * l.a[j][k];
-            }
-            if d.is_nan() || d <= 0.0 {
-                return None;
-            }
-            let ljj = d.sqrt();
-            l.a[j][j] = ljj;
-            for i in j + 1..n {
-                let mut s = self.a[i][j];
-                for k in 0..j {
-                    s -= l.a[i][k] * l.a[j][k];
-                }
-                l.a[i][j] = s / ljj;
-            }
-        }
-        Some(Cholesky { l })
+        let mut ch = Cholesky { l: *self, inv_d: [0.0; MAX_JOINTS] };
+        factor_in_place(&mut ch.l, &mut ch.inv_d).then_some(ch)
     }
+
+    /// x with M x = b for this M (symmetric positive definite: else None), factored in
+    /// place, as [`Cholesky::solve`] of [`JointMatrix::cholesky`] to the bit (the forward
+    /// dynamics' one solve, no factor to keep).
+    #[inline]
+    pub fn solve_spd(mut self, b: &[f64]) -> Option<Joints<f64>> {
+        let mut inv_d = [0.0; MAX_JOINTS];
+        if !factor_in_place(&mut self, &mut inv_d) {
+            return None;
+        }
+        Some(substitute(&self, &inv_d, b))
+    }
+}
+
+/// M's lower triangle overwritten by L (M = L L^T), `inv_d` by 1 / L_jj: false if M is
+/// not positive definite. The upper triangle is left as it was (nothing reads it).
+fn factor_in_place(m: &mut JointMatrix, inv_d: &mut [f64; MAX_JOINTS]) -> bool {
+    let (n, a) = (m.n(), &mut m.a);
+    for j in 0..n {
+        let mut d = a[j][j];
+        for k in 0..j {
+            d -= a[j][k] * a[j][k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return false;
+        }
+        let ljj = d.sqrt();
+        a[j][j] = ljj;
+        inv_d[j] = 1.0 / ljj;
+        for i in j + 1..n {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= a[i][k] * a[j][k];
+            }
+            a[i][j] = s * inv_d[j];
+        }
+    }
+    true
+}
+
+/// x with L L^T x = b (forward then back substitution), L the lower triangle of `l`.
+fn substitute(l: &JointMatrix, inv_d: &[f64; MAX_JOINTS], b: &[f64]) -> Joints<f64> {
+    let (n, l) = (l.n(), &l.a);
+    let mut x = [0.0; MAX_JOINTS];
+    x[..n].copy_from_slice(&b[..n]);
+    for i in 0..n {
+        let s: f64 = l[i][..i].iter().zip(&x[..i]).map(|(a, b)| a * b).sum();
+        x[i] = (x[i] - s) * inv_d[i];
+    }
+    for i in (0..n).rev() {
+        let s: f64 = (i + 1..n).map(|k| l[k][i] * x[k]).sum();
+        x[i] = (x[i] - s) * inv_d[i];
+    }
+    Joints::from_slice(&x[..n]).unwrap_or_default()
 }
 
 impl std::ops::Index<(usize, usize)> for JointMatrix {
@@ -270,10 +312,13 @@ impl std::fmt::Debug for JointMatrix {
     }
 }
 
-/// The Cholesky factor of a [`JointMatrix`] M = L L^T.
+/// The Cholesky factor of a [`JointMatrix`] M = L L^T, with 1 / L_jj: the factor and its
+/// solves multiply by it where they would divide (a division's latency is ten times a
+/// product's, and forward and back substitution are chains of them).
 #[derive(Debug, Clone, Copy)]
 pub struct Cholesky {
     l: JointMatrix,
+    inv_d: [f64; MAX_JOINTS],
 }
 
 impl Cholesky {
@@ -284,18 +329,7 @@ impl Cholesky {
 
     /// x with M x = b (forward then back substitution).
     pub fn solve(&self, b: &[f64]) -> Joints<f64> {
-        let (n, l) = (self.l.n(), &self.l.a);
-        let mut x = [0.0; MAX_JOINTS];
-        x[..n].copy_from_slice(&b[..n]);
-        for i in 0..n {
-            let s: f64 = l[i][..i].iter().zip(&x[..i]).map(|(a, b)| a * b).sum();
-            x[i] = (x[i] - s) / l[i][i];
-        }
-        for i in (0..n).rev() {
-            let s: f64 = (i + 1..n).map(|k| l[k][i] * x[k]).sum();
-            x[i] = (x[i] - s) / l[i][i];
-        }
-        Joints::from_slice(&x[..n]).unwrap_or_default()
+        substitute(&self.l, &self.inv_d, b)
     }
 
     /// M^-1 = L^-T L^-1: the rows of X = L^-1 by forward substitution, then
@@ -314,8 +348,8 @@ impl Cholesky {
                     *r -= lik * xk;
                 }
             }
-            let d = l[i][i];
-            x[i] = row.map(|r| r / d);
+            let d = self.inv_d[i];
+            x[i] = row.map(|r| r * d);
         }
         let mut inv = JointMatrix { n: self.l.n, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] };
         for i in 0..n {

@@ -6,8 +6,15 @@
 //! it (fixed joints, and joints off the chain or past the tip, which stay at zero: the
 //! `locked` list), its inertia in the joint's frame. Links before the first revolute joint
 //! are fixed to the base and do not move.
+//!
+//! Each body's frame is the URDF's joint frame turned so that the joint's axis is z, then
+//! turned about that axis so that the next joint's frame is reached by a twist about x
+//! (modified Denavit-Hartenberg frames, J. Craig, *Introduction to Robotics*, 3rd ed.,
+//! 2005, section 3.4, with the origins kept where the URDF puts them): a joint's transform
+//! is Rx(twist) Rz(q + offset) and a translation ([`super::spatial::JointXform`]), for any
+//! chain the same motion as the URDF's.
 
-use super::spatial::{Inertia, Xform};
+use super::spatial::{self, Inertia, JointXform, Twist, Xform};
 use super::urdf::{JointKind, Limits, Urdf, UrdfJoint};
 use super::{RobotError, STANDARD_GRAVITY_M_S2};
 use nalgebra::Vector3;
@@ -17,14 +24,15 @@ use std::path::Path;
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmJoint {
     pub name: String,
-    /// This joint's frame at zero position, in the frame of the previous joint's body
-    /// (the base link's for the first joint): the fixed joints between folded in. The
-    /// frame is turned so that the joint's axis is its z axis (the URDF's `<axis>` is
-    /// wherever the file puts it): every joint turns about z, as in Featherstone's
-    /// revolute joint, and the dynamics needs no general rotation per joint.
-    pub x_tree: Xform,
-    /// The body moved by this joint (its child link and what is fixed to it), in the
-    /// joint's frame.
+    /// The twist from the previous body's frame (the base's for the first joint) to this
+    /// joint's: the fixed joints between folded in.
+    pub twist: Twist,
+    /// This joint's origin in the previous body's frame (m).
+    pub origin_m: Vector3<f64>,
+    /// The angle of the body's frame about the axis at q = 0 (rad).
+    pub offset_rad: f64,
+    /// The body moved by this joint (its child link and what is fixed to it), in its
+    /// frame.
     pub body: Inertia,
     pub limits: Option<Limits>,
     pub damping_nms: f64,
@@ -50,6 +58,9 @@ pub struct SerialArm {
     pub balanced_inertias: Vec<String>,
     /// Gravity's acceleration in the base frame (m/s^2): (0, 0, -9.81) by default.
     pub gravity_m_s2: Vector3<f64>,
+    /// cos and sin of the angle about z from the base's frame to the frame the first
+    /// joint's twist starts from.
+    pub base_turn: (f64, f64),
 }
 
 impl SerialArm {
@@ -81,7 +92,7 @@ impl SerialArm {
     /// The arm of a parsed URDF; `file` names it in errors.
     pub fn from_urdf(u: &Urdf, file: &Path, base: Option<&str>, tip: Option<&str>) -> Result<SerialArm, RobotError> {
         let Chain { base, tip, path, moving } = Chain::of(u, file, base, tip)?;
-        let (joints, locked) = chain_joints(u, &path, &moving);
+        let (joints, locked, base_turn) = chain_joints(u, &path, &moving);
         // of the links the arm is made of (below its base)
         let links: Vec<_> = preorder(u, &base, |_| true).into_iter().filter_map(|(l, _)| u.link(l)).collect();
         let off = |balanced: bool| -> Vec<String> {
@@ -99,6 +110,7 @@ impl SerialArm {
             inexact_inertias,
             balanced_inertias,
             gravity_m_s2: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY_M_S2),
+            base_turn,
         };
         arm.check_physical(file)?;
         Ok(arm)
@@ -270,9 +282,9 @@ impl<'a> Chain<'a> {
 }
 
 /// The chain's joints, each with its body (its child link and all fixed to it up to the
-/// next actuated joint), and the joints locked on the way (listed).
-fn chain_joints(u: &Urdf, path: &[&UrdfJoint], moving: &[usize]) -> (Vec<ArmJoint>, Vec<String>) {
-    let mut joints = Vec::new();
+/// next actuated joint), the joints locked on the way (listed), and the base's turn.
+fn chain_joints(u: &Urdf, path: &[&UrdfJoint], moving: &[usize]) -> (Vec<ArmJoint>, Vec<String>, (f64, f64)) {
+    let mut frames = Vec::new();
     let mut locked = Vec::new();
     let mut x_tree = Xform::identity();
     for (i, j) in path.iter().enumerate() {
@@ -291,18 +303,57 @@ fn chain_joints(u: &Urdf, path: &[&UrdfJoint], moving: &[usize]) -> (Vec<ArmJoin
         // the joint's frame turned so that its axis is z: x_urdf = turn x_new
         let turn = Xform { rot: z_to(&j.axis), r: Vector3::zeros() };
         let back = Xform { rot: turn.rot.transpose(), r: Vector3::zeros() };
-        joints.push(ArmJoint {
-            name: j.name.clone(),
-            x_tree: x_tree.then(&turn),
-            body: back.inertia_to_parent(&body),
-            limits: limits_on_chain(j),
-            damping_nms: j.damping_nms,
-            friction_nm: j.friction_nm,
-        });
+        frames.push((j, x_tree.then(&turn), back.inertia_to_parent(&body)));
         // the next joint's frame is placed relative to this one's turned frame
         x_tree = back;
     }
-    (joints, locked)
+    // each x_tree's rotation is Rz(a) Rx(b) Rz(c): body i's frame turned by the a of
+    // joint i + 1 (the base's by the first joint's) leaves Rx(b) and Rz(c + a_next),
+    // the second joined to the joint's own Rz(q) as its offset
+    let zxz: Vec<_> = frames.iter().map(|(_, x, _)| zxz_angles(&x.rot)).collect();
+    let turn_of = |i: usize| zxz.get(i).map_or(0.0, |z| z.0);
+    let joints = frames
+        .iter()
+        .zip(&zxz)
+        .enumerate()
+        .map(|(i, ((j, x, body), &(_, b, c)))| {
+            let (before, after) = (about_z(-turn_of(i)), about_z(-turn_of(i + 1)));
+            ArmJoint {
+                name: j.name.clone(),
+                twist: Twist::of(b.cos(), b.sin()),
+                origin_m: before.rot() * x.r,
+                offset_rad: c + turn_of(i + 1),
+                body: after.inertia_to_parent(body),
+                limits: limits_on_chain(j),
+                damping_nms: j.damping_nms,
+                friction_nm: j.friction_nm,
+            }
+        })
+        .collect();
+    let a = turn_of(0);
+    (joints, locked, (a.cos(), a.sin()))
+}
+
+/// Rz(angle) as a joint transform of no twist and no translation.
+fn about_z(angle_rad: f64) -> JointXform {
+    JointXform { c: angle_rad.cos(), s: angle_rad.sin(), ..JointXform::default() }
+}
+
+/// (a, b, c) with R = Rz(a) Rx(b) Rz(c): a from R's third column, b from its angle with
+/// z, c from what Rz(a) Rx(b) leaves, Rx(b)^T Rz(a)^T R (so that an a that rounding
+/// decides, where z stays near its line, is made up for in c: the product is R to
+/// rounding whatever a is). Of the two signs of b, the one with the smaller |a| + |c|
+/// (a chain of twists about x gives a = c = 0).
+fn zxz_angles(r: &nalgebra::Matrix3<f64>) -> (f64, f64, f64) {
+    let sb = r[(0, 2)].hypot(r[(1, 2)]);
+    let solve = |sign: f64| {
+        let a = (sign * r[(0, 2)]).atan2(-sign * r[(1, 2)]);
+        let b = (sign * sb).atan2(r[(2, 2)]);
+        let rest = spatial::axis_angle(&Vector3::x(), -b) * spatial::axis_angle(&Vector3::z(), -a) * r;
+        (a, b, rest[(1, 0)].atan2(rest[(0, 0)]))
+    };
+    let (plus, minus) = (solve(1.0), solve(-1.0));
+    if minus.0.abs() + minus.2.abs() < plus.0.abs() + plus.2.abs() { minus } else { plus }
 }
 
 /// A rotation taking z to the unit vector `axis` (its columns: a unit vector across the
@@ -701,5 +752,40 @@ mod tests {
         // the same with the second axis across the first: a sound arm
         let sound = urdf.replacen(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="1 0 0"/>"#, 1);
         SerialArm::from_urdf(&Urdf::parse(&sound, file).unwrap(), file, None, None).unwrap();
+    }
+}
+
+#[cfg(test)]
+mod frame_tests {
+    use super::*;
+    use nalgebra::Matrix3;
+
+    /// Rz(a) Rx(b) Rz(c) is R to rounding for any R, z near its line or not (a URDF's pi
+    /// written as 3.14159265359 leaves sin = 2e-13).
+    #[test]
+    fn zxz_angles_give_the_rotation_back() {
+        let rz = |t: f64| spatial::axis_angle(&Vector3::z(), t);
+        let rx = |t: f64| spatial::axis_angle(&Vector3::x(), t);
+        let mut cases: Vec<Matrix3<f64>> = vec![Matrix3::identity(), rx(std::f64::consts::PI), rx(-std::f64::consts::FRAC_PI_2)];
+        for (i, b) in [0.0, 1e-300, 1e-13, 2.07e-13, 1e-8, 0.3, 1.5707963267948966, 2.0, 3.14159265359, std::f64::consts::PI]
+            .into_iter()
+            .enumerate()
+        {
+            for k in 0..4 {
+                let (a, c) = (0.7 * k as f64 - 1.1 + i as f64, -0.4 * k as f64 + 0.2);
+                cases.push(rz(a) * rx(b) * rz(c));
+                cases.push(spatial::rpy(0.0, b, 0.0) * rz(c));
+            }
+        }
+        for r in cases {
+            let (a, b, c) = zxz_angles(&r);
+            let back = rz(a) * rx(b) * rz(c);
+            assert!((back - r).norm() < 4e-16 * 9.0, "{r} gave ({a}, {b}, {c}): {back}");
+        }
+        // twists about x alone: no turn about z
+        for b in [0.4, -0.4, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
+            let (a, _, c) = zxz_angles(&rx(b));
+            assert!(a.abs() + c.abs() < 1e-15, "Rx({b}): a {a} c {c}");
+        }
     }
 }

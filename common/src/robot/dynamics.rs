@@ -20,23 +20,20 @@
 
 use super::RobotError;
 use super::chain::SerialArm;
-use super::spatial::{Force, Motion, Xform};
+use super::spatial::{Force, Inertia, JointXform, Motion, with_twist};
 use crate::joints::{JointMatrix, Joints, MAX_JOINTS};
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Vector3};
 
 /// The joints' transforms X_i(q_i), on the stack.
-type Xforms = Joints<Xform>;
+type Xforms = [JointXform; MAX_JOINTS];
 
 impl SerialArm {
     /// X_i(q_i): the transform from body i-1 (the base for i = 0) to body i, the joint's
-    /// tree transform then Rz(q_i) (each joint turns about its frame's z).
-    fn joint_xform(&self, i: usize, q_rad: f64) -> Xform {
-        let t = &self.joints[i].x_tree;
-        let (s, c) = q_rad.sin_cos();
-        // rot Rz(q): the first two columns turn, the third is the axis
-        let (c0, c1) = (t.rot.column(0), t.rot.column(1));
-        let rot = Matrix3::from_columns(&[c0 * c + c1 * s, c1 * c - c0 * s, t.rot.column(2).into_owned()]);
-        Xform { rot, r: t.r }
+    /// twist then Rz(q_i + offset) (each joint turns about its frame's z).
+    fn joint_xform(&self, i: usize, q_rad: f64) -> JointXform {
+        let j = &self.joints[i];
+        let (s, c) = super::spatial::sin_cos(q_rad + j.offset_rad);
+        JointXform { twist: j.twist, c, s, r: j.origin_m }
     }
 
     fn check(&self, what: &str, v: &[f64]) -> Result<(), RobotError> {
@@ -72,24 +69,34 @@ impl SerialArm {
 
     /// X_i(q_i) of every joint (`q` of n <= [`MAX_JOINTS`] values: checked by the callers).
     fn xforms(&self, q: &[f64]) -> Xforms {
-        Joints::try_from_fn(self.dof(), |i| self.joint_xform(i, q[i])).unwrap_or_default()
+        let mut xs = [JointXform::default(); MAX_JOINTS];
+        for (i, x) in xs.iter_mut().enumerate().take(self.dof()) {
+            *x = self.joint_xform(i, q[i]);
+        }
+        xs
     }
 
     /// RNEA given the joints' transforms, under `gravity_scale` times the arm's gravity:
     /// M(q) q'' + C(q, q') q' + gravity_scale g(q) (the scale 1 exactly the arm's).
     fn rnea_with(&self, xs: &Xforms, dq: &[f64], ddq: &[f64], gravity_scale: f64) -> Joints<f64> {
         let n = self.dof();
-        let mut fs: Joints<Force> = Joints::splat(n, Force::zero()).unwrap_or_default();
+        let mut fs = [Force::zero(); MAX_JOINTS];
         // gravity as the base accelerating upwards (Featherstone section 5.3)
-        let mut v = Motion::zero();
-        let mut a = Motion { w: nalgebra::Vector3::zeros(), v: -self.gravity_m_s2 * gravity_scale };
-        for (i, x) in xs.iter().enumerate() {
+        let (c, s) = self.base_turn;
+        let g = &self.gravity_m_s2;
+        let up = -Vector3::new(c * g.x + s * g.y, c * g.y - s * g.x, g.z) * gravity_scale;
+        let (mut v, mut a) = (Motion::zero(), Motion::zero());
+        for i in 0..n {
             let body = &self.joints[i].body;
-            v = x.motion_to_child(&v);
+            (v, a) = if i == 0 {
+                // the base at rest, accelerating upwards: X v = 0, X a = (0, E^T a_v)
+                (Motion::zero(), Motion { w: Vector3::zeros(), v: with_twist!(xs[0], |x| x.tr_times(&up)) })
+            } else {
+                with_twist!(xs[i], |x| (x.motion_to_child(&v), x.motion_to_child(&a)))
+            };
             v.w.z += dq[i];
             // a = X a + S q'' + v x S q' (S = z): v x (z q') = (w x z, v x z) q'
             let qd = dq[i];
-            a = x.motion_to_child(&a);
             a.w += Vector3::new(v.w.y * qd, -v.w.x * qd, ddq[i]);
             a.v += Vector3::new(v.v.y * qd, -v.v.x * qd, 0.0);
             let iv = body.times(&v);
@@ -99,7 +106,7 @@ impl SerialArm {
         for i in (0..n).rev() {
             tau[i] = fs[i].n.z;
             if i > 0 {
-                let to_parent = xs[i].force_to_parent(&fs[i]);
+                let to_parent = with_twist!(xs[i], |x| x.force_to_parent(&fs[i]));
                 fs[i - 1] = fs[i - 1].add(&to_parent);
             }
         }
@@ -181,19 +188,22 @@ impl SerialArm {
     /// CRBA given the joints' transforms.
     fn crba_with(&self, xs: &Xforms) -> JointMatrix {
         let n = self.dof();
-        let mut ic: Joints<_> = Joints::try_from_fn(n, |i| self.joints[i].body).unwrap_or_default();
+        let mut ic = [Inertia::zero(); MAX_JOINTS];
+        for (c, j) in ic.iter_mut().zip(&self.joints) {
+            *c = j.body;
+        }
         for i in (1..n).rev() {
-            let to_parent = xs[i].inertia_to_parent(&ic[i]);
+            let to_parent = with_twist!(xs[i], |x| x.inertia_to_parent(&ic[i]));
             ic[i - 1] = ic[i - 1].add(&to_parent);
         }
-        let mut m = JointMatrix::zeros(n).unwrap_or_default();
+        let mut m = JointMatrix::zeros_within(n);
         for i in 0..n {
             // F = Ic S, S = (z, 0): (Ic's rotational inertia's third column, -h x z)
             let (c, h) = (&ic[i], &ic[i].h);
             let mut f = Force { n: c.i_o.column(2).into_owned(), f: Vector3::new(-h.y, h.x, 0.0) };
             m.set_symmetric(i, i, f.n.z);
             for j in (0..i).rev() {
-                f = xs[j + 1].force_to_parent(&f);
+                f = with_twist!(xs[j + 1], |x| x.force_to_parent(&f));
                 m.set_symmetric(i, j, f.n.z);
             }
         }
@@ -225,11 +235,9 @@ impl SerialArm {
         let xs = self.xforms(q_rad);
         let b = self.rnea_with(&xs, dq_rad_s, &self.zeros(), 1.0);
         let rhs = Joints::try_from_fn(self.dof(), |i| tau_nm[i] - b[i]).unwrap_or_default();
-        let chol = self
-            .crba_with(&xs)
-            .cholesky()
-            .ok_or_else(|| RobotError::State("M(q) is not positive definite at this configuration".into()))?;
-        Ok(chol.solve(&rhs))
+        self.crba_with(&xs)
+            .solve_spd(&rhs)
+            .ok_or_else(|| RobotError::State("M(q) is not positive definite at this configuration".into()))
     }
 }
 
