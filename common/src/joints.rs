@@ -250,7 +250,8 @@ impl JointMatrix {
 /// M's lower triangle overwritten by L (M = L L^T), `inv_d` by 1 / L_jj: false if M is
 /// not positive definite. The upper triangle is left as it was (nothing reads it).
 fn factor_in_place(m: &mut JointMatrix, inv_d: &mut [f64; MAX_JOINTS]) -> bool {
-    let (n, a) = (m.n(), &mut m.a);
+    // n within the arrays (as it always is), said so that the indexing needs no checks
+    let (n, a) = (m.n().min(MAX_JOINTS), &mut m.a);
     for j in 0..n {
         let mut d = a[j][j];
         for k in 0..j {
@@ -275,7 +276,7 @@ fn factor_in_place(m: &mut JointMatrix, inv_d: &mut [f64; MAX_JOINTS]) -> bool {
 
 /// x with L L^T x = b (forward then back substitution), L the lower triangle of `l`.
 fn substitute(l: &JointMatrix, inv_d: &[f64; MAX_JOINTS], b: &[f64]) -> Joints<f64> {
-    let (n, l) = (l.n(), &l.a);
+    let (n, l) = (l.n().min(MAX_JOINTS), &l.a);
     let mut x = [0.0; MAX_JOINTS];
     x[..n].copy_from_slice(&b[..n]);
     for i in 0..n {

@@ -606,20 +606,8 @@ fn realtime_ticks(
         if (u64::from(k) + 1) % burst_ticks == 0 {
             io.flush_streams()?;
         }
-        if let Some(end) = board.fault_end() {
+        if let Some(end) = end_after_tick(io, board, &mut lost_at, &mut silence, k, reconnect_ticks, w) {
             return Ok(end);
-        }
-        let controller_lost = io.presence.was_lost(Role::Controller);
-        if controller_gone_for_good(controller_lost, board, &mut lost_at, k, reconnect_ticks, w) {
-            return Ok(EndReason::ControllerLost);
-        }
-        if controller_lost {
-            silence.absent();
-        }
-        if silence.too_long() {
-            report!("plant: no command for {:?} while samples went out, the controller still present", silence.bound);
-            board.force_safe();
-            return Ok(EndReason::NoAnswer);
         }
     }
     // the answers to the last samples are still in flight: count them, they are not lost
@@ -630,6 +618,36 @@ fn realtime_ticks(
         }
     }
     Ok(EndReason::Complete)
+}
+
+/// What ends a real-time trial once tick `k`'s status is out: the board's fault, the
+/// controller gone past the reconnect window, or present and silent too long (the arm
+/// made safe).
+fn end_after_tick(
+    io: &Io,
+    board: &mut Board,
+    lost_at: &mut Option<u32>,
+    silence: &mut Silence,
+    k: u32,
+    reconnect_ticks: u64,
+    watchdog_ticks: u64,
+) -> Option<EndReason> {
+    if let Some(end) = board.fault_end() {
+        return Some(end);
+    }
+    let controller_lost = io.presence.was_lost(Role::Controller);
+    if controller_gone_for_good(controller_lost, board, lost_at, k, reconnect_ticks, watchdog_ticks) {
+        return Some(EndReason::ControllerLost);
+    }
+    if controller_lost {
+        silence.absent();
+    }
+    if silence.too_long() {
+        report!("plant: no command for {:?} while samples went out, the controller still present", silence.bound);
+        board.force_safe();
+        return Some(EndReason::NoAnswer);
+    }
+    None
 }
 
 /// `plant` binary and `hilbench plant`.

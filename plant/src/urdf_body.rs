@@ -20,6 +20,7 @@
 use crate::friction::Coulomb;
 use hil_common::joints::Joints;
 use hil_common::robot::SerialArm;
+use hil_common::robot::dynamics::Angles;
 
 /// Joint positions and velocities of an n-joint arm.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,8 +89,8 @@ impl UrdfBody {
     }
 
     /// q'' of eq. (7) for torque `tau` (NaN where M(q) is singular: the board diverges).
-    fn accel(&self, q: &Joints<f64>, dq: &Joints<f64>, tau: &Joints<f64>) -> Joints<f64> {
-        self.accel_without_damping(q, dq, &self.undamped(dq, tau))
+    fn accel(&self, near: &Angles, q: &Joints<f64>, dq: &Joints<f64>, tau: &Joints<f64>) -> Joints<f64> {
+        self.accel_without_damping(near, q, dq, &self.undamped(dq, tau))
     }
 
     /// One substep of `dt_s` under the motors' torque `tau_nm` with Coulomb friction:
@@ -119,14 +120,15 @@ impl UrdfBody {
         tau_nm: &Joints<f64>,
         coulomb: &Coulomb,
         dt_s: f64,
-        damped: bool,
+        (near, damped): (&Angles, bool),
     ) -> Option<(Joints<f64>, Joints<bool>, Joints<f64>)> {
         let (q, v) = (&x.q_rad, &x.dq_rad_s);
         if coulomb.is_off() {
-            let a1 = if damped { self.accel(q, v, tau_nm) } else { self.accel_without_damping(q, v, tau_nm) };
+            let a1 =
+                if damped { self.accel(near, q, v, tau_nm) } else { self.accel_without_damping(near, q, v, tau_nm) };
             return Some((*tau_nm, v.map(|_| false), a1));
         }
-        let (m, bias) = self.arm.mass_and_bias(q, v).ok()?;
+        let (m, bias) = self.arm.mass_and_bias(near, q, v).ok()?;
         if damped {
             // M(q)^-1 and tau - C q' - B q' - g for the friction's solve, then q''; while
             // every joint slides, two solves instead of M^-1 ([`Coulomb::sliding`])
@@ -160,8 +162,14 @@ impl UrdfBody {
     }
 
     /// M(q)^-1 (tau - C q' - g), the damping left out.
-    fn accel_without_damping(&self, q: &Joints<f64>, dq: &Joints<f64>, tau: &Joints<f64>) -> Joints<f64> {
-        match self.arm.forward_dynamics(q, dq, tau) {
+    fn accel_without_damping(
+        &self,
+        near: &Angles,
+        q: &Joints<f64>,
+        dq: &Joints<f64>,
+        tau: &Joints<f64>,
+    ) -> Joints<f64> {
+        match self.arm.forward_dynamics_near(near, q, dq, tau) {
             Ok(a) => a,
             Err(_) => dq.map(|_| f64::NAN),
         }
@@ -170,14 +178,17 @@ impl UrdfBody {
     /// Fixed-step RK4 on eq. (7), Coulomb friction solved at the step's start.
     fn rk4(&self, x: &JointState, tau_nm: &Joints<f64>, coulomb: &Coulomb, dt_s: f64) -> Option<JointState> {
         let (q, v) = (&x.q_rad, &x.dq_rad_s);
-        let (tau, stuck, a1) = self.friction_at(x, tau_nm, coulomb, dt_s, true)?;
+        // the stages' angles are within a step's motion of the start's: their sines and
+        // cosines from its (`Angles`)
+        let near = self.arm.angles(q);
+        let (tau, stuck, a1) = self.friction_at(x, tau_nm, coulomb, dt_s, (&near, true))?;
         let half = dt_s / 2.0;
         let (q2, v2) = (axpy(q, v, half), axpy(v, &a1, half));
-        let a2 = self.accel(&q2, &v2, &tau);
+        let a2 = self.accel(&near, &q2, &v2, &tau);
         let (q3, v3) = (axpy(q, &v2, half), axpy(v, &a2, half));
-        let a3 = self.accel(&q3, &v3, &tau);
+        let a3 = self.accel(&near, &q3, &v3, &tau);
         let (q4, v4) = (axpy(q, &v3, dt_s), axpy(v, &a3, dt_s));
-        let a4 = self.accel(&q4, &v4, &tau);
+        let a4 = self.accel(&near, &q4, &v4, &tau);
         let sixth = dt_s / 6.0;
         let q_next = Joints::from_fn_like(q, |i| q[i] + (v[i] + v2[i] * 2.0 + v3[i] * 2.0 + v4[i]) * sixth);
         let dq_next = Joints::from_fn_like(v, |i| {
@@ -200,7 +211,8 @@ impl UrdfBody {
     /// - g - F_c), implicit in -M^-1 B v; the last stage is the step (stiffly accurate).
     fn imex(&self, x: &JointState, tau_nm: &Joints<f64>, coulomb: &Coulomb, dt_s: f64) -> Option<JointState> {
         let (q, v) = (&x.q_rad, &x.dq_rad_s);
-        let (tau, stuck, a1) = self.friction_at(x, tau_nm, coulomb, dt_s, false)?;
+        let near = self.arm.angles(q);
+        let (tau, stuck, a1) = self.friction_at(x, tau_nm, coulomb, dt_s, (&near, false))?;
         let (g, d) = (ARS_GAMMA, ARS_DELTA);
         // stage 2
         let q2 = axpy(q, v, g * dt_s);
@@ -208,7 +220,7 @@ impl UrdfBody {
         let v2 = self.implicit_velocity(&q2, &w2, dt_s)?;
         // its damping term -M^-1 B v2, from its own equation: v2 = w2 + g dt k2
         let k2 = Joints::from_fn_like(v, |i| (v2[i] - w2[i]) / (g * dt_s));
-        let a2 = self.accel_without_damping(&q2, &v2, &tau);
+        let a2 = self.accel_without_damping(&near, &q2, &v2, &tau);
         // stage 3, the step
         let q3 = Joints::from_fn_like(q, |i| q[i] + dt_s * (d * v[i] + (1.0 - d) * v2[i]));
         let w3 = Joints::from_fn_like(v, |i| v[i] + dt_s * (d * a1[i] + (1.0 - d) * a2[i] + (1.0 - g) * k2[i]));
@@ -316,7 +328,7 @@ mod tests {
             let q = Joints::try_from_fn(7, |i| ((k * 7 + i) as f64 * 0.37).sin()).unwrap();
             let dq = Joints::try_from_fn(7, |i| ((k * 5 + i) as f64 * 0.91).cos() * speed).unwrap();
             let tau = Joints::try_from_fn(7, |i| ((k + i) as f64).sin() * 3.0).unwrap();
-            let (m, bias) = b.arm.mass_and_bias(&q, &dq).unwrap();
+            let (m, bias) = b.arm.mass_and_bias(&b.arm.angles(&q), &q, &dq).unwrap();
             let free = tau.zip_map(&bias, |t, b| t - b);
             let chol = m.cholesky().unwrap();
             let acc = chol.solve(&free);

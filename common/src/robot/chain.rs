@@ -24,10 +24,11 @@ use std::path::Path;
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmJoint {
     pub name: String,
-    /// The twist from the previous body's frame (the base's for the first joint) to this
-    /// joint's: the fixed joints between folded in.
+    /// The twist from the previous body's frame (for the first joint, the base's turned
+    /// about z by [`SerialArm::base_turn`]) to this joint's: the fixed joints between
+    /// folded in.
     pub twist: Twist,
-    /// This joint's origin in the previous body's frame (m).
+    /// This joint's origin in the previous body's frame (that frame as for `twist`, m).
     pub origin_m: Vector3<f64>,
     /// The angle of the body's frame about the axis at q = 0 (rad).
     pub offset_rad: f64,
@@ -766,10 +767,12 @@ mod frame_tests {
     fn zxz_angles_give_the_rotation_back() {
         let rz = |t: f64| spatial::axis_angle(&Vector3::z(), t);
         let rx = |t: f64| spatial::axis_angle(&Vector3::x(), t);
-        let mut cases: Vec<Matrix3<f64>> = vec![Matrix3::identity(), rx(std::f64::consts::PI), rx(-std::f64::consts::FRAC_PI_2)];
-        for (i, b) in [0.0, 1e-300, 1e-13, 2.07e-13, 1e-8, 0.3, 1.5707963267948966, 2.0, 3.14159265359, std::f64::consts::PI]
-            .into_iter()
-            .enumerate()
+        let mut cases: Vec<Matrix3<f64>> =
+            vec![Matrix3::identity(), rx(std::f64::consts::PI), rx(-std::f64::consts::FRAC_PI_2)];
+        for (i, b) in
+            [0.0, 1e-300, 1e-13, 2.07e-13, 1e-8, 0.3, 1.5707963267948966, 2.0, 3.14159265359, std::f64::consts::PI]
+                .into_iter()
+                .enumerate()
         {
             for k in 0..4 {
                 let (a, c) = (0.7 * k as f64 - 1.1 + i as f64, -0.4 * k as f64 + 0.2);

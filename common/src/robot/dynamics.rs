@@ -28,7 +28,8 @@ use nalgebra::{DMatrix, DVector, Vector3};
 type Xforms = [JointXform; MAX_JOINTS];
 
 impl SerialArm {
-    /// X_i(q_i): the transform from body i-1 (the base for i = 0) to body i, the joint's
+    /// X_i(q_i): the transform from body i-1 (for i = 0 the base's frame turned by
+    /// `base_turn`) to body i, the joint's
     /// twist then Rz(q_i + offset) (each joint turns about its frame's z).
     fn joint_xform(&self, i: usize, q_rad: f64) -> JointXform {
         let j = &self.joints[i];
@@ -76,10 +77,31 @@ impl SerialArm {
         xs
     }
 
+    /// The joints' sines and cosines at `q_rad` (n values), for [`Angles::near`].
+    pub fn angles(&self, q_rad: &[f64]) -> Angles {
+        let mut a = Angles { q: [0.0; MAX_JOINTS], s: [0.0; MAX_JOINTS], c: [1.0; MAX_JOINTS] };
+        for (i, j) in self.joints.iter().enumerate().take(q_rad.len().min(MAX_JOINTS)) {
+            a.q[i] = q_rad[i];
+            (a.s[i], a.c[i]) = super::spatial::sin_cos(q_rad[i] + j.offset_rad);
+        }
+        a
+    }
+
+    /// [`SerialArm::xforms`] at a `q` near `near`'s.
+    fn xforms_near(&self, near: &Angles, q: &[f64]) -> Xforms {
+        let mut xs = [JointXform::default(); MAX_JOINTS];
+        for (i, x) in xs.iter_mut().enumerate().take(self.dof()) {
+            let j = &self.joints[i];
+            let (s, c) = near.near(i, q[i]).unwrap_or_else(|| super::spatial::sin_cos(q[i] + j.offset_rad));
+            *x = JointXform { twist: j.twist, c, s, r: j.origin_m };
+        }
+        xs
+    }
+
     /// RNEA given the joints' transforms, under `gravity_scale` times the arm's gravity:
     /// M(q) q'' + C(q, q') q' + gravity_scale g(q) (the scale 1 exactly the arm's).
     fn rnea_with(&self, xs: &Xforms, dq: &[f64], ddq: &[f64], gravity_scale: f64) -> Joints<f64> {
-        let n = self.dof();
+        let n = self.dof().min(MAX_JOINTS);
         let mut fs = [Force::zero(); MAX_JOINTS];
         // gravity as the base accelerating upwards (Featherstone section 5.3)
         let (c, s) = self.base_turn;
@@ -187,7 +209,7 @@ impl SerialArm {
 
     /// CRBA given the joints' transforms.
     fn crba_with(&self, xs: &Xforms) -> JointMatrix {
-        let n = self.dof();
+        let n = self.dof().min(MAX_JOINTS);
         let mut ic = [Inertia::zero(); MAX_JOINTS];
         for (c, j) in ic.iter_mut().zip(&self.joints) {
             *c = j.body;
@@ -202,9 +224,12 @@ impl SerialArm {
             let (c, h) = (&ic[i], &ic[i].h);
             let mut f = Force { n: c.i_o.column(2).into_owned(), f: Vector3::new(-h.y, h.x, 0.0) };
             m.set_symmetric(i, i, f.n.z);
-            for j in (0..i).rev() {
+            for j in (1..i).rev() {
                 f = with_twist!(xs[j + 1], |x| x.force_to_parent(&f));
                 m.set_symmetric(i, j, f.n.z);
+            }
+            if i > 0 {
+                m.set_symmetric(i, 0, with_twist!(xs[1], |x| x.moment_z_to_parent(&f)));
             }
         }
         m
@@ -217,27 +242,79 @@ impl SerialArm {
     }
 
     /// M(q) and the bias C(q, q') q' + g(q), the joints' transforms computed once (the
-    /// plant's hot path: each RK4 stage needs both).
-    pub fn mass_and_bias(&self, q_rad: &[f64], dq_rad_s: &[f64]) -> Result<(JointMatrix, Joints<f64>), RobotError> {
+    /// plant's hot path: each RK4 stage needs both), the angles' sines and cosines from
+    /// `near` ([`Angles::near`]).
+    pub fn mass_and_bias(
+        &self,
+        near: &Angles,
+        q_rad: &[f64],
+        dq_rad_s: &[f64],
+    ) -> Result<(JointMatrix, Joints<f64>), RobotError> {
         self.check("q", q_rad)?;
         self.check("q'", dq_rad_s)?;
-        let xs = self.xforms(q_rad);
+        let xs = self.xforms_near(near, q_rad);
         Ok((self.crba_with(&xs), self.rnea_with(&xs, dq_rad_s, &self.zeros(), 1.0)))
     }
 
     /// q'' = M(q)^-1 (tau - C(q, q') q' - g(q)) (rad/s^2).
     pub fn forward_dynamics(&self, q_rad: &[f64], dq_rad_s: &[f64], tau_nm: &[f64]) -> Result<Joints<f64>, RobotError> {
+        self.forward_dynamics_near(&Angles::NONE, q_rad, dq_rad_s, tau_nm)
+    }
+
+    /// [`SerialArm::forward_dynamics`], the angles' sines and cosines from `near` where
+    /// the angles are near its (the stages of an integration step, [`Angles::near`]).
+    pub fn forward_dynamics_near(
+        &self,
+        near: &Angles,
+        q_rad: &[f64],
+        dq_rad_s: &[f64],
+        tau_nm: &[f64],
+    ) -> Result<Joints<f64>, RobotError> {
         self.check("tau", tau_nm)?;
         self.check("q", q_rad)?;
         self.check("q'", dq_rad_s)?;
         // M and the bias on one set of transforms, as `mass_and_bias` (not through it: the
         // 8 x 8 matrix is then built where it is factored, not moved through a Result)
-        let xs = self.xforms(q_rad);
+        let xs = self.xforms_near(near, q_rad);
         let b = self.rnea_with(&xs, dq_rad_s, &self.zeros(), 1.0);
         let rhs = Joints::try_from_fn(self.dof(), |i| tau_nm[i] - b[i]).unwrap_or_default();
         self.crba_with(&xs)
             .solve_spd(&rhs)
             .ok_or_else(|| RobotError::State("M(q) is not positive definite at this configuration".into()))
+    }
+}
+
+/// The sines and cosines of a configuration's angles ([`SerialArm::angles`]): those of an
+/// angle within [`NEAR_RAD`] of one of them by the sum formulas, sin(a + d) = sin a cos d
+/// + cos a sin d, d's by their Taylor series (within an ulp or two of `sin_cos`, at a
+/// fifth of its cost: an integration step's stages are that near its start).
+#[derive(Debug, Clone, Copy)]
+pub struct Angles {
+    q: [f64; MAX_JOINTS],
+    s: [f64; MAX_JOINTS],
+    c: [f64; MAX_JOINTS],
+}
+
+/// How far an angle may be from [`Angles`]' for the sum formulas (their Taylor series'
+/// first term left out, d^7 / 5040, is then under 2e-18).
+pub const NEAR_RAD: f64 = 1e-2;
+
+impl Angles {
+    /// No angles: every angle by `sin_cos`.
+    pub const NONE: Angles = Angles { q: [f64::NAN; MAX_JOINTS], s: [0.0; MAX_JOINTS], c: [1.0; MAX_JOINTS] };
+
+    /// sin and cos of joint `i`'s angle at `q_rad`, if near this configuration's.
+    #[inline]
+    fn near(&self, i: usize, q_rad: f64) -> Option<(f64, f64)> {
+        let d = q_rad - self.q[i];
+        if !(d.abs() <= NEAR_RAD) {
+            return None;
+        }
+        let z = d * d;
+        let sd = d * (1.0 - z * (1.0 / 6.0) * (1.0 - z * (1.0 / 20.0)));
+        let cd = 1.0 - z * 0.5 * (1.0 - z * (1.0 / 12.0) * (1.0 - z * (1.0 / 30.0)));
+        let (s, c) = (self.s[i], self.c[i]);
+        Some((s * cd + c * sd, c * cd - s * sd))
     }
 }
 
@@ -280,6 +357,35 @@ mod tests {
     fn panda() -> SerialArm {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/arms/panda.urdf");
         SerialArm::from_urdf_file(&path, None, None).unwrap()
+    }
+
+    /// An angle near the configuration's: its sine and cosine by the sum formulas within
+    /// two ulps of `sin_cos`'s; the forward dynamics from them within rounding of the
+    /// dynamics from `sin_cos`; an angle not near, by `sin_cos` itself.
+    #[test]
+    fn angles_near_a_configuration_are_its_sines_and_cosines() {
+        let arm = panda();
+        let q0: Vec<f64> = (0..7).map(|k| (k as f64 * 1.3).sin() * 2.5).collect();
+        let near = arm.angles(&q0);
+        for (i, j) in arm.joints.iter().enumerate() {
+            for step in -200..=200 {
+                let q = q0[i] + f64::from(step) * (NEAR_RAD / 200.0) * 0.999_999;
+                let (s, c) = near.near(i, q).expect("near");
+                let (ws, wc) = crate::robot::spatial::sin_cos(q + j.offset_rad);
+                assert!(
+                    (s - ws).abs() <= 4.5e-16 && (c - wc).abs() <= 4.5e-16,
+                    "joint {i} at {q}: {s} {c} / {ws} {wc}"
+                );
+            }
+            assert!(near.near(i, q0[i] + 1.5 * NEAR_RAD).is_none() && near.near(i, f64::NAN).is_none());
+            assert!(Angles::NONE.near(i, q0[i]).is_none());
+        }
+        let q: Vec<f64> = q0.iter().map(|x| x + 3e-3).collect();
+        let (dq, tau) = (vec![0.7; 7], vec![1.5; 7]);
+        let a = arm.forward_dynamics_near(&near, &q, &dq, &tau).unwrap();
+        let b = arm.forward_dynamics(&q, &dq, &tau).unwrap();
+        let scale = b.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        assert!(a.iter().zip(b.iter()).all(|(x, y)| (x - y).abs() <= 1e-13 * scale), "{a:?} {b:?}");
     }
 
     /// The paper's arm through its URDF has the closed form's M, C q' and g (section 4).

@@ -413,6 +413,14 @@ impl<T: TwistOp> Twisted<'_, T> {
         Force { n: self.times(&f.n) + self.x.r.cross(&f_p), f: f_p }
     }
 
+    /// The z moment of [`Twisted::force_to_parent`] alone (what CRBA keeps of its last
+    /// step; the rest of the products are not computed).
+    #[inline(always)]
+    pub(crate) fn moment_z_to_parent(&self, f: &Force) -> f64 {
+        let f_p = self.times(&f.f);
+        self.times(&f.n).z + self.x.r.x * f_p.y - self.x.r.y * f_p.x
+    }
+
     /// [`JointXform::inertia_to_parent`], on the six entries of the symmetric I: E I E^T by the
     /// two rotations, then the parallel-axis terms m J(r) + 2 (h.r) 1 - h r^T - r h^T
     /// (h = E h_child) as s 1 - (r u^T + h r^T), u = m r + h, s = m |r|^2 + 2 h.r.
@@ -481,9 +489,10 @@ impl Inertia {
 /// floating-point environment). fdlibm's method: x less the nearest multiple k of pi/2
 /// in two parts (Cody and Waite; `pio2_1` of 33 bits, so k pio2_1 is exact for
 /// |k| < 2^20), the remainder as a head and a tail, then `__kernel_sin` and
-/// `__kernel_cos` on |r| <= pi/4 (errors under 2^-58). libm's own past |x| = 2^19, for
-/// NaN and infinities, and where the remainder loses over 16 bits to cancellation
-/// (fdlibm's second reduction step: x within about 1e-5 |x| of a multiple of pi/2).
+/// `__kernel_cos` on |r| <= pi/4 (errors under 2^-58). libm's own for NaN and
+/// infinities and where the remainder loses over 16 bits to cancellation (fdlibm's
+/// second reduction step): x within about 1e-5 |x| of a multiple of pi/2, which is every
+/// |x| past 65536 pi/4 (51 472; the test of 2^19 only keeps k exact before it).
 pub fn sin_cos(x: f64) -> (f64, f64) {
     const INV_PIO2: f64 = 6.366_197_723_675_813_824_33e-1;
     const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
@@ -582,7 +591,9 @@ mod tests {
             let m = f64::from(k) * std::f64::consts::FRAC_PI_2;
             xs.extend([m, m.next_up(), m.next_down(), m + 1e-9, m - 1e-12]);
         }
-        xs.extend([1e-300, -0.0, 0.0, 1e3 + 0.1, -4.2e5, 524_287.9, 6e5, 1e300]);
+        // and up to where the reduction hands over to libm (51 472), and past it
+        xs.extend((0..20_000).map(|k| (k as f64 - 10_000.0) * 5.1471 + 0.123));
+        xs.extend([1e-300, -0.0, 0.0, 1e3 + 0.1, 51_471.0, -51_471.9, -4.2e5, 524_287.9, 6e5, 1e300]);
         for x in xs {
             let ((s, c), (ls, lc)) = (sin_cos(x), x.sin_cos());
             for (got, want) in [(s, ls), (c, lc)] {
@@ -607,7 +618,10 @@ mod tests {
         let b: f64 = 0.7;
         let twists = [Twist::None, Twist::Quarter, Twist::MinusQuarter, Twist::Half, Twist::of(b.cos(), b.sin())];
         for (k, twist) in twists.into_iter().enumerate() {
-            let rx = axis_angle(&Vector3::x(), [0.0, 1.0, -1.0, 2.0, 0.0][k] * std::f64::consts::FRAC_PI_2 + [0.0, 0.0, 0.0, 0.0, b][k]);
+            let rx = axis_angle(
+                &Vector3::x(),
+                [0.0, 1.0, -1.0, 2.0, 0.0][k] * std::f64::consts::FRAC_PI_2 + [0.0, 0.0, 0.0, 0.0, b][k],
+            );
             assert!((twist.matrix() - rx).norm() < 1e-15, "{twist:?}");
             let theta = 0.3 + k as f64;
             let j = JointXform { twist, c: theta.cos(), s: theta.sin(), r: Vector3::new(0.2, -0.4, 0.9) };

@@ -245,42 +245,7 @@ impl Reader<'_> {
             return Err(self.err(&at, "axis of zero length"));
         }
         let axis = if norm > 0.0 { axis / norm } else { axis };
-        let limits = match child(n, "limit") {
-            Some(l) => {
-                let lim = Limits {
-                    lower_rad: self.number(&l, &at, "lower")?.unwrap_or(0.0),
-                    upper_rad: self.number(&l, &at, "upper")?.unwrap_or(0.0),
-                    effort_nm: self.required(&l, &at, "effort")?,
-                    velocity_rad_s: self.required(&l, &at, "velocity")?,
-                };
-                if lim.effort_nm < 0.0 || lim.velocity_rad_s < 0.0 || lim.lower_rad > lim.upper_rad {
-                    return Err(self.err(
-                        &at,
-                        format!(
-                            "limit lower {} upper {} effort {} velocity {}: effort and velocity must be >= 0, lower \
-                             <= upper",
-                            lim.lower_rad, lim.upper_rad, lim.effort_nm, lim.velocity_rad_s
-                        ),
-                    ));
-                }
-                if kind == JointKind::Revolute && lim.lower_rad.abs().max(lim.upper_rad.abs()) > MAX_REVOLUTE_LIMIT_RAD
-                {
-                    return Err(self.err(
-                        &at,
-                        format!(
-                            "limit lower {:e} upper {:e} rad: beyond {} turns, more than the encoder counts (a \
-                             joint that turns without end is type=\"continuous\")",
-                            lim.lower_rad, lim.upper_rad, MAX_REVOLUTE_TURNS
-                        ),
-                    ));
-                }
-                Some(lim)
-            }
-            None if kind == JointKind::Revolute || kind == JointKind::Prismatic => {
-                return Err(self.err(&at, format!("a {} joint needs a <limit> (URDF)", kind.name())));
-            }
-            None => None,
-        };
+        let limits = self.limits(n, &at, kind)?;
         let (mut damping_nms, mut friction_nm) = (0.0, 0.0);
         if let Some(d) = child(n, "dynamics") {
             damping_nms = self.number(&d, &at, "damping")?.unwrap_or(0.0);
@@ -299,6 +264,47 @@ impl Reader<'_> {
             None => None,
         };
         Ok(UrdfJoint { name, kind, parent, child: child_link, origin, axis, limits, damping_nms, friction_nm, mimic })
+    }
+
+    /// A joint's `<limit>`: lower <= upper, effort and velocity >= 0, a revolute joint's
+    /// within [`MAX_REVOLUTE_TURNS`]; required of revolute and prismatic joints.
+    fn limits(&self, n: &roxmltree::Node, at: &str, kind: JointKind) -> Result<Option<Limits>, RobotError> {
+        Ok(match child(n, "limit") {
+            Some(l) => {
+                let lim = Limits {
+                    lower_rad: self.number(&l, at, "lower")?.unwrap_or(0.0),
+                    upper_rad: self.number(&l, at, "upper")?.unwrap_or(0.0),
+                    effort_nm: self.required(&l, at, "effort")?,
+                    velocity_rad_s: self.required(&l, at, "velocity")?,
+                };
+                if lim.effort_nm < 0.0 || lim.velocity_rad_s < 0.0 || lim.lower_rad > lim.upper_rad {
+                    return Err(self.err(
+                        at,
+                        format!(
+                            "limit lower {} upper {} effort {} velocity {}: effort and velocity must be >= 0, lower \
+                             <= upper",
+                            lim.lower_rad, lim.upper_rad, lim.effort_nm, lim.velocity_rad_s
+                        ),
+                    ));
+                }
+                if kind == JointKind::Revolute && lim.lower_rad.abs().max(lim.upper_rad.abs()) > MAX_REVOLUTE_LIMIT_RAD
+                {
+                    return Err(self.err(
+                        at,
+                        format!(
+                            "limit lower {:e} upper {:e} rad: beyond {} turns, more than the encoder counts (a \
+                             joint that turns without end is type=\"continuous\")",
+                            lim.lower_rad, lim.upper_rad, MAX_REVOLUTE_TURNS
+                        ),
+                    ));
+                }
+                Some(lim)
+            }
+            None if kind == JointKind::Revolute || kind == JointKind::Prismatic => {
+                return Err(self.err(at, format!("a {} joint needs a <limit> (URDF)", kind.name())));
+            }
+            None => None,
+        })
     }
 }
 

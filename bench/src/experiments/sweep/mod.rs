@@ -23,7 +23,7 @@ use hil_common::scenario::{ClockMode, Law, Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 
 /// Name of the results file in the sweep folder.
 pub const CSV_FILE: &str = "sweep.csv";
@@ -607,10 +607,8 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
     let bar = progress_bar(total as u64);
     let fresh_file = !csv_path.exists();
     let file = std::fs::OpenOptions::new().create(true).append(true).open(&csv_path)?;
-    let writer = Arc::new(Mutex::new(RowFile { file, header_due: fresh_file }));
-    let queue = Mutex::new(todo.enumerate());
+    let rows_file = Mutex::new(RowFile { file, header_due: fresh_file });
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
-    let errors: Arc<Mutex<Vec<String>>> = Arc::new(Mutex::new(Vec::new()));
     let predictors = if args.no_predictions { Vec::new() } else { predictors(&base, &grid.laws)? };
     if !predictors.is_empty() && beyond > 0 {
         hil_common::report!(
@@ -619,48 +617,56 @@ pub fn sweep(args: &SweepArgs) -> anyhow::Result<Vec<Row>> {
             hil_analysis::report::MAX_DELAY_STATES
         );
     }
-    let allowed = CpuSet::allowed();
-    std::thread::scope(|scope| {
-        for slot in 0..jobs {
-            let affinity = Affinity::spread(slot, allowed);
-            let (queue, writer, errors, bar, base) = (&queue, writer.clone(), errors.clone(), bar.clone(), &base);
-            let predictors = &predictors;
-            let (engine, out) = (args.engine, out_dir.to_owned());
-            scope.spawn(move || {
-                loop {
-                    if hil_common::lifecycle::stop_requested() {
-                        break;
-                    }
-                    let Some((i, p)) = queue.lock().ok().and_then(|mut q| q.next()) else { break };
-                    let id = format!("sweep-{}-{i}", std::process::id());
-                    match run_point(engine, base, &p, &out, &id, affinity)
-                        .and_then(|s| write_row(&writer, &p, &s, predictors, base))
-                    {
-                        Ok(()) => {}
-                        Err(e) => {
-                            if let Ok(mut v) = errors.lock() {
-                                v.push(format!("{p:?}: {e:#}"));
-                            }
-                        }
-                    }
-                    bar.inc(1);
-                }
-            });
-        }
-    });
+    let errors = run_points(todo, jobs, (args.engine, &base, out_dir), &rows_file, &predictors, &bar);
     bar.finish();
     if hil_common::lifecycle::stop_requested() {
         return Err(hil_common::session::SessionError::Interrupted).with_context(|| {
             format!("sweep stopped; the rows so far are in {} (run it again to resume)", csv_path.display())
         });
     }
-    let errors = errors.lock().map(|e| e.clone()).unwrap_or_default();
     anyhow::ensure!(errors.is_empty(), "{} runs failed: {}", errors.len(), errors.join("; "));
-    drop(writer);
+    drop(rows_file);
     let rows = in_grid_order(&grid, read_rows(&csv_path)?);
     write_rows(&csv_path, &rows)?;
     figure::sweep_figure(&rows, &out_dir.join("sweep.png"), &out_dir.join("sweep.svg"))?;
     Ok(rows)
+}
+
+/// The points of `todo` on `jobs` threads, each job's runs on a CPU of their own, a row
+/// appended as each completes (a stop request ends them between points): the points that
+/// failed, and why.
+fn run_points(
+    todo: impl Iterator<Item = Point> + Send,
+    jobs: usize,
+    (engine, base, out_dir): (Engine, &Scenario, &Path),
+    rows: &Mutex<RowFile>,
+    predictors: &[(Law, Predictor)],
+    bar: &indicatif::ProgressBar,
+) -> Vec<String> {
+    let queue = Mutex::new(todo.enumerate());
+    let errors = Mutex::new(Vec::new());
+    let allowed = CpuSet::allowed();
+    std::thread::scope(|scope| {
+        for slot in 0..jobs {
+            let affinity = Affinity::spread(slot, allowed);
+            let (queue, errors) = (&queue, &errors);
+            scope.spawn(move || {
+                while !hil_common::lifecycle::stop_requested() {
+                    let Some((i, p)) = queue.lock().ok().and_then(|mut q| q.next()) else { break };
+                    let id = format!("sweep-{}-{i}", std::process::id());
+                    let row = run_point(engine, base, &p, out_dir, &id, affinity)
+                        .and_then(|s| write_row(rows, &p, &s, predictors, base));
+                    if let Err(e) = row
+                        && let Ok(mut v) = errors.lock()
+                    {
+                        v.push(format!("{p:?}: {e:#}"));
+                    }
+                    bar.inc(1);
+                }
+            });
+        }
+    });
+    errors.into_inner().unwrap_or_default()
 }
 
 /// Where each curve (controller, jitter, loss) loses it, by delay (ms; None: not in the
