@@ -77,9 +77,10 @@ impl SerialArm {
         xs
     }
 
-    /// The joints' sines and cosines at `q_rad` (n values), for [`Angles::near`].
+    /// This arm's joints' sines and cosines at `q_rad`, for [`Angles::near`] (a joint
+    /// past the values given has none: its angles go to `sin_cos`).
     pub fn angles(&self, q_rad: &[f64]) -> Angles {
-        let mut a = Angles { q: [0.0; MAX_JOINTS], s: [0.0; MAX_JOINTS], c: [1.0; MAX_JOINTS] };
+        let mut a = Angles::NONE;
         for (i, j) in self.joints.iter().enumerate().take(q_rad.len().min(MAX_JOINTS)) {
             a.q[i] = q_rad[i];
             (a.s[i], a.c[i]) = super::spatial::sin_cos(q_rad[i] + j.offset_rad);
@@ -284,10 +285,14 @@ impl SerialArm {
     }
 }
 
-/// The sines and cosines of a configuration's angles ([`SerialArm::angles`]): those of an
-/// angle within [`NEAR_RAD`] of one of them by the sum formulas, sin(a + d) = sin a cos d
-/// + cos a sin d, d's by their Taylor series (within an ulp or two of `sin_cos`, at a
-/// fifth of its cost: an integration step's stages are that near its start).
+/// The sines and cosines of a configuration's angles ([`SerialArm::angles`], of one arm:
+/// its joints' offsets are in them): those of an angle within [`NEAR_RAD`] of one of them
+/// by the sum formulas, sin(a + d) = sin a cos d + cos a sin d, d's by their Taylor series,
+/// at a fifth of `sin_cos`'s cost (an integration step's stages are that near its start).
+/// Within 2.2e-16 of the exact sine and cosine of the start's angle plus d; `sin_cos` of
+/// the angle rounds q + offset first, so the two can differ by that rounding (an ulp of
+/// the angle, 4.4e-16 at 3 rad), in absolute terms: near a zero of either, many ulps of
+/// the small value.
 #[derive(Debug, Clone, Copy)]
 pub struct Angles {
     q: [f64; MAX_JOINTS],
@@ -360,26 +365,40 @@ mod tests {
     }
 
     /// An angle near the configuration's: its sine and cosine by the sum formulas within
-    /// two ulps of `sin_cos`'s; the forward dynamics from them within rounding of the
-    /// dynamics from `sin_cos`; an angle not near, by `sin_cos` itself.
+    /// rounding (absolute) of `sin_cos`'s, with joint offsets too (a URDF whose frames
+    /// turn about z); the forward dynamics from them within rounding of the dynamics from
+    /// `sin_cos`; an angle not near, or of a joint past those given, by `sin_cos` itself.
     #[test]
     fn angles_near_a_configuration_are_its_sines_and_cosines() {
+        let turned = r#"<robot name="turned"><link name="base"/>
+            <joint name="a" type="revolute"><parent link="base"/><child link="l1"/><origin rpy="0.3 0.2 1.1"/>
+              <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="2"/></joint>
+            <link name="l1"><inertial><mass value="1"/><origin xyz="0.2 0.1 0"/>
+              <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+            <joint name="b" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.4 0 0" rpy="1.2 -0.4 2.5"/>
+              <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="10" velocity="2"/></joint>
+            <link name="l2"><inertial><mass value="1"/><origin xyz="0.3 0 0"/>
+              <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link></robot>"#;
+        let turned = SerialArm::from_urdf_text(turned, Path::new("turned.urdf"), None, None).unwrap();
+        assert!(turned.joints.iter().any(|j| j.offset_rad.abs() > 0.1), "the test's arm has offsets");
+        for arm in [&turned, &panda()] {
+            let q0: Vec<f64> = (0..arm.dof()).map(|k| (k as f64 * 1.3).sin() * 2.5).collect();
+            let near = arm.angles(&q0);
+            for (i, j) in arm.joints.iter().enumerate() {
+                for step in -200..=200 {
+                    let q = q0[i] + f64::from(step) * (NEAR_RAD / 200.0) * 0.999_999;
+                    let (s, c) = near.near(i, q).expect("near");
+                    let (ws, wc) = crate::robot::spatial::sin_cos(q + j.offset_rad);
+                    assert!((s - ws).abs() <= 1e-15 && (c - wc).abs() <= 1e-15, "joint {i} at {q}: {s} {c} / {ws} {wc}");
+                }
+                assert!(near.near(i, q0[i] + 1.5 * NEAR_RAD).is_none() && near.near(i, f64::NAN).is_none());
+                assert!(Angles::NONE.near(i, q0[i]).is_none());
+                assert!(arm.angles(&q0[..i]).near(i, 0.0).is_none(), "joint {i} past the values given");
+            }
+        }
         let arm = panda();
         let q0: Vec<f64> = (0..7).map(|k| (k as f64 * 1.3).sin() * 2.5).collect();
         let near = arm.angles(&q0);
-        for (i, j) in arm.joints.iter().enumerate() {
-            for step in -200..=200 {
-                let q = q0[i] + f64::from(step) * (NEAR_RAD / 200.0) * 0.999_999;
-                let (s, c) = near.near(i, q).expect("near");
-                let (ws, wc) = crate::robot::spatial::sin_cos(q + j.offset_rad);
-                assert!(
-                    (s - ws).abs() <= 4.5e-16 && (c - wc).abs() <= 4.5e-16,
-                    "joint {i} at {q}: {s} {c} / {ws} {wc}"
-                );
-            }
-            assert!(near.near(i, q0[i] + 1.5 * NEAR_RAD).is_none() && near.near(i, f64::NAN).is_none());
-            assert!(Angles::NONE.near(i, q0[i]).is_none());
-        }
         let q: Vec<f64> = q0.iter().map(|x| x + 3e-3).collect();
         let (dq, tau) = (vec![0.7; 7], vec![1.5; 7]);
         let a = arm.forward_dynamics_near(&near, &q, &dq, &tau).unwrap();
