@@ -473,10 +473,13 @@ impl Collector {
             why.push("the tracking error overflowed (statuses of values near f64's limit: not an arm's)".to_owned());
         }
         if trips > 0 || t.safe_ticks > 0 {
-            why.push(format!(
-                "the watchdog tripped {trips} times and the arm was safe for {} ticks (no torque applied there)",
-                t.safe_ticks
-            ));
+            let times = if trips == 1 { "once".to_owned() } else { format!("{trips} times") };
+            let safe = match t.safe_ticks {
+                0 => "the trial ended before a tick ran in the safe state".to_owned(),
+                1 => "the arm was safe for 1 tick (no torque applied there)".to_owned(),
+                n => format!("the arm was safe for {n} ticks (no torque applied there)"),
+            };
+            why.push(format!("the watchdog tripped {times} and {safe}"));
         }
         let late = c.link.commands_late;
         if late as f64 > hil_common::metrics::LATE_SHARE * f64::from(ticks_run.max(1)) {

@@ -389,7 +389,10 @@ mod tests {
                     let q = q0[i] + f64::from(step) * (NEAR_RAD / 200.0) * 0.999_999;
                     let (s, c) = near.near(i, q).expect("near");
                     let (ws, wc) = crate::robot::spatial::sin_cos(q + j.offset_rad);
-                    assert!((s - ws).abs() <= 1e-15 && (c - wc).abs() <= 1e-15, "joint {i} at {q}: {s} {c} / {ws} {wc}");
+                    assert!(
+                        (s - ws).abs() <= 1e-15 && (c - wc).abs() <= 1e-15,
+                        "joint {i} at {q}: {s} {c} / {ws} {wc}"
+                    );
                 }
                 assert!(near.near(i, q0[i] + 1.5 * NEAR_RAD).is_none() && near.near(i, f64::NAN).is_none());
                 assert!(Angles::NONE.near(i, q0[i]).is_none());
