@@ -192,7 +192,7 @@ impl JointMatrix {
         if n > MAX_JOINTS {
             return Err(TooManyJoints(n));
         }
-        Ok(JointMatrix { n: n as u8, a: [[0.0; MAX_JOINTS]; MAX_JOINTS] })
+        Ok(Self::zeros_within(n))
     }
 
     /// The n x n zero matrix of an n known to be within [`MAX_JOINTS`] (a larger n is

@@ -28,13 +28,9 @@ use nalgebra::{DMatrix, DVector, Vector3};
 type Xforms = [JointXform; MAX_JOINTS];
 
 impl SerialArm {
-    /// X_i(q_i): the transform from body i-1 (for i = 0 the base's frame turned by
-    /// `base_turn`) to body i, the joint's
-    /// twist then Rz(q_i + offset) (each joint turns about its frame's z).
-    fn joint_xform(&self, i: usize, q_rad: f64) -> JointXform {
-        let j = &self.joints[i];
-        let (s, c) = super::spatial::sin_cos(q_rad + j.offset_rad);
-        JointXform { twist: j.twist, c, s, r: j.origin_m }
+    /// sin and cos of joint i's angle in its body's frame, q_i + offset.
+    fn sin_cos_of(&self, i: usize, q_rad: f64) -> (f64, f64) {
+        super::spatial::sin_cos(q_rad + self.joints[i].offset_rad)
     }
 
     fn check(&self, what: &str, v: &[f64]) -> Result<(), RobotError> {
@@ -70,30 +66,28 @@ impl SerialArm {
 
     /// X_i(q_i) of every joint (`q` of n <= [`MAX_JOINTS`] values: checked by the callers).
     fn xforms(&self, q: &[f64]) -> Xforms {
-        let mut xs = [JointXform::default(); MAX_JOINTS];
-        for (i, x) in xs.iter_mut().enumerate().take(self.dof()) {
-            *x = self.joint_xform(i, q[i]);
-        }
-        xs
+        self.xforms_near(&Angles::NONE, q)
     }
 
     /// This arm's joints' sines and cosines at `q_rad`, for [`Angles::near`] (a joint
     /// past the values given has none: its angles go to `sin_cos`).
     pub fn angles(&self, q_rad: &[f64]) -> Angles {
         let mut a = Angles::NONE;
-        for (i, j) in self.joints.iter().enumerate().take(q_rad.len().min(MAX_JOINTS)) {
+        for i in 0..self.dof().min(q_rad.len()).min(MAX_JOINTS) {
             a.q[i] = q_rad[i];
-            (a.s[i], a.c[i]) = super::spatial::sin_cos(q_rad[i] + j.offset_rad);
+            (a.s[i], a.c[i]) = self.sin_cos_of(i, q_rad[i]);
         }
         a
     }
 
-    /// [`SerialArm::xforms`] at a `q` near `near`'s.
+    /// X_i(q_i) of every joint, the sines and cosines from `near` where q_i is near its:
+    /// the transform from body i-1 (for i = 0 the base's frame turned by [`SerialArm::base_turn`]) to
+    /// body i, the joint's twist then Rz(q_i + offset) (each joint turns about its frame's
+    /// z).
     fn xforms_near(&self, near: &Angles, q: &[f64]) -> Xforms {
         let mut xs = [JointXform::default(); MAX_JOINTS];
-        for (i, x) in xs.iter_mut().enumerate().take(self.dof()) {
-            let j = &self.joints[i];
-            let (s, c) = near.near(i, q[i]).unwrap_or_else(|| super::spatial::sin_cos(q[i] + j.offset_rad));
+        for (i, (x, j)) in xs.iter_mut().zip(&self.joints).enumerate() {
+            let (s, c) = near.near(i, q[i]).unwrap_or_else(|| self.sin_cos_of(i, q[i]));
             *x = JointXform { twist: j.twist, c, s, r: j.origin_m };
         }
         xs
