@@ -1,6 +1,6 @@
 //! The in-process trial: the plant's board, the links and the controller in one
-//! process, in virtual time, through the lockstep plant's own schedule
-//! ([`hil_plant::schedule::lockstep`]): the controller is reached by a call instead of
+//! process, in virtual time, on the lockstep plant's own clock
+//! ([`hil_plant::engine::lockstep`]): the controller is reached by a call instead of
 //! over Zenoh, and the monitor's [`Collector`] gets the same statuses, traces and end
 //! event the monitor process would, so that the summary is made in one place.
 
@@ -10,13 +10,13 @@ use hil_common::scenario::Scenario;
 use hil_common::wire::{Command, EndReason, PlantCounters, Sample};
 use hil_controller::AnyController;
 use hil_monitor::collector::Collector;
+use hil_plant::engine::lockstep::Port;
 use hil_plant::network::Impairments;
-use hil_plant::schedule::Port;
 use hil_plant::{Board, BoardConfig};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-/// The schedule's port in one process: the controller answers at once; its traces and
+/// The lockstep clock's port in one process: the controller answers at once; its traces and
 /// the board's statuses go to the collector as they would reach the monitor.
 struct InProcess {
     ctl: AnyController,
@@ -26,7 +26,7 @@ struct InProcess {
 
 impl Port for InProcess {
     fn hand(&mut self, sample: &Sample, _effort: Option<hil_common::joints::Joints<f64>>) -> anyhow::Result<()> {
-        // a stale sample gets no answer (the schedule knows it from the network)
+        // a stale sample gets no answer (the clock knows it from the network)
         if let Ok(out) = self.ctl.step(sample) {
             if let Some(trace) = &out.trace {
                 self.col.on_trace(trace);
@@ -75,9 +75,15 @@ pub fn run_traced(s: &Scenario, trace: Option<&mut Vec<TickRecord>>) -> Summary 
     });
     let mut port = InProcess { ctl, answers: VecDeque::new(), col: Collector::on_clock(s, RunClock::InProcess) };
     let mut c = PlantCounters::default();
-    let ran =
-        hil_plant::schedule::lockstep(s.ticks(), s.timing.lockstep_pipeline, &mut board, &mut net, &mut port, &mut c);
-    // a schedule that failed ended the trial where it stood: its counters still count
+    let ran = hil_plant::engine::lockstep::lockstep(
+        s.ticks(),
+        s.timing.lockstep_pipeline,
+        &mut board,
+        &mut net,
+        &mut port,
+        &mut c,
+    );
+    // a clock that failed ended the trial where it stood: its counters still count
     let (mut reason, failed) = match ran {
         Ok(reason) => (reason, None),
         Err(e) => (EndReason::Stopped, Some(Outcome::Failed(format!("{e:#}")))),

@@ -7,18 +7,20 @@
 //! - [`board`]: the TMS320C31 board's timing: ticks, actuation policy, zero-order
 //!   hold, stale-command discard, watchdog. Both clocks drive this one board.
 //! - [`network`]: the virtual network (the links' delays, losses, duplicates, order).
-//! - [`schedule`]: the lockstep schedule, one for the in-process trial and the process.
-//! - [`process`]: the plant process over Zenoh (lockstep through [`schedule`], real time).
+//! - [`engine`]: the trial engine, one tick loop for every clock; its lockstep clock
+//!   serves the in-process trial and the lockstep process.
+//! - [`process`]: the plant process over Zenoh (the engine on the lockstep clock or on
+//!   real time).
 
 pub mod actuator;
 pub mod board;
 pub mod encoder;
+pub mod engine;
 pub mod friction;
 pub mod network;
 pub mod paper_body;
 #[cfg(feature = "zenoh")]
 pub mod process;
-pub mod schedule;
 pub mod urdf_body;
 
 pub use board::{Board, BoardConfig, Delivery, IntervalReport};

@@ -23,6 +23,7 @@ use hil_common::scenario::{Law, Scenario};
 use hil_common::wire::{BoardInput, ControllerTrace, EndReason, PlantCounters, PlantStatus, RunEvent};
 use hil_controller::AnyController;
 use hil_monitor::collector::{Collector, Record};
+use hil_plant::engine::{Clock, Tick};
 use hil_plant::{Board, BoardConfig};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -348,6 +349,56 @@ impl<'a> Answers<'a> {
     }
 }
 
+/// The replay clock: each tick's recorded inputs delivered at the board tick that took
+/// them, the rerun's controller answering the samples the run's controller answered; the
+/// rerun's records, and the first place where they differ from the recording's.
+struct Replay<'a> {
+    rec: &'a Recorded,
+    answers: Answers<'a>,
+    records: Vec<Record>,
+    first: Option<Difference>,
+    /// Ticks of the rerun whose status the recording lacks.
+    missing: u64,
+    next_input: usize,
+}
+
+impl Clock for Replay<'_> {
+    /// A rerun runs to its horizon: the run's own interruptions are among its inputs.
+    fn interruption(&mut self) -> Option<EndReason> {
+        None
+    }
+
+    fn sample(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<()> {
+        self.answers.answer(tick.k, board, &mut self.records, &mut self.first);
+        Ok(())
+    }
+
+    fn status(&mut self, board: &mut Board) -> anyhow::Result<()> {
+        let recorded = self.rec.statuses.get(&board.tick());
+        let (lateness, rtt, injected) = recorded.map_or((0, 0, 0), |r| (r.lateness_ns, r.rtt_ns, r.injected_ns));
+        let status = board.status(lateness, rtt, injected);
+        match recorded {
+            Some(r) => {
+                if let Some(d) = status_difference(r, &status) {
+                    self.first.get_or_insert(d);
+                }
+            }
+            None => self.missing += 1,
+        }
+        self.records.push(Record::Status(status));
+        Ok(())
+    }
+
+    fn inputs(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<Option<EndReason>> {
+        while let Some(input) = self.rec.inputs.get(self.next_input).filter(|i| i.board_tick() == tick.k) {
+            board.replay(input, self.answers.tau_for(input));
+            self.next_input += 1;
+        }
+        self.records.extend(board.drain_inputs().map(Record::Input));
+        Ok(None)
+    }
+}
+
 /// How the rerun ended: its board's end, complete after the scenario's `n` ticks, or
 /// the recording's end where the recording stops before its board did.
 fn rerun_end(board_end: Option<EndReason>, rec: &Recorded, j: u32, n: u32) -> EndReason {
@@ -407,44 +458,18 @@ pub fn rerun(
 ) -> anyhow::Result<Rerun> {
     let mut board = Board::new(BoardConfig::from_scenario(s)?);
     board.record_inputs();
-    let mut answers = Answers::new(rec, s, commands)?;
-    let mut records = vec![Record::Event(RunEvent::Started { ticks: s.ticks() })];
-    let mut first: Option<Difference> = None;
-    let (mut missing, mut next_input, mut j) = (0, 0, 0);
-    let mut board_end: Option<EndReason> = None;
-    loop {
-        answers.answer(j, &board, &mut records, &mut first);
-        let recorded = rec.statuses.get(&j);
-        let (lateness, rtt, injected) = recorded.map_or((0, 0, 0), |r| (r.lateness_ns, r.rtt_ns, r.injected_ns));
-        let status = board.status(lateness, rtt, injected);
-        match recorded {
-            Some(r) => {
-                if let Some(d) = status_difference(r, &status) {
-                    first.get_or_insert(d);
-                }
-            }
-            None => missing += 1,
-        }
-        records.push(Record::Status(status));
-        if board_end.is_some() {
-            break;
-        }
-        while let Some(input) = rec.inputs.get(next_input).filter(|i| i.board_tick() == j) {
-            board.replay(input, answers.tau_for(input));
-            next_input += 1;
-        }
-        records.extend(board.drain_inputs().map(Record::Input));
-        if j >= rec.horizon {
-            break;
-        }
-        if board.fault_tick().is_some() {
-            board_end = board.fault_end();
-            board.advance();
-        } else if let Some(end) = board.advance().end() {
-            board_end = Some(end);
-        }
-        j += 1;
-    }
+    let mut clock = Replay {
+        rec,
+        answers: Answers::new(rec, s, commands)?,
+        records: vec![Record::Event(RunEvent::Started { ticks: s.ticks() })],
+        first: None,
+        missing: 0,
+        next_input: 0,
+    };
+    let ran = hil_plant::engine::run(rec.horizon, &mut board, &mut clock)?;
+    let board_end = (ran != EndReason::Complete).then_some(ran);
+    let Replay { answers, mut records, mut first, missing, .. } = clock;
+    let j = board.tick();
     // the plant's own rule (its forced safe state is among the recorded inputs)
     let reason = board.end_of_trial(rerun_end(board_end, rec, j, s.ticks()), s.ticks());
     let (counters, board_rejected) = rerun_counters(rec, &board, base_board_rejected);

@@ -1,15 +1,20 @@
-//! The plant process: owns simulated time and drives the board by one of two clocks.
+//! The plant process: owns simulated time and runs the trial engine ([`crate::engine`])
+//! on one of two clocks.
 //!
-//! - lockstep: the plant plays the network in virtual time ([`crate::network`]): it
-//!   hands the controller each sample at its delivery time, waits for the answers, gives
-//!   each command its virtual arrival, and integrates. Transport time never counts.
-//! - realtime: ticks on absolute deadlines of the monotonic clock (sleep, then spin);
+//! - lockstep ([`crate::engine::lockstep`]): the plant plays the network in virtual time
+//!   ([`crate::network`]): it hands the controller each sample at its delivery time,
+//!   waits for the answers, gives each command its virtual arrival, and integrates.
+//!   Transport time never counts.
+//! - real time ([`realtime`]): ticks on absolute deadlines of the monotonic clock;
 //!   samples leave after their injected sensor delay, commands take effect at their
 //!   real arrival plus the injected compute time and command-link delay.
 
+mod realtime;
+
+pub use realtime::{CANARY_PHASE_DIV, DEADLINE_SLACK_DIV, STATUS_PHASE_DIV};
+
 use crate::board::{Board, BoardConfig};
-use crate::network::{Impairments, SensorQueue};
-use hil_common::canary::Canary;
+use crate::network::Impairments;
 use hil_common::exit::EXIT_ABORTED;
 use hil_common::joints::Joints;
 use hil_common::keys::{BenchKeys, Role};
@@ -20,12 +25,9 @@ use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::session::{
     Presence, RoleArgs, SessionError, declare_starting, loop_publisher, put, stream_publisher, subscribe, wait_matched,
 };
-use hil_common::time::{Nanos, sleep_until, tighten_timer_slack};
 use hil_common::waits::{
-    DRAIN_TIMEOUT, END_GRACE, FORGED_SAMPLE_WAIT, LOCKSTEP_REPLY_TIMEOUT, PEER_TIMEOUT, REALTIME_SILENCE, START_MARGIN,
-    START_REQUEST_TIMEOUT,
+    DRAIN_TIMEOUT, FORGED_SAMPLE_WAIT, LOCKSTEP_REPLY_TIMEOUT, PEER_TIMEOUT, START_REQUEST_TIMEOUT,
 };
-use hil_common::wire::LinkCounts;
 use hil_common::wire::{
     Command, Control, Effort, EndReason, PlantCounters, RunEvent, Sample, decode, decode_unvalidated, encode,
 };
@@ -33,27 +35,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-
-/// A tick whose sample is handed to the sensor link (to the transport, without an
-/// injected delay) later than h / DEADLINE_SLACK_DIV after its deadline is a deadline
-/// miss (the canary's threshold for a late wake-up, [`hil_common::canary::LATE_DIV`]).
-/// The put's own time is the round trip's, which runs from the deadline to the command's
-/// arrival: a put held up shows in `rtt_ns` and in the commands late for their tick.
-pub const DEADLINE_SLACK_DIV: u64 = hil_common::canary::LATE_DIV as u64;
-/// Real time: a tick's status leaves h / STATUS_PHASE_DIV after its deadline, out of the
-/// loop's way (the sample is out and the command usually back by then): published at
-/// the deadline, right behind the sample, it delayed the round trip (BENCHMARKS.md,
-/// "Affinity per role").
-pub const STATUS_PHASE_DIV: u64 = 2;
-/// Real time: the canary sleeps to deadlines h / CANARY_PHASE_DIV after the loop's, so
-/// that its wake-ups do not land in the loop's round trip on a shared core; the
-/// platform's lateness does not depend on the phase. (At 4 kHz h / 4 is inside the round
-/// trip's tail; 3 h / 4, tried, woke the canary just before the tick thread's own wake-up
-/// and made the ticks later: BENCHMARKS.md, "Holding faster loops".)
-pub const CANARY_PHASE_DIV: u32 = 4;
-/// Ticks of sensor delays the real-time loop remembers: answers older than this many
-/// ticks (10 s at h = 2.5 ms) report no injected part.
-const SENSOR_DELAY_RING: usize = 4096;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct PlantArgs {
@@ -172,7 +153,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     let mut c = PlantCounters::default();
     let mut reason = match s.clock {
         ClockMode::Lockstep => lockstep(&s, &mut board, &mut net, &io, &mut c)?,
-        ClockMode::Realtime => realtime(&s, &mut board, &mut net, &io, &mut c, args.fifo_priority)?,
+        ClockMode::Realtime => realtime::realtime(&s, &mut board, &mut net, &io, &mut c, args.fifo_priority)?,
     };
     // a controller whose token was there but none of whose commands ever took effect
     // (it never answered, or every answer was rejected or stale) did not control the arm
@@ -311,13 +292,13 @@ impl Io {
     }
 }
 
-/// The lockstep schedule's port over Zenoh: samples published, answers from the
+/// The lockstep clock's port over Zenoh: samples published, answers from the
 /// command subscriber, statuses to the monitor.
 struct ZenohPort<'a> {
     io: &'a Io,
 }
 
-impl crate::schedule::Port for ZenohPort<'_> {
+impl crate::engine::lockstep::Port for ZenohPort<'_> {
     fn hand(&mut self, sample: &Sample, effort: Option<Joints<f64>>) -> anyhow::Result<()> {
         self.io.publish_sample(sample, effort)
     }
@@ -365,289 +346,7 @@ fn lockstep(
     io: &Io,
     c: &mut PlantCounters,
 ) -> anyhow::Result<EndReason> {
-    crate::schedule::lockstep(s.ticks(), s.timing.lockstep_pipeline, board, net, &mut ZenohPort { io }, c)
-}
-
-/// Real time: the commands that arrived since the last tick, each given its injected
-/// compute and command-link delay (`up_ns`: the injected sensor delay of a tick's
-/// sample), delivered to the board. Returns the tick's round-trip timing.
-fn take_commands(
-    io: &Io,
-    board: &mut Board,
-    net: &mut Impairments,
-    c: &mut PlantCounters,
-    t0: Instant,
-    up_ns: &dyn Fn(u32) -> Nanos,
-) -> TickTiming {
-    let grid = board.grid();
-    let mut timing = TickTiming::default();
-    while let Ok((cmd, arrived)) = io.commands.try_recv() {
-        c.commands_received += 1;
-        let real_ns = arrived.saturating_duration_since(t0).as_nanos() as Nanos;
-        let injected = net.injected_command_ns(cmd.tick);
-        LinkCounts::count(&mut c.link.commands_lost, &mut c.link.commands_duplicated, injected.len());
-        let arrivals: Vec<Nanos> = injected.iter().map(|inj| real_ns + inj).collect();
-        if let (Some(arrival), Some(inj)) = (arrivals.last(), injected.last()) {
-            timing.rtt_ns = arrival.saturating_sub(grid.t_ns(cmd.tick));
-            timing.injected_ns = up_ns(cmd.tick) + inj;
-        }
-        board.receive(cmd, &arrivals);
-    }
-    timing
-}
-
-/// Real time, a dead controller: without a reconnect window, the watchdog takes the arm
-/// to the safe state, then the trial ends; with one, the arm goes safe at once and the
-/// plant waits for a controller to come back (a fresh command re-arms by the policy).
-/// `lost`: the controller's token is gone. True: the trial ends.
-fn controller_gone_for_good(
-    lost: bool,
-    board: &mut Board,
-    lost_at: &mut Option<u32>,
-    k: u32,
-    reconnect_ticks: u64,
-    w: u64,
-) -> bool {
-    if !lost {
-        *lost_at = None;
-        return false;
-    }
-    let gone = u64::from(k) - u64::from(*lost_at.get_or_insert(k));
-    if reconnect_ticks > 0 {
-        board.force_safe();
-        return gone > reconnect_ticks;
-    }
-    if board.is_safe() || gone > 2 * w {
-        board.force_safe();
-        return true;
-    }
-    false
-}
-
-/// Real time, with the canary ([`hil_common::canary`]) sleeping to the same deadlines:
-/// its late wake-ups go in the counters beside the plant's misses.
-fn realtime(
-    s: &Scenario,
-    board: &mut Board,
-    net: &mut Impairments,
-    io: &Io,
-    c: &mut PlantCounters,
-    fifo_priority: i32,
-) -> anyhow::Result<EndReason> {
-    let t0 = Instant::now() + START_MARGIN;
-    let period = Duration::from_nanos(board.grid().period_ns);
-    // the tick thread wakes from its sleeps on time (the kernel's default slack would
-    // defer each wake-up by up to 50 us), and the canary, which it starts, as well
-    if let Err(e) = tighten_timer_slack() {
-        report!("plant: the kernel's timer slack stays ({e}): wake-ups may come up to 50 us late");
-    }
-    let canary = Canary::start(period, t0 + period / CANARY_PHASE_DIV)
-        .inspect_err(|e| report!("plant: no canary thread ({e}): the platform's lateness is not measured"))
-        .ok();
-    // after the canary is started: a thread inherits its creator's policy, and the
-    // canary must stay an ordinary thread to measure the platform
-    if fifo_priority > 0
-        && let Err(e) = raise_this_thread(fifo_priority)
-    {
-        report!("plant: the tick thread stays on the ordinary scheduler: SCHED_FIFO {fifo_priority} refused ({e})");
-    }
-    let r = realtime_ticks(s, board, net, io, c, t0);
-    if let Some(canary) = canary {
-        c.platform_late_wakeups = canary.finish().late();
-    }
-    r
-}
-
-/// Puts the calling thread under SCHED_FIFO at `priority`.
-fn raise_this_thread(priority: i32) -> std::io::Result<()> {
-    let param = libc::sched_param { sched_priority: priority };
-    // SAFETY: pthread_self is always valid for the calling thread; param outlives the call.
-    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
-    if rc == 0 { Ok(()) } else { Err(std::io::Error::from_raw_os_error(rc)) }
-}
-
-/// Publishes the samples of the sensor link due strictly before `before_ns`, each when
-/// its time comes.
-fn send_due(
-    queue: &mut SensorQueue,
-    io: &Io,
-    c: &mut PlantCounters,
-    silence: &mut Silence,
-    before_ns: Nanos,
-    at: &impl Fn(Nanos) -> Instant,
-) -> anyhow::Result<()> {
-    while let Some(d) = queue.pop_due(Some(before_ns)) {
-        sleep_until(at(d.at_ns));
-        send_sample(io, c, silence, &d.sample, d.effort)?;
-    }
-    Ok(())
-}
-
-/// A sample out to the controller: published, counted, and the controller's silence
-/// timed from it.
-fn send_sample(
-    io: &Io,
-    c: &mut PlantCounters,
-    silence: &mut Silence,
-    sample: &Sample,
-    effort: Option<Joints<f64>>,
-) -> anyhow::Result<()> {
-    io.publish_sample(sample, effort)?;
-    c.samples_sent += 1;
-    silence.sent();
-    Ok(())
-}
-
-/// Real time: a controller that answered before and has sent nothing since a sample went
-/// out [`REALTIME_SILENCE`] ago (or the reconnect window, when longer) has stopped
-/// answering (hung, stopped by a signal) though still present.
-struct Silence {
-    bound: Duration,
-    answered: bool,
-    /// The first sample out since the last command heard.
-    unanswered_since: Option<Instant>,
-}
-
-impl Silence {
-    fn new(s: &Scenario) -> Silence {
-        Silence { bound: REALTIME_SILENCE.max(s.timing.reconnect()), answered: false, unanswered_since: None }
-    }
-
-    fn heard(&mut self) {
-        self.answered = true;
-        self.unanswered_since = None;
-    }
-
-    /// A sample went out now (the clock read only when it starts the silence).
-    fn sent(&mut self) {
-        if self.answered && self.unanswered_since.is_none() {
-            self.unanswered_since = Some(Instant::now());
-        }
-    }
-
-    /// The controller's token is gone: its loss is the reconnect window's to judge, and
-    /// the silence of the one that comes back counts from its first sample.
-    fn absent(&mut self) {
-        self.unanswered_since = None;
-    }
-
-    fn too_long(&self) -> bool {
-        self.unanswered_since.is_some_and(|t| t.elapsed() > self.bound)
-    }
-}
-
-fn realtime_ticks(
-    s: &Scenario,
-    board: &mut Board,
-    net: &mut Impairments,
-    io: &Io,
-    c: &mut PlantCounters,
-    t0: Instant,
-) -> anyhow::Result<EndReason> {
-    let n = s.ticks();
-    let grid = board.grid();
-    let slack_ns = grid.period_ns / DEADLINE_SLACK_DIV;
-    let burst_ticks = hil_common::time::stream_burst_ticks(grid.period_ns);
-    let w = u64::from(s.timing.watchdog_ticks.max(1));
-    let reconnect_ticks = s.timing.reconnect_ticks();
-    let at = |ns: Nanos| t0 + Duration::from_nanos(ns);
-    let mut queue = SensorQueue::default();
-    // injected sensor delay of the recent ticks' samples, for the round trip's injected
-    // part: a ring, so that a run of any length holds the same memory
-    let mut sensor_delay_ns: Vec<(u32, Nanos)> = vec![(u32::MAX, 0); SENSOR_DELAY_RING];
-    let ring = |tick: u32| tick as usize % SENSOR_DELAY_RING;
-    let mut lost_at: Option<u32> = None;
-    let mut silence = Silence::new(s);
-    for k in 0..=n {
-        if let Some(r) = io.interruption() {
-            board.force_safe();
-            return Ok(r);
-        }
-        let deadline = at(grid.t_ns(k));
-        // samples delayed by the sensor link leave when their time comes
-        send_due(&mut queue, io, c, &mut silence, grid.t_ns(k), &at)?;
-        sleep_until(deadline);
-        let mut timing = TickTiming::default();
-        if k > 0 {
-            let up_ns = |tick: u32| match sensor_delay_ns[ring(tick)] {
-                (t, d) if t == tick => d,
-                _ => 0,
-            };
-            let heard = c.commands_received;
-            timing = take_commands(io, board, net, c, t0, &up_ns);
-            if c.commands_received > heard {
-                silence.heard();
-            }
-            if let Some(end) = board.advance().end() {
-                io.publish_status(board, timing)?;
-                return Ok(end);
-            }
-        }
-        if let Some(d) = net.send(&mut queue, (board.latch(), board.effort()), grid.t_ns(k), &mut c.link) {
-            sensor_delay_ns[ring(k)] = (k, d);
-        }
-        // the tick's lateness ends where its sample is handed to the sensor link, before
-        // Zenoh's put: read after the put, it counted what ran on this core while the put
-        // woke Zenoh's sending thread (the round trip's time, measured there) as the
-        // tick's (BENCHMARKS.md, "The tick's lateness at the hand-off")
-        timing.lateness_ns = Instant::now().saturating_duration_since(deadline).as_nanos() as u64;
-        if timing.lateness_ns > slack_ns {
-            c.deadline_misses += 1;
-        }
-        while let Some(d) = queue.pop_due(Some(Instant::now().saturating_duration_since(t0).as_nanos() as Nanos + 1)) {
-            send_sample(io, c, &mut silence, &d.sample, d.effort)?;
-        }
-        let status_ns = grid.t_ns(k) + grid.period_ns / STATUS_PHASE_DIV;
-        send_due(&mut queue, io, c, &mut silence, status_ns, &at)?;
-        if let Some(wait) = at(status_ns).checked_duration_since(Instant::now()) {
-            std::thread::sleep(wait);
-        }
-        io.hold_status(board, timing);
-        if (u64::from(k) + 1) % burst_ticks == 0 {
-            io.flush_streams()?;
-        }
-        if let Some(end) = end_after_tick(io, board, &mut lost_at, &mut silence, k, reconnect_ticks, w) {
-            return Ok(end);
-        }
-    }
-    // the answers to the last samples are still in flight: count them, they are not lost
-    let grace = Instant::now();
-    while grace.elapsed() < END_GRACE {
-        if io.commands.recv_timeout(Duration::from_millis(1)).is_ok() {
-            c.commands_received += 1;
-        }
-    }
-    Ok(EndReason::Complete)
-}
-
-/// What ends a real-time trial once tick `k`'s status is out: the board's fault, the
-/// controller gone past the reconnect window, or present and silent too long (the arm
-/// made safe).
-fn end_after_tick(
-    io: &Io,
-    board: &mut Board,
-    lost_at: &mut Option<u32>,
-    silence: &mut Silence,
-    k: u32,
-    reconnect_ticks: u64,
-    watchdog_ticks: u64,
-) -> Option<EndReason> {
-    if let Some(end) = board.fault_end() {
-        return Some(end);
-    }
-    let controller_lost = io.presence.was_lost(Role::Controller);
-    if controller_gone_for_good(controller_lost, board, lost_at, k, reconnect_ticks, watchdog_ticks) {
-        return Some(EndReason::ControllerLost);
-    }
-    if controller_lost {
-        silence.absent();
-    }
-    if silence.too_long() {
-        report!("plant: no command for {:?} while samples went out, the controller still present", silence.bound);
-        board.force_safe();
-        return Some(EndReason::NoAnswer);
-    }
-    None
+    crate::engine::lockstep::lockstep(s.ticks(), s.timing.lockstep_pipeline, board, net, &mut ZenohPort { io }, c)
 }
 
 /// `plant` binary and `hilbench plant`.

@@ -1,5 +1,5 @@
-//! The lockstep schedule, written once: the in-process trial (`hilbench sim`) and the
-//! lockstep plant process run this same function, so that they are bit-identical by
+//! The lockstep clock: the in-process trial (`hilbench sim`) and the lockstep plant
+//! process run the engine on this same clock, so that they are bit-identical by
 //! construction and end the same ways.
 //!
 //! Inputs: the scenario, the board, the virtual network, and a [`Port`] to the
@@ -13,6 +13,7 @@
 //! [t_k, t_k+1] it waits for every answer that can act in it (at the end: all). A fresh
 //! sample gets an answer, a stale one (overtaken, duplicated) not.
 
+use super::{Clock, Tick};
 use crate::board::Board;
 use crate::network::{Impairments, SensorQueue};
 use hil_common::joints::Joints;
@@ -21,17 +22,17 @@ use hil_common::wire::{Command, EndReason, LinkCounts, PlantCounters, Sample};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-/// How long the schedule waits for an answer before asking the port what to do.
+/// How long the lockstep clock waits for an answer before asking the port what to do.
 pub const ANSWER_POLL: Duration = Duration::from_millis(20);
 
-/// The schedule's way to the controller and to whoever watches the plant.
+/// The lockstep clock's way to the controller and to whoever watches the plant.
 pub trait Port {
     /// Hands the controller a sample, with the torque in force at its tick if the board
     /// keeps it ([`Board::effort`]).
     fn hand(&mut self, sample: &Sample, effort: Option<Joints<f64>>) -> anyhow::Result<()>;
     /// The next answer, waiting up to `wait`, with the instant it came; None: none yet.
     fn answer(&mut self, wait: Duration) -> anyhow::Result<Option<(Command, Instant)>>;
-    /// Answers the schedule waits for have not come for `waited`: the reason to end the
+    /// Answers the clock waits for have not come for `waited`: the reason to end the
     /// trial now, if there is one (an error if the trial cannot go on).
     fn idle(&mut self, waited: Duration, missing: &[u32], answered_unsent: bool) -> anyhow::Result<Option<EndReason>>;
     /// Before each tick: a reason to end the trial (a stop request, a second role).
@@ -52,7 +53,7 @@ struct Outstanding {
     handed: Instant,
 }
 
-/// What the schedule keeps between ticks.
+/// What the lockstep clock keeps between ticks.
 struct InFlight {
     queue: SensorQueue,
     /// Answers still to come, in the order the controller will send them; with a delay
@@ -131,6 +132,61 @@ impl InFlight {
     }
 }
 
+/// The lockstep clock: virtual time. The plant plays the network: it hands the
+/// controller each sample at its delivery time and, before each interval, waits for the
+/// answers that can act in it.
+pub struct Lockstep<'a, P: Port> {
+    pipeline: bool,
+    min_delay_ns: Nanos,
+    net: &'a mut Impairments,
+    port: &'a mut P,
+    c: &'a mut PlantCounters,
+    f: InFlight,
+}
+
+impl<'a, P: Port> Lockstep<'a, P> {
+    pub fn new(pipeline: bool, net: &'a mut Impairments, port: &'a mut P, c: &'a mut PlantCounters) -> Self {
+        let f = InFlight {
+            queue: SensorQueue::default(),
+            outstanding: VecDeque::new(),
+            handed_max: None,
+            answered_unsent: false,
+            rtt_ns: 0,
+        };
+        Lockstep { pipeline, min_delay_ns: net.sensor_min_delay_ns(), net, port, c, f }
+    }
+}
+
+impl<P: Port> Clock for Lockstep<'_, P> {
+    fn interruption(&mut self) -> Option<EndReason> {
+        self.port.interruption()
+    }
+
+    fn sample(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<()> {
+        let grid = board.grid();
+        let t_ns = grid.t_ns(tick.k);
+        self.net.send(&mut self.f.queue, (board.latch(), board.effort()), t_ns, &mut self.c.link);
+        let pipelined = self.min_delay_ns * u64::from(self.pipeline);
+        let horizon = (!tick.last).then(|| grid.t_ns(tick.k + 1) + pipelined);
+        self.f.hand_due(horizon, board, self.net, self.port, self.c)
+    }
+
+    fn status(&mut self, board: &mut Board) -> anyhow::Result<()> {
+        self.port.status(board, self.f.rtt_ns)?;
+        self.f.rtt_ns = 0;
+        Ok(())
+    }
+
+    /// Before integrating [t_k, t_k+1]: every answer that can act in it (at the end: all,
+    /// not delivered).
+    fn inputs(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<Option<EndReason>> {
+        let next_ns = board.grid().t_ns(tick.k + 1);
+        let pipeline = self.pipeline;
+        let must_have = |o: &Outstanding| !pipeline || tick.last || o.needed_ns < next_ns;
+        self.f.collect(must_have, !tick.last, board, self.port, self.c)
+    }
+}
+
 /// Runs a lockstep trial of `ticks` ticks to its end.
 pub fn lockstep(
     ticks: u32,
@@ -140,47 +196,5 @@ pub fn lockstep(
     port: &mut impl Port,
     c: &mut PlantCounters,
 ) -> anyhow::Result<EndReason> {
-    let n = ticks;
-    let grid = board.grid();
-    let mut f = InFlight {
-        queue: SensorQueue::default(),
-        outstanding: VecDeque::new(),
-        handed_max: None,
-        answered_unsent: false,
-        rtt_ns: 0,
-    };
-    let min_delay_ns = net.sensor_min_delay_ns();
-    for k in 0..=n {
-        if let Some(r) = port.interruption() {
-            // every tick up to the last has its status (the recording's contract)
-            port.status(board, f.rtt_ns)?;
-            board.force_safe();
-            return Ok(r);
-        }
-        net.send(&mut f.queue, (board.latch(), board.effort()), grid.t_ns(k), &mut c.link);
-        let horizon = (k < n).then(|| grid.t_ns(k + 1) + min_delay_ns * u64::from(pipeline));
-        f.hand_due(horizon, board, net, port, c)?;
-        port.status(board, f.rtt_ns)?;
-        f.rtt_ns = 0;
-        // before integrating [t_k, t_k+1]: every answer that can act in it (at the end: all)
-        let next_ns = grid.t_ns(k + 1);
-        let must_have = |o: &Outstanding| !pipeline || k == n || o.needed_ns < next_ns;
-        if let Some(r) = f.collect(must_have, k < n, board, port, c)? {
-            board.force_safe();
-            return Ok(r);
-        }
-        if k == n {
-            break;
-        }
-        if let Some(end) = board.fault_end() {
-            board.advance();
-            port.status(board, f.rtt_ns)?;
-            return Ok(end);
-        }
-        if let Some(end) = board.advance().end() {
-            port.status(board, f.rtt_ns)?;
-            return Ok(end);
-        }
-    }
-    Ok(EndReason::Complete)
+    super::run(ticks, board, &mut Lockstep::new(pipeline, net, port, c))
 }
