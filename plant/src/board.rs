@@ -11,37 +11,18 @@
 //! puts the arm in the safe state (zero torque).
 
 use crate::actuator::Actuator;
+pub use crate::body::{Body, JointState};
+use crate::body::{PaperBody, UrdfBody};
 use crate::encoder::Encoder;
 use crate::friction::Coulomb;
-use crate::paper_body::{ArmState, rk4_step_from};
-pub use crate::urdf_body::JointState;
-use crate::urdf_body::UrdfBody;
 use hil_common::arm::ArmModel;
 use hil_common::joints::{Joints, mask};
 use hil_common::metrics::IntegrationCheck;
 use hil_common::scenario::{Actuation, Rearm, Scenario, ScenarioError, VelocitySource};
 use hil_common::time::{Nanos, TickGrid};
 use hil_common::wire::{BoardInput, Command, EndReason, ExactState, MAX_COPIES, PlantStatus, Sample, Validate, flags};
-use nalgebra::Vector2;
 use std::collections::VecDeque;
 use std::sync::Arc;
-
-/// The arm's body: the paper's closed form of section 4 (the code path of the paper's
-/// runs), or a URDF arm's n-joint dynamics.
-#[derive(Debug, Clone)]
-pub enum Body {
-    Paper(ArmModel<f64>),
-    Urdf(Arc<UrdfBody>),
-}
-
-impl Body {
-    pub fn joints(&self) -> usize {
-        match self {
-            Body::Paper(_) => 2,
-            Body::Urdf(b) => b.arm.dof(),
-        }
-    }
-}
 
 /// Everything the board needs from the scenario.
 #[derive(Debug, Clone)]
@@ -64,7 +45,7 @@ impl BoardConfig {
     pub fn from_scenario(s: &Scenario) -> Result<Self, ScenarioError> {
         let quantized = s.sensor.quantized();
         let body = match s.arm.serial_arm()? {
-            None => Body::Paper(ArmModel::new(&s.arm.params)),
+            None => Body::Paper(PaperBody::new(ArmModel::new(&s.arm.params))),
             Some(arm) => Body::Urdf(Arc::new(UrdfBody::new(arm))),
         };
         Ok(BoardConfig {
@@ -475,31 +456,9 @@ impl Board {
         self.x.dq_rad_s = self.x.dq_rad_s.map(|_| 0.0);
     }
 
-    /// One substep of the paper's arm: section 4's closed form, as it always was.
-    fn paper_substep(&self, model: &ArmModel<f64>, x: &JointState, tau: &Joints<f64>, dt_s: f64) -> Option<JointState> {
-        let x = ArmState {
-            q_rad: Vector2::new(x.q_rad[0], x.q_rad[1]),
-            dq_rad_s: Vector2::new(x.dq_rad_s[0], x.dq_rad_s[1]),
-        };
-        let tau = Vector2::new(tau[0], tau[1]);
-        let (m_inv, free) = model.inverse_inertia_and_rhs(&x.q_rad, &x.dq_rad_s, &tau)?;
-        let fr = self.cfg.coulomb.solve_with(&m_inv, &free, &x.dq_rad_s, dt_s);
-        let a1 = m_inv * (free - fr.f_nm);
-        let mut next = rk4_step_from(model, &x, &(tau - fr.f_nm), dt_s, a1);
-        for i in 0..2 {
-            if fr.stuck[i] {
-                next.dq_rad_s[i] = 0.0;
-            }
-        }
-        Some(JointState { q_rad: next.q_rad.into(), dq_rad_s: next.dq_rad_s.into() })
-    }
-
     /// One substep of `dt_s` from `x` under `tau` (None: M(q) singular).
     fn substep(&self, x: &JointState, tau: &Joints<f64>, dt_s: f64) -> Option<JointState> {
-        match &self.cfg.body {
-            Body::Paper(model) => self.paper_substep(model, x, tau, dt_s),
-            Body::Urdf(body) => body.substep(x, tau, &self.cfg.coulomb, dt_s),
-        }
+        self.cfg.body.substep(x, tau, &self.cfg.coulomb, dt_s)
     }
 
     /// The tick from `x0` again in twice the substeps under the same torques, against the

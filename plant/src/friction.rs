@@ -7,11 +7,10 @@
 //! the time-stepping treatment of Coulomb friction: exact at zero velocity, and as
 //! cheap and non-stiff as the smooth dynamics (no tanh with a tiny velocity scale).
 
-use hil_common::arm::ArmModel;
 use hil_common::joints::{JointMatrix, Joints, MAX_JOINTS};
-use nalgebra::{Matrix2, Vector2};
 
-/// Projected Gauss-Seidel sweeps over the two joints; the 2x2 problem converges in a few.
+/// Projected Gauss-Seidel sweeps per two joints (8 for the paper's arm, 28 for seven);
+/// the 2x2 problem converges in a few.
 const PGS_SWEEPS: usize = 8;
 
 /// Coulomb friction levels per joint (N m); zero disables a joint's friction. With a
@@ -23,13 +22,6 @@ pub struct Coulomb {
     /// Static level; equal to `fc_nm` for plain Coulomb friction.
     pub fs_nm: Joints<f64>,
     pub vs_rad_s: f64,
-}
-
-/// The friction torque of one substep and which joints stick.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FrictionSolution {
-    pub f_nm: Vector2<f64>,
-    pub stuck: [bool; 2],
 }
 
 impl Coulomb {
@@ -54,61 +46,11 @@ impl Coulomb {
     pub fn is_off(&self) -> bool {
         self.fc_nm.iter().all(|f| *f == 0.0)
     }
-
-    /// Friction over the next substep of `dt_s` from state (q, q') under torque `tau`.
-    pub fn solve(
-        &self,
-        model: &ArmModel<f64>,
-        q: &Vector2<f64>,
-        dq: &Vector2<f64>,
-        tau: &Vector2<f64>,
-        dt_s: f64,
-    ) -> FrictionSolution {
-        match model.inverse_inertia_and_rhs(q, dq, tau) {
-            Some((m_inv, free)) => self.solve_with(&m_inv, &free, dq, dt_s),
-            None => FrictionSolution { f_nm: Vector2::zeros(), stuck: [false; 2] },
-        }
-    }
-
-    /// [`Self::solve`] given M(q)^-1 and the friction-free right-hand side of eq. (7).
-    pub fn solve_with(
-        &self,
-        m_inv: &Matrix2<f64>,
-        free: &Vector2<f64>,
-        dq: &Vector2<f64>,
-        dt_s: f64,
-    ) -> FrictionSolution {
-        if self.is_off() {
-            return FrictionSolution { f_nm: Vector2::zeros(), stuck: [false; 2] };
-        }
-        let v_free = dq + m_inv * free * dt_s;
-        let w: Matrix2<f64> = m_inv * dt_s;
-        let mut f: Vector2<f64> = Vector2::zeros();
-        let mut stuck = [false; 2];
-        for _ in 0..PGS_SWEEPS {
-            let before = f;
-            for i in 0..2 {
-                let j = 1 - i;
-                if self.fc_nm[i] == 0.0 {
-                    continue;
-                }
-                // the friction on joint i that would stop it, given joint j's friction
-                let stop: f64 = (v_free[i] - w[(i, j)] * f[j]) / w[(i, i)];
-                let bound = self.bound(i, dq[i]);
-                stuck[i] = stop.abs() <= bound;
-                f[i] = stop.clamp(-bound, bound);
-            }
-            if f == before {
-                break;
-            }
-        }
-        FrictionSolution { f_nm: f, stuck }
-    }
 }
 
-/// The friction of one substep of an n-joint arm and which joints stick.
+/// The friction of one substep and which joints stick.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FrictionSolutionN {
+pub struct FrictionSolution {
     pub f_nm: Joints<f64>,
     pub stuck: Joints<bool>,
 }
@@ -124,7 +66,7 @@ pub struct Sliding {
 impl Coulomb {
     /// The n-joint friction without M^-1 when every joint with friction slides: the
     /// guess f_i = bound_i sign(v_free_i), v_free = q' + dt `acc` (`acc` = M^-1 times
-    /// the friction-free right-hand side), is the solution of [`Self::solve_n`]'s problem
+    /// the friction-free right-hand side), is the solution of [`Self::solve`]'s problem
     /// (its unique one, W = M^-1 dt positive definite) when each such joint's velocity
     /// after the substep, v_free - dt M^-1 f, keeps that sign: each f_i is then at its
     /// bound on the side that opposes the joint's motion, the fixed point the projected
@@ -158,14 +100,15 @@ impl Coulomb {
         keeps.then_some(Sliding { f_nm: f, m_inv_f })
     }
 
-    /// [`Self::solve_with`] for n joints: the same projected Gauss-Seidel, each joint
-    /// against the friction of all the others (for two joints the same sweeps).
-    pub fn solve_n(&self, m_inv: &JointMatrix, free: &[f64], dq: &[f64], dt_s: f64) -> FrictionSolutionN {
+    /// Friction over the next substep of `dt_s` from velocity `dq`, given M(q)^-1 and the
+    /// friction-free right-hand side `free` of eq. (7) (tau - C q' - B q' - g): projected
+    /// Gauss-Seidel, each joint against the friction of all the others.
+    pub fn solve(&self, m_inv: &JointMatrix, free: &[f64], dq: &[f64], dt_s: f64) -> FrictionSolution {
         let n = dq.len();
         let mut f = Joints::splat(n, 0.0).unwrap_or_default();
         let mut stuck = Joints::splat(n, false).unwrap_or_default();
         if self.is_off() {
-            return FrictionSolutionN { f_nm: f, stuck };
+            return FrictionSolution { f_nm: f, stuck };
         }
         let acc = m_inv.times(free);
         let v_free = Joints::from_fn_like(&f, |i| dq[i] + acc[i] * dt_s);
@@ -195,27 +138,30 @@ impl Coulomb {
                 break;
             }
         }
-        FrictionSolutionN { f_nm: f, stuck }
+        FrictionSolution { f_nm: f, stuck }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::paper_body::{ArmState, rk4_step};
-    use hil_common::arm::ArmParams;
+    use crate::body::{JointState, PaperBody};
+    use hil_common::arm::{ArmModel, ArmParams};
+    use nalgebra::Vector2;
 
     const DT: f64 = 2.5e-4;
 
-    fn step(c: &Coulomb, m: &ArmModel<f64>, x: &ArmState, tau: Vector2<f64>) -> ArmState {
-        let s = c.solve(m, &x.q_rad, &x.dq_rad_s, &tau, DT);
-        let mut next = rk4_step(m, x, &(tau - s.f_nm), DT);
-        for i in 0..2 {
-            if s.stuck[i] {
-                next.dq_rad_s[i] = 0.0;
-            }
-        }
-        next
+    fn rest() -> JointState {
+        JointState { q_rad: [0.0, 0.0].into(), dq_rad_s: [0.0, 0.0].into() }
+    }
+
+    /// A substep of the paper's arm, as the board takes it.
+    fn step(c: &Coulomb, m: &ArmModel<f64>, x: &JointState, tau: [f64; 2]) -> JointState {
+        PaperBody::new(m.clone()).substep(x, &tau.into(), c, DT).unwrap()
+    }
+
+    fn norm(x: &Joints<f64>) -> f64 {
+        x.iter().map(|v| v * v).sum::<f64>().sqrt()
     }
 
     /// Two strongly coupled joints (M = [[2, 1.5], [1.5, 1.3]]) sliding so slowly that
@@ -232,7 +178,11 @@ mod tests {
         let dq = w * Vector2::new(0.5, 0.4) + Vector2::new(1e-5, 1e-5);
         let acc = [0.0, 0.0];
         // the sweeps, from the same problem (free = 0): out of budget, both marked stuck
-        let pgs = c.solve_with(&m_inv, &Vector2::zeros(), &dq, DT);
+        let mut w_inv = JointMatrix::zeros(2).unwrap();
+        for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+            w_inv[(i, j)] = m_inv[(i, j)];
+        }
+        let pgs = c.solve(&w_inv, &[0.0, 0.0], dq.as_slice(), DT);
         assert_eq!(pgs.stuck, [true, true], "{pgs:?}");
         let sl = c.sliding(&acc, dq.as_slice(), DT, |x| (m_inv * Vector2::new(x[0], x[1])).into()).unwrap();
         assert_eq!(sl.f_nm, [0.5, 0.4]);
@@ -246,21 +196,21 @@ mod tests {
     fn torque_below_breakaway_does_not_move_the_arm() {
         let m = ArmModel::new(&ArmParams::PAPER);
         let c = Coulomb::plain([7.17, 1.734]);
-        let mut x = ArmState::REST;
+        let mut x = rest();
         for _ in 0..4000 {
-            x = step(&c, &m, &x, Vector2::new(7.0, 1.7));
+            x = step(&c, &m, &x, [7.0, 1.7]);
         }
-        assert_eq!(x.dq_rad_s, Vector2::zeros());
-        assert!(x.q_rad.norm() < 1e-9, "{:?}", x.q_rad);
+        assert_eq!(x.dq_rad_s, [0.0, 0.0]);
+        assert!(norm(&x.q_rad) < 1e-9, "{:?}", x.q_rad);
     }
 
     #[test]
     fn torque_above_breakaway_moves_it() {
         let m = ArmModel::new(&ArmParams::PAPER);
         let c = Coulomb::plain([7.17, 1.734]);
-        let mut x = ArmState::REST;
+        let mut x = rest();
         for _ in 0..40 {
-            x = step(&c, &m, &x, Vector2::new(20.0, 0.0));
+            x = step(&c, &m, &x, [20.0, 0.0]);
         }
         assert!(x.dq_rad_s[0] > 0.01, "{:?}", x.dq_rad_s);
     }
@@ -270,14 +220,14 @@ mod tests {
         let m = ArmModel::new(&ArmParams::PAPER);
         let c = Coulomb { fc_nm: [7.17, 1.734].into(), fs_nm: [10.0, 2.5].into(), vs_rad_s: 0.05 };
         // 9 N m: above Coulomb, below static: the arm stays
-        let mut x = ArmState::REST;
+        let mut x = rest();
         for _ in 0..4000 {
-            x = step(&c, &m, &x, Vector2::new(9.0, 0.0));
+            x = step(&c, &m, &x, [9.0, 0.0]);
         }
-        assert_eq!(x.dq_rad_s, Vector2::zeros());
+        assert_eq!(x.dq_rad_s, [0.0, 0.0]);
         // 11 N m breaks away, and once sliding the friction falls towards 7.17
         for _ in 0..400 {
-            x = step(&c, &m, &x, Vector2::new(11.0, 0.0));
+            x = step(&c, &m, &x, [11.0, 0.0]);
         }
         assert!(x.dq_rad_s[0] > 0.02, "{:?}", x.dq_rad_s);
         let sliding = c.bound(0, x.dq_rad_s[0]);
@@ -290,10 +240,10 @@ mod tests {
         // joint 2 alone (joint 1 held by a large friction), spinning, no torque
         let m = ArmModel::new(&ArmParams { b1_nms: 0.0, b2_nms: 0.0, g_m_s2: 0.0, ..ArmParams::PAPER });
         let c = Coulomb::plain([1e4, 1.734]);
-        let mut x = ArmState { q_rad: Vector2::zeros(), dq_rad_s: Vector2::new(0.0, 2.0) };
+        let mut x = JointState { q_rad: [0.0, 0.0].into(), dq_rad_s: [0.0, 2.0].into() };
         let mut stopped_at = None;
         for k in 0..8000 {
-            x = step(&c, &m, &x, Vector2::zeros());
+            x = step(&c, &m, &x, [0.0, 0.0]);
             assert!(x.dq_rad_s[1] >= 0.0, "friction reversed the motion at substep {k}");
             if x.dq_rad_s[1] == 0.0 && stopped_at.is_none() {
                 stopped_at = Some(k as f64 * DT);

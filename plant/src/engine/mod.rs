@@ -10,11 +10,13 @@
 //! engine asks the clock for a reason to stop, has it put out sample k and status k and
 //! take the inputs that act in [t_k, t_k+1]; then the board integrates that interval.
 //! What ends a trial is decided here, for every clock:
-//! - an interruption before tick k (a stop, a second role): status k, the arm made safe;
+//! - an interruption seen before tick k (a stop, a second role): status k, the arm made
+//!   safe;
 //! - an end the clock meets while it takes the inputs (a lost, silent or forging
-//!   controller): the arm made safe;
+//!   controller; a stop seen while it waits for them): the arm made safe, tick k's
+//!   status already out;
 //! - the board's own end once [t_k, t_k+1] is integrated (a faulty command, a divergence,
-//!   a failed integration): status k+1;
+//!   a failed integration): tick k+1, the last, with its sample and its status;
 //! - tick n's inputs taken (at the end: the answers still in flight): complete.
 //!   [`Board::end_trial`] then decides whether a complete trial controlled the arm.
 
@@ -64,10 +66,13 @@ pub fn run(ticks: u32, board: &mut Board, clock: &mut impl Clock) -> anyhow::Res
         if tick.last {
             break;
         }
-        // a faulty command ends the trial once its interval is integrated (safe)
+        // a faulty command ends the trial once its interval is integrated (safe); the
+        // tick it ends at is the trial's last, whole: its sample (the monitor has its
+        // trace) and its status
         let fault = board.fault_end();
         let interval = board.advance();
         if let Some(end) = fault.or_else(|| interval.end()) {
+            clock.sample(Tick { k: k + 1, last: true }, board)?;
             clock.status(board)?;
             return Ok(end);
         }
@@ -85,6 +90,7 @@ mod tests {
     /// A clock that answers each sample with a torque at once (`bad_at`: a NaN torque
     /// for that tick), and asks to stop before tick `stop_at`.
     struct Scripted {
+        samples: Vec<u32>,
         statuses: Vec<u32>,
         bad_at: Option<u32>,
         stop_at: Option<u32>,
@@ -96,7 +102,9 @@ mod tests {
         fn interruption(&mut self) -> Option<EndReason> {
             (Some(self.k) == self.stop_at).then_some(EndReason::Stopped)
         }
-        fn sample(&mut self, tick: Tick, _: &mut Board) -> anyhow::Result<()> {
+        fn sample(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<()> {
+            assert_eq!(board.tick(), tick.k);
+            self.samples.push(tick.k);
             self.k = tick.k;
             Ok(())
         }
@@ -116,10 +124,17 @@ mod tests {
         }
     }
 
+    /// The trial's end, the ticks of its statuses and the board; each tick with a status
+    /// had its sample, but one an interruption ended.
     fn trial(bad_at: Option<u32>, stop_at: Option<u32>, end_at: Option<u32>) -> (EndReason, Vec<u32>, Board) {
         let mut board = Board::new(BoardConfig::from_scenario(&Scenario::default()).unwrap());
-        let mut clock = Scripted { statuses: Vec::new(), bad_at, stop_at, end_at, k: 0 };
+        let mut clock = Scripted { samples: Vec::new(), statuses: Vec::new(), bad_at, stop_at, end_at, k: 0 };
         let end = run(10, &mut board, &mut clock).unwrap();
+        let mut sampled = clock.samples.clone();
+        if end == EndReason::Stopped {
+            sampled.push(board.tick());
+        }
+        assert_eq!(sampled, clock.statuses);
         (end, clock.statuses, board)
     }
 
@@ -132,7 +147,7 @@ mod tests {
         let (end, statuses, board) = trial(None, Some(4), None);
         assert_eq!((end, statuses, board.tick()), (EndReason::Stopped, (0..=4).collect(), 4));
         assert!(board.is_safe());
-        // a faulty command taken at tick 6: its interval integrated safe, tick 7's status
+        // a faulty command taken at tick 6: its interval integrated safe, tick 7 the last
         let (end, statuses, board) = trial(Some(6), None, None);
         assert_eq!((end, statuses, board.tick()), (EndReason::ControllerFault, (0..=7).collect(), 7));
         assert!(board.is_safe());

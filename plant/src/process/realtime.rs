@@ -5,7 +5,8 @@
 //! Inputs: the commands the subscriber received, with their arrival instants; the
 //! controller's presence. State: the samples still held by the sensor link, the recent
 //! ticks' injected sensor delays, the controller's silence. Outputs: the samples, a
-//! status per tick h / [`STATUS_PHASE_DIV`] after its deadline, the deadline misses.
+//! status per tick h / [`STATUS_PHASE_DIV`] after its deadline (held for the stream's
+//! burst), the deadline misses.
 
 use super::{Io, TickTiming};
 use crate::board::Board;
@@ -260,8 +261,11 @@ impl<'a> Realtime<'a> {
 }
 
 impl Clock for Realtime<'_> {
+    /// None: real time sees a stop (or a second role) where it takes the inputs, before
+    /// it waits for the next deadline, so that the trial's last status is of a tick
+    /// whose sample went out (the monitor has its trace and need not wait for one).
     fn interruption(&mut self) -> Option<EndReason> {
-        self.io.interruption()
+        None
     }
 
     /// At tick k's deadline: sample k to the sensor link, the tick's lateness, then the
@@ -303,10 +307,10 @@ impl Clock for Realtime<'_> {
         Ok(())
     }
 
-    /// The controller's end, if it has ended; else, the commands that arrived by
-    /// t_k+1's deadline.
+    /// The controller's end or a stop, if there is one; else, the commands that arrived
+    /// by t_k+1's deadline.
     fn inputs(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<Option<EndReason>> {
-        if let Some(end) = self.controller_end(board, tick.k) {
+        if let Some(end) = self.controller_end(board, tick.k).or_else(|| self.io.interruption()) {
             return Ok(Some(end));
         }
         if !tick.last {

@@ -17,23 +17,11 @@
 //! at any step (a splitting of the damping from the rest does not: it gets it wrong by a
 //! factor that depends on the step).
 
+use super::{Coords, FrictionStart, JointState, rk4};
 use crate::friction::Coulomb;
 use hil_common::joints::Joints;
 use hil_common::robot::SerialArm;
 use hil_common::robot::dynamics::Angles;
-
-/// Joint positions and velocities of an n-joint arm.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointState {
-    pub q_rad: Joints<f64>,
-    pub dq_rad_s: Joints<f64>,
-}
-
-impl JointState {
-    pub fn is_finite(&self) -> bool {
-        self.q_rad.iter().chain(self.dq_rad_s.iter()).all(|x| x.is_finite())
-    }
-}
 
 /// The arm and its viscous friction.
 #[derive(Debug, Clone)]
@@ -58,11 +46,6 @@ pub const RK4_DAMPING_LIMIT: f64 = 0.5;
 /// Configurations the damping rate is taken over (and the factor over their largest).
 const RATE_SAMPLES: usize = 64;
 const RATE_MARGIN: f64 = 2.0;
-
-/// a + b s, joint by joint.
-fn axpy(a: &Joints<f64>, b: &Joints<f64>, s: f64) -> Joints<f64> {
-    a.zip_map(b, |a, b| a + b * s)
-}
 
 impl UrdfBody {
     /// The body of `arm` (at most [`hil_common::joints::MAX_JOINTS`] joints, as every
@@ -121,12 +104,12 @@ impl UrdfBody {
         coulomb: &Coulomb,
         dt_s: f64,
         (near, damped): (&Angles, bool),
-    ) -> Option<(Joints<f64>, Joints<bool>, Joints<f64>)> {
+    ) -> Option<FrictionStart<Joints<f64>>> {
         let (q, v) = (&x.q_rad, &x.dq_rad_s);
         if coulomb.is_off() {
             let a1 =
                 if damped { self.accel(near, q, v, tau_nm) } else { self.accel_without_damping(near, q, v, tau_nm) };
-            return Some((*tau_nm, v.map(|_| false), a1));
+            return Some(FrictionStart { tau_nm: *tau_nm, stuck: v.map(|_| false), a1 });
         }
         let (m, bias) = self.arm.mass_and_bias(near, q, v).ok()?;
         if damped {
@@ -138,12 +121,12 @@ impl UrdfBody {
             if let Some(sl) = coulomb.sliding(&acc, v, dt_s, |x| chol.solve(x)) {
                 let a1 = acc.zip_map(&sl.m_inv_f, |a, b| a - b);
                 let stuck = v.map(|_| false);
-                return Some((tau_nm.zip_map(&sl.f_nm, |t, f| t - f), stuck, a1));
+                return Some(FrictionStart { tau_nm: tau_nm.zip_map(&sl.f_nm, |t, f| t - f), stuck, a1 });
             }
             let m_inv = chol.inverse();
-            let fr = coulomb.solve_n(&m_inv, &free, v, dt_s);
+            let fr = coulomb.solve(&m_inv, &free, v, dt_s);
             let a1 = m_inv.times(&free.zip_map(&fr.f_nm, |a, f| a - f));
-            return Some((tau_nm.zip_map(&fr.f_nm, |t, f| t - f), fr.stuck, a1));
+            return Some(FrictionStart { tau_nm: tau_nm.zip_map(&fr.f_nm, |t, f| t - f), stuck: fr.stuck, a1 });
         }
         // the implicit step: the friction's solve predicts the velocity as implicit Euler
         // does, v + dt (M + dt B)^-1 (tau - C q' - g - B q'), so that a stiffly damped
@@ -156,9 +139,9 @@ impl UrdfBody {
             md[(i, i)] += dt_s * b;
         }
         let md_inv = md.cholesky()?.inverse();
-        let fr = coulomb.solve_n(&md_inv, &self.undamped(v, &free), v, dt_s);
+        let fr = coulomb.solve(&md_inv, &self.undamped(v, &free), v, dt_s);
         let a1 = m.cholesky()?.solve(&free.zip_map(&fr.f_nm, |a, f| a - f));
-        Some((tau_nm.zip_map(&fr.f_nm, |t, f| t - f), fr.stuck, a1))
+        Some(FrictionStart { tau_nm: tau_nm.zip_map(&fr.f_nm, |t, f| t - f), stuck: fr.stuck, a1 })
     }
 
     /// M(q)^-1 (tau - C q' - g), the damping left out.
@@ -177,24 +160,12 @@ impl UrdfBody {
 
     /// Fixed-step RK4 on eq. (7), Coulomb friction solved at the step's start.
     fn rk4(&self, x: &JointState, tau_nm: &Joints<f64>, coulomb: &Coulomb, dt_s: f64) -> Option<JointState> {
-        let (q, v) = (&x.q_rad, &x.dq_rad_s);
         // the stages' angles are within a step's motion of the start's: their sines and
         // cosines from its (`Angles`)
-        let near = self.arm.angles(q);
-        let (tau, stuck, a1) = self.friction_at(x, tau_nm, coulomb, dt_s, (&near, true))?;
-        let half = dt_s / 2.0;
-        let (q2, v2) = (axpy(q, v, half), axpy(v, &a1, half));
-        let a2 = self.accel(&near, &q2, &v2, &tau);
-        let (q3, v3) = (axpy(q, &v2, half), axpy(v, &a2, half));
-        let a3 = self.accel(&near, &q3, &v3, &tau);
-        let (q4, v4) = (axpy(q, &v3, dt_s), axpy(v, &a3, dt_s));
-        let a4 = self.accel(&near, &q4, &v4, &tau);
-        let sixth = dt_s / 6.0;
-        let q_next = Joints::from_fn_like(q, |i| q[i] + (v[i] + v2[i] * 2.0 + v3[i] * 2.0 + v4[i]) * sixth);
-        let dq_next = Joints::from_fn_like(v, |i| {
-            if stuck[i] { 0.0 } else { v[i] + (a1[i] + a2[i] * 2.0 + a3[i] * 2.0 + a4[i]) * sixth }
-        });
-        Some(JointState { q_rad: q_next, dq_rad_s: dq_next })
+        let near = self.arm.angles(&x.q_rad);
+        let start = self.friction_at(x, tau_nm, coulomb, dt_s, (&near, true))?;
+        let (q_rad, dq_rad_s) = rk4((&x.q_rad, &x.dq_rad_s), &start, dt_s, |q, v, tau| self.accel(&near, q, v, tau));
+        Some(JointState { q_rad, dq_rad_s })
     }
 
     /// (M(q) + g dt B) v = M(q) w: a stage's velocity with the damping implicit.
@@ -212,11 +183,11 @@ impl UrdfBody {
     fn imex(&self, x: &JointState, tau_nm: &Joints<f64>, coulomb: &Coulomb, dt_s: f64) -> Option<JointState> {
         let (q, v) = (&x.q_rad, &x.dq_rad_s);
         let near = self.arm.angles(q);
-        let (tau, stuck, a1) = self.friction_at(x, tau_nm, coulomb, dt_s, (&near, false))?;
+        let FrictionStart { tau_nm: tau, stuck, a1 } = self.friction_at(x, tau_nm, coulomb, dt_s, (&near, false))?;
         let (g, d) = (ARS_GAMMA, ARS_DELTA);
         // stage 2
-        let q2 = axpy(q, v, g * dt_s);
-        let w2 = axpy(v, &a1, g * dt_s);
+        let q2 = q.axpy(v, g * dt_s);
+        let w2 = v.axpy(&a1, g * dt_s);
         let v2 = self.implicit_velocity(&q2, &w2, dt_s)?;
         // its damping term -M^-1 B v2, from its own equation: v2 = w2 + g dt k2
         let k2 = Joints::from_fn_like(v, |i| (v2[i] - w2[i]) / (g * dt_s));
@@ -332,7 +303,7 @@ mod tests {
             let free = tau.zip_map(&bias, |t, b| t - b);
             let chol = m.cholesky().unwrap();
             let acc = chol.solve(&free);
-            let pgs = c.solve_n(&chol.inverse(), &free, &dq, 1e-3);
+            let pgs = c.solve(&chol.inverse(), &free, &dq, 1e-3);
             match c.sliding(&acc, &dq, 1e-3, |v| chol.solve(v)) {
                 Some(sl) => {
                     slid += 1;
