@@ -198,7 +198,13 @@ fn a_run_folder_has_one_owner() {
     ]);
     assert!(replaced.status.success(), "{}", String::from_utf8_lossy(&replaced.stderr));
     assert_eq!(summary_of(&dir)["duration_s"], 1.0, "the folder now holds the second run");
-    assert!(!dir.join(".summary.json.tmp").exists());
+    // no temporary of the atomic writes is left (each is named `.FILE.PID.N.tmp`)
+    let temporaries: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .filter(|n| n.starts_with('.') && n.ends_with(".tmp"))
+        .collect();
+    assert!(temporaries.is_empty(), "{temporaries:?}");
 }
 
 /// A second `hilbench run` with the same bench id (its own folder): its plant finds the

@@ -130,12 +130,28 @@ pub fn create_folder(path: &Path) -> Result<(), FolderError> {
 }
 
 /// Writes `bytes` to `path` through a temporary file in the same folder and a rename:
-/// whoever reads `path` sees either nothing or the whole content. Errors name the path.
+/// whoever reads `path` sees either nothing or a whole content. The temporary's name is
+/// this write's own (the process and a count), and it is made new: two writers of one
+/// path (two threads, two processes) do not write into each other's, and a file or a
+/// link planted under that name is refused, not written through. Errors name the path.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FolderError> {
     use std::io::Write;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static WRITES: AtomicU64 = AtomicU64::new(0);
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
-    let written = File::create(&tmp).and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()));
+    let own = format!("{}.{}", std::process::id(), WRITES.fetch_add(1, Ordering::Relaxed));
+    let tmp = path.with_file_name(format!(".{name}.{own}.tmp"));
+    let written = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()));
+    if let Err(e) = &written
+        && e.kind() == std::io::ErrorKind::AlreadyExists
+    {
+        // not ours: leave it where it is
+        return Err(FolderError::Io { path: tmp, cause: std::io::Error::other("a file is already there") });
+    }
     if let Err(e) = written {
         let _ = std::fs::remove_file(&tmp);
         return Err(FolderError::Io { path: path.to_owned(), cause: e });
@@ -228,5 +244,30 @@ mod tests {
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
         let e = write_atomic(&d.join("missing").join("x.json"), b"1").expect_err("no such folder");
         assert!(e.to_string().contains("missing"), "{e}");
+    }
+
+    /// Four threads writing one file 200 times each: every write succeeds, the file
+    /// holds one whole content, no temporary is left (with one temporary name for all,
+    /// a writer's rename found its file renamed away by another, or renamed another's
+    /// half-written one).
+    #[test]
+    fn concurrent_atomic_writes_of_one_file_are_each_whole() {
+        let d = fresh("atomic-race");
+        std::fs::create_dir_all(&d).unwrap();
+        let path = d.join("summary.json");
+        let contents: Vec<Vec<u8>> = (0..4u8).map(|t| vec![b'a' + t; 64 * 1024]).collect();
+        std::thread::scope(|scope| {
+            for c in &contents {
+                let path = &path;
+                scope.spawn(move || {
+                    for _ in 0..200 {
+                        write_atomic(path, c).unwrap();
+                    }
+                });
+            }
+        });
+        let got = std::fs::read(&path).unwrap();
+        assert!(contents.contains(&got), "a mixed or short file: {} bytes", got.len());
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
     }
 }

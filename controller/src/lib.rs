@@ -3,8 +3,10 @@
 //! - [`laws`]: inverse dynamics (13)-(14), PD with compensation (15)-(16), PD+ (18)-(19);
 //!   [`arm_laws`]: the same for a serial arm of n joints from a URDF.
 //! - [`estimator`]: joint velocity from encoder positions (backward difference).
-//! - [`control`]: the controller of one arm: sample in, command out, integral state z.
-//! - [`api`]: a controller of one's own: the [`ControlLaw`] trait and the [`Step`] trait.
+//! - [`control`]: the bench's controller of one arm: its law (the paper's in f64 or f32,
+//!   a URDF arm's) in [`LawStep`].
+//! - [`api`]: one step for every law ([`LawStep`]: the estimator, z, the timing), a
+//!   controller of one's own ([`ControlLaw`]) and the [`Step`] trait.
 //! - [`step`]: what a step takes and gives (a sample's freshness and angles, the
 //!   command and trace, [`StepError`]).
 //! - [`process`]: the controller role over Zenoh; [`serve`] and [`serve_law`] put any
@@ -19,8 +21,8 @@ pub mod laws;
 pub mod process;
 pub mod step;
 
-pub use api::{ControlLaw, LawStep, LawTick, Step};
-pub use control::{AnyController, ControllerConfig};
+pub use api::{ControlLaw, LawStep, LawTick, Real, Step, TorqueLaw};
+pub use control::AnyController;
 #[cfg(feature = "zenoh")]
 pub use process::{role_from_env, serve, serve_blocking, serve_law};
 pub use step::{StepError, StepOutput};

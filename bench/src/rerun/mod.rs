@@ -373,6 +373,12 @@ impl Clock for Replay<'_> {
         Ok(())
     }
 
+    /// The answer to the last tick's sample, where the recorded run answered it (a
+    /// real-time run puts that sample out).
+    fn end_sample(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<()> {
+        self.sample(tick, board)
+    }
+
     fn status(&mut self, board: &mut Board) -> anyhow::Result<()> {
         let recorded = self.rec.statuses.get(&board.tick());
         let (lateness, rtt, injected) = recorded.map_or((0, 0, 0), |r| (r.lateness_ns, r.rtt_ns, r.injected_ns));

@@ -15,8 +15,10 @@
 //! - an end the clock meets while it takes the inputs (a lost, silent or forging
 //!   controller; a stop seen while it waits for them): the arm made safe, tick k's
 //!   status already out;
-//! - the board's own end once [t_k, t_k+1] is integrated (a faulty command, a divergence,
-//!   a failed integration): tick k+1, the last, with its sample and its status;
+//! - the board's own end in [t_k, t_k+1] (a faulty command: the interval integrated
+//!   with the arm safe; a divergence or a failed integration: the last finite state
+//!   held): tick k+1 is the last, its status out (and, as the clock does it, its sample:
+//!   [`Clock::end_sample`]);
 //! - tick n's inputs taken (at the end: the answers still in flight): complete.
 //!   [`Board::end_trial`] then decides whether a complete trial controlled the arm.
 
@@ -42,6 +44,13 @@ pub trait Clock {
     fn sample(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<()>;
     /// The status of the board at its tick.
     fn status(&mut self, board: &mut Board) -> anyhow::Result<()>;
+    /// The sample of the tick a board's end ends the trial at, before its status: none
+    /// by default (lockstep: no answer to it would be waited for); real time puts it out
+    /// as at every tick (the monitor then has its trace), the replay answers it where
+    /// the recorded run did.
+    fn end_sample(&mut self, _tick: Tick, _board: &mut Board) -> anyhow::Result<()> {
+        Ok(())
+    }
     /// The inputs that act in [t_k, t_k+1] delivered to the board (at the last tick:
     /// the answers still to come, not delivered). Some(reason): the trial ends now.
     fn inputs(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<Option<EndReason>>;
@@ -66,13 +75,12 @@ pub fn run(ticks: u32, board: &mut Board, clock: &mut impl Clock) -> anyhow::Res
         if tick.last {
             break;
         }
-        // a faulty command ends the trial once its interval is integrated (safe); the
-        // tick it ends at is the trial's last, whole: its sample (the monitor has its
-        // trace) and its status
+        // a faulty command ends the trial once its interval is integrated (safe), a
+        // divergence where it happened: the tick it ends at is the trial's last
         let fault = board.fault_end();
         let interval = board.advance();
         if let Some(end) = fault.or_else(|| interval.end()) {
-            clock.sample(Tick { k: k + 1, last: true }, board)?;
+            clock.end_sample(Tick { k: k + 1, last: true }, board)?;
             clock.status(board)?;
             return Ok(end);
         }
@@ -111,6 +119,9 @@ mod tests {
         fn status(&mut self, board: &mut Board) -> anyhow::Result<()> {
             self.statuses.push(board.tick());
             Ok(())
+        }
+        fn end_sample(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<()> {
+            self.sample(tick, board)
         }
         fn inputs(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<Option<EndReason>> {
             if Some(tick.k) == self.end_at {

@@ -298,6 +298,11 @@ impl Clock for Realtime<'_> {
         Ok(())
     }
 
+    /// As at every tick: the last tick's sample out, its lateness, the status's phase.
+    fn end_sample(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<()> {
+        self.sample(tick, board)
+    }
+
     /// The status, held for the stream's next burst.
     fn status(&mut self, board: &mut Board) -> anyhow::Result<()> {
         self.io.hold_status(board, self.timing);
@@ -307,11 +312,16 @@ impl Clock for Realtime<'_> {
         Ok(())
     }
 
-    /// The controller's end or a stop, if there is one; else, the commands that arrived
+    /// The controller's end or a stop (before the last tick: a stop once tick n's sample
+    /// is out lets the trial complete), if there is one; else, the commands that arrived
     /// by t_k+1's deadline.
     fn inputs(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<Option<EndReason>> {
-        if let Some(end) = self.controller_end(board, tick.k).or_else(|| self.io.interruption()) {
-            return Ok(Some(end));
+        let mut end = self.controller_end(board, tick.k);
+        if end.is_none() && !tick.last {
+            end = self.io.interruption();
+        }
+        if end.is_some() {
+            return Ok(end);
         }
         if !tick.last {
             // samples delayed by the sensor link leave when their time comes
