@@ -133,30 +133,31 @@ pub fn create_folder(path: &Path) -> Result<(), FolderError> {
 /// whoever reads `path` sees either nothing or a whole content. The temporary's name is
 /// this write's own (the process and a count), and it is made new: two writers of one
 /// path (two threads, two processes) do not write into each other's, and a file or a
-/// link planted under that name is refused, not written through. Errors name the path.
+/// link already under that name is left alone (the next count is taken), never written
+/// through. A write that fails removes its temporary. Errors name `path`.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FolderError> {
     use std::io::Write;
     use std::sync::atomic::{AtomicU64, Ordering};
     static WRITES: AtomicU64 = AtomicU64::new(0);
+    /// Names tried before a folder full of others' temporaries is an error.
+    const TRIES: u32 = 64;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let own = format!("{}.{}", std::process::id(), WRITES.fetch_add(1, Ordering::Relaxed));
-    let tmp = path.with_file_name(format!(".{name}.{own}.tmp"));
-    let written = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&tmp)
-        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()));
-    if let Err(e) = &written
-        && e.kind() == std::io::ErrorKind::AlreadyExists
-    {
-        // not ours: leave it where it is
-        return Err(FolderError::Io { path: tmp, cause: std::io::Error::other("a file is already there") });
-    }
-    if let Err(e) = written {
+    let mut tries = 0;
+    let (tmp, mut file) = loop {
+        let own = WRITES.fetch_add(1, Ordering::Relaxed);
+        let tmp = path.with_file_name(format!(".{name}.{}.{own}.tmp", std::process::id()));
+        match std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp) {
+            Ok(file) => break (tmp, file),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && tries < TRIES => tries += 1,
+            Err(cause) => return Err(FolderError::Io { path: path.to_owned(), cause }),
+        }
+    };
+    let written = file.write_all(bytes).and_then(|()| file.sync_all());
+    if let Err(cause) = written.and_then(|()| std::fs::rename(&tmp, path)) {
         let _ = std::fs::remove_file(&tmp);
-        return Err(FolderError::Io { path: path.to_owned(), cause: e });
+        return Err(FolderError::Io { path: path.to_owned(), cause });
     }
-    std::fs::rename(&tmp, path).map_err(io(path))
+    Ok(())
 }
 
 /// The text of the file at `path`, at most `max_bytes` of it: one byte more is an error

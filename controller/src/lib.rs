@@ -21,7 +21,7 @@ pub mod laws;
 pub mod process;
 pub mod step;
 
-pub use api::{ControlLaw, LawStep, LawTick, Real, Step, TorqueLaw};
+pub use api::{ControlLaw, LawStep, LawTick, Step};
 pub use control::AnyController;
 #[cfg(feature = "zenoh")]
 pub use process::{role_from_env, serve, serve_blocking, serve_law};

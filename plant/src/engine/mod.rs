@@ -13,8 +13,9 @@
 //! - an interruption seen before tick k (a stop, a second role): status k, the arm made
 //!   safe;
 //! - an end the clock meets while it takes the inputs (a lost, silent or forging
-//!   controller; a stop seen while it waits for them): the arm made safe, tick k's
-//!   status already out;
+//!   controller; a stop seen while it waits for them, which real time looks for
+//!   before every tick but the last: a stop once tick n's sample is out lets the trial
+//!   complete): the arm made safe, tick k's status already out;
 //! - the board's own end in [t_k, t_k+1] (a faulty command: the interval integrated
 //!   with the arm safe; a divergence or a failed integration: the last finite state
 //!   held): tick k+1 is the last, its status out (and, as the clock does it, its sample:
@@ -44,10 +45,11 @@ pub trait Clock {
     fn sample(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<()>;
     /// The status of the board at its tick.
     fn status(&mut self, board: &mut Board) -> anyhow::Result<()>;
-    /// The sample of the tick a board's end ends the trial at, before its status: none
-    /// by default (lockstep: no answer to it would be waited for); real time puts it out
-    /// as at every tick (the monitor then has its trace), the replay answers it where
-    /// the recorded run did.
+    /// The sample of the tick a board's end ends the trial at, before its status. None
+    /// by default: lockstep hands out nothing after the board's end, so that such a
+    /// trial's results are those it always had (the monitor then waits its tail timeout
+    /// for a last trace that cannot come). Real time puts it out as at every tick (the
+    /// monitor has its trace); the replay answers it where the recorded run did.
     fn end_sample(&mut self, _tick: Tick, _board: &mut Board) -> anyhow::Result<()> {
         Ok(())
     }
@@ -166,5 +168,34 @@ mod tests {
         let (end, statuses, board) = trial(None, None, Some(2));
         assert_eq!((end, statuses, board.tick()), (EndReason::NoAnswer, (0..=2).collect(), 2));
         assert!(board.is_safe());
+    }
+
+    /// A clock that keeps [`Clock::end_sample`]'s default (lockstep's): the tick a
+    /// board's end ends the trial at has its status and no sample.
+    struct WithoutEndSample(Scripted);
+
+    impl Clock for WithoutEndSample {
+        fn interruption(&mut self) -> Option<EndReason> {
+            self.0.interruption()
+        }
+        fn sample(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<()> {
+            self.0.sample(tick, board)
+        }
+        fn status(&mut self, board: &mut Board) -> anyhow::Result<()> {
+            self.0.status(board)
+        }
+        fn inputs(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<Option<EndReason>> {
+            self.0.inputs(tick, board)
+        }
+    }
+
+    #[test]
+    fn by_default_the_last_tick_of_a_board_end_has_no_sample() {
+        let mut board = Board::new(BoardConfig::from_scenario(&Scenario::default()).unwrap());
+        let scripted =
+            Scripted { samples: Vec::new(), statuses: Vec::new(), bad_at: Some(6), stop_at: None, end_at: None, k: 0 };
+        let mut clock = WithoutEndSample(scripted);
+        assert_eq!(run(10, &mut board, &mut clock).unwrap(), EndReason::ControllerFault);
+        assert_eq!((clock.0.samples, clock.0.statuses), ((0..=6).collect(), (0..=7).collect()));
     }
 }
