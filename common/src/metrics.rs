@@ -256,12 +256,12 @@ impl TimingSummary {
         self.platform_busy(ticks).then(|| {
             format!(
                 "this machine woke a thread that only sleeps to the tick deadlines more than h/2 late \
-                 {} times in {} ticks (more than {} %): a {}-ms loop does not tolerate that. The plant's {} \
-                 deadline misses are the machine's as much as the bench's; each stall delays commands \
+                 {} in {} ticks (more than {} %): a {}-ms loop does not tolerate that. The plant's \
+                 deadline misses ({}) are the machine's as much as the bench's; each stall delays commands \
                  and can trip the watchdog, so L2 and the round trip's tail are worse than the bench \
                  alone makes them. Use a quieter machine, isolated cores or a real-time kernel, or \
                  lockstep for results that do not depend on the machine (docs/realtime.md).",
-                self.platform_late_wakeups,
+                times(self.platform_late_wakeups),
                 ticks,
                 crate::canary::BUSY_FRACTION * 100.0,
                 tick_s * 1e3,
@@ -418,6 +418,11 @@ fn rad_s_or_not_measured(x: f64) -> String {
 
 /// Ticks of the windowed L2 of the live metrics: the last second at h = 2.5 ms.
 pub const WINDOW_TICKS: usize = 400;
+
+/// `n` times in words: "once", else "N times".
+pub fn times(n: u64) -> String {
+    if n == 1 { "once".to_owned() } else { format!("{n} times") }
+}
 
 #[cfg(test)]
 mod tests {

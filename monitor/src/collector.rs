@@ -473,7 +473,7 @@ impl Collector {
             why.push("the tracking error overflowed (statuses of values near f64's limit: not an arm's)".to_owned());
         }
         if trips > 0 || t.safe_ticks > 0 {
-            let times = if trips == 1 { "once".to_owned() } else { format!("{trips} times") };
+            let times = hil_common::metrics::times(trips);
             let safe = match t.safe_ticks {
                 0 => "the trial ended before a tick ran in the safe state".to_owned(),
                 1 => "the arm was safe for 1 tick (no torque applied there)".to_owned(),
@@ -528,8 +528,8 @@ impl Collector {
             && hil_common::canary::is_busy(c.platform_late_wakeups, u64::from(ticks_run))
         {
             why.push(format!(
-                "the machine was busy (a thread that only sleeps woke late {} times)",
-                c.platform_late_wakeups
+                "the machine was busy (a thread that only sleeps woke late {})",
+                hil_common::metrics::times(c.platform_late_wakeups)
             ));
         }
         why
