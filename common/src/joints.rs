@@ -102,6 +102,14 @@ impl<T: Copy + Default + nalgebra::Scalar> From<nalgebra::Vector2<T>> for Joints
     }
 }
 
+impl<T: Copy + nalgebra::Scalar> Joints<T> {
+    /// Joints 1 and 2 as the paper's two-link closed form takes them (a `Vector2`; a
+    /// shorter `Joints` gives its unused values).
+    pub fn to_vector2(&self) -> nalgebra::Vector2<T> {
+        nalgebra::Vector2::new(self.v[0], self.v[1])
+    }
+}
+
 impl<T: PartialEq> PartialEq for Joints<T> {
     fn eq(&self, other: &Self) -> bool {
         **self == **other
@@ -288,6 +296,17 @@ fn substitute(l: &JointMatrix, inv_d: &[f64; MAX_JOINTS], b: &[f64]) -> Joints<f
         x[i] = (x[i] - s) * inv_d[i];
     }
     Joints::from_slice(&x[..n]).unwrap_or_default()
+}
+
+impl From<nalgebra::Matrix2<f64>> for JointMatrix {
+    /// The paper's two-link closed form's 2 x 2 matrix (its M(q)^-1).
+    fn from(m: nalgebra::Matrix2<f64>) -> Self {
+        let mut out = JointMatrix::zeros_within(2);
+        for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+            out.a[i][j] = m[(i, j)];
+        }
+        out
+    }
 }
 
 impl std::ops::Index<(usize, usize)> for JointMatrix {

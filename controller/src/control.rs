@@ -19,7 +19,6 @@ use hil_common::joints::Joints;
 use hil_common::robot::SerialArm;
 use hil_common::scenario::{Arith, Law, Scenario};
 use hil_common::wire::Sample;
-use nalgebra::Vector2;
 
 /// The three laws on the paper's arm (section 3's closed forms, [`torque`]), on the
 /// controller's model of it (the plant's, scaled by the model error), in arithmetic `T`.
@@ -40,13 +39,12 @@ impl<T: Real> PaperLaw<T> {
 
 impl<T: Real> TorqueLaw<T> for PaperLaw<T> {
     fn torque(&mut self, x: &LawTick<T>) -> Joints<T> {
-        let v = |j: &Joints<T>| Vector2::new(j[0], j[1]);
         let input = LawInput {
-            q: v(&x.q_rad),
-            dq: v(&x.dq_rad_s),
-            qd_dot: v(&x.qd_dot_rad_s),
-            qd_ddot: v(&x.qd_ddot_rad_s2),
-            z: v(&x.z_rad),
+            q: x.q_rad.to_vector2(),
+            dq: x.dq_rad_s.to_vector2(),
+            qd_dot: x.qd_dot_rad_s.to_vector2(),
+            qd_ddot: x.qd_ddot_rad_s2.to_vector2(),
+            z: x.z_rad.to_vector2(),
         };
         torque(&self.law, &self.model, &input).into()
     }

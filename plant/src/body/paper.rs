@@ -13,10 +13,6 @@ pub struct PaperBody {
     pub model: ArmModel<f64>,
 }
 
-fn v2(x: &Joints<f64>) -> Vector2<f64> {
-    Vector2::new(x[0], x[1])
-}
-
 impl PaperBody {
     pub fn new(model: ArmModel<f64>) -> Self {
         PaperBody { model }
@@ -30,14 +26,10 @@ impl PaperBody {
     /// One substep of `dt_s` under the motors' torque `tau_nm` with Coulomb friction:
     /// the friction's solve on the closed form's M(q)^-1, then RK4 (None: M(q) singular).
     pub fn substep(&self, x: &JointState, tau_nm: &Joints<f64>, coulomb: &Coulomb, dt_s: f64) -> Option<JointState> {
-        let (q, dq, tau) = (v2(&x.q_rad), v2(&x.dq_rad_s), v2(tau_nm));
+        let (q, dq, tau) = (x.q_rad.to_vector2(), x.dq_rad_s.to_vector2(), tau_nm.to_vector2());
         let (m_inv, free) = self.model.inverse_inertia_and_rhs(&q, &dq, &tau)?;
-        let mut w = JointMatrix::zeros_within(2);
-        for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
-            w[(i, j)] = m_inv[(i, j)];
-        }
-        let fr = coulomb.solve(&w, free.as_slice(), &x.dq_rad_s, dt_s);
-        let f_nm = v2(&fr.f_nm);
+        let fr = coulomb.solve(&JointMatrix::from(m_inv), free.as_slice(), &x.dq_rad_s, dt_s);
+        let f_nm = fr.f_nm.to_vector2();
         let start = FrictionStart { tau_nm: tau - f_nm, stuck: fr.stuck, a1: m_inv * (free - f_nm) };
         let (q, dq) = rk4((&q, &dq), &start, dt_s, |q, v, tau| self.accel(q, v, tau));
         Some(JointState { q_rad: q.into(), dq_rad_s: dq.into() })
@@ -45,8 +37,8 @@ impl PaperBody {
 
     /// Total mechanical energy (1/2 q'^T M q' + U), for conservation checks.
     pub fn energy(&self, x: &JointState) -> f64 {
-        let dq = v2(&x.dq_rad_s);
-        0.5 * (dq.transpose() * self.model.inertia(&v2(&x.q_rad)) * dq)[0] + self.model.potential(&v2(&x.q_rad))
+        let (q, dq) = (x.q_rad.to_vector2(), x.dq_rad_s.to_vector2());
+        0.5 * (dq.transpose() * self.model.inertia(&q) * dq)[0] + self.model.potential(&q)
     }
 }
 

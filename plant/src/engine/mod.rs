@@ -156,7 +156,7 @@ mod tests {
         let (end, statuses, board) = trial(None, None, None);
         assert_eq!((end, statuses, board.tick()), (EndReason::Complete, (0..=10).collect(), 10));
         assert!(!board.is_safe());
-        // a stop before tick 4: tick 4's status, the arm safe, no interval integrated
+        // a stop before tick 4: tick 4's status, the arm safe, no interval integrated after it
         let (end, statuses, board) = trial(None, Some(4), None);
         assert_eq!((end, statuses, board.tick()), (EndReason::Stopped, (0..=4).collect(), 4));
         assert!(board.is_safe());
