@@ -6,6 +6,10 @@
 //! Inputs: the session, the bench's keys, the role, the reconnect window. State: the
 //! presence of the bench's roles, when the plant was seen, when a stop was asked.
 //! Output: what the follower should do now ([`Follower::check`]).
+//!
+//! A follower's own part is a [`Follow`]: one turn of its loop and its end. The loop is
+//! the runtime's ([`Follower::run`]): between turns it looks at the plant's presence, a
+//! stop request and the start's wait, and it ends the trial as the plant did or as cut.
 
 use crate::keys::{BenchKeys, Role};
 use crate::lifecycle::{STOP_GRACE, stop_requested};
@@ -59,7 +63,7 @@ pub fn join<T>(
     let readied = ready()?;
     let alive = declare_alive(session, keys, j.role, j.scenario_digest)?;
     let agree = || presence.refuse_other_scenario(keys, j.role, j.needs, j.scenario_digest);
-    presence.wait_all_checked(j.needs, j.timeout, agree)?;
+    presence.wait_all(j.needs, j.timeout, |_| agree())?;
     agree()?;
     Ok((alive, readied))
 }
@@ -84,6 +88,32 @@ impl Cut {
             Cut::Stopped => crate::outcome::Outcome::STOPPED,
         }
     }
+}
+
+/// What a follower saw in one turn of its loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Turn {
+    /// The trial goes on (`started`: the plant's start event came): the runtime looks at
+    /// the plant's presence and at a stop request before the next turn.
+    Running { started: bool },
+    /// The plant ended the trial and the follower still takes its last messages: the
+    /// next turn comes at once (the follower bounds its own tail).
+    Tail,
+    /// The follower has the whole trial.
+    Ended,
+}
+
+/// A role's part of a trial, as [`Follower::run`] runs it.
+///
+/// Inputs: what the role subscribed to. Output: each turn's [`Turn`], then its end.
+pub trait Follow {
+    type Output;
+    type Error: From<SessionError>;
+    /// One turn: bounded (a poll period at most, the turn waits for its messages).
+    fn turn(&mut self) -> Result<Turn, Self::Error>;
+    /// The end: as the plant ended the trial (`None`), or what cut the follower's view of
+    /// it.
+    fn end(self, cut: Option<Cut>) -> Result<Self::Output, Self::Error>;
 }
 
 /// A role that follows the plant (the controller, the monitor), on its bench.
@@ -126,6 +156,26 @@ impl Follower {
     /// When the plant was first seen.
     pub fn plant_seen(&self) -> Instant {
         self.plant_seen
+    }
+
+    /// The follower's loop, to the end of the trial: `part`'s turns, and between them a
+    /// look at the trial ([`Follower::check`]) while it has not ended; then `part`'s end.
+    pub fn run<F: Follow>(mut self, mut part: F) -> Result<F::Output, F::Error> {
+        let cut = loop {
+            match part.turn()? {
+                Turn::Ended => break None,
+                Turn::Tail => {}
+                Turn::Running { started } => {
+                    if let Some(cut) = self.check(started)? {
+                        break Some(cut);
+                    }
+                }
+            }
+        };
+        // still present while it ends: the plant drains its streams to a present monitor
+        let out = part.end(cut);
+        drop(self);
+        out
     }
 
     /// One look at the trial, for a follower that has not seen its end (`started`: the

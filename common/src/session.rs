@@ -481,32 +481,30 @@ impl Presence {
         lock(&self.state).lost.get(&role).map(|t| t.elapsed())
     }
 
-    /// Waits until every role in `roles` is present (a stop request ends the wait).
-    pub fn wait_all(&self, roles: &[crate::keys::Role], timeout: Duration) -> Result<(), SessionError> {
-        self.wait_all_checked(roles, timeout, || Ok(()))
-    }
-
-    /// [`Presence::wait_all`], asking `check` at each look (a peer that already told us
-    /// it cannot join ends the wait at once, not at its timeout).
-    pub fn wait_all_checked(
+    /// Waits until every role in `roles` is present (a stop request ends the wait),
+    /// asking `check` at each look with the roles still missing (a peer that already told
+    /// us it cannot join ends the wait at once, not at its timeout).
+    pub fn wait_all(
         &self,
         roles: &[crate::keys::Role],
         timeout: Duration,
-        check: impl Fn() -> Result<(), SessionError>,
+        mut check: impl FnMut(&[crate::keys::Role]) -> Result<(), SessionError>,
     ) -> Result<(), SessionError> {
         let start = Instant::now();
-        while !roles.iter().all(|r| self.is_alive(*r)) {
-            check()?;
+        loop {
+            let missing: Vec<crate::keys::Role> = roles.iter().copied().filter(|r| !self.is_alive(*r)).collect();
+            if missing.is_empty() {
+                return Ok(());
+            }
+            check(&missing)?;
             if crate::lifecycle::stop_requested() {
                 return Err(SessionError::Interrupted);
             }
             if start.elapsed() > timeout {
-                let missing: Vec<&str> = roles.iter().filter(|r| !self.is_alive(**r)).map(|r| r.name()).collect();
-                return Err(SessionError::Timeout(timeout, format!("the {} to be present", missing.join(", "))));
+                return Err(SessionError::Timeout(timeout, format!("the {} to be present", role_names(&missing))));
             }
             std::thread::sleep(Duration::from_millis(2));
         }
-        Ok(())
     }
 
     /// Refuses to go on if another instance of `role` is present, as this process's
@@ -573,6 +571,12 @@ pub fn declare_starting(
     keys: &crate::keys::BenchKeys,
 ) -> Result<zenoh::liveliness::LivelinessToken, SessionError> {
     session.liveliness().declare_token(keys.starting()).wait().map_err(zerr)
+}
+
+
+/// Roles by name, for messages: "controller, monitor".
+pub fn role_names(roles: &[crate::keys::Role]) -> String {
+    roles.iter().map(|r| r.name()).collect::<Vec<_>>().join(", ")
 }
 
 #[cfg(test)]

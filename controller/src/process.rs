@@ -6,7 +6,7 @@ use crate::control::AnyController;
 use crate::step::StepError;
 use anyhow::Context;
 use hil_common::keys::Role;
-use hil_common::role::{Cut, Follower, role_main};
+use hil_common::role::{Cut, Follow, Follower, Turn, role_main};
 use hil_common::session::{RoleArgs, SessionError, loop_publisher, put, stream_publisher, subscribe, wait_matched};
 use hil_common::waits::{END_ANSWER_WAIT, PEER_TIMEOUT};
 use hil_common::wire::{RunEvent, Sample, decode, encode};
@@ -224,26 +224,51 @@ fn serve_with<S: Step>(mut ctl: S, role: &RoleArgs, handling: Handling) -> anyho
         Err(_) => {}
     })?;
     // answers only once this process is known to be the bench's one controller
-    let mut follower = Follower::join(&session, &keys, Role::Controller, s.timing.reconnect(), &s.digest(), || {
+    let follower = Follower::join(&session, &keys, Role::Controller, s.timing.reconnect(), &s.digest(), || {
         serving.store(true, Ordering::Relaxed)
     })?;
-    loop {
+    follower.run(Serving { failure, done, started, serving: stop_serving, traces, bench_id: keys.id.clone() })
+}
+
+/// The controller's part of the trial, beside the answers: publishing failures, the
+/// plant's start and end events; at the end, the last traces.
+struct Serving {
+    failure: Arc<Mutex<Option<String>>>,
+    done: Arc<AtomicBool>,
+    started: Arc<AtomicBool>,
+    serving: Arc<AtomicBool>,
+    traces: Arc<Mutex<Traces>>,
+    bench_id: String,
+}
+
+impl Follow for Serving {
+    type Output = ();
+    type Error = anyhow::Error;
+
+    fn turn(&mut self) -> anyhow::Result<Turn> {
         std::thread::sleep(POLL);
-        if let Some(e) = failure.lock().ok().and_then(|f| f.clone()) {
+        if let Some(e) = self.failure.lock().ok().and_then(|f| f.clone()) {
             anyhow::bail!("publishing failed: {e}");
         }
-        if done.load(Ordering::Relaxed) {
+        Ok(if self.done.load(Ordering::Relaxed) {
+            Turn::Ended
+        } else {
+            Turn::Running { started: self.started.load(Ordering::Relaxed) }
+        })
+    }
+
+    fn end(self, cut: Option<Cut>) -> anyhow::Result<()> {
+        match cut {
             // nothing more goes to the plant (or a board) after the end; the traces held
             // for the last burst go to the monitor
-            stop_serving.store(false, Ordering::Relaxed);
-            return flush_last_traces(&traces);
-        }
-        match follower.check(started.load(Ordering::Relaxed))? {
-            Some(Cut::Stopped) => return Err(SessionError::Interrupted.into()),
-            Some(Cut::PlantLost | Cut::PlantLeftBeforeStart) => {
-                anyhow::bail!("the plant of bench {} is gone (its liveliness token vanished)", keys.id)
+            None => {
+                self.serving.store(false, Ordering::Relaxed);
+                flush_last_traces(&self.traces)
             }
-            None => {}
+            Some(Cut::Stopped) => Err(SessionError::Interrupted.into()),
+            Some(Cut::PlantLost | Cut::PlantLeftBeforeStart) => {
+                anyhow::bail!("the plant of bench {} is gone (its liveliness token vanished)", self.bench_id)
+            }
         }
     }
 }

@@ -8,7 +8,7 @@ use hil_common::keys::Role;
 use hil_common::metrics::Outcome;
 use hil_common::report;
 pub use hil_common::role::Cut;
-use hil_common::role::{Follower, role_main};
+use hil_common::role::{Follow, Follower, Turn, role_main};
 use hil_common::run_folder::{RunFolder, write_atomic};
 use hil_common::session::{RoleArgs, put, stream_publisher, subscribe};
 use hil_common::waits::{SUMMARY_LINGER, TAIL_TIMEOUT};
@@ -130,52 +130,77 @@ pub fn run(args: &MonitorArgs) -> anyhow::Result<Option<Cut>> {
     let metrics = stream_publisher(&session, keys.metrics())?;
     let metrics_json = stream_publisher(&session, keys.metrics_json())?;
     let summary_pub = stream_publisher(&session, keys.summary())?;
-    let mut next_metrics = Instant::now();
-    let mut follower = Follower::join(&session, &keys, Role::Monitor, s.timing.reconnect(), &s.digest(), || {})?;
-    let t0 = follower.plant_seen();
-    let ns = |t: Instant| t.saturating_duration_since(t0).as_nanos() as u64;
+    let follower = Follower::join(&session, &keys, Role::Monitor, s.timing.reconnect(), &s.digest(), || {})?;
     let mut col = Collector::new(&s);
     col.controller_command.clone_from(&args.controller_command);
-    let mut ended: Option<(Instant, u32)> = None;
-    let mut cut: Option<Cut> = None;
-    loop {
-        match rx.recv_timeout(Duration::from_millis(10)) {
+    let ending = Ending { args, metrics, metrics_json, summary_pub };
+    let watching =
+        Watching { rx, recorder, col, t0: follower.plant_seen(), next_metrics: Instant::now(), ended: None, ending };
+    follower.run(watching)
+}
+
+/// The monitor's part of the trial: each message into the recording and the collector,
+/// the live metrics at their period; the end's tail, bounded by [`TAIL_TIMEOUT`].
+struct Watching<'a> {
+    rx: mpsc::Receiver<(Instant, Record)>,
+    recorder: Recorder,
+    col: Collector,
+    /// When the plant was seen: the recording's time zero.
+    t0: Instant,
+    next_metrics: Instant,
+    /// When the plant's end event (or the newest status after it) came, and its last tick.
+    ended: Option<(Instant, u32)>,
+    ending: Ending<'a>,
+}
+
+impl Watching<'_> {
+    fn ns(&self, t: Instant) -> u64 {
+        t.saturating_duration_since(self.t0).as_nanos() as u64
+    }
+}
+
+impl Follow for Watching<'_> {
+    /// What cut the trial short, if something did (None: it ended as the plant reported it).
+    type Output = Option<Cut>;
+    type Error = anyhow::Error;
+
+    fn turn(&mut self) -> anyhow::Result<Turn> {
+        match self.rx.recv_timeout(Duration::from_millis(10)) {
             Ok((at, record)) => {
-                recorder.record(&record, ns(at))?;
-                let newest = col.last_status_tick;
-                if let Some(last_tick) = col.handle(&record, ns(at)) {
-                    ended = Some((at, last_tick));
-                } else if let Some((_, last_tick)) = ended.filter(|_| col.last_status_tick > newest) {
+                self.recorder.record(&record, self.ns(at))?;
+                let newest = self.col.last_status_tick;
+                if let Some(last_tick) = self.col.handle(&record, self.ns(at)) {
+                    self.ended = Some((at, last_tick));
+                } else if let Some((_, last_tick)) = self.ended.filter(|_| self.col.last_status_tick > newest) {
                     // the trial's statuses still come (an end event that came early, a
                     // forger's): the tail's wait counts from the newest (at most the
                     // trial's ticks: none beyond is taken)
-                    ended = Some((at, last_tick));
+                    self.ended = Some((at, last_tick));
                 }
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
-            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(Turn::Ended),
         }
-        if Instant::now() >= next_metrics {
-            next_metrics += METRICS_PERIOD;
-            let live = col.live();
-            put(&metrics, encode(&live))?;
-            put(&metrics_json, serde_json::to_vec(&live)?)?;
-            recorder.metrics(&live, ns(Instant::now()))?;
+        if Instant::now() >= self.next_metrics {
+            self.next_metrics += METRICS_PERIOD;
+            let live = self.col.live();
+            self.ending.live(&live)?;
+            self.recorder.metrics(&live, self.ns(Instant::now()))?;
         }
-        if let Some((at, last_tick)) = ended {
-            if col.complete(last_tick) || at.elapsed() > TAIL_TIMEOUT {
-                break;
-            }
-        } else if let Some(c) = follower.check(col.started())? {
-            // the plant is gone, or did not end the trial in time after a stop: close
-            // what we have
-            cut = Some(c);
-            break;
-        }
+        Ok(match self.ended {
+            Some((at, last_tick)) if self.col.complete(last_tick) || at.elapsed() > TAIL_TIMEOUT => Turn::Ended,
+            Some(_) => Turn::Tail,
+            None => Turn::Running { started: self.col.started() },
+        })
     }
-    let ending = Ending { metrics: &metrics, metrics_json: &metrics_json, summary_pub: &summary_pub };
-    ending.write(args, col, recorder, cut, ns(Instant::now()))?;
-    Ok(cut)
+
+    /// The plant is gone, or did not end the trial in time after a stop: the monitor
+    /// closes what it has.
+    fn end(self, cut: Option<Cut>) -> anyhow::Result<Option<Cut>> {
+        let now_ns = self.ns(Instant::now());
+        self.ending.write(self.col, self.recorder, cut, now_ns)?;
+        Ok(cut)
+    }
 }
 
 /// Starts the Foxglove server on `addr` with the recording's channels, and says where.
@@ -198,34 +223,34 @@ fn serve_foxglove(addr: &str) -> anyhow::Result<crate::foxglove::FoxgloveServer>
 /// The end of a run: the summary, the recording's summary section, the last live
 /// metrics, the figures, then summary.json (last, atomically) and its copy over Zenoh.
 struct Ending<'a> {
-    metrics: &'a zenoh::pubsub::Publisher<'static>,
-    metrics_json: &'a zenoh::pubsub::Publisher<'static>,
-    summary_pub: &'a zenoh::pubsub::Publisher<'static>,
+    args: &'a MonitorArgs,
+    metrics: zenoh::pubsub::Publisher<'static>,
+    metrics_json: zenoh::pubsub::Publisher<'static>,
+    summary_pub: zenoh::pubsub::Publisher<'static>,
 }
 
 impl Ending<'_> {
-    fn write(
-        &self,
-        args: &MonitorArgs,
-        mut col: Collector,
-        recorder: Recorder,
-        cut: Option<Cut>,
-        now_ns: u64,
-    ) -> anyhow::Result<()> {
+    /// The live metrics, in the wire's encoding and in JSON.
+    fn live(&self, live: &hil_common::wire::LiveMetrics) -> anyhow::Result<()> {
+        put(&self.metrics, encode(live))?;
+        put(&self.metrics_json, serde_json::to_vec(live)?)?;
+        Ok(())
+    }
+
+    fn write(self, mut col: Collector, recorder: Recorder, cut: Option<Cut>, now_ns: u64) -> anyhow::Result<()> {
+        let args = self.args;
         col.flush();
         let outcome = cut.map(Cut::outcome);
         let summary = col.summary(outcome.clone());
         recorder.finish(outcome.as_ref(), now_ns)?;
-        let live = col.live();
-        put(self.metrics, encode(&live))?;
-        put(self.metrics_json, serde_json::to_vec(&live)?)?;
+        self.live(&col.live())?;
         // the summary before the figures, whole or not at all: a disk that fills while
         // the figures are drawn loses a figure, never the result
         let json = serde_json::to_string_pretty(&summary)?;
         write_atomic(&args.out.join(SUMMARY_FILE), json.as_bytes())?;
         // a coordinator elsewhere gets the summary over Zenoh: give the put time to leave
         if self.summary_pub.matching_status().wait().is_ok_and(|m| m.matching()) {
-            put(self.summary_pub, json.into_bytes())?;
+            put(&self.summary_pub, json.into_bytes())?;
             std::thread::sleep(SUMMARY_LINGER);
         }
         if !args.no_figures {

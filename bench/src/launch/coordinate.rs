@@ -7,7 +7,7 @@
 use anyhow::Context;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::metrics::Summary;
-use hil_common::session::{NetworkArgs, Presence, put, stream_publisher, subscribe, wait_matched};
+use hil_common::session::{NetworkArgs, Presence, SessionError, put, stream_publisher, subscribe, wait_matched};
 use hil_common::waits::MATCH_TIMEOUT;
 use hil_common::wire::LiveMetrics;
 use hil_common::wire::{Control, decode, encode};
@@ -53,31 +53,25 @@ pub fn coordinate(args: &CoordinateArgs) -> anyhow::Result<Summary> {
     })?;
     let presence = Presence::watch(&session, &keys)?;
     let wait = Duration::from_secs_f64(args.wait_s);
-    let start = Instant::now();
-    let mut shown = String::new();
-    loop {
-        let missing: Vec<&str> = Role::ALL.iter().filter(|r| !presence.is_alive(**r)).map(|r| r.name()).collect();
-        if missing.is_empty() {
-            break;
-        }
-        let line = format!("hilbench coordinate: bench {}: waiting for the {}", keys.id, missing.join(", "));
+    let (mut shown, mut missing) = (String::new(), String::new());
+    let waited = presence.wait_all(&Role::ALL, wait, |absent| {
+        missing = hil_common::session::role_names(absent);
+        let line = format!("hilbench coordinate: bench {}: waiting for the {missing}", keys.id);
         if line != shown {
             eprintln!("{line}");
             shown = line;
         }
-        anyhow::ensure!(
-            start.elapsed() < wait,
-            "the {} of bench {} did not appear within {wait:?}",
-            missing.join(", "),
-            keys.id
-        );
+        Ok(())
+    });
+    match waited {
         // a stop before the trial started: nothing to end, nothing to wait for
-        if hil_common::lifecycle::stop_requested() {
-            return Err(hil_common::session::SessionError::Interrupted).with_context(|| {
-                format!("stopped while waiting for the {} of bench {}: no trial started", missing.join(", "), keys.id)
+        Err(e @ SessionError::Interrupted) => {
+            return Err(e).with_context(|| {
+                format!("stopped while waiting for the {missing} of bench {}: no trial started", keys.id)
             });
         }
-        std::thread::sleep(Duration::from_millis(20));
+        Err(SessionError::Timeout(..)) => anyhow::bail!("the {missing} of bench {} did not appear within {wait:?}", keys.id),
+        waited => waited?,
     }
     let control = stream_publisher(&session, keys.control())?;
     wait_matched(&control, MATCH_TIMEOUT)?;
