@@ -74,7 +74,7 @@ fn a_signal_stops_coordinate_waiting_for_roles() {
 }
 
 /// SIGTERM to `hilbench sim` ends the trial at the next tick: "aborted: stopped", with
-/// the ticks it ran, exit 143; not a "complete" trial.
+/// the ticks it ran, exit 143; not a "complete" trial, and not one whose watchdog tripped.
 #[test]
 fn sim_stops_on_sigterm_and_says_so() {
     for sig in [libc::SIGTERM, libc::SIGHUP] {
@@ -147,6 +147,9 @@ fn sim_stops_on(sig: i32) {
     let ran = s["samples_true"].as_u64().unwrap();
     assert!(ran > 0 && ran < 34_560_001, "{ran} ticks");
     assert_eq!(s["ticks"].as_u64(), Some(ran - 1), "{s}");
+    // the stop made the arm safe: the trial's end, no trip of the watchdog
+    assert_eq!(s["watchdog_trips"], 0, "{s}");
+    assert!(!s["degraded"].to_string().contains("watchdog"), "{s}");
 }
 
 /// SIGTERM and SIGINT end `hilbench analyze` at once (its linear algebra polls no flag):

@@ -230,12 +230,28 @@ impl Collector {
     }
 
     /// Everything of the trial has arrived: the plant's end, its last status, and the
-    /// trace of the last tick.
+    /// trace of the last tick that had a sample.
     pub fn complete(&self, last_tick: u32) -> bool {
         self.last_status_tick == Some(last_tick)
             && self.pending.is_empty()
-            && self.last_trace_tick >= Some(last_tick)
+            && self.last_trace_tick >= Some(self.last_sampled(last_tick))
             && self.inputs_ended
+    }
+
+    /// The last tick whose sample the plant put out: in lockstep, a trial its board ended
+    /// (a faulty command, a divergence) has none at its last tick (docs/timing.md, the
+    /// end rules), so no trace of it is waited for.
+    fn last_sampled(&self, last_tick: u32) -> u32 {
+        let board_end = self.end.is_some_and(|(r, _)| {
+            matches!(
+                r,
+                EndReason::ControllerFault
+                    | EndReason::ControllerJointCount
+                    | EndReason::Diverged
+                    | EndReason::IntegrationFailed
+            )
+        });
+        if self.clock == RunClock::Lockstep && board_end { last_tick.saturating_sub(1) } else { last_tick }
     }
 
     /// Statuses come in tick order from the plant: one older than the next expected is
@@ -544,11 +560,7 @@ impl Collector {
         let (sent, received) = (c.samples_sent, c.commands_received);
         let l = c.link;
         let tracking = self.tracking.finish(self.ticks);
-        // the end's own safe state (a stop, a lost, silent or second peer, no command: the
-        // arm made safe after the last status, which was not safe) is the plant's, no trip
-        // of its watchdog: the plant's count has it, no status shows it
-        let end_safe = reason != EndReason::Complete && !self.safe_now && self.last_status_tick == Some(self.end_tick);
-        let trips = c.watchdog_trips.saturating_sub(u64::from(end_safe)).max(self.trips_seen);
+        let trips = c.watchdog_trips.max(self.trips_seen);
         let degraded = self.degraded(&tracking, trips, &c, ticks_run, reason == EndReason::Complete);
         Summary {
             controller: self.controller,
@@ -646,48 +658,40 @@ mod tests {
         assert_eq!((c.replayed, c.summary(None).outcome), (1, Outcome::Ended(EndReason::Complete)));
     }
 
-    /// A stopped trial's end puts the arm in its safe state after the last status: the
-    /// plant counts that, but it is no watchdog trip (none in the summary, nor in
-    /// `degraded`); a trip the statuses show stays one, and so does the end's where the
-    /// last status was already safe (the plant's count, not more).
+    /// A lockstep trial its board ended (a faulty command) hands out no sample at its last
+    /// tick: the monitor has it all without that tick's trace; in real time, which puts
+    /// that sample out, it waits for the trace.
     #[test]
-    fn the_end_s_safe_state_is_no_watchdog_trip() {
-        let s = Scenario { duration_s: 1.0, ..Scenario::default() };
-        let ended = |statuses: &[PlantStatus], reason: EndReason, plant_trips: u64| {
-            let mut c = Collector::new(&s);
-            c.handle(&Record::Event(RunEvent::Started { ticks: s.ticks() }), 0);
-            for st in statuses {
-                c.handle(&Record::Status(*st), 0);
-            }
-            let last_tick = statuses.last().map_or(0, |st| st.tick);
-            let counters = PlantCounters { watchdog_trips: plant_trips, ..PlantCounters::default() };
-            let complete = reason == EndReason::Complete;
-            c.handle(&Record::Event(RunEvent::Done { last_tick, complete, reason, counters }), 0);
-            c.summary(None)
+    fn a_board_end_in_lockstep_waits_for_no_trace_of_its_last_tick() {
+        use hil_common::scenario::ClockMode;
+        let z = Joints::from_slice(&[0.0, 0.0]).unwrap();
+        let trace = |tick| ControllerTrace {
+            tick,
+            dq_measured_rad_s: z,
+            qd_dot_rad_s: z,
+            error_rad_s: z,
+            z_rad: z,
+            tau_nm: z,
+            compute_ns: 0,
+            rejected: 0,
         };
-        let plain: Vec<PlantStatus> = (0..40).map(|k| status(k, [0.1, 0.2], 0)).collect();
-        for reason in [EndReason::Stopped, EndReason::ControllerLost, EndReason::SecondController] {
-            let sum = ended(&plain, reason, 1);
-            assert_eq!(sum.watchdog_trips, 0, "{reason:?}");
-            assert!(sum.degraded.iter().all(|d| !d.contains("watchdog")), "{reason:?}: {:?}", sum.degraded);
+        for (clock, complete) in [(ClockMode::Lockstep, true), (ClockMode::Realtime, false)] {
+            let s = Scenario { duration_s: 1.0, clock, ..Scenario::default() };
+            let mut c = Collector::new(&s);
+            for k in 0..=7 {
+                c.handle(&Record::Status(status(k, [0.1, 0.2], 0)), 0);
+            }
+            for k in 0..=6 {
+                c.handle(&Record::Trace(trace(k)), 0);
+            }
+            c.handle(&Record::Input(BoardInput::End { n: 0, board_tick: 7 }), 0);
+            let reason = EndReason::ControllerFault;
+            let done = RunEvent::Done { last_tick: 7, complete: false, reason, counters: PlantCounters::default() };
+            assert_eq!(c.handle(&Record::Event(done), 0), Some(7));
+            assert_eq!(c.complete(7), complete, "{clock:?}");
+            c.handle(&Record::Trace(trace(7)), 0);
+            assert!(c.complete(7), "{clock:?}");
         }
-        // a trip at tick 20 (the arm safe since), then the stop: the plant's one trip
-        let mut tripped = plain.clone();
-        for st in &mut tripped[20..] {
-            st.flags |= flags::SAFE;
-        }
-        tripped[20].flags |= flags::TRIPPED;
-        let sum = ended(&tripped, EndReason::Stopped, 1);
-        assert_eq!(sum.watchdog_trips, 1);
-        assert!(sum.degraded.iter().any(|d| d.contains("the watchdog tripped once and the arm was safe for 20 ticks")));
-        // re-armed by a fresh command before the stop: one trip of the watchdog, one end
-        for st in &mut tripped[30..] {
-            st.flags &= !flags::SAFE;
-        }
-        assert_eq!(ended(&tripped, EndReason::Stopped, 2).watchdog_trips, 1);
-        // a complete trial's count is the plant's
-        let whole: Vec<PlantStatus> = (0..=s.ticks()).map(|k| status(k, [0.1, 0.2], 0)).collect();
-        assert_eq!(ended(&whole, EndReason::Complete, 1).watchdog_trips, 1);
     }
 
     /// A status of a tick already heard is a replay when it is a copy, and a second

@@ -418,7 +418,7 @@ impl Board {
     pub fn end_trial(&mut self, reason: EndReason, ticks: u32) -> EndReason {
         let end = self.end_of_trial(reason, ticks);
         if end != reason {
-            self.force_safe();
+            self.end_safe();
         }
         end
     }
@@ -438,6 +438,15 @@ impl Board {
         let (n, board_tick) = (self.inputs_taken, self.tick);
         self.keep(BoardInput::ForcedSafe { n, board_tick });
         self.go_safe();
+    }
+
+    /// The arm safe at the trial's end, after its last status (a stop, a lost, silent or
+    /// second peer, no command taken): the trial's end, not a trip of the watchdog, and
+    /// no input of its own (the record's [`BoardInput::End`] closes the trial). An older
+    /// recording has a [`BoardInput::ForcedSafe`] there instead: its rerun counts the trip
+    /// its run counted.
+    pub fn end_safe(&mut self) {
+        self.safe = true;
     }
 
     /// The safe state, by the board's own decision (a faulty command, a divergence).

@@ -65,13 +65,13 @@ pub fn run(ticks: u32, board: &mut Board, clock: &mut impl Clock) -> anyhow::Res
         if let Some(r) = clock.interruption() {
             // every tick up to the last has its status (the recording's contract)
             clock.status(board)?;
-            board.force_safe();
+            board.end_safe();
             return Ok(r);
         }
         clock.sample(tick, board)?;
         clock.status(board)?;
         if let Some(r) = clock.inputs(tick, board)? {
-            board.force_safe();
+            board.end_safe();
             return Ok(r);
         }
         if tick.last {
@@ -159,15 +159,16 @@ mod tests {
         // a stop before tick 4: tick 4's status, the arm safe, no interval integrated after it
         let (end, statuses, board) = trial(None, Some(4), None);
         assert_eq!((end, statuses, board.tick()), (EndReason::Stopped, (0..=4).collect(), 4));
-        assert!(board.is_safe());
+        // safe by the trial's end, not by a trip of the watchdog
+        assert_eq!((board.is_safe(), board.trips), (true, 0));
         // a faulty command taken at tick 6: its interval integrated safe, tick 7 the last
         let (end, statuses, board) = trial(Some(6), None, None);
         assert_eq!((end, statuses, board.tick()), (EndReason::ControllerFault, (0..=7).collect(), 7));
-        assert!(board.is_safe());
+        assert_eq!((board.is_safe(), board.trips), (true, 1));
         // an end the clock meets while it takes tick 2's inputs: the arm safe at tick 2
         let (end, statuses, board) = trial(None, None, Some(2));
         assert_eq!((end, statuses, board.tick()), (EndReason::NoAnswer, (0..=2).collect(), 2));
-        assert!(board.is_safe());
+        assert_eq!((board.is_safe(), board.trips), (true, 0));
     }
 
     /// A clock that keeps [`Clock::end_sample`]'s default (lockstep's): the tick a
