@@ -118,6 +118,10 @@ fn a_foxglove_client_gets_every_tick_live_as_recorded() {
     // the timestamps are the run's simulated time: t_k = k h
     let got: Vec<(u64, String)> = serde_json::from_str(&std::fs::read_to_string(&live).unwrap()).unwrap();
     assert_eq!(got[400].0, 400 * 2_500_000);
+    // the trial's end closed the connection with a close frame: "going away"
+    let close = std::fs::read_to_string(dir.join("live.json.close")).expect("the client saw the connection close");
+    let close: serde_json::Value = serde_json::from_str(&close).unwrap();
+    assert_eq!((close["code"].as_u64(), close["reason"].as_str()), (Some(1001), Some("the trial ended")), "{close}");
 }
 
 /// A free port on loopback (bound, then let go).
@@ -139,9 +143,10 @@ fn answer(port: u16, request: &str) -> String {
 
 /// A hostile viewer cannot take the trial's cores or memory: past 8 at once, a
 /// connection gets HTTP 503 at once (hundreds of idle connections once aborted a trial:
-/// "plant lost"), a handshake without the protocol's subprotocol gets 400, and the trial
-/// completes as without them. A `--foxglove` port already in use is refused before any
-/// role starts (exit 2 naming it).
+/// "plant lost"), a handshake without the protocol's subprotocol gets 400, a request
+/// over 1 MiB or a text that is not UTF-8 ends its connection with the close code that
+/// says so, and the trial completes as without them. A `--foxglove` port already in
+/// use is refused before any role starts (exit 2 naming it).
 #[test]
 fn a_hostile_viewer_is_bounded_and_told_why() {
     let held = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
@@ -172,6 +177,15 @@ fn a_hostile_viewer_is_bounded_and_told_why() {
         )
     };
     assert!(answer(port, &handshake("")).starts_with("HTTP/1.1 400"), "no subprotocol offered");
+    // a request over 1 MiB, a text that is not UTF-8: closed with the code that says why
+    // (RFC 6455 section 7.4.1); a client's close is answered
+    let script = repo().join("bench/tests/python/foxglove_check.py");
+    let violate = Command::new(python()).arg(&script).args(["violate", &format!("ws://{addr}")]).output().unwrap();
+    assert!(violate.status.success(), "{}", String::from_utf8_lossy(&violate.stderr));
+    let closes: serde_json::Value = serde_json::from_slice(&violate.stdout).unwrap();
+    assert_eq!(closes["oversized"]["code"], 1009, "{closes}");
+    assert_eq!(closes["not_utf8"]["code"], 1007, "{closes}");
+    assert_eq!(closes["client_close"]["code"], 1000, "{closes}");
     // 8 viewers that finish their handshake and then never read nor write
     let idle: Vec<std::net::TcpStream> = (0..8)
         .map(|_| {

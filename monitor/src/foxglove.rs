@@ -11,10 +11,12 @@
 
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::mpsc::{SyncSender, TrySendError};
+use std::sync::mpsc::{SyncSender, TryRecvError, TrySendError};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use tungstenite::Message;
+use tungstenite::protocol::CloseFrame;
+use tungstenite::protocol::frame::coding::CloseCode;
 
 /// The WebSocket subprotocol of Foxglove's live connections.
 pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
@@ -37,6 +39,11 @@ const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
 const MAX_REQUEST_BYTES: usize = 1 << 20;
 /// Subscriptions one client may hold (a few per channel is all a viewer needs).
 pub const MAX_SUBSCRIPTIONS: usize = 256;
+/// How long a closing connection waits for the client's close frame, and the server's
+/// end for its clients' connections to close.
+const CLOSE_WAIT: Duration = Duration::from_millis(300);
+/// The reason of a close frame fits its 125 bytes with the code's two.
+const MAX_CLOSE_REASON: usize = 123;
 
 /// One advertised channel: a topic of run.mcap.
 #[derive(Debug, Clone)]
@@ -50,7 +57,8 @@ pub struct Channel {
 
 type Outgoing = (u32, u64, Arc<[u8]>);
 
-/// The server; dropping it stops accepting clients.
+/// The server; dropping it stops accepting clients and closes each connection ("going
+/// away": the trial ended), waiting a little ([`CLOSE_WAIT`]) for them.
 pub struct FoxgloveServer {
     channels: Arc<Vec<Channel>>,
     clients: Arc<Mutex<Vec<SyncSender<Outgoing>>>>,
@@ -58,6 +66,8 @@ pub struct FoxgloveServer {
     /// Messages a slow client could not take.
     pub dropped: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
+    /// Connections being served.
+    serving: Arc<AtomicUsize>,
 }
 
 impl FoxgloveServer {
@@ -72,9 +82,10 @@ impl FoxgloveServer {
             addr: local,
             dropped: Arc::default(),
             stop: Arc::default(),
+            serving: Arc::default(),
         };
         let (channels, clients, stop) = (server.channels.clone(), server.clients.clone(), server.stop.clone());
-        let serving = Arc::new(AtomicUsize::new(0));
+        let serving = server.serving.clone();
         std::thread::spawn(move || {
             while !stop.load(Ordering::Relaxed) {
                 match listener.accept() {
@@ -129,6 +140,14 @@ impl FoxgloveServer {
 impl Drop for FoxgloveServer {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
+        // each client's queue ends: its connection closes
+        if let Ok(mut c) = self.clients.lock() {
+            c.clear();
+        }
+        let until = Instant::now() + CLOSE_WAIT;
+        while self.serving.load(Ordering::SeqCst) > 0 && Instant::now() < until {
+            std::thread::sleep(POLL);
+        }
     }
 }
 
@@ -258,7 +277,13 @@ fn serve_client(stream: TcpStream, channels: &[Channel], clients: &Mutex<Vec<Syn
     let mut subs = std::collections::BTreeMap::new();
     loop {
         let mut wrote = false;
-        while let Ok((channel, time_ns, payload)) = rx.try_recv() {
+        loop {
+            let (channel, time_ns, payload) = match rx.try_recv() {
+                Ok(m) => m,
+                Err(TryRecvError::Empty) => break,
+                // the server's end: the trial is over
+                Err(TryRecvError::Disconnected) => return close_with(&mut ws, CloseCode::Away, "the trial ended"),
+            };
             for (sid, _) in subs.iter().filter(|(_, ch)| **ch == channel) {
                 if ws.write(Message::binary(message_frame(*sid, time_ns, &payload))).is_err() {
                     return;
@@ -277,10 +302,49 @@ fn serve_client(stream: TcpStream, channels: &[Channel], clients: &Mutex<Vec<Syn
                     return;
                 }
             }
-            Ok(Message::Close(_)) => return,
+            // the client closes: the reply tungstenite queued goes out
+            Ok(Message::Close(_)) => {
+                let _ = ws.flush();
+                return;
+            }
             Ok(_) => {}
             Err(tungstenite::Error::Io(e))
                 if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+            Err(tungstenite::Error::Capacity(e)) => {
+                let why = format!("{e} (a request is at most {MAX_REQUEST_BYTES} bytes)");
+                return close_with(&mut ws, CloseCode::Size, &why);
+            }
+            Err(tungstenite::Error::Protocol(e)) => return close_with(&mut ws, CloseCode::Protocol, &e.to_string()),
+            Err(tungstenite::Error::Utf8(_)) => return close_with(&mut ws, CloseCode::Invalid, "a text that is not UTF-8"),
+            Err(_) => return,
+        }
+    }
+}
+
+/// Ends a connection as RFC 6455 (section 7) does: a close frame with its code and
+/// reason, then the client's close frame and whatever it still sends read and let go
+/// until it closes, for [`CLOSE_WAIT`] at most (a socket closed with bytes unread resets
+/// the connection, and the close frame may be lost with it).
+fn close_with(ws: &mut tungstenite::WebSocket<TcpStream>, code: CloseCode, reason: &str) {
+    let mut end = reason.len().min(MAX_CLOSE_REASON);
+    while !reason.is_char_boundary(end) {
+        end -= 1;
+    }
+    let frame = CloseFrame { code, reason: reason[..end].to_owned().into() };
+    // a client that reads nothing does not hold the server's end
+    let _ = ws.get_ref().set_write_timeout(Some(CLOSE_WAIT));
+    if ws.close(Some(frame)).is_err() {
+        return;
+    }
+    let stream = ws.get_mut();
+    let _ = stream.shutdown(std::net::Shutdown::Write);
+    let mut buf = [0u8; 16 * 1024];
+    let until = Instant::now() + CLOSE_WAIT;
+    while Instant::now() < until {
+        match std::io::Read::read(stream, &mut buf) {
+            Ok(0) => return,
+            Ok(_) => {}
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
             Err(_) => return,
         }
     }

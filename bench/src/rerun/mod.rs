@@ -476,7 +476,8 @@ pub fn rerun(
     let board_end = (ran != EndReason::Complete).then_some(ran);
     let Replay { answers, mut records, mut first, missing, .. } = clock;
     let j = board.tick();
-    // the plant's own rule (its forced safe state is among the recorded inputs)
+    // the plant's own rule (the end's safe state counts no trip: the recording's inputs
+    // have the safe states that do)
     let reason = board.end_of_trial(rerun_end(board_end, rec, j, s.ticks()), s.ticks());
     let (counters, board_rejected) = rerun_counters(rec, &board, base_board_rejected);
     let same_controller = answers.same_controller;

@@ -7,7 +7,12 @@
   client ws://ADDR OUT.json TOPIC COUNT
       a Foxglove WebSocket client (foxglove.websocket.v1: serverInfo, advertise,
       subscribe, binary message frames); prints "subscribed" once subscribed to TOPIC,
-      then writes the first COUNT messages (timestamp, payload) to OUT.json
+      then writes the first COUNT messages (timestamp, payload) to OUT.json, and the
+      close frame that ends the connection (RFC 6455: code, reason) to OUT.json.close
+  violate ws://ADDR
+      two connections that break the rules and one that closes: a request over the
+      server's 1 MiB, a text frame that is not UTF-8, and a close; prints the close code
+      and reason of each, as the server sent them (JSON)
   compare OUT.json RUN.mcap TOPIC
       the messages received live equal the recording's, message for message
 """
@@ -127,6 +132,93 @@ async def client(url, out, topic, count):
             assert sub == 42, sub
             got.append([t, frame[13:].decode()])
         json.dump(got, open(out, "w"))
+        # the trial's end closes the connection, with a close frame
+        try:
+            while True:
+                await asyncio.wait_for(ws.recv(), timeout=60)
+        except websockets.ConnectionClosed:
+            pass
+        json.dump({"code": ws.close_code, "reason": ws.close_reason}, open(out + ".close", "w"))
+
+
+def raw_text_frame(payload):
+    """A client's text frame (FIN, opcode 1, masked: RFC 6455 section 5.2) of `payload`
+    as it is, UTF-8 or not."""
+    import os
+    mask = os.urandom(4)
+    return bytes([0x81, 0x80 | len(payload)]) + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+
+
+def raw_close_after(url, frame):
+    """Over a plain socket: the opening handshake, `frame`, then the server's frames up
+    to its close frame: its code and reason (None: the connection ended without one)."""
+    import base64
+    import os
+    import socket
+    host, port = url.removeprefix("ws://").rsplit(":", 1)
+    s = socket.create_connection((host, int(port)), timeout=10)
+    key = base64.b64encode(os.urandom(16)).decode()
+    s.sendall((f"GET / HTTP/1.1\r\nHost: {host}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+               f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+               "Sec-WebSocket-Protocol: foxglove.websocket.v1\r\n\r\n").encode())
+    data = b""
+    while b"\r\n\r\n" not in data:
+        data += s.recv(4096)
+    assert data.startswith(b"HTTP/1.1 101"), data[:40]
+    data = data.split(b"\r\n\r\n", 1)[1]
+    s.sendall(frame)
+
+    def take(n):
+        nonlocal data
+        while len(data) < n:
+            more = s.recv(65536)
+            if not more:
+                raise EOFError
+            data += more
+        out, data = data[:n], data[n:]
+        return out
+
+    try:
+        while True:
+            b0, b1 = take(2)
+            n = b1 & 0x7F
+            if n == 126:
+                n = struct.unpack(">H", take(2))[0]
+            elif n == 127:
+                n = struct.unpack(">Q", take(8))[0]
+            payload = take(n)
+            if b0 & 0x0F == 8:
+                code = struct.unpack(">H", payload[:2])[0] if len(payload) >= 2 else None
+                return {"code": code, "reason": payload[2:].decode()}
+    except (EOFError, OSError):
+        return {"code": None, "reason": ""}
+    finally:
+        s.close()
+
+
+async def violate(url):
+    import websockets
+    closes = {}
+
+    async def connect():
+        return await websockets.connect(url, subprotocols=["foxglove.websocket.v1"], max_size=None, close_timeout=5)
+
+    async def closed_by_server(ws, send):
+        await send(ws)
+        try:
+            while True:
+                await asyncio.wait_for(ws.recv(), timeout=10)
+        except websockets.ConnectionClosed:
+            pass
+        return {"code": ws.close_code, "reason": ws.close_reason}
+
+    ws = await connect()
+    closes["oversized"] = await closed_by_server(ws, lambda ws: ws.send("x" * (2 << 20)))
+    closes["not_utf8"] = raw_close_after(url, raw_text_frame(b"\xff\xfe"))
+    ws = await connect()
+    await ws.close()
+    closes["client_close"] = {"code": ws.close_code, "reason": ws.close_reason}
+    print(json.dumps(closes))
 
 
 def compare(out, mcap_path, topic):
@@ -144,5 +236,7 @@ if __name__ == "__main__":
         check(sys.argv[2], sys.argv[3])
     elif cmd == "client":
         asyncio.run(client(sys.argv[2], sys.argv[3], sys.argv[4], int(sys.argv[5])))
+    elif cmd == "violate":
+        asyncio.run(violate(sys.argv[2]))
     elif cmd == "compare":
         compare(sys.argv[2], sys.argv[3], sys.argv[4])

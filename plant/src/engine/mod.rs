@@ -47,8 +47,8 @@ pub trait Clock {
     fn status(&mut self, board: &mut Board) -> anyhow::Result<()>;
     /// The sample of the tick a board's end ends the trial at, before its status. None
     /// by default: lockstep hands out nothing after the board's end, so that such a
-    /// trial's results are those it always had (the monitor then waits its tail timeout
-    /// for a last trace that cannot come). Real time puts it out as at every tick (the
+    /// trial's results are those it always had (the monitor waits for no trace of that
+    /// tick). Real time puts it out as at every tick (the
     /// monitor has its trace); the replay answers it where the recorded run did.
     fn end_sample(&mut self, _tick: Tick, _board: &mut Board) -> anyhow::Result<()> {
         Ok(())

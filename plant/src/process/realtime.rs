@@ -210,9 +210,9 @@ impl<'a> Realtime<'a> {
 
     /// What ends the trial once tick `k`'s status is out: the controller gone past the
     /// reconnect window, or present and silent too long.
-    fn controller_end(&mut self, board: &mut Board, k: u32) -> Option<EndReason> {
+    fn controller_end(&mut self, board: &mut Board, tick: Tick) -> Option<EndReason> {
         let lost = self.io.presence.was_lost(Role::Controller);
-        if self.controller_gone_for_good(lost, board, k) {
+        if self.controller_gone_for_good(lost, board, tick) {
             return Some(EndReason::ControllerLost);
         }
         if lost {
@@ -231,8 +231,10 @@ impl<'a> Realtime<'a> {
     /// A dead controller (`lost`: its token is gone): without a reconnect window, the
     /// watchdog takes the arm to the safe state, then the trial ends; with one, the arm
     /// goes safe at once and the plant waits for a controller to come back (a fresh
-    /// command re-arms by the policy). True: the trial ends (the engine makes the arm safe).
-    fn controller_gone_for_good(&mut self, lost: bool, board: &mut Board, k: u32) -> bool {
+    /// command re-arms by the policy; not at the last tick, after which nothing is
+    /// integrated). True: the trial ends (the engine makes the arm safe).
+    fn controller_gone_for_good(&mut self, lost: bool, board: &mut Board, tick: Tick) -> bool {
+        let k = tick.k;
         if !lost {
             self.lost_at = None;
             return false;
@@ -242,7 +244,9 @@ impl<'a> Realtime<'a> {
             if gone > self.reconnect_ticks {
                 return true;
             }
-            board.force_safe();
+            if !tick.last {
+                board.force_safe();
+            }
             return false;
         }
         board.is_safe() || gone > 2 * self.watchdog_ticks
@@ -316,9 +320,11 @@ impl Clock for Realtime<'_> {
     /// is out lets the trial complete), if there is one; else, the commands that arrived
     /// by t_k+1's deadline.
     fn inputs(&mut self, tick: Tick, board: &mut Board) -> anyhow::Result<Option<EndReason>> {
-        let mut end = self.controller_end(board, tick.k);
-        if end.is_none() && !tick.last {
-            end = self.io.interruption();
+        // a stop first: a controller lost at the tick it is seen makes the arm safe for
+        // the end, not by a trip
+        let mut end = if tick.last { None } else { self.io.interruption() };
+        if end.is_none() {
+            end = self.controller_end(board, tick);
         }
         if end.is_some() {
             return Ok(end);
