@@ -177,14 +177,15 @@ fn a_hostile_viewer_is_bounded_and_told_why() {
         )
     };
     assert!(answer(port, &handshake("")).starts_with("HTTP/1.1 400"), "no subprotocol offered");
-    // a request over 1 MiB, a text that is not UTF-8: closed with the code that says why
-    // (RFC 6455 section 7.4.1); a client's close is answered
+    // a request over 1 MiB, a text that is not UTF-8, a reserved bit set: closed with the
+    // code that says why (RFC 6455 section 7.4.1); a client's close is answered
     let script = repo().join("bench/tests/python/foxglove_check.py");
     let violate = Command::new(python()).arg(&script).args(["violate", &format!("ws://{addr}")]).output().unwrap();
     assert!(violate.status.success(), "{}", String::from_utf8_lossy(&violate.stderr));
     let closes: serde_json::Value = serde_json::from_slice(&violate.stdout).unwrap();
     assert_eq!(closes["oversized"]["code"], 1009, "{closes}");
     assert_eq!(closes["not_utf8"]["code"], 1007, "{closes}");
+    assert_eq!(closes["reserved_bits"]["code"], 1002, "{closes}");
     assert_eq!(closes["client_close"]["code"], 1000, "{closes}");
     // 8 viewers that finish their handshake and then never read nor write
     let idle: Vec<std::net::TcpStream> = (0..8)

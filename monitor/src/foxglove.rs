@@ -39,9 +39,11 @@ const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
 const MAX_REQUEST_BYTES: usize = 1 << 20;
 /// Subscriptions one client may hold (a few per channel is all a viewer needs).
 pub const MAX_SUBSCRIPTIONS: usize = 256;
-/// How long a closing connection waits for the client's close frame, and the server's
-/// end for its clients' connections to close.
+/// How long the server's end waits for its clients' connections to close, and a write of
+/// a closing connection may take.
 const CLOSE_WAIT: Duration = Duration::from_millis(300);
+/// How long a closing connection reads what the client still sends, to its close.
+const CLOSE_DRAIN: Duration = Duration::from_secs(1);
 /// The reason of a close frame fits its 125 bytes with the code's two.
 const MAX_CLOSE_REASON: usize = 123;
 
@@ -57,11 +59,14 @@ pub struct Channel {
 
 type Outgoing = (u32, u64, Arc<[u8]>);
 
+/// Each client's queue; None once the server ended (a client joining then is closed).
+type Clients = Mutex<Option<Vec<SyncSender<Outgoing>>>>;
+
 /// The server; dropping it stops accepting clients and closes each connection ("going
 /// away": the trial ended), waiting a little ([`CLOSE_WAIT`]) for them.
 pub struct FoxgloveServer {
     channels: Arc<Vec<Channel>>,
-    clients: Arc<Mutex<Vec<SyncSender<Outgoing>>>>,
+    clients: Arc<Clients>,
     addr: SocketAddr,
     /// Messages a slow client could not take.
     pub dropped: Arc<AtomicU64>,
@@ -78,7 +83,7 @@ impl FoxgloveServer {
         listener.set_nonblocking(true)?;
         let server = FoxgloveServer {
             channels: Arc::new(channels),
-            clients: Arc::default(),
+            clients: Arc::new(Mutex::new(Some(Vec::new()))),
             addr: local,
             dropped: Arc::default(),
             stop: Arc::default(),
@@ -126,6 +131,7 @@ impl FoxgloveServer {
         let Some(id) = self.channel_of(topic) else { return };
         let payload: Arc<[u8]> = payload.into();
         let Ok(mut clients) = self.clients.lock() else { return };
+        let Some(clients) = clients.as_mut() else { return };
         clients.retain(|c| match c.try_send((id, time_ns, payload.clone())) {
             Ok(()) => true,
             Err(TrySendError::Full(_)) => {
@@ -140,10 +146,10 @@ impl FoxgloveServer {
 impl Drop for FoxgloveServer {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
-        // each client's queue ends: its connection closes
-        if let Ok(mut c) = self.clients.lock() {
-            c.clear();
-        }
+        // each client's queue ends: its connection closes (and one joining now is closed)
+        let mut c = self.clients.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        *c = None;
+        drop(c);
         let until = Instant::now() + CLOSE_WAIT;
         while self.serving.load(Ordering::SeqCst) > 0 && Instant::now() < until {
             std::thread::sleep(POLL);
@@ -244,7 +250,7 @@ fn refuse(stream: &mut TcpStream, status: &str, why: &str) {
     let _ = write!(stream, "HTTP/1.1 {status}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{why}", why.len());
 }
 
-fn serve_client(stream: TcpStream, channels: &[Channel], clients: &Mutex<Vec<SyncSender<Outgoing>>>) {
+fn serve_client(stream: TcpStream, channels: &[Channel], clients: &Clients) {
     use tungstenite::handshake::server::{ErrorResponse, Request, Response};
     let _ = stream.set_nonblocking(false);
     let _ = stream.set_read_timeout(Some(HANDSHAKE_TIMEOUT));
@@ -271,8 +277,12 @@ fn serve_client(stream: TcpStream, channels: &[Channel], clients: &Mutex<Vec<Syn
     // the queue once the client is one: a connection that never finishes its handshake
     // holds none
     let (tx, rx) = std::sync::mpsc::sync_channel::<Outgoing>(CLIENT_QUEUE);
-    if let Ok(mut c) = clients.lock() {
-        c.push(tx);
+    let joined = match clients.lock() {
+        Ok(mut c) => c.as_mut().map(|queues| queues.push(tx)).is_some(),
+        Err(_) => false,
+    };
+    if !joined {
+        return close_with(&mut ws, CloseCode::Away, "the trial ended");
     }
     let mut subs = std::collections::BTreeMap::new();
     loop {
@@ -304,6 +314,7 @@ fn serve_client(stream: TcpStream, channels: &[Channel], clients: &Mutex<Vec<Syn
             }
             // the client closes: the reply tungstenite queued goes out
             Ok(Message::Close(_)) => {
+                let _ = ws.get_ref().set_write_timeout(Some(CLOSE_WAIT));
                 let _ = ws.flush();
                 return;
             }
@@ -323,7 +334,7 @@ fn serve_client(stream: TcpStream, channels: &[Channel], clients: &Mutex<Vec<Syn
 
 /// Ends a connection as RFC 6455 (section 7) does: a close frame with its code and
 /// reason, then the client's close frame and whatever it still sends read and let go
-/// until it closes, for [`CLOSE_WAIT`] at most (a socket closed with bytes unread resets
+/// until it closes, for [`CLOSE_DRAIN`] at most (a socket closed with bytes unread resets
 /// the connection, and the close frame may be lost with it).
 fn close_with(ws: &mut tungstenite::WebSocket<TcpStream>, code: CloseCode, reason: &str) {
     let mut end = reason.len().min(MAX_CLOSE_REASON);
@@ -339,7 +350,7 @@ fn close_with(ws: &mut tungstenite::WebSocket<TcpStream>, code: CloseCode, reaso
     let stream = ws.get_mut();
     let _ = stream.shutdown(std::net::Shutdown::Write);
     let mut buf = [0u8; 16 * 1024];
-    let until = Instant::now() + CLOSE_WAIT;
+    let until = Instant::now() + CLOSE_DRAIN;
     while Instant::now() < until {
         match std::io::Read::read(stream, &mut buf) {
             Ok(0) => return,
@@ -356,6 +367,43 @@ mod tests {
 
     fn channels() -> Vec<Channel> {
         (1..=2).map(|id| Channel { id, topic: "/t", schema_name: "s".into(), schema: "{}".into() }).collect()
+    }
+
+    /// A viewer whose handshake ends after the server's end (the trial over while it
+    /// connected) is closed at once, "going away", not left open with no messages.
+    #[test]
+    fn a_viewer_joining_after_the_end_is_closed() {
+        use std::io::{Read, Write};
+        let server = FoxgloveServer::start("127.0.0.1:0", channels()).unwrap();
+        let mut s = TcpStream::connect(server.local_addr()).unwrap();
+        // accepted, its thread in the handshake, when the server ends
+        std::thread::sleep(Duration::from_millis(100));
+        drop(server);
+        s.write_all(
+            b"GET / HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+              Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\
+              Sec-WebSocket-Protocol: foxglove.websocket.v1\r\n\r\n",
+        )
+        .unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+        let mut got = Vec::new();
+        let _ = s.read_to_end(&mut got);
+        let head = got.windows(4).position(|w| w == b"\r\n\r\n").expect("a handshake answer") + 4;
+        assert!(got.starts_with(b"HTTP/1.1 101"));
+        // the server's frames (unmasked, short): the last is the close, code 1001
+        let (mut at, mut last) = (head, None);
+        while at + 2 <= got.len() {
+            let (op, mut len, mut body) = (got[at] & 0x0f, usize::from(got[at + 1] & 0x7f), at + 2);
+            if len == 126 {
+                len = usize::from(u16::from_be_bytes([got[at + 2], got[at + 3]]));
+                body += 2;
+            }
+            last = Some((op, got[body..body + len].to_vec()));
+            at = body + len;
+        }
+        let (op, payload) = last.expect("frames");
+        assert_eq!((op, u16::from_be_bytes([payload[0], payload[1]])), (8, 1001));
+        assert_eq!(&payload[2..], b"the trial ended");
     }
 
     #[test]

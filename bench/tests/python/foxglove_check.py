@@ -10,9 +10,10 @@
       then writes the first COUNT messages (timestamp, payload) to OUT.json, and the
       close frame that ends the connection (RFC 6455: code, reason) to OUT.json.close
   violate ws://ADDR
-      two connections that break the rules and one that closes: a request over the
-      server's 1 MiB, a text frame that is not UTF-8, and a close; prints the close code
-      and reason of each, as the server sent them (JSON)
+      three connections that break the rules and one that closes: a request over the
+      server's 1 MiB, a text frame that is not UTF-8, a frame with a reserved bit set,
+      and a close; prints the close code and reason of each, as the server sent them
+      (JSON)
   compare OUT.json RUN.mcap TOPIC
       the messages received live equal the recording's, message for message
 """
@@ -141,12 +142,14 @@ async def client(url, out, topic, count):
         json.dump({"code": ws.close_code, "reason": ws.close_reason}, open(out + ".close", "w"))
 
 
-def raw_text_frame(payload):
+def raw_text_frame(payload, rsv1=False):
     """A client's text frame (FIN, opcode 1, masked: RFC 6455 section 5.2) of `payload`
-    as it is, UTF-8 or not."""
+    as it is, UTF-8 or not; `rsv1`: with the first reserved bit set, which no extension
+    was agreed for (a protocol error, section 5.2)."""
     import os
     mask = os.urandom(4)
-    return bytes([0x81, 0x80 | len(payload)]) + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+    first = 0x81 | (0x40 if rsv1 else 0)
+    return bytes([first, 0x80 | len(payload)]) + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
 
 
 def raw_close_after(url, frame):
@@ -163,7 +166,9 @@ def raw_close_after(url, frame):
                "Sec-WebSocket-Protocol: foxglove.websocket.v1\r\n\r\n").encode())
     data = b""
     while b"\r\n\r\n" not in data:
-        data += s.recv(4096)
+        more = s.recv(4096)
+        assert more, f"the connection ended in the handshake: {data!r}"
+        data += more
     assert data.startswith(b"HTTP/1.1 101"), data[:40]
     data = data.split(b"\r\n\r\n", 1)[1]
     s.sendall(frame)
@@ -204,8 +209,8 @@ async def violate(url):
         return await websockets.connect(url, subprotocols=["foxglove.websocket.v1"], max_size=None, close_timeout=5)
 
     async def closed_by_server(ws, send):
-        await send(ws)
         try:
+            await send(ws)
             while True:
                 await asyncio.wait_for(ws.recv(), timeout=10)
         except websockets.ConnectionClosed:
@@ -215,6 +220,7 @@ async def violate(url):
     ws = await connect()
     closes["oversized"] = await closed_by_server(ws, lambda ws: ws.send("x" * (2 << 20)))
     closes["not_utf8"] = raw_close_after(url, raw_text_frame(b"\xff\xfe"))
+    closes["reserved_bits"] = raw_close_after(url, raw_text_frame(b"{}", rsv1=True))
     ws = await connect()
     await ws.close()
     closes["client_close"] = {"code": ws.close_code, "reason": ws.close_reason}
