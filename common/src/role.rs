@@ -10,11 +10,14 @@
 //! A follower's own part is a [`Follow`]: one turn of its loop and its end. The loop is
 //! the runtime's ([`Follower::run`]): between turns it looks at the plant's presence, a
 //! stop request and the start's wait, and it ends the trial as the plant did or as cut.
+//! The plant leads: the runtime has its wait for a start request ([`wait_for_start`])
+//! and, after its end event, the monitor's drain ([`let_drain`]); its trial is the
+//! engine's loop.
 
 use crate::keys::{BenchKeys, Role};
 use crate::lifecycle::{STOP_GRACE, stop_requested};
 use crate::session::{Alive, Presence, SessionError, declare_alive};
-use crate::waits::PEER_TIMEOUT;
+use crate::waits::{DRAIN_TIMEOUT, PEER_TIMEOUT, START_REQUEST_TIMEOUT};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -66,6 +69,36 @@ pub fn join<T>(
     presence.wait_all(j.needs, j.timeout, |_| agree())?;
     agree()?;
     Ok((alive, readied))
+}
+
+/// A plant's wait (`--wait-start`) for its start request (`requested`), for
+/// [`START_REQUEST_TIMEOUT`] at most: a stop, or the controller's leaving, ends it.
+pub fn wait_for_start(presence: &Presence, requested: impl Fn() -> bool) -> Result<(), SessionError> {
+    let waited = Instant::now();
+    while !requested() {
+        if waited.elapsed() >= START_REQUEST_TIMEOUT {
+            let what = "a start request (hilbench coordinate)".to_owned();
+            return Err(SessionError::Timeout(START_REQUEST_TIMEOUT, what));
+        }
+        if presence.gone(Role::Controller) {
+            return Err(SessionError::LeftBeforeStart(Role::Controller));
+        }
+        if stop_requested() {
+            return Err(SessionError::Interrupted);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Ok(())
+}
+
+/// After the plant's end event: the monitor takes the streams' last messages and
+/// leaves; the plant stays while it is present ([`DRAIN_TIMEOUT`] at most), so as not
+/// to cut its streams short.
+pub fn let_drain(presence: &Presence) {
+    let start = Instant::now();
+    while presence.is_alive(Role::Monitor) && start.elapsed() < DRAIN_TIMEOUT {
+        std::thread::sleep(Duration::from_millis(5));
+    }
 }
 
 /// What ended a trial for a follower before the plant's end event.

@@ -134,6 +134,9 @@ pub enum SessionError {
         "the plant of bench {0} is present but did not start the trial within {1:?} (a token without a plant behind it?)"
     )]
     NotStarted(String, Duration),
+    /// A role the trial needs left before it started.
+    #[error("the {} left before the start", .0.name())]
+    LeftBeforeStart(crate::keys::Role),
 }
 
 fn zerr(e: impl std::fmt::Display) -> SessionError {
@@ -469,6 +472,11 @@ impl Presence {
     /// plant holds its `starting` token, [`START_WAIT`] otherwise.
     pub fn start_wait(&self) -> Duration {
         if lock(&self.state).starting { START_REQUEST_TIMEOUT } else { START_WAIT }
+    }
+
+    /// A role that is not present: gone, or never seen.
+    pub fn gone(&self, role: crate::keys::Role) -> bool {
+        self.was_lost(role) || !self.is_alive(role)
     }
 
     /// A role that was present and is gone (and has not come back).

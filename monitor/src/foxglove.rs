@@ -62,6 +62,9 @@ type Outgoing = (u32, u64, Arc<[u8]>);
 /// Each client's queue; None once the server ended (a client joining then is closed).
 type Clients = Mutex<Option<Vec<SyncSender<Outgoing>>>>;
 
+/// A client's connection.
+type Ws = tungstenite::WebSocket<TcpStream>;
+
 /// The server; dropping it stops accepting clients and closes each connection ("going
 /// away": the trial ended), waiting a little ([`CLOSE_WAIT`]) for them.
 pub struct FoxgloveServer {
@@ -304,31 +307,47 @@ fn serve_client(stream: TcpStream, channels: &[Channel], clients: &Clients) {
         if wrote && ws.flush().is_err() {
             return;
         }
-        match ws.read() {
-            Ok(Message::Text(t)) => {
-                if let Some(why) = handle_request(t.as_str(), &mut subs, channels)
-                    && ws.send(Message::text(status_error(&why))).is_err()
-                {
-                    return;
-                }
-            }
-            // the client closes: the reply tungstenite queued goes out
-            Ok(Message::Close(_)) => {
-                let _ = ws.get_ref().set_write_timeout(Some(CLOSE_WAIT));
-                let _ = ws.flush();
-                return;
-            }
-            Ok(_) => {}
-            Err(tungstenite::Error::Io(e))
-                if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
-            Err(tungstenite::Error::Capacity(e)) => {
-                let why = format!("{e} (a request is at most {MAX_REQUEST_BYTES} bytes)");
-                return close_with(&mut ws, CloseCode::Size, &why);
-            }
-            Err(tungstenite::Error::Protocol(e)) => return close_with(&mut ws, CloseCode::Protocol, &e.to_string()),
-            Err(tungstenite::Error::Utf8(_)) => return close_with(&mut ws, CloseCode::Invalid, "a text that is not UTF-8"),
-            Err(_) => return,
+        if !take_request(&mut ws, &mut subs, channels) {
+            return;
         }
+    }
+}
+
+/// The client's next message, if one came within [`POLL`]: a request applied (and what
+/// it cannot take said back), a close answered, a violation closed with the code that
+/// says what it was. False: the connection is over.
+fn take_request(ws: &mut Ws, subs: &mut std::collections::BTreeMap<u32, u32>, channels: &[Channel]) -> bool {
+    match ws.read() {
+        Ok(Message::Text(t)) => match handle_request(t.as_str(), subs, channels) {
+            Some(why) => ws.send(Message::text(status_error(&why))).is_ok(),
+            None => true,
+        },
+        // the client closes: the reply tungstenite queued goes out
+        Ok(Message::Close(_)) => {
+            let _ = ws.get_ref().set_write_timeout(Some(CLOSE_WAIT));
+            let _ = ws.flush();
+            false
+        }
+        Ok(_) => true,
+        Err(tungstenite::Error::Io(e))
+            if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) =>
+        {
+            true
+        }
+        Err(tungstenite::Error::Capacity(e)) => {
+            let why = format!("{e} (a request is at most {MAX_REQUEST_BYTES} bytes)");
+            close_with(ws, CloseCode::Size, &why);
+            false
+        }
+        Err(tungstenite::Error::Protocol(e)) => {
+            close_with(ws, CloseCode::Protocol, &e.to_string());
+            false
+        }
+        Err(tungstenite::Error::Utf8(_)) => {
+            close_with(ws, CloseCode::Invalid, "a text that is not UTF-8");
+            false
+        }
+        Err(_) => false,
     }
 }
 
@@ -336,7 +355,7 @@ fn serve_client(stream: TcpStream, channels: &[Channel], clients: &Clients) {
 /// reason, then the client's close frame and whatever it still sends read and let go
 /// until it closes, for [`CLOSE_DRAIN`] at most (a socket closed with bytes unread resets
 /// the connection, and the close frame may be lost with it).
-fn close_with(ws: &mut tungstenite::WebSocket<TcpStream>, code: CloseCode, reason: &str) {
+fn close_with(ws: &mut Ws, code: CloseCode, reason: &str) {
     let mut end = reason.len().min(MAX_CLOSE_REASON);
     while !reason.is_char_boundary(end) {
         end -= 1;

@@ -23,11 +23,9 @@ use hil_common::report;
 use hil_common::role::{self, role_main};
 use hil_common::scenario::{ClockMode, Scenario};
 use hil_common::session::{
-    Presence, RoleArgs, SessionError, declare_starting, loop_publisher, put, stream_publisher, subscribe, wait_matched,
+    Presence, RoleArgs, declare_starting, loop_publisher, put, stream_publisher, subscribe, wait_matched,
 };
-use hil_common::waits::{
-    DRAIN_TIMEOUT, FORGED_SAMPLE_WAIT, LOCKSTEP_REPLY_TIMEOUT, PEER_TIMEOUT, START_REQUEST_TIMEOUT,
-};
+use hil_common::waits::{FORGED_SAMPLE_WAIT, LOCKSTEP_REPLY_TIMEOUT, PEER_TIMEOUT};
 use hil_common::wire::{
     Command, Control, Effort, EndReason, PlantCounters, RunEvent, Sample, decode, decode_unvalidated, encode,
 };
@@ -130,18 +128,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
         wait_matched(publisher, PEER_TIMEOUT)?;
     }
     if args.wait_start {
-        let waited = Instant::now();
-        while !io.start.load(Ordering::Relaxed) {
-            anyhow::ensure!(
-                waited.elapsed() < START_REQUEST_TIMEOUT,
-                "no start request within {START_REQUEST_TIMEOUT:?}"
-            );
-            anyhow::ensure!(!io.controller_gone(), "the controller left before the start");
-            if stop_requested() {
-                return Err(SessionError::Interrupted.into());
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        role::wait_for_start(&io.presence, || io.start.load(Ordering::Relaxed))?;
     }
     put(&io.event, encode(&RunEvent::Started { ticks: s.ticks() }))?;
     drop(starting);
@@ -168,11 +155,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<EndReason> {
     io.publish_inputs(&mut board)?;
     let done = RunEvent::Done { last_tick: board.tick(), complete: reason == EndReason::Complete, reason, counters: c };
     put(&io.event, encode(&done))?;
-    // the monitor leaves once it has everything; do not cut its streams short
-    let start = Instant::now();
-    while io.presence.is_alive(Role::Monitor) && start.elapsed() < DRAIN_TIMEOUT {
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    role::let_drain(&io.presence);
     Ok(reason)
 }
 
@@ -287,9 +270,6 @@ impl Io {
         })
     }
 
-    fn controller_gone(&self) -> bool {
-        self.presence.was_lost(Role::Controller) || !self.presence.is_alive(Role::Controller)
-    }
 }
 
 /// The lockstep clock's port over Zenoh: samples published, answers from the
@@ -315,7 +295,7 @@ impl crate::engine::lockstep::Port for ZenohPort<'_> {
         if let Some(r) = self.io.interruption() {
             return Ok(Some(r));
         }
-        if self.io.controller_gone() {
+        if self.io.presence.gone(Role::Controller) {
             return Ok(Some(EndReason::ControllerLost));
         }
         if answered_unsent && waited > FORGED_SAMPLE_WAIT {
