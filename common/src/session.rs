@@ -581,7 +581,6 @@ pub fn declare_starting(
     session.liveliness().declare_token(keys.starting()).wait().map_err(zerr)
 }
 
-
 /// Roles by name, for messages: "controller, monitor".
 pub fn role_names(roles: &[crate::keys::Role]) -> String {
     roles.iter().map(|r| r.name()).collect::<Vec<_>>().join(", ")

@@ -70,7 +70,9 @@ pub fn coordinate(args: &CoordinateArgs) -> anyhow::Result<Summary> {
                 format!("stopped while waiting for the {missing} of bench {}: no trial started", keys.id)
             });
         }
-        Err(SessionError::Timeout(..)) => anyhow::bail!("the {missing} of bench {} did not appear within {wait:?}", keys.id),
+        Err(SessionError::Timeout(..)) => {
+            anyhow::bail!("the {missing} of bench {} did not appear within {wait:?}", keys.id)
+        }
         waited => waited?,
     }
     let control = stream_publisher(&session, keys.control())?;

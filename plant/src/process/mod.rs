@@ -269,7 +269,6 @@ impl Io {
             Role::Monitor => EndReason::SecondMonitor,
         })
     }
-
 }
 
 /// The lockstep clock's port over Zenoh: samples published, answers from the
