@@ -205,10 +205,9 @@ impl Follower {
                 }
             }
         };
-        // still present while it ends: the plant drains its streams to a present monitor
-        let out = part.end(cut);
-        drop(self);
-        out
+        // still present while it ends (`self` goes after): the plant drains its streams
+        // to a present monitor
+        part.end(cut)
     }
 
     /// One look at the trial, for a follower that has not seen its end (`started`: the

@@ -419,6 +419,18 @@ impl EndReason {
     pub fn is_normal(self) -> bool {
         matches!(self, EndReason::Complete | EndReason::Stopped)
     }
+
+    /// An end the plant's board decided (a faulty command, a divergence): the trial's
+    /// last tick is the one after it (docs/timing.md, the end rules).
+    pub fn is_board_end(self) -> bool {
+        matches!(
+            self,
+            EndReason::ControllerFault
+                | EndReason::ControllerJointCount
+                | EndReason::Diverged
+                | EndReason::IntegrationFailed
+        )
+    }
 }
 
 impl Validate for RunEvent {

@@ -242,15 +242,7 @@ impl Collector {
     /// (a faulty command, a divergence) has none at its last tick (docs/timing.md, the
     /// end rules), so no trace of it is waited for.
     fn last_sampled(&self, last_tick: u32) -> u32 {
-        let board_end = self.end.is_some_and(|(r, _)| {
-            matches!(
-                r,
-                EndReason::ControllerFault
-                    | EndReason::ControllerJointCount
-                    | EndReason::Diverged
-                    | EndReason::IntegrationFailed
-            )
-        });
+        let board_end = self.end.is_some_and(|(r, _)| r.is_board_end());
         if self.clock == RunClock::Lockstep && board_end { last_tick.saturating_sub(1) } else { last_tick }
     }
 
