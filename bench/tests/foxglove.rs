@@ -124,11 +124,6 @@ fn a_foxglove_client_gets_every_tick_live_as_recorded() {
     assert_eq!((close["code"].as_u64(), close["reason"].as_str()), (Some(1001), Some("the trial ended")), "{close}");
 }
 
-/// A free port on loopback (bound, then let go).
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
-
 /// The first line a connection that sent `request` is answered with (empty: none within
 /// 5 s).
 fn answer(port: u16, request: &str) -> String {
@@ -155,6 +150,8 @@ fn a_hostile_viewer_is_bounded_and_told_why() {
     assert_eq!(r.status.and_then(|s| s.code()), Some(2), "{}", r.stderr);
     assert!(r.stderr.contains("cannot listen there") && !r.stderr.contains("started ("), "{}", r.stderr);
     drop(held);
+    // the tests' Python set up before the 6-s trial starts, not inside it
+    let py = python();
     let port = free_port();
     let addr = format!("127.0.0.1:{port}");
     let dir = run_dir("fox-hostile");
@@ -180,7 +177,7 @@ fn a_hostile_viewer_is_bounded_and_told_why() {
     // a request over 1 MiB, a text that is not UTF-8, a reserved bit set: closed with the
     // code that says why (RFC 6455 section 7.4.1); a client's close is answered
     let script = repo().join("bench/tests/python/foxglove_check.py");
-    let violate = Command::new(python()).arg(&script).args(["violate", &format!("ws://{addr}")]).output().unwrap();
+    let violate = Command::new(&py).arg(&script).args(["violate", &format!("ws://{addr}")]).output().unwrap();
     assert!(violate.status.success(), "{}", String::from_utf8_lossy(&violate.stderr));
     let closes: serde_json::Value = serde_json::from_slice(&violate.stdout).unwrap();
     assert_eq!(closes["oversized"]["code"], 1009, "{closes}");

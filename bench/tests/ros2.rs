@@ -21,12 +21,6 @@ fn repo() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// A TCP port free on the loopback now (the node connects to it before the bridge
-/// listens there: Zenoh peers retry).
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
-}
-
 /// The ROS 2 node, started and declared ("ready"); its stdin ends it.
 fn node(
     scenario: &std::path::Path,

@@ -27,6 +27,33 @@ pub const TRACKING_KEYS: [&str; 10] = [
     "samples_measured",
 ];
 
+/// A free loopback port for a server a test starts, below the range the system hands out
+/// by itself (Linux's `ip_local_port_range`, 32768-60999 by default). A port in that range,
+/// let go here, can be handed to another socket before the test's server binds it: a
+/// listener on port 0 or an outgoing connection's own port (the ROS 2 node a test starts
+/// first, in peer mode, listens on port 0 itself). The server then failed with "Address
+/// already in use" (a CI failure). The next port of a walk from 20000 up to that range,
+/// seeded by the process id, that binds now.
+pub fn free_port() -> u16 {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    const LOWEST: u32 = 20_000;
+    let ephemeral = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|n| n.parse::<u32>().ok()))
+        .unwrap_or(32_768);
+    let (lowest, highest) = if ephemeral > LOWEST + 1_000 { (LOWEST, ephemeral) } else { (1_024, ephemeral.max(2_048)) };
+    let span = highest - lowest;
+    let seed = std::process::id().wrapping_mul(7_919);
+    for _ in 0..span {
+        let port = lowest + seed.wrapping_add(NEXT.fetch_add(1, Ordering::Relaxed)) % span;
+        if std::net::TcpListener::bind(("127.0.0.1", port as u16)).is_ok() {
+            return port as u16;
+        }
+    }
+    panic!("no free loopback port in {lowest}-{highest}")
+}
+
 /// Where [`run_dir`] puts the folder of `name` (without clearing it).
 pub fn run_dir_path(name: &str) -> PathBuf {
     std::env::temp_dir().join("hilbench-tests").join(format!("{name}-{}", std::process::id()))
