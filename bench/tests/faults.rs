@@ -16,15 +16,17 @@ fn log(dir: &std::path::Path, role: &str) -> String {
     std::fs::read_to_string(dir.join(format!("{role}.log"))).unwrap_or_default()
 }
 
-/// Controller killed at 2 s, a new one started by hand at 3 s (`--reconnect-ms 4000`):
+/// Controller killed at 2 s, a new one started by hand at 3 s (`--reconnect-ms 8000`:
+/// a loaded machine can take seconds to start it and open its Zenoh session):
 /// the arm goes safe at once when the controller's token vanishes, the new controller's
 /// first command re-arms it (`rearm = "fresh-command"`), and the trial completes. Lost:
 /// the commands of the gap; the new controller starts from z = 0.
 #[test]
 fn a_restarted_controller_rearms_the_arm() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let run = start("restart", &["--clock", "realtime", "--duration", "8", "--reconnect-ms", "4000"]);
+    let run = start("restart", &["--clock", "realtime", "--duration", "12", "--reconnect-ms", "8000"]);
     let eps = run.endpoints();
+    run.wait_ticking();
     std::thread::sleep(Duration::from_secs(2));
     sigkill(run.pids["controller"]);
     std::thread::sleep(Duration::from_secs(1));
@@ -44,13 +46,13 @@ fn a_restarted_controller_rearms_the_arm() {
     assert!(out.stderr.contains("controller killed by signal 9"), "{}", out.stderr);
     let (trips, safe) = (s["watchdog_trips"].as_u64().unwrap(), s["safe_ticks"].as_u64().unwrap());
     assert!(trips >= 1, "the arm went safe: {s}");
-    // about 1 s (400 ticks) of the gap, and not the rest of the trial
-    assert!((100..1200).contains(&safe), "{safe} safe ticks");
+    // about 1 s (400 ticks) of the gap, and not the rest of the trial (the second
+    // controller's start took 2.4 s in a CI run)
+    assert!((100..2800).contains(&safe), "{safe} safe ticks");
     // the first controller answered for 2 s (800 ticks) and the second from its start to
-    // the end: at least as many again, though a busy machine can take seconds to start
-    // it and open its Zenoh session (2254 of 3200 seen in CI; 2400+ on a quiet one)
+    // the end: at least as many again
     let measured = s["samples_measured"].as_u64().unwrap();
-    assert!(measured > 1600, "both controllers answered: {measured} of 3200");
+    assert!(measured > 2400, "both controllers answered: {measured} of 4800");
 }
 
 /// Plant killed at 1.5 s: the controller and the monitor see its token vanish and exit
@@ -60,6 +62,7 @@ fn a_restarted_controller_rearms_the_arm() {
 fn a_killed_plant_ends_the_others_cleanly() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let run = start("kill-plant", &["--clock", "realtime", "--duration", "8"]);
+    run.wait_ticking();
     std::thread::sleep(Duration::from_millis(1500));
     sigkill(run.pids["plant"]);
     let out = run.finish(TIMEOUT);
@@ -130,6 +133,7 @@ fn a_hung_controller_ends_the_trial_not_completes_it() {
     // the samples delayed on the sensor link (they go out when due, not at their tick)
     let run = start("hung", &["--clock", "realtime", "--duration", "8", "--sensor-link", "delay 5ms"]);
     let controller = run.pids["controller"];
+    run.wait_ticking();
     std::thread::sleep(Duration::from_millis(1500));
     // SAFETY: a signal to a process this test started
     unsafe { libc::kill(controller, libc::SIGSTOP) };

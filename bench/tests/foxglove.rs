@@ -150,13 +150,13 @@ fn a_hostile_viewer_is_bounded_and_told_why() {
     assert_eq!(r.status.and_then(|s| s.code()), Some(2), "{}", r.stderr);
     assert!(r.stderr.contains("cannot listen there") && !r.stderr.contains("started ("), "{}", r.stderr);
     drop(held);
-    // the tests' Python set up before the 6-s trial starts, not inside it
+    // the tests' Python set up before the trial starts, not inside it
     let py = python();
     let port = free_port();
     let addr = format!("127.0.0.1:{port}");
     let dir = run_dir("fox-hostile");
     let mut launcher = Command::new(HILBENCH)
-        .args(["run", "--bench-id", "fox-hostile", "--clock", "realtime", "--duration", "6", "--foxglove", &addr])
+        .args(["run", "--bench-id", "fox-hostile", "--clock", "realtime", "--duration", "10", "--foxglove", &addr])
         .arg("--out")
         .arg(&dir)
         .stdout(Stdio::null())

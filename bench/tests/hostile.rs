@@ -8,7 +8,22 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use support::*;
 
+/// Sends `sig` once the child has its disposition for it, caught or ignored (read from
+/// `/proc/PID/status`, 10 s at most): sent before a loaded machine got the process to
+/// its handlers, the default action would kill it, which is not what a test asks about.
 fn signal(child: &std::process::Child, sig: i32) {
+    let mask = 1u64 << (sig - 1);
+    let disposed = || {
+        std::fs::read_to_string(format!("/proc/{}/status", child.id())).is_ok_and(|st| {
+            st.lines()
+                .filter_map(|l| l.strip_prefix("SigCgt:").or_else(|| l.strip_prefix("SigIgn:")))
+                .any(|hex| u64::from_str_radix(hex.trim(), 16).is_ok_and(|m| m & mask != 0))
+        })
+    };
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !disposed() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(5));
+    }
     // SAFETY: kill(2) on a child this test started and has not reaped
     assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
 }
@@ -305,6 +320,28 @@ fn a_controller_command_that_exits_at_once_is_named() {
     assert!(r.stderr.contains("the controller command exited (status 0)"), "{}", r.stderr);
 }
 
+/// A controller command that fails at once (`exit 2`): the plant and the monitor, waiting
+/// for a controller that will not come, are asked to stop (SIGTERM) once the launcher's
+/// 5-s wind-down is over, not killed; the run fails saying so and leaves nothing behind.
+#[test]
+fn a_controller_command_that_fails_at_once_stops_the_others() {
+    let start = Instant::now();
+    let r = run(
+        "fails-at-once",
+        &["--clock", "lockstep", "--duration", "1", "--controller-cmd", "exit 2"],
+        Duration::from_secs(90),
+    );
+    assert!(start.elapsed() < Duration::from_secs(25), "took {:?}: {}", start.elapsed(), r.stderr);
+    assert_eq!(r.status.and_then(|s| s.code()).map(|c| c != 0), Some(true), "{}", r.stderr);
+    assert!(r.stderr.contains("the controller exited with code 2"), "{}", r.stderr);
+    for role in ["plant", "monitor"] {
+        let said = format!("the {role} did not stop within 5 s after the run's end began; stopped by SIGTERM");
+        assert!(r.stderr.contains(&said), "{}", r.stderr);
+    }
+    assert!(!r.stderr.contains("; killed"), "{}", r.stderr);
+    assert_none_left("fails-at-once");
+}
+
 /// A plant that never gets its controller gives up (its log says what it waited for),
 /// and the monitor's summary says the trial never started, not "plant lost".
 #[test]
@@ -473,6 +510,7 @@ fn the_launchers_deadline_covers_what_it_promises() {
 #[test]
 fn a_completed_trial_whose_loop_broke_says_it_was_degraded() {
     let run = start("stalled-controller", &["--clock", "realtime", "--duration", "4"]);
+    run.wait_ticking();
     std::thread::sleep(Duration::from_millis(1500));
     let ctl = run.pids["controller"];
     // SAFETY: kill(2) on the controller the launcher reported for this test's run

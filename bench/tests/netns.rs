@@ -170,7 +170,19 @@ fn roles_in_three_namespaces_through_a_router() {
     };
     eprintln!("router in the middle: {}", program.display());
     let _router = Killed(vec![in_ns(&hosts.router, &program, &args, &dir.join("router.log"))]);
-    std::thread::sleep(Duration::from_millis(500));
+    // the roles' client sessions try their router once: it listens before they start
+    let (ns, ip) = &hosts.roles[0];
+    let probe = format!("exec 3<>/dev/tcp/{ip}/{ROUTER_PORT}");
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while !Command::new("ip")
+        .args(["netns", "exec", ns, "bash", "-c", &probe])
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+    {
+        assert!(std::time::Instant::now() < deadline, "the router in the middle did not listen within 20 s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
 
     let lockstep = trial(&hosts, &dir, "ns-lockstep", "lockstep");
     assert_same_tracking(&lockstep, &sim(&[]), "lockstep across namespaces vs sim");

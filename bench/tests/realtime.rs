@@ -82,7 +82,9 @@ fn tracks_like_lockstep(law: &str) {
 #[test]
 fn killed_controller_puts_the_arm_in_the_safe_state() {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let Started { dir, mut child, mut stderr, pids } = start_run("rt-kill", &[]);
+    let run = start_run("rt-kill", &[]);
+    run.wait_ticking();
+    let Started { dir, mut child, mut stderr, pids } = run;
     let pid = pids["controller"];
     std::thread::sleep(Duration::from_millis(2500));
     sigkill(pid);

@@ -120,6 +120,7 @@ fn an_impaired_real_time_run_reruns_exactly() {
 fn a_run_whose_controller_stalled_reruns_exactly() {
     let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let mut started = start("rerun-stall", &["--clock", "realtime", "--duration", "3"]);
+    started.wait_ticking();
     std::thread::sleep(Duration::from_millis(1500));
     let pid = started.pids["controller"];
     // SAFETY: signals to a pid this test started, read from the launcher's report.
@@ -167,6 +168,7 @@ fn a_lockstep_run_reruns_exactly() {
 fn a_cut_recording_reruns_its_prefix_and_says_so() {
     let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let started = start("rerun-killed", &["--clock", "realtime", "--duration", "5"]);
+    started.wait_ticking();
     std::thread::sleep(Duration::from_millis(1500));
     sigkill(started.pids["plant"]);
     let r = started.finish(Duration::from_secs(60));

@@ -5,7 +5,6 @@
 //! called complete.
 
 mod support;
-use std::io::BufRead;
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::Duration;
@@ -22,12 +21,7 @@ fn repo() -> std::path::PathBuf {
 }
 
 /// The ROS 2 node, started and declared ("ready"); its stdin ends it.
-fn node(
-    scenario: &std::path::Path,
-    endpoint: &str,
-    args: &[&str],
-    fault: &str,
-) -> (Child, std::io::Lines<std::io::BufReader<std::process::ChildStdout>>) {
+fn node(scenario: &std::path::Path, endpoint: &str, args: &[&str], fault: &str) -> (Child, Lines) {
     let mut child = Command::new(python())
         .arg(repo().join("bench/tests/python/ros2_node.py"))
         .arg(endpoint)
@@ -40,14 +34,18 @@ fn node(
         .stderr(Stdio::inherit())
         .spawn()
         .expect("the ROS 2 node starts");
-    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
-    let first = lines.next().and_then(Result::ok).unwrap_or_default();
-    assert_eq!(first, "ready", "the ROS 2 node did not declare itself");
+    let lines = Lines::of(child.stdout.take().unwrap());
+    let first = lines.next_within(Duration::from_secs(60));
+    if first.as_deref() != Some("ready") {
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("the ROS 2 node did not declare itself within 60 s: {first:?}");
+    }
     (child, lines)
 }
 
 /// Ends the node (its stdin closed) within a bound; what it printed last.
-fn end_node(mut child: Child, mut lines: std::io::Lines<std::io::BufReader<std::process::ChildStdout>>) -> String {
+fn end_node(mut child: Child, lines: Lines) -> String {
     drop(child.stdin.take());
     let status = wait_bounded(&mut child, Duration::from_secs(20));
     if status.is_none() {
@@ -55,7 +53,7 @@ fn end_node(mut child: Child, mut lines: std::io::Lines<std::io::BufReader<std::
         let _ = child.wait();
         panic!("the ROS 2 node did not end");
     }
-    lines.next().and_then(Result::ok).unwrap_or_default()
+    lines.next_within(Duration::from_secs(5)).unwrap_or_default()
 }
 
 fn bridge_cmd(endpoint: &str, extra: &str) -> String {

@@ -388,7 +388,11 @@ fn start(l: &Launch, top: &mut Topology, scenario_path: &std::path::Path) -> any
 
 /// Watches the roles to their end: a role that dies starts the others' wind-down, a
 /// stop request (signal) is forwarded to them as SIGTERM, a run past its deadline is
-/// killed. Returns the failures and the signal that stopped the run.
+/// killed. A role still running [`WIND_DOWN`] after the wind-down began (one waiting for
+/// a peer that died before it joined) is asked to stop with SIGTERM, so it ends as a
+/// stopped role does (its lock let go, its log whole), and killed only if it is still
+/// there [`STOP_WIND_DOWN`] later. Returns the failures and the signal that stopped the
+/// run.
 fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Option<i32>)> {
     let allowed = run_deadline(l);
     let deadline = Instant::now() + allowed;
@@ -396,6 +400,9 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
     let mut wind_down_from: Option<Instant> = None;
     let mut stopped_by = None;
     let mut command_exit: Option<Instant> = None;
+    // when the launcher asked the roles still running at the wind-down's end to stop
+    let mut asked_from: Option<Instant> = None;
+    let mut asked = vec![false; roles.len()];
     let mut fail = |r: &mut Role, what: String| {
         let (last_words, log_error) = r.last_words();
         failed.push(Failure { role: r.name.to_owned(), what, log: r.log.clone(), last_words, log_error });
@@ -405,13 +412,20 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
             stopped_by = Some(hil_common::lifecycle::stop_signal().unwrap_or(libc::SIGTERM));
             roles.iter().for_each(|r| r.signal(libc::SIGTERM));
         }
-        for r in roles.iter_mut().filter(|r| r.status.is_none()) {
+        for (r, asked) in roles.iter_mut().zip(&asked).filter(|(r, _)| r.status.is_none()) {
             if let Some(st) = r.child.try_wait()? {
                 // with a reconnect window the plant decides whether the trial goes on
                 // without the role that died (it may be restarted by hand)
                 let waits = l.scenario.timing.reconnect_ms > 0 && r.name != "plant";
                 r.status = Some(st);
-                if !st.success() {
+                if *asked {
+                    let why = format!(
+                        "did not stop within {} s after the run's end began; stopped by SIGTERM ({})",
+                        WIND_DOWN.as_secs(),
+                        describe(&st)
+                    );
+                    fail(r, why);
+                } else if !st.success() {
                     fail(r, describe(&st));
                     if !waits {
                         wind_down_from.get_or_insert_with(Instant::now);
@@ -442,14 +456,29 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
             wind_down_from.get_or_insert_with(Instant::now);
         }
         let grace = if stopped_by.is_some() { STOP_WIND_DOWN } else { WIND_DOWN };
+        let wound_down = wind_down_from.is_some_and(|t| t.elapsed() > grace);
+        if wound_down && stopped_by.is_none() && asked_from.is_none() {
+            for (r, asked) in roles.iter().zip(asked.iter_mut()).filter(|(r, _)| r.status.is_none()) {
+                r.signal(libc::SIGTERM);
+                *asked = true;
+            }
+            asked_from = Some(Instant::now());
+        }
         let past_deadline = Instant::now() > deadline;
-        if past_deadline || wind_down_from.is_some_and(|t| t.elapsed() > grace) {
+        let past_ask = asked_from.is_some_and(|t| t.elapsed() > STOP_WIND_DOWN);
+        if past_deadline || past_ask || (wound_down && stopped_by.is_some()) {
             let why = if past_deadline {
                 format!(
                     "still running at the launcher's deadline ({:.0} s: the wait for the roles, {} s to start, the trial's 3 T{}); killed",
                     allowed.as_secs_f64(),
                     STARTUP_ALLOWANCE.as_secs(),
                     if l.scenario.clock == hil_common::scenario::ClockMode::Lockstep { " and 2 ms a tick" } else { "" }
+                )
+            } else if past_ask {
+                format!(
+                    "did not stop within {} s after the run's end began, nor {} s after SIGTERM; killed",
+                    WIND_DOWN.as_secs(),
+                    STOP_WIND_DOWN.as_secs()
                 )
             } else {
                 format!("did not stop within {} s after the run's end began; killed", grace.as_secs())

@@ -42,7 +42,8 @@ pub fn free_port() -> u16 {
         .ok()
         .and_then(|s| s.split_whitespace().next().and_then(|n| n.parse::<u32>().ok()))
         .unwrap_or(32_768);
-    let (lowest, highest) = if ephemeral > LOWEST + 1_000 { (LOWEST, ephemeral) } else { (1_024, ephemeral.max(2_048)) };
+    let (lowest, highest) =
+        if ephemeral > LOWEST + 1_000 { (LOWEST, ephemeral) } else { (1_024, ephemeral.max(2_048)) };
     let span = highest - lowest;
     let seed = std::process::id().wrapping_mul(7_919);
     for _ in 0..span {
@@ -52,6 +53,48 @@ pub fn free_port() -> u16 {
         }
     }
     panic!("no free loopback port in {lowest}-{highest}")
+}
+
+/// A child's output read line by line on a thread of its own, so that every wait for a
+/// line is bounded (a blocking read of a hung child would hang the test binary: libtest
+/// has no timeout of its own).
+pub struct Lines(std::sync::mpsc::Receiver<String>);
+
+impl Lines {
+    pub fn of(out: impl std::io::Read + Send + 'static) -> Lines {
+        use std::io::BufRead;
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        Lines(rx)
+    }
+
+    /// The next line within `timeout` (None: none came, or the output ended).
+    pub fn next_within(&self, timeout: Duration) -> Option<String> {
+        self.0.recv_timeout(timeout).ok()
+    }
+}
+
+/// Waits (bounded) until no process of bench `id` runs.
+pub fn assert_none_left(id: &str) {
+    let needle = format!("--bench-id {id} ");
+    let start = Instant::now();
+    while !processes_with(&["hilbench", &needle]).is_empty() {
+        if start.elapsed() > Duration::from_secs(20) {
+            let left = processes_with(&["hilbench", &needle]);
+            for (pid, _) in &left {
+                // SAFETY: kill(2) on a leftover of this test's own bench id.
+                unsafe { libc::kill(*pid, libc::SIGKILL) };
+            }
+            panic!("processes left behind: {left:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 /// Where [`run_dir`] puts the folder of `name` (without clearing it).
@@ -144,16 +187,21 @@ pub struct Started {
 /// Starts `hilbench run --bench-id <name> --out <dir> ARGS` and reads the role pids from
 /// the launcher's first line, "hilbench: bench ID started (plant P, ...), run folder ...".
 pub fn start(name: &str, args: &[&str]) -> Started {
+    start_in_group(name, args, false)
+}
+
+/// [`start`], the launcher in a process group of its own when `group` (a terminal's
+/// Ctrl-C reaches the whole group).
+pub fn start_in_group(name: &str, args: &[&str], group: bool) -> Started {
     use std::io::BufRead;
+    use std::os::unix::process::CommandExt;
     let dir = run_dir(name);
-    let mut child = Command::new(HILBENCH)
-        .args(["run", "--bench-id", name, "--out"])
-        .arg(&dir)
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("hilbench starts");
+    let mut cmd = Command::new(HILBENCH);
+    cmd.args(["run", "--bench-id", name, "--out"]).arg(&dir).args(args).stdout(Stdio::null()).stderr(Stdio::piped());
+    if group {
+        cmd.process_group(0);
+    }
+    let mut child = cmd.spawn().expect("hilbench starts");
     let mut stderr = std::io::BufReader::new(child.stderr.take().expect("stderr"));
     let mut first = String::new();
     stderr.read_line(&mut first).expect("the launcher reports its roles");
@@ -175,6 +223,24 @@ impl Started {
         let summary =
             std::fs::read_to_string(self.dir.join("summary.json")).ok().and_then(|t| serde_json::from_str(&t).ok());
         RunOutput { status, summary, stderr, dir: self.dir }
+    }
+
+    /// Waits (30 s at most) until the real-time plant runs its trial: its canary thread
+    /// starts 20 ms before tick 0. The launcher's "started" line comes before the roles
+    /// found each other, so a fixed sleep from it lands at a time of the trial that
+    /// depends on the machine's load; a sleep from here does not.
+    pub fn wait_ticking(&self) {
+        let pid = self.pids["plant"];
+        let deadline = Instant::now() + Duration::from_secs(30);
+        let canary =
+            |t: std::fs::DirEntry| std::fs::read_to_string(t.path().join("comm")).is_ok_and(|c| c.trim() == "canary");
+        while Instant::now() < deadline {
+            if std::fs::read_dir(format!("/proc/{pid}/task")).is_ok_and(|mut ts| ts.any(|t| t.is_ok_and(canary))) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        panic!("the plant (pid {pid}) did not start its trial within 30 s");
     }
 
     /// The run's endpoints.json (role or "router" -> endpoint).
@@ -270,9 +336,15 @@ fn wait_listening(endpoint: &str) {
 impl Router {
     pub fn start(name: &str) -> Router {
         let dir = run_dir(name);
-        let mut cmd = Command::new(HILBENCH);
-        cmd.arg("router").stderr(Stdio::null());
-        let (child, endpoint) = spawn_listening(cmd, name);
+        // a port outside the system's own range, so that none of its sockets takes it
+        // while a test has the router stopped ([`Router::restart`] listens there again)
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let child = Command::new(HILBENCH)
+            .args(["router", "--listen", &endpoint])
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("the router {name} starts: {e}"));
+        wait_listening(&endpoint);
         let client_config = dir.join("client.json5");
         std::fs::write(
             &client_config,
