@@ -57,17 +57,17 @@ fn a_foxglove_client_gets_every_tick_live_as_recorded() {
     let connect = [plant_ep.clone(), ctl_ep.clone()];
     let (mut monitor, mon_ep) =
         spawn_role("monitor", id, &scenario, &connect, &["--out", out.to_str().unwrap(), "--foxglove", "127.0.0.1:0"]);
-    let fox = {
-        use std::io::BufRead;
-        let mut err = std::io::BufReader::new(monitor.stderr.take().unwrap());
-        let mut line = String::new();
-        while !line.contains(hil_monitor::foxglove::ANNOUNCE) {
-            line.clear();
-            assert!(err.read_line(&mut line).unwrap_or(0) > 0, "the monitor did not announce its Foxglove server");
+    // the monitor's stderr read on a thread of its own (its later lines kept, the pipe
+    // drained), each wait for a line bounded
+    let said = Lines::of(monitor.stderr.take().unwrap());
+    let fox = loop {
+        let Some(line) = said.next_within(Duration::from_secs(30)) else {
+            let _ = monitor.kill();
+            panic!("the monitor did not announce its Foxglove server within 30 s");
+        };
+        if let Some(rest) = line.split(hil_monitor::foxglove::ANNOUNCE).nth(1) {
+            break rest.split_whitespace().next().unwrap().to_owned();
         }
-        // the monitor's later lines go nowhere: keep the pipe open and drained
-        std::thread::spawn(move || std::io::copy(&mut err, &mut std::io::sink()));
-        line.split(hil_monitor::foxglove::ANNOUNCE).nth(1).unwrap().split_whitespace().next().unwrap().to_owned()
     };
     let mut roles = vec![plant, controller, monitor];
     let eps = [plant_ep, ctl_ep, mon_ep];
@@ -81,16 +81,9 @@ fn a_foxglove_client_gets_every_tick_live_as_recorded() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut line = String::new();
-    let start = std::time::Instant::now();
-    {
-        use std::io::BufRead;
-        let mut stdout = std::io::BufReader::new(client.stdout.take().unwrap());
-        // the monitor may not listen yet: the client retries until it does
-        while stdout.read_line(&mut line).unwrap_or(0) == 0 && start.elapsed() < Duration::from_secs(20) {
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
+    // the monitor may not listen yet: the client retries until it does
+    let client_said = Lines::of(client.stdout.take().unwrap());
+    let line = client_said.next_within(Duration::from_secs(30)).unwrap_or_default();
     if !line.contains("subscribed") {
         let o = client.wait_with_output().unwrap();
         roles.iter_mut().for_each(|r| {

@@ -29,11 +29,13 @@
 //! | [`STARTUP_ALLOWANCE`] 60 s | the launcher | start-up, on top of the plant's waits and the trial |
 //! | [`LOCKSTEP_TICK_ALLOWANCE`] 2 ms | the launcher | each lockstep tick, on top of 3 T |
 //! | [`COMMAND_EXIT_GRACE`] 10 s | the launcher | the plant, after a `--controller-cmd` exited 0 |
-//! | [`WIND_DOWN`] 5 s | the launcher | the others, from the first role's end or failure |
-//! | [`STOP_WIND_DOWN`] 10 s | the launcher and its guard | the roles, from the first role's end after a stop request |
+//! | [`WIND_DOWN`] 5 s | the launcher | the others, from the first role's end or failure; then it sends SIGTERM to those still running |
+//! | [`STOP_WIND_DOWN`] 10 s | the launcher and its guard | the roles, from the first role's end after a stop request, or from the launcher's own SIGTERM; then SIGKILL |
 //!
-//! Not held together yet: after a role's death the plant may linger its whole
-//! [`DRAIN_TIMEOUT`] (10 s) for a slow monitor, longer than [`WIND_DOWN`] (5 s).
+//! After a role's death the plant may linger its whole [`DRAIN_TIMEOUT`] (10 s) for a
+//! slow monitor, longer than [`WIND_DOWN`] (5 s): the launcher's SIGTERM at the end of
+//! [`WIND_DOWN`] cuts the monitor's tail (its stop), the monitor writes what it has and
+//! leaves, and the plant's drain ends with it.
 
 use std::time::Duration;
 
@@ -117,8 +119,8 @@ pub const COMMAND_EXIT_GRACE: Duration = Duration::from_secs(10);
 /// what they have.
 pub const WIND_DOWN: Duration = Duration::from_secs(5);
 
-/// After a stop request (signal), how long the launcher gives the roles to end the trial
-/// cleanly.
+/// After a stop request (signal), or its own SIGTERM at the end of [`WIND_DOWN`], how
+/// long the launcher gives the roles to end the trial cleanly before it kills them.
 pub const STOP_WIND_DOWN: Duration = Duration::from_secs(10);
 
 #[cfg(test)]

@@ -458,15 +458,21 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
         let grace = if stopped_by.is_some() { STOP_WIND_DOWN } else { WIND_DOWN };
         let wound_down = wind_down_from.is_some_and(|t| t.elapsed() > grace);
         if wound_down && stopped_by.is_none() && asked_from.is_none() {
-            for (r, asked) in roles.iter().zip(asked.iter_mut()).filter(|(r, _)| r.status.is_none()) {
-                r.signal(libc::SIGTERM);
-                *asked = true;
+            for (r, asked) in roles.iter_mut().zip(asked.iter_mut()).filter(|(r, _)| r.status.is_none()) {
+                // one that ended by itself since its look above is not called stopped
+                // (its exit status stays with the child for that look's next pass)
+                if r.child.try_wait().ok().flatten().is_none() {
+                    r.signal(libc::SIGTERM);
+                    *asked = true;
+                }
             }
             asked_from = Some(Instant::now());
         }
         let past_deadline = Instant::now() > deadline;
         let past_ask = asked_from.is_some_and(|t| t.elapsed() > STOP_WIND_DOWN);
-        if past_deadline || past_ask || (wound_down && stopped_by.is_some()) {
+        // a stop request after the launcher's own SIGTERM leaves those asked their
+        // STOP_WIND_DOWN from it
+        if past_deadline || past_ask || (wound_down && stopped_by.is_some() && asked_from.is_none()) {
             let why = if past_deadline {
                 format!(
                     "still running at the launcher's deadline ({:.0} s: the wait for the roles, {} s to start, the trial's 3 T{}); killed",

@@ -65,10 +65,12 @@ impl Lines {
         use std::io::BufRead;
         let (tx, rx) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
-            for line in std::io::BufReader::new(out).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
+            // to the output's end, heard or not, bytes that are not UTF-8 too: a child
+            // never blocks on a full pipe
+            let (mut out, mut line) = (std::io::BufReader::new(out), Vec::new());
+            while out.read_until(b'\n', &mut line).is_ok_and(|n| n > 0) {
+                let _ = tx.send(String::from_utf8_lossy(&line).trim_end_matches(['\n', '\r']).to_owned());
+                line.clear();
             }
         });
         Lines(rx)
