@@ -333,19 +333,6 @@ fn checked_bench_id(args: &RunArgs) -> anyhow::Result<String> {
     Ok(bench_id)
 }
 
-/// The roles that failed, each with its log and its last words.
-fn report_failed(failed: &[crate::launch::Failure]) {
-    for f in failed {
-        report!("hilbench: the {} {} (log: {})", f.role, f.what, f.log.display());
-        if let Some(e) = &f.log_error {
-            report!("hilbench: the {}'s log {} is incomplete: {e}; its last words:", f.role, f.log.display());
-            f.last_words.iter().for_each(|l| report!("  {l}"));
-        } else if let Some(l) = f.last_words.last() {
-            report!("  {l}");
-        }
-    }
-}
-
 fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut s = args.scenario.resolve()?;
     if let Some(note) = s.arm.facts.as_ref().and_then(|f| f.note()) {
@@ -381,6 +368,8 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         foxglove: args.foxglove.clone(),
         ros2: is_ros2,
         priority: args.priority,
+        // the dashboard's screen is no place for them: they follow it
+        report_failures: !args.tui,
     };
     let json = args.json || args.tui;
     let tick_s = launch.scenario.timing.grid().period_s();
@@ -396,7 +385,9 @@ fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         let pinned: Vec<String> = result.cpus.iter().map(|(r, set)| format!("{r} {set}")).collect();
         report!("hilbench: CPUs {}", pinned.join(", "));
     }
-    report_failed(&result.failed);
+    if !launch.report_failures {
+        result.failed.iter().for_each(crate::launch::Failure::report);
+    }
     match &result.summary {
         Some(summary) => crate::stdout::print_result(json, summary, |v| v.to_text())?,
         None => report!("hilbench: no summary was written to {}", out.display()),

@@ -43,7 +43,7 @@ fn a_restarted_controller_rearms_the_arm() {
     assert!(second.is_some_and(|s| s.success()), "the second controller ends with the trial");
     let s = out.expect_summary();
     assert_eq!(s["outcome"], "complete", "{}\n{}", out.stderr, log(&out.dir, "plant"));
-    assert!(out.stderr.contains("controller killed by signal 9"), "{}", out.stderr);
+    assert!(out.stderr.contains("the controller was killed by signal 9"), "{}", out.stderr);
     let (trips, safe) = (s["watchdog_trips"].as_u64().unwrap(), s["safe_ticks"].as_u64().unwrap());
     assert!(trips >= 1, "the arm went safe: {s}");
     // about 1 s (400 ticks) of the gap, and not the rest of the trial (the second
@@ -67,7 +67,7 @@ fn a_killed_plant_ends_the_others_cleanly() {
     sigkill(run.pids["plant"]);
     let out = run.finish(TIMEOUT);
     assert!(out.status.is_some_and(|s| !s.success()), "a dead plant is a failed run");
-    assert!(out.stderr.contains("plant killed by signal 9"), "{}", out.stderr);
+    assert!(out.stderr.contains("the plant was killed by signal 9"), "{}", out.stderr);
     assert!(log(&out.dir, "controller").contains("the plant of bench kill-plant is gone"), "{}", out.stderr);
     assert!(log(&out.dir, "monitor").contains("the plant vanished"), "{}", log(&out.dir, "monitor"));
     assert!(!out.stderr.contains("; killed"), "the others stopped on their own: {}", out.stderr);

@@ -317,7 +317,8 @@ fn a_controller_command_that_exits_at_once_is_named() {
     );
     assert!(start.elapsed() < Duration::from_secs(25), "took {:?}: {}", start.elapsed(), r.stderr);
     assert_eq!(r.status.and_then(|s| s.code()).map(|c| c != 0), Some(true), "{}", r.stderr);
-    assert!(r.stderr.contains("the controller command exited (status 0)"), "{}", r.stderr);
+    let said = "hilbench: the controller command exited (status 0) while the trial had not ended (the plant still ran";
+    assert!(r.stderr.contains(said), "{}", r.stderr);
 }
 
 /// A controller command that fails at once (`exit 2`): the plant and the monitor, waiting

@@ -93,7 +93,7 @@ fn killed_controller_puts_the_arm_in_the_safe_state() {
     use std::io::Read;
     stderr.read_to_string(&mut rest).unwrap();
     assert!(!status.success());
-    assert!(rest.contains("controller killed by signal 9"), "{rest}");
+    assert!(rest.contains("the controller was killed by signal 9"), "{rest}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary written")).unwrap();
     assert_eq!(summary["outcome"], "aborted: controller lost");
@@ -148,7 +148,7 @@ fn killed_monitor_leaves_a_readable_recording() {
     let mut rest = String::new();
     use std::io::Read;
     stderr.read_to_string(&mut rest).unwrap();
-    assert!(rest.contains("monitor killed by signal 9"), "{rest}");
+    assert!(rest.contains("the monitor was killed by signal 9"), "{rest}");
     assert!(!rest.contains("the plant"), "only the monitor failed: {rest}");
     let out =
         std::process::Command::new(HILBENCH).args(["replay", "--json"]).arg(dir.join("run.mcap")).output().unwrap();

@@ -82,6 +82,25 @@ fn sigint_to_the_launcher_stops_the_run_cleanly() {
     stop_by_signal("sig-int", libc::SIGINT, false);
 }
 
+/// SIGTERM to the plant alone (a service manager, an admin): the trial ends cleanly and
+/// the run says it was stopped by that signal, exit 143 (it said 0, as for a trial run
+/// to its end, to whoever scripted it); no role is called failed.
+#[test]
+fn a_signal_to_the_plant_alone_stops_the_run_by_that_signal() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let run = start("plant-term", &["--clock", "realtime", "--duration", "20"]);
+    run.wait_ticking();
+    std::thread::sleep(Duration::from_millis(1000));
+    // SAFETY: kill(2) on the plant our run started.
+    assert_eq!(unsafe { libc::kill(run.pids["plant"], libc::SIGTERM) }, 0);
+    let out = run.finish(TIMEOUT);
+    assert_eq!(out.status.and_then(|s| s.code()), Some(128 + libc::SIGTERM), "{}", out.stderr);
+    let s = out.expect_summary();
+    assert_eq!(s["outcome"], "aborted: stopped", "{s}");
+    assert!(s["ticks"].as_u64().unwrap() < 8000, "the trial ended at the stop: {s}");
+    assert!(!out.stderr.contains("hilbench: the "), "no role failed: {}", out.stderr);
+}
+
 /// SIGTERM then SIGINT to the plant alone: what a Ctrl-C to the process group becomes
 /// when the plant handles the launcher's forwarded SIGTERM before the group's SIGINT.
 /// That is one stop, not the "second Ctrl-C" that exits at once: the plant ends the
@@ -102,7 +121,9 @@ fn sigterm_then_sigint_is_one_stop_not_two() {
     let s = out.expect_summary();
     assert_eq!(s["outcome"], "aborted: stopped", "{}\n{s}", out.stderr);
     assert!(s["messages"]["sent"].as_u64().unwrap() > 0, "the plant's end event, with its counters, arrived: {s}");
-    assert!(!out.stderr.contains("code 130"), "the plant did not exit at once: {}", out.stderr);
+    // the stop's signal is the first, SIGTERM: 143 (an exit at once would be 130, and no
+    // stop: its summary says "plant lost")
+    assert_eq!(out.status.and_then(|s| s.code()), Some(128 + libc::SIGTERM), "{}", out.stderr);
 }
 
 #[test]

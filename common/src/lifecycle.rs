@@ -48,7 +48,14 @@ pub fn install_stop_handlers() -> std::io::Result<()> {
     signal_hook::flag::register(SIGINT, INTERRUPTED.clone())?;
     let hangup = (!is_ignored(SIGHUP)).then_some(SIGHUP);
     for sig in [SIGINT, SIGTERM].into_iter().chain(hangup) {
-        signal_hook::flag::register_usize(sig, SIGNAL.clone(), sig as usize)?;
+        // the first signal is the stop's (SIGTERM then SIGINT: stopped by SIGTERM)
+        let first = SIGNAL.clone();
+        // SAFETY: the action only does a compare-exchange on an atomic: async-signal-safe
+        unsafe {
+            signal_hook::low_level::register(sig, move || {
+                let _ = first.compare_exchange(0, sig as usize, Ordering::SeqCst, Ordering::SeqCst);
+            })
+        }?;
         signal_hook::flag::register(sig, STOP.clone())?;
     }
     Ok(())
@@ -63,9 +70,16 @@ fn second_interrupt_line() -> String {
         Some(sub) if program == "hilbench" && !sub.starts_with('-') => format!("{program} {sub}"),
         _ => program,
     };
-    format!(
-        "{name}: a second SIGINT: ended at once, without a clean stop (no summary written; a recording is cut short)\n"
-    )
+    // `hilbench` alone is `hilbench run`; these launch roles, which their guard ends
+    let launches =
+        name == "hilbench" || ["run", "sweep", "soak", "perf"].iter().any(|c| name == format!("hilbench {c}"));
+    let undone = if launches {
+        "its roles are ended by its guard, SIGTERM then SIGKILL 10 s later: a summary may be missing, a recording \
+         cut short"
+    } else {
+        "no summary written; a recording is cut short"
+    };
+    format!("{name}: a second SIGINT: ended at once, without a clean stop ({undone})\n")
 }
 
 /// The process ignores `sig` (as `nohup` makes it ignore SIGHUP).

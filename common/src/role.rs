@@ -215,7 +215,12 @@ impl Follower {
     /// what was waited for.
     pub fn check(&mut self, started: bool) -> Result<Option<Cut>, SessionError> {
         if self.presence.lost_for(Role::Plant).is_some_and(|d| d >= self.reconnect) {
-            return Ok(Some(if started { Cut::PlantLost } else { Cut::PlantLeftBeforeStart }));
+            return Ok(Some(match (started, stop_requested()) {
+                (true, _) => Cut::PlantLost,
+                // stopped before the start, as the plant was (a launcher stops them all)
+                (false, true) => Cut::Stopped,
+                (false, false) => Cut::PlantLeftBeforeStart,
+            }));
         }
         // a stop by signal: go on a little, the plant ends the trial
         if stop_requested() && self.stop_at.get_or_insert_with(Instant::now).elapsed() > STOP_GRACE {

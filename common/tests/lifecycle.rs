@@ -34,7 +34,8 @@ fn signals_become_one_stop_request_and_a_second_sigint_exits() {
     assert!(term.status.success() && said(&term).contains("stop true signal Some(15)"), "{}", said(&term));
     // the launcher's SIGTERM, then the group's SIGINT: one stop, not a second Ctrl-C
     let term_int = child("TERM,INT");
-    assert!(term_int.status.success() && said(&term_int).contains("stop true"), "{}", said(&term_int));
+    // and the stop's signal is the first: SIGTERM
+    assert!(term_int.status.success() && said(&term_int).contains("stop true signal Some(15)"), "{}", said(&term_int));
     let int_int = child("INT,INT");
     assert_eq!(int_int.status.code(), Some(130), "a second SIGINT exits at once: {}", said(&int_int));
 }

@@ -3,7 +3,7 @@
 use crate::collector::{Collector, Record};
 use crate::recording::{MCAP_FILE, Recorder};
 use anyhow::Context;
-use hil_common::exit::EXIT_ABORTED;
+use hil_common::exit::{EXIT_ABORTED, exit_code_for_signal};
 use hil_common::keys::Role;
 use hil_common::metrics::Outcome;
 use hil_common::report;
@@ -306,11 +306,15 @@ pub fn replay(path: &std::path::Path) -> anyhow::Result<(hil_common::metrics::Su
 /// `monitor` binary and `hilbench monitor`.
 pub fn main_with(args: &MonitorArgs) -> std::process::ExitCode {
     role_main("monitor", || {
-        Ok::<_, anyhow::Error>(match run(args)? {
-            None => std::process::ExitCode::SUCCESS,
-            Some(cut) => {
+        Ok::<_, anyhow::Error>(match (run(args)?, hil_common::lifecycle::stop_signal()) {
+            (None, _) => std::process::ExitCode::SUCCESS,
+            (Some(cut), sig) => {
                 report!("monitor: {}", explain(cut));
-                std::process::ExitCode::from(EXIT_ABORTED)
+                match (cut, sig) {
+                    // stopped by signal N: 128 + N, as every process of the bench
+                    (Cut::Stopped, Some(sig)) => std::process::ExitCode::from(exit_code_for_signal(sig)),
+                    _ => std::process::ExitCode::from(EXIT_ABORTED),
+                }
             }
         })
     })

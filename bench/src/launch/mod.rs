@@ -38,7 +38,7 @@ use hil_common::waits::{
 use hil_controller::process::ControllerArgs;
 use hil_monitor::process::MonitorArgs;
 use hil_plant::process::PlantArgs;
-use roles::{Role, Started, describe, spawn};
+use roles::{Role, Started, describe, describe_aside, spawn};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -90,6 +90,10 @@ pub struct Launch {
     /// file writes yield the cores to the plant and the controller) and the plant's
     /// tick-thread priority ([`PriorityArgs`]).
     pub priority: PriorityArgs,
+    /// Say on stderr each role that fails as it does (`run` without its dashboard), not
+    /// only in [`RunResult::failed`]: a wind-down takes seconds, and a user who sees
+    /// nothing meanwhile presses Ctrl-C twice and loses the cause.
+    pub report_failures: bool,
 }
 
 /// The real-time knobs of `run` and `soak`: where the loop's processes run.
@@ -151,6 +155,7 @@ impl Launch {
             foxglove: None,
             ros2: false,
             priority: PriorityArgs::default(),
+            report_failures: false,
         }
     }
 }
@@ -190,6 +195,26 @@ pub struct Failure {
     pub last_words: Vec<String>,
     /// Why its log is incomplete, if it is (a full disk).
     pub log_error: Option<String>,
+}
+
+impl Failure {
+    /// `r`'s failure, `what` became of it, with its last words.
+    fn of(r: &mut Role, what: String) -> Failure {
+        let (last_words, log_error) = r.last_words();
+        Failure { role: r.name.to_owned(), what, log: r.log.clone(), last_words, log_error }
+    }
+
+    /// The role, what became of it and its log, then its last words (all of them when its
+    /// log is incomplete), on stderr.
+    pub fn report(&self) {
+        report!("hilbench: the {} {} (log: {})", self.role, self.what, self.log.display());
+        if let Some(e) = &self.log_error {
+            report!("hilbench: the {}'s log {} is incomplete: {e}; its last words:", self.role, self.log.display());
+            self.last_words.iter().for_each(|l| report!("  {l}"));
+        } else if let Some(l) = self.last_words.last() {
+            report!("  {l}");
+        }
+    }
 }
 
 /// What became of a run.
@@ -391,9 +416,10 @@ fn start(l: &Launch, top: &mut Topology, scenario_path: &std::path::Path) -> any
 /// killed. A role still running [`WIND_DOWN`] after the wind-down began (one waiting for
 /// a peer that died before it joined) is asked to stop with SIGTERM, so it ends as a
 /// stopped role does (its lock let go, its log whole), and killed only if it is still
-/// there [`STOP_WIND_DOWN`] later. Returns the failures and the signal that stopped the
-/// run.
-fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Option<i32>)> {
+/// there [`STOP_WIND_DOWN`] later. Returns the failures, the signal that stopped the
+/// run, and a plant's exit on a stop signal of its own (128 + N) with what it would be as
+/// a failure: [`launch`] tells by the summary whether it was a clean stop.
+fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Option<i32>, Option<(i32, Failure)>)> {
     let allowed = run_deadline(l);
     let deadline = Instant::now() + allowed;
     let mut failed = Vec::new();
@@ -403,9 +429,14 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
     // when the launcher asked the roles still running at the wind-down's end to stop
     let mut asked_from: Option<Instant> = None;
     let mut asked = vec![false; roles.len()];
+    // a plant that a signal of its own stopped (128 + N)
+    let mut plant_stopped_by: Option<(i32, Failure)> = None;
     let mut fail = |r: &mut Role, what: String| {
-        let (last_words, log_error) = r.last_words();
-        failed.push(Failure { role: r.name.to_owned(), what, log: r.log.clone(), last_words, log_error });
+        let f = Failure::of(r, what);
+        if l.report_failures {
+            f.report();
+        }
+        failed.push(f);
     };
     loop {
         if stop_requested() && stopped_by.is_none() {
@@ -420,11 +451,18 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
                 r.status = Some(st);
                 if *asked {
                     let why = format!(
-                        "did not stop within {} s after the run's end began; stopped by SIGTERM ({})",
+                        "did not stop within {} s after the run's end began; stopped by SIGTERM {}",
                         WIND_DOWN.as_secs(),
-                        describe(&st)
+                        describe_aside(&st)
                     );
                     fail(r, why);
+                } else if let Some(sig) = stop_signal_of(&st)
+                    && (stopped_by.is_some() || r.name == "plant")
+                {
+                    // the stop the launcher forwarded, or one the plant was given itself
+                    if r.name == "plant" && stopped_by.is_none() {
+                        plant_stopped_by = Some((sig, Failure::of(r, describe(&st))));
+                    }
                 } else if !st.success() {
                     fail(r, describe(&st));
                     if !waits {
@@ -444,8 +482,10 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
         {
             let since = *command_exit.get_or_insert_with(Instant::now);
             if since.elapsed() > COMMAND_EXIT_GRACE {
+                // "the controller " comes first in the line that reports it
                 let why = format!(
-                    "the controller command exited (status 0) while the trial had not ended ({} s later the plant still                      ran): a controller must stay until the plant's end event",
+                    "command exited (status 0) while the trial had not ended (the plant still ran {} s later): a \
+                     controller must stay until the plant's end event",
                     COMMAND_EXIT_GRACE.as_secs()
                 );
                 fail(&mut roles[c], why);
@@ -497,7 +537,14 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    Ok((failed, stopped_by))
+    Ok((failed, stopped_by, plant_stopped_by))
+}
+
+/// The stop signal (SIGINT, SIGTERM, SIGHUP) a role's exit status says it ended on:
+/// 128 + N, the code of a clean end after a stop by signal N.
+fn stop_signal_of(st: &std::process::ExitStatus) -> Option<i32> {
+    let sig = st.code()? - 128;
+    [libc::SIGINT, libc::SIGTERM, libc::SIGHUP].contains(&sig).then_some(sig)
 }
 
 /// Runs one bench to the end and returns the monitor's summary. `on_start` gets the
@@ -546,7 +593,7 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
         let (s, id, done, net) = (l.scenario.clone(), l.bench_id.clone(), finished.clone(), top.dashboard_net(l));
         std::thread::spawn(move || tui::run(&s, &id, net, done))
     });
-    let (failed, stopped_by) = supervise(l, &mut started.roles[first_role..])?;
+    let (mut failed, mut stopped_by, plant_stop) = supervise(l, &mut started.roles[first_role..])?;
     finished.store(true, std::sync::atomic::Ordering::Relaxed);
     drop(started); // the router, if any
     if let Some(h) = dashboard {
@@ -557,6 +604,18 @@ pub fn launch(l: &Launch, on_start: impl FnOnce(&[(&'static str, u32)])) -> anyh
         }
     }
     let path = l.out.join(hil_monitor::process::SUMMARY_FILE);
-    let summary = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let summary: Option<Summary> = std::fs::read_to_string(&path).ok().and_then(|t| serde_json::from_str(&t).ok());
+    // a plant that exited 128 + N stopped the run by N when its trial ended cleanly (the
+    // summary says stopped); else it ended at once (a second SIGINT) or before the start
+    if let Some((sig, f)) = plant_stop {
+        if summary.as_ref().is_some_and(|s| s.outcome == hil_common::metrics::Outcome::STOPPED) {
+            stopped_by = stopped_by.or(Some(sig));
+        } else {
+            if l.report_failures {
+                f.report();
+            }
+            failed.push(f);
+        }
+    }
     Ok(RunResult { summary, failed, stopped_by, cpus })
 }

@@ -237,12 +237,19 @@ impl Drop for Started {
     }
 }
 
-/// "exited with code 3", "killed by signal 9".
+/// What became of a process, after its name: "exited with code 3", "was killed by
+/// signal 9".
 pub fn describe(st: &ExitStatus) -> String {
     use std::os::unix::process::ExitStatusExt;
     match (st.code(), st.signal()) {
         (Some(c), _) => format!("exited with code {c}"),
-        (None, Some(s)) => format!("killed by signal {s}"),
+        (None, Some(s)) => format!("was killed by signal {s}"),
         _ => "ended".into(),
     }
+}
+
+/// [`describe`] in parentheses, after what ended it: "(exited with code 143)",
+/// "(killed by signal 9)".
+pub fn describe_aside(st: &ExitStatus) -> String {
+    format!("({})", describe(st).trim_start_matches("was "))
 }

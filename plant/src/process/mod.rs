@@ -15,7 +15,7 @@ pub use realtime::{CANARY_PHASE_DIV, DEADLINE_SLACK_DIV, STATUS_PHASE_DIV};
 
 use crate::board::{Board, BoardConfig};
 use crate::network::Impairments;
-use hil_common::exit::EXIT_ABORTED;
+use hil_common::exit::{EXIT_ABORTED, exit_code_for_signal};
 use hil_common::joints::Joints;
 use hil_common::keys::{BenchKeys, Role};
 use hil_common::lifecycle::stop_requested;
@@ -331,10 +331,15 @@ fn lockstep(
 /// `plant` binary and `hilbench plant`.
 pub fn main_with(args: &PlantArgs) -> std::process::ExitCode {
     role_main("plant", || {
-        Ok::<_, anyhow::Error>(match run(args)? {
-            // a stop asked for (control key, signal) is a normal end
-            r if r.is_normal() => std::process::ExitCode::SUCCESS,
-            r => {
+        let end = run(args)?;
+        Ok::<_, anyhow::Error>(match (end, hil_common::lifecycle::stop_signal()) {
+            // a stop by signal N ends the trial normally and the process as every command
+            // of the bench ends on one, 128 + N: whoever started the plant (a launcher, a
+            // service manager, a script) tells it from a trial run to its end
+            (EndReason::Stopped, Some(sig)) => std::process::ExitCode::from(exit_code_for_signal(sig)),
+            // a stop asked for on the control key is a normal end
+            (r, _) if r.is_normal() => std::process::ExitCode::SUCCESS,
+            (r, _) => {
                 report!("plant: {}", r.describe());
                 std::process::ExitCode::from(EXIT_ABORTED)
             }
