@@ -114,6 +114,19 @@ fn sigterm_then_sigint_is_one_stop_not_two() {
     let plant = run.pids["plant"];
     // SAFETY: kill(2) on the plant our run started.
     assert_eq!(unsafe { libc::kill(plant, libc::SIGTERM) }, 0);
+    // the SIGINT right after the plant took the SIGTERM (two signals pending at once are
+    // delivered lowest number first, SIGINT: that would be another case)
+    let pending = |st: &str| {
+        st.lines()
+            .filter_map(|l| l.strip_prefix("ShdPnd:").or_else(|| l.strip_prefix("SigPnd:")))
+            .any(|hex| u64::from_str_radix(hex.trim(), 16).is_ok_and(|m| m & (1 << (libc::SIGTERM - 1)) != 0))
+    };
+    let taken_by = Instant::now() + Duration::from_secs(5);
+    while std::fs::read_to_string(format!("/proc/{plant}/status")).is_ok_and(|st| pending(&st))
+        && Instant::now() < taken_by
+    {
+        std::thread::sleep(Duration::from_micros(200));
+    }
     std::thread::sleep(Duration::from_millis(2));
     // SAFETY: as above.
     unsafe { libc::kill(plant, libc::SIGINT) };

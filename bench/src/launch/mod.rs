@@ -541,9 +541,11 @@ fn supervise(l: &Launch, roles: &mut [Role]) -> anyhow::Result<(Vec<Failure>, Op
 }
 
 /// The stop signal (SIGINT, SIGTERM, SIGHUP) a role's exit status says it ended on:
-/// 128 + N, the code of a clean end after a stop by signal N.
+/// 128 + N, the code of a clean end after a stop by signal N, or killed by it (a user's
+/// controller command without a handler).
 fn stop_signal_of(st: &std::process::ExitStatus) -> Option<i32> {
-    let sig = st.code()? - 128;
+    use std::os::unix::process::ExitStatusExt;
+    let sig = st.code().map(|c| c - 128).or(st.signal())?;
     [libc::SIGINT, libc::SIGTERM, libc::SIGHUP].contains(&sig).then_some(sig)
 }
 
