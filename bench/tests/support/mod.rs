@@ -270,12 +270,18 @@ pub fn assert_same_tracking(a: &Value, b: &Value, what: &str) {
 
 /// Starts `cmd` (a role or a router, its other flags given) listening on a loopback
 /// port the system gives it, and returns it with the endpoint it reports (bounded).
-pub fn spawn_listening(mut cmd: Command, name: &str) -> (Child, String) {
+pub fn spawn_listening(cmd: Command, name: &str) -> (Child, String) {
+    spawn_listening_on(cmd, name, "tcp/127.0.0.1:0")
+}
+
+/// [`spawn_listening`] on `listen`: its endpoint, once the process wrote it (its session
+/// is open then; a port that accepts may belong to a process still starting).
+pub fn spawn_listening_on(mut cmd: Command, name: &str, listen: &str) -> (Child, String) {
     let file = run_dir_path("endpoints").join(format!("{name}-{}", std::process::id()));
     std::fs::create_dir_all(file.parent().unwrap()).unwrap();
     let _ = std::fs::remove_file(&file);
     let mut child = cmd
-        .args(["--listen", "tcp/127.0.0.1:0", "--endpoint-file"])
+        .args(["--listen", listen, "--endpoint-file"])
         .arg(&file)
         .spawn()
         .unwrap_or_else(|e| panic!("{name} starts: {e}"));
@@ -340,13 +346,9 @@ impl Router {
         let dir = run_dir(name);
         // a port outside the system's own range, so that none of its sockets takes it
         // while a test has the router stopped ([`Router::restart`] listens there again)
-        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-        let child = Command::new(HILBENCH)
-            .args(["router", "--listen", &endpoint])
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("the router {name} starts: {e}"));
-        wait_listening(&endpoint);
+        let mut cmd = Command::new(HILBENCH);
+        cmd.arg("router").stderr(Stdio::null());
+        let (child, endpoint) = spawn_listening_on(cmd, name, &format!("tcp/127.0.0.1:{}", free_port()));
         let client_config = dir.join("client.json5");
         std::fs::write(
             &client_config,
